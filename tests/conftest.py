@@ -1,0 +1,14 @@
+"""Test configuration: one shared Numba cache directory for the whole suite.
+
+Numba reads NUMBA_CACHE_DIR when it is first imported, so this runs before any
+l1coord import.  Subprocesses started by tests inherit the same variables.
+"""
+
+import os
+import pathlib
+
+_ROOT = pathlib.Path(__file__).resolve().parent.parent
+_CACHE = pathlib.Path(os.environ.get("L1COORD_TEST_CACHE", _ROOT / ".numba_cache"))
+os.environ.setdefault("NUMBA_CACHE_DIR", str(_CACHE / "numba"))
+os.environ.setdefault("L1COORD_CACHE_DIR", str(_CACHE / "loops"))
+os.environ.setdefault("MPLBACKEND", "Agg")
