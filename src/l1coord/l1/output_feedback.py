@@ -1,0 +1,261 @@
+"""L1 adaptive output feedback for non-affine MIMO nonlinear plants (chapter 2).
+
+Controller of section 2.3.1:
+
+* output predictor (2.3.1): ``yhat' = A_m yhat + B_m u + sigma_hat``, ``yhat(0) = y(0)``;
+* piecewise-constant adaptive law (2.3.2):
+  ``sigma_hat(t) = -Phi(T_s)^-1 e^(A_m T_s) ytilde(i T_s)`` on ``[i T_s, (i+1) T_s)``,
+  ``ytilde = yhat - y``;
+* control (2.3.3)-(2.3.4): ``u = u_ad + B_m^-1 k_g r``, ``u_ad(s) = -B_m^-1 C(s) sigma_hat(s)``
+  with the low-pass filter ``C(s) = -(sI - kW)^-1 kW``;
+* desired system (2.2.5): ``y_des' = A_m y_des + k_g r``.
+
+Reading of the printed text (documented in docs/chapter2.md):
+
+* **feed-forward gain.**  Section 2.4 prints ``k_g = -B_m^-1 A_m``.  With
+  ``u = ... + B_m^-1 k_g r`` that gives ``y_2 -> r/5`` for ``B_m = diag(1, 5)``,
+  while figure 2.4.1 shows ``y_2`` tracking ``r``.  The reading that reproduces
+  the figure is ``k_g = -A_m`` in (2.2.5), the "conventional choice" stated
+  below (2.2.5); that is the default here.
+* **sign of Assumption 2.2.1.**  The analysis needs ``-(df/du) B_m^-1 W``
+  positive definite (the printed text drops the minus sign; the derivation of
+  (2.3.35) carries it).  See :mod:`l1coord.l1.design`.
+
+In the compiled loop the controller is stepped exactly: the control ``u`` is
+held over each integration step ``h`` and the linear predictor, filter and
+desired system advance by their exact zero-order-hold matrices; the adaptive
+law runs every ``T_s`` (an integer multiple of ``h``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numba import njit
+
+from .._validate import as_square, check_hurwitz, check_nonsingular, positive, steps_per
+from ..errors import ShapeError, ValidationError, describe
+from ..filters import LowPassFilter, chapter2_filter
+from ..lti import zoh_matrices
+from ..sim.codegen import Kernel
+from .phi import phi_inverse
+
+__all__ = ["L1OutputFeedback", "of_init", "of_sample", "of_control", "of_advance"]
+
+
+@njit
+def _offsets(pc):
+    m = int(pc[0])
+    nf = int(pc[1])
+    o_ad = 2
+    o_ph = o_ad + m * m
+    o_ks = o_ph + m * m
+    o_fa = o_ks + m * m
+    o_fb = o_fa + nf * nf
+    o_fc = o_fb + nf * m
+    o_fd = o_fc + m * nf
+    o_bm = o_fd + m * m
+    o_bi = o_bm + m * m
+    o_kg = o_bi + m * m
+    return m, nf, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg
+
+
+# Controller state cs: yhat (m), sigma_hat (m), eta (nf), y_des (m), u_ad (m), scratch.
+
+def of_init(t, y, ref, pc, cs):
+    """``yhat(0) = y(0)``, ``sigma_hat = 0``, filter at rest, ``y_des(0) = y(0)``."""
+    m = int(pc[0])
+    nf = int(pc[1])
+    for i in range(cs.shape[0]):
+        cs[i] = 0.0
+    for i in range(m):
+        cs[i] = y[i]
+        cs[2 * m + nf + i] = y[i]
+
+
+def of_sample(t, y, ref, pc, cs):
+    """Adaptive law (2.3.2): ``sigma_hat = -Phi(T_s)^-1 e^(A_m T_s) (yhat - y)``."""
+    m, nf, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    w = 4 * m + nf
+    for i in range(m):
+        cs[w + i] = cs[i] - y[i]
+    for i in range(m):
+        s = 0.0
+        for j in range(m):
+            s += pc[o_ks + i * m + j] * cs[w + j]
+        cs[m + i] = s
+
+
+def of_control(t, y, ref, pc, cs, u):
+    """Control (2.3.3)-(2.3.4): ``u = B_m^-1 (k_g r - nu)``, ``nu = C(s) sigma_hat``."""
+    m, nf, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    e = 2 * m
+    w = 4 * m + nf
+    for i in range(m):
+        nu = 0.0
+        for j in range(nf):
+            nu += pc[o_fc + i * nf + j] * cs[e + j]
+        for j in range(m):
+            nu += pc[o_fd + i * m + j] * cs[m + j]
+        ff = 0.0
+        for j in range(m):
+            ff += pc[o_kg + i * m + j] * ref[j]
+        cs[w + i] = nu
+        cs[w + m + i] = ff - nu
+    for i in range(m):
+        s = 0.0
+        a = 0.0
+        for j in range(m):
+            s += pc[o_bi + i * m + j] * cs[w + m + j]
+            a -= pc[o_bi + i * m + j] * cs[w + j]
+        u[i] = s
+        cs[3 * m + nf + i] = a
+
+
+def of_advance(t, y, ref, u, pc, cs):
+    """Exact step over ``h`` of predictor, filter and desired system, inputs held."""
+    m, nf, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    e = 2 * m
+    d = 2 * m + nf
+    w = 4 * m + nf
+    # predictor input B_m u + sigma_hat, and desired-system input k_g r
+    for i in range(m):
+        s = cs[m + i]
+        g = 0.0
+        for j in range(m):
+            s += pc[o_bm + i * m + j] * u[j]
+            g += pc[o_kg + i * m + j] * ref[j]
+        cs[w + i] = s
+        cs[w + m + i] = g
+    for i in range(m):
+        a = 0.0
+        b = 0.0
+        for j in range(m):
+            a += pc[o_ad + i * m + j] * cs[j] + pc[o_ph + i * m + j] * cs[w + j]
+            b += pc[o_ad + i * m + j] * cs[d + j] + pc[o_ph + i * m + j] * cs[w + m + j]
+        cs[w + 2 * m + i] = a
+        cs[w + 3 * m + i] = b
+    for i in range(m):
+        cs[i] = cs[w + 2 * m + i]
+        cs[d + i] = cs[w + 3 * m + i]
+    # filter state
+    for i in range(nf):
+        s = 0.0
+        for j in range(nf):
+            s += pc[o_fa + i * nf + j] * cs[e + j]
+        for j in range(m):
+            s += pc[o_fb + i * m + j] * cs[m + j]
+        cs[w + i] = s
+    for i in range(nf):
+        cs[e + i] = cs[w + i]
+
+
+@dataclass(frozen=True, eq=False)
+class L1OutputFeedback:
+    """Chapter-2 L1 adaptive output-feedback controller (eqs. 2.3.1-2.3.4).
+
+    Parameters
+    ----------
+    A_m : (m, m) array_like
+        Hurwitz matrix of the predictor and the desired system.
+    B_m : (m, m) array_like
+        Nonsingular input matrix of the predictor.
+    W : (m, m) array_like
+        Nonsingular Hurwitz matrix of the filter (Assumption 2.2.1).
+    k : float
+        Positive filter gain.
+    T_s : float
+        Positive adaptation period of the piecewise-constant law.
+    k_g : (m, m) array_like, optional
+        Feed-forward gain of the desired system (2.2.5); ``-A_m`` (unit DC gain)
+        by default.  See the module docstring for the reading of section 2.4.
+    filter : LowPassFilter, optional
+        Replaces ``C(s) = -(sI - kW)^-1 kW`` by another stable, strictly proper
+        filter with ``C(0) = I``; ``k`` and ``W`` then only document the design.
+    """
+
+    A_m: np.ndarray
+    B_m: np.ndarray
+    W: np.ndarray
+    k: float
+    T_s: float
+    k_g: np.ndarray | None = None
+    filter: LowPassFilter | None = None
+
+    def __post_init__(self):
+        A_m = as_square("A_m", self.A_m)
+        m = A_m.shape[0]
+        check_hurwitz("A_m", A_m)
+        B_m = as_square("B_m", self.B_m, m)
+        check_nonsingular("B_m", B_m)
+        W = as_square("W", self.W, m)
+        k = positive("k", self.k)
+        T_s = positive("T_s", self.T_s)
+        filt = chapter2_filter(k, W) if self.filter is None else self.filter
+        if not isinstance(filt, LowPassFilter):
+            raise ValidationError(describe("filter", "an l1coord.filters.LowPassFilter", filt))
+        if filt.size != m:
+            raise ShapeError(describe("filter", f"{m} channels", filt.size))
+        k_g = -A_m if self.k_g is None else as_square("k_g", self.k_g, m)
+        for key, val in (("A_m", A_m), ("B_m", B_m), ("W", W), ("k", k), ("T_s", T_s),
+                         ("k_g", k_g), ("filter", filt)):
+            object.__setattr__(self, key, val)
+
+    # -- sizes -------------------------------------------------------------------------
+    @property
+    def n_outputs(self) -> int:
+        return self.A_m.shape[0]
+
+    n_inputs = n_outputs
+    n_ref = n_outputs
+
+    @property
+    def n_state(self) -> int:
+        m, nf = self.n_outputs, self.filter.n_states
+        return 4 * m + nf + max(4 * m, nf)  # signals, then scratch
+
+    def state_layout(self) -> dict[str, tuple[int, int, str]]:
+        """Recorded controller signals: name -> (start, stop, dimension)."""
+        m, nf = self.n_outputs, self.filter.n_states
+        return {
+            "yhat": (0, m, "output"),
+            "sigma_hat": (m, 2 * m, "output"),
+            "eta": (2 * m, 2 * m + nf, "filter_state"),
+            "y_des": (2 * m + nf, 3 * m + nf, "output"),
+            "u_ad": (3 * m + nf, 4 * m + nf, "input"),
+        }
+
+    # -- compiled form -----------------------------------------------------------------
+    def kernels(self) -> dict[str, Kernel]:
+        """The kernels, specialised to this controller's sizes (``m``, filter order)."""
+        names = ("m", "nf", "o_ad", "o_ph", "o_ks", "o_fa", "o_fb", "o_fc", "o_fd", "o_bm",
+                 "o_bi", "o_kg")
+        sizes = np.array([self.n_outputs, self.filter.n_states], dtype=np.float64)
+        consts = dict(zip(names, getattr(_offsets, "py_func", _offsets)(sizes)))
+        return {"ctrl_init": Kernel(of_init, role="controller init", constants=consts),
+                "ctrl_sample": Kernel(of_sample, role="adaptive law", constants=consts),
+                "ctrl_control": Kernel(of_control, role="control law", constants=consts),
+                "ctrl_advance": Kernel(of_advance, role="controller advance",
+                                       constants=consts)}
+
+    def sample_steps(self, h: float) -> int:
+        """``T_s / h``, refusing a ``T_s`` that is not an integer multiple of ``h``."""
+        return steps_per("T_s", self.T_s, h)
+
+    def pack(self, h: float) -> np.ndarray:
+        """Parameter vector of the kernels for the integration step ``h``."""
+        self.sample_steps(h)
+        m = self.n_outputs
+        Ad, Ph = zoh_matrices(self.A_m, np.eye(m), h)
+        Ks = self.adaptation_gain()
+        Fa, Fb = self.filter.discretize(h)
+        fs = self.filter.system
+        parts = [[m, self.filter.n_states], Ad, Ph, Ks, Fa, Fb, fs.C, fs.D, self.B_m,
+                 np.linalg.inv(self.B_m), self.k_g]
+        return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
+
+    def adaptation_gain(self) -> np.ndarray:
+        """``-Phi(T_s)^-1 e^(A_m T_s)``, the matrix of the adaptive law (2.3.2)."""
+        return -phi_inverse(self.A_m, self.T_s) @ scipy.linalg.expm(self.A_m * self.T_s)
