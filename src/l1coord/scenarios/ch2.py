@@ -1,0 +1,181 @@
+"""Scenario ``ch2-mimo``: section 2.4 of the dissertation.
+
+The non-affine MIMO plant of section 2.4 under the chapter-2 L1 adaptive
+output-feedback controller: ``W = -I``, ``k = 80``, ``A_m = -100 I``,
+``B_m = diag(1, 5)``, ``T_s = 1e-5``, 10 s, sinusoidal references of amplitude
+1 and frequency 1 rad/s on both channels (figures 2.4.1-2.4.3).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ..l1 import L1OutputFeedback
+from ..metrics import control_effort, max_abs_error, peak_abs, signal_range
+from ..models import Ch2MimoPlant
+from ..plotting.ch2 import plot_ch2
+from ..references import Sinusoid
+from ..sim import simulate
+from .spec import Param, ScenarioOutcome, ScenarioSpec, UncertainParameter
+
+__all__ = ["CH2_MIMO", "build_ch2"]
+
+K_G_NOTE = (
+    "Feed-forward gain: section 2.4 prints k_g = -B_m^-1 A_m. With u = u_ad + B_m^-1 k_g r "
+    "that gives y_2 -> r/5 for B_m = diag(1, 5), while figure 2.4.1 shows y_2 tracking r. "
+    "The reading that reproduces the figure is k_g = -A_m in (2.2.5) (the conventional "
+    "choice named below (2.2.5)); it is the default (k_g='minus_A_m'). k_g='printed' runs "
+    "the printed formula.")
+SIGN_NOTE = (
+    "Assumption 2.2.1 prints '(df/du) B_m^-1 W positive definite'; in the chapter's own "
+    "example it is negative definite (W = -I). The analysis needs -(df/du) B_m^-1 W "
+    "positive definite (the derivation of (2.3.35) carries the sign), in the sense of its "
+    "symmetric part, and it holds only on an operating region: df1/du1 = 5 + cos(x1 u1) - "
+    "x1 u1 sin(x1 u1) changes sign near |x1 u1| = 7.2. l1coord.l1.design."
+    "check_input_condition checks it on a box of states and inputs.")
+REFERENCE_NOTE = (
+    "The text speaks of 'a large initial tracking error' although sin starts at 0 with "
+    "x(0) = 0; reference='cosine' starts the reference at 1 and shows that transient.")
+
+PARAMS = {
+    "t_final": Param(10.0, "float", "horizon [s]"),
+    "T_s": Param(1e-5, "float", "adaptation period of the piecewise-constant law (2.3.2) [s]"),
+    "h": Param(None, "float", "integration step [s]; T_s by default (T_s must be a multiple)"),
+    "k": Param(80.0, "float", "filter gain k of C(s) = -(sI - kW)^-1 kW"),
+    "w": Param(-1.0, "float", "W = w I (Hurwitz: w < 0)"),
+    "a_m": Param(-100.0, "float", "A_m = a_m I (Hurwitz: a_m < 0)"),
+    "b_m": Param((1.0, 5.0), "floats", "B_m = diag(b_m)"),
+    "k_g": Param("minus_A_m", "str", "feed-forward gain reading: 'minus_A_m' (k_g = -A_m) or "
+                 "'printed' (k_g = -B_m^-1 A_m as printed in section 2.4)",
+                 choices=("minus_A_m", "printed")),
+    "reference": Param("sine", "str", "reference waveform on both channels",
+                       choices=("sine", "cosine")),
+    "amplitude": Param(1.0, "float", "reference amplitude"),
+    "frequency": Param(1.0, "float", "reference frequency [rad/s]"),
+    "method": Param("rk4", "str", "plant integrator", choices=("rk4", "euler")),
+    "record_every": Param(10, "int", "keep every n-th step", our_choice=True),
+    "transient": Param(2.0, "float", "metrics 'after' the transient start here [s]",
+                       our_choice=True),
+    "c1": Param(5.0, "float", "plant: input-gain coefficient of u1 in x1'"),
+    "c2": Param(0.1, "float", "plant: constant disturbance in x1'"),
+    "c3": Param(0.3, "float", "plant: input gain of u2 in x2'"),
+    "c4": Param(0.5, "float", "plant: input gain of u2 in x4'"),
+}
+
+UNCERTAIN = (
+    UncertainParameter("c1", "uniform", 4.0, 6.0, "our choice: +-20 %"),
+    UncertainParameter("c2", "uniform", 0.0, 0.2, "our choice"),
+    UncertainParameter("c3", "uniform", 0.2, 0.4, "our choice"),
+    UncertainParameter("c4", "uniform", 0.3, 0.7, "our choice"),
+)
+
+
+def build_ch2(values: dict):
+    """Plant, controller and reference of ``ch2-mimo`` from parameter values."""
+    m = 2
+    A_m = values["a_m"] * np.eye(m)
+    b_m = np.asarray(values["b_m"], dtype=float)
+    B_m = np.diag(b_m) if b_m.size == m else b_m  # a wrong size is refused by the controller
+    if values["k_g"] == "minus_A_m":
+        k_g = -A_m
+    else:
+        k_g = -np.linalg.solve(B_m, A_m) if B_m.ndim == 2 and B_m.shape == (m, m) else None
+    ctrl = L1OutputFeedback(A_m=A_m, B_m=B_m, W=values["w"] * np.eye(m), k=values["k"],
+                            T_s=values["T_s"], k_g=k_g)
+    plant = Ch2MimoPlant(c1=values["c1"], c2=values["c2"], c3=values["c3"], c4=values["c4"])
+    ref = Sinusoid(size=m, amplitude=values["amplitude"], frequency=values["frequency"],
+                   kind=values["reference"])
+    return plant, ctrl, ref
+
+
+def metrics_ch2(t, ds, transient: float) -> dict:
+    """Scalar summaries of figures 2.4.1-2.4.3."""
+    y, r, yd, u, x = (ds[v].values for v in ("y", "r", "y_des", "u", "x"))
+    after = transient if t[-1] > transient else None
+    lo_u, hi_u = signal_range(t, u)
+    lo_x, hi_x = signal_range(t, x)
+    period = 2 * np.pi / max(1e-12, float(np.max(np.abs(ds.attrs.get("frequency", 1.0)))))
+    last = t >= t[-1] - period
+    amp = 0.5 * (y[last].max(axis=0) - y[last].min(axis=0))
+    return {
+        "max_abs_y_minus_r_after_transient": max_abs_error(t, y, r, after=after).tolist(),
+        "max_abs_y_minus_y_des_after_transient": max_abs_error(t, y, yd, after=after).tolist(),
+        "max_abs_y_minus_y_des": max_abs_error(t, y, yd).tolist(),
+        "x3_range": [float(lo_x[2]), float(hi_x[2])],
+        "x4_range": [float(lo_x[3]), float(hi_x[3])],
+        "u_range": [float(lo_u.min()), float(hi_u.max())],
+        "peak_abs_u": peak_abs(t, u).tolist(),
+        "control_effort": control_effort(t, u).tolist(),
+        "output_amplitude_last_period": amp.tolist(),
+        "transient_s": transient if after is not None else 0.0,
+    }
+
+
+def run_ch2(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+    values = spec.sampled_values(seed)
+    plant, ctrl, ref = build_ch2(values)
+    res = simulate(plant, ctrl, ref, t_final=values["t_final"], h=values["h"],
+                   method=values["method"], record_every=values["record_every"], throw=False,
+                   progress=True)
+    full = res.to_xarray()
+    ds = full[["y", "r", "y_des", "u", "x", "sigma_hat", "yhat"]]
+    ds.attrs = {"scenario": spec.id, "seed": -1 if seed is None else int(seed),
+                "parameters": json.dumps(spec.describe()["parameters"]),
+                "status": res.status.value, "message": res.message,
+                "frequency": values["frequency"]}
+    units = {"y": "1", "r": "1", "y_des": "1", "u": "1", "x": "1"}
+    for name, unit in units.items():
+        ds[name].attrs["units"] = unit
+    if res.time.size >= 2:
+        metrics = metrics_ch2(res.time, ds, values["transient"])
+    else:
+        metrics = {}
+    metrics["sampled_parameters"] = {u.name: values[u.name] for u in spec.uncertain}
+    return ScenarioOutcome(spec=spec, seed=seed, dataset=ds, metrics=metrics,
+                           status=res.status.value, message=res.message,
+                           timing=res.attrs["timing"])
+
+
+def checks_ch2(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
+    """Expected properties of the default run (section 2.4's figures)."""
+    m = outcome.metrics
+    if not m or outcome.status != "success":
+        return [("run completes", outcome.status, False)]
+    err = max(m["max_abs_y_minus_r_after_transient"])
+    xr = m["x3_range"] + m["x4_range"]
+    ur = m["u_range"]
+    amp = m["output_amplitude_last_period"]
+    return [
+        ("y tracks r after the transient: max |y - r| < 0.01", f"{err:.4f}", err < 0.01),
+        ("x3, x4 stay within the figure's +-1.5", f"[{min(xr):.3f}, {max(xr):.3f}]",
+         max(abs(v) for v in xr) <= 1.5),
+        ("u stays within the figure's -10...25", f"[{ur[0]:.2f}, {ur[1]:.2f}]",
+         ur[0] >= -10 and ur[1] <= 25),
+        ("output amplitude over the last period within 2 % of the reference's",
+         ", ".join(f"{a:.4f}" for a in amp), all(abs(a - 1.0) < 0.02 for a in amp)),
+    ]
+
+
+def _plot(outcome: ScenarioOutcome, figures_dir):
+    return plot_ch2(outcome.dataset, figures_dir)
+
+
+CH2_MIMO = ScenarioSpec(
+    id="ch2-mimo",
+    title="L1 adaptive output feedback of a non-affine MIMO nonlinear plant",
+    chapter="2.4",
+    figures=("2.4.1", "2.4.2", "2.4.3"),
+    equations=("2.2.5", "2.3.1", "2.3.2", "2.3.3", "2.3.4"),
+    reproduces="outputs y1, y2 track sinusoidal references; internal states x3, x4 and the "
+               "controls stay bounded (figures 2.4.1-2.4.3)",
+    params=PARAMS,
+    runner=run_ch2,
+    plotter=_plot,
+    outputs=("result.nc", "metrics.json", "figures/fig_2_4_1_outputs.png",
+             "figures/fig_2_4_2_internal_states.png", "figures/fig_2_4_3_controls.png"),
+    uncertain=UNCERTAIN,
+    checks=checks_ch2,
+    notes=(K_G_NOTE, SIGN_NOTE, REFERENCE_NOTE),
+)
