@@ -88,5 +88,10 @@ def describe(name: str, expected: str, given: object, *, hint: str | None = None
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
     """Return ``"; did you mean 'x'?"`` for the closest choice, or ``""``."""
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
+    choices = list(choices)
+    close = difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
+    if not close:  # case-insensitive second try ("TS" -> "T_s")
+        lower = {c.lower(): c for c in choices}
+        close = [lower[c] for c in difflib.get_close_matches(word.lower(), list(lower), n=1,
+                                                             cutoff=0.5)]
     return f"; did you mean {close[0]!r}?" if close else ""

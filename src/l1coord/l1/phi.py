@@ -38,11 +38,12 @@ def phi_inverse(A, T: float, *, rcond: float = 1e-13) -> np.ndarray:
 
     ``Phi(T)`` is singular exactly when ``A`` has an eigenvalue ``2 pi j k / T``
     with ``k != 0``; the check compares the smallest singular value with
-    ``rcond`` times the largest.
+    ``rcond`` times the larger of the largest one and ``T`` (``Phi(T) = T I``
+    for ``A = 0``), so a ``Phi`` that vanishes altogether is refused too.
     """
     P = phi(A, T)
     sv = np.linalg.svd(P, compute_uv=False)
-    if sv[-1] <= rcond * sv[0]:
+    if sv[-1] <= rcond * max(sv[0], float(T)):
         raise ValidationError(describe(
             "A", f"a matrix with Phi(T={T!r}) invertible",
             f"Phi with singular values {sv.tolist()}",

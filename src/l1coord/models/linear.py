@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .._validate import as_array, as_vector
 from ..errors import ShapeError, describe
@@ -19,8 +20,9 @@ from .base import AbstractPlant
 __all__ = ["LinearPlant", "linear_derivative", "linear_exact_step"]
 
 
-def linear_derivative(t, x, u, p, dx):
-    """``dx = A x + B u + c`` with ``p = (n, m, A.ravel(), B.ravel(), c)``."""
+@njit
+def _affine(x, u, p, out):
+    """``out = A x + B u + c`` with ``p = (n, m, A.ravel(), B.ravel(), c)``."""
     n = int(p[0])
     m = int(p[1])
     oa = 2
@@ -32,12 +34,17 @@ def linear_derivative(t, x, u, p, dx):
             s += p[oa + i * n + j] * x[j]
         for j in range(m):
             s += p[ob + i * m + j] * u[j]
-        dx[i] = s
+        out[i] = s
+
+
+def linear_derivative(t, x, u, p, dx):
+    """``dx = A x + B u + c`` with ``p = (n, m, A.ravel(), B.ravel(), c)``."""
+    _affine(x, u, p, dx)
 
 
 def linear_exact_step(t, x, u, p, h, xnew):
     """Exact step with ``u`` held: ``x+ = Ad x + Bd u + cd``, ``p = (n, m, Ad, Bd, cd)``."""
-    linear_derivative(t, x, u, p, xnew)
+    _affine(x, u, p, xnew)
 
 
 @dataclass(frozen=True, eq=False)

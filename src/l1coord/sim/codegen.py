@@ -309,6 +309,15 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     return module
 
 
+def numba_reason(exc: Exception) -> str:
+    """The informative lines of a Numba compilation error, on one line."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    key = [ln for ln in lines if any(w in ln for w in (
+        "Untyped global", "Unknown attribute", "No implementation", "Cannot determine",
+        "Invalid use", "non-precise type"))]
+    return " ".join((key or lines)[:3])
+
+
 def diagnose(kernels: Mapping[str, Kernel], signatures: Mapping[str, tuple]) -> str | None:
     """Compile each user kernel alone to find the one Numba rejects.
 
@@ -327,8 +336,7 @@ def diagnose(kernels: Mapping[str, Kernel], signatures: Mapping[str, tuple]) -> 
         try:
             numba.njit(func).compile(sig)
         except Exception as exc:  # numba raises many error classes
-            first = str(exc).strip().splitlines()
-            detail = " ".join(line.strip() for line in first[:6] if line.strip())
+            detail = numba_reason(exc)
             return (f"{kern.role} {func.__name__!r} could not be compiled by Numba: {detail}. "
                     "Kernels may use only numbers, NumPy arrays, 'math' and supported NumPy "
                     "functions, and must not call plain Python functions or objects")

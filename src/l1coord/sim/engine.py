@@ -23,7 +23,7 @@ import numpy as np
 from .._validate import positive, positive_int, steps_per
 from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
                       ValidationError, describe)
-from .codegen import Kernel, compile_loop, diagnose, jit_disabled
+from .codegen import Kernel, compile_loop, diagnose, jit_disabled, numba_reason
 from .result import SimulationResult, Status, versions
 from .templates import STEPPERS, single_loop_source
 
@@ -172,7 +172,7 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
         if type(exc).__module__.startswith("numba"):
             why = diagnose(loop.kernels, _signatures(plant, controller, reference))
             raise CompilationError(why or f"the compiled loop could not be built: "
-                                   f"{str(exc).strip().splitlines()[0]}") from None
+                                   f"{numba_reason(exc)}") from None
         raise
     compile_s = _time.perf_counter() - t0
 

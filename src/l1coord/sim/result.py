@@ -119,7 +119,9 @@ class SimulationResult:
         for key, val in self.attrs.items():
             if key in ("units", "long_names"):
                 continue
-            if isinstance(val, (str, int, float, np.integer, np.floating)):
+            if isinstance(val, (bool, np.bool_)):
+                ds.attrs[key] = int(val)  # netCDF has no boolean attributes
+            elif isinstance(val, (str, int, float, np.integer, np.floating)):
                 ds.attrs[key] = val
             elif isinstance(val, dict):
                 import json

@@ -1,0 +1,77 @@
+"""Users' plain Python plants: both signatures, scripts run as __main__, and fresh compiles."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+from l1coord.l1 import L1OutputFeedback
+from l1coord.models import LinearPlant, Plant
+from l1coord.references import Sinusoid
+from l1coord.sim import simulate
+
+
+def first_order_returning(t, x, u, p):
+    return np.array([p[0] * x[0] + 2.0 * u[0]])
+
+
+def first_order_inplace(t, x, u, p, dx):
+    dx[0] = p[0] * x[0] + 2.0 * u[0]
+
+
+def _ctrl():
+    return L1OutputFeedback(A_m=-np.eye(1) * 5, B_m=2 * np.eye(1), W=-np.eye(1), k=30.0,
+                            T_s=1e-3)
+
+
+def test_both_signatures_match_the_library_linear_plant():
+    ref = Sinusoid(size=1, frequency=2.0)
+    runs = []
+    for f in (first_order_returning, first_order_inplace):
+        plant = Plant(f=f, n_states=1, n_inputs=1, output=(0,), params=[-1.0])
+        runs.append(simulate(plant, _ctrl(), ref, t_final=1.0))
+    lin = simulate(LinearPlant([[-1.0]], [[2.0]]), _ctrl(), ref, t_final=1.0)
+    np.testing.assert_allclose(runs[0]["x"], lin["x"], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(runs[1]["x"], lin["x"], rtol=1e-12, atol=1e-14)
+    # the L1 loop tracks despite the plant's pole at -1 instead of the model's -5
+    assert np.max(np.abs(lin["y"][500:] - lin["y_des"][500:])) < 0.05
+
+
+SCRIPT = """
+import numpy as np
+from l1coord.l1 import L1OutputFeedback
+from l1coord.models import Plant
+from l1coord.references import Constant
+from l1coord.sim import simulate
+
+def plant(t, x, u, p):
+    return np.array([-x[0] + GAIN * u[0]])
+
+res = simulate(Plant(f=plant, n_states=1, n_inputs=1, output=(0,)),
+               L1OutputFeedback(A_m=-np.eye(1), B_m=np.eye(1), W=-np.eye(1), k=10.0, T_s=1e-3),
+               Constant([1.0]), t_final=0.01)
+print(repr(float(res["x"][-1, 0])), res.attrs["timing"]["compile_s"] > 0)
+"""
+
+
+def test_script_plant_edits_compile_fresh(tmp_path):
+    """A plant defined in a script (__main__) is copied into the loop; editing it recompiles."""
+    env = dict(os.environ)
+    script = tmp_path / "myplant.py"
+    outs = []
+    for gain in ("1.0", "3.0"):
+        text = SCRIPT.replace("GAIN * u[0]", f"{gain} * u[0]")
+        script.write_text(textwrap.dedent(text))
+        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                              env=env, timeout=300, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        outs.append(float(proc.stdout.split()[0]))
+    # independent oracle: with yhat(0) = y(0) = 0 and sigma_hat(0) = 0, the first 1 ms of
+    # x' = -x + g u has u = r = 1 held, the later samples adapt; the two gains must differ
+    assert outs[0] != outs[1]
+    # and a rerun of the unchanged (second) script reproduces its result bit for bit
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          env=env, timeout=300, cwd=tmp_path)
+    assert float(proc.stdout.split()[0]) == outs[1]
