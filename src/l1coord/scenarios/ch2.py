@@ -17,7 +17,7 @@ from ..metrics import control_effort, max_abs_error, peak_abs, signal_range
 from ..models import Ch2MimoPlant
 from ..plotting.ch2 import plot_ch2
 from ..references import Sinusoid
-from ..sim import simulate
+from ..sim import simulate, simulate_batch
 from .spec import Param, ScenarioOutcome, ScenarioSpec, UncertainParameter
 
 __all__ = ["CH2_MIMO", "build_ch2"]
@@ -113,29 +113,42 @@ def metrics_ch2(t, ds, transient: float) -> dict:
     }
 
 
-def run_ch2(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
-    values = spec.sampled_values(seed)
-    plant, ctrl, ref = build_ch2(values)
-    res = simulate(plant, ctrl, ref, t_final=values["t_final"], h=values["h"],
-                   method=values["method"], record_every=values["record_every"], throw=False,
-                   progress=True)
+def _outcome(spec: ScenarioSpec, seed: int | None, values: dict, res) -> ScenarioOutcome:
     full = res.to_xarray()
     ds = full[["y", "r", "y_des", "u", "x", "sigma_hat", "yhat"]]
     ds.attrs = {"scenario": spec.id, "seed": -1 if seed is None else int(seed),
                 "parameters": json.dumps(spec.describe()["parameters"]),
                 "status": res.status.value, "message": res.message,
                 "frequency": values["frequency"]}
-    units = {"y": "1", "r": "1", "y_des": "1", "u": "1", "x": "1"}
-    for name, unit in units.items():
-        ds[name].attrs["units"] = unit
-    if res.time.size >= 2:
-        metrics = metrics_ch2(res.time, ds, values["transient"])
-    else:
-        metrics = {}
+    metrics = metrics_ch2(res.time, ds, values["transient"]) if res.time.size >= 2 else {}
     metrics["sampled_parameters"] = {u.name: values[u.name] for u in spec.uncertain}
     return ScenarioOutcome(spec=spec, seed=seed, dataset=ds, metrics=metrics,
                            status=res.status.value, message=res.message,
                            timing=res.attrs["timing"])
+
+
+def run_ch2(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+    """Run ``ch2-mimo``: a pure function of ``(spec, seed)``."""
+    values = spec.sampled_values(seed)
+    plant, ctrl, ref = build_ch2(values)
+    res = simulate(plant, ctrl, ref, t_final=values["t_final"], h=values["h"],
+                   method=values["method"], record_every=values["record_every"], throw=False,
+                   progress=True)
+    return _outcome(spec, seed, values, res)
+
+
+def run_ch2_batch(spec: ScenarioSpec, seeds, *, threads: int | None = None
+                  ) -> list[ScenarioOutcome]:
+    """Runs of one spec for several seeds in one parallel compiled loop.
+
+    Equal, run by run, to :func:`run_ch2` for each seed.
+    """
+    values = [spec.sampled_values(seed) for seed in seeds]
+    cases = [build_ch2(v) for v in values]
+    v0 = values[0]
+    results = simulate_batch(cases, t_final=v0["t_final"], h=v0["h"], method=v0["method"],
+                             record_every=v0["record_every"], threads=threads)
+    return [_outcome(spec, seed, v, res) for seed, v, res in zip(seeds, values, results)]
 
 
 def checks_ch2(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
@@ -172,6 +185,7 @@ CH2_MIMO = ScenarioSpec(
                "controls stay bounded (figures 2.4.1-2.4.3)",
     params=PARAMS,
     runner=run_ch2,
+    batch_runner=run_ch2_batch,
     plotter=_plot,
     outputs=("result.nc", "metrics.json", "figures/fig_2_4_1_outputs.png",
              "figures/fig_2_4_2_internal_states.png", "figures/fig_2_4_3_controls.png"),

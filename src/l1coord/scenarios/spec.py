@@ -201,6 +201,10 @@ class ScenarioSpec:
     checks : callable, optional
         ``checks(outcome) -> list of (description, measured, passed)``: the
         expected properties of the run.
+    batch_runner : callable, optional
+        ``batch_runner(spec, seeds, threads=None) -> list of ScenarioOutcome``:
+        the runs of several seeds in one parallel compiled loop, equal run by
+        run to ``runner``.  Sweeps use it where it exists.
     notes : tuple of str
         Interpretation notes shown in docs and reports.
     """
@@ -217,6 +221,7 @@ class ScenarioSpec:
     outputs: tuple[str, ...] = ("result.nc", "metrics.json")
     uncertain: tuple[UncertainParameter, ...] = ()
     checks: Callable | None = None
+    batch_runner: Callable | None = None
     notes: tuple[str, ...] = ()
     values: Mapping[str, Any] = field(default_factory=dict)
 

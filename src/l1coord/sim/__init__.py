@@ -1,8 +1,8 @@
 """The compiled hybrid-simulation engine."""
 
 from .codegen import Kernel, compile_loop
-from .engine import METHODS, build_loop, simulate
+from .engine import METHODS, build_loop, simulate, simulate_batch
 from .result import SimulationResult, Status
 
-__all__ = ["Kernel", "compile_loop", "METHODS", "build_loop", "simulate", "SimulationResult",
+__all__ = ["Kernel", "compile_loop", "METHODS", "build_loop", "simulate", "simulate_batch", "SimulationResult",
            "Status"]

@@ -27,7 +27,7 @@ from .codegen import Kernel, compile_loop, diagnose, jit_disabled, numba_reason
 from .result import SimulationResult, Status, versions
 from .templates import STEPPERS, single_loop_source
 
-__all__ = ["simulate", "build_loop", "CompiledLoop", "METHODS"]
+__all__ = ["simulate", "simulate_batch", "build_loop", "CompiledLoop", "METHODS"]
 
 METHODS = tuple(STEPPERS)
 
@@ -95,6 +95,115 @@ def _signatures(plant, controller, reference) -> dict:
             "reference": (float64, v, v)}
 
 
+@dataclass
+class _Workspace:
+    """Arrays of ``R`` runs of one loop structure (leading axis: run)."""
+
+    x: np.ndarray
+    cs: np.ndarray
+    p: np.ndarray
+    pc: np.ndarray
+    pr: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    ref: np.ndarray
+    T: np.ndarray
+    X: np.ndarray
+    Y: np.ndarray
+    U: np.ndarray
+    R: np.ndarray
+    CS: np.ndarray
+    info: np.ndarray
+
+    def run_args(self, r: int | None) -> tuple:
+        arrays = (self.x, self.cs, self.p, self.pc, self.pr, self.y, self.u, self.ref, self.T,
+                  self.X, self.Y, self.U, self.R, self.CS, self.info)
+        return arrays if r is None else tuple(a[r] for a in arrays)
+
+
+def _stack(name: str, rows: list[np.ndarray]) -> np.ndarray:
+    sizes = {r.size for r in rows}
+    if len(sizes) != 1:
+        raise ShapeError(describe(name, "parameter vectors of one size across the batch "
+                                  "(runs of one loop structure)", sorted(sizes)))
+    return np.ascontiguousarray(np.stack(rows), dtype=np.float64)
+
+
+def _workspace(cases, h: float, method: str, n_steps: int, record_every: int) -> _Workspace:
+    plant, controller, reference = cases[0]
+    R_ = len(cases)
+    n, m_u, m_y = plant.n_states, plant.n_inputs, plant.n_outputs
+    n_rec = n_steps // record_every + 1
+    nan = np.nan
+    return _Workspace(
+        x=_stack("plant.x0", [_f64(c[0].x0) for c in cases]),
+        cs=np.zeros((R_, controller.n_state)),
+        p=_stack("plant.params", [_f64(c[0].exact_step_params(h) if method == "exact"
+                                       else c[0].params) for c in cases]),
+        pc=_stack("controller", [_f64(c[1].pack(h)) for c in cases]),
+        pr=_stack("reference", [_f64(c[2].pack()) for c in cases]),
+        y=np.zeros((R_, m_y)), u=np.zeros((R_, m_u)), ref=np.zeros((R_, reference.size)),
+        T=np.full((R_, n_rec), nan), X=np.full((R_, n_rec, n), nan),
+        Y=np.full((R_, n_rec, m_y), nan), U=np.full((R_, n_rec, m_u), nan),
+        R=np.full((R_, n_rec, reference.size), nan),
+        CS=np.full((R_, n_rec, controller.n_state), nan),
+        info=np.zeros((R_, 3), dtype=np.int64))
+
+
+def _validate_run(plant, controller, reference, t_final, h, record_every, divergence_bound):
+    t_final = positive("t_final", t_final)
+    h = float(controller.T_s) if h is None else positive("h", h)
+    record_every = positive_int("record_every", record_every)
+    divergence_bound = positive("divergence_bound", divergence_bound)
+    n_sample = steps_per("T_s", controller.T_s, h)
+    n_steps = steps_per("t_final", t_final, h)
+    _check_sizes(plant, controller, reference)
+    return h, record_every, divergence_bound, n_sample, n_steps
+
+
+def _warm(loop: CompiledLoop, case, call) -> None:
+    """Compile (or load from the cache) by a zero-step call, turning Numba errors into ours."""
+    try:
+        call()
+    except CompilationError:
+        raise
+    except Exception as exc:
+        if type(exc).__module__.startswith("numba"):
+            why = diagnose(loop.kernels, _signatures(*case))
+            raise CompilationError(why or f"the compiled loop could not be built: "
+                                   f"{numba_reason(exc)}") from None
+        raise
+
+
+def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence_bound,
+            status_code: int, timing: dict, throw: bool) -> SimulationResult:
+    plant, controller, _ = case
+    T, X, Y, U, R, CS = (a[r] for a in (ws.T, ws.X, ws.Y, ws.U, ws.R, ws.CS))
+    status, message = Status.SUCCESS, ""
+    if status_code != 0:
+        k_fail, i_fail = int(ws.info[r, 0]), int(ws.info[r, 1])
+        t_fail = k_fail * h
+        status = Status.DIVERGED
+        message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): plant state "
+                   f"x[{i_fail}] = {ws.x[r, i_fail]!r} exceeds the bound "
+                   f"{divergence_bound:g}")
+        keep = (k_fail - 1) // record_every + 1
+        T, X, Y, U, R, CS = (a[:keep] for a in (T, X, Y, U, R, CS))
+        if throw:
+            raise SimulationError(message, time=t_fail, index=i_fail)
+    signals = {"x": X, "y": Y, "u": U, "r": R}
+    dims = {"x": ("state",), "y": ("output",), "u": ("input",), "r": ("output",)}
+    for name, (a, b, dim) in controller.state_layout().items():
+        signals[name] = CS[:, a:b]
+        dims[name] = (dim,)
+    attrs = {"h": h, "T_s": float(controller.T_s), "method": method,
+             "record_every": record_every, "plant": getattr(plant, "name", type(plant).__name__),
+             "controller": type(controller).__name__, "jit": not jit_disabled(),
+             "versions": versions(), "timing": dict(timing)}
+    return SimulationResult(time=T, signals=signals, dims=dims, status=status,
+                            message=message, attrs=attrs)
+
+
 def simulate(plant, controller, reference, *, t_final: float, h: float | None = None,
              method: str = "rk4", record_every: int = 1, divergence_bound: float = 1e6,
              throw: bool = True, progress: bool = False) -> SimulationResult:
@@ -133,47 +242,17 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
         Signals ``x, y, u, r`` and the controller's (``yhat``, ``sigma_hat``,
         ``y_des``, ...); ``attrs["timing"]`` has ``compile_s`` and ``simulate_s``.
     """
-    t_final = positive("t_final", t_final)
-    h = float(controller.T_s) if h is None else positive("h", h)
-    record_every = positive_int("record_every", record_every)
-    divergence_bound = positive("divergence_bound", divergence_bound)
-    n_sample = steps_per("T_s", controller.T_s, h)
-    n_steps = steps_per("t_final", t_final, h)
-    _check_sizes(plant, controller, reference)
-
+    h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
+        plant, controller, reference, t_final, h, record_every, divergence_bound)
+    case = (plant, controller, reference)
     t0 = _time.perf_counter()
     loop = build_loop(plant, controller, reference, method=method)
     mod = loop.module
-    n, m_u, m_y = plant.n_states, plant.n_inputs, plant.n_outputs
-    p = _f64(plant.exact_step_params(h) if method == "exact" else plant.params)
-    pc = _f64(controller.pack(h))
-    pr = _f64(reference.pack())
-    x = _f64(plant.x0).copy()
-    cs = np.zeros(controller.n_state)
-    y = np.zeros(m_y)
-    u = np.zeros(m_u)
-    ref = np.zeros(reference.size)
-    n_rec = n_steps // record_every + 1
-    T = np.full(n_rec, np.nan)
-    X = np.full((n_rec, n), np.nan)
-    Y = np.full((n_rec, m_y), np.nan)
-    U = np.full((n_rec, m_u), np.nan)
-    R = np.full((n_rec, reference.size), np.nan)
-    CS = np.full((n_rec, controller.n_state), np.nan)
-    info = np.zeros(2, dtype=np.int64)
-    args = (h, n_sample, record_every, divergence_bound, x, cs, p, pc, pr, y, u, ref,
-            T, X, Y, U, R, CS, info)
-    try:
-        mod.initialise(h, x, cs, p, pc, pr, y, ref)
-        mod.run_chunk(0, 0, n_steps, *args)  # compile or load from cache
-    except CompilationError:
-        raise
-    except Exception as exc:
-        if type(exc).__module__.startswith("numba"):
-            why = diagnose(loop.kernels, _signatures(plant, controller, reference))
-            raise CompilationError(why or f"the compiled loop could not be built: "
-                                   f"{numba_reason(exc)}") from None
-        raise
+    ws = _workspace([case], h, method, n_steps, record_every)
+    a = ws.run_args(0)
+    fixed = (h, n_sample, record_every, divergence_bound)
+    _warm(loop, case, lambda: (mod.initialise(h, *a[:6], a[7]),
+                               mod.run_chunk(0, 0, n_steps, *fixed, *a)))
     compile_s = _time.perf_counter() - t0
 
     t1 = _time.perf_counter()
@@ -182,12 +261,11 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     bounds = np.linspace(0, n_steps + 1, n_chunks + 1).astype(np.int64)
     bar = None
     for c in range(n_chunks):
-        status_code = mod.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, *args)
+        status_code = mod.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, *fixed, *a)
         if status_code != 0:
             break
         if progress and bar is None and c == 0 and n_chunks > 1:
-            elapsed = _time.perf_counter() - t1
-            if elapsed * n_chunks > 2.0:
+            if (_time.perf_counter() - t1) * n_chunks > 2.0:
                 from tqdm import tqdm
 
                 bar = tqdm(total=n_chunks, initial=1, desc="simulate", unit="chunk",
@@ -196,29 +274,74 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
             bar.update(1)
     if bar is not None:
         bar.close()
-    simulate_s = _time.perf_counter() - t1
+    timing = {"compile_s": compile_s, "simulate_s": _time.perf_counter() - t1}
+    return _result(ws, 0, case, h=h, method=method, record_every=record_every,
+                   divergence_bound=divergence_bound, status_code=status_code, timing=timing,
+                   throw=throw)
 
-    status, message = Status.SUCCESS, ""
-    if status_code != 0:
-        k_fail, i_fail = int(info[0]), int(info[1])
-        t_fail = k_fail * h
-        status = Status.DIVERGED
-        message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): plant state "
-                   f"x[{i_fail}] = {x[i_fail]!r} exceeds the bound {divergence_bound:g}")
-        keep = (k_fail - 1) // record_every + 1
-        T, X, Y, U, R, CS = (a[:keep] for a in (T, X, Y, U, R, CS))
-        if throw:
-            raise SimulationError(message, time=t_fail, index=i_fail)
 
-    signals = {"x": X, "y": Y, "u": U, "r": R}
-    dims = {"x": ("state",), "y": ("output",), "u": ("input",), "r": ("output",)}
-    for name, (a, b, dim) in controller.state_layout().items():
-        signals[name] = CS[:, a:b]
-        dims[name] = (dim,)
-    attrs = {"h": h, "T_s": float(controller.T_s), "method": method,
-             "record_every": record_every, "plant": getattr(plant, "name", type(plant).__name__),
-             "controller": type(controller).__name__, "jit": not jit_disabled(),
-             "versions": versions(),
-             "timing": {"compile_s": compile_s, "simulate_s": simulate_s}}
-    return SimulationResult(time=T, signals=signals, dims=dims, status=status,
-                            message=message, attrs=attrs)
+def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str = "rk4",
+                   record_every: int = 1, divergence_bound: float = 1e6,
+                   threads: int | None = None) -> list[SimulationResult]:
+    """Simulate independent runs of one loop structure in one compiled, parallel loop.
+
+    Parameters
+    ----------
+    cases : sequence of (plant, controller, reference)
+        Runs that share their loop structure: the same plant, controller and
+        reference types and sizes, differing only in parameter values, initial
+        states and references (e.g. Monte Carlo draws).  Every case must give
+        the same ``T_s``.
+    t_final, h, method, record_every, divergence_bound
+        As in :func:`simulate`, shared by every run.
+    threads : int, optional
+        Numba threads for this call (default: Numba's current setting).
+
+    Returns
+    -------
+    list of SimulationResult
+        One per case, in order; a run that diverges has status ``DIVERGED``
+        and does not stop the others (results are never raised).
+    """
+    cases = [tuple(c) for c in cases]
+    if not cases or any(len(c) != 3 for c in cases):
+        raise ParameterTypeError(describe("cases", "a non-empty sequence of (plant, "
+                                          "controller, reference)", cases))
+    first = cases[0]
+    h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
+        *first, t_final, h, record_every, divergence_bound)
+    t0 = _time.perf_counter()
+    loop = build_loop(*first, method=method)
+    for i, c in enumerate(cases[1:], start=1):
+        _check_sizes(*c)
+        if float(c[1].T_s) != float(first[1].T_s):
+            raise ValidationError(describe(f"cases[{i}]", f"T_s = {first[1].T_s} (as case 0)",
+                                           c[1].T_s))
+        if build_loop(*c, method=method).module is not loop.module:
+            raise ValidationError(describe(f"cases[{i}]", "the loop structure of case 0 "
+                                           "(same model, controller and reference kinds and "
+                                           "sizes)", f"{type(c[0]).__name__}, "
+                                           f"{type(c[1]).__name__}, {type(c[2]).__name__}"))
+    mod = loop.module
+    ws = _workspace(cases, h, method, n_steps, record_every)
+    a = ws.run_args(None)
+    fixed = (h, n_sample, record_every, divergence_bound)
+
+    import numba
+
+    previous = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(positive_int("threads", threads))
+    try:
+        _warm(loop, first, lambda: (mod.initialise_batch(h, *a[:6], a[7]),
+                                    mod.run_batch(0, 0, n_steps, *fixed, *a)))
+        compile_s = _time.perf_counter() - t0
+        t1 = _time.perf_counter()
+        mod.run_batch(0, n_steps + 1, n_steps, *fixed, *a)
+        simulate_s = _time.perf_counter() - t1
+    finally:
+        numba.set_num_threads(previous)
+    timing = {"compile_s": compile_s, "simulate_s": simulate_s, "batch_size": len(cases)}
+    return [_result(ws, r, c, h=h, method=method, record_every=record_every,
+                    divergence_bound=divergence_bound, status_code=int(ws.info[r, 2]),
+                    timing=timing, throw=False) for r, c in enumerate(cases)]
