@@ -192,4 +192,5 @@ CH2_MIMO = ScenarioSpec(
     uncertain=UNCERTAIN,
     checks=checks_ch2,
     notes=(K_G_NOTE, SIGN_NOTE, REFERENCE_NOTE),
+    quick={"t_final": 3.0, "T_s": 1e-4},
 )

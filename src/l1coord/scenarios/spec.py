@@ -207,6 +207,9 @@ class ScenarioSpec:
         run to ``runner``.  Sweeps use it where it exists.
     notes : tuple of str
         Interpretation notes shown in docs and reports.
+    quick : mapping of str to object
+        Overrides for a small run (shorter horizon, fewer agents) used by the
+        registry's conformance tests and ``l1coord reproduce --quick``.
     """
 
     id: str
@@ -223,6 +226,7 @@ class ScenarioSpec:
     checks: Callable | None = None
     batch_runner: Callable | None = None
     notes: tuple[str, ...] = ()
+    quick: Mapping[str, Any] = field(default_factory=dict)
     values: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -239,6 +243,14 @@ class ScenarioSpec:
             if u.name not in self.params:
                 raise ValidationError(describe("uncertain", "names of declared parameters",
                                                u.name))
+        for key in self.quick:
+            if key not in self.params:
+                raise ValidationError(describe("quick", "names of declared parameters", key))
+        object.__setattr__(self, "quick", MappingProxyType(dict(self.quick)))
+
+    def quick_spec(self) -> "ScenarioSpec":
+        """This spec with its ``quick`` overrides applied (a small, fast run)."""
+        return self.replace(**self.quick)
 
     def __getitem__(self, key: str) -> Any:
         try:
