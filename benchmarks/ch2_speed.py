@@ -19,7 +19,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import resource
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -140,10 +144,25 @@ def scipy_loop(n_steps, h):
     return x
 
 
+def end_to_end() -> tuple[float, float]:
+    """Wall time of ``l1coord run ch2-mimo`` in a fresh process: empty cache, then warm."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"),
+                   L1COORD_CACHE_DIR=os.path.join(tmp, "loops"))
+        times = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "l1coord.cli", "run", "ch2-mimo", "--out",
+                            os.path.join(tmp, "out"), "--quiet"], env=env, check=True)
+            times.append(time.perf_counter() - t0)
+    return times[0], times[1]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-final", type=float, default=10.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--skip-cli", action="store_true", help="skip the end-to-end CLI timing")
     args = ap.parse_args(argv)
     h = TS
     n = int(round(args.t_final / h))
@@ -193,6 +212,10 @@ def main(argv=None):
     print(f"ours / hand-written = {ours / hand:.2f} (target <= 1.2)")
     print(f"first simulate() in this process (compile or cache load + run): {first:.2f} s")
     print(f"peak memory (RSS) of this process: {peak_mb:.0f} MB (target < 500 MB)")
+    if not args.skip_cli:
+        cold, warm = end_to_end()
+        print(f"l1coord run ch2-mimo end to end: {cold:.2f} s with an empty cache (target < 10),"
+              f" {warm:.2f} s afterwards (target < 5)")
     ok = dev_hand < 1e-9 and dev_np < 1e-9 and dev_sp < 1e-6
     print("agreement:", "ok" if ok else "FAILED")
     return 0 if ok else 1

@@ -12,3 +12,5 @@ _CACHE = pathlib.Path(os.environ.get("L1COORD_TEST_CACHE", _ROOT / ".numba_cache
 os.environ.setdefault("NUMBA_CACHE_DIR", str(_CACHE / "numba"))
 os.environ.setdefault("L1COORD_CACHE_DIR", str(_CACHE / "loops"))
 os.environ.setdefault("MPLBACKEND", "Agg")
+# small dense matrices (matrix exponentials of 2x2..10x10) are far faster single-threaded
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

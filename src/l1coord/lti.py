@@ -59,9 +59,14 @@ class StateSpace:
         n = A.shape[0]
         if A.shape != (n, n):
             raise ShapeError(describe("A", "a square matrix", f"shape {A.shape}"))
-        B = as_array("B", np.reshape(self.B, (n, -1)) if np.size(self.B) else np.zeros((n, 0)),
-                     ndim=2)
-        C = as_array("C", np.reshape(self.C, (-1, n)) if n else np.atleast_2d(self.C), ndim=2)
+        if n == 0:  # a pure gain: sizes come from D
+            D0 = np.atleast_2d(np.zeros((0, 0)) if self.D is None else self.D)
+            B = as_array("B", np.zeros((0, D0.shape[1])), ndim=2)
+            C = as_array("C", np.zeros((D0.shape[0], 0)), ndim=2)
+        else:
+            B = as_array("B", np.reshape(self.B, (n, -1)) if np.size(self.B)
+                         else np.zeros((n, 0)), ndim=2)
+            C = as_array("C", np.reshape(self.C, (-1, n)), ndim=2)
         if B.shape[0] != n:
             raise ShapeError(describe("B", f"{n} rows (as A)", f"shape {B.shape}"))
         if C.shape[1] != n:

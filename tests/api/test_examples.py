@@ -1,0 +1,23 @@
+"""The examples run (small) and do what they say."""
+
+import importlib.util
+import pathlib
+
+ROOT = pathlib.Path(__file__).resolve().parents[2] / "examples"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(f"example_{name}", ROOT / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_ch2_quickstart():
+    metrics = _load("ch2_quickstart").main(3.0)
+    assert max(metrics["max_abs_y_minus_r_after_transient"]) < 0.01
+
+
+def test_user_plant_tracks_desired_system():
+    # an independent bound: the L1 error with k = 60 stays well below the reference amplitude
+    assert _load("user_plant").main(2.0) < 0.05
