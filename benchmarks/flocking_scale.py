@@ -1,0 +1,190 @@
+"""Per-step cost of flocking Algorithm 1 on the proximity graph, from 100 to 100,000 agents.
+
+What is measured
+----------------
+One semi-implicit Euler step ``p += h u(q, p); q += h p`` of Olfati-Saber's
+Algorithm 1 (standard parameters of :class:`l1coord.potentials.FlockingParams`,
+2-D), *including* the neighbour search (agents within ``r = 8.4``), for three
+implementations run on the same states:
+
+* **ours**: :func:`l1coord.cooperative._ideal_step.integrate` compiled with
+  Numba (hashed cell list, CSR neighbours, the scalar kernels); time per step =
+  wall time of a multi-step call divided by its step count (the loop does one
+  extra force evaluation at the end to check for collisions; it is included);
+* **dense NumPy**: all pairs as ``(N, N, 2)`` arrays (up to 1,000 agents);
+* **cKDTree**: ``scipy.spatial.cKDTree.query_pairs`` each step, then vectorised
+  NumPy over the pairs (``np.bincount`` to accumulate the antisymmetric forces).
+
+Agents start on a square lattice of spacing 5.5 with uniform jitter of +-1, so
+each has 5-10 neighbours; velocities are N(0, 0.5^2).  All three give the same
+state after one step (checked to 1e-9 relative).  Reported: best-of-repeats
+per-step times, ratios, the least-squares growth exponent of our time over
+N = 1,000 ... 100,000, and the bytes per agent of every array our step uses
+(the compiled loop allocates nothing per step).
+
+Targets: at N = 10,000 ours at least 5x faster per step than cKDTree; growth at
+most N^1.15; memory linear in N.
+
+Run: ``python benchmarks/flocking_scale.py`` (about a minute, most of it the
+first compile and the 100,000-agent cKDTree steps).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from l1coord.cooperative import FlockingAlgorithm1
+from l1coord.cooperative._ideal_step import EULER, _integrator
+from l1coord.cooperative.neighbors import cell_list_work_size
+from l1coord.potentials import FlockingParams, bump, phi_alpha
+
+PARAMS = FlockingParams()
+H = 0.01
+SIZES = (100, 1_000, 10_000, 100_000)
+DENSE_MAX = 1_000
+
+
+def initial_state(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    side = int(math.ceil(math.sqrt(n)))
+    g = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)[:n]
+    q = 5.5 * g + rng.uniform(-1.0, 1.0, (n, 2))
+    p = rng.normal(scale=0.5, size=(n, 2))
+    return np.ascontiguousarray(q), np.ascontiguousarray(p)
+
+
+# -- reference implementations ---------------------------------------------------------
+def _pair_terms(dq, dp, prm: FlockingParams):
+    r2 = np.einsum("...k,...k->...", dq, dq)
+    z = r2 / (np.sqrt(1.0 + prm.eps * r2) + 1.0)
+    g = phi_alpha(z, prm) / np.sqrt(1.0 + prm.eps * r2)
+    a = bump(z / prm.r_alpha, prm.h_alpha)
+    return g[..., None] * dq + a[..., None] * dp
+
+
+def step_dense(q, p, prm: FlockingParams):
+    dq = q[None, :, :] - q[:, None, :]          # q_j - q_i at [i, j]
+    dp = p[None, :, :] - p[:, None, :]
+    r2 = np.einsum("ijk,ijk->ij", dq, dq)
+    mask = r2 < prm.r * prm.r
+    np.fill_diagonal(mask, False)
+    f = _pair_terms(dq, dp, prm) * mask[..., None]
+    u = f.sum(axis=1)
+    p2 = p + H * u
+    return q + H * p2, p2
+
+
+def step_kdtree(q, p, prm: FlockingParams):
+    pairs = cKDTree(q).query_pairs(prm.r, output_type="ndarray")
+    dq = q[pairs[:, 0]] - q[pairs[:, 1]]
+    keep = np.einsum("ik,ik->i", dq, dq) < prm.r * prm.r   # strict, as Olfati-Saber
+    pairs = pairs[keep]
+    i, j = pairs[:, 0], pairs[:, 1]
+    f = _pair_terms(q[j] - q[i], p[j] - p[i], prm)        # force on i from j; -f on j
+    n = q.shape[0]
+    u = np.empty_like(q)
+    for k in range(2):
+        u[:, k] = np.bincount(i, f[:, k], n) - np.bincount(j, f[:, k], n)
+    p2 = p + H * u
+    return q + H * p2, p2
+
+
+# -- ours --------------------------------------------------------------------------------
+class Ours:
+    def __init__(self):
+        self.fn = _integrator(True)
+        self.law = FlockingAlgorithm1(PARAMS)
+        self.prm = self.law.pack()
+
+    def run(self, q, p, steps):
+        n = q.shape[0]
+        q, p = q.copy(), p.copy()
+        indptr = np.zeros(n + 1, np.int64)
+        indices = np.zeros(16 * n, np.int64)
+        weights = np.zeros(16 * n)
+        rec_q = np.zeros((2, n, 2))
+        rec_p = np.zeros((2, n, 2))
+        info = np.zeros(4, np.int64)
+        self.fn(self.law.law_id, self.prm, PARAMS.r, indptr, indices, weights, q, p,
+                np.zeros(6), 0.0, H, steps, EULER, steps, rec_q, rec_p, info)
+        if info[0] != 0:
+            raise RuntimeError(f"status {info.tolist()}")
+        return q, p
+
+    @staticmethod
+    def bytes_per_agent(n: int) -> float:
+        dim = 2
+        state = 2 * n * dim * 8                     # q, p
+        scratch = 7 * n * dim * 8                   # a1..a4, qs, ps, vs of the RK/Euler loop
+        records = 2 * 2 * n * dim * 8               # two recorded rows of q and p
+        csr = (n + 1) * 8 + 16 * n * (8 + 8)        # indptr, indices + weights (16 per agent)
+        work = cell_list_work_size(n, dim) * 8
+        return (state + scratch + records + csr + work) / n
+
+
+def best_time(fn, repeats: int) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main() -> dict:
+    ours = Ours()
+    t0 = time.perf_counter()
+    q, p = initial_state(100)
+    ours.run(q, p, 1)
+    compile_s = time.perf_counter() - t0
+    print(f"first call (compile) of our integrator: {compile_s:.1f} s")
+
+    results = {}
+    for n in SIZES:
+        q, p = initial_state(n)
+        tree = cKDTree(q)
+        nb = (sum(len(x) for x in tree.query_ball_point(q, PARAMS.r * (1 - 1e-12))) - n) / n
+        # agreement after one step
+        qo, po = ours.run(q, p, 1)
+        qk, pk = step_kdtree(q, p, PARAMS)
+        scale = np.abs(pk).max()
+        diff = np.abs(po - pk).max() / scale
+        if n <= DENSE_MAX:
+            qd, pd = step_dense(q, p, PARAMS)
+            diff = max(diff, np.abs(pd - pk).max() / scale)
+        assert diff < 1e-9, f"implementations disagree at N={n}: {diff:.2e}"
+        steps = max(10, int(2_000_000 / n))
+        t_ours = best_time(lambda: ours.run(q, p, steps), 3) / steps
+        reps = 5 if n <= 10_000 else 2
+        t_kd = best_time(lambda: step_kdtree(q, p, PARAMS), reps)
+        t_dense = best_time(lambda: step_dense(q, p, PARAMS), 3) if n <= DENSE_MAX else math.nan
+        results[n] = dict(neighbours=nb, ours=t_ours, kdtree=t_kd, dense=t_dense, diff=diff,
+                          bytes=Ours.bytes_per_agent(n))
+
+    print(f"\n{'N':>8} {'nbrs':>5} {'ours [us]':>11} {'cKDTree [us]':>13} {'dense [us]':>11} "
+          f"{'kd/ours':>8} {'dense/ours':>10} {'max rel diff':>12} {'B/agent':>8}")
+    for n, r in results.items():
+        dense = f"{r['dense'] * 1e6:11.1f}" if not math.isnan(r["dense"]) else f"{'-':>11}"
+        ratio_d = f"{r['dense'] / r['ours']:10.1f}" if not math.isnan(r["dense"]) else f"{'-':>10}"
+        print(f"{n:>8} {r['neighbours']:5.2f} {r['ours'] * 1e6:11.1f} {r['kdtree'] * 1e6:13.1f} "
+              f"{dense} {r['kdtree'] / r['ours']:8.1f} {ratio_d} {r['diff']:12.1e} "
+              f"{r['bytes']:8.0f}")
+    ns = np.array([n for n in SIZES if n >= 1_000], float)
+    times = np.array([results[int(n)]["ours"] for n in ns])
+    slope = np.polyfit(np.log(ns), np.log(times), 1)[0]
+    speedup = results[10_000]["kdtree"] / results[10_000]["ours"]
+    print(f"\ngrowth exponent of ours, N = 1,000 ... 100,000: {slope:.3f} (target <= 1.15)")
+    print(f"speed-up over cKDTree at N = 10,000: {speedup:.1f}x (target >= 5x)")
+    print("memory: bytes per agent of our arrays is constant in N (linear memory): "
+          + ", ".join(f"{results[n]['bytes']:.0f}" for n in SIZES))
+    ok = slope <= 1.15 and speedup >= 5
+    print("targets met" if ok else "TARGETS NOT MET")
+    return results
+
+
+if __name__ == "__main__":
+    main()

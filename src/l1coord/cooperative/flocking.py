@@ -1,0 +1,547 @@
+"""Flocking laws on ideal agents (dissertation ch. 6; Olfati-Saber, IEEE TAC 51(3), 2006).
+
+Ideal agents are double integrators ``q_i' = p_i``, ``p_i' = u_i``.  Every kernel
+has the uniform signature of :mod:`l1coord.cooperative`::
+
+    status = kernel(t, q, p, prm, indptr, indices, weights, leader, out)
+
+``q, p, out`` of shape ``(N, dim)``; ``prm`` from the law's ``pack()``; CSR
+``(indptr, indices, weights)``: row ``i`` lists the agents ``i`` listens to (for
+the proximity laws, the agents within ``r``, weight 1, from
+:mod:`l1coord.cooperative.neighbors`); ``leader = [q_r, p_r, a_r]`` (length
+``3 dim``).  ``out`` receives ``u``; the return value is ``-1``, or the index of
+an agent found in collision (coincident with a neighbour, or inside an obstacle)
+— the force there is not defined and must not be trusted.
+
+Laws
+----
+Algorithm 1 (Olfati-Saber eq. (23)), :class:`FlockingAlgorithm1`::
+
+    u_i = sum_j w_ij phi_alpha(||q_j - q_i||_sigma) n_ij + sum_j w_ij a_ij(q) (p_j - p_i)
+    n_ij = (q_j - q_i)/sqrt(1 + eps ||q_j - q_i||^2),  a_ij = rho_h(||q_j - q_i||_sigma / r_alpha)
+
+Algorithm 2 (eq. (24)), :class:`FlockingAlgorithm2`: Algorithm 1 plus the
+navigational feedback ``-c1 (q_i - q_r) - c2 (p_i - p_r)`` to the gamma-agent.
+
+Algorithm 3 (section VII, eq. (59)), :class:`FlockingAlgorithm3`: gains
+``c1_alpha, c2_alpha`` on the alpha terms, beta-agents of spheres and walls::
+
+    u_i += c1_beta sum_k phi_beta(||qh_ik - q_i||_sigma) nh_ik + c2_beta sum_k b_ik (ph_ik - p_i)
+    b_ik = rho_h(||qh_ik - q_i||_sigma / d_beta),  k with ||qh_ik - q_i|| < r'
+
+with, for a ball (centre ``y``, radius ``R``), ``mu = R/||q_i - y||``,
+``a = (q_i - y)/||q_i - y||``, ``qh = mu q_i + (1 - mu) y``,
+``ph = mu (I - a a^T) p_i``; for a wall (point ``y``, unit normal ``a`` into
+free space), ``qh = q_i - ((q_i - y).a) a``, ``ph = (I - a a^T) p_i``; plus the
+gamma term ``-c1 (q_i - q_r) - c2 (p_i - p_r)`` (or ``-c1 sigma_1(q_i - q_r)``,
+``sigma_1(z) = z/sqrt(1 + ||z||^2)``, with ``bounded_navigation``).
+
+Fixed graph (our ``ch6-flocking-fixed`` variant), :class:`FixedGraphFlocking`::
+
+    u_i = sum_j w_ij [phi(||q_j - q_i||_sigma - d_alpha) n_ij + (p_j - p_i)]  (+ gamma term)
+
+without the ``rho_h`` cutoff, so an edge keeps its force beyond ``r``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numba.extending import register_jitable
+
+from .._validate import as_array, as_vector, positive
+from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
+from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
+from ..potentials import (
+    N_FLOCKING_PARAMS, P_A, P_B, P_C, P_C1, P_C2, P_D_ALPHA, P_D_BETA_SIGMA, P_EPS, P_H_ALPHA,
+    P_H_BETA, P_R_ALPHA, P_R_BETA, FlockingParams, bump_s, phi_beta_s, phi_s,
+    sigma_factor_r2, sigma_norm_r2,
+)
+
+__all__ = [
+    "FlockingAlgorithm1",
+    "FlockingAlgorithm2",
+    "FlockingAlgorithm3",
+    "FixedGraphFlocking",
+    "flocking_alpha_accel",
+    "flocking_gamma_accel",
+    "flocking_beta_accel",
+    "flocking_fixed_accel",
+    "ALG3_HEADER",
+]
+
+ALG3_HEADER = N_FLOCKING_PARAMS + 8
+"""Offset of the obstacle data in :meth:`FlockingAlgorithm3.pack`."""
+
+
+# ------------------------------------------------------------------------------------
+# kernels
+# ------------------------------------------------------------------------------------
+@register_jitable
+def _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a):
+    n, dim = q.shape
+    eps = prm[P_EPS]
+    a = prm[P_A]
+    b = prm[P_B]
+    c = prm[P_C]
+    h = prm[P_H_ALPHA]
+    d_alpha = prm[P_D_ALPHA]
+    r_alpha = prm[P_R_ALPHA]
+    status = -1
+    for i in range(n):
+        for k in range(dim):
+            out[i, k] = 0.0
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            w = weights[e]
+            r2 = 0.0
+            for k in range(dim):
+                dq = q[j, k] - q[i, k]
+                r2 += dq * dq
+            if r2 == 0.0 and status < 0:
+                status = i
+            # one square root and one bump per pair: ||z||_sigma, 1/sqrt(1 + eps r2), rho_h
+            root = math.sqrt(1.0 + eps * r2)
+            z = r2 / (root + 1.0)
+            rho = bump_s(z / r_alpha, h)
+            if rho == 0.0:
+                continue
+            g = c1a * w * rho * phi_s(z - d_alpha, a, b, c) / root
+            aij = c2a * w * rho
+            for k in range(dim):
+                out[i, k] += g * (q[j, k] - q[i, k]) + aij * (p[j, k] - p[i, k])
+    return status
+
+
+@register_jitable
+def _gamma_terms(q, p, leader, c1, c2, bounded, out):
+    n, dim = q.shape
+    for i in range(n):
+        scale = 1.0
+        if bounded:
+            r2 = 0.0
+            for k in range(dim):
+                dq = q[i, k] - leader[k]
+                r2 += dq * dq
+            scale = 1.0 / math.sqrt(1.0 + r2)
+        for k in range(dim):
+            out[i, k] += (-c1 * scale * (q[i, k] - leader[k])
+                          - c2 * (p[i, k] - leader[dim + k]))
+
+
+@register_jitable
+def flocking_alpha_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """Olfati-Saber Algorithm 1 (eq. (23)); ``prm`` = :meth:`FlockingParams.pack`. Returns -1 or a colliding agent."""
+    return _alpha_terms(q, p, prm, indptr, indices, weights, out, 1.0, 1.0)
+
+
+@register_jitable
+def flocking_gamma_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """Olfati-Saber Algorithm 2 (eq. (24)): Algorithm 1 + ``-c1 (q_i - q_r) - c2 (p_i - p_r)``."""
+    status = _alpha_terms(q, p, prm, indptr, indices, weights, out, 1.0, 1.0)
+    _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], False, out)
+    return status
+
+
+@register_jitable
+def flocking_beta_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """Olfati-Saber Algorithm 3 (section VII): alpha, beta (spheres and walls) and gamma terms.
+
+    ``prm`` = :meth:`FlockingAlgorithm3.pack`.  Returns -1 or the first agent
+    found coincident with a neighbour or on/inside an obstacle.
+    """
+    n, dim = q.shape
+    o = N_FLOCKING_PARAMS
+    c1a, c2a, c1b, c2b = prm[o], prm[o + 1], prm[o + 2], prm[o + 3]
+    bounded = prm[o + 4] != 0.0
+    n_sph = int(prm[o + 5])
+    n_wall = int(prm[o + 6])
+    status = _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a)
+    eps = prm[P_EPS]
+    hb = prm[P_H_BETA]
+    db = prm[P_D_BETA_SIGMA]
+    rb = prm[P_R_BETA]
+    base_w = ALG3_HEADER + n_sph * (dim + 1)
+    for i in range(n):
+        for kk in range(n_sph + n_wall):
+            if kk < n_sph:
+                off = ALG3_HEADER + kk * (dim + 1)
+                rad = prm[off + dim]
+                dist2 = 0.0
+                for k in range(dim):
+                    dq = q[i, k] - prm[off + k]
+                    dist2 += dq * dq
+                dist = math.sqrt(dist2)
+                if dist <= rad:
+                    if status < 0:
+                        status = i
+                    continue
+                if dist - rad >= rb:
+                    continue
+                mu = rad / dist
+                ap = 0.0
+                for k in range(dim):
+                    ap += (q[i, k] - prm[off + k]) / dist * p[i, k]
+                r2 = 0.0
+                for k in range(dim):
+                    dq = (1.0 - mu) * (prm[off + k] - q[i, k])  # qh - q_i
+                    r2 += dq * dq
+                z = sigma_norm_r2(r2, eps)
+                g = c1b * phi_beta_s(z, db, hb) * sigma_factor_r2(r2, eps)
+                bik = c2b * bump_s(z / db, hb)
+                for k in range(dim):
+                    ak = (q[i, k] - prm[off + k]) / dist
+                    ph = mu * (p[i, k] - ap * ak)
+                    out[i, k] += g * (1.0 - mu) * (prm[off + k] - q[i, k]) + bik * (ph - p[i, k])
+            else:
+                off = base_w + (kk - n_sph) * (2 * dim)
+                s = 0.0
+                ap = 0.0
+                for k in range(dim):
+                    s += (q[i, k] - prm[off + k]) * prm[off + dim + k]
+                    ap += prm[off + dim + k] * p[i, k]
+                if s <= 0.0:
+                    if status < 0:
+                        status = i
+                    continue
+                if s >= rb:
+                    continue
+                r2 = s * s
+                z = sigma_norm_r2(r2, eps)
+                g = c1b * phi_beta_s(z, db, hb) * sigma_factor_r2(r2, eps)
+                bik = c2b * bump_s(z / db, hb)
+                for k in range(dim):
+                    ak = prm[off + dim + k]
+                    out[i, k] += g * (-s * ak) + bik * (-ap * ak)
+    _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], bounded, out)
+    return status
+
+
+@register_jitable
+def flocking_fixed_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """Fixed-graph flocking: ``sum_j w_ij [phi(||q_j - q_i||_sigma - d_alpha) n_ij + (p_j - p_i)]``.
+
+    ``prm`` = :meth:`FixedGraphFlocking.pack`; its last entry switches the
+    gamma term on (nonzero) or off.
+    """
+    n, dim = q.shape
+    eps = prm[P_EPS]
+    a = prm[P_A]
+    b = prm[P_B]
+    c = prm[P_C]
+    d_alpha = prm[P_D_ALPHA]
+    status = -1
+    for i in range(n):
+        for k in range(dim):
+            out[i, k] = 0.0
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            w = weights[e]
+            r2 = 0.0
+            for k in range(dim):
+                dq = q[j, k] - q[i, k]
+                r2 += dq * dq
+            if r2 == 0.0 and status < 0:
+                status = i
+            z = sigma_norm_r2(r2, eps)
+            g = w * phi_s(z - d_alpha, a, b, c) * sigma_factor_r2(r2, eps)
+            for k in range(dim):
+                out[i, k] += g * (q[j, k] - q[i, k]) + w * (p[j, k] - p[i, k])
+    if prm[N_FLOCKING_PARAMS] != 0.0:
+        _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], False, out)
+    return status
+
+
+# ------------------------------------------------------------------------------------
+# laws
+# ------------------------------------------------------------------------------------
+def check_states(q0, p0) -> tuple[np.ndarray, np.ndarray]:
+    """Validate initial positions and velocities: finite, shape ``(N, dim)``, ``dim`` 2 or 3, same shape.
+
+    Shared by every law of :mod:`l1coord.cooperative`.
+    """
+    q0 = as_array("q0", q0, ndim=2)
+    if q0.shape[0] < 1 or q0.shape[1] not in (2, 3):
+        raise ShapeError(describe("q0", "positions of shape (N, dim), N >= 1, dim 2 or 3",
+                                  f"shape {q0.shape}"))
+    p0 = as_array("p0", p0, shape=q0.shape)
+    return q0, p0
+
+
+def _check_params(params) -> FlockingParams:
+    if not isinstance(params, FlockingParams):
+        raise ParameterTypeError(describe("params", "a FlockingParams", type(params).__name__))
+    return params
+
+
+def _proximity_ok(topology, radius: float) -> None:
+    if not isinstance(topology, ProximityTopology):
+        raise ParameterTypeError(describe(
+            "topology", f"a ProximityTopology (radius r = {radius!r})",
+            type(topology).__name__, hint="Algorithms 1-3 use the proximity graph of radius r"))
+    if not math.isclose(topology.radius, radius, rel_tol=1e-12):
+        raise ValidationError(describe("topology.radius", f"the flocking range r = {radius!r}",
+                                       topology.radius))
+
+
+@dataclass(frozen=True)
+class FlockingAlgorithm1:
+    """Olfati-Saber Algorithm 1 (eq. (23); dissertation ch. 6), on the proximity graph of radius ``r``.
+
+    Parameters
+    ----------
+    params : FlockingParams
+    """
+
+    params: FlockingParams = FlockingParams()
+
+    kernel: ClassVar = staticmethod(flocking_alpha_accel)
+    law_id: ClassVar[int] = 0
+    uses_leader: ClassVar[bool] = False
+
+    def __post_init__(self):
+        _check_params(self.params)
+
+    @property
+    def proximity_radius(self) -> float:
+        """Euclidean neighbour range ``r`` of the proximity graph."""
+        return self.params.r
+
+    def pack(self) -> np.ndarray:
+        """:meth:`FlockingParams.pack`."""
+        return self.params.pack()
+
+    def validate(self, q0, p0, topology) -> None:
+        """Check initial states ``(N, dim)`` and that ``topology`` is the proximity graph of radius ``r``."""
+        check_states(q0, p0)
+        _proximity_ok(topology, self.params.r)
+
+
+@dataclass(frozen=True)
+class FlockingAlgorithm2:
+    """Olfati-Saber Algorithm 2 (eq. (24)): Algorithm 1 plus ``-c1 (q_i - q_r) - c2 (p_i - p_r)``.
+
+    The gamma-agent ``(q_r, p_r, a_r)`` travels in the ``leader`` array;
+    ``c1, c2`` come from :class:`FlockingParams`.
+    """
+
+    params: FlockingParams = FlockingParams()
+
+    kernel: ClassVar = staticmethod(flocking_gamma_accel)
+    law_id: ClassVar[int] = 1
+    uses_leader: ClassVar[bool] = True
+
+    def __post_init__(self):
+        _check_params(self.params)
+
+    @property
+    def proximity_radius(self) -> float:
+        """Euclidean neighbour range ``r`` of the proximity graph."""
+        return self.params.r
+
+    def pack(self) -> np.ndarray:
+        """:meth:`FlockingParams.pack`."""
+        return self.params.pack()
+
+    def validate(self, q0, p0, topology) -> None:
+        """As :meth:`FlockingAlgorithm1.validate`."""
+        check_states(q0, p0)
+        _proximity_ok(topology, self.params.r)
+
+
+def _points(name: str, value, dim_hint: int | None) -> np.ndarray:
+    if value is None:
+        return np.zeros((0, dim_hint or 0))
+    arr = as_array(name, np.atleast_2d(value), ndim=2)
+    if arr.shape[0] and arr.shape[1] not in (2, 3):
+        raise ShapeError(describe(name, "points of shape (K, 2) or (K, 3)", f"shape {arr.shape}"))
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class FlockingAlgorithm3:
+    """Olfati-Saber Algorithm 3 (section VII): flocking with obstacle avoidance.
+
+    Parameters
+    ----------
+    params : FlockingParams
+        ``h_beta``, ``d_beta`` (``d'``), ``r_beta`` (``r'``), ``c1, c2`` (gamma).
+    sphere_centres : (K, dim) array_like, optional
+    sphere_radii : (K,) array_like, optional
+        Balls (discs in 2-D, spheres in 3-D), radii ``> 0``.
+    wall_points : (W, dim) array_like, optional
+    wall_normals : (W, dim) array_like, optional
+        Half-space walls ``{x : (x - y).a <= 0}``; normals point into free space
+        and are normalised here.
+    c1_alpha, c2_alpha, c1_beta, c2_beta : float
+        Gains of the alpha and beta terms, ``> 0``.  Defaults (our choice):
+        ``c1_alpha = c2_alpha = 1`` (Algorithm 3 without obstacles is
+        Algorithm 2), ``c1_beta = 10``, ``c2_beta = 2 sqrt(10)``.
+    bounded_navigation : bool
+        Use ``-c1 sigma_1(q_i - q_r)`` in the gamma term.
+    """
+
+    params: FlockingParams = FlockingParams()
+    sphere_centres: np.ndarray | None = None
+    sphere_radii: np.ndarray | None = None
+    wall_points: np.ndarray | None = None
+    wall_normals: np.ndarray | None = None
+    c1_alpha: float = 1.0
+    c2_alpha: float = 1.0
+    c1_beta: float = 10.0
+    c2_beta: float = 2.0 * math.sqrt(10.0)
+    bounded_navigation: bool = False
+
+    kernel: ClassVar = staticmethod(flocking_beta_accel)
+    law_id: ClassVar[int] = 2
+    uses_leader: ClassVar[bool] = True
+
+    def __post_init__(self):
+        _check_params(self.params)
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        centres = _points("sphere_centres", self.sphere_centres, None)
+        radii = (np.zeros(0) if self.sphere_radii is None
+                 else as_vector("sphere_radii", self.sphere_radii))
+        if radii.shape[0] != centres.shape[0]:
+            raise ShapeError(describe("sphere_radii", f"{centres.shape[0]} radii (one per centre)",
+                                      radii.shape[0]))
+        if np.any(radii <= 0):
+            raise ValidationError(describe("sphere_radii", "positive radii", radii.tolist()))
+        points = _points("wall_points", self.wall_points, None)
+        normals = _points("wall_normals", self.wall_normals, None)
+        if normals.shape != points.shape:
+            raise ShapeError(describe("wall_normals", f"shape {points.shape} (as wall_points)",
+                                      f"shape {normals.shape}"))
+        norms = np.linalg.norm(normals, axis=1) if normals.size else np.zeros(0)
+        if np.any(norms <= 0):
+            raise ValidationError(describe("wall_normals", "nonzero normals", normals.tolist()))
+        if centres.shape[0] and points.shape[0] and centres.shape[1] != points.shape[1]:
+            raise ShapeError(describe("wall_points", f"dimension {centres.shape[1]} (as the spheres)",
+                                      points.shape[1]))
+        set_("sphere_centres", centres)
+        set_("sphere_radii", radii)
+        set_("wall_points", points)
+        set_("wall_normals", normals / norms[:, None] if normals.size else normals)
+        for name in ("c1_alpha", "c2_alpha", "c1_beta", "c2_beta"):
+            set_(name, positive(name, getattr(self, name)))
+        if not isinstance(self.bounded_navigation, bool):
+            raise ParameterTypeError(describe("bounded_navigation", "a bool",
+                                              self.bounded_navigation))
+
+    @property
+    def proximity_radius(self) -> float:
+        """Euclidean neighbour range ``r`` of the proximity graph."""
+        return self.params.r
+
+    @property
+    def obstacle_dim(self) -> int | None:
+        """Dimension of the obstacles, or None without obstacles."""
+        for arr in (self.sphere_centres, self.wall_points):
+            if arr.shape[0]:
+                return int(arr.shape[1])
+        return None
+
+    def pack(self) -> np.ndarray:
+        """``FlockingParams.pack()`` then ``c1_alpha, c2_alpha, c1_beta, c2_beta, bounded,
+        n_spheres, n_walls, dim``, then per sphere ``centre (dim), radius``, then per
+        wall ``point (dim), normal (dim)``."""
+        dim = self.obstacle_dim or 0
+        head = [self.c1_alpha, self.c2_alpha, self.c1_beta, self.c2_beta,
+                float(self.bounded_navigation), self.sphere_radii.shape[0],
+                self.wall_points.shape[0], dim]
+        sph = np.hstack([self.sphere_centres, self.sphere_radii[:, None]]).ravel() \
+            if self.sphere_radii.size else np.zeros(0)
+        wal = np.hstack([self.wall_points, self.wall_normals]).ravel() \
+            if self.wall_points.size else np.zeros(0)
+        return np.concatenate([self.params.pack(), np.array(head, float), sph, wal])
+
+    def validate(self, q0, p0, topology) -> None:
+        """Check states, the proximity graph, the obstacles' dimension and that no agent starts on or inside an obstacle."""
+        q0, _ = check_states(q0, p0)
+        _proximity_ok(topology, self.params.r)
+        dim = self.obstacle_dim
+        if dim is not None and dim != q0.shape[1]:
+            raise ShapeError(describe("q0", f"positions in {dim}-D (as the obstacles)",
+                                      f"shape {q0.shape}"))
+        for k in range(self.sphere_radii.shape[0]):
+            dist = np.linalg.norm(q0 - self.sphere_centres[k], axis=1)
+            bad = np.flatnonzero(dist <= self.sphere_radii[k])
+            if bad.size:
+                raise ValidationError(describe(
+                    "q0", f"every agent outside obstacle {k} (ball of radius "
+                    f"{self.sphere_radii[k]!r} at {self.sphere_centres[k].tolist()})",
+                    f"agent {int(bad[0])} at {q0[bad[0]].tolist()}"))
+        for k in range(self.wall_points.shape[0]):
+            s = (q0 - self.wall_points[k]) @ self.wall_normals[k]
+            bad = np.flatnonzero(s <= 0)
+            if bad.size:
+                raise ValidationError(describe(
+                    "q0", f"every agent on the free side of wall {k}",
+                    f"agent {int(bad[0])} at {q0[bad[0]].tolist()}"))
+
+
+@dataclass(frozen=True)
+class FixedGraphFlocking:
+    """Flocking on a fixed, connected graph without the ``rho_h`` cutoff (our ``ch6-flocking-fixed`` choice).
+
+    ``u_i = sum_j w_ij [phi(||q_j - q_i||_sigma - d_alpha) n_ij + (p_j - p_i)]``,
+    the negative gradient of ``sum_edges w_ij psi(||q_j - q_i||_sigma)`` with
+    ``psi`` the no-cutoff pair potential (:func:`l1coord.potentials.psi_fixed`)
+    plus velocity agreement; with ``navigation=True`` the gamma term of
+    Algorithm 2 is added.
+
+    Parameters
+    ----------
+    params : FlockingParams
+    navigation : bool
+    """
+
+    params: FlockingParams = FlockingParams()
+    navigation: bool = False
+
+    kernel: ClassVar = staticmethod(flocking_fixed_accel)
+    law_id: ClassVar[int] = 3
+
+    def __post_init__(self):
+        _check_params(self.params)
+        if not isinstance(self.navigation, bool):
+            raise ParameterTypeError(describe("navigation", "a bool", self.navigation))
+
+    @property
+    def uses_leader(self) -> bool:
+        """True with navigational feedback."""
+        return self.navigation
+
+    proximity_radius: ClassVar[None] = None
+
+    def pack(self) -> np.ndarray:
+        """``FlockingParams.pack()`` followed by the navigation flag (1.0 or 0.0)."""
+        return np.concatenate([self.params.pack(), [1.0 if self.navigation else 0.0]])
+
+    def validate(self, q0, p0, topology) -> None:
+        """Check states and that the fixed (or every scheduled) graph is connected and undirected."""
+        q0, _ = check_states(q0, p0)
+        graphs = fixed_graphs(topology, q0.shape[0])
+        for g in graphs:
+            if g.is_directed or not g.is_connected():
+                raise ValidationError(describe(
+                    "topology", "a connected undirected graph (the fixed-graph flocking "
+                    "potential needs symmetric edges)", "a directed or disconnected graph"))
+
+
+def fixed_graphs(topology, n: int) -> tuple:
+    """The fixed graph(s) of a FixedTopology or SwitchingTopology on ``n`` agents (validated)."""
+    if isinstance(topology, FixedTopology):
+        graphs = (topology,)
+    elif isinstance(topology, SwitchingTopology):
+        graphs = topology.graphs
+    else:
+        raise ParameterTypeError(describe("topology", "a FixedTopology or SwitchingTopology",
+                                          type(topology).__name__))
+    if graphs[0].n != n:
+        raise ShapeError(describe("topology", f"a graph on {n} agents (as q0)",
+                                  f"{graphs[0].n} agents"))
+    return graphs

@@ -1,0 +1,340 @@
+"""Neighbour search for the proximity (disk) graph, in compiled code.
+
+Agent ``i`` listens to every agent ``j != i`` with ``||q_j - q_i|| < radius``
+(strict, Euclidean; Olfati-Saber 2006, eq. (3)).  The result is written as CSR
+arrays ``(indptr, indices, weights)``: row ``i`` lists, **in ascending order**,
+the neighbours of ``i``, with weight 1.  Sorting the rows makes both search paths
+below return identical arrays, so the forces computed from them agree to the
+last bit.
+
+Two paths, one signature family (kernels in the sense of ``docs/kernels.md``):
+
+* :func:`proximity_cell_list` — O(N) for bounded density: a hashed cell list
+  (cells of side ``radius``, spatial hash into a table of ``2^k >= 2N``
+  buckets, counting sort by bucket, then the ``3^dim`` neighbouring cells of each
+  agent).  Candidates are accepted only when their cell equals the visited cell,
+  so hash collisions cost time, never correctness or duplicates.  Scratch space
+  is the int64 array ``work`` of length :func:`cell_list_work_size`.
+* :func:`proximity_dense` — O(N^2) double loop, faster for small groups.
+
+:func:`proximity_auto` picks the path with :data:`CELL_LIST_CROSSOVER`.
+
+All three return the number of neighbour pairs ``nnz``.  When ``nnz`` exceeds
+``len(indices)`` they stop writing entries (``indptr`` is still complete) and the
+caller must grow ``indices`` and ``weights`` to at least ``nnz`` and call again.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba.extending import register_jitable
+
+from .._validate import as_array, positive
+from ..errors import ValidationError, describe
+
+__all__ = [
+    "CELL_LIST_CROSSOVER",
+    "cell_list_table_size",
+    "cell_list_work_size",
+    "proximity_cell_list",
+    "proximity_dense",
+    "proximity_auto",
+    "proximity_neighbors",
+    "measure_crossover",
+]
+
+CELL_LIST_CROSSOVER = 64
+"""Group size from which :func:`proximity_auto` uses the cell list instead of the dense loop.
+
+Measured once on the development machine (2 shared cores, numba 0.68) with
+:func:`measure_crossover`: 2-D jittered square lattice of spacing 5.5 at radius
+8.4 (7-9 neighbours per agent, the flocking density), best of 200 calls.
+Per-call times, dense / cell list in microseconds (second of two runs; the first
+agreed within noise): N=16: 0.8/1.6, N=32: 2.3/3.1, N=48: 4.5/5.1, N=64: 7.6/7.2,
+N=96: 15.7/9.7, N=128: 26.9/13.7, N=256: 106/32.  The curves cross at about 64
+agents (63 and fewer use the dense loop).
+"""
+
+
+@register_jitable
+def cell_list_table_size(n):
+    """Hash-table size: the smallest power of two ``>= max(2 n, 16)``."""
+    m = 16
+    while m < 2 * n:
+        m *= 2
+    return m
+
+
+@register_jitable
+def cell_list_work_size(n, dim):
+    """Length of the int64 scratch array ``work`` of :func:`proximity_cell_list`."""
+    m = cell_list_table_size(n)
+    return n * (2 + dim) + 2 * m + 1
+
+
+@register_jitable
+def _cell_hash(c0, c1, c2, mask):
+    return ((c0 * 73856093) ^ (c1 * 19349663) ^ (c2 * 83492791)) & mask
+
+
+@register_jitable
+def _sort_row(indices, lo, hi):
+    # insertion sort of indices[lo:hi] (rows are short)
+    for a in range(lo + 1, hi):
+        v = indices[a]
+        b = a - 1
+        while b >= lo and indices[b] > v:
+            indices[b + 1] = indices[b]
+            b -= 1
+        indices[b + 1] = v
+
+
+@register_jitable
+def proximity_dense(q, radius, indptr, indices, weights):
+    """Disk-graph CSR by the O(N^2) double loop.
+
+    Parameters
+    ----------
+    q : (n, dim) float64
+        Positions.
+    radius : float
+        Interaction range (strict ``<``).
+    indptr : (n + 1,) int64, out
+    indices : (capacity,) int64, out
+    weights : (capacity,) float64, out
+        Filled with 1.
+
+    Returns
+    -------
+    int
+        ``nnz``; entries beyond ``capacity`` are not written.
+    """
+    n, dim = q.shape
+    cap = indices.shape[0]
+    r2max = radius * radius
+    nnz = 0
+    for i in range(n):
+        indptr[i] = nnz
+        for j in range(n):
+            if j == i:
+                continue
+            r2 = 0.0
+            for k in range(dim):
+                dq = q[j, k] - q[i, k]
+                r2 += dq * dq
+            if r2 < r2max:
+                if nnz < cap:
+                    indices[nnz] = j
+                    weights[nnz] = 1.0
+                nnz += 1
+    indptr[n] = nnz
+    return nnz
+
+
+@register_jitable
+def proximity_cell_list(q, radius, work, indptr, indices, weights):
+    """Disk-graph CSR by a hashed cell list, O(N) for bounded density.
+
+    Parameters
+    ----------
+    q : (n, dim) float64
+        Positions, ``dim`` 1 to 3.
+    radius : float
+        Interaction range (strict ``<``) and cell side.
+    work : (>= cell_list_work_size(n, dim),) int64
+        Scratch space.
+    indptr, indices, weights
+        As in :func:`proximity_dense`.
+
+    Returns
+    -------
+    int
+        ``nnz``; entries beyond ``capacity`` are not written.
+    """
+    n, dim = q.shape
+    cap = indices.shape[0]
+    m = cell_list_table_size(n)
+    mask = m - 1
+    # work layout: keys[n] | order[n] | cells[n*dim] | start[m+1] | cursor[m]
+    o_order = n
+    o_cells = 2 * n
+    o_start = o_cells + n * dim
+    o_cursor = o_start + m + 1
+    inv = 1.0 / radius
+    lo0 = 0.0
+    lo1 = 0.0
+    lo2 = 0.0
+    if n > 0:
+        lo0 = q[0, 0]
+        lo1 = q[0, 1] if dim > 1 else 0.0
+        lo2 = q[0, 2] if dim > 2 else 0.0
+    for i in range(n):
+        lo0 = min(lo0, q[i, 0])
+        if dim > 1:
+            lo1 = min(lo1, q[i, 1])
+        if dim > 2:
+            lo2 = min(lo2, q[i, 2])
+    for s in range(m + 1):
+        work[o_start + s] = 0
+    for i in range(n):
+        c0 = int(math.floor((q[i, 0] - lo0) * inv))
+        c1 = int(math.floor((q[i, 1] - lo1) * inv)) if dim > 1 else 0
+        c2 = int(math.floor((q[i, 2] - lo2) * inv)) if dim > 2 else 0
+        work[o_cells + i * dim] = c0
+        if dim > 1:
+            work[o_cells + i * dim + 1] = c1
+        if dim > 2:
+            work[o_cells + i * dim + 2] = c2
+        key = _cell_hash(c0, c1, c2, mask)
+        work[i] = key
+        work[o_start + key + 1] += 1
+    for s in range(m):
+        work[o_start + s + 1] += work[o_start + s]
+        work[o_cursor + s] = work[o_start + s]
+    for i in range(n):  # stable counting sort by bucket
+        key = work[i]
+        work[o_order + work[o_cursor + key]] = i
+        work[o_cursor + key] += 1
+
+    r2max = radius * radius
+    n1 = 3 if dim > 1 else 1
+    n2 = 3 if dim > 2 else 1
+    nnz = 0
+    for i in range(n):
+        indptr[i] = nnz
+        row0 = nnz
+        b0 = work[o_cells + i * dim]
+        b1 = work[o_cells + i * dim + 1] if dim > 1 else 0
+        b2 = work[o_cells + i * dim + 2] if dim > 2 else 0
+        for d0 in range(3):
+            c0 = b0 + d0 - 1
+            if c0 < 0:
+                continue
+            for d1 in range(n1):
+                c1 = b1 + d1 - 1 if dim > 1 else 0
+                if c1 < 0:
+                    continue
+                for d2 in range(n2):
+                    c2 = b2 + d2 - 1 if dim > 2 else 0
+                    if c2 < 0:
+                        continue
+                    key = _cell_hash(c0, c1, c2, mask)
+                    for s in range(work[o_start + key], work[o_start + key + 1]):
+                        j = work[o_order + s]
+                        if j == i:
+                            continue
+                        r2 = 0.0
+                        for k in range(dim):
+                            dq = q[j, k] - q[i, k]
+                            r2 += dq * dq
+                        if r2 >= r2max:
+                            continue
+                        # accept j only from its own cell (hash collisions visit it twice)
+                        if work[o_cells + j * dim] != c0:
+                            continue
+                        if dim > 1 and work[o_cells + j * dim + 1] != c1:
+                            continue
+                        if dim > 2 and work[o_cells + j * dim + 2] != c2:
+                            continue
+                        if nnz < cap:
+                            indices[nnz] = j
+                            weights[nnz] = 1.0
+                        nnz += 1
+        if nnz <= cap:
+            _sort_row(indices, row0, nnz)
+    indptr[n] = nnz
+    return nnz
+
+
+@register_jitable
+def proximity_auto(q, radius, work, indptr, indices, weights):
+    """:func:`proximity_dense` below :data:`CELL_LIST_CROSSOVER` agents, else :func:`proximity_cell_list`."""
+    if q.shape[0] < CELL_LIST_CROSSOVER:
+        return proximity_dense(q, radius, indptr, indices, weights)
+    return proximity_cell_list(q, radius, work, indptr, indices, weights)
+
+
+_COMPILED: dict = {}
+
+
+def _compiled(name: str):
+    """The ``numba.njit`` version of a kernel of this module (compiled on first use)."""
+    if name not in _COMPILED:
+        import numba
+        _COMPILED[name] = numba.njit(globals()[name])
+    return _COMPILED[name]
+
+
+def proximity_neighbors(q, radius: float, method: str = "auto",
+                        compiled: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Disk-graph CSR ``(indptr, indices, weights)`` of positions ``q`` (convenience wrapper).
+
+    Parameters
+    ----------
+    q : (n, dim) array_like
+        Positions, ``dim`` in 1..3.
+    radius : float
+        ``> 0``.
+    method : {"auto", "cell", "dense"}
+    compiled : bool
+        Run the ``numba.njit`` kernels (default) or the plain-Python ones.
+    """
+    q = np.ascontiguousarray(as_array("q", q, ndim=2))
+    if not 1 <= q.shape[1] <= 3:
+        raise ValidationError(describe("q", "positions of shape (n, dim), dim in 1..3",
+                                       f"shape {q.shape}"))
+    radius = positive("radius", radius)
+    names = {"auto": "proximity_auto", "cell": "proximity_cell_list", "dense": "proximity_dense"}
+    if method not in names:
+        raise ValidationError(describe("method", "one of 'auto', 'cell', 'dense'", method))
+    n, dim = q.shape
+    fn = _compiled(names[method]) if compiled else globals()[names[method]]
+    work = np.zeros(cell_list_work_size(n, dim), dtype=np.int64)
+    cap = max(16, 16 * n)
+    while True:
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        indices = np.zeros(cap, dtype=np.int64)
+        weights = np.zeros(cap, dtype=np.float64)
+        if method == "dense":
+            nnz = fn(q, radius, indptr, indices, weights)
+        else:
+            nnz = fn(q, radius, work, indptr, indices, weights)
+        if nnz <= cap:
+            return indptr, indices[:nnz].copy(), weights[:nnz].copy()
+        cap = int(nnz)
+
+
+def measure_crossover(sizes=(16, 32, 48, 64, 96, 128, 192, 256), repeats: int = 200,
+                      spacing: float = 5.5, radius: float = 8.4, seed: int = 0) -> dict:
+    """Time both compiled paths; the measurement behind :data:`CELL_LIST_CROSSOVER`.
+
+    Agents sit on a 2-D square lattice of the given spacing with uniform jitter
+    of +-0.1 spacing.  Returns ``{n: (dense_seconds, cell_seconds)}``, each the
+    best of ``repeats`` calls.
+    """
+    rng = np.random.default_rng(seed)
+    dense, cell = _compiled("proximity_dense"), _compiled("proximity_cell_list")
+    out = {}
+    for n in sizes:
+        side = int(math.ceil(math.sqrt(n)))
+        g = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)[:n]
+        q = np.ascontiguousarray(spacing * (g + rng.uniform(-0.1, 0.1, g.shape)))
+        indptr = np.zeros(n + 1, np.int64)
+        indices = np.zeros(16 * n, np.int64)
+        weights = np.zeros(16 * n)
+        work = np.zeros(cell_list_work_size(n, 2), np.int64)
+        best_d = best_c = math.inf
+        dense(q, radius, indptr, indices, weights)
+        cell(q, radius, work, indptr, indices, weights)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            dense(q, radius, indptr, indices, weights)
+            t1 = time.perf_counter()
+            cell(q, radius, work, indptr, indices, weights)
+            t2 = time.perf_counter()
+            best_d, best_c = min(best_d, t1 - t0), min(best_c, t2 - t1)
+        out[n] = (best_d, best_c)
+    return out
