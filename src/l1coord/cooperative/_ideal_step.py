@@ -37,7 +37,7 @@ from .flocking import (
 from .formation import formation_accel
 from .neighbors import cell_list_work_size, proximity_auto
 
-__all__ = ["accel_dispatch", "integrate", "IdealRun", "simulate_ideal", "EULER", "RK4",
+__all__ = ["accel_dispatch", "ideal_accel", "ideal_advance", "integrate", "IdealRun", "simulate_ideal", "EULER", "RK4",
            "STATUS_OK", "STATUS_COLLISION", "STATUS_NONFINITE"]
 
 EULER, RK4 = 0, 1
@@ -86,6 +86,70 @@ def _evaluate(law_id, t, q, p, prm, radius, work, indptr, indices, weights, lead
     _leader_at(leader0, t0, t, lead)
     status = accel_dispatch(law_id, t, q, p, prm, indptr, indices, weights, lead, out)
     return status, indices, weights
+
+
+@register_jitable
+def ideal_advance(law_id, prm, radius, work, indptr, indices, weights, q, p, leader0, t0, t, h,
+                  method, lead, a1, a2, a3, a4, qs, ps, vs):
+    """Advance ``(q, p)`` in place over one step ``h`` from ``t``.
+
+    ``a1`` must hold the accelerations at ``(t, q, p)`` (from :func:`ideal_accel`);
+    ``a2..a4, qs, ps, vs`` are scratch arrays of the shape of ``q``.  Returns
+    ``(status, indices, weights)``: ``status`` is -1, or the first agent found in
+    collision at a stage; the CSR buffers are returned because they may grow.
+    """
+    n, dim = q.shape
+    if method == EULER:
+        for i in range(n):
+            for k in range(dim):
+                p[i, k] += h * a1[i, k]
+                q[i, k] += h * p[i, k]
+    else:
+        for i in range(n):
+            for k in range(dim):
+                qs[i, k] = q[i, k] + 0.5 * h * p[i, k]
+                ps[i, k] = p[i, k] + 0.5 * h * a1[i, k]
+        st, indices, weights = _evaluate(law_id, t + 0.5 * h, qs, ps, prm, radius, work,
+                                         indptr, indices, weights, leader0, t0, lead, a2)
+        if st >= 0:
+            return st, indices, weights
+        for i in range(n):
+            for k in range(dim):
+                vs[i, k] = ps[i, k]  # v2
+                qs[i, k] = q[i, k] + 0.5 * h * ps[i, k]
+                ps[i, k] = p[i, k] + 0.5 * h * a2[i, k]
+        st, indices, weights = _evaluate(law_id, t + 0.5 * h, qs, ps, prm, radius, work,
+                                         indptr, indices, weights, leader0, t0, lead, a3)
+        if st >= 0:
+            return st, indices, weights
+        for i in range(n):
+            for k in range(dim):
+                # accumulate the velocity increment: v1 + 2 v2 + 2 v3 (v3 = ps)
+                vs[i, k] = p[i, k] + 2.0 * vs[i, k] + 2.0 * ps[i, k]
+                qs[i, k] = q[i, k] + h * ps[i, k]
+                ps[i, k] = p[i, k] + h * a3[i, k]
+        st, indices, weights = _evaluate(law_id, t + h, qs, ps, prm, radius, work,
+                                         indptr, indices, weights, leader0, t0, lead, a4)
+        if st >= 0:
+            return st, indices, weights
+        for i in range(n):
+            for k in range(dim):
+                q[i, k] += h / 6.0 * (vs[i, k] + ps[i, k])
+                p[i, k] += h / 6.0 * (a1[i, k] + 2.0 * a2[i, k] + 2.0 * a3[i, k] + a4[i, k])
+    return -1, indices, weights
+
+
+@register_jitable
+def ideal_accel(law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0,
+                lead, out):
+    """Accelerations ``u^c(t, q, p)`` of the ideal network into ``out``.
+
+    For a proximity law the neighbour graph is recomputed from ``q``; the leader
+    is evaluated exactly at ``t``.  Returns ``(status, indices, weights)`` as
+    :func:`ideal_advance`.
+    """
+    return _evaluate(law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0,
+                     lead, out)
 
 
 @register_jitable
@@ -140,46 +204,12 @@ def integrate(law_id, prm, radius, indptr, indices, weights, q, p, leader0, t0, 
         if st >= 0:
             status, agent = STATUS_COLLISION, st
             break
-        if method == EULER:
-            for i in range(n):
-                for k in range(dim):
-                    p[i, k] += h * a1[i, k]
-                    q[i, k] += h * p[i, k]
-        else:
-            for i in range(n):
-                for k in range(dim):
-                    qs[i, k] = q[i, k] + 0.5 * h * p[i, k]
-                    ps[i, k] = p[i, k] + 0.5 * h * a1[i, k]
-            st, indices, weights = _evaluate(law_id, t + 0.5 * h, qs, ps, prm, radius, work,
-                                             indptr, indices, weights, leader0, t0, lead, a2)
-            if st >= 0:
-                status, agent = STATUS_COLLISION, st
-                break
-            for i in range(n):
-                for k in range(dim):
-                    vs[i, k] = ps[i, k]  # v2
-                    qs[i, k] = q[i, k] + 0.5 * h * ps[i, k]
-                    ps[i, k] = p[i, k] + 0.5 * h * a2[i, k]
-            st, indices, weights = _evaluate(law_id, t + 0.5 * h, qs, ps, prm, radius, work,
-                                             indptr, indices, weights, leader0, t0, lead, a3)
-            if st >= 0:
-                status, agent = STATUS_COLLISION, st
-                break
-            for i in range(n):
-                for k in range(dim):
-                    # accumulate the velocity increment: v1 + 2 v2 + 2 v3 (v3 = ps)
-                    vs[i, k] = p[i, k] + 2.0 * vs[i, k] + 2.0 * ps[i, k]
-                    qs[i, k] = q[i, k] + h * ps[i, k]
-                    ps[i, k] = p[i, k] + h * a3[i, k]
-            st, indices, weights = _evaluate(law_id, t + h, qs, ps, prm, radius, work,
-                                             indptr, indices, weights, leader0, t0, lead, a4)
-            if st >= 0:
-                status, agent = STATUS_COLLISION, st
-                break
-            for i in range(n):
-                for k in range(dim):
-                    q[i, k] += h / 6.0 * (vs[i, k] + ps[i, k])
-                    p[i, k] += h / 6.0 * (a1[i, k] + 2.0 * a2[i, k] + 2.0 * a3[i, k] + a4[i, k])
+        st, indices, weights = ideal_advance(law_id, prm, radius, work, indptr, indices,
+                                             weights, q, p, leader0, t0, t, h, method, lead,
+                                             a1, a2, a3, a4, qs, ps, vs)
+        if st >= 0:
+            status, agent = STATUS_COLLISION, st
+            break
         done = step + 1
         bad = -1
         for i in range(n):
