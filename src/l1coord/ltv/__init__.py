@@ -7,12 +7,15 @@ and disturbance cancellation (:class:`LTVDesign`), practical tracking for slowly
 systems (:class:`TrackingDesign`, our choice), the adaptive disturbance estimator
 (:class:`DisturbanceEstimator`), tables and kernels for compiled simulation and a SciPy
 reference simulation (:mod:`l1coord.ltv.simulate`), and the documented examples
-(:mod:`l1coord.ltv.examples`).
+(:mod:`l1coord.ltv.examples`), and the plant and controller for the compiled engine
+(:mod:`l1coord.ltv.engine`).
 """
 
-from . import examples
+from . import engine, examples
 from .canonical import (CanonicalData, DesiredPolynomial, LTVDesign, block_companion,
                         controllability_indices, frozen_time_gain)
+from .engine import (LTVController, LTVEnginePlant, build_controller,
+                     closed_loop_coefficients)
 from .estimator import DisturbanceEstimator, estimator_advance, estimator_sample
 from .plant import LTVPlant, NumericalDifferentiation, SymbolicDerivatives
 from .simulate import (GainTable, ReferenceResult, frozen_time_table, simulate_reference,
@@ -42,5 +45,10 @@ __all__ = [
     "table_control",
     "ReferenceResult",
     "simulate_reference",
+    "LTVEnginePlant",
+    "LTVController",
+    "build_controller",
+    "closed_loop_coefficients",
+    "engine",
     "examples",
 ]

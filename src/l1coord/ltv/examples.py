@@ -84,18 +84,25 @@ class LTVExample:
 
 
 def _rate(omega, amplitude):
-    w = sympy.nsimplify(finite_float("omega", omega))
-    a1 = sympy.nsimplify(finite_float("amplitude", amplitude))
+    # rational=True: always a Rational (never a surd guessed from a float), so the structure
+    # of the expressions, and the compiled plant kernel, do not depend on the values
+    w = sympy.nsimplify(finite_float("omega", omega), rational=True)
+    a1 = sympy.nsimplify(finite_float("amplitude", amplitude), rational=True)
     return w, a1
 
 
+def _scale(value):
+    return sympy.nsimplify(finite_float("disturbance_scale", value), rational=True)
+
+
 def two_state(omega: float = 1.0, amplitude: float = 0.5, *,
-              disturbance: bool = True) -> LTVExample:
+              disturbance: bool = True, disturbance_scale: float = 1.0) -> LTVExample:
     r"""Two states, one input (our choice).
 
     ``A(t) = [[-0.5 + 0.3 sin wt, 1 + 0.4 cos wt], [a(t), 0.2 cos wt]]``, ``a(t) = 1 + a1 sin wt``,
     ``b(t) = [0, 1 + 0.2 sin wt]``, ``d(t) = [0.1 sin 2t, 0.5 + 0.3 cos 1.5t]``; frozen-time
     unstable (``det A < 0`` at ``w = 0``); ``det Q = -(1 + 0.4 cos wt) b_2^2`` never vanishes.
+    ``disturbance_scale`` multiplies ``d``.
     Desired roots ``-2, -3``; output ``y = x_1``.
     """
     w, a1 = _rate(omega, amplitude)
@@ -103,8 +110,9 @@ def two_state(omega: float = 1.0, amplitude: float = 0.5, *,
     A = [[-sympy.Rational(1, 2) + sympy.Rational(3, 10) * s, 1 + sympy.Rational(2, 5) * c],
          [1 + a1 * s, sympy.Rational(1, 5) * c]]
     B = [0, 1 + sympy.Rational(1, 5) * s]
-    d = [sympy.Rational(1, 10) * sympy.sin(2 * _t),
-         sympy.Rational(1, 2) + sympy.Rational(3, 10) * sympy.cos(sympy.Rational(3, 2) * _t)]
+    k = _scale(disturbance_scale)
+    d = [k * sympy.Rational(1, 10) * sympy.sin(2 * _t),
+         k * (sympy.Rational(1, 2) + sympy.Rational(3, 10) * sympy.cos(sympy.Rational(3, 2) * _t))]
     plant = LTVPlant.from_sympy(A, B, d if disturbance else None, t=_t)
     return LTVExample("two_state", plant, (DesiredPolynomial.from_roots([-2.0, -3.0]),),
                       output=[[1.0, 0.0]], x0=[1.0, -0.5], horizon=(0.0, 10.0),
@@ -113,13 +121,13 @@ def two_state(omega: float = 1.0, amplitude: float = 0.5, *,
 
 
 def three_state(omega: float = 1.0, amplitude: float = 0.5, *,
-                disturbance: bool = True) -> LTVExample:
+                disturbance: bool = True, disturbance_scale: float = 1.0) -> LTVExample:
     r"""Three states, one input (our choice).
 
     ``A(t) = [[-0.5 + 0.2 sin wt, 1 + 0.3 sin wt, 0], [0, -0.3 cos wt, 1],
     [a(t), -1 + 0.2 cos wt, 0.5 cos wt]]``, ``a(t) = 1 + a1 sin wt``,
     ``b(t) = [0, 0, 1 + 0.2 cos wt]``, ``d(t) = [0.1 sin 2t, 0, 0.4 + 0.3 cos 1.5t]``.
-    Desired roots ``-2, -3, -4``; output ``y = x_1``.
+    Desired roots ``-2, -3, -4``; output ``y = x_1``; ``disturbance_scale`` multiplies ``d``.
     """
     w, a1 = _rate(omega, amplitude)
     s, c = sympy.sin(w * _t), sympy.cos(w * _t)
@@ -128,7 +136,8 @@ def three_state(omega: float = 1.0, amplitude: float = 0.5, *,
          [0, -r(3, 10) * c, 1],
          [1 + a1 * s, -1 + r(1, 5) * c, r(1, 2) * c]]
     B = [0, 0, 1 + r(1, 5) * c]
-    d = [r(1, 10) * sympy.sin(2 * _t), 0, r(2, 5) + r(3, 10) * sympy.cos(r(3, 2) * _t)]
+    k = _scale(disturbance_scale)
+    d = [k * r(1, 10) * sympy.sin(2 * _t), 0, k * (r(2, 5) + r(3, 10) * sympy.cos(r(3, 2) * _t))]
     plant = LTVPlant.from_sympy(A, B, d if disturbance else None, t=_t)
     return LTVExample("three_state", plant, (DesiredPolynomial.from_roots([-2.0, -3.0, -4.0]),),
                       output=[[1.0, 0.0, 0.0]], x0=[1.0, -0.5, 0.5], horizon=(0.0, 10.0),

@@ -89,7 +89,8 @@ class NumericalDifferentiation:
     from rounding alone (plus truncation ``O(h^8)``); with ``"cauchy"``, ``r = 0.5`` and
     ``P = 32`` the factors ``k!/r^k`` are ``2, 8, 48, 4e2, 4e3`` (about ``1e-12 max|f|`` at
     ``k = 5``).  The test suite checks the gains of the 3-state example to ``1e-6`` (central)
-    and ``1e-9`` (cauchy) relative to the exact path.  The canonical transformation of an ``n``-state plant needs ``2n - 1``
+    and ``1e-9`` (cauchy) relative to the exact path.  The canonical transformation of an
+    ``n``-state plant needs ``2n - 1``
     derivatives of ``b``, so for ``n >= 3`` prefer ``"cauchy"`` when the data are analytic.
     """
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.integrate
 import scipy.interpolate
+from numba import njit
 
 from .._validate import as_array, as_vector, positive
 from ..errors import ParameterTypeError, ShapeError, SimulationError, ValidationError, describe
@@ -174,8 +175,12 @@ def frozen_time_table(plant: LTVPlant, polynomials, times) -> GainTable:
                      B=plant.values("B", times), mode="ignore")
 
 
+@njit
 def table_row(t: float, p: np.ndarray, out: np.ndarray) -> None:
-    """Kernel: linear interpolation of a packed :class:`GainTable` row at ``t`` (clamped)."""
+    """Kernel: linear interpolation of a packed :class:`GainTable` row at ``t`` (clamped).
+
+    A ``numba.njit`` function, so that kernels such as :func:`table_control` can call it.
+    """
     nt = int(p[0])
     n = int(p[1])
     m = int(p[2])

@@ -5,11 +5,17 @@ order; nothing registers itself by walking folders.
 """
 
 from .ch2 import CH2_MIMO
+from .ch3 import CH3_ESTIMATE, CH3_STABILIZE, CH3_TRACK
+from .l1_state_feedback import L1_STATE_FEEDBACK
 from .outputs import write_outputs
 from .spec import (Param, ScenarioOutcome, ScenarioSpec, UncertainParameter, get, ids, make,
                    register, run)
 
 register(CH2_MIMO)
+register(CH3_STABILIZE)
+register(CH3_TRACK)
+register(CH3_ESTIMATE)
+register(L1_STATE_FEEDBACK)
 
 __all__ = ["Param", "ScenarioOutcome", "ScenarioSpec", "UncertainParameter", "get", "ids",
            "make", "register", "run", "write_outputs"]
