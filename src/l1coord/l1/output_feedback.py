@@ -49,7 +49,8 @@ __all__ = ["L1OutputFeedback", "of_init", "of_sample", "of_control", "of_advance
 def _offsets(pc):
     m = int(pc[0])
     nf = int(pc[1])
-    o_ad = 2
+    nr = int(pc[2])
+    o_ad = 3
     o_ph = o_ad + m * m
     o_ks = o_ph + m * m
     o_fa = o_ks + m * m
@@ -59,7 +60,7 @@ def _offsets(pc):
     o_bm = o_fd + m * m
     o_bi = o_bm + m * m
     o_kg = o_bi + m * m
-    return m, nf, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg
+    return m, nf, nr, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg
 
 
 # Controller state cs: yhat (m), sigma_hat (m), eta (nf), y_des (m), u_ad (m), scratch.
@@ -77,7 +78,7 @@ def of_init(t, y, ref, pc, cs):
 
 def of_sample(t, y, ref, pc, cs):
     """Adaptive law (2.3.2): ``sigma_hat = -Phi(T_s)^-1 e^(A_m T_s) (yhat - y)``."""
-    m, nf, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    m, nf, nr, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
     w = 4 * m + nf
     for i in range(m):
         cs[w + i] = cs[i] - y[i]
@@ -90,7 +91,7 @@ def of_sample(t, y, ref, pc, cs):
 
 def of_control(t, y, ref, pc, cs, u):
     """Control (2.3.3)-(2.3.4): ``u = B_m^-1 (k_g r - nu)``, ``nu = C(s) sigma_hat``."""
-    m, nf, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    m, nf, nr, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
     e = 2 * m
     w = 4 * m + nf
     for i in range(m):
@@ -100,8 +101,8 @@ def of_control(t, y, ref, pc, cs, u):
         for j in range(m):
             nu += pc[o_fd + i * m + j] * cs[m + j]
         ff = 0.0
-        for j in range(m):
-            ff += pc[o_kg + i * m + j] * ref[j]
+        for j in range(nr):
+            ff += pc[o_kg + i * nr + j] * ref[j]
         cs[w + i] = nu
         cs[w + m + i] = ff - nu
     for i in range(m):
@@ -116,7 +117,7 @@ def of_control(t, y, ref, pc, cs, u):
 
 def of_advance(t, y, ref, u, pc, cs):
     """Exact step over ``h`` of predictor, filter and desired system, inputs held."""
-    m, nf, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    m, nf, nr, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
     e = 2 * m
     d = 2 * m + nf
     w = 4 * m + nf
@@ -126,7 +127,8 @@ def of_advance(t, y, ref, u, pc, cs):
         g = 0.0
         for j in range(m):
             s += pc[o_bm + i * m + j] * u[j]
-            g += pc[o_kg + i * m + j] * ref[j]
+        for j in range(nr):
+            g += pc[o_kg + i * nr + j] * ref[j]
         cs[w + i] = s
         cs[w + m + i] = g
     for i in range(m):
@@ -174,6 +176,12 @@ class L1OutputFeedback:
     filter : LowPassFilter, optional
         Replaces ``C(s) = -(sI - kW)^-1 kW`` by another stable, strictly proper
         filter with ``C(0) = I``; ``k`` and ``W`` then only document the design.
+    reference_input : {"r", "trajectory"}
+        ``"r"``: the reference input is ``r`` and the desired system is (2.2.5).
+        ``"trajectory"``: the reference input is ``[y*, y*']`` (a desired output and
+        its derivative, as a tracker of the chapter-5 framework receives) and
+        ``k_g r := y*' - A_m y*``, so the desired system ``y_des' = A_m y_des +
+        y*' - A_m y*`` reproduces ``y*`` (``k_g`` is then unused).
     """
 
     A_m: np.ndarray
@@ -183,8 +191,12 @@ class L1OutputFeedback:
     T_s: float
     k_g: np.ndarray | None = None
     filter: LowPassFilter | None = None
+    reference_input: str = "r"
 
     def __post_init__(self):
+        if self.reference_input not in ("r", "trajectory"):
+            raise ValidationError(describe("reference_input", "'r' or 'trajectory'",
+                                           self.reference_input))
         A_m = as_square("A_m", self.A_m)
         m = A_m.shape[0]
         check_hurwitz("A_m", A_m)
@@ -209,7 +221,18 @@ class L1OutputFeedback:
         return self.A_m.shape[0]
 
     n_inputs = n_outputs
-    n_ref = n_outputs
+
+    @property
+    def n_ref(self) -> int:
+        """Size of the reference input: ``m`` (``r``) or ``2 m`` (``[y*, y*']``)."""
+        return self.n_outputs * (2 if self.reference_input == "trajectory" else 1)
+
+    def feedforward_matrix(self) -> np.ndarray:
+        """``G`` with ``k_g r = G ref``: ``k_g`` for ``reference_input="r"``, and
+        ``[-A_m, I]`` for ``"trajectory"`` (``k_g r := y*' - A_m y*``, SPEC section 5)."""
+        if self.reference_input == "r":
+            return self.k_g
+        return np.hstack([-self.A_m, np.eye(self.n_outputs)])
 
     @property
     def n_state(self) -> int:
@@ -230,9 +253,9 @@ class L1OutputFeedback:
     # -- compiled form -----------------------------------------------------------------
     def kernels(self) -> dict[str, Kernel]:
         """The kernels, specialised to this controller's sizes (``m``, filter order)."""
-        names = ("m", "nf", "o_ad", "o_ph", "o_ks", "o_fa", "o_fb", "o_fc", "o_fd", "o_bm",
+        names = ("m", "nf", "nr", "o_ad", "o_ph", "o_ks", "o_fa", "o_fb", "o_fc", "o_fd", "o_bm",
                  "o_bi", "o_kg")
-        sizes = np.array([self.n_outputs, self.filter.n_states], dtype=np.float64)
+        sizes = np.array([self.n_outputs, self.filter.n_states, self.n_ref], dtype=np.float64)
         consts = dict(zip(names, getattr(_offsets, "py_func", _offsets)(sizes)))
         return {"ctrl_init": Kernel(of_init, role="controller init", constants=consts),
                 "ctrl_sample": Kernel(of_sample, role="adaptive law", constants=consts),
@@ -252,8 +275,8 @@ class L1OutputFeedback:
         Ks = self.adaptation_gain()
         Fa, Fb = self.filter.discretize(h)
         fs = self.filter.system
-        parts = [[m, self.filter.n_states], Ad, Ph, Ks, Fa, Fb, fs.C, fs.D, self.B_m,
-                 np.linalg.inv(self.B_m), self.k_g]
+        parts = [[m, self.filter.n_states, self.n_ref], Ad, Ph, Ks, Fa, Fb, fs.C, fs.D,
+                 self.B_m, np.linalg.inv(self.B_m), self.feedforward_matrix()]
         return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
 
     def adaptation_gain(self) -> np.ndarray:

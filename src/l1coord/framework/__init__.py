@@ -1,0 +1,7 @@
+"""The chapter-5 coordination framework: ideal network plus one tracker per real agent."""
+
+from .core import Framework, FrameworkResult, simulate_framework
+from .trackers import L1Tracker, NominalTracker, NominalVelocityController
+
+__all__ = ["Framework", "FrameworkResult", "simulate_framework", "L1Tracker", "NominalTracker",
+           "NominalVelocityController"]

@@ -1,0 +1,394 @@
+"""The chapter-5 framework: an ideal network plus one tracker per real agent.
+
+Ideal agents ``q_i^id' = p_i^id``, ``p_i^id' = u_i^c`` run a cooperative law of
+:mod:`l1coord.cooperative` and exchange **only ideal states**, through one
+topology object.  Each real agent (uncertain, nonlinear, possibly
+heterogeneous: :mod:`l1coord.models.agents`) is driven by its tracker to follow
+its ideal agent: the tracker receives ``y* = p^id + K_q (q^id - q)`` and
+``y*' = u^c + K_q (p^id - v)`` (SPEC section 5).  The ideal network never reads
+a real state, so its trajectory is the ideal-only run of the same law
+(:func:`l1coord.cooperative.simulate_ideal`), bit for bit.
+
+Everything -- the law, the neighbour search, every agent and every tracker --
+runs in one compiled loop (:mod:`l1coord.framework.template`), cached on disk.
+The exchange happens in one place of that loop (step 1), where delays or
+packet loss would be added.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._validate import as_array, finite_float, positive, positive_int, steps_per
+from ..cooperative._ideal_step import EULER, RK4, _leader_array, _leader_at_py
+from ..cooperative.flocking import check_states
+from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
+                      ValidationError, describe)
+from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
+from ..models.agents import AbstractAgent
+from ..sim.codegen import Kernel, compile_loop, numba_reason
+from ..sim.result import versions
+from .template import dispatch_source, network_loop_source
+
+__all__ = ["Framework", "FrameworkResult", "simulate_framework"]
+
+
+@dataclass(frozen=True, eq=False)
+class Framework:
+    """An ideal network, the real agents and their tracker design.
+
+    Parameters
+    ----------
+    law
+        A cooperative law of :mod:`l1coord.cooperative` (runs on ideal states).
+    topology : FixedTopology, ProximityTopology or SwitchingTopology
+        The one graph object through which ideal states are exchanged.
+    agents : sequence of AbstractAgent
+        One real agent per ideal agent; kinds and parameters may differ.
+    tracker
+        A tracker design (:class:`l1coord.framework.L1Tracker`,
+        :class:`~l1coord.framework.NominalTracker`, ...): ``controller_for(agent)``.
+    q0, p0 : (N, dim) array_like
+        Initial ideal positions and velocities.
+    x0 : (N, n_states) array_like, optional
+        Initial real states ``(q, v, z)``; by default ``q = q0``, ``v = p0``, ``z = 0``.
+    K_q : float
+        Position gain of the tracking reference ``y*`` (our choice, SPEC section 5).
+    leader : array_like, optional
+        Virtual leader ``[q_r, p_r(, a_r)]`` at ``t = 0``.
+    """
+
+    law: Any
+    topology: Any
+    agents: tuple
+    tracker: Any
+    q0: np.ndarray
+    p0: np.ndarray
+    x0: np.ndarray | None = None
+    K_q: float = 2.0
+    leader: np.ndarray | None = None
+
+    def __post_init__(self):
+        agents = tuple(self.agents)
+        if not agents or not all(isinstance(a, AbstractAgent) for a in agents):
+            raise ParameterTypeError(describe("agents", "a non-empty sequence of l1coord agent "
+                                              "models", self.agents))
+        q, p = check_states(self.q0, self.p0)
+        n, dim = q.shape
+        if len(agents) != n:
+            raise ShapeError(describe("agents", f"{n} agents (one per ideal agent)",
+                                      len(agents)))
+        if any(a.dim != dim for a in agents):
+            raise ShapeError(describe("agents", f"agents moving in R^{dim}",
+                                      sorted({a.dim for a in agents})))
+        if not hasattr(self.law, "law_id"):
+            raise ParameterTypeError(describe("law", "a cooperative law of l1coord.cooperative",
+                                              type(self.law).__name__))
+        self.law.validate(q, p, self.topology)
+        if not hasattr(self.tracker, "controller_for"):
+            raise ParameterTypeError(describe("tracker", "a tracker design (L1Tracker, "
+                                              "NominalTracker, MRACTracker)", self.tracker))
+        nx = max(a.n_states for a in agents)
+        if self.x0 is None:
+            x0 = np.zeros((n, nx))
+            x0[:, :dim] = q
+            x0[:, dim:2 * dim] = p
+        else:
+            x0 = as_array("x0", self.x0, shape=(n, None))
+            if x0.shape[1] != nx:
+                raise ShapeError(describe("x0", f"shape ({n}, {nx})", x0.shape))
+        positive("K_q", self.K_q)
+        object.__setattr__(self, "agents", agents)
+        object.__setattr__(self, "q0", q)
+        object.__setattr__(self, "p0", p)
+        object.__setattr__(self, "x0", np.array(x0))
+        object.__setattr__(self, "leader", _leader_array(self.leader, dim))
+
+    @property
+    def n_agents(self) -> int:
+        return self.q0.shape[0]
+
+    @property
+    def dim(self) -> int:
+        return self.q0.shape[1]
+
+
+@dataclass(frozen=True, eq=False)
+class FrameworkResult:
+    """Recorded trajectory of a framework run.
+
+    Arrays have time first, then agent, then axis or state: ``q_ideal``,
+    ``p_ideal`` (T, N, dim); ``x`` (T, N, n_states) with ``q = x[..., :dim]``,
+    ``v = x[..., dim:2 dim]``; ``u`` (T, N, dim); ``y_star``, ``y_star_dot``
+    (T, N, dim); the tracker's signals in ``signals``; ``leader`` (T, 3 dim).
+    """
+
+    time: np.ndarray
+    q_ideal: np.ndarray
+    p_ideal: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    y_star: np.ndarray
+    y_star_dot: np.ndarray
+    leader: np.ndarray
+    signals: dict
+    dims: dict
+    status: str = "success"
+    message: str = ""
+    attrs: dict = field(default_factory=dict)
+
+    @property
+    def dim(self) -> int:
+        return self.q_ideal.shape[2]
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.x[..., : self.dim]
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.x[..., self.dim: 2 * self.dim]
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "success"
+
+    def tracking_error(self) -> np.ndarray:
+        """``||q_i - q_i^id||`` per time and agent, shape (T, N)."""
+        return np.linalg.norm(self.q - self.q_ideal, axis=-1)
+
+    def to_xarray(self):
+        """Dataset with dimensions ``(time, agent, axis)`` (and ``state``)."""
+        import xarray as xr
+
+        d = self.dim
+        axis = ["x", "y", "z"][:d]
+        data = {
+            "q": (("time", "agent", "axis"), self.q, {"units": "m", "long_name": "real position"}),
+            "v": (("time", "agent", "axis"), self.v, {"units": "m/s",
+                                                       "long_name": "real velocity"}),
+            "q_ideal": (("time", "agent", "axis"), self.q_ideal,
+                        {"units": "m", "long_name": "ideal position"}),
+            "p_ideal": (("time", "agent", "axis"), self.p_ideal,
+                        {"units": "m/s", "long_name": "ideal velocity"}),
+            "u": (("time", "agent", "axis"), self.u, {"units": "1", "long_name": "control"}),
+            "x": (("time", "agent", "state"), self.x, {"units": "1",
+                                                        "long_name": "real agent state"}),
+            "y_star": (("time", "agent", "axis"), self.y_star,
+                       {"units": "m/s", "long_name": "tracking reference y*"}),
+            "q_leader": (("time", "axis"), self.leader[:, :d], {"units": "m"}),
+            "p_leader": (("time", "axis"), self.leader[:, d:2 * d], {"units": "m/s"}),
+        }
+        for name, arr in self.signals.items():
+            data[name] = (("time", "agent") + tuple(self.dims[name]), arr, {"units": "1"})
+        ds = xr.Dataset(data, coords={"time": ("time", self.time, {"units": "s"}),
+                                      "axis": axis, "agent": np.arange(self.x.shape[1])})
+        ds.attrs.update({"status": self.status, "message": self.message})
+        return ds
+
+
+def _segments(law, topology, n_steps: int, h: float):
+    """``(start, stop, csr or None)`` pieces of the horizon with one graph each."""
+    if law.proximity_radius is not None:
+        if not isinstance(topology, ProximityTopology):
+            raise ParameterTypeError(describe("topology", "a ProximityTopology for this law",
+                                              type(topology).__name__))
+        return [(0, n_steps, None)]
+    if isinstance(topology, FixedTopology):
+        return [(0, n_steps, topology.csr())]
+    if isinstance(topology, SwitchingTopology):
+        starts = [0]
+        for tk in topology.times[1:]:
+            starts.append(steps_per("topology.times", float(tk), h) if tk > 0 else 0)
+        out = []
+        for idx, s in enumerate(starts):
+            e = starts[idx + 1] if idx + 1 < len(starts) else n_steps
+            s, e = min(s, n_steps), min(e, n_steps)
+            if e > s:
+                out.append((s, e, topology.graphs[idx].csr()))
+        return out
+    raise ParameterTypeError(describe("topology", "a FixedTopology, ProximityTopology or "
+                                      "SwitchingTopology", type(topology).__name__))
+
+
+def _loop(agents, controller):
+    kinds = []
+    kernels: dict[str, Kernel] = {}
+    kind_of = []
+    for a in agents:
+        kern = a.derivative_kernel()
+        key = (getattr(kern.func, "__module__", ""), getattr(kern.func, "__qualname__", ""),
+               id(kern.func))
+        if key not in kinds:
+            kinds.append(key)
+            kernels[f"agent_f{len(kinds) - 1}"] = kern
+        kind_of.append(kinds.index(key))
+    kernels["agent_f"] = Kernel(source=dispatch_source(len(kinds)), role="agent dispatch")
+    kernels.update(controller.kernels())
+    module = compile_loop(network_loop_source(), kernels,
+                          name=f"framework_{type(controller).__name__.lower()}")
+    return module, np.array(kind_of, dtype=np.int64)
+
+
+def simulate_framework(framework: Framework, *, t_final: float, h: float,
+                       ideal_method: str = "rk4", record_every: int = 1,
+                       divergence_bound: float = 1e6, throw: bool = True,
+                       progress: bool = False) -> FrameworkResult:
+    """Run the framework: ideal network, real agents and trackers in one compiled loop.
+
+    Parameters
+    ----------
+    framework : Framework
+    t_final, h : float
+        Horizon and fixed step (the tracker's ``T_s`` must be a multiple of ``h``;
+        a switching topology's times too).
+    ideal_method : {"rk4", "euler"}
+        Integrator of the ideal network (the same as the ideal-only run's).
+    record_every : int
+    divergence_bound : float
+        A real state that is not finite or exceeds this stops the run (``diverged``).
+    throw : bool
+        Raise on divergence or an ideal collision instead of returning the status.
+    progress : bool
+        Show a progress bar for runs longer than a couple of seconds.
+    """
+    if not isinstance(framework, Framework):
+        raise ParameterTypeError(describe("framework", "a Framework", framework))
+    h = positive("h", h)
+    n_steps = steps_per("t_final", positive("t_final", t_final), h)
+    record_every = positive_int("record_every", record_every)
+    divergence_bound = positive("divergence_bound", divergence_bound)
+    methods = {"rk4": RK4, "euler": EULER}
+    if ideal_method not in methods:
+        raise ValidationError(describe("ideal_method", "'rk4' or 'euler'", ideal_method))
+    fw = framework
+    n, d = fw.n_agents, fw.dim
+    controllers = [fw.tracker.controller_for(a) for a in fw.agents]
+    c0 = controllers[0]
+    T_s = getattr(c0, "T_s", None)
+    n_sample = 1 if T_s is None else steps_per("T_s", float(T_s), h)
+    for c in controllers:
+        if c.n_ref != 2 * d or c.n_inputs != d:
+            raise ShapeError(describe("tracker", f"controllers with {d} inputs and a {2 * d}-"
+                                      "element trajectory reference", (c.n_inputs, c.n_ref)))
+    segments = _segments(fw.law, fw.topology, n_steps, h)
+
+    t0 = _time.perf_counter()
+    module, kind = _loop(fw.agents, c0)
+    nx = fw.x0.shape[1]
+    PP = np.zeros((n, max(a.params.size for a in fw.agents)))
+    for i, a in enumerate(fw.agents):
+        PP[i, : a.params.size] = a.params
+    PC = np.ascontiguousarray(np.stack([np.asarray(c.pack(h), float) for c in controllers]))
+    CS = np.zeros((n, c0.n_state))
+    X = np.ascontiguousarray(fw.x0, dtype=float).copy()
+    Q = fw.q0.copy()
+    P = fw.p0.copy()
+    KQ = np.full(n, float(fw.K_q))
+    Y = np.zeros((n, d))
+    U = np.zeros((n, d))
+    REF = np.zeros((n, 2 * d))
+    UC = np.zeros((n, d))
+    S = np.zeros((6, n, d))
+    lead = np.zeros(3 * d)
+    prm = np.ascontiguousarray(fw.law.pack(), dtype=float)
+    n_rec = n_steps // record_every + 1
+    rec = dict(T_r=np.full(n_rec, np.nan), Q_r=np.full((n_rec, n, d), np.nan),
+               P_r=np.full((n_rec, n, d), np.nan), X_r=np.full((n_rec, n, nx), np.nan),
+               U_r=np.full((n_rec, n, d), np.nan), REF_r=np.full((n_rec, n, 2 * d), np.nan),
+               CS_r=np.full((n_rec, n, c0.n_state), np.nan),
+               L_r=np.full((n_rec, 3 * d), np.nan))
+    info = np.zeros(3, dtype=np.int64)
+    from ..cooperative.neighbors import cell_list_work_size
+
+    work = np.zeros(cell_list_work_size(n, d) if fw.law.proximity_radius else 1, np.int64)
+
+    def graph_arrays(csr):
+        if csr is None:
+            return (float(fw.law.proximity_radius), np.zeros(n + 1, np.int64),
+                    np.zeros(16 * n, np.int64), np.zeros(16 * n))
+        indptr, indices, weights = csr
+        if indices.size == 0:
+            indices, weights = np.zeros(1, np.int64), np.zeros(1)
+        return 0.0, np.ascontiguousarray(indptr), np.ascontiguousarray(indices), \
+            np.ascontiguousarray(weights, dtype=float)
+
+    try:
+        module.initialise(X, Y, REF, PC, CS, Q, P, KQ)
+        radius, indptr, indices, weights = graph_arrays(segments[0][2])
+        module.run_chunk(0, 0, n_steps, h, n_sample, record_every, divergence_bound,
+                         methods[ideal_method], fw.law.law_id, prm, radius, work, indptr,
+                         indices, weights, fw.leader.copy(), 0.0, Q, P, kind, X, PP, CS, PC,
+                         KQ, Y, U, REF, lead, UC, S, *rec.values(), info)
+    except CompilationError:
+        raise
+    except Exception as exc:
+        if type(exc).__module__.startswith("numba"):
+            raise CompilationError(f"the framework loop could not be built: "
+                                   f"{numba_reason(exc)}") from None
+        raise
+    compile_s = _time.perf_counter() - t0
+
+    t1 = _time.perf_counter()
+    code = 0
+    bar = None
+    for si, (s, e, csr) in enumerate(segments):
+        radius, indptr, indices, weights = graph_arrays(csr)
+        lead0 = _leader_at_py(fw.leader, s * h, d)
+        stop = e + 1 if si == len(segments) - 1 else e
+        n_chunks = max(1, min(50, (stop - s) // 20_000))
+        bounds = np.linspace(s, stop, n_chunks + 1).astype(np.int64)
+        for c in range(n_chunks):
+            code = module.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, h, n_sample,
+                                    record_every, divergence_bound, methods[ideal_method],
+                                    fw.law.law_id, prm, radius, work, indptr, indices,
+                                    weights, lead0, s * h, Q, P, kind, X, PP, CS, PC, KQ, Y, U,
+                                    REF, lead, UC, S, *rec.values(), info)
+            if code != 0:
+                break
+            if progress and bar is None and (_time.perf_counter() - t1) * n_chunks > 2.0:
+                from tqdm import tqdm
+
+                bar = tqdm(total=len(segments) * n_chunks, desc="simulate", leave=False)
+            if bar is not None:
+                bar.update(1)
+        if code != 0:
+            break
+    if bar is not None:
+        bar.close()
+    simulate_s = _time.perf_counter() - t1
+
+    status, message = "success", ""
+    keep = n_rec
+    if code != 0:
+        k_fail, agent, state = (int(v) for v in info)
+        t_fail = k_fail * h
+        if code == 1:
+            status = "diverged"
+            message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): agent "
+                       f"{agent}, state x[{state}] = {X[agent, state]!r} exceeds the bound "
+                       f"{divergence_bound:g}")
+        else:
+            status = "collision"
+            message = f"ideal agents collided at t = {t_fail:.6g} s (step {k_fail}): agent {agent}"
+        keep = (k_fail - 1) // record_every + 1 if code == 1 else k_fail // record_every + 1
+        if throw:
+            raise SimulationError(message, time=t_fail, agent=agent,
+                                  index=state if code == 1 else None)
+    r = {k: v[:keep] for k, v in rec.items()}
+    signals, dims = {}, {}
+    for name, (a, b, dim_name) in c0.state_layout().items():
+        signals[name] = r["CS_r"][:, :, a:b]
+        dims[name] = (dim_name if dim_name not in ("output", "input") else "axis",)
+    attrs = {"h": h, "T_s": T_s, "K_q": fw.K_q, "tracker": getattr(fw.tracker, "name", ""),
+             "ideal_method": ideal_method, "record_every": record_every,
+             "versions": versions(), "timing": {"compile_s": compile_s,
+                                                "simulate_s": simulate_s}}
+    return FrameworkResult(time=r["T_r"], q_ideal=r["Q_r"], p_ideal=r["P_r"], x=r["X_r"],
+                           u=r["U_r"], y_star=r["REF_r"][:, :, :d],
+                           y_star_dot=r["REF_r"][:, :, d:], leader=r["L_r"], signals=signals,
+                           dims=dims, status=status, message=message, attrs=attrs)

@@ -1,0 +1,148 @@
+"""The compiled loop of the chapter-5 framework (see :mod:`l1coord.framework.core`).
+
+Aliases: ``agent_f`` (``f(kind, t, x, u, p, dx)``, dispatching on the model kind),
+``ctrl_init``, ``ctrl_sample``, ``ctrl_control``, ``ctrl_advance`` (the tracker's
+kernels, one parameter and state row per agent), and the ideal network's
+``ideal_accel``/``ideal_advance`` (imported from l1coord.cooperative).
+
+Per step ``k`` (``t = k h``):
+
+1. ideal accelerations ``u^c(t)`` from the ideal states only (the one place where
+   information is exchanged: the graph is read or recomputed here);
+2. per agent: ``y = v``; tracking reference ``y* = p^id + K_q (q^id - q)``,
+   ``y*' = u^c + K_q (p^id - v)``; the tracker's sample (every ``T_s``) and
+   control, held over the step;
+3. record; 4. advance the trackers; 5. advance the ideal network (RK4 or
+   Euler, as the ideal-only integrator); 6. advance every agent by RK4 with its
+   held control; 7. check every agent's state.
+"""
+
+from __future__ import annotations
+
+__all__ = ["NETWORK_LOOP", "network_loop_source"]
+
+NETWORK_LOOP = '''
+from l1coord.cooperative._ideal_step import ideal_accel, ideal_advance
+
+
+@njit(cache=True)
+def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method,
+              law_id, prm, radius, work, indptr, indices, weights, leader0, t0_leader,
+              Q, P, kind, X, PP, CS, PC, KQ, Y, U, REF, lead, UC, S,
+              T_r, Q_r, P_r, X_r, U_r, REF_r, CS_r, L_r, info):
+    """Advance the framework from step k0 to k1 (exclusive), recording every rec_every-th.
+
+    Returns 0 (ran), 1 (an agent diverged: info = [step, agent, state]) or
+    2 (ideal agents collided: info = [step, agent, -1]).
+    """
+    n, d = Q.shape
+    nx = X.shape[1]
+    d1 = np.zeros(nx)
+    d2 = np.zeros(nx)
+    d3 = np.zeros(nx)
+    d4 = np.zeros(nx)
+    xt = np.zeros(nx)
+    c_s = k0 % n_sample
+    c_r = k0 % rec_every
+    j = (k0 + rec_every - 1) // rec_every
+    for k in range(k0, min(k1, n_total + 1)):
+        t = k * h
+        st, indices, weights = ideal_accel(law_id, t, Q, P, prm, radius, work, indptr, indices,
+                                           weights, leader0, t0_leader, lead, UC)
+        if st >= 0:
+            info[0] = k
+            info[1] = st
+            info[2] = -1
+            return 2
+        for i in range(n):
+            for a in range(d):
+                Y[i, a] = X[i, d + a]
+                ys = P[i, a] + KQ[i] * (Q[i, a] - X[i, a])
+                REF[i, a] = ys
+                REF[i, d + a] = UC[i, a] + KQ[i] * (P[i, a] - X[i, d + a])
+            if c_s == 0:
+                ctrl_sample(t, Y[i], REF[i], PC[i], CS[i])
+            ctrl_control(t, Y[i], REF[i], PC[i], CS[i], U[i])
+        c_s += 1
+        if c_s == n_sample:
+            c_s = 0
+        if c_r == 0:
+            T_r[j] = t
+            Q_r[j, :, :] = Q
+            P_r[j, :, :] = P
+            X_r[j, :, :] = X
+            U_r[j, :, :] = U
+            REF_r[j, :, :] = REF
+            CS_r[j, :, :] = CS
+            L_r[j, :] = lead
+            j += 1
+        c_r += 1
+        if c_r == rec_every:
+            c_r = 0
+        if k == n_total:
+            return 0
+        for i in range(n):
+            ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])
+        st, indices, weights = ideal_advance(law_id, prm, radius, work, indptr, indices,
+                                             weights, Q, P, leader0, t0_leader, t, h,
+                                             ideal_method, lead, UC, S[0], S[1], S[2], S[3],
+                                             S[4], S[5])
+        if st >= 0:
+            info[0] = k + 1
+            info[1] = st
+            info[2] = -1
+            return 2
+        for i in range(n):
+            x = X[i]
+            u = U[i]
+            p = PP[i]
+            ki = kind[i]
+            agent_f(ki, t, x, u, p, d1)
+            for s in range(nx):
+                xt[s] = x[s] + 0.5 * h * d1[s]
+            agent_f(ki, t + 0.5 * h, xt, u, p, d2)
+            for s in range(nx):
+                xt[s] = x[s] + 0.5 * h * d2[s]
+            agent_f(ki, t + 0.5 * h, xt, u, p, d3)
+            for s in range(nx):
+                xt[s] = x[s] + h * d3[s]
+            agent_f(ki, t + h, xt, u, p, d4)
+            for s in range(nx):
+                x[s] += h / 6.0 * (d1[s] + 2.0 * d2[s] + 2.0 * d3[s] + d4[s])
+            for s in range(nx):
+                if not (abs(x[s]) <= bound):
+                    info[0] = k + 1
+                    info[1] = i
+                    info[2] = s
+                    return 1
+    return 0
+
+
+@njit(cache=True)
+def initialise(X, Y, REF, PC, CS, Q, P, KQ):
+    n, d = Q.shape
+    for i in range(n):
+        for a in range(d):
+            Y[i, a] = X[i, d + a]
+            REF[i, a] = P[i, a] + KQ[i] * (Q[i, a] - X[i, a])
+            REF[i, d + a] = 0.0
+        ctrl_init(0.0, Y[i], REF[i], PC[i], CS[i])
+'''
+
+
+def network_loop_source() -> str:
+    """Source of the framework loop."""
+    return NETWORK_LOOP
+
+
+def dispatch_source(n_kinds: int) -> str:
+    """Source of ``agent_f(kind, t, x, u, p, dx)`` calling ``agent_f0 .. agent_f{n-1}``."""
+    lines = ["def agent_f(kind, t, x, u, p, dx):"]
+    for i in range(n_kinds):
+        kw = "if" if i == 0 else "elif"
+        if i == n_kinds - 1 and n_kinds > 1:
+            lines.append("    else:")
+        else:
+            lines.append(f"    {kw} kind == {i}:")
+        lines.append(f"        agent_f{i}(t, x, u, p, dx)")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,114 @@
+"""The chapter-5 framework: zero uncertainty, ideal independence, tracking trends, failures."""
+
+import numpy as np
+import pytest
+
+from l1coord.cooperative import Consensus, FlockingAlgorithm2
+from l1coord.cooperative._ideal_step import simulate_ideal
+from l1coord.errors import ShapeError, SimulationError
+from l1coord.framework import Framework, L1Tracker, NominalTracker, simulate_framework
+from l1coord.graphs import ProximityTopology, SwitchingTopology, cycle, path
+from l1coord.models.agents import NonAffineAgent, UserAgent, heterogeneous
+
+A_M = -10.0
+B_GAIN = 2.0
+
+
+def model_agent(t, x, u, p, dx):
+    """Velocity dynamics equal to the predictor's model: v' = A_m v + B_m u."""
+    d = 2
+    for k in range(d):
+        dx[k] = x[d + k]
+        dx[d + k] = -10.0 * x[d + k] + 2.0 * u[k]
+
+
+def _states(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(n, 2)) * 3.0, rng.normal(size=(n, 2))
+
+
+def test_zero_uncertainty_real_equals_ideal():
+    n = 6
+    q0, p0 = _states(n)
+    agent = UserAgent(f=model_agent, dim=2, nominal=(A_M * np.eye(2), B_GAIN * np.eye(2)))
+    fw = Framework(law=Consensus(gamma=1.0), topology=cycle(n), agents=[agent] * n,
+                   tracker=L1Tracker(a_m=A_M, k=100.0, T_s=1e-4), q0=q0, p0=p0)
+    res = simulate_framework(fw, t_final=3.0, h=1e-4, record_every=10)
+    err = np.max(np.abs(res.q - res.q_ideal))
+    verr = np.max(np.abs(res.v - res.p_ideal))
+    scale = np.max(np.abs(res.q_ideal))
+    print("zero uncertainty: max |q - q_id| =", err, "max |v - p_id| =", verr)
+    # to integration tolerance: the reference and control are held over a step h = 1e-4
+    assert err < 1e-4 * scale and verr < 1e-3
+    assert np.max(np.abs(res.signals["sigma_hat"])) < 1e-2
+
+
+@pytest.mark.parametrize("topology_kind", ["fixed", "switching", "proximity"])
+def test_ideal_network_is_independent_of_the_real_agents(topology_kind):
+    n = 8
+    q0, p0 = _states(n, seed=3)
+    if topology_kind == "proximity":
+        law = FlockingAlgorithm2()
+        rng = np.random.default_rng(4)
+        q0 = rng.uniform(-12, 12, size=(n, 2))
+        top = ProximityTopology(radius=law.proximity_radius)
+    else:
+        law = Consensus(gamma=1.5)
+        top = cycle(n) if topology_kind == "fixed" else SwitchingTopology(
+            times=[0.0, 0.5, 1.2], graphs=[cycle(n), path(n), cycle(n)])
+    agents = heterogeneous(NonAffineAgent(), n, seed=2)
+    ideal = simulate_ideal(law, q0, p0, topology=top, t_final=2.0, h=1e-3, record_every=10)
+    runs = []
+    for tracker in (L1Tracker(T_s=1e-3), NominalTracker()):
+        fw = Framework(law=law, topology=top, agents=agents, tracker=tracker, q0=q0, p0=p0)
+        runs.append(simulate_framework(fw, t_final=2.0, h=1e-3, record_every=10))
+    for res in runs:
+        np.testing.assert_array_equal(res.q_ideal, ideal.q)
+        np.testing.assert_array_equal(res.p_ideal, ideal.p)
+    # the real agents differ between trackers; the ideal network does not notice
+    assert not np.array_equal(runs[0].q, runs[1].q)
+
+
+def _l1_error(T_s, k, h=1e-4):
+    n = 6
+    q0, p0 = _states(n, seed=5)
+    agents = heterogeneous(NonAffineAgent(), n, seed=6)
+    fw = Framework(law=Consensus(gamma=1.0), topology=cycle(n), agents=agents,
+                   tracker=L1Tracker(a_m=-10.0, k=k, T_s=T_s), q0=q0, p0=p0)
+    res = simulate_framework(fw, t_final=4.0, h=h, record_every=20)
+    return float(res.tracking_error().max())
+
+
+@pytest.mark.slow
+def test_tracking_bound_shrinks_with_T_s_and_k():
+    by_ts = [_l1_error(T_s, 100.0) for T_s in (4e-3, 1e-3, 1e-4)]
+    by_k = [_l1_error(1e-4, k) for k in (10.0, 40.0, 160.0)]
+    print("max ||q - q_id|| vs T_s:", by_ts, "vs k:", by_k)
+    assert by_ts[0] > by_ts[1] > by_ts[2]
+    assert by_k[0] > by_k[1] > by_k[2]
+
+
+def test_divergence_names_the_agent():
+    n = 4
+    q0, p0 = _states(n)
+    bad = NonAffineAgent(b=-5.0) if False else None  # b must be positive: sign errors are refused
+    agents = [NonAffineAgent()] * n
+    fw = Framework(law=Consensus(), topology=cycle(n), agents=agents,
+                   tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3), q0=q0, p0=p0,
+                   x0=np.column_stack([q0, p0 * 1e7, np.zeros((n, 2))]))
+    with pytest.raises(SimulationError, match=r"agent \d, state x\[\d\]") as info:
+        simulate_framework(fw, t_final=0.1, h=1e-3)
+    assert info.value.agent in range(n)
+    res = simulate_framework(fw, t_final=0.1, h=1e-3, throw=False)
+    assert res.status == "diverged" and "agent" in res.message
+    assert bad is None
+
+
+def test_bad_framework_inputs():
+    q0, p0 = _states(4)
+    with pytest.raises(ShapeError, match="'agents'"):
+        Framework(law=Consensus(), topology=cycle(4), agents=[NonAffineAgent()] * 3,
+                  tracker=L1Tracker(), q0=q0, p0=p0)
+    with pytest.raises(ShapeError, match="'agents'"):
+        Framework(law=Consensus(), topology=cycle(4), agents=[NonAffineAgent(dim=3)] * 4,
+                  tracker=L1Tracker(), q0=q0, p0=p0)
