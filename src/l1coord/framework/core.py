@@ -289,7 +289,7 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     Q = fw.q0.copy()
     P = fw.p0.copy()
     KQ = np.full(n, float(fw.K_q))
-    Y = np.zeros((n, d))
+    Y = np.zeros((n, 2 * d))
     U = np.zeros((n, d))
     REF = np.zeros((n, 2 * d))
     UC = np.zeros((n, d))

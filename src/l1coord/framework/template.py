@@ -9,7 +9,7 @@ Per step ``k`` (``t = k h``):
 
 1. ideal accelerations ``u^c(t)`` from the ideal states only (the one place where
    information is exchanged: the graph is read or recomputed here);
-2. per agent: ``y = v``; tracking reference ``y* = p^id + K_q (q^id - q)``,
+2. per agent: the measurement ``y = (v, q)``; tracking reference ``y* = p^id + K_q (q^id - q)``,
    ``y*' = u^c + K_q (p^id - v)``; the tracker's sample (every ``T_s``) and
    control, held over the step;
 3. record; 4. advance the trackers; 5. advance the ideal network (RK4 or
@@ -57,6 +57,7 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method,
         for i in range(n):
             for a in range(d):
                 Y[i, a] = X[i, d + a]
+                Y[i, d + a] = X[i, a]
                 ys = P[i, a] + KQ[i] * (Q[i, a] - X[i, a])
                 REF[i, a] = ys
                 REF[i, d + a] = UC[i, a] + KQ[i] * (P[i, a] - X[i, d + a])
@@ -124,6 +125,7 @@ def initialise(X, Y, REF, PC, CS, Q, P, KQ):
     for i in range(n):
         for a in range(d):
             Y[i, a] = X[i, d + a]
+            Y[i, d + a] = X[i, a]
             REF[i, a] = P[i, a] + KQ[i] * (Q[i, a] - X[i, a])
             REF[i, d + a] = 0.0
         ctrl_init(0.0, Y[i], REF[i], PC[i], CS[i])

@@ -10,11 +10,17 @@ A tracker design builds, for each agent, a controller of the engine's protocol
   agent's stated nominal model ``v' = A_nom v + B_nom u`` with the same target
   dynamics, ``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``; no adaptation.
   With ``y* = p^id + K_q (q^id - q)`` this is PD feedback on the tracking error
-  (position gain through ``K_q``, velocity gain through ``A_m``).
+  (position gain through ``K_q``, velocity gain through ``A_m``);
+* :class:`MRACTracker` -- Lyapunov MRAC with a known regressor, for agents whose
+  velocity dynamics are affine in ``u`` (it is not defined for non-affine agents).
+
+Trackers receive the measurement ``y = (v, q)`` (the velocity first; the position
+of known kinematics second) and the reference ``[y*, y*']``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +31,8 @@ from ..l1 import L1OutputFeedback
 from ..models.agents import AbstractAgent
 from ..sim.codegen import Kernel
 
-__all__ = ["L1Tracker", "NominalTracker", "NominalVelocityController", "tracker_names"]
+__all__ = ["L1Tracker", "NominalTracker", "NominalVelocityController", "MRACTracker",
+           "MRACVelocityController", "tracker_names", "N_REGRESSORS"]
 
 
 def _agent(agent) -> AbstractAgent:
@@ -176,6 +183,165 @@ class NominalTracker:
         A_nom, B_nom = agent.nominal_model()
         return NominalVelocityController(A_m=self.a_m * np.eye(agent.dim), A_nom=A_nom,
                                          B_nom=B_nom)
+
+
+#: Size of the MRAC regressor per axis: ``phi = (v |v|, sin(q) cos(v), 1, v)``.
+N_REGRESSORS = 4
+
+
+def mrac_init(t, y, ref, pc, cs):
+    """``v_m(0) = v(0)``, ``k_x = k_x0``, ``k_r = 1``, ``theta = 0``; ``pc`` below."""
+    d = int(pc[0])
+    for i in range(cs.shape[0]):
+        cs[i] = 0.0
+    for k in range(d):
+        cs[k] = y[k]
+        cs[d + k] = pc[5]
+        cs[2 * d + k] = 1.0
+
+
+def mrac_sample(t, y, ref, pc, cs):
+    """The MRAC law is continuous: nothing is sampled."""
+    return
+
+
+def mrac_control(t, y, ref, pc, cs, u):
+    """``u_k = k_x v_k + k_r rbar_k - theta_k^T phi_k``, ``rbar = (y*' - a_m y*) / b_nom``.
+
+    ``pc = (d, a_m, b_nom, gamma_x, gamma_r, k_x0, gamma_theta, e^(a_m h), (e^(a_m h) - 1)/a_m, h)``;
+    ``cs = (v_m, k_x, k_r, theta (d x 4), u_ad)``.
+    """
+    d = int(pc[0])
+    a_m = pc[1]
+    b = pc[2]
+    o_th = 3 * d
+    for k in range(d):
+        v = y[k]
+        q = y[d + k]
+        rbar = (ref[d + k] - a_m * ref[k]) / b
+        o = o_th + 4 * k
+        ad = (cs[o] * v * abs(v) + cs[o + 1] * math.sin(q) * math.cos(v) + cs[o + 2]
+              + cs[o + 3] * v)
+        u[k] = cs[d + k] * v + cs[2 * d + k] * rbar - ad
+        cs[o_th + 4 * d + k] = -ad
+
+
+def mrac_advance(t, y, ref, u, pc, cs):
+    """Reference model ``v_m' = a_m v_m + y*' - a_m y*`` stepped exactly; the laws
+    ``k_x' = -gamma_x v e``, ``k_r' = -gamma_r rbar e``, ``theta' = gamma_theta phi e``
+    (``e = v - v_m``, sign of the input gain known positive) by one Euler step."""
+    d = int(pc[0])
+    a_m = pc[1]
+    b = pc[2]
+    gx = pc[3]
+    gr = pc[4]
+    gt = pc[6]
+    ead = pc[7]
+    phd = pc[8]
+    h = pc[9]
+    o_th = 3 * d
+    for k in range(d):
+        v = y[k]
+        q = y[d + k]
+        e = v - cs[k]
+        rbar = (ref[d + k] - a_m * ref[k]) / b
+        cs[d + k] -= h * gx * v * e
+        cs[2 * d + k] -= h * gr * rbar * e
+        o = o_th + 4 * k
+        cs[o] += h * gt * v * abs(v) * e
+        cs[o + 1] += h * gt * math.sin(q) * math.cos(v) * e
+        cs[o + 2] += h * gt * e
+        cs[o + 3] += h * gt * v * e
+        cs[k] = ead * cs[k] + phd * (ref[d + k] - a_m * ref[k])
+
+
+@dataclass(frozen=True, eq=False)
+class MRACVelocityController:
+    """Per-axis Lyapunov MRAC of an affine agent's velocity (see :class:`MRACTracker`)."""
+
+    a_m: float
+    b_nom: float
+    a_nom: float
+    gamma: float
+    dim: int = 2
+
+    T_s = None  # continuous law
+
+    def __post_init__(self):
+        if finite_float("a_m", self.a_m) >= 0:
+            raise ValidationError(describe("a_m", "a negative number", self.a_m))
+        positive("b_nom", self.b_nom)
+        finite_float("a_nom", self.a_nom)
+        positive("gamma", self.gamma)
+
+    @property
+    def n_inputs(self) -> int:
+        return self.dim
+
+    n_outputs = n_inputs
+
+    @property
+    def n_ref(self) -> int:
+        return 2 * self.dim
+
+    @property
+    def n_state(self) -> int:
+        return 3 * self.dim + N_REGRESSORS * self.dim + self.dim
+
+    def state_layout(self):
+        d = self.dim
+        return {"v_model": (0, d, "axis"), "k_x": (d, 2 * d, "axis"),
+                "k_r": (2 * d, 3 * d, "axis"),
+                "u_ad": (3 * d + N_REGRESSORS * d, 4 * d + N_REGRESSORS * d, "axis")}
+
+    def kernels(self) -> dict[str, Kernel]:
+        return {"ctrl_init": Kernel(mrac_init, role="MRAC init"),
+                "ctrl_sample": Kernel(mrac_sample, role="MRAC sample"),
+                "ctrl_control": Kernel(mrac_control, role="MRAC control"),
+                "ctrl_advance": Kernel(mrac_advance, role="MRAC law")}
+
+    def pack(self, h: float) -> np.ndarray:
+        ead = math.exp(self.a_m * h)
+        return np.array([self.dim, self.a_m, self.b_nom, self.gamma, self.gamma,
+                         (self.a_m - self.a_nom) / self.b_nom, self.gamma, ead,
+                         (ead - 1.0) / self.a_m, h])
+
+
+@dataclass(frozen=True)
+class MRACTracker:
+    """Lyapunov MRAC tracker (Ioannou & Sun 1996, sec. 6.3; Lavretsky & Wise 2013, ch. 9).
+
+    Per axis, for agents affine in ``u``: reference model
+    ``v_m' = a_m v_m + y*' - a_m y*``; control
+    ``u = k_x v + k_r rbar - theta^T phi(q, v)`` with ``rbar = (y*' - a_m y*)/b_nom``
+    and the stated regressor ``phi = (v|v|, sin(q) cos(v), 1, v)``; laws
+    ``k_x' = -gamma v e``, ``k_r' = -gamma rbar e``, ``theta' = gamma phi e``,
+    ``e = v - v_m``, with the sign of the input gain known (positive).  Gains start
+    at the nominal model's matching values (``k_x = (a_m - a_nom)/b_nom``, ``k_r = 1``).
+    The laws are integrated by one Euler step per ``h`` (stated; ``h`` small).
+
+    MRAC is not defined for non-affine agents (:class:`~l1coord.models.NonAffineAgent`):
+    :meth:`controller_for` refuses them.
+    """
+
+    a_m: float = -10.0
+    gamma: float = 10.0
+    name = "mrac"
+
+    def __post_init__(self):
+        if finite_float("a_m", self.a_m) >= 0:
+            raise ValidationError(describe("a_m", "a negative number (Hurwitz)", self.a_m))
+        positive("gamma", self.gamma)
+
+    def controller_for(self, agent) -> MRACVelocityController:
+        agent = _agent(agent)
+        if not agent.affine:
+            raise ValidationError(describe("agent", "an agent affine in u (MRAC needs a "
+                                           "regressor form)", type(agent).__name__))
+        A_nom, B_nom = agent.nominal_model()
+        return MRACVelocityController(a_m=self.a_m, b_nom=float(B_nom[0, 0]),
+                                      a_nom=float(A_nom[0, 0]), gamma=self.gamma,
+                                      dim=agent.dim)
 
 
 def tracker_names() -> tuple[str, ...]:
