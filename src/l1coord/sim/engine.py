@@ -192,7 +192,7 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
         if throw:
             raise SimulationError(message, time=t_fail, index=i_fail)
     signals = {"x": X, "y": Y, "u": U, "r": R}
-    dims = {"x": ("state",), "y": ("output",), "u": ("input",), "r": ("output",)}
+    dims = {"x": ("state",), "y": ("output",), "u": ("input",), "r": ("reference",)}
     for name, (a, b, dim) in controller.state_layout().items():
         signals[name] = CS[:, a:b]
         dims[name] = (dim,)
