@@ -1,7 +1,8 @@
 """The ``l1coord`` command.
 
 ``l1coord list`` prints the registered scenarios; ``l1coord run ID`` runs one
-and writes ``result.nc``, ``metrics.json`` and figures.  User errors (bad id,
+and writes ``result.nc``, ``metrics.json`` and figures; ``l1coord sweep ID``
+runs a parameter sweep and Monte Carlo study (see :mod:`l1coord.sweeps`).  User errors (bad id,
 key, value, file, an unwritable directory, a diverged run) end with a
 one-line message on standard error and a non-zero exit status, never a
 traceback.
@@ -136,6 +137,58 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from . import scenarios
+    from .sweeps import SweepSpec, load_sweep_config, parse_grid_values, run_sweep
+    from .sweeps.study import format_table, theorem_233_curves, theorem_233_table
+
+    cfg = load_sweep_config(args.config) if args.config else {}
+    scenario_id = args.scenario or cfg.get("scenario")
+    if not scenario_id:
+        raise ConfigError("argument scenario: expected a scenario id (or 'scenario' in "
+                          "--config), got none")
+    if args.scenario and cfg.get("scenario") and cfg["scenario"] != args.scenario:
+        raise ConfigError(f"config file {args.config!r}: key 'scenario': {cfg['scenario']!r} "
+                          f"differs from the command line's {args.scenario!r}")
+    base = scenarios.get(scenario_id)
+    grid = dict(cfg.get("grid", {}))
+    for item in args.grid or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"argument --grid: expected key=v1,v2,..., got {item!r}")
+        if key not in base.params:
+            raise UnknownNameError(f"argument --grid: scenario {base.id!r} has no parameter "
+                                   f"{key!r}{did_you_mean(key, base.params)}")
+        grid[key] = parse_grid_values(key, text, base.params[key].kind)
+    params = dict(cfg.get("params", {}))
+    params.update(parse_assignments(args.set or []))
+    seeds = args.seeds if args.seeds is not None else cfg.get("seeds", 0)
+    base_seed = args.base_seed if args.base_seed is not None else cfg.get("base_seed", 0)
+    sweep = SweepSpec(scenario=scenario_id, grid=grid, seeds=seeds, base_seed=base_seed,
+                      nominal=bool(args.nominal or cfg.get("nominal", False)), params=params)
+    out = pathlib.Path(args.out or os.path.join("runs", f"sweep-{sweep.scenario}"))
+    executor = args.executor or "auto"
+    result = run_sweep(sweep, out, executor=executor, scheduler=args.scheduler,
+                       n_workers=args.workers, batch_size=args.batch_size, fmt=args.format,
+                       progress=not args.quiet, figures=not args.no_figures)
+    if not args.quiet:
+        ran = result.n_runs - result.n_skipped
+        print(f"sweep {sweep.scenario}: {result.n_runs} runs ({ran} run now, "
+              f"{result.n_skipped} already stored), {result.n_failed} not successful; "
+              f"executor {result.executor}, {result.n_tasks} tasks of up to "
+              f"{result.batch_size} runs, {result.elapsed_s:.1f} s")
+        print(f"  wrote {result.path}")
+        for name, path in result.extra_files.items():
+            print(f"  wrote {path}")
+        if "theorem_2_3_3.csv" in result.extra_files:
+            header, rows = theorem_233_table(theorem_233_curves(result.dataset))
+            print("Theorem 2.3.3: mean over seeds of the worst-channel max |y - y_des| "
+                  "after the transient")
+            print(format_table(header, rows))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="l1coord", description="L1 adaptive control and multi-agent "
                      "coordination: run the dissertation's scenarios.")
@@ -153,6 +206,34 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--no-figures", action="store_true", help="skip the figures")
     p_run.add_argument("--quiet", action="store_true", help="print nothing on success")
     p_run.set_defaults(func=_cmd_run)
+    p_sw = sub.add_parser("sweep", help="parameter sweep and Monte Carlo study of a scenario")
+    p_sw.add_argument("scenario", nargs="?", help="scenario id (or 'scenario' in --config)")
+    p_sw.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
+                      help="grid axis (repeatable); tuple parameters separate values by ';'")
+    p_sw.add_argument("--seeds", type=int, default=None,
+                      help="Monte Carlo seeds per grid point (0: the nominal plant once)")
+    p_sw.add_argument("--base-seed", type=int, default=None,
+                      help="base of the SeedSequence streams (default 0)")
+    p_sw.add_argument("--nominal", action="store_true",
+                      help="run the nominal plant (seed None) once per grid point")
+    p_sw.add_argument("--set", action="append", metavar="KEY=VALUE",
+                      help="fixed override at every point (repeatable)")
+    p_sw.add_argument("--config", metavar="FILE.toml",
+                      help="sweep from a TOML file: scenario, seeds, [grid], [params]")
+    p_sw.add_argument("--out", metavar="DIR", help="output directory (default runs/sweep-ID)")
+    p_sw.add_argument("--format", choices=("netcdf", "zarr"), default="netcdf",
+                      help="result format (zarr needs 'pip install zarr')")
+    p_sw.add_argument("--executor", choices=("local", "cluster", "serial"), default=None,
+                      help="local Dask cluster (default), an existing cluster, or serial")
+    p_sw.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
+                      help="run on this Dask scheduler (default $DASK_SCHEDULER_ADDRESS)")
+    p_sw.add_argument("--workers", type=int, default=None,
+                      help="worker processes of the local cluster (default: one per core)")
+    p_sw.add_argument("--batch-size", type=int, default=None,
+                      help="runs per task (default: automatic; 1: one task per run)")
+    p_sw.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p_sw.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p_sw.set_defaults(func=_cmd_sweep)
     return parser
 
 

@@ -12,6 +12,7 @@ import json
 
 import numpy as np
 
+from ..errors import ValidationError, describe
 from ..l1 import L1OutputFeedback
 from ..metrics import control_effort, max_abs_error, peak_abs, signal_range
 from ..models import Ch2MimoPlant
@@ -137,18 +138,45 @@ def run_ch2(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
     return _outcome(spec, seed, values, res)
 
 
-def run_ch2_batch(spec: ScenarioSpec, seeds, *, threads: int | None = None
-                  ) -> list[ScenarioOutcome]:
+def run_ch2_batch(spec: ScenarioSpec, seeds, *, threads: int | None = None,
+                  specs=None) -> list[ScenarioOutcome]:
     """Runs of one spec for several seeds in one parallel compiled loop.
 
     Equal, run by run, to :func:`run_ch2` for each seed.
+
+    Parameters
+    ----------
+    spec : ScenarioSpec
+        The spec of every run (unless ``specs`` is given).
+    seeds : sequence of int or None
+    threads : int, optional
+        Numba threads of the batch loop.
+    specs : sequence of ScenarioSpec, optional
+        One spec per seed (e.g. grid points of a sweep).  Runs that share the
+        loop settings (``t_final``, ``h``, ``T_s``, ``method``, ``record_every``)
+        run together in one compiled loop; parameters such as ``k``, ``a_m``,
+        ``b_m`` or the plant coefficients may differ within a batch.
     """
-    values = [spec.sampled_values(seed) for seed in seeds]
-    cases = [build_ch2(v) for v in values]
-    v0 = values[0]
-    results = simulate_batch(cases, t_final=v0["t_final"], h=v0["h"], method=v0["method"],
-                             record_every=v0["record_every"], threads=threads)
-    return [_outcome(spec, seed, v, res) for seed, v, res in zip(seeds, values, results)]
+    seeds = list(seeds)
+    specs = [spec] * len(seeds) if specs is None else list(specs)
+    if len(specs) != len(seeds):
+        raise ValidationError(describe("specs", f"one spec per seed ({len(seeds)})",
+                                       len(specs)))
+    values = [s.sampled_values(seed) for s, seed in zip(specs, seeds)]
+    groups: dict[tuple, list[int]] = {}
+    for i, v in enumerate(values):
+        key = (v["t_final"], v["h"], v["T_s"], v["method"], v["record_every"])
+        groups.setdefault(key, []).append(i)
+    out: list[ScenarioOutcome | None] = [None] * len(seeds)
+    for idx in groups.values():
+        v0 = values[idx[0]]
+        cases = [build_ch2(values[i]) for i in idx]
+        results = simulate_batch(cases, t_final=v0["t_final"], h=v0["h"],
+                                 method=v0["method"], record_every=v0["record_every"],
+                                 threads=threads)
+        for i, res in zip(idx, results):
+            out[i] = _outcome(specs[i], seeds[i], values[i], res)
+    return out
 
 
 def checks_ch2(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
@@ -192,5 +220,5 @@ CH2_MIMO = ScenarioSpec(
     uncertain=UNCERTAIN,
     checks=checks_ch2,
     notes=(K_G_NOTE, SIGN_NOTE, REFERENCE_NOTE),
-    quick={"t_final": 3.0, "T_s": 1e-4},
+    quick={"t_final": 8.5},
 )

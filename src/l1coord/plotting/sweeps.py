@@ -1,0 +1,42 @@
+"""Figures of sweeps: the Theorem 2.3.3 study (tracking error against ``T_s``)."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+
+import numpy as np
+
+from .common import new_figure, save_figure
+
+__all__ = ["plot_theorem_233"]
+
+
+def plot_theorem_233(curves, path: str | os.PathLike) -> pathlib.Path:
+    """Log-log plot of the mean worst-channel ``max |y - y_des|`` after the transient.
+
+    Parameters
+    ----------
+    curves : list of l1coord.sweeps.study.TheoremCurve
+        One line per curve (e.g. per ``k``), with its fitted slope in the legend.
+    path : path
+        PNG file to write (atomically).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    fig, axes = new_figure()
+    ax = axes[0, 0]
+    for c in curves:
+        good = np.isfinite(c.error) & (c.error > 0)
+        slope = "n/a" if not np.isfinite(c.slope) else f"{c.slope:.2f}"
+        label = f"{c.label + ', ' if c.label else ''}slope {slope}"
+        ax.loglog(c.T_s[good], c.error[good], marker="o", label=label)
+    ax.set_xlabel("adaptation period $T_s$ [s]")
+    ax.set_ylabel("mean over seeds of the worst channel's max |y - y_des|")
+    ax.set_title("Theorem 2.3.3: error to the desired system (2.2.5)")
+    ax.grid(True, which="both", alpha=0.3)
+    if curves:
+        ax.legend(fontsize="small")
+    return save_figure(fig, path)

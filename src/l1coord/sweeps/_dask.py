@@ -1,0 +1,78 @@
+"""Dask pieces of the sweep executor (imported only when a Dask executor runs)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+
+from distributed import Client, LocalCluster
+from distributed.diagnostics.plugin import WorkerPlugin
+
+__all__ = ["WorkerSetup", "start_local", "connect", "n_threads"]
+
+PLUGIN_NAME = "l1coord-sweep-setup"
+
+
+class WorkerSetup(WorkerPlugin):
+    """Give every worker (also those joining later) the sweep's cache and thread settings.
+
+    Parameters
+    ----------
+    env : mapping of str to str
+        ``NUMBA_CACHE_DIR`` and ``L1COORD_CACHE_DIR`` of the client (used where
+        the worker has none of its own) and ``NUMBA_NUM_THREADS=1``.
+    """
+
+    def __init__(self, env: Mapping[str, str]):
+        self.env = dict(env)
+
+    def setup(self, worker) -> None:
+        from .execute import configure_worker_process
+
+        configure_worker_process(self.env)
+
+
+def start_local(n_workers: int, env: Mapping[str, str]) -> tuple[LocalCluster, Client]:
+    """A local cluster of ``n_workers`` processes with one thread each, on 127.0.0.1."""
+    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None,
+                           silence_logs=logging.ERROR, env=dict(env))
+    try:
+        client = Client(cluster)
+        client.register_plugin(WorkerSetup(env), name=PLUGIN_NAME)
+    except BaseException:
+        cluster.close()
+        raise
+    return cluster, client
+
+
+def connect(address: str, env: Mapping[str, str]) -> Client:
+    """A client of the running scheduler at ``address``, with the worker setup registered.
+
+    Waits up to Dask's ``distributed.comm.timeouts.connect`` for the scheduler.
+    """
+    import dask
+
+    from .execute import SchedulerError
+
+    timeout = dask.config.get("distributed.comm.timeouts.connect")
+    try:
+        client = Client(address)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SchedulerError(f"argument 'scheduler': cannot connect to the Dask scheduler at "
+                             f"{address!r} within {timeout} ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:200]}); start one with "
+                             "'dask scheduler' or check the address") from None
+    try:
+        client.register_plugin(WorkerSetup(env), name=PLUGIN_NAME)
+    except BaseException:
+        client.close()
+        raise
+    return client
+
+
+def n_threads(client: Client) -> int:
+    """Total worker threads of the cluster (at least 1)."""
+    workers = client.scheduler_info().get("workers", {})
+    return max(1, sum(int(w.get("nthreads", 1)) for w in workers.values()))
+

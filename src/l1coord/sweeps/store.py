@@ -1,0 +1,242 @@
+"""The per-run store of a sweep and the assembled xarray Dataset.
+
+Every finished run is one small JSON file ``DIR/points/<key>.json``, written
+atomically, named by :func:`l1coord.sweeps.spec.point_key` of (scenario,
+parameter values, seed).  A rerun skips every run whose file exists.  When
+all runs are stored the Dataset is assembled from the files and written
+atomically (``DIR/sweep.nc``, or ``DIR/sweep.zarr``), so a result file that
+exists holds the complete sweep.
+
+Metrics become variables
+------------------------
+* a scalar metric becomes a variable with dimensions ``(*grid axes, seed)``;
+* a list metric named ``*_range`` (a ``[min, max]`` pair) becomes two
+  variables with the suffixes ``_min`` and ``_max``;
+* any other list metric (per channel, e.g. ``max_abs_y_minus_y_des_after_transient``)
+  becomes a variable with a trailing ``channel`` dimension (``0 .. n-1``; a
+  shorter list is padded with NaN);
+* a nested mapping (e.g. ``sampled_parameters``) becomes one variable per
+  entry, named ``outer.inner``.
+
+Two more variables, ``status`` (``"success"``, ``"diverged"``, ``"failed"``,
+...) and ``message`` (empty on success), record how each run ended; a run
+without a metric has NaN there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import shutil
+import tempfile
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ..errors import OutputError, ValidationError, describe
+from ..sim.result import atomic_write, versions
+from .spec import SweepSpec, point_key
+
+__all__ = ["flatten_metrics", "PointStore", "assemble_dataset", "save_dataset",
+           "require_format", "FORMATS"]
+
+#: Result formats and their file names.
+FORMATS = {"netcdf": "sweep.nc", "zarr": "sweep.zarr"}
+
+
+def _number(value: Any) -> float | None:
+    if isinstance(value, bool):
+        return float(value)
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)  # "nan", "inf" from JSON-safe encoders
+        except ValueError:
+            return None
+    return None
+
+
+def flatten_metrics(metrics: Mapping[str, Any]) -> dict[str, float | list[float]]:
+    """Flatten a run's metrics into scalars and per-channel lists (see the module docstring).
+
+    Non-numeric entries (text) are left out.
+    """
+    out: dict[str, float | list[float]] = {}
+
+    def put(name: str, value: Any):
+        if isinstance(value, Mapping):
+            for k, v in value.items():
+                put(f"{name}.{k}", v)
+            return
+        if isinstance(value, (list, tuple, np.ndarray)):
+            nums = [_number(v) for v in np.ravel(np.asarray(value, dtype=object))]
+            if not nums or any(v is None for v in nums):
+                return
+            if name.endswith("_range") and len(nums) == 2:
+                out[f"{name}_min"], out[f"{name}_max"] = nums
+            else:
+                out[name] = nums
+            return
+        num = _number(value)
+        if num is not None:
+            out[name] = num
+
+    for key, val in metrics.items():
+        put(str(key), val)
+    return out
+
+
+class PointStore:
+    """The directory ``DIR/points`` of finished runs, one JSON file per run.
+
+    Parameters
+    ----------
+    out_dir : path
+        The sweep's output directory (created if needed).
+    """
+
+    def __init__(self, out_dir: str | os.PathLike):
+        self.root = pathlib.Path(out_dir) / "points"
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"cannot create the output directory {str(self.root)!r}: "
+                              f"{exc.strerror or exc}") from None
+        if not os.access(self.root, os.W_OK):
+            raise OutputError(f"the output directory {str(self.root)!r} is not writable")
+
+    def path(self, key: str) -> pathlib.Path:
+        """File of the run ``key``."""
+        return self.root / f"{key}.json"
+
+    def load(self, key: str) -> dict | None:
+        """The stored record of run ``key``, or ``None`` when it is not (validly) stored."""
+        try:
+            with open(self.path(key)) as fh:
+                rec = json.load(fh)
+        except (OSError, ValueError):
+            return None
+        if not isinstance(rec, dict) or rec.get("key") != key or "status" not in rec:
+            return None
+        return rec
+
+    def save(self, record: Mapping[str, Any]) -> pathlib.Path:
+        """Write one run's record atomically."""
+        text = json.dumps(dict(record), allow_nan=True, sort_keys=True)
+
+        def _write(tmp):
+            with open(tmp, "w") as fh:
+                fh.write(text + "\n")
+
+        return atomic_write(self.path(record["key"]), _write)
+
+
+def require_format(fmt: str) -> str:
+    """Check the result format and that its library is installed; return the file name."""
+    if fmt not in FORMATS:
+        raise ValidationError(describe("format", "'netcdf' or 'zarr'", fmt))
+    if fmt == "zarr":
+        try:
+            import zarr  # noqa: F401
+        except ImportError:
+            raise ValidationError(describe(
+                "format", "an installed writer", "zarr",
+                hint="the zarr package is not installed: pip install zarr, "
+                "or use --format netcdf")) from None
+    return FORMATS[fmt]
+
+
+def assemble_dataset(sweep: SweepSpec, records: Mapping[str, Mapping[str, Any]]):
+    """The sweep's Dataset from its stored records.
+
+    Parameters
+    ----------
+    sweep : SweepSpec
+    records : mapping of key to record
+        Every run of the sweep (keys from :func:`point_key`).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions: one per grid axis (in grid order) then ``seed`` (and
+        ``channel`` for per-channel metrics); variables as in the module
+        docstring; attributes: the sweep's description.
+    """
+    import xarray as xr
+
+    axes = sweep.axes()
+    points = sweep.points()
+    seeds = sweep.seed_list()
+    shape = tuple(len(v) for v in axes.values()) + (len(seeds),)
+    dims = tuple(axes) + ("seed",)
+    scalars: dict[str, np.ndarray] = {}
+    vectors: dict[str, dict[tuple, list[float]]] = {}
+    status = np.full(shape, "missing", dtype=object)
+    message = np.full(shape, "", dtype=object)
+    n_channel = 0
+    for point in points:
+        spec = sweep.scenario_spec(point)
+        for j, seed in enumerate(seeds):
+            rec = records[point_key(spec.id, spec.values, seed)]
+            idx = point.index + (j,)
+            status[idx] = str(rec["status"])
+            message[idx] = str(rec.get("message", ""))
+            for name, val in rec.get("metrics", {}).items():
+                if isinstance(val, list):
+                    vectors.setdefault(name, {})[idx] = val
+                    n_channel = max(n_channel, len(val))
+                else:
+                    arr = scalars.get(name)
+                    if arr is None:
+                        arr = scalars[name] = np.full(shape, np.nan)
+                    arr[idx] = float(val)
+    data_vars: dict[str, Any] = {}
+    for name in sorted(scalars):
+        data_vars[name] = (dims, scalars[name])
+    for name in sorted(vectors):
+        arr = np.full(shape + (n_channel,), np.nan)
+        for idx, val in vectors[name].items():
+            arr[idx][: len(val)] = val
+        data_vars[name] = (dims + ("channel",), arr)
+    data_vars["status"] = (dims, status.astype(str))
+    data_vars["message"] = (dims, message.astype(str))
+    coords: dict[str, Any] = {k: (k, np.asarray(v)) for k, v in axes.items()}
+    coords["seed"] = ("seed", sweep.seed_coordinate(),
+                      {"description": "run seed (-1: nominal plant, seed=None)"})
+    if n_channel:
+        coords["channel"] = ("channel", np.arange(n_channel))
+    attrs = {"scenario": sweep.scenario, "sweep": json.dumps(sweep.describe()),
+             "versions": json.dumps(versions()),
+             "n_runs": int(np.prod(shape)),
+             "n_failed": int(np.sum(status != "success"))}
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def save_dataset(ds, out_dir: str | os.PathLike, fmt: str = "netcdf") -> pathlib.Path:
+    """Write the Dataset atomically as ``DIR/sweep.nc`` (netCDF) or ``DIR/sweep.zarr``.
+
+    The Zarr store (a directory) is written to a temporary directory and
+    renamed into place.
+    """
+    name = require_format(fmt)
+    path = pathlib.Path(out_dir) / name
+    if fmt == "netcdf":
+        return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+    tmp = pathlib.Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{name}.", suffix=".part"))
+    try:
+        ds.to_zarr(tmp / "store", mode="w")
+        old = None
+        if path.exists():
+            old = path.with_name(f".{name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(path, old)
+        os.replace(tmp / "store", path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return path
+
