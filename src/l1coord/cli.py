@@ -2,7 +2,8 @@
 
 ``l1coord list`` prints the registered scenarios; ``l1coord run ID`` runs one
 and writes ``result.nc``, ``metrics.json`` and figures; ``l1coord sweep ID``
-runs a parameter sweep and Monte Carlo study (see :mod:`l1coord.sweeps`).  User errors (bad id,
+runs a parameter sweep and Monte Carlo study (see :mod:`l1coord.sweeps`);
+``l1coord reproduce`` reruns every scenario into one report.  User errors (bad id,
 key, value, file, an unwritable directory, a diverged run) end with a
 one-line message on standard error and a non-zero exit status, never a
 traceback.
@@ -189,6 +190,24 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+
+    out = pathlib.Path(args.out or "report")
+    report = reproduce(out, quick=args.quick, only=args.only, progress=not args.quiet)
+    failed = [c for c in report.checks if not c.passed]
+    if not args.quiet:
+        print(f"reproduced {len(report.scenarios)} scenarios: {len(report.checks)} checks, "
+              f"{len(failed)} failed; report: {out / 'index.html'}")
+        for c in failed:
+            print(f"  FAILED {c.scenario}: {c.description} (measured {c.measured})")
+    if failed:
+        print(f"l1coord: error: {len(failed)} of {len(report.checks)} expected properties "
+              f"failed; see {out / 'index.html'}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="l1coord", description="L1 adaptive control and multi-agent "
                      "coordination: run the dissertation's scenarios.")
@@ -206,6 +225,15 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--no-figures", action="store_true", help="skip the figures")
     p_run.add_argument("--quiet", action="store_true", help="print nothing on success")
     p_run.set_defaults(func=_cmd_run)
+    p_rep = sub.add_parser("reproduce", help="rerun every dissertation scenario and write a "
+                           "browsable report (DIR/index.html)")
+    p_rep.add_argument("--quick", action="store_true",
+                       help="shorter horizons and fewer agents (a few minutes in all)")
+    p_rep.add_argument("--out", metavar="DIR", help="output directory (default report)")
+    p_rep.add_argument("--only", metavar="PATTERN",
+                       help="scenario ids matching a glob (ch6-*) or containing a substring")
+    p_rep.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p_rep.set_defaults(func=_cmd_reproduce)
     p_sw = sub.add_parser("sweep", help="parameter sweep and Monte Carlo study of a scenario")
     p_sw.add_argument("scenario", nargs="?", help="scenario id (or 'scenario' in --config)")
     p_sw.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
