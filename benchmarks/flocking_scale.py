@@ -8,9 +8,13 @@ Algorithm 1 (standard parameters of :class:`l1coord.potentials.FlockingParams`,
 implementations run on the same states:
 
 * **ours**: :func:`l1coord.cooperative._ideal_step.integrate` compiled with
-  Numba (hashed cell list, CSR neighbours, the scalar kernels); time per step =
-  wall time of a multi-step call divided by its step count (the loop does one
-  extra force evaluation at the end to check for collisions; it is included);
+  Numba and loaded from the on-disk cache
+  (:func:`~l1coord.cooperative._ideal_step.compiled_integrator`): dense-grid
+  cell list (counting sort by linear cell index, three contiguous range scans
+  per agent), CSR neighbours with sorted rows, each unordered pair evaluated
+  once; time per step = wall time of a multi-step call divided by its step
+  count (the loop does one extra force evaluation at the end to check for
+  collisions; it is included);
 * **dense NumPy**: all pairs as ``(N, N, 2)`` arrays (up to 1,000 agents);
 * **cKDTree**: ``scipy.spatial.cKDTree.query_pairs`` each step, then vectorised
   NumPy over the pairs (``np.bincount`` to accumulate the antisymmetric forces).
@@ -26,7 +30,8 @@ Targets: at N = 10,000 ours at least 5x faster per step than cKDTree; growth at
 most N^1.15; memory linear in N.
 
 Run: ``python benchmarks/flocking_scale.py`` (about a minute, most of it the
-first compile and the 100,000-agent cKDTree steps).
+100,000-agent cKDTree steps, plus about ten seconds for the first compile when
+the cache is empty).
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from l1coord.cooperative import FlockingAlgorithm1
-from l1coord.cooperative._ideal_step import EULER, _integrator
+from l1coord.cooperative._ideal_step import EULER, compiled_integrator
 from l1coord.cooperative.neighbors import cell_list_work_size
 from l1coord.potentials import FlockingParams, bump, phi_alpha
 
@@ -96,7 +101,7 @@ def step_kdtree(q, p, prm: FlockingParams):
 # -- ours --------------------------------------------------------------------------------
 class Ours:
     def __init__(self):
-        self.fn = _integrator(True)
+        self.fn = compiled_integrator()
         self.law = FlockingAlgorithm1(PARAMS)
         self.prm = self.law.pack()
 
@@ -136,12 +141,13 @@ def best_time(fn, repeats: int) -> float:
 
 
 def main() -> dict:
-    ours = Ours()
     t0 = time.perf_counter()
+    ours = Ours()
     q, p = initial_state(100)
     ours.run(q, p, 1)
     compile_s = time.perf_counter() - t0
-    print(f"first call (compile) of our integrator: {compile_s:.1f} s")
+    print(f"first call of our integrator (compile, or load from the on-disk cache): "
+          f"{compile_s:.2f} s")
 
     results = {}
     for n in SIZES:
@@ -158,8 +164,8 @@ def main() -> dict:
             diff = max(diff, np.abs(pd - pk).max() / scale)
         assert diff < 1e-9, f"implementations disagree at N={n}: {diff:.2e}"
         steps = max(10, int(2_000_000 / n))
-        t_ours = best_time(lambda: ours.run(q, p, steps), 3) / steps
-        reps = 5 if n <= 10_000 else 2
+        t_ours = best_time(lambda: ours.run(q, p, steps), 5) / steps
+        reps = 7 if n <= 10_000 else 3  # best of several: the 2 cores are shared
         t_kd = best_time(lambda: step_kdtree(q, p, PARAMS), reps)
         t_dense = best_time(lambda: step_dense(q, p, PARAMS), 3) if n <= DENSE_MAX else math.nan
         results[n] = dict(neighbours=nb, ours=t_ours, kdtree=t_kd, dense=t_dense, diff=diff,
@@ -178,7 +184,7 @@ def main() -> dict:
     slope = np.polyfit(np.log(ns), np.log(times), 1)[0]
     speedup = results[10_000]["kdtree"] / results[10_000]["ours"]
     print(f"\ngrowth exponent of ours, N = 1,000 ... 100,000: {slope:.3f} (target <= 1.15)")
-    print(f"speed-up over cKDTree at N = 10,000: {speedup:.1f}x (target >= 5x)")
+    print(f"speed-up over cKDTree at N = 10,000: {speedup:.2f}x (target >= 5x)")
     print("memory: bytes per agent of our arrays is constant in N (linear memory): "
           + ", ".join(f"{results[n]['bytes']:.0f}" for n in SIZES))
     ok = slope <= 1.15 and speedup >= 5

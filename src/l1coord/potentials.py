@@ -284,11 +284,14 @@ class FlockingParams:
     d' = 0.6 d, r' = 1.2 d'``.  The navigational gains are our choice:
     ``c1 = 0.2`` and ``c2 = 2 sqrt(c1)`` (critical damping of the centre of
     mass).  ``c1`` is kept weak because the pull of every agent to the same
-    point ``q_r`` compresses the lattice: from a jittered grid of 50 agents at
+    point ``q_r`` compresses the lattice: from one jittered grid of 50 agents at
     spacing 5, ``c1 = 0.2`` settles with a deviation energy near 0.4 (r.m.s.
-    spacing error about 0.65, 9 % of ``d``), while ``c1 = 0.5`` already squeezes
-    pairs of agents onto each other (the alpha potential is finite at zero
-    distance, Olfati-Saber 2006, Theorem 2).
+    spacing error about 0.65, 9 % of ``d``), while ``c1 = 0.5`` squeezes pairs
+    of agents onto each other (the alpha potential is finite at zero distance,
+    Olfati-Saber 2006, Theorem 2).  From other seeded initial conditions
+    ``c1 = 0.2`` squeezes pairs too; the ``flocking-ideal`` and
+    ``flocking-obstacles`` scenarios use ``c1 = 0.1``, which did not in any
+    seed tried.
 
     Parameters
     ----------

@@ -83,6 +83,97 @@ def test_cell_list_plain_python_matches_compiled_and_handles_spread():
     assert a[0][1] == 0  # the outlier has no neighbour
 
 
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("layout", ["compact", "spread"])
+def test_grid_hashed_and_dense_agree(dim, layout):
+    rng = np.random.default_rng(30 + dim)
+    n = 300
+    side = {1: 900.0, 2: 60.0, 3: 25.0}[dim]
+    q = rng.uniform(0, side, (n, dim))
+    if layout == "spread":  # bounding box far too large for the dense grid: hashed fallback
+        q[:3] *= 1e6
+    q[7] = q[8]                       # a pair just inside the range ...
+    q[7, 0] += P.r * (1 - 1e-12)
+    q[10] = 0.0                       # ... and one exactly at it (not neighbours: strict)
+    q[9] = 0.0
+    q[9, 0] = P.r
+    ref = proximity_neighbors(q, P.r, "dense")
+    for method in ("grid", "hashed", "cell", "auto"):
+        for compiled in (True, False) if dim == 2 else (True,):
+            got = proximity_neighbors(q, P.r, method, compiled=compiled)
+            for a, b in zip(got, ref):
+                np.testing.assert_array_equal(a, b, err_msg=f"{method} {compiled}")
+    rows = brute_neighbours(q, P.r)
+    assert 8 in rows[7] and 10 not in rows[9]
+
+
+def test_cell_list_reports_overflow_and_writes_complete_indptr():
+    from l1coord.cooperative.neighbors import cell_list_work_size, proximity_grid
+
+    rng = np.random.default_rng(3)
+    q = rng.uniform(0, 20, (100, 2))
+    indptr_ref, indices_ref, _ = proximity_neighbors(q, P.r, "dense")
+    small = 10
+    indptr = np.zeros(101, np.int64)
+    work = np.zeros(cell_list_work_size(100, 2), np.int64)
+    nnz = proximity_grid(q, P.r, work, indptr, np.zeros(small, np.int64), np.zeros(small))
+    assert nnz == indices_ref.size > small
+    np.testing.assert_array_equal(indptr, indptr_ref)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
+    from l1coord.cooperative.flocking import flocking_symmetric_accel
+
+    rng = np.random.default_rng(40 + dim)
+    n = 120
+    q = rng.uniform(0, 40 if dim == 2 else 18, (n, dim))
+    p = rng.normal(size=(n, dim))
+    csr = proximity_neighbors(q, P.r)
+    lead = rng.normal(size=3 * dim)
+    law3 = FlockingAlgorithm3(P, sphere_centres=[[-20.0] * dim], sphere_radii=[3.0],
+                              wall_points=[[0.0] * (dim - 1) + [-3.0]],
+                              wall_normals=[[0.0] * (dim - 1) + [1.0]])
+    cases = [(0, flocking_alpha_accel, P.pack()),
+             (1, FlockingAlgorithm2.kernel, P.pack()),
+             (2, flocking_beta_accel, law3.pack())]
+    for law_id, kernel, prm in cases:
+        ref, got = np.empty((n, dim)), np.empty((n, dim))
+        s_ref = kernel(0.0, q, p, prm, *csr, lead, ref)
+        s_got = flocking_symmetric_accel(law_id, 0.0, q, p, prm, *csr, lead, got)
+        assert s_ref == s_got == -1
+        np.testing.assert_array_equal(got, ref)
+    # the sum of the alpha forces vanishes (pairwise antisymmetry): Newton's third law
+    out = np.empty((n, dim))
+    flocking_symmetric_accel(0, 0.0, q, p, P.pack(), *csr, lead, out)
+    assert np.abs(out.sum(axis=0)).max() < 1e-12 * np.abs(out).sum()
+    # a coincident pair is flagged at the smaller index, as by the per-law kernel
+    q[50] = q[20]
+    csr = proximity_neighbors(q, P.r)
+    assert flocking_symmetric_accel(0, 0.0, q, p, P.pack(), *csr, lead, out) == \
+        flocking_alpha_accel(0.0, q, p, P.pack(), *csr, lead, out) == 20
+
+
+def test_compiled_integrator_is_a_cached_generated_module():
+    import os
+    import pathlib
+    import sys
+
+    from l1coord.cooperative._ideal_step import compiled_integrator
+    from l1coord.sim.codegen import cache_dir
+
+    run = simulate_ideal(Consensus(1.0), [[0.0, 0.0], [1.0, 0.0]], np.zeros((2, 2)),
+                         topology=path(2), t_final=0.1, h=0.01)
+    assert run.status == "ok"
+    fn = compiled_integrator()
+    modname = fn.py_func.__module__
+    assert modname.startswith("l1coord_loop_ideal_")
+    src = pathlib.Path(sys.modules[modname].__file__)
+    assert src.parent == cache_dir() and "cache=True" in src.read_text()
+    numba_dir = pathlib.Path(os.environ["NUMBA_CACHE_DIR"])
+    assert any(numba_dir.rglob(f"{modname}.run-*.nbi")), "no Numba cache index written"
+
+
 def test_alpha_kernel_equals_numpy_gradient_law():
     rng = np.random.default_rng(2)
     q = grid(5, 4, 6.0, 1.5, rng)

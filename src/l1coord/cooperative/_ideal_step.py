@@ -1,18 +1,25 @@
 """A small compiled integrator for ideal networks (double integrators under a cooperative law).
 
-This serves the tests and benchmarks of :mod:`l1coord.cooperative`; the general
-engine lives in :mod:`l1coord.sim`.  Everything here is a plain function on
-arrays (registered with ``register_jitable``), compiled on first use with
-``numba.njit`` (no on-disk cache: the kernels live in several modules and
-Numba's cache only tracks the file of the compiled function, which could serve
-stale code).
+This serves the ideal-network scenarios, the tests and benchmarks of
+:mod:`l1coord.cooperative`, and the chapter-5 framework (which advances the
+ideal network step by step with :func:`ideal_accel` and :func:`ideal_advance`);
+the general engine lives in :mod:`l1coord.sim`.  Everything here is a plain
+function on arrays (registered with ``register_jitable``).  The compiled
+:func:`integrate` (:func:`compiled_integrator`) is built by
+:func:`l1coord.sim.codegen.compile_loop`: one generated module whose name
+carries a hash of all l1coord sources and the library versions, compiled with
+``cache=True``, so a new process loads it from Numba's on-disk cache and an
+edited library never gets stale machine code.
 
 Per step of length ``h`` (semi-implicit Euler ``p += h u(t, q, p); q += h p``, or
 classical RK4 on ``(q, p)``), at every force evaluation:
 
 * for a proximity law the CSR neighbour structure is recomputed from the stage
   positions (:func:`l1coord.cooperative.neighbors.proximity_auto`; the alpha
-  forces vanish smoothly at ``r``, so the field is continuous);
+  forces vanish smoothly at ``r``, so the field is continuous), and the alpha
+  terms are evaluated once per unordered pair
+  (:func:`l1coord.cooperative.flocking.flocking_symmetric_accel`, equal to the
+  per-law kernel to the last bit);
 * the virtual leader is evaluated exactly, ``q_r(t) = q_r0 + p_r0 tau + a_r tau^2/2``,
   ``p_r(t) = p_r0 + a_r tau`` (constant acceleration, ``tau = t - t0``);
 * a kernel return ``>= 0`` (a collision) stops the run.
@@ -32,13 +39,14 @@ from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from .consensus import consensus_accel, leader_consensus_accel
 from .flocking import (
     check_states, flocking_alpha_accel, flocking_beta_accel, flocking_fixed_accel,
-    flocking_gamma_accel,
+    flocking_gamma_accel, flocking_symmetric_accel,
 )
 from .formation import formation_accel
 from .neighbors import cell_list_work_size, proximity_auto
 
-__all__ = ["accel_dispatch", "ideal_accel", "ideal_advance", "integrate", "IdealRun", "simulate_ideal", "EULER", "RK4",
-           "STATUS_OK", "STATUS_COLLISION", "STATUS_NONFINITE"]
+__all__ = ["accel_dispatch", "ideal_accel", "ideal_advance", "integrate", "compiled_integrator",
+           "IdealRun", "simulate_ideal", "EULER", "RK4", "STATUS_OK", "STATUS_COLLISION",
+           "STATUS_NONFINITE"]
 
 EULER, RK4 = 0, 1
 STATUS_OK, STATUS_COLLISION, STATUS_NONFINITE = 0, 1, 2
@@ -84,7 +92,12 @@ def _evaluate(law_id, t, q, p, prm, radius, work, indptr, indices, weights, lead
             weights = np.empty(2 * nnz, dtype=np.float64)
             proximity_auto(q, radius, work, indptr, indices, weights)
     _leader_at(leader0, t0, t, lead)
-    status = accel_dispatch(law_id, t, q, p, prm, indptr, indices, weights, lead, out)
+    if radius > 0.0 and law_id <= 2:
+        # the disk graph just computed is symmetric with unit weights: each pair once
+        status = flocking_symmetric_accel(law_id, t, q, p, prm, indptr, indices, weights, lead,
+                                          out)
+    else:
+        status = accel_dispatch(law_id, t, q, p, prm, indptr, indices, weights, lead, out)
     return status, indices, weights
 
 
@@ -236,14 +249,35 @@ def integrate(law_id, prm, radius, indptr, indices, weights, q, p, leader0, t0, 
 
 _JIT: dict = {}
 
+_TEMPLATE = """
+@njit(cache=True)
+def run(law_id, prm, radius, indptr, indices, weights, q, p, leader0, t0, h, n_steps, method,
+        record_every, q_rec, p_rec, info):
+    integrate(law_id, prm, radius, indptr, indices, weights, q, p, leader0, t0, h, n_steps,
+              method, record_every, q_rec, p_rec, info)
+"""
+
+
+def compiled_integrator():
+    """The compiled :func:`integrate`, same arguments, cached on disk across processes.
+
+    Built once per process by :func:`l1coord.sim.codegen.compile_loop` (module
+    ``l1coord_loop_ideal_<hash>`` under ``$L1COORD_CACHE_DIR``, machine code in
+    Numba's cache under ``$NUMBA_CACHE_DIR``).  The first call with a new set of
+    argument types compiles (about ten seconds for all seven laws) or loads the
+    cached machine code (a fraction of a second).
+    """
+    if "integrate" not in _JIT:
+        from ..sim.codegen import Kernel, compile_loop
+
+        module = compile_loop(_TEMPLATE, {"integrate": Kernel(
+            func=integrate, role="ideal-network integrator")}, name="ideal")
+        _JIT["integrate"] = module.run
+    return _JIT["integrate"]
+
 
 def _integrator(compiled: bool):
-    if not compiled:
-        return integrate
-    if "integrate" not in _JIT:
-        import numba
-        _JIT["integrate"] = numba.njit(integrate)
-    return _JIT["integrate"]
+    return compiled_integrator() if compiled else integrate
 
 
 @dataclass(frozen=True, eq=False)

@@ -57,7 +57,7 @@ from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from ..potentials import (
     N_FLOCKING_PARAMS, P_A, P_B, P_C, P_C1, P_C2, P_D_ALPHA, P_D_BETA_SIGMA, P_EPS, P_H_ALPHA,
-    P_H_BETA, P_R_ALPHA, P_R_BETA, FlockingParams, bump_s, phi_beta_s, phi_s,
+    P_H_BETA, P_R_ALPHA, P_R_BETA, FlockingParams, _cos_quarter, bump_s, phi_beta_s, phi_s,
     sigma_factor_r2, sigma_norm_r2,
 )
 
@@ -70,6 +70,7 @@ __all__ = [
     "flocking_gamma_accel",
     "flocking_beta_accel",
     "flocking_fixed_accel",
+    "flocking_symmetric_accel",
     "ALG3_HEADER",
 ]
 
@@ -81,15 +82,33 @@ ALG3_HEADER = N_FLOCKING_PARAMS + 8
 # kernels
 # ------------------------------------------------------------------------------------
 @register_jitable
+def _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb):
+    # (phi_alpha(z) / sqrt(1 + eps r2), rho_h(z / r_alpha)) of one pair, z = ||q_j - q_i||_sigma:
+    # one sigma-norm root, one bump polynomial and one sigmoid root per pair; (0, 0) beyond r
+    root = math.sqrt(1.0 + eps * r2)
+    z = r2 / (root + 1.0)
+    x = z * inv_ra
+    if x >= 1.0:
+        return 0.0, 0.0
+    rho = 1.0
+    if x >= h:
+        cq = _cos_quarter((x - h) * kb)  # rho_h = cos^2(pi (x - h) / (2 (1 - h)))
+        rho = cq * cq
+    s = z - d_alpha + c
+    return rho * 0.5 * (apb * s / math.sqrt(1.0 + s * s) + amb) / root, rho
+
+
+@register_jitable
+def _alpha_constants(prm):
+    h = prm[P_H_ALPHA]
+    return (prm[P_EPS], prm[P_A] + prm[P_B], prm[P_A] - prm[P_B], prm[P_C], h,
+            prm[P_D_ALPHA], 1.0 / prm[P_R_ALPHA], 0.5 * math.pi / (1.0 - h))
+
+
+@register_jitable
 def _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a):
     n, dim = q.shape
-    eps = prm[P_EPS]
-    a = prm[P_A]
-    b = prm[P_B]
-    c = prm[P_C]
-    h = prm[P_H_ALPHA]
-    d_alpha = prm[P_D_ALPHA]
-    r_alpha = prm[P_R_ALPHA]
+    eps, apb, amb, c, h, d_alpha, inv_ra, kb = _alpha_constants(prm)
     status = -1
     for i in range(n):
         for k in range(dim):
@@ -103,16 +122,75 @@ def _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a):
                 r2 += dq * dq
             if r2 == 0.0 and status < 0:
                 status = i
-            # one square root and one bump per pair: ||z||_sigma, 1/sqrt(1 + eps r2), rho_h
-            root = math.sqrt(1.0 + eps * r2)
-            z = r2 / (root + 1.0)
-            rho = bump_s(z / r_alpha, h)
+            g, rho = _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
             if rho == 0.0:
                 continue
-            g = c1a * w * rho * phi_s(z - d_alpha, a, b, c) / root
+            g = c1a * w * g
             aij = c2a * w * rho
             for k in range(dim):
                 out[i, k] += g * (q[j, k] - q[i, k]) + aij * (p[j, k] - p[i, k])
+    return status
+
+
+@register_jitable
+def _alpha_terms_symmetric(q, p, prm, indptr, indices, out, c1a, c2a):
+    # each unordered pair once: row i, entries j > i; f_ij is added to i and subtracted from j.
+    # f_ji = -f_ij exactly (r2 and the differences are exact under negation) and every
+    # out[i] receives its terms in the order of _alpha_terms (rows ascending, j ascending
+    # within a row), so the sums are the same floating-point operations in the same order.
+    n, dim = q.shape
+    eps, apb, amb, c, h, d_alpha, inv_ra, kb = _alpha_constants(prm)
+    status = -1
+    for i in range(n):
+        for k in range(dim):
+            out[i, k] = 0.0
+    if dim == 2:  # the common case, without inner loops over the axes
+        for i in range(n):
+            qi0 = q[i, 0]
+            qi1 = q[i, 1]
+            pi0 = p[i, 0]
+            pi1 = p[i, 1]
+            for e in range(indptr[i], indptr[i + 1]):
+                j = indices[e]
+                if j <= i:
+                    continue
+                d0 = q[j, 0] - qi0
+                d1 = q[j, 1] - qi1
+                r2 = d0 * d0 + d1 * d1
+                if r2 == 0.0 and status < 0:
+                    status = i
+                g, rho = _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+                if rho == 0.0:
+                    continue
+                g = c1a * 1.0 * g
+                aij = c2a * 1.0 * rho
+                f0 = g * d0 + aij * (p[j, 0] - pi0)
+                f1 = g * d1 + aij * (p[j, 1] - pi1)
+                out[i, 0] += f0
+                out[i, 1] += f1
+                out[j, 0] -= f0
+                out[j, 1] -= f1
+        return status
+    for i in range(n):
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            if j <= i:
+                continue
+            r2 = 0.0
+            for k in range(dim):
+                dq = q[j, k] - q[i, k]
+                r2 += dq * dq
+            if r2 == 0.0 and status < 0:
+                status = i
+            g, rho = _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+            if rho == 0.0:
+                continue
+            g = c1a * 1.0 * g
+            aij = c2a * 1.0 * rho
+            for k in range(dim):
+                f = g * (q[j, k] - q[i, k]) + aij * (p[j, k] - p[i, k])
+                out[i, k] += f
+                out[j, k] -= f
     return status
 
 
@@ -153,13 +231,20 @@ def flocking_beta_accel(t, q, p, prm, indptr, indices, weights, leader, out):
     ``prm`` = :meth:`FlockingAlgorithm3.pack`.  Returns -1 or the first agent
     found coincident with a neighbour or on/inside an obstacle.
     """
+    o = N_FLOCKING_PARAMS
+    status = _alpha_terms(q, p, prm, indptr, indices, weights, out, prm[o], prm[o + 1])
+    return _beta_gamma_terms(q, p, prm, leader, out, status)
+
+
+@register_jitable
+def _beta_gamma_terms(q, p, prm, leader, out, status):
+    # obstacle (beta) and navigation (gamma) terms of Algorithm 3, added to out
     n, dim = q.shape
     o = N_FLOCKING_PARAMS
-    c1a, c2a, c1b, c2b = prm[o], prm[o + 1], prm[o + 2], prm[o + 3]
+    c1b, c2b = prm[o + 2], prm[o + 3]
     bounded = prm[o + 4] != 0.0
     n_sph = int(prm[o + 5])
     n_wall = int(prm[o + 6])
-    status = _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a)
     eps = prm[P_EPS]
     hb = prm[P_H_BETA]
     db = prm[P_D_BETA_SIGMA]
@@ -217,6 +302,29 @@ def flocking_beta_accel(t, q, p, prm, indptr, indices, weights, leader, out):
                     ak = prm[off + dim + k]
                     out[i, k] += g * (-s * ak) + bik * (-ap * ak)
     _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], bounded, out)
+    return status
+
+
+@register_jitable
+def flocking_symmetric_accel(law_id, t, q, p, prm, indptr, indices, weights, leader, out):
+    """Algorithms 1-3 (``law_id`` 0, 1, 2) on a symmetric unit-weight CSR, each pair evaluated once.
+
+    For the disk graph written by :mod:`l1coord.cooperative.neighbors`
+    (symmetric, weights 1, rows ascending): the alpha term of pair ``{i, j}``,
+    ``f_ij = phi_alpha(||q_j - q_i||_sigma) n_ij + a_ij (p_j - p_i)``, is computed
+    once and added to ``u_i`` and subtracted from ``u_j`` (``f_ji = -f_ij``,
+    Olfati-Saber 2006, eq. (23)).  Every ``u_i`` receives its terms in the same
+    order as :func:`flocking_alpha_accel`, so the result is the same to the last
+    bit (checked in the tests), at about half the cost.  ``weights`` are not
+    read.  Returns -1 or the first agent in collision, as the per-law kernels.
+    """
+    o = N_FLOCKING_PARAMS
+    if law_id == 2:
+        status = _alpha_terms_symmetric(q, p, prm, indptr, indices, out, prm[o], prm[o + 1])
+        return _beta_gamma_terms(q, p, prm, leader, out, status)
+    status = _alpha_terms_symmetric(q, p, prm, indptr, indices, out, 1.0, 1.0)
+    if law_id == 1:
+        _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], False, out)
     return status
 
 

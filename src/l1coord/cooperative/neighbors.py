@@ -7,21 +7,30 @@ the neighbours of ``i``, with weight 1.  Sorting the rows makes both search path
 below return identical arrays, so the forces computed from them agree to the
 last bit.
 
-Two paths, one signature family (kernels in the sense of ``docs/kernels.md``):
+Paths, one signature family (kernels in the sense of ``docs/kernels.md``):
 
-* :func:`proximity_cell_list` — O(N) for bounded density: a hashed cell list
-  (cells of side ``radius``, spatial hash into a table of ``2^k >= 2N``
-  buckets, counting sort by bucket, then the ``3^dim`` neighbouring cells of each
-  agent).  Candidates are accepted only when their cell equals the visited cell,
-  so hash collisions cost time, never correctness or duplicates.  Scratch space
-  is the int64 array ``work`` of length :func:`cell_list_work_size`.
+* :func:`proximity_cell_list` — O(N) for bounded density; it is
+  :func:`proximity_grid`: a dense grid of cells of side ``radius`` over the
+  agents' bounding box, agents ordered by linear cell index with a counting
+  sort, and the candidates of each agent read as ``3^(dim-1)`` contiguous
+  ranges of that order (three in 2-D).  When the bounding box holds more cells
+  than the scratch space allows (agents spread far apart), it falls back to
+* :func:`proximity_hashed` — a hashed cell list (spatial hash of the cell into
+  a table of ``2^k >= 2N`` buckets, counting sort by bucket, then the
+  ``3^dim`` neighbouring cells of each agent).  Candidates are accepted only
+  when their cell equals the visited cell, so hash collisions cost time, never
+  correctness or duplicates.
 * :func:`proximity_dense` — O(N^2) double loop, faster for small groups.
 
-:func:`proximity_auto` picks the path with :data:`CELL_LIST_CROSSOVER`.
+The cell lists share the int64 scratch array ``work`` of length
+:func:`cell_list_work_size`.  :func:`proximity_auto` picks the dense loop or
+the cell list with :data:`CELL_LIST_CROSSOVER`.
 
-All three return the number of neighbour pairs ``nnz``.  When ``nnz`` exceeds
+All return the number of neighbour pairs ``nnz``.  When ``nnz`` exceeds
 ``len(indices)`` they stop writing entries (``indptr`` is still complete) and the
 caller must grow ``indices`` and ``weights`` to at least ``nnz`` and call again.
+Slots of ``indices`` and ``weights`` past ``nnz`` (within the capacity) may
+receive scratch values.
 """
 
 from __future__ import annotations
@@ -40,23 +49,33 @@ __all__ = [
     "cell_list_table_size",
     "cell_list_work_size",
     "proximity_cell_list",
+    "proximity_grid",
+    "proximity_hashed",
     "proximity_dense",
     "proximity_auto",
     "proximity_neighbors",
     "measure_crossover",
 ]
 
-CELL_LIST_CROSSOVER = 64
+CELL_LIST_CROSSOVER = 36
 """Group size from which :func:`proximity_auto` uses the cell list instead of the dense loop.
 
-Measured once on the development machine (2 shared cores, numba 0.68) with
-:func:`measure_crossover`: 2-D jittered square lattice of spacing 5.5 at radius
-8.4 (7-9 neighbours per agent, the flocking density), best of 200 calls.
-Per-call times, dense / cell list in microseconds (second of two runs; the first
-agreed within noise): N=16: 0.8/1.6, N=32: 2.3/3.1, N=48: 4.5/5.1, N=64: 7.6/7.2,
-N=96: 15.7/9.7, N=128: 26.9/13.7, N=256: 106/32.  The curves cross at about 64
-agents (63 and fewer use the dense loop).
+Measured on the development machine (2 shared cores, numba 0.68) with
+:func:`measure_crossover` after the dense-grid cell list replaced the hashed
+one: 2-D jittered square lattice of spacing 5.5 at radius 8.4 (7-9 neighbours
+per agent, the flocking density), best of 300 calls.  Per-call times, dense /
+cell list in microseconds: N=16: 0.8/1.3, N=24: 1.4/1.9, N=32: 2.3/2.5,
+N=40: 3.3/3.0, N=48: 4.6/3.9, N=64: 7.5/5.0, N=96: 15.7/7.7, N=128: 27.0/9.9,
+N=256: 106/20 (a second run agreed within 20 %).  The curves cross between 32
+and 40 agents; 35 and fewer use the dense loop.  (With the hashed list the
+crossover was at 64.)  Both paths give identical arrays, so the choice changes
+only the time.
 """
+
+
+_CELL_MARGIN = 1.0 + 1e-9
+"""Cells are ``radius * _CELL_MARGIN`` wide: a pair closer than ``radius`` is then
+never two cells apart because of rounding in ``(q - lo) / side``."""
 
 
 @register_jitable
@@ -135,8 +154,8 @@ def proximity_dense(q, radius, indptr, indices, weights):
 
 
 @register_jitable
-def proximity_cell_list(q, radius, work, indptr, indices, weights):
-    """Disk-graph CSR by a hashed cell list, O(N) for bounded density.
+def proximity_hashed(q, radius, work, indptr, indices, weights):
+    """Disk-graph CSR by a hashed cell list, O(N) for bounded density, any spread of the agents.
 
     Parameters
     ----------
@@ -163,7 +182,7 @@ def proximity_cell_list(q, radius, work, indptr, indices, weights):
     o_cells = 2 * n
     o_start = o_cells + n * dim
     o_cursor = o_start + m + 1
-    inv = 1.0 / radius
+    inv = 1.0 / (radius * _CELL_MARGIN)
     lo0 = 0.0
     lo1 = 0.0
     lo2 = 0.0
@@ -250,6 +269,184 @@ def proximity_cell_list(q, radius, work, indptr, indices, weights):
 
 
 @register_jitable
+def proximity_grid(q, radius, work, indptr, indices, weights):
+    """Disk-graph CSR by a dense-grid cell list; :func:`proximity_hashed` when the grid is too large.
+
+    Cells of side ``radius`` (times ``1 + 1e-9``, so a pair closer than
+    ``radius`` is never more than one cell apart after rounding) cover the
+    bounding box of the agents: ``n_0 x n_1 (x n_2)`` cells, linear index
+    ``c_0 + n_0 (c_1 + n_1 c_2)``.  A stable counting sort orders the agents
+    by linear cell index; the candidates of agent ``i`` are then ``3^(dim-1)``
+    *contiguous* ranges of that order (the three cells ``c_0 - 1 .. c_0 + 1``
+    of each neighbouring row), with no hashing and no check of a candidate's
+    cell.  When the grid has more than ``2 m`` cells (``m`` =
+    :func:`cell_list_table_size`, so at least ``4 N``: agents spread far apart
+    relative to ``radius``), it falls back to the hashed list, whose table
+    does not depend on the spread.
+
+    Parameters and return value as :func:`proximity_hashed` (same ``work``).
+    """
+    n, dim = q.shape
+    cap = indices.shape[0]
+    m = cell_list_table_size(n)
+    o_order = n
+    o_cells = 2 * n
+    o_start = o_cells + n * dim
+    inv = 1.0 / (radius * _CELL_MARGIN)
+    lo0 = hi0 = lo1 = hi1 = lo2 = hi2 = 0.0
+    if n > 0:
+        lo0 = hi0 = q[0, 0]
+        if dim > 1:
+            lo1 = hi1 = q[0, 1]
+        if dim > 2:
+            lo2 = hi2 = q[0, 2]
+    for i in range(n):
+        lo0 = min(lo0, q[i, 0])
+        hi0 = max(hi0, q[i, 0])
+        if dim > 1:
+            lo1 = min(lo1, q[i, 1])
+            hi1 = max(hi1, q[i, 1])
+        if dim > 2:
+            lo2 = min(lo2, q[i, 2])
+            hi2 = max(hi2, q[i, 2])
+    e0 = math.floor((hi0 - lo0) * inv) + 1.0
+    e1 = math.floor((hi1 - lo1) * inv) + 1.0
+    e2 = math.floor((hi2 - lo2) * inv) + 1.0
+    if not e0 * e1 * e2 <= 2.0 * m:  # also catches non-finite positions
+        return proximity_hashed(q, radius, work, indptr, indices, weights)
+    nc0 = int(e0)
+    nc1 = int(e1)
+    n_cells = nc0 * nc1 * int(e2)
+    # work layout: keys[n] | order[n] | cells[n*dim] | start[n_cells + 1]
+    for s in range(n_cells + 1):
+        work[o_start + s] = 0
+    for i in range(n):
+        c0 = min(int((q[i, 0] - lo0) * inv), nc0 - 1)
+        c1 = min(int((q[i, 1] - lo1) * inv), nc1 - 1) if dim > 1 else 0
+        c2 = min(int((q[i, 2] - lo2) * inv), int(e2) - 1) if dim > 2 else 0
+        work[o_cells + i * dim] = c0
+        if dim > 1:
+            work[o_cells + i * dim + 1] = c1
+        if dim > 2:
+            work[o_cells + i * dim + 2] = c2
+        key = c0 + nc0 * (c1 + nc1 * c2)
+        work[i] = key
+        work[o_start + key] += 1
+    for s in range(n_cells):  # inclusive prefix sums: end of each cell
+        work[o_start + s + 1] += work[o_start + s]
+    for i in range(n - 1, -1, -1):  # stable counting sort; start[c] ends as the first slot of c
+        key = work[i]
+        work[o_start + key] -= 1
+        work[o_order + work[o_start + key]] = i
+    r2max = radius * radius
+    if dim == 2:
+        return _grid_scan_2d(q, r2max, work, nc0, nc1, indptr, indices, weights)
+    n1 = 3 if dim > 1 else 1
+    n2 = 3 if dim > 2 else 1
+    nc2 = int(e2)
+    nnz = 0
+    for i in range(n):
+        indptr[i] = nnz
+        row0 = nnz
+        b0 = work[o_cells + i * dim]
+        b1 = work[o_cells + i * dim + 1] if dim > 1 else 0
+        b2 = work[o_cells + i * dim + 2] if dim > 2 else 0
+        x_lo = b0 - 1 if b0 > 0 else 0
+        x_hi = b0 + 1 if b0 + 1 < nc0 else nc0 - 1
+        for d2 in range(n2):
+            c2 = b2 + d2 - 1 if dim > 2 else 0
+            if c2 < 0 or c2 >= nc2:
+                continue
+            for d1 in range(n1):
+                c1 = b1 + d1 - 1 if dim > 1 else 0
+                if c1 < 0 or c1 >= nc1:
+                    continue
+                row = nc0 * (c1 + nc1 * c2)
+                for s in range(work[o_start + row + x_lo], work[o_start + row + x_hi + 1]):
+                    j = work[o_order + s]
+                    if j == i:
+                        continue
+                    r2 = 0.0
+                    for k in range(dim):
+                        dq = q[j, k] - q[i, k]
+                        r2 += dq * dq
+                    if r2 < r2max:
+                        if nnz < cap:
+                            indices[nnz] = j
+                            weights[nnz] = 1.0
+                        nnz += 1
+        if nnz <= cap:
+            _sort_row(indices, row0, nnz)
+    indptr[n] = nnz
+    return nnz
+
+
+@register_jitable
+def _grid_scan_2d(q, r2max, work, nc0, nc1, indptr, indices, weights):
+    # the candidate scan of proximity_grid in 2-D: three contiguous ranges per agent; the
+    # candidate is written at the next free slot before the test and kept by advancing
+    # nnz (no unpredictable branch); slots past nnz hold scratch values
+    n = q.shape[0]
+    cap = indices.shape[0]
+    o_order = n
+    o_cells = 2 * n
+    o_start = o_cells + 2 * n
+    nnz = 0
+    for i in range(n):
+        indptr[i] = nnz
+        row0 = nnz
+        b0 = work[o_cells + 2 * i]
+        b1 = work[o_cells + 2 * i + 1]
+        x_lo = b0 - 1 if b0 > 0 else 0
+        x_hi = b0 + 1 if b0 + 1 < nc0 else nc0 - 1
+        y_lo = b1 - 1 if b1 > 0 else 0
+        y_hi = b1 + 1 if b1 + 1 < nc1 else nc1 - 1
+        qi0 = q[i, 0]
+        qi1 = q[i, 1]
+        for c1 in range(y_lo, y_hi + 1):
+            row = o_start + nc0 * c1
+            for s in range(work[row + x_lo], work[row + x_hi + 1]):
+                j = work[o_order + s]
+                d0 = q[j, 0] - qi0
+                d1 = q[j, 1] - qi1
+                r2 = d0 * d0 + d1 * d1
+                if nnz < cap:
+                    indices[nnz] = j
+                    weights[nnz] = 1.0
+                nnz += (r2 < r2max) & (j != i)
+        if nnz <= cap:
+            _sort_row(indices, row0, nnz)
+    indptr[n] = nnz
+    return nnz
+
+
+@register_jitable
+def proximity_cell_list(q, radius, work, indptr, indices, weights):
+    """Disk-graph CSR by a cell list, O(N) for bounded density: :func:`proximity_grid`.
+
+    The dense grid, or the hashed list (:func:`proximity_hashed`) for agents
+    spread far apart relative to ``radius``.  Both give the same arrays.
+
+    Parameters
+    ----------
+    q : (n, dim) float64
+        Positions, ``dim`` 1 to 3.
+    radius : float
+        Interaction range (strict ``<``) and cell side.
+    work : (>= cell_list_work_size(n, dim),) int64
+        Scratch space.
+    indptr, indices, weights
+        As in :func:`proximity_dense`.
+
+    Returns
+    -------
+    int
+        ``nnz``; entries beyond ``capacity`` are not written.
+    """
+    return proximity_grid(q, radius, work, indptr, indices, weights)
+
+
+@register_jitable
 def proximity_auto(q, radius, work, indptr, indices, weights):
     """:func:`proximity_dense` below :data:`CELL_LIST_CROSSOVER` agents, else :func:`proximity_cell_list`."""
     if q.shape[0] < CELL_LIST_CROSSOVER:
@@ -278,7 +475,9 @@ def proximity_neighbors(q, radius: float, method: str = "auto",
         Positions, ``dim`` in 1..3.
     radius : float
         ``> 0``.
-    method : {"auto", "cell", "dense"}
+    method : {"auto", "cell", "grid", "hashed", "dense"}
+        ``"cell"`` and ``"grid"`` are the same (the dense grid, hashed for
+        widely spread agents); ``"hashed"`` forces the hashed list.
     compiled : bool
         Run the ``numba.njit`` kernels (default) or the plain-Python ones.
     """
@@ -287,9 +486,11 @@ def proximity_neighbors(q, radius: float, method: str = "auto",
         raise ValidationError(describe("q", "positions of shape (n, dim), dim in 1..3",
                                        f"shape {q.shape}"))
     radius = positive("radius", radius)
-    names = {"auto": "proximity_auto", "cell": "proximity_cell_list", "dense": "proximity_dense"}
+    names = {"auto": "proximity_auto", "cell": "proximity_cell_list", "grid": "proximity_grid",
+             "hashed": "proximity_hashed", "dense": "proximity_dense"}
     if method not in names:
-        raise ValidationError(describe("method", "one of 'auto', 'cell', 'dense'", method))
+        raise ValidationError(describe("method", "one of " + ", ".join(map(repr, names)),
+                                       method))
     n, dim = q.shape
     fn = _compiled(names[method]) if compiled else globals()[names[method]]
     work = np.zeros(cell_list_work_size(n, dim), dtype=np.int64)

@@ -7,6 +7,8 @@ order; nothing registers itself by walking folders.
 from .ch2 import CH2_MIMO
 from .ch3 import CH3_ESTIMATE, CH3_STABILIZE, CH3_TRACK
 from .l1_state_feedback import L1_STATE_FEEDBACK
+from .ideal import (CONSENSUS_IDEAL, FLOCKING_IDEAL, FLOCKING_OBSTACLES, FORMATION_IDEAL,
+                    LEADER_IDEAL)
 from .outputs import write_outputs
 from .spec import (Param, ScenarioOutcome, ScenarioSpec, UncertainParameter, get, ids, make,
                    register, run)
@@ -16,6 +18,11 @@ register(CH3_STABILIZE)
 register(CH3_TRACK)
 register(CH3_ESTIMATE)
 register(L1_STATE_FEEDBACK)
+register(FLOCKING_IDEAL)
+register(FLOCKING_OBSTACLES)
+register(CONSENSUS_IDEAL)
+register(LEADER_IDEAL)
+register(FORMATION_IDEAL)
 
 __all__ = ["Param", "ScenarioOutcome", "ScenarioSpec", "UncertainParameter", "get", "ids",
            "make", "register", "run", "write_outputs"]
