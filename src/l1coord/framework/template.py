@@ -98,6 +98,11 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method,
             u = U[i]
             p = PP[i]
             ki = kind[i]
+            for s in range(nx):  # an agent with fewer states leaves its padding at rest
+                d1[s] = 0.0
+                d2[s] = 0.0
+                d3[s] = 0.0
+                d4[s] = 0.0
             agent_f(ki, t, x, u, p, d1)
             for s in range(nx):
                 xt[s] = x[s] + 0.5 * h * d1[s]

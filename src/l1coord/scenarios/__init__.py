@@ -9,6 +9,10 @@ from .ch3 import CH3_ESTIMATE, CH3_STABILIZE, CH3_TRACK
 from .l1_state_feedback import L1_STATE_FEEDBACK
 from .ideal import (CONSENSUS_IDEAL, FLOCKING_IDEAL, FLOCKING_OBSTACLES, FORMATION_IDEAL,
                     LEADER_IDEAL)
+from .ch4 import CH4_TWO_AGENT
+from .ch6 import CH6_FIXED, CH6_SWITCHING
+from .ch7 import CH7_CONSENSUS, CH7_LEADER
+from .ch8 import CH8_FORMATION
 from .outputs import write_outputs
 from .spec import (Param, ScenarioOutcome, ScenarioSpec, UncertainParameter, get, ids, make,
                    register, run)
@@ -23,6 +27,12 @@ register(FLOCKING_OBSTACLES)
 register(CONSENSUS_IDEAL)
 register(LEADER_IDEAL)
 register(FORMATION_IDEAL)
+register(CH4_TWO_AGENT)
+register(CH6_FIXED)
+register(CH6_SWITCHING)
+register(CH7_CONSENSUS)
+register(CH7_LEADER)
+register(CH8_FORMATION)
 
 __all__ = ["Param", "ScenarioOutcome", "ScenarioSpec", "UncertainParameter", "get", "ids",
            "make", "register", "run", "write_outputs"]

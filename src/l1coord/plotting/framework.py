@@ -1,0 +1,180 @@
+"""Figures of the chapter-5 framework scenarios: real agents against their ideal agents.
+
+One figure set per scenario run (all trackers of the run side by side):
+
+* :func:`plot_real_and_ideal` -- paths of the real agents (solid) over the ideal
+  agents' (dashed), one panel per tracker;
+* :func:`plot_tracking_errors` -- ``||q_i - q_i^id||`` over time per agent, one
+  panel per tracker (logarithmic axis);
+* :func:`plot_coordination` -- each coordination metric over time for every
+  tracker against the ideal network's;
+* :func:`plot_controls` -- ``||u_i||`` over time per agent, one panel per tracker;
+* :func:`plot_framework_outcome` -- all of the above plus ``animation.gif``
+  (:func:`l1coord.plotting.network.animate_network` with the ideal agents as
+  ghosts), as the scenarios' plotter.
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+from collections.abc import Mapping
+
+import numpy as np
+
+from .._validate import as_array
+from ..errors import ValidationError, describe
+from .common import new_figure, save_figure
+from .network import animate_network
+
+__all__ = ["plot_real_and_ideal", "plot_tracking_errors", "plot_coordination", "plot_controls",
+           "plot_framework_outcome"]
+
+_COLORS = {"ideal": "0.2", "l1": "#1f77b4", "nominal": "#d62728", "mrac": "#2ca02c"}
+
+
+def _by_tracker(name: str, mapping: Mapping[str, np.ndarray]) -> dict:
+    if not mapping:
+        raise ValidationError(describe(name, "at least one tracker", "none"))
+    return {k: np.asarray(v, dtype=float) for k, v in mapping.items()}
+
+
+def plot_real_and_ideal(path: str | os.PathLike, q: Mapping[str, np.ndarray], q_ideal, *,
+                        leader=None, title: str = "") -> pathlib.Path:
+    """Paths in the plane: real agents (solid) over their ideal agents (dashed grey).
+
+    Parameters
+    ----------
+    path : path-like
+    q : mapping tracker -> (T, N, dim) array
+        Real positions under each tracker.
+    q_ideal : (T, N, dim) array_like
+        Ideal positions (the same under every tracker).
+    leader : (T, dim) array_like, optional
+    title : str
+    """
+    q = _by_tracker("q", q)
+    qi = as_array("q_ideal", q_ideal, ndim=3, finite=False)
+    fig, axes = new_figure(1, len(q), width=4.6, height=4.4)
+    for ax, (name, qq) in zip(axes[0], q.items()):
+        for i in range(qi.shape[1]):
+            ax.plot(qi[:, i, 0], qi[:, i, 1], "--", color="0.6", lw=0.8)
+            ax.plot(qq[:, i, 0], qq[:, i, 1], color=_COLORS.get(name, "C0"), lw=0.8)
+        ax.plot(qi[0, :, 0], qi[0, :, 1], "o", mfc="none", mec="0.3", ms=4)
+        ax.plot(qq[-1, :, 0], qq[-1, :, 1], "o", color=_COLORS.get(name, "C0"), ms=3)
+        if leader is not None:
+            lead = np.asarray(leader, float)
+            ax.plot(lead[:, 0], lead[:, 1], ":", color="k", lw=1.0)
+            ax.plot(lead[-1, 0], lead[-1, 1], "*", color="k", ms=9)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"{name}: real (solid) / ideal (dashed)", fontsize=9)
+        ax.set_xlabel("x [m]")
+    axes[0, 0].set_ylabel("y [m]")
+    fig.suptitle(title, fontsize=10)
+    return save_figure(fig, path)
+
+
+def plot_tracking_errors(path: str | os.PathLike, t, err: Mapping[str, np.ndarray], *,
+                         title: str = "") -> pathlib.Path:
+    """``||q_i - q_i^id||`` against time, one line per agent and one panel per tracker.
+
+    ``err`` maps a tracker to a ``(T, N)`` array.
+    """
+    t = as_array("t", t, ndim=1)
+    err = _by_tracker("err", err)
+    fig, axes = new_figure(len(err), 1, height=2.1)
+    top = max(float(np.nanmax(e)) for e in err.values())
+    for ax, (name, e) in zip(axes[:, 0], err.items()):
+        ax.semilogy(t, np.maximum(e, 1e-12), color=_COLORS.get(name, "C0"), lw=0.6, alpha=0.7)
+        ax.set_ylim(max(1e-6, top * 1e-5), top * 2)
+        ax.set_ylabel(f"{name}\n||q_i - q_i^id|| [m]", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].set_title(title, fontsize=10)
+    return save_figure(fig, path)
+
+
+def plot_coordination(path: str | os.PathLike, t, series: Mapping[str, Mapping[str, np.ndarray]],
+                      *, log: tuple[str, ...] = (), title: str = "") -> pathlib.Path:
+    """Coordination metrics against time: every tracker against the ideal network (dashed).
+
+    ``series`` maps a metric name to a mapping ``{"ideal": (T,), tracker: (T,), ...}``;
+    metrics named in ``log`` use a logarithmic axis.
+    """
+    t = as_array("t", t, ndim=1)
+    if not series:
+        raise ValidationError(describe("series", "at least one metric", "none"))
+    fig, axes = new_figure(len(series), 1, height=1.9)
+    for ax, (metric, by) in zip(axes[:, 0], series.items()):
+        for name, vals in by.items():
+            v = np.asarray(vals, float)
+            style = dict(color=_COLORS.get(name, None), lw=1.6 if name == "ideal" else 1.0,
+                         ls="--" if name == "ideal" else "-", label=name)
+            if metric in log:
+                ax.semilogy(t, np.maximum(v, 1e-12), **style)
+            else:
+                ax.plot(t, v, **style)
+        ax.set_ylabel(metric.replace("_", " "), fontsize=7)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=4, loc="best")
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].set_title(title, fontsize=10)
+    return save_figure(fig, path)
+
+
+def plot_controls(path: str | os.PathLike, t, u: Mapping[str, np.ndarray], *,
+                  title: str = "") -> pathlib.Path:
+    """``||u_i(t)||`` per agent, one panel per tracker; ``u`` maps a tracker to ``(T, N, dim)``."""
+    t = as_array("t", t, ndim=1)
+    u = _by_tracker("u", u)
+    fig, axes = new_figure(len(u), 1, height=2.1)
+    for ax, (name, uu) in zip(axes[:, 0], u.items()):
+        ax.plot(t, np.linalg.norm(uu, axis=-1), color=_COLORS.get(name, "C0"), lw=0.6,
+                alpha=0.7)
+        ax.set_ylabel(f"{name}\n||u_i||", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].set_title(title, fontsize=10)
+    return save_figure(fig, path)
+
+
+def plot_framework_outcome(outcome, figures_dir) -> list[pathlib.Path]:
+    """The figures and the animation of a framework scenario outcome.
+
+    Uses ``outcome.dataset`` (dimensions ``(tracker, time, agent, axis)``) and
+    ``outcome.extra`` (``series``, ``adjacency`` or ``radius``, ``values``).
+    """
+    ds = outcome.dataset
+    ex = outcome.extra
+    out = pathlib.Path(figures_dir)
+    names = [str(k) for k in ds["tracker"].values]
+    t = ds["time"].values
+    ok = np.isfinite(t)
+    t = t[ok]
+    sel = {k: ds.sel(tracker=k).isel(time=np.flatnonzero(ok)) for k in names}
+    leader = ds["q_leader"].values[ok] if "q_leader" in ds else None
+    title = outcome.spec.id
+    paths = [
+        plot_real_and_ideal(out / "trajectories.png", {k: sel[k]["q"].values for k in names},
+                            sel[names[0]]["q_ideal"].values, leader=leader, title=title),
+        plot_tracking_errors(out / "tracking_error.png",
+                             t, {k: sel[k]["tracking_error"].values for k in names}, title=title),
+        plot_coordination(out / "coordination.png", t,
+                          {m: {k: np.asarray(v)[ok] for k, v in by.items()}
+                           for m, by in ex["series"].items()},
+                          log=tuple(ex.get("log", ())), title=title),
+        plot_controls(out / "controls.png", t, {k: sel[k]["u"].values for k in names},
+                      title=title),
+    ]
+    values = ex["values"]
+    who = values["animation_tracker"] if values["animation_tracker"] in names else "l1"
+    q = sel[who]["q"].values
+    good = np.all(np.isfinite(q), axis=(1, 2))
+    edges = {"adjacency": ex["adjacency"]} if ex.get("adjacency") is not None else \
+        {"radius": ex["radius"]} if ex.get("radius") is not None else {}
+    paths.append(animate_network(
+        out / "animation.gif", t[good], q[good], ghosts=sel[who]["q_ideal"].values[good],
+        leader=None if leader is None else leader[good], frames=values["animation_frames"],
+        fps=values["animation_fps"],
+        title=f"{title} ({who}; ideal faded)", **edges))
+    return paths
