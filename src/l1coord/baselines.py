@@ -36,7 +36,7 @@ from .errors import ParameterTypeError, ShapeError, ValidationError, describe
 from .filters import LowPassFilter
 from .l1.projection import ProjectionBound, project
 from .lti import zoh_matrices
-from .sim.codegen import Kernel
+from .sim.codegen import Kernel, controller_kernels, size_constants
 
 __all__ = ["NominalController", "MRACController", "nominal_state_feedback",
            "nominal_output_feedback"]
@@ -141,10 +141,6 @@ def nom_advance(t, y, ref, u, pc, cs):
         cs[i] = cs[w + i]
     for i in range(p):
         cs[nf + i] = cs[w + nf + i]
-
-
-def _consts(offsets, names, header):
-    return dict(zip(names, getattr(offsets, "py_func", offsets)(header)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -261,12 +257,10 @@ class NominalController:
         return {"x_des": (nf, nf + p, "state"), "y_des": (nf + p, nf + p + nz, "reference")}
 
     def kernels(self) -> dict[str, Kernel]:
-        consts = _consts(_nom_offsets, _NOM_NAMES, np.array(self._sizes, dtype=np.float64))
-        return {"ctrl_init": Kernel(nom_init, role="controller init", constants=consts),
-                "ctrl_sample": Kernel(nom_sample, role="controller sample"),
-                "ctrl_control": Kernel(nom_control, role="control law", constants=consts),
-                "ctrl_advance": Kernel(nom_advance, role="controller advance",
-                                       constants=consts)}
+        consts = size_constants(_nom_offsets, _NOM_NAMES,
+                                np.array(self._sizes, dtype=np.float64))
+        return controller_kernels(nom_init, nom_sample, nom_control, nom_advance,
+                                  constants=consts, name="nominal controller")
 
     def sample_steps(self, h: float) -> int:
         return steps_per("T_s", self.T_s, h)
@@ -585,12 +579,9 @@ class MRACController:
         n, m = self.n_outputs, self.n_inputs
         header = np.array([n, m, m, self.n_phi, self.phi_params.size,
                            0 if self.projection is None else 1], dtype=np.float64)
-        consts = _consts(_mr_offsets, _MR_NAMES, header)
-        return {"ctrl_init": Kernel(mrac_init, role="controller init", constants=consts),
-                "ctrl_sample": Kernel(mrac_sample, role="controller sample"),
-                "ctrl_control": Kernel(mrac_control, role="control law", constants=consts),
-                "ctrl_advance": Kernel(mrac_advance, role="controller advance",
-                                       constants=consts),
+        consts = size_constants(_mr_offsets, _MR_NAMES, header)
+        return {**controller_kernels(mrac_init, mrac_sample, mrac_control, mrac_advance,
+                                     constants=consts, name="MRAC"),
                 "ctrl_phi": Kernel(self.phi, role="MRAC regressor"),
                 "_project_nb": Kernel(project, role="projection operator")}
 

@@ -21,3 +21,10 @@ def test_ch2_quickstart():
 def test_user_plant_tracks_desired_system():
     # an independent bound: the L1 error with k = 60 stays well below the reference amplitude
     assert _load("user_plant").main(2.0) < 0.05
+
+
+def test_user_agents_example_l1_tracks_better_than_nominal():
+    errors = _load("user_agents").main(4.0)
+    # the user's agents differ from the stated nominal model (drag, input non-linearity):
+    # the L1 tracker removes most of the deviation the nominal tracker leaves
+    assert errors["l1"] < 0.5 * errors["nominal"]

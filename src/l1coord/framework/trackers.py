@@ -29,7 +29,7 @@ from .._validate import as_square, check_hurwitz, finite_float, positive
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..l1 import L1OutputFeedback
 from ..models.agents import AbstractAgent
-from ..sim.codegen import Kernel
+from ..sim.codegen import Kernel, controller_kernels
 
 __all__ = ["L1Tracker", "NominalTracker", "NominalVelocityController", "MRACTracker",
            "MRACVelocityController", "tracker_names", "N_REGRESSORS"]
@@ -156,10 +156,8 @@ class NominalVelocityController:
         return {"y_star": (0, d, "axis"), "v_dot_target": (d, 2 * d, "axis")}
 
     def kernels(self) -> dict[str, Kernel]:
-        return {"ctrl_init": Kernel(nominal_init, role="nominal init"),
-                "ctrl_sample": Kernel(nominal_sample, role="nominal sample"),
-                "ctrl_control": Kernel(nominal_control, role="nominal control"),
-                "ctrl_advance": Kernel(nominal_advance, role="nominal advance")}
+        return controller_kernels(nominal_init, nominal_sample, nominal_control,
+                                  nominal_advance, name="nominal tracker")
 
     def pack(self, h: float) -> np.ndarray:
         return np.concatenate([[self.n_inputs], self.A_m.ravel(), self.A_nom.ravel(),
@@ -295,10 +293,8 @@ class MRACVelocityController:
                 "u_ad": (3 * d + N_REGRESSORS * d, 4 * d + N_REGRESSORS * d, "axis")}
 
     def kernels(self) -> dict[str, Kernel]:
-        return {"ctrl_init": Kernel(mrac_init, role="MRAC init"),
-                "ctrl_sample": Kernel(mrac_sample, role="MRAC sample"),
-                "ctrl_control": Kernel(mrac_control, role="MRAC control"),
-                "ctrl_advance": Kernel(mrac_advance, role="MRAC law")}
+        return controller_kernels(mrac_init, mrac_sample, mrac_control, mrac_advance,
+                                  name="MRAC tracker")
 
     def pack(self, h: float) -> np.ndarray:
         ead = math.exp(self.a_m * h)

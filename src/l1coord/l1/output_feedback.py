@@ -39,7 +39,7 @@ from .._validate import as_square, check_hurwitz, check_nonsingular, positive, s
 from ..errors import ShapeError, ValidationError, describe
 from ..filters import LowPassFilter, chapter2_filter
 from ..lti import zoh_matrices
-from ..sim.codegen import Kernel
+from ..sim.codegen import Kernel, controller_kernels, size_constants
 from .phi import phi_inverse
 
 __all__ = ["L1OutputFeedback", "of_init", "of_sample", "of_control", "of_advance"]
@@ -256,12 +256,9 @@ class L1OutputFeedback:
         names = ("m", "nf", "nr", "o_ad", "o_ph", "o_ks", "o_fa", "o_fb", "o_fc", "o_fd", "o_bm",
                  "o_bi", "o_kg")
         sizes = np.array([self.n_outputs, self.filter.n_states, self.n_ref], dtype=np.float64)
-        consts = dict(zip(names, getattr(_offsets, "py_func", _offsets)(sizes)))
-        return {"ctrl_init": Kernel(of_init, role="controller init", constants=consts),
-                "ctrl_sample": Kernel(of_sample, role="adaptive law", constants=consts),
-                "ctrl_control": Kernel(of_control, role="control law", constants=consts),
-                "ctrl_advance": Kernel(of_advance, role="controller advance",
-                                       constants=consts)}
+        return controller_kernels(of_init, of_sample, of_control, of_advance,
+                                  constants=size_constants(_offsets, names, sizes),
+                                  name="L1 output feedback")
 
     def sample_steps(self, h: float) -> int:
         """``T_s / h``, refusing a ``T_s`` that is not an integer multiple of ``h``."""

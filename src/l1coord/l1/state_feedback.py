@@ -46,7 +46,7 @@ from .._validate import (as_array, as_square, as_vector, check_hurwitz, check_no
                          positive, positive_int, steps_per)
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..lti import StateSpace, as_state_space, zoh_matrices
-from ..sim.codegen import Kernel
+from ..sim.codegen import Kernel, controller_kernels, size_constants
 from .phi import phi_inverse
 from .projection import ProjectionBound, project
 
@@ -471,10 +471,6 @@ def sf_advance(t, y, ref, u, pc, cs):
         cs[z + i] = cs[w + i]
 
 
-def _consts(offsets, names, header):
-    return dict(zip(names, getattr(offsets, "py_func", offsets)(header)))
-
-
 @dataclass(frozen=True, eq=False)
 class L1StateFeedback:
     """L1 state feedback with the piecewise-constant law (Xargay, Hovakimyan, Cao 2010).
@@ -670,12 +666,10 @@ class L1StateFeedback:
     # -- compiled form -----------------------------------------------------------------
     def kernels(self) -> dict[str, Kernel]:
         """The kernels, specialised to this controller's sizes."""
-        consts = _consts(_sf_offsets, _SF_NAMES, np.array(self._sizes, dtype=np.float64))
-        return {"ctrl_init": Kernel(sf_init, role="controller init", constants=consts),
-                "ctrl_sample": Kernel(sf_sample, role="adaptive law", constants=consts),
-                "ctrl_control": Kernel(sf_control, role="control law", constants=consts),
-                "ctrl_advance": Kernel(sf_advance, role="controller advance",
-                                       constants=consts)}
+        consts = size_constants(_sf_offsets, _SF_NAMES,
+                                np.array(self._sizes, dtype=np.float64))
+        return controller_kernels(sf_init, sf_sample, sf_control, sf_advance, constants=consts,
+                                  name="L1 state feedback")
 
     def sample_steps(self, h: float) -> int:
         """``T_s / h``, refusing a ``T_s`` that is not an integer multiple of ``h``."""
@@ -946,12 +940,9 @@ class L1ProjectionStateFeedback:
 
     def kernels(self) -> dict[str, Kernel]:
         header = np.array([self.A_m.shape[0], self.D.n_states], dtype=np.float64)
-        consts = _consts(_pj_offsets, _PJ_NAMES, header)
-        return {"ctrl_init": Kernel(pj_init, role="controller init", constants=consts),
-                "ctrl_sample": Kernel(pj_sample, role="adaptive law"),
-                "ctrl_control": Kernel(pj_control, role="control law", constants=consts),
-                "ctrl_advance": Kernel(pj_advance, role="controller advance",
-                                       constants=consts),
+        consts = size_constants(_pj_offsets, _PJ_NAMES, header)
+        return {**controller_kernels(pj_init, pj_sample, pj_control, pj_advance,
+                                     constants=consts, name="projection L1"),
                 "_project_nb": Kernel(project, role="projection operator")}
 
     def sample_steps(self, h: float) -> int:

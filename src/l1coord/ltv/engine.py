@@ -57,7 +57,7 @@ from sympy.printing.pycode import pycode
 from .._validate import as_vector, positive, steps_per
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..models.base import AbstractPlant
-from ..sim.codegen import Kernel
+from ..sim.codegen import Kernel, controller_kernels
 from .canonical import LTVDesign
 from .estimator import DisturbanceEstimator, estimator_advance, estimator_sample
 from .plant import LTVPlant, SymbolicDerivatives
@@ -500,10 +500,8 @@ class LTVController:
 
     def kernels(self) -> dict[str, Kernel]:
         """The four kernels (one compiled form for every variant and size)."""
-        return {"ctrl_init": Kernel(ltv_init, role="controller init"),
-                "ctrl_sample": Kernel(ltv_sample, role="disturbance estimator law"),
-                "ctrl_control": Kernel(ltv_control, role="LTV control law"),
-                "ctrl_advance": Kernel(ltv_advance, role="controller advance")}
+        return controller_kernels(ltv_init, ltv_sample, ltv_control, ltv_advance,
+                                  name="LTV controller")
 
     def pack(self, h: float) -> np.ndarray:
         """``[header, table, estimator, Gamma_1(h)]`` for the integration step ``h``.

@@ -35,7 +35,8 @@ from types import ModuleType
 
 from ..errors import CompilationError, ParameterTypeError, describe
 
-__all__ = ["Kernel", "compile_loop", "cache_dir", "jit_disabled"]
+__all__ = ["Kernel", "compile_loop", "cache_dir", "jit_disabled", "controller_kernels",
+           "size_constants"]
 
 _PKG_ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -93,6 +94,27 @@ class Kernel:
                                               (self.func, self.source)))
         if self.func is not None and not callable(self.func):
             raise ParameterTypeError(describe(self.role, "a function", self.func))
+
+
+def size_constants(offsets: Callable, names: tuple[str, ...], header) -> dict[str, int]:
+    """Structural constants of a controller, for :class:`Kernel` ``constants``.
+
+    ``offsets`` is the (``numba.njit``) function that the kernels call to read
+    their sizes and parameter offsets from the header of their parameter vector;
+    it is evaluated here in plain Python on ``header`` and its results are
+    named by ``names``.
+    """
+    return dict(zip(names, _py_func(offsets)(header)))
+
+
+def controller_kernels(init: Callable, sample: Callable, control: Callable, advance: Callable,
+                       *, constants: dict | None = None, name: str = "controller"
+                       ) -> dict[str, Kernel]:
+    """The four kernels of a controller (docs/kernels.md), each specialised to ``constants``."""
+    roles = {"ctrl_init": (init, "init"), "ctrl_sample": (sample, "sample"),
+             "ctrl_control": (control, "control law"), "ctrl_advance": (advance, "advance")}
+    return {alias: Kernel(func, role=f"{name} {role}", constants=constants)
+            for alias, (func, role) in roles.items()}
 
 
 @functools.lru_cache(maxsize=1)
