@@ -170,6 +170,8 @@ def main(argv=None) -> int:
     ap.add_argument("--agents", type=int, default=50)
     ap.add_argument("--t-final", type=float, default=30.0)
     ap.add_argument("--short", type=float, default=0.2, help="NumPy horizon [s]")
+    ap.add_argument("--ideal-every", type=int, default=10,
+                    help="multirate variant: ideal step H = ideal_every * h")
     args = ap.parse_args(argv)
     h = 1e-4
     fw = build(args.agents)
@@ -201,7 +203,14 @@ def main(argv=None) -> int:
           + ", ".join(f"{k} {v:.2e}" for k, v in errs.items())
           + f"  -> {'agree' if agree else 'DISAGREE'} (tolerance 1e-9)")
     print(f"  tracking: max ||q_i - q_i^id|| = {res.tracking_error().max():.4f} m")
-    print("  multirate variant: not implemented")
+    m = args.ideal_every
+    multi = simulate_framework(fw, t_final=args.t_final, h=h, ideal_every=m, record_every=100)
+    mt = multi.attrs["timing"]
+    dq = np.abs(multi.q - res.q).max()
+    print(f"  multirate (ideal step {m * h:g} s, trackers and agents {h:g} s): simulate "
+          f"{mt['simulate_s']:.2f} s ({tm['simulate_s'] / mt['simulate_s']:.2f}x the single "
+          f"rate); max |q_multi - q_single| = {dq:.2e} m against the tracking bound "
+          f"{res.tracking_error().max():.4f} m; status {multi.status}")
     return 0 if agree else 1
 
 

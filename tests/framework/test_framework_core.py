@@ -5,7 +5,7 @@ import pytest
 
 from l1coord.cooperative import Consensus, FlockingAlgorithm2
 from l1coord.cooperative._ideal_step import simulate_ideal
-from l1coord.errors import ShapeError, SimulationError
+from l1coord.errors import ShapeError, SimulationError, ValidationError
 from l1coord.framework import Framework, L1Tracker, NominalTracker, simulate_framework
 from l1coord.graphs import ProximityTopology, SwitchingTopology, cycle, path
 from l1coord.models.agents import NonAffineAgent, UserAgent, heterogeneous
@@ -112,3 +112,28 @@ def test_bad_framework_inputs():
     with pytest.raises(ShapeError, match="'agents'"):
         Framework(law=Consensus(), topology=cycle(4), agents=[NonAffineAgent(dim=3)] * 4,
                   tracker=L1Tracker(), q0=q0, p0=p0)
+
+
+def test_multirate_ideal_network_is_the_ideal_run_with_the_large_step():
+    n = 8
+    law = FlockingAlgorithm2()
+    rng = np.random.default_rng(4)
+    q0 = rng.uniform(-12, 12, size=(n, 2))
+    p0 = rng.normal(size=(n, 2))
+    top = ProximityTopology(radius=law.proximity_radius)
+    agents = heterogeneous(NonAffineAgent(), n, seed=2)
+    H, m = 1e-3, 10
+    ideal = simulate_ideal(law, q0, p0, topology=top, t_final=2.0, h=H, record_every=10)
+    fw = Framework(law=law, topology=top, agents=agents, tracker=L1Tracker(T_s=1e-4),
+                   q0=q0, p0=p0)
+    multi = simulate_framework(fw, t_final=2.0, h=H / m, ideal_every=m, record_every=m * 10)
+    single = simulate_framework(fw, t_final=2.0, h=H / m, record_every=m * 10)
+    np.testing.assert_array_equal(multi.q_ideal, ideal.q)
+    np.testing.assert_array_equal(multi.p_ideal, ideal.p)
+    # the real agents follow the interpolated ideal states: as accurate as the single rate
+    diff = np.max(np.abs(multi.q - single.q))
+    scale = float(single.tracking_error().max())
+    print("multirate vs single rate: max |q_multi - q_single| =", diff, "tracking bound", scale)
+    assert diff < 0.05 * scale
+    with pytest.raises(ValidationError, match="'ideal_every'"):
+        simulate_framework(fw, t_final=2.0, h=H / m, ideal_every=3)

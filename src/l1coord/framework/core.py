@@ -235,7 +235,7 @@ def _loop(agents, controller):
 
 
 def simulate_framework(framework: Framework, *, t_final: float, h: float,
-                       ideal_method: str = "rk4", record_every: int = 1,
+                       ideal_method: str = "rk4", ideal_every: int = 1, record_every: int = 1,
                        divergence_bound: float = 1e6, throw: bool = True,
                        progress: bool = False) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
@@ -248,6 +248,12 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         a switching topology's times too).
     ideal_method : {"rk4", "euler"}
         Integrator of the ideal network (the same as the ideal-only run's).
+    ideal_every : int
+        Multirate: the ideal network steps by ``H = ideal_every * h`` (its states at
+        multiples of ``H`` are then the ideal-only run's with step ``H``) and the
+        trackers read it at every ``h`` by cubic Hermite interpolation.  ``1``
+        (default) is the single-rate loop.  ``t_final`` and a switching topology's
+        times must then be multiples of ``H``.
     record_every : int
     divergence_bound : float
         A real state that is not finite or exceeds this stops the run (``diverged``).
@@ -261,6 +267,10 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     h = positive("h", h)
     n_steps = steps_per("t_final", positive("t_final", t_final), h)
     record_every = positive_int("record_every", record_every)
+    ideal_every = positive_int("ideal_every", ideal_every)
+    if n_steps % ideal_every:
+        raise ValidationError(describe("ideal_every", f"a divisor of the {n_steps} steps of the "
+                                       "horizon", ideal_every))
     divergence_bound = positive("divergence_bound", divergence_bound)
     methods = {"rk4": RK4, "euler": EULER}
     if ideal_method not in methods:
@@ -276,6 +286,9 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
             raise ShapeError(describe("tracker", f"controllers with {d} inputs and a {2 * d}-"
                                       "element trajectory reference", (c.n_inputs, c.n_ref)))
     segments = _segments(fw.law, fw.topology, n_steps, h)
+    if any(s % ideal_every for s, _, _ in segments):
+        raise ValidationError(describe("ideal_every", "a step H = ideal_every * h dividing "
+                                       "every switching time of the topology", ideal_every))
 
     t0 = _time.perf_counter()
     module, kind = _loop(fw.agents, c0)
@@ -294,6 +307,8 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     REF = np.zeros((n, 2 * d))
     UC = np.zeros((n, d))
     S = np.zeros((6, n, d))
+    MR = np.zeros((6, n, d))
+    MR[0], MR[1] = Q, P
     lead = np.zeros(3 * d)
     prm = np.ascontiguousarray(fw.law.pack(), dtype=float)
     n_rec = n_steps // record_every + 1
@@ -321,9 +336,9 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         module.initialise(X, Y, REF, PC, CS, Q, P, KQ)
         radius, indptr, indices, weights = graph_arrays(segments[0][2])
         module.run_chunk(0, 0, n_steps, h, n_sample, record_every, divergence_bound,
-                         methods[ideal_method], fw.law.law_id, prm, radius, work, indptr,
-                         indices, weights, fw.leader.copy(), 0.0, Q, P, kind, X, PP, CS, PC,
-                         KQ, Y, U, REF, lead, UC, S, *rec.values(), info)
+                         methods[ideal_method], ideal_every, fw.law.law_id, prm, radius, work,
+                         indptr, indices, weights, fw.leader.copy(), 0.0, Q, P, kind, X, PP,
+                         CS, PC, KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info)
     except CompilationError:
         raise
     except Exception as exc:
@@ -345,9 +360,9 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         for c in range(n_chunks):
             code = module.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, h, n_sample,
                                     record_every, divergence_bound, methods[ideal_method],
-                                    fw.law.law_id, prm, radius, work, indptr, indices,
-                                    weights, lead0, s * h, Q, P, kind, X, PP, CS, PC, KQ, Y, U,
-                                    REF, lead, UC, S, *rec.values(), info)
+                                    ideal_every, fw.law.law_id, prm, radius, work, indptr,
+                                    indices, weights, lead0, s * h, Q, P, kind, X, PP, CS, PC,
+                                    KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info)
             if code != 0:
                 break
             if progress and bar is None and (_time.perf_counter() - t1) * n_chunks > 2.0:
@@ -385,7 +400,8 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         signals[name] = r["CS_r"][:, :, a:b]
         dims[name] = (dim_name if dim_name not in ("output", "input") else "axis",)
     attrs = {"h": h, "T_s": T_s, "K_q": fw.K_q, "tracker": getattr(fw.tracker, "name", ""),
-             "ideal_method": ideal_method, "record_every": record_every,
+             "ideal_method": ideal_method, "ideal_every": ideal_every,
+             "record_every": record_every,
              "versions": versions(), "timing": {"compile_s": compile_s,
                                                 "simulate_s": simulate_s}}
     return FrameworkResult(time=r["T_r"], q_ideal=r["Q_r"], p_ideal=r["P_r"], x=r["X_r"],

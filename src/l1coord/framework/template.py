@@ -15,6 +15,12 @@ Per step ``k`` (``t = k h``):
 3. record; 4. advance the trackers; 5. advance the ideal network (RK4 or
    Euler, as the ideal-only integrator); 6. advance every agent by RK4 with its
    held control; 7. check every agent's state.
+
+Multirate (``m_ideal > 1``): the ideal network steps by ``H = m_ideal h`` at every
+``m_ideal``-th step (the same integrator, so its states at those times are the
+ideal-only run's with step ``H``), evaluating its accelerations at both ends;
+between them the trackers read ``q^id`` and ``p^id`` from cubic Hermite
+interpolation (``O(H^4)``) and ``u^c`` from linear interpolation (``O(H^2)``).
 """
 
 from __future__ import annotations
@@ -22,15 +28,19 @@ from __future__ import annotations
 __all__ = ["NETWORK_LOOP", "network_loop_source"]
 
 NETWORK_LOOP = '''
-from l1coord.cooperative._ideal_step import ideal_accel, ideal_advance
+from l1coord.cooperative._ideal_step import _leader_at, ideal_accel, ideal_advance
 
 
 @njit(cache=True)
-def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method,
+def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_ideal,
               law_id, prm, radius, work, indptr, indices, weights, leader0, t0_leader,
-              Q, P, kind, X, PP, CS, PC, KQ, Y, U, REF, lead, UC, S,
+              Q, P, kind, X, PP, CS, PC, KQ, Y, U, REF, lead, UC, S, MR,
               T_r, Q_r, P_r, X_r, U_r, REF_r, CS_r, L_r, info):
     """Advance the framework from step k0 to k1 (exclusive), recording every rec_every-th.
+
+    With ``m_ideal > 1`` the ideal network takes one step ``H = m_ideal h`` every
+    ``m_ideal`` steps (its state at the step's start and end in ``MR``) and the
+    trackers read its state at ``t`` from cubic Hermite interpolation.
 
     Returns 0 (ran), 1 (an agent diverged: info = [step, agent, state]) or
     2 (ideal agents collided: info = [step, agent, -1]).
@@ -44,16 +54,64 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method,
     xt = np.zeros(nx)
     c_s = k0 % n_sample
     c_r = k0 % rec_every
+    c_i = k0 % m_ideal
+    big = m_ideal * h
     j = (k0 + rec_every - 1) // rec_every
     for k in range(k0, min(k1, n_total + 1)):
         t = k * h
-        st, indices, weights = ideal_accel(law_id, t, Q, P, prm, radius, work, indptr, indices,
-                                           weights, leader0, t0_leader, lead, UC)
-        if st >= 0:
-            info[0] = k
-            info[1] = st
-            info[2] = -1
-            return 2
+        if m_ideal == 1:
+            st, indices, weights = ideal_accel(law_id, t, Q, P, prm, radius, work, indptr,
+                                               indices, weights, leader0, t0_leader, lead, UC)
+            if st >= 0:
+                info[0] = k
+                info[1] = st
+                info[2] = -1
+                return 2
+        else:
+            if c_i == 0:
+                # one ideal step of H from t: MR = (q, p at t + H; q0, p0, u0 at t; u1 at t + H)
+                st, indices, weights = ideal_accel(law_id, t, MR[0], MR[1], prm, radius, work,
+                                                   indptr, indices, weights, leader0,
+                                                   t0_leader, lead, MR[4])
+                if st >= 0:
+                    info[0] = k
+                    info[1] = st
+                    info[2] = -1
+                    return 2
+                MR[2, :, :] = MR[0]
+                MR[3, :, :] = MR[1]
+                if k < n_total:
+                    st, indices, weights = ideal_advance(law_id, prm, radius, work, indptr,
+                                                         indices, weights, MR[0], MR[1],
+                                                         leader0, t0_leader, t, big,
+                                                         ideal_method, lead, MR[4], S[0],
+                                                         S[1], S[2], S[3], S[4], S[5])
+                    if st < 0:
+                        st, indices, weights = ideal_accel(law_id, t + big, MR[0], MR[1], prm,
+                                                           radius, work, indptr, indices,
+                                                           weights, leader0, t0_leader, lead,
+                                                           MR[5])
+                    if st >= 0:  # within this ideal step [t, t + H]
+                        info[0] = k
+                        info[1] = st
+                        info[2] = -1
+                        return 2
+            tau = c_i / m_ideal
+            h00 = (2.0 * tau - 3.0) * tau * tau + 1.0
+            h10 = ((tau - 2.0) * tau + 1.0) * tau
+            h01 = (3.0 - 2.0 * tau) * tau * tau
+            h11 = (tau - 1.0) * tau * tau
+            for i in range(n):
+                for a in range(d):
+                    Q[i, a] = (h00 * MR[2, i, a] + h10 * big * MR[3, i, a]
+                               + h01 * MR[0, i, a] + h11 * big * MR[1, i, a])
+                    P[i, a] = (h00 * MR[3, i, a] + h10 * big * MR[4, i, a]
+                               + h01 * MR[1, i, a] + h11 * big * MR[5, i, a])
+                    UC[i, a] = (1.0 - tau) * MR[4, i, a] + tau * MR[5, i, a]
+            _leader_at(leader0, t0_leader, t, lead)
+            c_i += 1
+            if c_i == m_ideal:
+                c_i = 0
         for i in range(n):
             for a in range(d):
                 Y[i, a] = X[i, d + a]
@@ -84,15 +142,16 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method,
             return 0
         for i in range(n):
             ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])
-        st, indices, weights = ideal_advance(law_id, prm, radius, work, indptr, indices,
-                                             weights, Q, P, leader0, t0_leader, t, h,
-                                             ideal_method, lead, UC, S[0], S[1], S[2], S[3],
-                                             S[4], S[5])
-        if st >= 0:
-            info[0] = k + 1
-            info[1] = st
-            info[2] = -1
-            return 2
+        if m_ideal == 1:
+            st, indices, weights = ideal_advance(law_id, prm, radius, work, indptr, indices,
+                                                 weights, Q, P, leader0, t0_leader, t, h,
+                                                 ideal_method, lead, UC, S[0], S[1], S[2],
+                                                 S[3], S[4], S[5])
+            if st >= 0:
+                info[0] = k + 1
+                info[1] = st
+                info[2] = -1
+                return 2
         for i in range(n):
             x = X[i]
             u = U[i]
