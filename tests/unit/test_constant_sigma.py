@@ -44,3 +44,34 @@ def test_constant_sigma_identity(name, steps_per_sample):
     # sigma_hat is held between samples
     if steps_per_sample > 1:
         np.testing.assert_array_equal(res["sigma_hat"][samples[2] + 1], sigma_hat[2])
+
+
+@pytest.mark.parametrize("reference_input", ["r", "trajectory"])
+def test_diagonal_structure_skips_only_structural_zeros(reference_input):
+    """The kernels' diagonal path (dg = 1) equals the full matrix path on a diagonal design."""
+    from l1coord.l1.output_feedback import of_advance, of_control, of_init, of_sample
+
+    ctrl = L1OutputFeedback(A_m=np.diag([-100.0, -40.0]), B_m=np.diag([1.0, 5.0]),
+                            W=-np.eye(2), k=80.0, T_s=1e-4, reference_input=reference_input)
+    pc_diag = ctrl.pack(1e-4)
+    assert pc_diag[3] == 1.0
+    pc_full = pc_diag.copy()
+    pc_full[3] = 0.0
+    outs = []
+    for pc in (pc_diag, pc_full):
+        rng = np.random.default_rng(0)
+        cs = np.zeros(ctrl.n_state)
+        y, u = rng.normal(size=2), np.zeros(2)
+        of_init(0.0, y, np.zeros(ctrl.n_ref), pc, cs)
+        for _ in range(5):
+            y, ref = rng.normal(size=2), rng.normal(size=ctrl.n_ref)
+            of_sample(0.0, y, ref, pc, cs)
+            of_control(0.0, y, ref, pc, cs, u)
+            of_advance(0.0, y, ref, u, pc, cs)
+        outs.append((cs[:4 * 2 + 2].copy(), u.copy()))
+    np.testing.assert_array_equal(outs[0][0], outs[1][0])
+    np.testing.assert_array_equal(outs[0][1], outs[1][1])
+    # a non-diagonal design takes the full path
+    full = L1OutputFeedback(A_m=[[-3.0, 1.0], [0.0, -4.0]], B_m=np.eye(2), W=-np.eye(2),
+                            k=10.0, T_s=1e-3)
+    assert full.pack(1e-3)[3] == 0.0

@@ -50,7 +50,8 @@ def _offsets(pc):
     m = int(pc[0])
     nf = int(pc[1])
     nr = int(pc[2])
-    o_ad = 3
+    dg = int(pc[3])
+    o_ad = 4
     o_ph = o_ad + m * m
     o_ks = o_ph + m * m
     o_fa = o_ks + m * m
@@ -60,10 +61,13 @@ def _offsets(pc):
     o_bm = o_fd + m * m
     o_bi = o_bm + m * m
     o_kg = o_bi + m * m
-    return m, nf, nr, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg
+    return m, nf, nr, dg, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg
 
 
 # Controller state cs: yhat (m), sigma_hat (m), eta (nf), y_des (m), u_ad (m), scratch.
+# dg = 1 marks a design whose every matrix is diagonal (block-diagonal [-A_m, I] for the
+# trajectory input): the kernels then skip the entries that are zero by structure, so
+# that the compiled loop does the work of the scalar channels only.
 
 def of_init(t, y, ref, pc, cs):
     """``yhat(0) = y(0)``, ``sigma_hat = 0``, filter at rest, ``y_des(0) = y(0)``."""
@@ -78,30 +82,38 @@ def of_init(t, y, ref, pc, cs):
 
 def of_sample(t, y, ref, pc, cs):
     """Adaptive law (2.3.2): ``sigma_hat = -Phi(T_s)^-1 e^(A_m T_s) (yhat - y)``."""
-    m, nf, nr, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    m, nf, nr, dg, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
     w = 4 * m + nf
     for i in range(m):
         cs[w + i] = cs[i] - y[i]
     for i in range(m):
         s = 0.0
         for j in range(m):
+            if dg == 1 and j != i:
+                continue
             s += pc[o_ks + i * m + j] * cs[w + j]
         cs[m + i] = s
 
 
 def of_control(t, y, ref, pc, cs, u):
     """Control (2.3.3)-(2.3.4): ``u = B_m^-1 (k_g r - nu)``, ``nu = C(s) sigma_hat``."""
-    m, nf, nr, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    m, nf, nr, dg, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
     e = 2 * m
     w = 4 * m + nf
     for i in range(m):
         nu = 0.0
         for j in range(nf):
+            if dg == 1 and j != i:
+                continue
             nu += pc[o_fc + i * nf + j] * cs[e + j]
         for j in range(m):
+            if dg == 1 and j != i:
+                continue
             nu += pc[o_fd + i * m + j] * cs[m + j]
         ff = 0.0
         for j in range(nr):
+            if dg == 1 and j % m != i:
+                continue
             ff += pc[o_kg + i * nr + j] * ref[j]
         cs[w + i] = nu
         cs[w + m + i] = ff - nu
@@ -109,6 +121,8 @@ def of_control(t, y, ref, pc, cs, u):
         s = 0.0
         a = 0.0
         for j in range(m):
+            if dg == 1 and j != i:
+                continue
             s += pc[o_bi + i * m + j] * cs[w + m + j]
             a -= pc[o_bi + i * m + j] * cs[w + j]
         u[i] = s
@@ -117,7 +131,7 @@ def of_control(t, y, ref, pc, cs, u):
 
 def of_advance(t, y, ref, u, pc, cs):
     """Exact step over ``h`` of predictor, filter and desired system, inputs held."""
-    m, nf, nr, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
+    m, nf, nr, dg, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
     e = 2 * m
     d = 2 * m + nf
     w = 4 * m + nf
@@ -126,8 +140,12 @@ def of_advance(t, y, ref, u, pc, cs):
         s = cs[m + i]
         g = 0.0
         for j in range(m):
+            if dg == 1 and j != i:
+                continue
             s += pc[o_bm + i * m + j] * u[j]
         for j in range(nr):
+            if dg == 1 and j % m != i:
+                continue
             g += pc[o_kg + i * nr + j] * ref[j]
         cs[w + i] = s
         cs[w + m + i] = g
@@ -135,6 +153,8 @@ def of_advance(t, y, ref, u, pc, cs):
         a = 0.0
         b = 0.0
         for j in range(m):
+            if dg == 1 and j != i:
+                continue
             a += pc[o_ad + i * m + j] * cs[j] + pc[o_ph + i * m + j] * cs[w + j]
             b += pc[o_ad + i * m + j] * cs[d + j] + pc[o_ph + i * m + j] * cs[w + m + j]
         cs[w + 2 * m + i] = a
@@ -146,8 +166,12 @@ def of_advance(t, y, ref, u, pc, cs):
     for i in range(nf):
         s = 0.0
         for j in range(nf):
+            if dg == 1 and j != i:
+                continue
             s += pc[o_fa + i * nf + j] * cs[e + j]
         for j in range(m):
+            if dg == 1 and j != i:
+                continue
             s += pc[o_fb + i * m + j] * cs[m + j]
         cs[w + i] = s
     for i in range(nf):
@@ -253,9 +277,10 @@ class L1OutputFeedback:
     # -- compiled form -----------------------------------------------------------------
     def kernels(self) -> dict[str, Kernel]:
         """The kernels, specialised to this controller's sizes (``m``, filter order)."""
-        names = ("m", "nf", "nr", "o_ad", "o_ph", "o_ks", "o_fa", "o_fb", "o_fc", "o_fd", "o_bm",
+        names = ("m", "nf", "nr", "dg", "o_ad", "o_ph", "o_ks", "o_fa", "o_fb", "o_fc", "o_fd", "o_bm",
                  "o_bi", "o_kg")
-        sizes = np.array([self.n_outputs, self.filter.n_states, self.n_ref], dtype=np.float64)
+        sizes = np.array([self.n_outputs, self.filter.n_states, self.n_ref, self._diagonal()],
+                         dtype=np.float64)
         return controller_kernels(of_init, of_sample, of_control, of_advance,
                                   constants=size_constants(_offsets, names, sizes),
                                   name="L1 output feedback")
@@ -272,9 +297,17 @@ class L1OutputFeedback:
         Ks = self.adaptation_gain()
         Fa, Fb = self.filter.discretize(h)
         fs = self.filter.system
-        parts = [[m, self.filter.n_states, self.n_ref], Ad, Ph, Ks, Fa, Fb, fs.C, fs.D,
-                 self.B_m, np.linalg.inv(self.B_m), self.feedforward_matrix()]
+        parts = [[m, self.filter.n_states, self.n_ref, self._diagonal()], Ad, Ph, Ks, Fa, Fb,
+                 fs.C, fs.D, self.B_m, np.linalg.inv(self.B_m), self.feedforward_matrix()]
         return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
+
+    def _diagonal(self) -> int:
+        """1 when every matrix of the design is diagonal (structure the kernels exploit)."""
+        fs = self.filter.system
+        if self.filter.n_states != self.n_outputs:
+            return 0
+        mats = [self.A_m, self.B_m, self.k_g, fs.A, fs.B, fs.C, fs.D]
+        return int(all(np.count_nonzero(M - np.diag(np.diag(M))) == 0 for M in mats))
 
     def adaptation_gain(self) -> np.ndarray:
         """``-Phi(T_s)^-1 e^(A_m T_s)``, the matrix of the adaptive law (2.3.2)."""

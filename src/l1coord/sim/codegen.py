@@ -233,7 +233,7 @@ def _bindings(kernels: Mapping[str, Kernel]) -> tuple[str, list[str]]:
             tree = ast.parse(textwrap.dedent(kern.source))
             tree.body[0].name = target
             user_blocks.append(ast.unparse(tree.body[0]))
-            lines.append(f"{alias} = njit({target})")
+            lines.append(f"{alias} = njit({target}, inline='always')")
             continue
         func = _py_func(kern.func)
         if kern.constants:
@@ -248,7 +248,7 @@ def _bindings(kernels: Mapping[str, Kernel]) -> tuple[str, list[str]]:
             target = f"_user_{alias}"
             user_blocks.append(_embedded_source(func, target, kern.role))
         if kern.returns is None:
-            lines.append(f"{alias} = njit({target})")
+            lines.append(f"{alias} = njit({target}, inline='always')")
         else:
             args = ", ".join(f"a{i}" for i in range(kern.returns))
             lines.append(f"{target}_j = njit({target})")
