@@ -385,7 +385,8 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
 def _grid_scan_2d(q, r2max, work, nc0, nc1, indptr, indices, weights):
     # the candidate scan of proximity_grid in 2-D: three contiguous ranges per agent; the
     # candidate is written at the next free slot before the test and kept by advancing
-    # nnz (no unpredictable branch); slots past nnz hold scratch values
+    # nnz (no unpredictable branch); slots past nnz hold scratch values.  Rows come out
+    # ascending through a transpose instead of a sort.
     n = q.shape[0]
     cap = indices.shape[0]
     o_order = n
@@ -394,7 +395,6 @@ def _grid_scan_2d(q, r2max, work, nc0, nc1, indptr, indices, weights):
     nnz = 0
     for i in range(n):
         indptr[i] = nnz
-        row0 = nnz
         b0 = work[o_cells + 2 * i]
         b1 = work[o_cells + 2 * i + 1]
         x_lo = b0 - 1 if b0 > 0 else 0
@@ -411,12 +411,22 @@ def _grid_scan_2d(q, r2max, work, nc0, nc1, indptr, indices, weights):
                 d1 = q[j, 1] - qi1
                 r2 = d0 * d0 + d1 * d1
                 if nnz < cap:
-                    indices[nnz] = j
-                    weights[nnz] = 1.0
+                    weights[nnz] = j  # unsorted row, transposed below
                 nnz += (r2 < r2max) & (j != i)
-        if nnz <= cap:
-            _sort_row(indices, row0, nnz)
     indptr[n] = nnz
+    if nnz <= cap:
+        # The disk graph is symmetric (the squared distance is computed exactly alike
+        # from both ends), so row j lists the agents i whose rows hold j: appending i to
+        # row j for i = 0, 1, ... writes every row in ascending order, with no sort.
+        for i in range(n):
+            work[i] = indptr[i]  # the keys are no longer needed: a cursor per row
+        for i in range(n):
+            for s in range(indptr[i], indptr[i + 1]):
+                j = int(weights[s])
+                indices[work[j]] = i
+                work[j] += 1
+        for s in range(nnz):
+            weights[s] = 1.0
     return nnz
 
 
