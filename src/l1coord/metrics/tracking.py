@@ -1,14 +1,13 @@
 """Tracking metrics (SPEC section 8).
 
-All functions take a time vector ``t`` of shape ``(n,)`` and signals whose
-first axis is time.
+All functions take a time vector ``t`` of shape ``(n,)``, in increasing order
+(as every recorded run has it), and signals whose first axis is time.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .._validate import as_array
 from ..errors import ShapeError, ValidationError, describe
 
 __all__ = ["max_abs_error", "error_after", "peak_abs", "control_effort", "control_range",
@@ -16,7 +15,9 @@ __all__ = ["max_abs_error", "error_after", "peak_abs", "control_effort", "contro
 
 
 def _pair(t, a, b=None):
-    t = as_array("t", t, ndim=1, finite=False)
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1:
+        raise ShapeError(describe("t", "a 1-D time vector", f"shape {t.shape}"))
     a = np.asarray(a, dtype=float)
     if a.shape[0] != t.shape[0]:
         raise ShapeError(describe("signal", f"{t.shape[0]} samples along time", a.shape))
@@ -27,11 +28,14 @@ def _pair(t, a, b=None):
     return t, a, b
 
 
-def _window(t, after):
-    mask = t >= after if after is not None else np.ones(t.shape, bool)
-    if not mask.any():
+def _window(t, after) -> slice:
+    """The samples at ``t >= after`` (the whole record for ``None``) of a sorted record."""
+    if after is None:
+        return slice(0, t.size)
+    start = int(np.searchsorted(t, after, side="left"))
+    if start >= t.size:
         raise ValidationError(describe("after", f"a time before the end ({t[-1]:g} s)", after))
-    return mask
+    return slice(start, t.size)
 
 
 def max_abs_error(t, y, y_ref, *, after: float | None = None) -> np.ndarray:
@@ -41,8 +45,8 @@ def max_abs_error(t, y, y_ref, *, after: float | None = None) -> np.ndarray:
     in Theorem 2.3.3 when ``y_ref`` is the desired system's output (2.2.5).
     """
     t, y, y_ref = _pair(t, y, y_ref)
-    mask = _window(t, after)
-    err = np.abs(y[mask] - y_ref[mask])
+    win = _window(t, after)
+    err = np.abs(y[win] - y_ref[win])
     return err.max(axis=0)
 
 

@@ -184,6 +184,13 @@ class _DropAssignments(ast.NodeTransformer):
 def _specialised_source(func: Callable, new_name: str, constants: Mapping[str, float],
                         role: str) -> str:
     """Copy of ``func`` with the structural ``constants`` assigned as literals."""
+    return _specialised_source_cached(func, new_name, tuple(constants.items()), role)
+
+
+@functools.lru_cache(maxsize=512)
+def _specialised_source_cached(func: Callable, new_name: str, constants: tuple,
+                               role: str) -> str:
+    constants = dict(constants)
     src = _function_source(func, role)
     tree = ast.parse(src)
     fdef = tree.body[0]
@@ -199,6 +206,7 @@ def _specialised_source(func: Callable, new_name: str, constants: Mapping[str, f
     return ast.unparse(fdef)
 
 
+@functools.lru_cache(maxsize=1024)
 def _kernel_digest(func: Callable) -> str:
     func = _py_func(func)
     h = hashlib.sha256()
