@@ -91,7 +91,6 @@ def test_tracking_bound_shrinks_with_T_s_and_k():
 def test_divergence_names_the_agent():
     n = 4
     q0, p0 = _states(n)
-    bad = NonAffineAgent(b=-5.0) if False else None  # b must be positive: sign errors are refused
     agents = [NonAffineAgent()] * n
     fw = Framework(law=Consensus(), topology=cycle(n), agents=agents,
                    tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3), q0=q0, p0=p0,
@@ -101,7 +100,6 @@ def test_divergence_names_the_agent():
     assert info.value.agent in range(n)
     res = simulate_framework(fw, t_final=0.1, h=1e-3, throw=False)
     assert res.status == "diverged" and "agent" in res.message
-    assert bad is None
 
 
 def test_bad_framework_inputs():
