@@ -395,20 +395,14 @@ def _proximity_ok(topology, radius: float) -> None:
                                        topology.radius))
 
 
-@dataclass(frozen=True)
-class FlockingAlgorithm1:
-    """Olfati-Saber Algorithm 1 (eq. (23); dissertation ch. 6), on the proximity graph of radius ``r``.
+class AbstractProximityFlocking:
+    """What Algorithms 1 and 2 share: their ``params`` and the proximity graph of radius ``r``.
 
-    Parameters
-    ----------
-    params : FlockingParams
+    Abstract: the concrete laws are :class:`FlockingAlgorithm1` and
+    :class:`FlockingAlgorithm2`, which set ``kernel``, ``law_id`` and ``uses_leader``.
     """
 
-    params: FlockingParams = FlockingParams()
-
-    kernel: ClassVar = staticmethod(flocking_alpha_accel)
-    law_id: ClassVar[int] = 0
-    uses_leader: ClassVar[bool] = False
+    params: FlockingParams
 
     def __post_init__(self):
         _check_params(self.params)
@@ -429,7 +423,23 @@ class FlockingAlgorithm1:
 
 
 @dataclass(frozen=True)
-class FlockingAlgorithm2:
+class FlockingAlgorithm1(AbstractProximityFlocking):
+    """Olfati-Saber Algorithm 1 (eq. (23); dissertation ch. 6), on the proximity graph of radius ``r``.
+
+    Parameters
+    ----------
+    params : FlockingParams
+    """
+
+    params: FlockingParams = FlockingParams()
+
+    kernel: ClassVar = staticmethod(flocking_alpha_accel)
+    law_id: ClassVar[int] = 0
+    uses_leader: ClassVar[bool] = False
+
+
+@dataclass(frozen=True)
+class FlockingAlgorithm2(AbstractProximityFlocking):
     """Olfati-Saber Algorithm 2 (eq. (24)): Algorithm 1 plus ``-c1 (q_i - q_r) - c2 (p_i - p_r)``.
 
     The gamma-agent ``(q_r, p_r, a_r)`` travels in the ``leader`` array;
@@ -441,23 +451,6 @@ class FlockingAlgorithm2:
     kernel: ClassVar = staticmethod(flocking_gamma_accel)
     law_id: ClassVar[int] = 1
     uses_leader: ClassVar[bool] = True
-
-    def __post_init__(self):
-        _check_params(self.params)
-
-    @property
-    def proximity_radius(self) -> float:
-        """Euclidean neighbour range ``r`` of the proximity graph."""
-        return self.params.r
-
-    def pack(self) -> np.ndarray:
-        """:meth:`FlockingParams.pack`."""
-        return self.params.pack()
-
-    def validate(self, q0, p0, topology) -> None:
-        """As :meth:`FlockingAlgorithm1.validate`."""
-        check_states(q0, p0)
-        _proximity_ok(topology, self.params.r)
 
 
 def _points(name: str, value, dim_hint: int | None) -> np.ndarray:
