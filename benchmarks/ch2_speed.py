@@ -104,19 +104,24 @@ def _f_np(t, x, u):
                      0.5 * u[1] - np.sin(x[3]) * np.exp(-x[2] ** 2)])
 
 
-def numpy_loop(n_steps, h):
-    ad, ph, ks, fa, fb = _scalars(h)
+def _np_controller(t, x, yh, eta, sc):
+    """One step of the L1 controller in NumPy: the control and the advanced (yhat, eta)."""
+    ad, ph, ks, fa, fb = sc
     bm = np.array(BM)
+    r = np.array([np.sin(t), np.sin(t)])
+    s = ks * (yh - x[:2])
+    u = (100.0 * r - eta) / bm
+    return u, ad * yh + ph * (bm * u + s), fa * eta + fb * s
+
+
+def numpy_loop(n_steps, h):
+    sc = _scalars(h)
     x = np.zeros(4)
     yh = np.zeros(2)
     eta = np.zeros(2)
     for k in range(n_steps):
         t = k * h
-        r = np.array([np.sin(t), np.sin(t)])
-        s = ks * (yh - x[:2])
-        u = (100.0 * r - eta) / bm
-        yh = ad * yh + ph * (bm * u + s)
-        eta = fa * eta + fb * s
+        u, yh, eta = _np_controller(t, x, yh, eta, sc)
         k1 = _f_np(t, x, u)
         k2 = _f_np(t + h / 2, x + h / 2 * k1, u)
         k3 = _f_np(t + h / 2, x + h / 2 * k2, u)
@@ -126,18 +131,13 @@ def numpy_loop(n_steps, h):
 
 
 def scipy_loop(n_steps, h):
-    ad, ph, ks, fa, fb = _scalars(h)
-    bm = np.array(BM)
+    sc = _scalars(h)
     x = np.zeros(4)
     yh = np.zeros(2)
     eta = np.zeros(2)
     for k in range(n_steps):
         t = k * h
-        r = np.array([np.sin(t), np.sin(t)])
-        s = ks * (yh - x[:2])
-        u = (100.0 * r - eta) / bm
-        yh = ad * yh + ph * (bm * u + s)
-        eta = fa * eta + fb * s
+        u, yh, eta = _np_controller(t, x, yh, eta, sc)
         sol = solve_ivp(lambda tt, xx: _f_np(tt, xx, u), (t, t + h), x, method="RK45",
                         rtol=1e-10, atol=1e-12)
         x = sol.y[:, -1]
