@@ -14,3 +14,11 @@ os.environ.setdefault("L1COORD_CACHE_DIR", str(_CACHE / "loops"))
 os.environ.setdefault("MPLBACKEND", "Agg")
 # small dense matrices (matrix exponentials of 2x2..10x10) are far faster single-threaded
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+# Property tests explore new examples locally; in CI they replay a fixed sequence, so a
+# submission's result does not depend on the draw.
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
