@@ -1,4 +1,4 @@
-"""Benchmark: the chapter-5 framework loop against a NumPy implementation of the same closed loop.
+"""Benchmark: the chapter-5 framework loop against a NumPy and a hand-fused Numba loop.
 
 What it measures
 ----------------
@@ -10,17 +10,26 @@ each with its own chapter-2 L1 tracker, single rate ``h = T_s = 1e-4``, 30 s
 
 * ``l1coord``: :func:`l1coord.framework.simulate_framework` (one compiled loop);
   compile (or cache load) and simulation times reported separately.
+* ``hand-fused Numba``: the same closed loop written by hand as one Numba
+  function for exactly this configuration (all pairs with the distance cutoff
+  ``r``, each pair once, scalar channels of the diagonal L1 design, the two
+  agent models inlined, no recording): the practical limit of the loop.  Same
+  step order and the same floating-point operations as the library, so the two
+  agree to rounding (about 1e-15 relative).
 * ``numpy``: the same closed loop written with NumPy arrays vectorised over the
   agents (dense all-pairs flocking forces, the L1 trackers' exact ZOH matrices
   taken from :meth:`L1OutputFeedback.pack`, the agents' dynamics written out in
-  NumPy), run on a shortened horizon and scaled linearly to 30 s.  Both runs are
-  compared on the short horizon (positions and velocities of ideal and real
-  agents, to a relative tolerance of 1e-9: the summation order differs).
+  NumPy), run on a shortened horizon and scaled linearly to 30 s.
 
-Targets: the 30-s run under 30 s (faster than real time), and at least 5x the
-NumPy implementation.  A multirate variant (agents stepped at ``h`` and the
-adaptive law at a longer ``T_s``) is already covered by ``T_s = n h``; a
-separate multirate integrator of the ideal network is not implemented.
+Agreement (:func:`agreement`, also run by the test suite on a tiny horizon):
+positions and velocities of the ideal and real agents at the end of the short
+horizon, relative to their largest magnitude; the NumPy loop to 1e-9 (its
+summation order differs), the fused loop to 1e-13.  The script exits with
+status 1 when either check fails.
+
+Targets: the 30-s run under 30 s (faster than real time), at least 5x the
+NumPy implementation, and at most 1.1x the hand-fused loop.  A multirate
+variant (the ideal network stepped at ``H = ideal_every * h``) is timed too.
 
 Run: ``python benchmarks/framework_speed.py [--short 0.2] [--t-final 30]``.
 """
@@ -28,19 +37,32 @@ Run: ``python benchmarks/framework_speed.py [--short 0.2] [--t-final 30]``.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 import numpy as np
+from numba import njit
 
 from l1coord import scenarios
+from l1coord.cooperative import FlockingAlgorithm2
 from l1coord.framework import Framework, simulate_framework
-from l1coord.potentials import P_A, P_B, P_C, P_C1, P_C2, P_D_ALPHA, P_EPS, P_H_ALPHA, P_R_ALPHA
+from l1coord.graphs import ProximityTopology
+from l1coord.models.agents import InternalDynamicsAgent, VaryingGainAgent
+from l1coord.potentials import (
+    P_A,
+    P_B,
+    P_C,
+    P_C1,
+    P_C2,
+    P_D_ALPHA,
+    P_EPS,
+    P_H_ALPHA,
+    P_R_ALPHA,
+    FlockingParams,
+    _cos_quarter,
+)
 from l1coord.scenarios.ch6 import grid_positions
 from l1coord.scenarios.framework_scenarios import _trackers, initial_rng, make_agents
-from l1coord.cooperative import FlockingAlgorithm2
-from l1coord.graphs import ProximityTopology
-from l1coord.models.agents import VaryingGainAgent
-from l1coord.potentials import FlockingParams
 
 
 def build(n: int):
@@ -59,6 +81,14 @@ def build(n: int):
                    agents=agents, tracker=tracker, q0=q0, p0=p0, K_q=values["K_q"],
                    leader=leader)
     return fw
+
+
+#: Length of the header of :meth:`L1OutputFeedback.pack`: ``m, nf, nr`` and the diagonal flag.
+PACK_HEADER = 4
+
+#: Agreement tolerances (relative to the largest magnitude of each quantity).
+TOL_NUMPY = 1e-9
+TOL_FUSED = 1e-13
 
 
 # ----------------------------------------------------------------------- NumPy loop
@@ -109,13 +139,16 @@ def numpy_run(fw, t_final: float, h: float):
     n, d = fw.n_agents, fw.dim
     ctrls = [fw.tracker.controller_for(a) for a in fw.agents]
     packs = [c.pack(h) for c in ctrls]
-    m, nf, nr = (int(v) for v in packs[0][:3])
+    m, nf, nr = (int(v) for v in packs[0][:3])  # header (m, nf, nr, diagonal flag)
     sizes = [m * m, m * m, m * m, nf * nf, nf * m, m * nf, m * m, m * m, m * m, m * nr]
-    cuts = np.cumsum([3] + sizes)
+    cuts = np.cumsum([PACK_HEADER] + sizes)
+    if any(pk.size != cuts[-1] for pk in packs):
+        raise RuntimeError(f"controller pack of {packs[0].size} values, expected {cuts[-1]} "
+                           f"(header {PACK_HEADER} + matrices): the layout changed")
     mats = [np.stack([pk[cuts[k]:cuts[k + 1]] for pk in packs]) for k in range(len(sizes))]
     shp = [(m, m), (m, m), (m, m), (nf, nf), (nf, m), (m, nf), (m, m), (m, m), (m, m), (m, nr)]
     Ad, Ph, Ks, Fa, Fb, Fc, Fd, Bm, Bi, Kg = (M.reshape((n,) + s) for M, s in zip(mats, shp))
-    n_sample = int(round(ctrls[0].T_s / h))
+    n_sample = round(ctrls[0].T_s / h)
     prm = fw.law.pack()
     lead0 = fw.leader.ravel().copy() if fw.leader.ndim > 1 else fw.leader.copy()
     nx = fw.x0.shape[1]
@@ -131,7 +164,7 @@ def numpy_run(fw, t_final: float, h: float):
     yhat = y.copy()
     sig = np.zeros((n, m))
     eta = np.zeros((n, nf))
-    n_steps = int(round(t_final / h))
+    n_steps = round(t_final / h)
     for k in range(n_steps + 1):
         t = k * h
         uc = _flock_accel(t, Q, Pv, prm, lead0)
@@ -165,6 +198,248 @@ def numpy_run(fw, t_final: float, h: float):
     return Q, Pv, X
 
 
+# ----------------------------------------------------------------- hand-fused Numba loop
+KIND_VARYING_GAIN, KIND_INTERNAL = 0, 1
+
+
+@njit(cache=True)
+def _fused_accel(t, Q, P, prm, lead0, out):
+    """Algorithm 2 on all pairs within ``r`` (each pair once), leader at ``t``."""
+    n = Q.shape[0]
+    eps, apb, amb, c = prm[P_EPS], prm[P_A] + prm[P_B], prm[P_A] - prm[P_B], prm[P_C]
+    hb, d_alpha, inv_ra = prm[P_H_ALPHA], prm[P_D_ALPHA], 1.0 / prm[P_R_ALPHA]
+    kb = 0.5 * math.pi / (1.0 - hb)
+    r2max = prm[-1]
+    for i in range(n):
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+    for i in range(n):
+        qi0, qi1, pi0, pi1 = Q[i, 0], Q[i, 1], P[i, 0], P[i, 1]
+        for j in range(i + 1, n):
+            d0 = Q[j, 0] - qi0
+            d1 = Q[j, 1] - qi1
+            r2 = d0 * d0 + d1 * d1
+            if r2 >= r2max:
+                continue
+            root = math.sqrt(1.0 + eps * r2)
+            z = r2 / (root + 1.0)
+            x = z * inv_ra
+            if x >= 1.0:
+                continue
+            rho = 1.0
+            if x >= hb:
+                cq = _cos_quarter((x - hb) * kb)
+                rho = cq * cq
+            s = z - d_alpha + c
+            g = rho * 0.5 * (apb * s / math.sqrt(1.0 + s * s) + amb) / root
+            f0 = g * d0 + rho * (P[j, 0] - pi0)
+            f1 = g * d1 + rho * (P[j, 1] - pi1)
+            out[i, 0] += f0
+            out[i, 1] += f1
+            out[j, 0] -= f0
+            out[j, 1] -= f1
+    c1, c2 = prm[P_C1], prm[P_C2]
+    for k in range(2):
+        ql = lead0[k] + lead0[2 + k] * t + 0.5 * lead0[4 + k] * t * t
+        pl = lead0[2 + k] + lead0[4 + k] * t
+        for i in range(n):
+            out[i, k] += -c1 * (Q[i, k] - ql) - c2 * (P[i, k] - pl)
+
+
+@njit(cache=True)
+def _fused_agent_f(kind, t, x, u0, u1, pa, dx):
+    if kind == KIND_VARYING_GAIN:  # pa = (dim, g0, g1, w, phase, c_d, d0, d1)
+        gain = pa[1] * (1.0 + pa[2] * math.sin(pa[3] * t + pa[4]))
+        for k in range(2):
+            q, v = x[k], x[2 + k]
+            uk = u0 if k == 0 else u1
+            dx[k] = v
+            dx[2 + k] = gain * uk - pa[5] * v * abs(v) + pa[6] * math.sin(q) * math.cos(v) + pa[7]
+            dx[4 + k] = 0.0
+    else:  # internal dynamics, pa = (dim, a, b, c, e, l)
+        for k in range(2):
+            q, v, z = x[k], x[2 + k], x[4 + k]
+            uk = u0 if k == 0 else u1
+            dx[k] = v
+            dx[2 + k] = -pa[1] * v + pa[2] * (1.0 + pa[3] * math.tanh(z)) * uk + pa[4] * z
+            dx[4 + k] = -pa[5] * z + v + 0.2 * math.sin(q)
+
+
+@njit(cache=True)
+def fused_loop(n_steps, h, n_sample, prm, lead0, KQ, Q, P, X, kind, PA, L1, bound):
+    """The closed loop of :func:`numpy_run` by hand; states updated in place.
+
+    ``L1[i, k]`` holds agent ``i``'s scalar channel ``k`` of the diagonal L1 design:
+    ``(ad, ph, ks, fa, fb, fc, fd, bm, bi, kg_y, kg_dy)``.  Returns the number of
+    steps done (fewer when a real state leaves ``|x| <= bound``).
+    """
+    n = Q.shape[0]
+    UC = np.empty((n, 2))
+    A2 = np.empty((n, 2))
+    A3 = np.empty((n, 2))
+    A4 = np.empty((n, 2))
+    QS = np.empty((n, 2))
+    PS = np.empty((n, 2))
+    VS = np.empty((n, 2))
+    U = np.empty((n, 2))
+    yhat = np.empty((n, 2))
+    sig = np.zeros((n, 2))
+    eta = np.zeros((n, 2))
+    for i in range(n):
+        yhat[i, 0] = X[i, 2]
+        yhat[i, 1] = X[i, 3]
+    d1 = np.empty(6)
+    d2 = np.empty(6)
+    d3 = np.empty(6)
+    d4 = np.empty(6)
+    xt = np.empty(6)
+    c_s = 0
+    for step in range(n_steps + 1):
+        t = step * h
+        _fused_accel(t, Q, P, prm, lead0, UC)
+        # trackers: reference, sample, control
+        for i in range(n):
+            for k in range(2):
+                v = X[i, 2 + k]
+                ys = P[i, k] + KQ * (Q[i, k] - X[i, k])
+                dys = UC[i, k] + KQ * (P[i, k] - v)
+                c = L1[i, k]
+                if c_s == 0:
+                    sig[i, k] = c[2] * (yhat[i, k] - v)
+                nu = c[5] * eta[i, k] + c[6] * sig[i, k]
+                U[i, k] = c[8] * (c[9] * ys + c[10] * dys - nu)
+        c_s += 1
+        if c_s == n_sample:
+            c_s = 0
+        if step == n_steps:
+            return step
+        for i in range(n):
+            for k in range(2):
+                c = L1[i, k]
+                yhat[i, k] = c[0] * yhat[i, k] + c[1] * (sig[i, k] + c[7] * U[i, k])
+                eta[i, k] = c[3] * eta[i, k] + c[4] * sig[i, k]
+        # ideal network: RK4, velocities accumulated as the library does
+        for i in range(n):
+            for k in range(2):
+                QS[i, k] = Q[i, k] + 0.5 * h * P[i, k]
+                PS[i, k] = P[i, k] + 0.5 * h * UC[i, k]
+        _fused_accel(t + 0.5 * h, QS, PS, prm, lead0, A2)
+        for i in range(n):
+            for k in range(2):
+                VS[i, k] = PS[i, k]
+                QS[i, k] = Q[i, k] + 0.5 * h * PS[i, k]
+                PS[i, k] = P[i, k] + 0.5 * h * A2[i, k]
+        _fused_accel(t + 0.5 * h, QS, PS, prm, lead0, A3)
+        for i in range(n):
+            for k in range(2):
+                VS[i, k] = P[i, k] + 2.0 * VS[i, k] + 2.0 * PS[i, k]
+                QS[i, k] = Q[i, k] + h * PS[i, k]
+                PS[i, k] = P[i, k] + h * A3[i, k]
+        _fused_accel(t + h, QS, PS, prm, lead0, A4)
+        for i in range(n):
+            for k in range(2):
+                Q[i, k] += h / 6.0 * (VS[i, k] + PS[i, k])
+                P[i, k] += h / 6.0 * (UC[i, k] + 2.0 * A2[i, k] + 2.0 * A3[i, k] + A4[i, k])
+        # real agents: RK4 with the control held
+        for i in range(n):
+            x = X[i]
+            u0, u1, ki, pa = U[i, 0], U[i, 1], kind[i], PA[i]
+            _fused_agent_f(ki, t, x, u0, u1, pa, d1)
+            for s in range(6):
+                xt[s] = x[s] + 0.5 * h * d1[s]
+            _fused_agent_f(ki, t + 0.5 * h, xt, u0, u1, pa, d2)
+            for s in range(6):
+                xt[s] = x[s] + 0.5 * h * d2[s]
+            _fused_agent_f(ki, t + 0.5 * h, xt, u0, u1, pa, d3)
+            for s in range(6):
+                xt[s] = x[s] + h * d3[s]
+            _fused_agent_f(ki, t + h, xt, u0, u1, pa, d4)
+            for s in range(6):
+                x[s] += h / 6.0 * (d1[s] + 2.0 * d2[s] + 2.0 * d3[s] + d4[s])
+                if not abs(x[s]) <= bound:
+                    return step + 1
+    return n_steps
+
+
+def fused_inputs(fw, h: float):
+    """Arguments of :func:`fused_loop` for ``fw`` (checks that it is the loop written there)."""
+    n, d = fw.n_agents, fw.dim
+    if d != 2 or not isinstance(fw.law, FlockingAlgorithm2):
+        raise TypeError("the fused loop is written for Algorithm 2 in the plane")
+    ctrls = [fw.tracker.controller_for(a) for a in fw.agents]
+    kind = np.empty(n, np.int64)
+    PA = np.zeros((n, 8))
+    L1 = np.zeros((n, 2, 11))
+    for i, (a, c) in enumerate(zip(fw.agents, ctrls)):
+        if isinstance(a, VaryingGainAgent):
+            kind[i] = KIND_VARYING_GAIN
+        elif isinstance(a, InternalDynamicsAgent):
+            kind[i] = KIND_INTERNAL
+        else:
+            raise TypeError(f"agent {i}: the fused loop has no {type(a).__name__}")
+        PA[i, :a.params.size] = a.params
+        pk = c.pack(h)
+        m, nf, nr, dg = (int(v) for v in pk[:PACK_HEADER])
+        if (m, nf, nr, dg) != (2, 2, 4, 1):
+            raise RuntimeError(f"agent {i}: the fused loop needs the diagonal 2-channel "
+                               f"design, pack header {(m, nf, nr, dg)}")
+        o = PACK_HEADER
+        Ad, Ph, Ks = (pk[o + 4 * j:o + 4 * (j + 1)].reshape(2, 2) for j in range(3))
+        o += 12
+        Fa, Fb, Fc, Fd, Bm, Bi = (pk[o + 4 * j:o + 4 * (j + 1)].reshape(2, 2) for j in range(6))
+        Kg = pk[o + 24:o + 32].reshape(2, 4)
+        if pk.size != o + 32:
+            raise RuntimeError(f"controller pack of {pk.size} values, expected {o + 32}")
+        for k in range(2):
+            L1[i, k] = (Ad[k, k], Ph[k, k], Ks[k, k], Fa[k, k], Fb[k, k], Fc[k, k], Fd[k, k],
+                        Bm[k, k], Bi[k, k], Kg[k, k], Kg[k, 2 + k])
+    n_sample = round(ctrls[0].T_s / h)
+    prm = np.concatenate([fw.law.pack(), [fw.topology.radius ** 2]])
+    lead0 = fw.leader.ravel().copy()
+    return n_sample, prm, lead0, float(fw.K_q), kind, PA, L1
+
+
+def fused_run(fw, t_final: float, h: float, bound: float = 1e6):
+    """Run :func:`fused_loop`; returns the final ``(q_ideal, p_ideal, x)``."""
+    n_sample, prm, lead0, kq, kind, PA, L1 = fused_inputs(fw, h)
+    Q, P, X = fw.q0.copy(), fw.p0.copy(), np.ascontiguousarray(fw.x0, dtype=float).copy()
+    n_steps = round(t_final / h)
+    done = fused_loop(n_steps, h, n_sample, prm, lead0, kq, Q, P, X, kind, PA, L1, bound)
+    if done != n_steps:
+        raise RuntimeError(f"fused loop: a real state left the bound at step {done}")
+    return Q, P, X
+
+
+def _rel(a, b) -> float:
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+def agreement(n_agents: int = 50, t_final: float = 0.2, h: float = 1e-4) -> dict:
+    """Final states of ``simulate_framework``, the NumPy loop and the fused loop compared.
+
+    Returns ``{"numpy": {...}, "fused": {...}, "ok": bool, "numpy_s": float,
+    "reference": FrameworkResult}``: relative differences of ``q_ideal``,
+    ``p_ideal`` and ``x`` against the library at ``t_final``, and whether every
+    one is within :data:`TOL_NUMPY` / :data:`TOL_FUSED`.
+    """
+    fw = build(n_agents)
+    ref = simulate_framework(fw, t_final=t_final, h=h, record_every=round(t_final / h))
+    if not ref.ok:
+        raise RuntimeError(f"simulate_framework: {ref.status}: {ref.message}")
+    lib = (ref.q_ideal[-1], ref.p_ideal[-1], ref.x[-1])
+    t0 = time.perf_counter()
+    got_np = numpy_run(fw, t_final, h)
+    numpy_s = time.perf_counter() - t0
+    got_fused = fused_run(fw, t_final, h)
+    names = ("q_ideal", "p_ideal", "x")
+    out = {"numpy": {k: _rel(a, b) for k, a, b in zip(names, got_np, lib)},
+           "fused": {k: _rel(a, b) for k, a, b in zip(names, got_fused, lib)},
+           "numpy_s": numpy_s, "reference": ref}
+    out["ok"] = (all(v <= TOL_NUMPY for v in out["numpy"].values())
+                 and all(v <= TOL_FUSED for v in out["fused"].values()))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--agents", type=int, default=50)
@@ -176,32 +451,35 @@ def main(argv=None) -> int:
     h = 1e-4
     fw = build(args.agents)
 
-    # agreement on the short horizon
-    short = simulate_framework(fw, t_final=args.short, h=h, record_every=1)
-    t0 = time.perf_counter()
-    Qn, Pn, Xn = numpy_run(fw, args.short, h)
-    numpy_s = time.perf_counter() - t0
-    errs = {"q_ideal": np.abs(short.q_ideal[-1] - Qn).max() / np.abs(Qn).max(),
-            "p_ideal": np.abs(short.p_ideal[-1] - Pn).max() / np.abs(Pn).max(),
-            "x": np.abs(short.x[-1] - Xn).max() / np.abs(Xn).max()}
-    agree = all(v < 1e-9 for v in errs.values())
+    check = agreement(args.agents, args.short, h)  # also compiles or loads every loop
+    numpy_s = check["numpy_s"]
 
     res = simulate_framework(fw, t_final=args.t_final, h=h, record_every=100)
     tm = res.attrs["timing"]
+    t0 = time.perf_counter()
+    fused_run(fw, args.t_final, h)
+    fused_s = time.perf_counter() - t0
     numpy_scaled = numpy_s * args.t_final / args.short
     ratio = numpy_scaled / tm["simulate_s"]
+    ratio_fused = tm["simulate_s"] / fused_s
     print(f"ch6-flocking-switching: {args.agents} agents, {args.t_final:g} s, "
-          f"h = T_s = {h:g} ({int(round(args.t_final / h))} steps), per-agent L1")
+          f"h = T_s = {h:g} ({round(args.t_final / h)} steps), per-agent L1")
     print(f"  l1coord: compile/cache load {tm['compile_s']:.2f} s, simulate "
           f"{tm['simulate_s']:.2f} s  (target < {args.t_final:g} s: "
           f"{'met' if tm['simulate_s'] < args.t_final else 'NOT met'}); status {res.status}")
+    print(f"  hand-fused Numba loop (practical limit): {fused_s:.2f} s; "
+          f"l1coord / fused = {ratio_fused:.2f}x  (target <= 1.1x: "
+          f"{'met' if ratio_fused <= 1.1 else 'NOT met'})")
     print(f"  NumPy (vectorised over agents): {numpy_s:.2f} s for {args.short:g} s, scaled "
           f"{numpy_scaled:.1f} s")
     print(f"  ratio NumPy / l1coord: {ratio:.1f}x  (target >= 5x: "
           f"{'met' if ratio >= 5 else 'NOT met'})")
-    print("  agreement on the short horizon (max relative difference): "
-          + ", ".join(f"{k} {v:.2e}" for k, v in errs.items())
-          + f"  -> {'agree' if agree else 'DISAGREE'} (tolerance 1e-9)")
+    for name, tol in (("numpy", TOL_NUMPY), ("fused", TOL_FUSED)):
+        errs = check[name]
+        good = all(v <= tol for v in errs.values())
+        print(f"  agreement of {name} on {args.short:g} s (max relative difference): "
+              + ", ".join(f"{k} {v:.2e}" for k, v in errs.items())
+              + f"  -> {'agree' if good else 'DISAGREE'} (tolerance {tol:g})")
     print(f"  tracking: max ||q_i - q_i^id|| = {res.tracking_error().max():.4f} m")
     m = args.ideal_every
     multi = simulate_framework(fw, t_final=args.t_final, h=h, ideal_every=m, record_every=100)
@@ -211,7 +489,11 @@ def main(argv=None) -> int:
           f"{mt['simulate_s']:.2f} s ({tm['simulate_s'] / mt['simulate_s']:.2f}x the single "
           f"rate); max |q_multi - q_single| = {dq:.2e} m against the tracking bound "
           f"{res.tracking_error().max():.4f} m; status {multi.status}")
-    return 0 if agree else 1
+    if not check["ok"]:
+        print("agreement: FAILED")
+        return 1
+    print("agreement: ok")
+    return 0
 
 
 if __name__ == "__main__":

@@ -72,7 +72,7 @@ def test_consensus_equals_modal_closed_form(gamma):
     errs = []
     for h in (0.005, 0.0025):
         run = simulate_ideal(Consensus(gamma=gamma), q0, p0, topology=FixedTopology(A),
-                             t_final=T, h=h, record_every=int(round(0.5 / h)))
+                             t_final=T, h=h, record_every=round(0.5 / h))
         np.testing.assert_allclose(run.t, np.arange(13) * 0.5, rtol=0, atol=1e-12)
         q_ex, p_ex = modal_solution(L, gamma, q0, p0, run.t)
         errs.append(max(np.abs(run.q - q_ex).max(), np.abs(run.p - p_ex).max()))

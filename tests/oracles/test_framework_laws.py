@@ -21,7 +21,6 @@ NumPy
 import math
 
 import numpy as np
-import pytest
 
 from l1coord.cooperative import Consensus
 from l1coord.framework import Framework, L1Tracker, NominalTracker, simulate_framework
@@ -76,7 +75,7 @@ def test_reference_and_l1_output_feedback_equal_their_formulas():
     fw = _framework(L1Tracker(a_m=a_m, k=k, T_s=T_s, w=w))
     res = simulate_framework(fw, t_final=0.5, h=h, record_every=1)
     _check_reference(res)
-    n_s = int(round(T_s / h))
+    n_s = round(T_s / h)
     ea, ef = math.exp(a_m * h), math.exp(k * w * h)
     ks = -a_m * math.exp(a_m * T_s) / (math.exp(a_m * T_s) - 1.0)
     v, ys, ysd = res.v, res.y_star, res.y_star_dot
