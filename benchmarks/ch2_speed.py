@@ -10,7 +10,9 @@
 All four use the same discretisation (control held over each step, predictor
 and filter stepped exactly, which for the diagonal ``A_m = -100 I`` and
 ``W = -I`` are scalar exponentials), so they must agree closely; the script
-checks that and prints wall times and ratios to ours.
+checks that (:func:`agreement`, also run by the test suite on a tiny horizon),
+prints wall times and ratios to ours, and exits with status 1 when an
+implementation disagrees.
 
 Run:  python benchmarks/ch2_speed.py [--t-final 10] [--repeat 3]
 """
@@ -144,6 +146,32 @@ def scipy_loop(n_steps, h):
     return x
 
 
+#: Largest ``max |x - x_ours|`` at the end of the horizon, per implementation.
+TOLERANCES = {"hand": 1e-9, "numpy": 1e-9, "solve_ivp": 1e-6}
+
+
+def agrees(devs: dict) -> bool:
+    """Every deviation within :data:`TOLERANCES` (a NaN fails)."""
+    return all(devs[k] <= tol for k, tol in TOLERANCES.items())
+
+
+def _ours_final(n_steps: int) -> np.ndarray:
+    res = simulate(Ch2MimoPlant(), controller(), Sinusoid(size=2), t_final=n_steps * TS,
+                   record_every=n_steps)
+    return res["x"][-1]
+
+
+def agreement(n_hand: int = 2_000, n_numpy: int = 2_000, n_scipy: int = 200) -> dict:
+    """``max |x - x_ours|`` of each baseline after its number of steps (``h = T_s``)."""
+    sc = _scalars(TS)
+    out = np.zeros((n_hand // 10 + 1, 4))
+    devs = {"hand": np.max(np.abs(np.array(handwritten(n_hand, TS, *sc, 10, out))
+                                  - _ours_final(n_hand))),
+            "numpy": np.max(np.abs(numpy_loop(n_numpy, TS) - _ours_final(n_numpy))),
+            "solve_ivp": np.max(np.abs(scipy_loop(n_scipy, TS) - _ours_final(n_scipy)))}
+    return {k: float(v) for k, v in devs.items()}
+
+
 def end_to_end() -> tuple[float, float]:
     """Wall time of ``l1coord run ch2-mimo`` in a fresh process: empty cache, then warm."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -216,7 +244,7 @@ def main(argv=None):
         cold, warm = end_to_end()
         print(f"l1coord run ch2-mimo end to end: {cold:.2f} s with an empty cache (target < 10),"
               f" {warm:.2f} s afterwards (target < 5)")
-    ok = dev_hand < 1e-9 and dev_np < 1e-9 and dev_sp < 1e-6
+    ok = agrees({"hand": dev_hand, "numpy": dev_np, "solve_ivp": dev_sp})
     print("agreement:", "ok" if ok else "FAILED")
     return 0 if ok else 1
 

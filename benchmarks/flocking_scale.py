@@ -21,7 +21,9 @@ implementations run on the same states:
 
 Agents start on a square lattice of spacing 5.5 with uniform jitter of +-1, so
 each has 5-10 neighbours; velocities are N(0, 0.5^2).  All three give the same
-state after one step (checked to 1e-9 relative).  Reported: best-of-repeats
+state after one step (checked to 1e-9 relative by :func:`agreement`, which the
+test suite also runs on small flocks; the script exits with status 1 when the
+check fails).  Reported: best-of-repeats
 per-step times, ratios, the least-squares growth exponent of our time over
 N = 1,000 ... 100,000, and the bytes per agent of every array our step uses
 (the compiled loop allocates nothing per step).
@@ -131,6 +133,26 @@ class Ours:
         return (state + scratch + records + csr + work) / n
 
 
+#: Largest difference after one step (velocities, and positions divided by ``h``), relative
+#: to the largest velocity.
+TOLERANCE = 1e-9
+
+
+def agreement(n: int, ours: Ours | None = None, seed: int = 0) -> float:
+    """Largest difference after one step of ours and dense NumPy (``n <= DENSE_MAX``)
+    from cKDTree, relative to the largest velocity."""
+    ours = Ours() if ours is None else ours
+    q, p = initial_state(n, seed)
+    qo, po = ours.run(q, p, 1)
+    qk, pk = step_kdtree(q, p, PARAMS)
+    scale = np.abs(pk).max()
+    diffs = [np.abs(po - pk).max(), np.abs(qo - qk).max() / H]
+    if n <= DENSE_MAX:
+        qd, pd = step_dense(q, p, PARAMS)
+        diffs += [np.abs(pd - pk).max(), np.abs(qd - qk).max() / H]
+    return float(np.max(diffs) / scale)  # a NaN anywhere propagates
+
+
 def best_time(fn, repeats: int) -> float:
     best = math.inf
     for _ in range(repeats):
@@ -140,7 +162,7 @@ def best_time(fn, repeats: int) -> float:
     return best
 
 
-def main() -> dict:
+def main() -> int:
     t0 = time.perf_counter()
     ours = Ours()
     q, p = initial_state(100)
@@ -154,15 +176,7 @@ def main() -> dict:
         q, p = initial_state(n)
         tree = cKDTree(q)
         nb = (sum(len(x) for x in tree.query_ball_point(q, PARAMS.r * (1 - 1e-12))) - n) / n
-        # agreement after one step
-        qo, po = ours.run(q, p, 1)
-        qk, pk = step_kdtree(q, p, PARAMS)
-        scale = np.abs(pk).max()
-        diff = np.abs(po - pk).max() / scale
-        if n <= DENSE_MAX:
-            qd, pd = step_dense(q, p, PARAMS)
-            diff = max(diff, np.abs(pd - pk).max() / scale)
-        assert diff < 1e-9, f"implementations disagree at N={n}: {diff:.2e}"
+        diff = agreement(n, ours)  # after one step
         steps = max(10, int(2_000_000 / n))
         t_ours = best_time(lambda: ours.run(q, p, steps), 5) / steps
         reps = 7 if n <= 10_000 else 3  # best of several: the 2 cores are shared
@@ -189,8 +203,12 @@ def main() -> dict:
           + ", ".join(f"{results[n]['bytes']:.0f}" for n in SIZES))
     ok = slope <= 1.15 and speedup >= 5
     print("targets met" if ok else "TARGETS NOT MET")
-    return results
+    worst = float(np.max([r["diff"] for r in results.values()]))
+    agree = worst <= TOLERANCE  # a NaN fails
+    print(f"agreement (largest relative difference {worst:.1e}, tolerance {TOLERANCE:g}):",
+          "ok" if agree else "FAILED")
+    return 0 if agree else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

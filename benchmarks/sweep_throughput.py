@@ -18,6 +18,11 @@ worker has loaded both compiled loops before timing.  Dask's overhead per task
 is measured two ways: the round trip of tiny tasks submitted one after another,
 and (cluster one-task time x workers - serial time) / runs.
 
+Agreement: every mode must store the same dataset as the serial mode, value for
+value (:func:`differences`; :func:`agreement` checks the two serial modes on a
+tiny sweep and is run by the test suite).  The script exits with status 1 when
+a mode differs.
+
 Compare against: the serial mode (target: batch mode at least 1.8x faster on
 two cores), and a per-task overhead target below 50 ms.
 
@@ -36,7 +41,41 @@ def _noop(x):
     return x
 
 
-def main(argv=None) -> dict:
+def differences(a, b) -> list[str]:
+    """Names of the coordinates and variables of two sweep datasets that differ
+    (NaN equal to NaN); empty when they are the same, value for value."""
+    import numpy as np
+
+    out = [] if dict(a.sizes) == dict(b.sizes) else ["<sizes>"]
+    names = sorted(set(a.coords) | set(b.coords)) + sorted(set(a.data_vars) | set(b.data_vars))
+    for name in names:
+        if name not in a.variables or name not in b.variables:
+            out.append(name)
+            continue
+        x, y = a[name].values, b[name].values
+        nan = x.dtype.kind == "f" and y.dtype.kind == "f"
+        if x.shape != y.shape or not np.array_equal(x, y, equal_nan=nan):
+            out.append(name)
+    return out
+
+
+def agreement(runs: int = 4, t_final: float = 0.2) -> list[str]:
+    """Differences between the serial one-task-per-run and the serial batch sweep of
+    ``runs`` short ``ch2-mimo`` runs (see :func:`differences`)."""
+    from l1coord.sweeps import SweepSpec, run_sweep
+
+    sweep = SweepSpec("ch2-mimo", seeds=runs, base_seed=5,
+                      params={"T_s": 1e-4, "t_final": t_final})
+    with tempfile.TemporaryDirectory() as tmp:
+        one = run_sweep(sweep, f"{tmp}/one", executor="serial", batch_size=1, progress=False)
+        batch = run_sweep(sweep, f"{tmp}/batch", executor="serial", batch_size=runs,
+                          progress=False)
+        if one.n_failed or batch.n_failed:
+            return ["<failed runs>"]
+        return differences(one.dataset, batch.dataset)
+
+
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=400)
     parser.add_argument("--t-final", type=float, default=10.0)
@@ -51,16 +90,19 @@ def main(argv=None) -> dict:
     sweep = SweepSpec("ch2-mimo", seeds=args.runs, params=params)
     warm = SweepSpec("ch2-mimo", seeds=4 * args.workers, base_seed=1, params=params)
     out = {}
+    data = {}
     with tempfile.TemporaryDirectory() as tmp:
         # prime the compile cache (single-run and batch loops)
         run_sweep(warm, f"{tmp}/prime1", executor="serial", batch_size=1, progress=False)
         run_sweep(warm, f"{tmp}/prime2", executor="serial", batch_size=2, progress=False)
 
         t = time.perf_counter()
-        run_sweep(sweep, f"{tmp}/serial", executor="serial", batch_size=1, progress=False)
+        data["serial"] = run_sweep(sweep, f"{tmp}/serial", executor="serial", batch_size=1,
+                                   progress=False).dataset
         out["serial"] = time.perf_counter() - t
         t = time.perf_counter()
-        run_sweep(sweep, f"{tmp}/serial_batch", executor="serial", progress=False)
+        data["serial_batch"] = run_sweep(sweep, f"{tmp}/serial_batch", executor="serial",
+                                         progress=False).dataset
         out["serial_batch"] = time.perf_counter() - t
 
         cluster, client = start_local(args.workers, _worker_env())
@@ -73,10 +115,12 @@ def main(argv=None) -> dict:
             r1 = run_sweep(sweep, f"{tmp}/one", executor="cluster", scheduler=addr,
                            batch_size=1, progress=False)
             out["cluster_one_task_per_run"] = time.perf_counter() - t
+            data["cluster_one_task_per_run"] = r1.dataset
             t = time.perf_counter()
             rb = run_sweep(sweep, f"{tmp}/batch", executor="cluster", scheduler=addr,
                            progress=False)
             out["cluster_batch"] = time.perf_counter() - t
+            data["cluster_batch"] = rb.dataset
             n_tiny = 200
             client.submit(_noop, -1, pure=False).result()
             t = time.perf_counter()
@@ -104,10 +148,15 @@ def main(argv=None) -> dict:
     print(f"  Dask overhead per task: tiny-task round trip {1e3 * tiny:.1f} ms; "
           f"cluster one-task x workers - serial per run "
           f"{1e3 * (cluster_per_run - serial_per_run):.1f} ms (target < 50 ms)")
-    out.update(ratio=ratio, tiny_task_s=tiny,
-               overhead_s=cluster_per_run - serial_per_run)
-    return out
+    ok = True
+    for mode, ds in data.items():
+        diff = differences(data["serial"], ds)
+        if diff:
+            ok = False
+            print(f"  DISAGREE: {mode} differs from serial in {', '.join(diff)}")
+    print("agreement of every mode with serial:", "ok" if ok else "FAILED")
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -1,0 +1,70 @@
+"""Each benchmark's agreement check on a tiny problem: a baseline that stops computing
+the same closed loop as the library fails here, not silently in a timing table.
+
+The benchmark scripts are not a package; they are imported by path.
+"""
+
+import importlib.util
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+BENCH = pathlib.Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def _load(name):
+    mod_name = name  # the name Numba's on-disk cache of the script's functions refers to
+    if mod_name in sys.modules:
+        return sys.modules[mod_name]
+    spec = importlib.util.spec_from_file_location(mod_name, BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_every_benchmark_exposes_an_agreement_check():
+    names = sorted(p.stem for p in BENCH.glob("*.py"))
+    assert names == ["ch2_speed", "flocking_scale", "framework_speed", "sweep_throughput"]
+    for name in names:
+        assert callable(_load(name).agreement), name
+
+
+def test_ch2_baselines_agree_with_the_engine():
+    bench = _load("ch2_speed")
+    devs = bench.agreement(n_hand=300, n_numpy=300, n_scipy=30)
+    assert bench.agrees(devs), devs
+    # the check can fail: a disagreeing baseline (or a NaN) is refused
+    assert not bench.agrees({**devs, "hand": 1e-6})
+    assert not bench.agrees({**devs, "numpy": float("nan")})
+
+
+@pytest.mark.parametrize("n", [50, 300])
+def test_flocking_step_agrees_with_ckdtree_and_dense(n):
+    bench = _load("flocking_scale")
+    diff = bench.agreement(n)
+    assert diff <= bench.TOLERANCE
+
+
+def test_framework_numpy_and_fused_loops_agree_with_simulate_framework():
+    bench = _load("framework_speed")
+    check = bench.agreement(n_agents=6, t_final=0.005)
+    assert check["ok"], (check["numpy"], check["fused"])
+    # the states moved, and differ between agents: the comparison is not trivially true
+    ref = check["reference"]
+    assert np.abs(ref.x[-1] - ref.x[0]).max() > 1e-4
+    assert np.unique(ref.u[-1]).size == ref.u[-1].size
+    # the fused loop is the same closed loop: a different gain K_q is detected
+    fw = bench.build(6)
+    q, p, x = bench.fused_run(fw, 0.005, 1e-4)
+    n_sample, prm, lead0, kq, kind, PA, L1 = bench.fused_inputs(fw, 1e-4)
+    Q, P, X = fw.q0.copy(), fw.p0.copy(), fw.x0.copy()
+    bench.fused_loop(50, 1e-4, n_sample, prm, lead0, 0.95 * kq, Q, P, X, kind, PA, L1, 1e6)
+    assert np.abs(X - x).max() / np.abs(x).max() > bench.TOL_FUSED
+
+
+def test_sweep_modes_store_the_same_dataset():
+    bench = _load("sweep_throughput")
+    assert bench.agreement(runs=3, t_final=0.05) == []
