@@ -135,7 +135,9 @@ def _agents_f(t, x, u, P, vg):
 
 
 def numpy_run(fw, t_final: float, h: float):
-    """The framework closed loop in NumPy, vectorised over agents (the template's step order)."""
+    """The framework closed loop in NumPy, vectorised over agents (the template's step order).
+
+    Returns the final ``(q_ideal, p_ideal, x)`` and the wall time of the loop alone."""
     n, d = fw.n_agents, fw.dim
     ctrls = [fw.tracker.controller_for(a) for a in fw.agents]
     packs = [c.pack(h) for c in ctrls]
@@ -165,6 +167,7 @@ def numpy_run(fw, t_final: float, h: float):
     sig = np.zeros((n, m))
     eta = np.zeros((n, nf))
     n_steps = round(t_final / h)
+    t_start = time.perf_counter()
     for k in range(n_steps + 1):
         t = k * h
         uc = _flock_accel(t, Q, Pv, prm, lead0)
@@ -194,8 +197,9 @@ def numpy_run(fw, t_final: float, h: float):
         k3 = _agents_f(t + 0.5 * h, X + 0.5 * h * k2, u, P, vg)
         k4 = _agents_f(t + h, X + h * k3, u, P, vg)
         X = X + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    seconds = time.perf_counter() - t_start
     assert nx == X.shape[1]
-    return Q, Pv, X
+    return Q, Pv, X, seconds
 
 
 # ----------------------------------------------------------------- hand-fused Numba loop
@@ -400,14 +404,20 @@ def fused_inputs(fw, h: float):
 
 
 def fused_run(fw, t_final: float, h: float, bound: float = 1e6):
-    """Run :func:`fused_loop`; returns the final ``(q_ideal, p_ideal, x)``."""
+    """Run :func:`fused_loop` from ``fw``'s initial state.
+
+    Returns the final ``(q_ideal, p_ideal, x)`` and the wall time of the loop alone
+    (the controllers' matrices computed before, as ``simulate_s`` of the library).
+    """
     n_sample, prm, lead0, kq, kind, PA, L1 = fused_inputs(fw, h)
     Q, P, X = fw.q0.copy(), fw.p0.copy(), np.ascontiguousarray(fw.x0, dtype=float).copy()
     n_steps = round(t_final / h)
+    t0 = time.perf_counter()
     done = fused_loop(n_steps, h, n_sample, prm, lead0, kq, Q, P, X, kind, PA, L1, bound)
+    seconds = time.perf_counter() - t0
     if done != n_steps:
         raise RuntimeError(f"fused loop: a real state left the bound at step {done}")
-    return Q, P, X
+    return Q, P, X, seconds
 
 
 def _rel(a, b) -> float:
@@ -427,10 +437,8 @@ def agreement(n_agents: int = 50, t_final: float = 0.2, h: float = 1e-4) -> dict
     if not ref.ok:
         raise RuntimeError(f"simulate_framework: {ref.status}: {ref.message}")
     lib = (ref.q_ideal[-1], ref.p_ideal[-1], ref.x[-1])
-    t0 = time.perf_counter()
-    got_np = numpy_run(fw, t_final, h)
-    numpy_s = time.perf_counter() - t0
-    got_fused = fused_run(fw, t_final, h)
+    *got_np, numpy_s = numpy_run(fw, t_final, h)
+    got_fused = fused_run(fw, t_final, h)[:3]
     names = ("q_ideal", "p_ideal", "x")
     out = {"numpy": {k: _rel(a, b) for k, a, b in zip(names, got_np, lib)},
            "fused": {k: _rel(a, b) for k, a, b in zip(names, got_fused, lib)},
@@ -456,9 +464,7 @@ def main(argv=None) -> int:
 
     res = simulate_framework(fw, t_final=args.t_final, h=h, record_every=100)
     tm = res.attrs["timing"]
-    t0 = time.perf_counter()
-    fused_run(fw, args.t_final, h)
-    fused_s = time.perf_counter() - t0
+    fused_s = fused_run(fw, args.t_final, h)[3]
     numpy_scaled = numpy_s * args.t_final / args.short
     ratio = numpy_scaled / tm["simulate_s"]
     ratio_fused = tm["simulate_s"] / fused_s

@@ -58,7 +58,7 @@ def test_framework_numpy_and_fused_loops_agree_with_simulate_framework():
     assert np.unique(ref.u[-1]).size == ref.u[-1].size
     # the fused loop is the same closed loop: a different gain K_q is detected
     fw = bench.build(6)
-    q, p, x = bench.fused_run(fw, 0.005, 1e-4)
+    x = bench.fused_run(fw, 0.005, 1e-4)[2]
     n_sample, prm, lead0, kq, kind, PA, L1 = bench.fused_inputs(fw, 1e-4)
     Q, P, X = fw.q0.copy(), fw.p0.copy(), fw.x0.copy()
     bench.fused_loop(50, 1e-4, n_sample, prm, lead0, 0.95 * kq, Q, P, X, kind, PA, L1, 1e6)
