@@ -15,7 +15,12 @@ NumPy
   ``yhat' = a_m yhat + b u + sigma``, adaptive law
   ``sigma(i T_s) = -a_m e^(a_m T_s) / (e^(a_m T_s) - 1) (yhat - y)(i T_s)``,
   filter ``eta' = k w (eta - sigma)``, ``u = (k_g r - eta) / b``, each advanced
-  exactly over the step ``h`` with its input held.
+  exactly over the step ``h`` with its input held;
+* the MRAC tracker (affine agents): reference model ``v_m' = a_m v_m + y*' - a_m y*``
+  stepped exactly, ``u = k_x v + k_r rbar - theta^T phi`` with
+  ``rbar = (y*' - a_m y*) / b_nom``, ``phi = (v |v|, sin q cos v, 1, v)``, and the laws
+  ``k_x' = -gamma v e``, ``k_r' = -gamma rbar e``, ``theta' = gamma phi e``
+  (``e = v - v_m``) by one Euler step per ``h`` (Ioannou & Sun 1996, sec. 6.3).
 """
 
 import math
@@ -23,17 +28,24 @@ import math
 import numpy as np
 
 from l1coord.cooperative import Consensus
-from l1coord.framework import Framework, L1Tracker, NominalTracker, simulate_framework
+from l1coord.framework import (Framework, L1Tracker, MRACTracker, NominalTracker,
+                               simulate_framework)
 from l1coord.graphs import cycle
-from l1coord.models.agents import NonAffineAgent, heterogeneous
+from l1coord.models.agents import (InternalDynamicsAgent, NonAffineAgent, VaryingGainAgent,
+                                   heterogeneous)
 
 N, GAMMA, K_Q = 5, 1.5, 2.3
 
 
-def _framework(tracker):
+def _framework(tracker, affine=False):
     rng = np.random.default_rng(21)
     q0, p0 = rng.normal(size=(N, 2)) * 3.0, rng.normal(size=(N, 2))
-    agents = heterogeneous(NonAffineAgent(), N, seed=22)
+    if affine:
+        a = heterogeneous(VaryingGainAgent(), N, seed=23)
+        b = heterogeneous(InternalDynamicsAgent(), N, seed=24)
+        agents = [a[i] if i % 2 == 0 else b[i] for i in range(N)]
+    else:
+        agents = heterogeneous(NonAffineAgent(), N, seed=22)
     x0 = np.column_stack([q0 + rng.uniform(-1, 1, (N, 2)), p0 + rng.uniform(-1, 1, (N, 2)),
                           np.zeros((N, 2))])
     return Framework(law=Consensus(gamma=GAMMA), topology=cycle(N), agents=agents,
@@ -101,3 +113,39 @@ def test_reference_and_l1_output_feedback_equal_their_formulas():
             eta = ef * eta - (ef - 1.0) * sigma
     # the adaptation is active (the oracle checks a non-trivial sigma)
     assert np.abs(res.signals["sigma_hat"]).max() > 0.1
+
+
+def test_reference_and_mrac_law_equal_their_formulas():
+    a_m, gamma, h = -8.0, 6.0, 1e-3
+    fw = _framework(MRACTracker(a_m=a_m, gamma=gamma), affine=True)
+    res = simulate_framework(fw, t_final=0.5, h=h, record_every=1)
+    _check_reference(res)
+    q, v, ys, ysd = res.q, res.v, res.y_star, res.y_star_dot
+    ea = math.exp(a_m * h)
+    for i, agent in enumerate(fw.agents):
+        A_nom, B_nom = agent.nominal_model()
+        b, a_nom = B_nom[0, 0], A_nom[0, 0]
+        v_m = v[0, i].copy()
+        k_x = np.full(2, (a_m - a_nom) / b)
+        k_r = np.ones(2)
+        theta = np.zeros((2, 4))
+        for s in range(res.time.size):
+            vv, qq = v[s, i], q[s, i]
+            phi = np.stack([vv * np.abs(vv), np.sin(qq) * np.cos(vv), np.ones(2), vv], axis=1)
+            rbar = (ysd[s, i] - a_m * ys[s, i]) / b
+            u_ad = -np.sum(theta * phi, axis=1)
+            np.testing.assert_allclose(res.signals["v_model"][s, i], v_m, rtol=1e-11,
+                                       atol=1e-11)
+            np.testing.assert_allclose(res.signals["k_x"][s, i], k_x, rtol=1e-11, atol=1e-11)
+            np.testing.assert_allclose(res.signals["k_r"][s, i], k_r, rtol=1e-11, atol=1e-11)
+            np.testing.assert_allclose(res.signals["u_ad"][s, i], u_ad, rtol=1e-10,
+                                       atol=1e-11)
+            np.testing.assert_allclose(res.u[s, i], k_x * vv + k_r * rbar + u_ad, rtol=1e-10,
+                                       atol=1e-11)
+            e = vv - v_m
+            k_x = k_x - h * gamma * vv * e
+            k_r = k_r - h * gamma * rbar * e
+            theta = theta + h * gamma * phi * e[:, None]
+            v_m = ea * v_m + (ea - 1.0) / a_m * (ysd[s, i] - a_m * ys[s, i])
+    # the laws adapted: the gains moved from their initial values
+    assert np.abs(res.signals["k_r"][-1] - 1.0).max() > 1e-3
