@@ -13,8 +13,14 @@ semi-implicit Euler step of ``h = 1`` from ``p``: ``p(1) - p(0) = u``).
 import numpy as np
 import pytest
 
-from l1coord.cooperative import (FixedGraphFlocking, FlockingAlgorithm1, FlockingAlgorithm2,
-                                 FlockingAlgorithm3, Formation, proximity_neighbors)
+from l1coord.cooperative import (
+    FixedGraphFlocking,
+    FlockingAlgorithm1,
+    FlockingAlgorithm2,
+    FlockingAlgorithm3,
+    Formation,
+    proximity_neighbors,
+)
 from l1coord.cooperative._ideal_step import simulate_ideal
 from l1coord.graphs import FixedTopology, ProximityTopology
 from l1coord.potentials import FlockingParams

@@ -28,11 +28,20 @@ import math
 import numpy as np
 
 from l1coord.cooperative import Consensus
-from l1coord.framework import (Framework, L1Tracker, MRACTracker, NominalTracker,
-                               simulate_framework)
+from l1coord.framework import (
+    Framework,
+    L1Tracker,
+    MRACTracker,
+    NominalTracker,
+    simulate_framework,
+)
 from l1coord.graphs import cycle
-from l1coord.models.agents import (InternalDynamicsAgent, NonAffineAgent, VaryingGainAgent,
-                                   heterogeneous)
+from l1coord.models.agents import (
+    InternalDynamicsAgent,
+    NonAffineAgent,
+    VaryingGainAgent,
+    heterogeneous,
+)
 
 N, GAMMA, K_Q = 5, 1.5, 2.3
 
