@@ -142,7 +142,7 @@ def test_algorithms_1_and_2_equal_the_printed_formulas(seed):
     dist = np.linalg.norm(q[:, None] - q[None], axis=-1)
     x = sig_norm(q[:, None] - q[None], P.eps) / sig_norm(np.array([P.r]), P.eps)
     assert np.any(x < P.h_alpha) and np.any((x > P.h_alpha) & (dist < P.r))
-    csr = proximity_neighbors(q, P.r)
+    csr = proximity_neighbors(q, P.r, compiled=False)
     top = ProximityTopology(P.r)
     want1 = grad + cons
     want2 = want1 + gamma_term(q, p, LEADER[:2], LEADER[2:4], P.c1, P.c2)
@@ -170,7 +170,7 @@ def test_algorithm_3_equals_the_printed_formulas(bounded):
     assert np.count_nonzero(np.abs(beta).sum(1)) >= 5  # several agents see an obstacle
     want = (1.3 * grad + 0.7 * cons + beta
             + gamma_term(q, p, LEADER[:2], LEADER[2:4], P.c1, P.c2, bounded))
-    _close(_kernel(law, q, p, proximity_neighbors(q, P.r), LEADER), want)
+    _close(_kernel(law, q, p, proximity_neighbors(q, P.r, compiled=False), LEADER), want)
     _close(_compiled(law, q, p, ProximityTopology(P.r), LEADER), want)
 
 
