@@ -68,3 +68,31 @@ def test_framework_numpy_and_fused_loops_agree_with_simulate_framework():
 def test_sweep_modes_store_the_same_dataset():
     bench = _load("sweep_throughput")
     assert bench.agreement(runs=3, t_final=0.05) == []
+
+
+def test_ch2_script_exits_with_status_1_when_a_check_fails(monkeypatch, capsys):
+    ch2 = _load("ch2_speed")
+    args = ["--t-final", "0.002", "--repeat", "1", "--skip-cli"]
+    assert ch2.main(args) == 0
+    monkeypatch.setitem(ch2.TOLERANCES, "hand", -1.0)
+    assert ch2.main(args) == 1
+    assert "agreement: FAILED" in capsys.readouterr().out
+
+
+def test_framework_script_exits_with_status_1_when_a_check_fails(monkeypatch, capsys):
+    fw = _load("framework_speed")
+    args = ["--agents", "6", "--t-final", "0.004", "--short", "0.002", "--ideal-every", "2"]
+    assert fw.main(args) == 0
+    monkeypatch.setattr(fw, "TOL_FUSED", -1.0)
+    assert fw.main(args) == 1
+    out = capsys.readouterr().out
+    assert "DISAGREE" in out and "agreement: FAILED" in out
+
+
+def test_flocking_script_exits_with_status_1_when_a_check_fails(monkeypatch, capsys):
+    flock = _load("flocking_scale")
+    monkeypatch.setattr(flock, "SIZES", (100, 1_000, 10_000))
+    monkeypatch.setattr(flock, "best_time", lambda fn, repeats: 1.0)  # agreement only
+    monkeypatch.setattr(flock, "TOLERANCE", -1.0)
+    assert flock.main() == 1
+    assert "agreement" in capsys.readouterr().out
