@@ -106,3 +106,34 @@ def test_leader_consensus_equals_modal_closed_form_of_the_errors():
     e_ex, de_ex = modal_solution(M, gamma, q0 - leader[0], p0 - leader[1], t)
     np.testing.assert_allclose(run.q, ql[:, None] + e_ex, rtol=0, atol=2e-9)
     np.testing.assert_allclose(run.p, pl[:, None] + de_ex, rtol=0, atol=2e-9)
+
+
+def test_switching_consensus_equals_the_chained_modal_solutions():
+    """On ``[t_k, t_(k+1))`` graph ``k`` holds: the solution is the modal solution of
+    that graph started from the state reached at ``t_k``."""
+    from l1coord.graphs import SwitchingTopology
+
+    rng = np.random.default_rng(31)
+    n, gamma, h = 6, 1.2, 0.0025
+    adj = [_weighted_graph(n, rng) for _ in range(3)]
+    times = [0.0, 1.5, 3.5]
+    T = 5.0
+    q0, p0 = rng.normal(size=(n, 2)) * 2, rng.normal(size=(n, 2))
+    run = simulate_ideal(Consensus(gamma=gamma), q0, p0,
+                         topology=SwitchingTopology(times, [FixedTopology(A) for A in adj]),
+                         t_final=T, h=h, record_every=100)
+    q_ex = np.empty_like(run.q)
+    q, p = q0, p0
+    bounds = times[1:] + [T]
+    for k, A in enumerate(adj):
+        L = np.diag(A.sum(1)) - A
+        inside = (run.t >= times[k] - 1e-9) & (run.t < bounds[k] - 1e-9)
+        if k == len(adj) - 1:
+            inside |= np.isclose(run.t, T)
+        q_ex[inside] = modal_solution(L, gamma, q, p, run.t[inside] - times[k])[0]
+        qe, pe = modal_solution(L, gamma, q, p, np.array([bounds[k] - times[k]]))
+        q, p = qe[0], pe[0]
+    np.testing.assert_allclose(run.q, q_ex, rtol=0, atol=2e-9)
+    # each switch matters: holding the first graph throughout is far off
+    L0 = np.diag(adj[0].sum(1)) - adj[0]
+    assert np.abs(modal_solution(L0, gamma, q0, p0, run.t)[0] - q_ex).max() > 1e-2
