@@ -100,12 +100,12 @@ def beta_terms(q, p, P: FlockingParams, centres, radii, wall_pts, wall_normals, 
 
 
 # ------------------------------------------------------------------------- harness
-def _states(rng, n, half=12.0):
+def _states(rng, n, half=12.0, dim=2):
     while True:
-        q = rng.uniform(-half, half, (n, 2))
+        q = rng.uniform(-half, half, (n, dim))
         d = np.linalg.norm(q[:, None] - q[None], axis=-1) + 1e9 * np.eye(n)
         if d.min() > 0.5:
-            return q, rng.normal(size=(n, 2))
+            return q, rng.normal(size=(n, dim))
 
 
 def _kernel(law, q, p, csr, leader):
@@ -118,7 +118,7 @@ def _kernel(law, q, p, csr, leader):
 def _compiled(law, q, p, topology, leader):
     """``u(q, p)`` from one compiled semi-implicit Euler step of ``h = 1``."""
     run = simulate_ideal(law, q, p, topology=topology, t_final=1.0, h=1.0, method="euler",
-                         leader=leader.reshape(3, 2))
+                         leader=leader.reshape(3, q.shape[1]))
     assert run.p.shape[0] == 2
     return run.p[1] - p
 
@@ -132,11 +132,13 @@ def _close(got, want):
 LEADER = np.array([1.5, -2.0, 0.4, 0.3, 0.0, 0.0])  # q_r, p_r, a_r
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_algorithms_1_and_2_equal_the_printed_formulas(seed):
+@pytest.mark.parametrize(("seed", "dim"), [(0, 2), (1, 2), (2, 2), (3, 3)])
+def test_algorithms_1_and_2_equal_the_printed_formulas(seed, dim):
     rng = np.random.default_rng(seed)
     P = FlockingParams(eps=0.1 + 0.05 * seed, a=4.0, b=6.0 + seed, d=6.0 + seed, c1=0.3)
-    q, p = _states(rng, 24)
+    n = {2: 24, 3: 40}[dim]
+    q, p = _states(rng, n, half={2: 12.0, 3: 9.0}[dim], dim=dim)
+    leader = np.concatenate([LEADER[:dim], LEADER[2:2 + dim], np.zeros(dim)])
     grad, cons = alpha_terms(q, p, P)
     # every regime of the bump is exercised: flat part, transition, beyond r
     dist = np.linalg.norm(q[:, None] - q[None], axis=-1)
@@ -145,10 +147,10 @@ def test_algorithms_1_and_2_equal_the_printed_formulas(seed):
     csr = proximity_neighbors(q, P.r, compiled=False)
     top = ProximityTopology(P.r)
     want1 = grad + cons
-    want2 = want1 + gamma_term(q, p, LEADER[:2], LEADER[2:4], P.c1, P.c2)
+    want2 = want1 + gamma_term(q, p, leader[:dim], leader[dim:2 * dim], P.c1, P.c2)
     for law, want in ((FlockingAlgorithm1(P), want1), (FlockingAlgorithm2(P), want2)):
-        _close(_kernel(law, q, p, csr, LEADER), want)
-        _close(_compiled(law, q, p, top, LEADER), want)
+        _close(_kernel(law, q, p, csr, leader), want)
+        _close(_compiled(law, q, p, top, leader), want)
 
 
 @pytest.mark.parametrize("bounded", [False, True])
