@@ -1,4 +1,4 @@
-"""Baseline controllers to compare L1 adaptive control against (SPEC section 3).
+"""Baseline controllers to compare L1 adaptive control against: nominal control and MRAC.
 
 Both follow the controller protocol of the engine (``T_s``, ``n_inputs``,
 ``n_outputs``, ``n_ref``, ``n_state``, ``kernels()``, ``pack(h)``,

@@ -40,7 +40,8 @@ def test_figure_reduced_to_scalars(default_run):
 
 
 def test_printed_feedforward_gain_gives_a_fifth_on_channel_two():
-    # SPEC section 2: k_g = -B_m^-1 A_m as printed makes y2 -> r/5 with B_m = diag(1, 5)
+    # section 2.4 prints k_g = -B_m^-1 A_m: with u = ... + B_m^-1 k_g r, y2 -> r/5 for
+    # B_m = diag(1, 5)
     out = scenarios.run(scenarios.make("ch2-mimo", k_g="printed", t_final=6.0, T_s=1e-4))
     amp = out.metrics["output_amplitude_last_period"]
     assert abs(amp[0] - 1.0) < 0.02

@@ -1,10 +1,12 @@
 """Theorem 2.3.3: the error to the desired system shrinks as T_s -> 0 and k -> infinity.
 
-``max |y - y_des|`` after the transient on the section-2.4 example.  SPEC
-section 2 reports 0.063, 0.0127, 0.0064, 0.0019 for k = 20, 80, 160, 640 at
-small T_s, and an error floor set by k = 80 below T_s = 1e-4; we assert the
-monotone decrease (not a slope) and compare with those published-by-us
-measurements loosely, as an independent reference.
+``max |y - y_des|`` after the transient on the section-2.4 example.  The
+theorem's claim is the monotone decrease, asserted here (not a slope).  The
+values 0.063, 0.0127, 0.0064, 0.0019 for k = 20, 80, 160, 640 at small T_s (and
+the error floor set by k = 80 below T_s = 1e-4) are a regression snapshot: they
+were measured with this library, not taken from the dissertation, which prints
+no such numbers.  Matching them to 10 % catches a change of behaviour; it does
+not confirm correctness.
 """
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The piecewise-constant law's identity for a constant sigma (SPEC section 2).
+"""The piecewise-constant law's identity for a constant sigma (eq. 2.3.2).
 
 Plant ``y' = A_m y + B_m u + sigma`` stepped exactly with the controller's held
 input: ``ytilde(i T_s) = -Phi(T_s) sigma`` and ``sigma_hat = e^(A_m T_s) sigma``

@@ -5,7 +5,8 @@ Ideal agents ``q_i^id' = p_i^id``, ``p_i^id' = u_i^c`` run a cooperative law of
 topology object.  Each real agent (uncertain, nonlinear, possibly
 heterogeneous: :mod:`l1coord.models.agents`) is driven by its tracker to follow
 its ideal agent: the tracker receives ``y* = p^id + K_q (q^id - q)`` and
-``y*' = u^c + K_q (p^id - v)`` (SPEC section 5).  The ideal network never reads
+``y*' = u^c + K_q (p^id - v)`` (our construction of the L1 adaptive law of section
+5.2.2).  The ideal network never reads
 a real state, so its trajectory is the ideal-only run of the same law
 (:func:`l1coord.cooperative.simulate_ideal`), bit for bit.
 
@@ -57,7 +58,7 @@ class Framework:
     x0 : (N, n_states) array_like, optional
         Initial real states ``(q, v, z)``; by default ``q = q0``, ``v = p0``, ``z = 0``.
     K_q : float
-        Position gain of the tracking reference ``y*`` (our choice, SPEC section 5).
+        Position gain of the tracking reference ``y*`` (our choice, section 5.2.2).
     leader : array_like, optional
         Virtual leader ``[q_r, p_r(, a_r)]`` at ``t = 0``.
     """

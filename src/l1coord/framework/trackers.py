@@ -2,7 +2,8 @@
 
 A tracker design builds, for each agent, a controller of the engine's protocol
 (docs/kernels.md) whose reference input is the tracking reference
-``[y*, y*']`` with ``y* = p^id + K_q (q^id - q)`` (SPEC section 5):
+``[y*, y*']`` with ``y* = p^id + K_q (q^id - q)`` (our construction of the L1 adaptive
+law of section 5.2.2):
 
 * :class:`L1Tracker` -- the chapter-2 L1 output-feedback controller with
   ``k_g r := y*' - A_m y*`` (the default tracker);
@@ -167,7 +168,7 @@ class NominalVelocityController:
 @dataclass(frozen=True)
 class NominalTracker:
     """The nominal baseline tracker: ``A_m = a_m I`` target dynamics on each agent's
-    stated nominal model, no adaptation (SPEC section 3)."""
+    stated nominal model, no adaptation (see :mod:`l1coord.baselines`)."""
 
     a_m: float = -10.0
     name = "nominal"

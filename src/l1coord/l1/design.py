@@ -9,8 +9,11 @@
   Assumption 2.2.1 with the sign that the analysis needs: the symmetric part of
   ``-(df/du) B_m^-1 W`` is positive definite on an operating box.  (The printed
   assumption asks for ``(df/du) B_m^-1 W`` positive definite, which the chapter's own
-  example, with ``W = -I``, violates; the derivation of (2.3.35),
-  ``u_ref' = B_m^-1 k_g r' + k B_m^-1 W psi``, carries the minus sign.)
+  example, with ``W = -I``, violates.  The printed (2.3.35) agrees with the printed
+  assumption but inherits a sign slip of (2.3.30): differentiating (2.3.7) gives
+  ``u_ref' = B_m^-1 k_g r' - B_m^-1 nu_ref'``, hence
+  ``u_ref' = B_m^-1 k_g r' + k B_m^-1 W psi_ref`` with (2.3.34); (2.3.81) carries this
+  sign, and with it the bound needs the minus sign in the condition.)
 """
 
 from __future__ import annotations
@@ -471,8 +474,8 @@ def check_input_condition(plant, B_m, W, *, x_box, u_box, t: float = 0.0,
                           max_points: int = 1_000_000) -> InputConditionCheck:
     """Chapter-2 input sign condition on an operating box (Assumption 2.2.1, corrected sign).
 
-    The condition the analysis of chapter 2 needs (the derivation of (2.3.35) carries
-    the minus sign that the printed Assumption 2.2.1 lacks; see the module docstring) is
+    The condition the analysis of chapter 2 needs (with the sign of (2.3.7) and
+    (2.3.81), which the printed Assumption 2.2.1 lacks; see the module docstring) is
     that
 
     .. math::

@@ -18,8 +18,13 @@ Reading of the printed text (documented in docs/chapter2.md):
   the figure is ``k_g = -A_m`` in (2.2.5), the "conventional choice" stated
   below (2.2.5); that is the default here.
 * **sign of Assumption 2.2.1.**  The analysis needs ``-(df/du) B_m^-1 W``
-  positive definite (the printed text drops the minus sign; the derivation of
-  (2.3.35) carries it).  See :mod:`l1coord.l1.design`.
+  positive definite, not ``(df/du) B_m^-1 W`` as printed.  The printed (2.3.35)
+  agrees with the printed assumption, but it inherits a sign slip of (2.3.30):
+  differentiating (2.3.7), ``u_ref = B_m^-1 k_g r - B_m^-1 C(s) sigma_ref``, gives
+  ``u_ref' = B_m^-1 k_g r' - B_m^-1 nu_ref'`` (printed: ``+ B_m^-1 nu_ref'``), hence
+  with (2.3.34) ``u_ref' = B_m^-1 k_g r' + k B_m^-1 W psi_ref``.  (2.3.81) carries
+  the correct sign, and the chapter's own example (``W = -I``) meets the corrected
+  condition near the origin.  See :mod:`l1coord.l1.design`.
 
 In the compiled loop the controller is stepped exactly: the control ``u`` is
 held over each integration step ``h`` and the linear predictor, filter and
@@ -253,7 +258,8 @@ class L1OutputFeedback:
 
     def feedforward_matrix(self) -> np.ndarray:
         """``G`` with ``k_g r = G ref``: ``k_g`` for ``reference_input="r"``, and
-        ``[-A_m, I]`` for ``"trajectory"`` (``k_g r := y*' - A_m y*``, SPEC section 5)."""
+        ``[-A_m, I]`` for ``"trajectory"`` (``k_g r := y*' - A_m y*``: the tracker of the
+        chapter-5 framework, section 5.2.2, our construction)."""
         if self.reference_input == "r":
             return self.k_g
         return np.hstack([-self.A_m, np.eye(self.n_outputs)])

@@ -1,4 +1,4 @@
-"""State-feedback L1 adaptive controllers (SPEC section 3).
+"""State-feedback L1 adaptive controllers of the literature that chapter 2 builds on.
 
 Two controllers on the compiled engine, both measuring the whole plant state:
 

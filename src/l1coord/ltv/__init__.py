@@ -1,7 +1,11 @@
 """Chapter 3: eigenvalue assignment for LTV systems with disturbances.
 
-Implements the construction of the dissertation's chapter 3 (J. Luo, 2013) after Valasek &
-Olgac (1995): the plant ``x' = A(t) x + B(t) u + d(t)`` (:class:`LTVPlant`, exact SymPy or
+Implements chapter 3 of the dissertation (J. Luo, 2013) as its table of contents lays it
+out: the eigenvalue assignment formula (section 3.2), stabilization (3.2.1), tracking for
+slowly varying systems (3.2.2) and adaptive estimation of unknown disturbances (3.3).  The
+construction is a reconstruction from the chapter's introduction (section 3.1) and the method
+it builds on, Valasek & Olgac (1995); it is not a transcription of the printed sections 3.2-3.3.
+It provides the plant ``x' = A(t) x + B(t) u + d(t)`` (:class:`LTVPlant`, exact SymPy or
 stated numerical derivatives), the time-varying Frobenius transformation, Ackermann-type gain
 and disturbance cancellation (:class:`LTVDesign`), practical tracking for slowly varying
 systems (:class:`TrackingDesign`, our choice), the adaptive disturbance estimator

@@ -1,8 +1,9 @@
 r"""Canonical (Frobenius) transformation and time-varying eigenvalue assignment.
 
-This implements the construction of the dissertation's chapter 3 (sections 3.2-3.3), which
-follows Valasek & Olgac, "Efficient pole placement technique for linear time-variant SISO
-systems" (IEE Proc. Control Theory Appl., 1995) and "Efficient eigenvalue assignment for
+This implements the eigenvalue assignment of the dissertation's chapter 3 (section 3.2, and
+the stabilization of disturbed systems of section 3.2.1), reconstructed from the chapter's
+introduction (section 3.1) after Valasek & Olgac, "Efficient pole placement technique for
+linear time-variant SISO systems" (IEE Proc. Control Theory Appl., 1995) and "Efficient eigenvalue assignment for
 general linear MIMO systems" (Automatica 31(11), 1995).  For the plant
 ``x' = A(t) x + B(t) u + d(t)`` with ``n`` states and ``m`` inputs ``b_1 .. b_m``:
 
@@ -24,7 +25,7 @@ general linear MIMO systems" (Automatica 31(11), 1995).  For the plant
   ``K(t) = Gamma^-1 [t_(j,mu_j+1) + sum_i p_(j,i) t_(j,i+1)]_j``, control ``u = -K(t) x``; the
   closed loop in ``z`` is the constant block-companion matrix, i.e.
   ``(T A_cl + T') T^-1 = blockdiag(companion(p_j))`` with ``A_cl = A - B K``;
-* disturbance cancellation (section 3.3): ``xi_(j,1) = z_(j,1)``, ``xi_(j,k+1) = xi_(j,k)'``,
+* disturbance cancellation (section 3.2.1): ``xi_(j,1) = z_(j,1)``, ``xi_(j,k+1) = xi_(j,k)'``,
   i.e. ``xi = T x + w`` with ``w_(j,1) = 0``, ``w_(j,k+1) = w_(j,k)' + t_(j,k) d``; the
   disturbance collects in the last row of each block, and
   ``u = -K x - Gamma^-1 sum_a L_a d^(a)`` cancels it, leaving ``xi' = blockdiag(companion) xi``.
@@ -293,8 +294,8 @@ class LTVDesign:
     Notes
     -----
     The construction and equations are those of the module docstring (Valasek & Olgac 1995;
-    dissertation sections 3.2-3.3).  The control is ``u = -K(t) x`` (minus sign), plus the
-    cancellation term ``-Gamma^-1 sum_a L_a d^(a)`` when ``d`` is known.
+    dissertation sections 3.2 and 3.2.1, reconstructed).  The control is ``u = -K(t) x``
+    (minus sign), plus the cancellation term ``-Gamma^-1 sum_a L_a d^(a)`` when ``d`` is known.
     """
 
     plant: LTVPlant
@@ -486,7 +487,7 @@ class LTVDesign:
     def control(self, t: float, x, *, cancel_disturbance: bool = True) -> np.ndarray:
         """Control law ``u(t, x) = -K(t) x + u_d(t)`` at one time (``u_d`` if requested).
 
-        ``u_d = -Gamma^-1 sum_a L_a d^(a)`` is the cancellation term of section 3.3; it needs the
+        ``u_d = -Gamma^-1 sum_a L_a d^(a)`` is the cancellation term of section 3.2.1; it needs the
         plant's ``d`` (``cancel_disturbance=False`` gives the pure feedback ``-K x``).
         """
         t = finite_float("t", t)

@@ -538,7 +538,7 @@ def build_controller(design: LTVDesign, variant: str, times, *, T_s: float | Non
     ----------
     design : LTVDesign
     variant : {"cancel", "no_cancellation", "estimate", "frozen", "track"}
-        ``"cancel"``: known-``d`` cancellation (section 3.3); ``"no_cancellation"``: ``-K x``
+        ``"cancel"``: known-``d`` cancellation (section 3.2.1); ``"no_cancellation"``: ``-K x``
         only; ``"estimate"``: cancellation of the adaptive estimate (``estimator`` required);
         ``"frozen"``: frozen-time pole placement ``-K_frozen(t) x`` (baseline); ``"track"``:
         ``tracking`` feed-forward with cancellation of the known ``d`` (or ``"ignore"`` when

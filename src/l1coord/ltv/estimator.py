@@ -1,4 +1,4 @@
-r"""Adaptive disturbance estimation for LTV plants (dissertation section 3.5).
+r"""Adaptive disturbance estimation for LTV plants (dissertation section 3.3; reconstructed).
 
 The estimator is built like the piecewise-constant L1 adaptive law of chapter 2
 (eqs. 2.3.2-2.3.3).  Predictor, with the *measured* state in the model term,

@@ -1,7 +1,8 @@
 r"""LTV examples with sinusoidal coefficients and disturbances (our choice).
 
-The dissertation's chapter 3 simulations are not in the text we have, so these examples are
-**our choice**, made to exercise the construction: time-varying ``A`` *and* ``B``, an
+These examples are **our choice**, not the plants of the dissertation's simulations
+(section 3.2.3), which this library does not reproduce.  They are made to exercise the
+construction: time-varying ``A`` *and* ``B``, an
 open-loop unstable frozen-time plant, a biased sinusoidal disturbance, and a uniformly
 nonsingular controllability matrix.  One coefficient follows ``a(t) = 1 + a1 sin(omega t)``
 and every coefficient varies at the rate ``omega`` (``omega = 0`` gives an LTI plant), which

@@ -130,10 +130,10 @@ def tabulate(design: LTVDesign, times, *, disturbance: str = "cancel",
     design : LTVDesign
     times : (nt,) uniform grid
     disturbance : {"cancel", "ignore", "estimate"}
-        ``"cancel"``: feed-forward from the plant's known ``d`` (section 3.3); ``"ignore"``: no
-        disturbance term; ``"estimate"``: gains ``G`` for estimated derivatives (section 3.5).
+        ``"cancel"``: feed-forward from the plant's known ``d`` (section 3.2.1); ``"ignore"``: no
+        disturbance term; ``"estimate"``: gains ``G`` for estimated derivatives (section 3.3).
     tracking : TrackingDesign, optional
-        Adds the reference gain ``F`` and its disturbance offset (section 3.4, our choice); its
+        Adds the reference gain ``F`` and its disturbance offset (section 3.2.2, our choice); its
         ``design`` must be ``design``.
     """
     if not isinstance(design, LTVDesign):

@@ -1,4 +1,4 @@
-r"""Practical tracking for slowly varying LTV systems (dissertation section 3.4; our construction).
+r"""Practical tracking for slowly varying LTV systems (section 3.2.2; our construction).
 
 Eigenvalue assignment (:class:`~l1coord.ltv.canonical.LTVDesign`) stabilises but does not
 track.  **Our choice** of the practical tracking design, documented as such: add a reference

@@ -1,4 +1,4 @@
-"""Tracking metrics (SPEC section 8).
+"""Tracking metrics: errors to a reference or to the desired system (2.2.5), control effort.
 
 All functions take a time vector ``t`` of shape ``(n,)``, in increasing order
 (as every recorded run has it), and signals whose first axis is time.

@@ -1,4 +1,4 @@
-"""Uncertain agent models for the chapter-5 framework (SPEC sections 5 and 7).
+"""Uncertain agent models for the chapter-5 framework (section 5.1, multi-agent dynamics).
 
 An agent moves in ``R^dim`` (``dim`` 2 or 3).  Its state is ``x = (q, v, z)``:
 position ``q`` with known kinematics ``q' = v``, velocity ``v`` with uncertain,

@@ -31,11 +31,16 @@ K_G_NOTE = (
     "the printed formula.")
 SIGN_NOTE = (
     "Assumption 2.2.1 prints '(df/du) B_m^-1 W positive definite'; in the chapter's own "
-    "example it is negative definite (W = -I). The analysis needs -(df/du) B_m^-1 W "
-    "positive definite (the derivation of (2.3.35) carries the sign), in the sense of its "
-    "symmetric part, and it holds only on an operating region: df1/du1 = 5 + cos(x1 u1) - "
-    "x1 u1 sin(x1 u1) changes sign near |x1 u1| = 7.2. l1coord.l1.design."
-    "check_input_condition checks it on a box of states and inputs.")
+    "example it is negative definite (W = -I). The printed (2.3.35), u_ref' = B_m^-1 k_g r' "
+    "- k B_m^-1 W psi_ref, is consistent with that assumption, but it inherits a sign slip "
+    "of (2.3.30): differentiating (2.3.7), u_ref = B_m^-1 k_g r - B_m^-1 C(s) sigma_ref, "
+    "gives u_ref' = B_m^-1 k_g r' - B_m^-1 nu_ref' (printed: + B_m^-1 nu_ref'), hence "
+    "u_ref' = B_m^-1 k_g r' + k B_m^-1 W psi_ref with (2.3.34). (2.3.81) carries this "
+    "correct sign. The condition the analysis needs is therefore -(df/du) B_m^-1 W "
+    "positive definite, in the sense of its symmetric part; the example meets it, but only "
+    "on an operating region: df1/du1 = 5 + cos(x1 u1) - x1 u1 sin(x1 u1) changes sign near "
+    "|x1 u1| = 7.2. l1coord.l1.design.check_input_condition checks it on a box of states "
+    "and inputs.")
 REFERENCE_NOTE = (
     "The text speaks of 'a large initial tracking error' although sin starts at 0 with "
     "x(0) = 0; reference='cosine' starts the reference at 1 and shows that transient.")

@@ -1,8 +1,8 @@
 r"""Scenarios of chapter 3: eigenvalue assignment for LTV plants with disturbances.
 
 All three run on the compiled engine (:mod:`l1coord.ltv.engine`) with the examples of
-:mod:`l1coord.ltv.examples`, which are **our choice** (the dissertation's simulations are not
-in the text we have): the 2-state plant :func:`~l1coord.ltv.examples.two_state` and the
+:mod:`l1coord.ltv.examples`, which are **our choice** (not the plants of the dissertation's
+section 3.2.3): the 2-state plant :func:`~l1coord.ltv.examples.two_state` and the
 3-state plant :func:`~l1coord.ltv.examples.three_state`, one coefficient
 ``a(t) = 1 + a1 sin(omega t)`` and every coefficient varying at the rate ``omega``, and a
 biased sinusoidal disturbance.
@@ -274,7 +274,7 @@ def _plot_stabilize(outcome: ScenarioOutcome, figures_dir):
 CH3_STABILIZE = ScenarioSpec(
     id="ch3-ltv-stabilize",
     title="Time-varying eigenvalue assignment with disturbance cancellation",
-    chapter="3.2-3.3",
+    chapter="3.2.1",
     figures=(),
     equations=("controllability vectors q_(k+1) = A q_k - q_k'", "t_(k+1) = t_k A + t_k'",
                "k^T = t_(n+1) + sum p_i t_(i+1)", "xi' = companion(p) xi"),
@@ -406,7 +406,7 @@ def _plot_track(outcome: ScenarioOutcome, figures_dir):
 CH3_TRACK = ScenarioSpec(
     id="ch3-ltv-track",
     title="Practical tracking for slowly varying LTV plants",
-    chapter="3.4",
+    chapter="3.2.2",
     figures=(),
     equations=("u = -K x + F r - sum G~_a d^(a)", "F = Gamma^-1 H^-1, H = -C T^-1 C_b^-1 E",
                "|y - r| <= sup||C T^-1|| (c e^(-lambda t) |e0| + (c/lambda) sup|C_b^-1 E v'|)"),
@@ -581,7 +581,7 @@ def _plot_estimate(outcome: ScenarioOutcome, figures_dir):
 CH3_ESTIMATE = ScenarioSpec(
     id="ch3-ltv-estimate",
     title="Adaptive disturbance estimation for LTV plants",
-    chapter="3.5",
+    chapter="3.3",
     figures=(),
     equations=("xhat' = A(t) x + B(t) u + d_hat + A_s (xhat - x)",
                "d_hat = -Phi_s(T_s)^-1 e^(A_s T_s) xtilde(i T_s)"),

@@ -3,9 +3,9 @@
 Two chapter-2-class agents with different nonlinearities -- agent 1 the
 non-affine form ``v' = -a tanh(v/2) + (b + cos(v u)) u + c + e sin(q) + g tanh(z)``
 with internal dynamics, agent 2 an input gain modulated by unmeasured internal
-states (:mod:`l1coord.models.agents`).  Objective (our choice, SPEC section 6):
-agent 1 tracks the reference ``r(t) = r_0 + v_r t``, agent 2 keeps
-``y_2 = y_1 + delta``; each follows its ideal agent through its own tracker, and
+states (:mod:`l1coord.models.agents`).  Objective (our choice; a reconstruction of
+chapter 4's two-agent system): agent 1 tracks the reference ``r(t) = r_0 + v_r t``,
+agent 2 keeps ``y_2 = y_1 + delta``; each follows its ideal agent through its own tracker, and
 the agents exchange only desired (ideal) outputs: agent 2's ideal agent listens
 to agent 1's ideal agent.
 
@@ -136,8 +136,8 @@ CH4_TWO_AGENT = ScenarioSpec(
     uncertain=UNCERTAIN_GROUP,
     checks=checks_two_agent,
     notes=(TRACKER_NOTE,
-           "Objective and ideal law are our choice (SPEC section 6): leader-following "
-           "consensus in slot coordinates xi_i = y_i - c_i, c = (0, delta).",
+           "Objective and ideal law are our choice (a reconstruction of chapter 4): "
+           "leader-following consensus in slot coordinates xi_i = y_i - c_i, c = (0, delta).",
            "MRAC is skipped: agent 1 (NonAffineAgent) is not affine in u."),
     quick={"t_final": 12.0, "T_s": 1e-3, "animation_frames": 8},
 )

@@ -236,8 +236,9 @@ CH6_FIXED = ScenarioSpec(
     checks=checks_fixed,
     notes=_NOTES + ("Fixed neighbour sets: the disk graph of radius r of the initial "
                     "positions (our choice), kept for the whole run; edge potential without "
-                    "the rho_h cutoff (SPEC section 6). Deviation energy is taken over the "
-                    "fixed edges.",
+                    "the rho_h cutoff of Olfati-Saber (2006), which would drop a pair that "
+                    "drifts past r (our choice). Deviation energy is taken over the fixed "
+                    "edges.",
                     "MRAC is skipped: NonAffineAgent is not affine in u."),
     quick={"n_agents": 8, "t_final": 10.0, "T_s": 1e-3, "animation_frames": 8},
 )

@@ -4,7 +4,7 @@ Every scenario of :mod:`~l1coord.scenarios.ch4`, :mod:`~l1coord.scenarios.ch6`,
 :mod:`~l1coord.scenarios.ch7` and :mod:`~l1coord.scenarios.ch8` builds one ideal
 network (a cooperative law of :mod:`l1coord.cooperative` on a graph) and one
 heterogeneous group of uncertain real agents (:mod:`l1coord.models.agents`), and
-runs the same group under each tracker of SPEC section 3:
+runs the same group under each tracker (the baselines of :mod:`l1coord.baselines`):
 
 * ``l1`` -- the chapter-2 L1 output-feedback tracker (:class:`~l1coord.framework.L1Tracker`);
 * ``nominal`` -- fixed-gain feedback linearisation of each agent's stated nominal
@@ -58,7 +58,7 @@ OUTPUTS = ("result.nc", "metrics.json", "figures/trajectories.png",
 _MAX_SERIES = 201  # points of each over-time metric in metrics.json
 
 TRACKER_NOTE = (
-    "Trackers (SPEC section 3): 'l1' is the chapter-2 L1 output feedback with B_m = B_nom of "
+    "Trackers: 'l1' is the chapter-2 L1 output feedback with B_m = B_nom of "
     "each agent; 'nominal' is feedback linearisation of the agent's stated nominal model "
     "v' = A_nom v + B_nom u with the same A_m (PD feedback on the tracking error through "
     "y* = p_id + K_q (q_id - q)), no adaptation; 'mrac' is Lyapunov MRAC with the regressor "
@@ -371,7 +371,7 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
         "trackers": names,
         "mrac": ("run: every agent is affine in u" if "mrac" in names else
                  "skipped: the group has agents that are not affine in u (MRAC needs a "
-                 "regressor form, SPEC section 3)"),
+                 "regressor form)"),
         "tracking": tracking,
         "coordination": coordination,
         "coordination_deviation_from_ideal": deviation,
@@ -392,7 +392,7 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
 def edge_deviation_energy(q, edges: np.ndarray, d: float) -> np.ndarray:
     """Deviation energy on a fixed graph, ``E = 1/(|E| + 1) sum_({i,j} in E) (||q_j - q_i|| - d)^2``.
 
-    SPEC section 8 (Olfati-Saber 2006, eq. (7)) with ``E`` the fixed graph's
+    The deviation energy of Olfati-Saber (2006), eq. (7), with ``E`` the fixed graph's
     unordered edges instead of the proximity pairs.
 
     Parameters

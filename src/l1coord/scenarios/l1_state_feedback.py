@@ -311,7 +311,7 @@ def _plot(outcome: ScenarioOutcome, figures_dir):
 L1_STATE_FEEDBACK = ScenarioSpec(
     id="l1-state-feedback",
     title="State-feedback L1 with unmatched uncertainty against nominal control and MRAC",
-    chapter="toolbox (SPEC section 3; Xargay, Hovakimyan and Cao, ACC 2010)",
+    chapter="toolbox (Xargay, Hovakimyan and Cao, ACC 2010)",
     figures=("outputs", "controls", "adaptation sweep"),
     equations=("predictor xhat' = A_m xhat + B_m (omega_0 u + sigma1) + B_um sigma2",
                "[sigma1; sigma2] = -B^-1 Phi(T_s)^-1 e^(A_m T_s) xtilde(i T_s)",
@@ -326,8 +326,8 @@ L1_STATE_FEEDBACK = ScenarioSpec(
              "figures/fig_controls.png", "figures/fig_adaptation_sweep.png"),
     uncertain=UNCERTAIN,
     checks=checks_l1_state_feedback,
-    notes=("The plant, the trackers' tuning and every threshold are our choice (SPEC section "
-           "3 asks for the comparison, not for these values).",
+    notes=("The plant, the trackers' tuning and every threshold are our choice (the "
+           "literature gives the controllers, not these values).",
            "MRAC is given the matched part's exact regressor; the unmatched x1 terms and the "
            "time variation of the parameters are outside its class, as they are outside "
            "the nominal model. MRAC starts from a zero estimate, as L1 does (both adapt "
