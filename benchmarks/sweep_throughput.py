@@ -53,14 +53,14 @@ def main(argv=None) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         # prime the compile cache (single-run and batch loops)
-        run_sweep(warm, f"{tmp}/prime1", executor="serial", batch_size=1, progress=False)
-        run_sweep(warm, f"{tmp}/prime2", executor="serial", batch_size=2, progress=False)
+        run_sweep(warm, f"{tmp}/prime1", executor="serial", batch_size=1)
+        run_sweep(warm, f"{tmp}/prime2", executor="serial", batch_size=2)
 
         t = time.perf_counter()
-        run_sweep(sweep, f"{tmp}/serial", executor="serial", batch_size=1, progress=False)
+        run_sweep(sweep, f"{tmp}/serial", executor="serial", batch_size=1)
         out["serial"] = time.perf_counter() - t
         t = time.perf_counter()
-        run_sweep(sweep, f"{tmp}/serial_batch", executor="serial", progress=False)
+        run_sweep(sweep, f"{tmp}/serial_batch", executor="serial")
         out["serial_batch"] = time.perf_counter() - t
 
         cluster, client = start_local(args.workers, _worker_env())
@@ -68,14 +68,13 @@ def main(argv=None) -> dict:
             addr = cluster.scheduler_address
             for i, bs in enumerate((1, 2)):  # every worker loads both loops
                 run_sweep(warm, f"{tmp}/warm{i}", executor="cluster", scheduler=addr,
-                          batch_size=bs, progress=False)
+                          batch_size=bs)
             t = time.perf_counter()
             r1 = run_sweep(sweep, f"{tmp}/one", executor="cluster", scheduler=addr,
-                           batch_size=1, progress=False)
+                           batch_size=1)
             out["cluster_one_task_per_run"] = time.perf_counter() - t
             t = time.perf_counter()
-            rb = run_sweep(sweep, f"{tmp}/batch", executor="cluster", scheduler=addr,
-                           progress=False)
+            rb = run_sweep(sweep, f"{tmp}/batch", executor="cluster", scheduler=addr)
             out["cluster_batch"] = time.perf_counter() - t
             n_tiny = 200
             client.submit(_noop, -1, pure=False).result()

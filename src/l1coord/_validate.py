@@ -23,6 +23,7 @@ __all__ = [
     "positive_int",
     "finite_float",
     "steps_per",
+    "progress_callback",
 ]
 
 
@@ -114,3 +115,14 @@ def steps_per(name: str, period: float, h: float, *, rtol: float = 1e-9) -> int:
             name, f"an integer multiple of the integration step h={h!r}",
             period, hint=f"{name}/h = {ratio!r}; choose h = {name}/n for an integer n"))
     return n
+
+
+def progress_callback(name: str, value):
+    """``None`` or a callable ``progress(done, total)``; anything else is refused.
+
+    Library functions report progress only through such a callback (``done`` of
+    ``total`` units of work, ``0 < done <= total``); they never draw on a terminal.
+    """
+    if value is None or callable(value):
+        return value
+    raise ParameterTypeError(describe(name, "None or a callable progress(done, total)", value))

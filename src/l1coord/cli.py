@@ -7,11 +7,18 @@ runs a parameter sweep and Monte Carlo study (see :mod:`l1coord.sweeps`);
 key, value, file, an unwritable directory, a diverged run) end with a
 one-line message on standard error and a non-zero exit status, never a
 traceback.
+
+Output: the summary on standard output holds scalars and short vectors only
+(series and long tables are in the files the command writes); ``--json`` prints
+it as one JSON object instead, ``--quiet`` prints nothing on success.  Progress
+bars are drawn here, on standard error and only when it is a terminal, from the
+``progress(done, total)`` callbacks of the library functions.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import pathlib
 import sys
@@ -20,10 +27,15 @@ import tomllib
 
 from .errors import ConfigError, L1CoordError, UnknownNameError, did_you_mean
 
-__all__ = ["main", "parse_assignments", "load_config"]
+__all__ = ["main", "parse_assignments", "load_config", "summary_metrics"]
 
 EXIT_USAGE = 2
 EXIT_FAILED = 1
+
+#: Longest list the summary prints; longer ones are only in the written files.
+MAX_VECTOR = 8
+#: Longest table the summary prints; longer ones are only in the written files.
+MAX_TABLE_ROWS = 20
 
 
 class _Parser(argparse.ArgumentParser):
@@ -75,35 +87,169 @@ def _cmd_list(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------ summaries
+def _is_scalar(value) -> bool:
+    import numpy as np
+
+    return value is None or isinstance(value, (bool, int, float, str, np.generic))
+
+
+def summary_metrics(metrics: dict, max_vector: int = MAX_VECTOR) -> tuple[dict, int]:
+    """The metrics a summary shows: scalars and vectors of at most ``max_vector`` scalars.
+
+    Parameters
+    ----------
+    metrics : dict
+        A scenario's metrics (nested dicts, scalars, lists).
+    max_vector : int
+        Longest list kept.
+
+    Returns
+    -------
+    (dict, int)
+        The metrics with the same nesting, longer lists, arrays and empty tables
+        left out, and the number of entries left out.
+    """
+    left_out = 0
+
+    def keep(value):
+        nonlocal left_out
+        if isinstance(value, dict):
+            out = {}
+            for k, v in value.items():
+                kept = keep(v)
+                if kept is not _DROP:
+                    out[str(k)] = kept
+            return out if out or not value else _DROP
+        if _is_scalar(value):
+            return value
+        if (isinstance(value, (list, tuple)) and len(value) <= max_vector
+                and all(_is_scalar(v) for v in value)):
+            return list(value)
+        left_out += 1
+        return _DROP
+
+    kept = keep(dict(metrics))
+    return ({} if kept is _DROP else kept), left_out
+
+
+_DROP = object()
+
+
 def _format_metric(value) -> str:
     if isinstance(value, float):
         return f"{value:.4g}"
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_format_metric(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{...}"
     return str(value)
+
+
+def _flatten(tree: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, val in tree.items():
+        if isinstance(val, dict):
+            flat.update(_flatten(val, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = val
+    return flat
+
+
+def _is_table(value) -> bool:
+    """A dict of dicts (e.g. one column per tracker) prints as a table."""
+    return (isinstance(value, dict) and len(value) > 1
+            and all(isinstance(v, dict) and v for v in value.values()))
+
+
+def _metric_lines(metrics: dict) -> list[str]:
+    lines = []
+    flat = _flatten({k: v for k, v in metrics.items() if not _is_table(v)})
+    width = max((len(k) for k in flat), default=0)
+    for key, val in flat.items():
+        lines.append(f"  {key:<{width}}  {_format_metric(val)}")
+    for key, table in metrics.items():
+        if not _is_table(table):
+            continue
+        cols = list(table)
+        cells = {c: _flatten(table[c]) for c in cols}
+        rows = list(dict.fromkeys(r for c in cols for r in cells[c]))
+        text = {c: [_format_metric(cells[c][r]) if r in cells[c] else "-" for r in rows]
+                for c in cols}
+        w0 = max(len(r) for r in rows)
+        ws = {c: max([len(c)] + [len(s) for s in text[c]]) for c in cols}
+        lines.append(f"  {key}:")
+        lines.append("    " + " " * w0 + "".join(f"  {c:>{ws[c]}}" for c in cols))
+        for i, r in enumerate(rows):
+            lines.append(f"    {r:<{w0}}" + "".join(f"  {text[c][i]:>{ws[c]}}" for c in cols))
+    return lines
 
 
 def _summary(outcome, paths, elapsed) -> str:
     lines = [f"scenario {outcome.spec.id}: {outcome.status}"
              + (f" ({outcome.message})" if outcome.message else "")]
-    flat = {}
-    for key, val in outcome.metrics.items():
-        if isinstance(val, dict):
-            for k2, v2 in val.items():
-                if not isinstance(v2, dict):
-                    flat[f"{key}.{k2}"] = v2
-        else:
-            flat[key] = val
-    width = max((len(k) for k in flat), default=0)
-    for key, val in flat.items():
-        lines.append(f"  {key:<{width}}  {_format_metric(val)}")
+    shown, left_out = summary_metrics(outcome.metrics)
+    lines += _metric_lines(shown)
     t = outcome.timing
     lines.append(f"  compile {t.get('compile_s', 0):.2f} s, simulate {t.get('simulate_s', 0):.2f} s,"
                  f" total {elapsed:.2f} s")
-    lines.append(f"  wrote {len(paths)} files under {paths['metrics.json'].parent}")
+    where = paths["metrics.json"].parent
+    lines.append(f"  wrote {len(paths)} files under {where}"
+                 + (f" ({left_out} longer entries only in metrics.json; series over time "
+                    "in result.nc)" if left_out else "; time series in result.nc"))
     return "\n".join(lines)
+
+
+def _run_json(outcome, paths, elapsed) -> dict:
+    shown, left_out = summary_metrics(outcome.metrics)
+    where = paths["metrics.json"].parent
+    t = outcome.timing
+    return {"scenario": outcome.spec.id, "status": outcome.status, "message": outcome.message,
+            "seed": outcome.seed, "metrics": shown, "left_out": left_out,
+            "timing": {"compile_s": t.get("compile_s", 0.0),
+                       "simulate_s": t.get("simulate_s", 0.0), "total_s": elapsed},
+            "out_dir": str(where),
+            "files": sorted(str(pathlib.Path(p).relative_to(where)) for p in paths.values())}
+
+
+def _print_json(doc: dict) -> None:
+    from .scenarios.outputs import to_jsonable
+
+    print(json.dumps(to_jsonable(doc), allow_nan=False))
+
+
+class _Bar:
+    """A tqdm bar on standard error fed by a library's ``progress(done, total)`` callback.
+
+    A callback whose ``total`` changes or whose ``done`` goes back starts a new bar.
+    """
+
+    #: Seconds before a bar appears (short runs draw none).
+    delay = 0.5
+
+    def __init__(self, desc: str, unit: str):
+        self.desc, self.unit, self._bar = desc, unit, None
+
+    def __call__(self, done: int, total: int) -> None:
+        from tqdm import tqdm
+
+        bar = self._bar
+        if bar is None or bar.total != total or done < bar.n:
+            self.close()
+            bar = self._bar = tqdm(total=total, desc=self.desc, unit=self.unit,
+                                   file=sys.stderr, leave=False, delay=self.delay,
+                                   smoothing=0.1)
+        bar.update(done - bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+def _progress(args, desc: str, unit: str) -> _Bar | None:
+    """A progress bar for the command, or None: with --quiet or --json, or off a terminal."""
+    if args.quiet or args.json or not sys.stderr.isatty():
+        return None
+    return _Bar(desc, unit)
 
 
 def _cmd_run(args) -> int:
@@ -128,9 +274,16 @@ def _cmd_run(args) -> int:
     spec = spec.replace(**overrides)
     out = pathlib.Path(args.out or os.path.join("runs", spec.id))
     check_output_dir(out)
-    outcome = scenarios.run(spec, seed)
+    bar = _progress(args, spec.id, "chunk")
+    try:
+        outcome = scenarios.run(spec, seed, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
     paths = scenarios.write_outputs(outcome, out, figures=not args.no_figures)
-    if not args.quiet:
+    if args.json:
+        _print_json(_run_json(outcome, paths, time.perf_counter() - t0))
+    elif not args.quiet:
         print(_summary(outcome, paths, time.perf_counter() - t0))
     if outcome.status != "success":
         print(f"l1coord: error: {outcome.message or outcome.status}", file=sys.stderr)
@@ -170,10 +323,23 @@ def _cmd_sweep(args) -> int:
                       nominal=bool(args.nominal or cfg.get("nominal", False)), params=params)
     out = pathlib.Path(args.out or os.path.join("runs", f"sweep-{sweep.scenario}"))
     executor = args.executor or "auto"
-    result = run_sweep(sweep, out, executor=executor, scheduler=args.scheduler,
-                       n_workers=args.workers, batch_size=args.batch_size, fmt=args.format,
-                       progress=not args.quiet, figures=not args.no_figures)
-    if not args.quiet:
+    bar = _progress(args, f"sweep {sweep.scenario}", "run")
+    try:
+        result = run_sweep(sweep, out, executor=executor, scheduler=args.scheduler,
+                           n_workers=args.workers, batch_size=args.batch_size, fmt=args.format,
+                           progress=bar, figures=not args.no_figures)
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.json:
+        _print_json({"scenario": sweep.scenario, "n_runs": result.n_runs,
+                     "n_run_now": result.n_runs - result.n_skipped,
+                     "n_skipped": result.n_skipped, "n_failed": result.n_failed,
+                     "executor": result.executor, "n_tasks": result.n_tasks,
+                     "batch_size": result.batch_size, "elapsed_s": result.elapsed_s,
+                     "path": str(result.path),
+                     "files": {k: str(v) for k, v in result.extra_files.items()}})
+    elif not args.quiet:
         ran = result.n_runs - result.n_skipped
         print(f"sweep {sweep.scenario}: {result.n_runs} runs ({ran} run now, "
               f"{result.n_skipped} already stored), {result.n_failed} not successful; "
@@ -184,9 +350,13 @@ def _cmd_sweep(args) -> int:
             print(f"  wrote {path}")
         if "theorem_2_3_3.csv" in result.extra_files:
             header, rows = theorem_233_table(theorem_233_curves(result.dataset))
-            print("Theorem 2.3.3: mean over seeds of the worst-channel max |y - y_des| "
-                  "after the transient")
-            print(format_table(header, rows))
+            if len(rows) <= MAX_TABLE_ROWS:
+                print("Theorem 2.3.3: mean over seeds of the worst-channel max |y - y_des| "
+                      "after the transient")
+                print(format_table(header, rows))
+            else:
+                print(f"Theorem 2.3.3: {len(rows)} rows in "
+                      f"{result.extra_files['theorem_2_3_3.csv']}")
     return 0
 
 
@@ -194,9 +364,21 @@ def _cmd_reproduce(args) -> int:
     from .reproduce import reproduce
 
     out = pathlib.Path(args.out or "report")
-    report = reproduce(out, quick=args.quick, only=args.only, progress=not args.quiet)
+    bar = _progress(args, "reproduce", "scenario")
+    try:
+        report = reproduce(out, quick=args.quick, only=args.only, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
     failed = [c for c in report.checks if not c.passed]
-    if not args.quiet:
+    if args.json:
+        _print_json({"scenarios": [s.scenario for s in report.scenarios],
+                     "n_checks": len(report.checks), "n_failed": len(failed),
+                     "passed": report.passed, "quick": report.quick,
+                     "report": str(out / "index.html"),
+                     "failed": [{"scenario": c.scenario, "description": c.description,
+                                 "measured": c.measured} for c in failed]})
+    elif not args.quiet:
         print(f"reproduced {len(report.scenarios)} scenarios: {len(report.checks)} checks, "
               f"{len(failed)} failed; report: {out / 'index.html'}")
         for c in failed:
@@ -206,6 +388,14 @@ def _cmd_reproduce(args) -> int:
               f"failed; see {out / 'index.html'}", file=sys.stderr)
         return EXIT_FAILED
     return 0
+
+
+def _output_flags(parser: argparse.ArgumentParser, quiet_help: str) -> None:
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--quiet", action="store_true", help=quiet_help)
+    group.add_argument("--json", action="store_true",
+                       help="print the summary as one JSON object on standard output "
+                            "(no progress bar)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -223,7 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--seed", type=int, default=None,
                        help="draw the uncertain parameters from this seed (default: nominal)")
     p_run.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p_run.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _output_flags(p_run, "print nothing on success")
     p_run.set_defaults(func=_cmd_run)
     p_rep = sub.add_parser("reproduce", help="rerun every dissertation scenario and write a "
                            "browsable report (DIR/index.html)")
@@ -232,7 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("--out", metavar="DIR", help="output directory (default report)")
     p_rep.add_argument("--only", metavar="PATTERN",
                        help="scenario ids matching a glob (ch6-*) or containing a substring")
-    p_rep.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    _output_flags(p_rep, "no progress bar or summary")
     p_rep.set_defaults(func=_cmd_reproduce)
     p_sw = sub.add_parser("sweep", help="parameter sweep and Monte Carlo study of a scenario")
     p_sw.add_argument("scenario", nargs="?", help="scenario id (or 'scenario' in --config)")
@@ -260,7 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_sw.add_argument("--batch-size", type=int, default=None,
                       help="runs per task (default: automatic; 1: one task per run)")
     p_sw.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p_sw.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    _output_flags(p_sw, "no progress bar, no summary")
     p_sw.set_defaults(func=_cmd_sweep)
     return parser
 

@@ -6,7 +6,9 @@ under ``DIR/<scenario>/``, evaluates its expected properties (the spec's
 and animations embedded as data URIs, no network access needed) with a summary
 table of every check, then per scenario what it reproduces, its parameters
 (our own choices marked), its metrics per tracker and its figures, the
-interpretation notes of the printed text, library versions and the run date.
+interpretation notes of the printed text (the feed-forward gain and the sign
+of Assumption 2.2.1 of chapter 2, and that no printed setting of section 2.4
+reproduces the axis of figure 2.4.3), library versions and the run date.
 
 A scenario that raises is recorded as a failed check ("runs"), never hidden;
 the report's ``passed`` is False when any check fails, and the command then
@@ -25,6 +27,7 @@ import traceback
 from dataclasses import dataclass, field
 
 from . import scenarios
+from ._validate import progress_callback
 from .errors import UnknownNameError
 from .scenarios.outputs import check_output_dir
 from .sim.result import atomic_write, versions
@@ -118,25 +121,29 @@ def _run_one(sid: str, out_dir: pathlib.Path, quick: bool) -> ScenarioReport:
 
 
 def reproduce(out_dir, *, quick: bool = False, only: str | None = None,
-              progress: bool = True) -> ReproduceReport:
-    """Run the selected scenarios, write their outputs and ``index.html`` under ``out_dir``."""
+              progress=None) -> ReproduceReport:
+    """Run the selected scenarios, write their outputs and ``index.html`` under ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+    quick : bool
+        Run each scenario's ``quick`` variant.
+    only : str, optional
+        A glob (``"ch6-*"``) or substring selecting scenario ids.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each scenario.  ``None``
+        (default): silent.
+    """
+    progress = progress_callback("progress", progress)
     out = check_output_dir(out_dir)
     ids = select_ids(only)
     started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     reports = []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(ids), desc="reproduce", unit="scenario")
-    for sid in ids:
-        if bar is not None:
-            bar.set_postfix_str(sid)
+    for i, sid in enumerate(ids):
         reports.append(_run_one(sid, out, quick))
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+        if progress is not None:
+            progress(i + 1, len(ids))
     report = ReproduceReport(scenarios=tuple(reports), out_dir=out, quick=quick,
                              started=started, versions=versions())
     page = render_html(report)
@@ -233,7 +240,7 @@ def _params(spec: dict) -> str:
 
 def render_html(report: ReproduceReport) -> str:
     """The self-contained report page."""
-    from .scenarios.ch2 import K_G_NOTE, SIGN_NOTE
+    from .scenarios.ch2 import FIG_243_NOTE, K_G_NOTE, SIGN_NOTE
 
     checks = report.checks
     n_fail = sum(not c.passed for c in checks)
@@ -252,7 +259,8 @@ def render_html(report: ReproduceReport) -> str:
     summary = "<h2>Summary</h2><table id='summary'>" + "".join(rows) + "</table>"
     notes = ("<h2>Reading the printed text</h2>"
              f"<p class='note'>{html.escape(K_G_NOTE)}</p>"
-             f"<p class='note'>{html.escape(SIGN_NOTE)}</p>")
+             f"<p class='note'>{html.escape(SIGN_NOTE)}</p>"
+             f"<p class='note'>{html.escape(FIG_243_NOTE)}</p>")
     sections = []
     for rep in report.scenarios:
         spec = rep.spec

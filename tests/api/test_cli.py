@@ -109,3 +109,197 @@ def test_console_script_runs_in_a_subprocess(tmp_path):
                           capture_output=True, text=True, env=dict(os.environ), timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("l1coord: error: unknown scenario 'nope'")
+
+
+# ------------------------------------------------------------ summary, --json, --quiet, progress
+def _fake_runner(spec, seed, *, progress=None):
+    """A scenario whose metrics mix scalars, short vectors, tables and a long series."""
+    import numpy as np
+
+    from l1coord.scenarios import ScenarioOutcome
+
+    t = np.linspace(0.0, 1.0, 200)
+    if progress is not None:
+        for done in (1, 2, 3):
+            progress(done, 3)
+    ds = xr.Dataset({"e": (("time",), np.exp(-t))}, coords={"time": t})
+    metrics = {
+        "final_error": 0.125,
+        "per_channel": [0.5, 0.25],
+        "status_text": "fine",
+        "tracking": {"l1": {"max_error": 0.01, "peak_u": 2.0},
+                     "nominal": {"max_error": 0.2, "peak_u": 1.5}},
+        "series": {"t": t.tolist(), "e": np.exp(-t).tolist()},
+        "per_agent": list(range(50)),
+    }
+    return ScenarioOutcome(spec=spec, seed=seed, dataset=ds, metrics=metrics,
+                           status="success", message="", timing={"compile_s": 0.0,
+                                                                 "simulate_s": 0.0})
+
+
+@pytest.fixture
+def fake_scenario(monkeypatch):
+    from l1coord.scenarios import Param, ScenarioSpec
+    from l1coord.scenarios import spec as spec_module
+
+    spec = ScenarioSpec(id="fake-metrics", title="fake", chapter="0", figures=(),
+                        equations=(), reproduces="nothing", params={"x": Param(1.0, "float",
+                                                                                 "unused")},
+                        runner=_fake_runner, plotter=lambda outcome, d: [])
+    monkeypatch.setitem(spec_module._REGISTRY, spec.id, spec)
+    return spec.id
+
+
+def _numbers_per_line(text):
+    import re
+
+    return max(len(re.findall(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?", line))
+               for line in text.splitlines())
+
+
+def test_summary_prints_scalars_short_vectors_and_tables_not_series(fake_scenario, tmp_path,
+                                                                     capsys):
+    assert main(["run", fake_scenario, "--out", str(tmp_path), "--no-figures"]) == 0
+    out = capsys.readouterr().out
+    assert "final_error" in out and "0.125" in out and "[0.5, 0.25]" in out
+    # a dict of dicts is one table: a header of its columns, one row per inner metric
+    lines = out.splitlines()
+    head = lines.index("  tracking:")
+    assert lines[head + 1].split() == ["l1", "nominal"]
+    assert lines[head + 2].split() == ["max_error", "0.01", "0.2"]
+    assert not any(line.split()[0].startswith(("series", "per_agent"))
+                   for line in lines if line.strip())
+    assert "3 longer entries only in metrics.json" in out
+    assert _numbers_per_line(out) <= 8
+    # the written file keeps everything
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert len(doc["metrics"]["series"]["t"]) == 200 and len(doc["metrics"]["per_agent"]) == 50
+
+
+def test_summary_metrics_keeps_nesting_and_counts_what_it_leaves_out():
+    from l1coord.cli import summary_metrics
+
+    kept, left = summary_metrics({"a": 1.0, "v": [1, 2, 3], "long": list(range(9)),
+                                  "deep": {"x": {"y": "z", "s": [0.0] * 100}},
+                                  "only_long": {"s": [0.0] * 100}, "empty": {}})
+    assert kept == {"a": 1.0, "v": [1, 2, 3], "deep": {"x": {"y": "z"}}, "empty": {}}
+    assert left == 3
+    kept, left = summary_metrics({"v": list(range(9))}, max_vector=9)
+    assert kept == {"v": list(range(9))} and left == 0
+
+
+def test_json_prints_one_object_and_nothing_else(tmp_path, capsys):
+    out = tmp_path / "j"
+    assert main(["run", "ch2-mimo", *SHORT, "--out", str(out), "--json", "--no-figures"]) == 0
+    cap = capsys.readouterr()
+    assert cap.err == ""
+    assert len(cap.out.strip().splitlines()) == 1
+    doc = json.loads(cap.out)
+    assert doc["scenario"] == "ch2-mimo" and doc["status"] == "success"
+    assert doc["out_dir"] == str(out) and "metrics.json" in doc["files"]
+    written = json.loads((out / "metrics.json").read_text())["metrics"]
+    assert doc["metrics"]["max_abs_y_minus_r_after_transient"] == \
+        written["max_abs_y_minus_r_after_transient"]
+    assert doc["timing"]["total_s"] >= doc["timing"]["simulate_s"] >= 0
+
+
+def test_json_of_a_failed_run_still_one_object_and_exit_status(tmp_path, capsys):
+    code = main(["run", "ch2-mimo", "--set", "b_m=-1,5", "--set", "t_final=2",
+                 "--set", "T_s=1e-4", "--out", str(tmp_path), "--json", "--no-figures"])
+    cap = capsys.readouterr()
+    assert code == 1
+    doc = json.loads(cap.out)
+    assert doc["status"] == "diverged" and "diverged at t =" in doc["message"]
+    assert "diverged at t =" in cap.err
+
+
+def test_quiet_prints_nothing_and_excludes_json(tmp_path, capsys):
+    assert main(["run", "ch2-mimo", *SHORT, "--out", str(tmp_path), "--quiet",
+                 "--no-figures"]) == 0
+    cap = capsys.readouterr()
+    assert cap.out == "" and cap.err == ""
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "ch2-mimo", "--quiet", "--json"])
+    assert exc.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+
+
+class _Terminal:
+    """A standard error that says it is a terminal and keeps what is written."""
+
+    def __init__(self, tty):
+        self.tty, self.parts = tty, []
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, text):
+        self.parts.append(text)
+        return len(text)
+
+    def flush(self):
+        pass
+
+
+@pytest.mark.parametrize("tty", [True, False])
+def test_progress_bar_only_on_a_terminal(fake_scenario, tmp_path, monkeypatch, capsys, tty):
+    from l1coord import cli
+
+    term = _Terminal(tty)
+    monkeypatch.setattr(sys, "stderr", term)
+    monkeypatch.setattr(cli._Bar, "delay", 0.0)
+    assert main(["run", fake_scenario, "--out", str(tmp_path), "--no-figures"]) == 0
+    drawn = "".join(term.parts)
+    if tty:
+        assert "fake-metrics" in drawn and "/3 [" in drawn
+    else:
+        assert drawn == ""
+    # never with --json or --quiet, even on a terminal
+    term.tty, term.parts = True, []
+    assert main(["run", fake_scenario, "--out", str(tmp_path), "--no-figures", "--json"]) == 0
+    assert main(["run", fake_scenario, "--out", str(tmp_path), "--no-figures", "--quiet"]) == 0
+    assert "".join(term.parts) == ""
+    capsys.readouterr()
+
+
+def test_library_runs_are_silent_and_report_progress_through_the_callback(capfd):
+    from l1coord import scenarios
+    from l1coord.errors import ParameterTypeError
+    from l1coord.scenarios.ch2 import build_ch2
+    from l1coord.sim import simulate
+
+    spec = scenarios.make("ch2-mimo", t_final=2.5, T_s=1e-4)
+    scenarios.run(spec)
+    cap = capfd.readouterr()
+    assert cap.out == "" and cap.err == ""
+    calls = []
+    scenarios.run(spec, progress=lambda done, total: calls.append((done, total)))
+    assert capfd.readouterr().err == ""
+    total = calls[-1][1]
+    assert total > 1 and calls == [(k, total) for k in range(1, total + 1)]
+    plant, ctrl, ref = build_ch2(dict(spec.values))
+    with pytest.raises(ParameterTypeError, match="progress"):
+        simulate(plant, ctrl, ref, t_final=0.01, progress=True)
+    with pytest.raises(ParameterTypeError, match="progress"):
+        scenarios.run(spec, progress="yes")
+
+
+def test_sweep_json_and_progress_callback(tmp_path, capsys):
+    from l1coord.sweeps import SweepSpec, run_sweep
+
+    argv = ["sweep", "ch2-mimo", "--grid", "k=40,80", "--set", "t_final=0.2", "--set",
+            "T_s=1e-4", "--executor", "serial", "--out", str(tmp_path / "s"), "--json",
+            "--no-figures"]
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    doc = json.loads(cap.out)
+    assert cap.err == "" and len(cap.out.strip().splitlines()) == 1
+    assert doc["n_runs"] == 2 and doc["n_run_now"] == 2 and doc["n_failed"] == 0
+    assert doc["path"].endswith("sweep.nc")
+    calls = []
+    sweep = SweepSpec("ch2-mimo", grid={"k": [40.0, 80.0, 160.0]},
+                      params={"t_final": 0.2, "T_s": 1e-4})
+    run_sweep(sweep, tmp_path / "s", executor="serial", batch_size=1, study=False,
+              progress=lambda done, total: calls.append((done, total)))
+    # two runs were stored by the command above: reported first, then the new one
+    assert calls == [(2, 3), (3, 3)]

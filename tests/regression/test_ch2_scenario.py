@@ -58,3 +58,42 @@ def test_cosine_reference_has_a_large_initial_error():
         return float(np.max(np.abs(ds["y"].values[early] - ds["r"].values[early])))
     print("initial max |y - r|: sine", initial_error(sine), "cosine", initial_error(cosine))
     assert initial_error(cosine) > 0.5 > 10 * initial_error(sine)
+
+
+def _axis(lo, hi, step=5.0):
+    """The axis a plotting program draws around [lo, hi] with ticks every ``step``."""
+    return float(np.floor(lo / step) * step), float(np.ceil(hi / step) * step)
+
+
+@pytest.mark.parametrize("overrides,expected_range", [
+    ({}, (-3.3, 5.3)),
+    ({"k_g": "printed"}, (-0.7, 0.7)),
+    ({"reference": "cosine"}, (-46.3, 100.0)),
+    ({"reference": "cosine", "k_g": "printed"}, (-9.4, 100.0)),
+])
+def test_no_printed_setting_reproduces_the_axis_of_figure_2_4_3(default_run, overrides,
+                                                                 expected_range):
+    out = default_run if not overrides else scenarios.run(scenarios.make("ch2-mimo",
+                                                                        **overrides))
+    lo, hi = out.metrics["u_range"]
+    # the ranges the notes state (to their one decimal)
+    assert lo == pytest.approx(expected_range[0], abs=0.05)
+    assert hi == pytest.approx(expected_range[1], abs=0.05)
+    assert _axis(lo, hi) != (-10.0, 25.0)
+
+
+def test_a_nonzero_initial_output_comes_close_to_figure_2_4_3(default_run):
+    out = scenarios.run(scenarios.make("ch2-mimo", y0=(-1.5, 0.2)))
+    m = out.metrics
+    lo, hi = m["u_range"]
+    assert (round(lo, 1), round(hi, 1)) == (-9.5, 22.6)
+    assert _axis(lo, hi) == (-10.0, 25.0)
+    assert max(abs(v) for v in m["x3_range"] + m["x4_range"]) <= 1.5
+    # the initial output error is large, and the tracking after the transient is unchanged
+    y, r = out.dataset["y"].values, out.dataset["r"].values
+    assert np.abs(y[0] - r[0]).max() == pytest.approx(1.5)
+    np.testing.assert_allclose(m["max_abs_y_minus_r_after_transient"],
+                               default_run.metrics["max_abs_y_minus_r_after_transient"],
+                               rtol=0.02)
+    # the plant starts where y0 says, with the internal states at rest
+    np.testing.assert_array_equal(out.dataset["x"].values[0], [-1.5, 0.2, 0.0, 0.0])

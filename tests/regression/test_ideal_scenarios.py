@@ -27,6 +27,14 @@ def _cli_args(spec):
     return out
 
 
+def _leaves(tree):
+    if isinstance(tree, dict):
+        for v in tree.values():
+            yield from _leaves(v)
+    else:
+        yield tree
+
+
 @pytest.mark.parametrize("sid", IDS)
 def test_quick_variant_passes_checks_and_cli_writes_outputs(sid, tmp_path):
     spec = scenarios.get(sid).quick_spec()
@@ -62,11 +70,19 @@ def test_quick_variant_passes_checks_and_cli_writes_outputs(sid, tmp_path):
         assert params["t_final"] == spec["t_final"]
         # the file holds the same trajectory as the in-process run
         np.testing.assert_array_equal(ds["q"].values, outcome.dataset["q"].values)
+        names = [k for k in ds.data_vars if k.startswith("metric_")]
+        assert names and all(ds[k].dims == ("time",) for k in names)
+        series = {k[len("metric_"):]: ds[k].values for k in names}
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["status"] == "success"
-    series = doc["metrics"]["over_time"]["series"]
-    assert set(doc["metrics"]["final"]) >= set(series) - {"t"}
-    assert series["t"][0] == 0.0 and series["t"][-1] == pytest.approx(spec["t_final"])
+    # metrics.json holds the final and initial values of every series, no series itself
+    assert set(doc["metrics"]["final"]) >= set(series)
+    assert set(doc["metrics"]["initial"]) == set(series)
+    for name, val in doc["metrics"]["final"].items():
+        if name in series and np.isfinite(series[name][-1]):
+            assert val == pytest.approx(float(series[name][-1]))
+    assert "over_time" not in doc["metrics"]
+    assert not any(isinstance(v, list) and len(v) > 8 for v in _leaves(doc["metrics"]))
 
     gif = out / "figures" / "animation.gif"
     assert gif.stat().st_size < MAX_GIF_BYTES

@@ -14,14 +14,13 @@ SWEEP = SweepSpec("ch2-mimo", grid={"k": [40, 80], "a_m": [-100, -60]}, seeds=3,
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The serial, one-run-per-task result."""
-    res = run_sweep(SWEEP, tmp_path_factory.mktemp("serial"), executor="serial", batch_size=1,
-                    progress=False)
+    res = run_sweep(SWEEP, tmp_path_factory.mktemp("serial"), executor="serial", batch_size=1)
     assert res.n_tasks == 12 and res.n_failed == 0
     return res.dataset
 
 
 def test_serial_batches_equal_serial_runs(reference, tmp_path):
-    res = run_sweep(SWEEP, tmp_path, executor="serial", batch_size=12, progress=False)
+    res = run_sweep(SWEEP, tmp_path, executor="serial", batch_size=12)
     assert res.n_tasks == 1
     assert_same_results(res.dataset, reference)
     # the runs differ from each other: the comparison is not trivially true
@@ -61,10 +60,9 @@ def test_one_batch_spans_grid_points_that_share_the_loop(monkeypatch):
 @pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:Port .* is already in use:UserWarning")
 def test_local_cluster_with_and_without_batches_equals_serial(reference, tmp_path):
-    one = run_sweep(SWEEP, tmp_path / "one", executor="local", n_workers=2, batch_size=1,
-                    progress=False)
+    one = run_sweep(SWEEP, tmp_path / "one", executor="local", n_workers=2, batch_size=1)
     assert one.executor == "local" and one.n_tasks == 12
     assert_same_results(one.dataset, reference)
-    many = run_sweep(SWEEP, tmp_path / "many", executor="local", n_workers=2, progress=False)
+    many = run_sweep(SWEEP, tmp_path / "many", executor="local", n_workers=2)
     assert many.n_tasks < 12 and many.batch_size > 1
     assert_same_results(many.dataset, reference)

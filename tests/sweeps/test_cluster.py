@@ -78,7 +78,7 @@ def test_a_sweep_survives_a_killed_worker(cluster, tmp_path):
     files = sorted(points.glob("*.json"))
     assert len(files) == 12 and len({f.name for f in files}) == 12
     serial = run_sweep(SweepSpec("ch2-mimo", grid=GRID, seeds=4, params=PARAMS),
-                       tmp_path / "serial", executor="serial", progress=False).dataset
+                       tmp_path / "serial", executor="serial").dataset
     import xarray as xr
 
     with xr.open_dataset(out / "sweep.nc") as ds:

@@ -65,7 +65,7 @@ def test_point_key_changes_with_any_value_and_the_seed():
 
 def test_each_stored_run_equals_the_scenario_run_with_its_seed(tmp_path):
     sw = SweepSpec("ch2-mimo", grid={"k": [40, 80]}, seeds=2, base_seed=3, params=SHORT)
-    ds = run_sweep(sw, tmp_path, executor="serial", progress=False).dataset
+    ds = run_sweep(sw, tmp_path, executor="serial").dataset
     seed = int(ds.seed.values[1])
     out = scenarios.run(scenarios.make("ch2-mimo", k=80, **SHORT), seed)
     got = ds.sel(k=80.0, seed=seed)
@@ -121,8 +121,7 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
             "--quiet"]
     sw = SweepSpec("ch2-mimo", grid={"k": [40, 80], "a_m": [-100, -50]}, seeds=4,
                    params={"t_final": 1.0, "T_s": 1e-4})
-    full = run_sweep(sw, tmp_path / "full", executor="serial", batch_size=1,
-                     progress=False).dataset
+    full = run_sweep(sw, tmp_path / "full", executor="serial", batch_size=1).dataset
     out = tmp_path / "killed"
     points = out / "points"
     proc = subprocess.Popen(cli("sweep", "ch2-mimo", *args, "--out", str(out)), cwd=ROOT,
@@ -136,11 +135,11 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
         stop(proc)
     stored = len(list(points.glob("*.json")))
     assert 2 <= stored < 16 and not (out / "sweep.nc").exists()
-    res = run_sweep(sw, out, executor="serial", batch_size=1, progress=False)
+    res = run_sweep(sw, out, executor="serial", batch_size=1)
     assert res.n_skipped == stored and res.n_runs == 16
     assert len(list(points.glob("*.json"))) == 16
     assert_same_results(res.dataset, full)
-    again = run_sweep(sw, out, executor="serial", progress=False)
+    again = run_sweep(sw, out, executor="serial")
     assert again.n_skipped == 16 and again.n_tasks == 0
     assert_same_results(again.dataset, full)
 
@@ -149,8 +148,7 @@ def test_an_interrupted_sweep_keeps_its_finished_runs(tmp_path, monkeypatch):
     from l1coord.sweeps import execute
 
     sw = SweepSpec("ch2-mimo", grid={"k": [40, 80, 160]}, seeds=2, params=SHORT)
-    full = run_sweep(sw, tmp_path / "full", executor="serial", batch_size=2,
-                     progress=False).dataset
+    full = run_sweep(sw, tmp_path / "full", executor="serial", batch_size=2).dataset
     real = execute.run_task
     calls = []
 
@@ -162,9 +160,9 @@ def test_an_interrupted_sweep_keeps_its_finished_runs(tmp_path, monkeypatch):
 
     monkeypatch.setattr(execute, "run_task", flaky)
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(sw, tmp_path / "cut", executor="serial", batch_size=2, progress=False)
+        run_sweep(sw, tmp_path / "cut", executor="serial", batch_size=2)
     assert len(list((tmp_path / "cut" / "points").glob("*.json"))) == 2
     monkeypatch.setattr(execute, "run_task", real)
-    res = run_sweep(sw, tmp_path / "cut", executor="serial", batch_size=2, progress=False)
+    res = run_sweep(sw, tmp_path / "cut", executor="serial", batch_size=2)
     assert res.n_skipped == 2 and res.n_tasks == 2
     assert_same_results(res.dataset, full)

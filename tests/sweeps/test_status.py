@@ -11,7 +11,7 @@ from l1coord.sweeps import SweepSpec, run_sweep
 def test_diverged_and_invalid_points_are_recorded_per_run(tmp_path, batch_size):
     sw = SweepSpec("ch2-mimo", grid={"b_m": ["1,5", "-1,5"], "k": [80, -1]}, seeds=2,
                    params=SHORT)
-    res = run_sweep(sw, tmp_path, executor="serial", batch_size=batch_size, progress=False)
+    res = run_sweep(sw, tmp_path, executor="serial", batch_size=batch_size)
     ds = res.dataset
     assert res.n_runs == 8 and res.n_failed == 6
     status = ds["status"]
@@ -33,7 +33,7 @@ def test_diverged_and_invalid_points_are_recorded_per_run(tmp_path, batch_size):
 def test_batched_and_one_by_one_failures_agree(tmp_path):
     sw = SweepSpec("ch2-mimo", grid={"k": [-1, 80], "b_m": ["-1,5", "1,5"]}, seeds=2,
                    params=SHORT)
-    one = run_sweep(sw, tmp_path / "one", executor="serial", batch_size=1, progress=False)
-    many = run_sweep(sw, tmp_path / "many", executor="serial", batch_size=8, progress=False)
+    one = run_sweep(sw, tmp_path / "one", executor="serial", batch_size=1)
+    many = run_sweep(sw, tmp_path / "many", executor="serial", batch_size=8)
     assert many.n_tasks == 1 and one.n_tasks == 8
     assert_same_results(one.dataset, many.dataset)

@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import as_array, finite_float, positive, positive_int, steps_per
+from .._validate import (as_array, finite_float, positive, positive_int, progress_callback,
+                         steps_per)
 from ..cooperative._ideal_step import EULER, RK4, _leader_array, _leader_at_py
 from ..cooperative.flocking import check_states
 from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
@@ -238,7 +239,7 @@ def _loop(agents, controller):
 def simulate_framework(framework: Framework, *, t_final: float, h: float,
                        ideal_method: str = "rk4", ideal_every: int = 1, record_every: int = 1,
                        divergence_bound: float = 1e6, throw: bool = True,
-                       progress: bool = False) -> FrameworkResult:
+                       progress=None) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
 
     Parameters
@@ -260,8 +261,9 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         A real state that is not finite or exceeds this stops the run (``diverged``).
     throw : bool
         Raise on divergence or an ideal collision instead of returning the status.
-    progress : bool
-        Show a progress bar for runs longer than a couple of seconds.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each chunk of steps.  ``None``
+        (default): silent.
     """
     if not isinstance(framework, Framework):
         raise ParameterTypeError(describe("framework", "a Framework", framework))
@@ -273,6 +275,7 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         raise ValidationError(describe("ideal_every", f"a divisor of the {n_steps} steps of the "
                                        "horizon", ideal_every))
     divergence_bound = positive("divergence_bound", divergence_bound)
+    progress = progress_callback("progress", progress)
     methods = {"rk4": RK4, "euler": EULER}
     if ideal_method not in methods:
         raise ValidationError(describe("ideal_method", "'rk4' or 'euler'", ideal_method))
@@ -351,12 +354,17 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
 
     t1 = _time.perf_counter()
     code = 0
-    bar = None
+
+    def chunks(si, s, e):
+        stop = e + 1 if si == len(segments) - 1 else e
+        return max(1, min(50, (stop - s) // 20_000)), stop
+
+    total = sum(chunks(si, s, e)[0] for si, (s, e, _) in enumerate(segments))
+    done = 0
     for si, (s, e, csr) in enumerate(segments):
         radius, indptr, indices, weights = graph_arrays(csr)
         lead0 = _leader_at_py(fw.leader, s * h, d)
-        stop = e + 1 if si == len(segments) - 1 else e
-        n_chunks = max(1, min(50, (stop - s) // 20_000))
+        n_chunks, stop = chunks(si, s, e)
         bounds = np.linspace(s, stop, n_chunks + 1).astype(np.int64)
         for c in range(n_chunks):
             code = module.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, h, n_sample,
@@ -366,16 +374,11 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
                                     KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info)
             if code != 0:
                 break
-            if progress and bar is None and (_time.perf_counter() - t1) * n_chunks > 2.0:
-                from tqdm import tqdm
-
-                bar = tqdm(total=len(segments) * n_chunks, desc="simulate", leave=False)
-            if bar is not None:
-                bar.update(1)
+            done += 1
+            if progress is not None:
+                progress(done, total)
         if code != 0:
             break
-    if bar is not None:
-        bar.close()
     simulate_s = _time.perf_counter() - t1
 
     status, message = "success", ""

@@ -45,6 +45,15 @@ REFERENCE_NOTE = (
     "The text speaks of 'a large initial tracking error' although sin starts at 0 with "
     "x(0) = 0; reference='cosine' starts the reference at 1 and shows that transient.")
 
+FIG_243_NOTE = (
+    "Figure 2.4.3 (controls) has the axis -10...25. No printed setting of section 2.4 "
+    "reproduces it: with x(0) = 0 and sin references u stays within [-3.3, 5.3] "
+    "(k_g = -A_m) or [-0.7, 0.7] (the printed k_g = -B_m^-1 A_m); cosine references "
+    "make u1 jump to B_m^-1 k_g r(0) = 100 at t = 0. What comes close is a nonzero "
+    "initial output, which the printed x(0) = 0 excludes: y0 = (-1.5, 0.2) gives u in "
+    "[-9.5, 22.6], an axis of -10...25, and the 'large initial tracking error' the text "
+    "mentions, while x3, x4 stay within +-1.5 and the tracking after 2 s is unchanged.")
+
 PARAMS = {
     "t_final": Param(10.0, "float", "horizon [s]"),
     "T_s": Param(1e-5, "float", "adaptation period of the piecewise-constant law (2.3.2) [s]"),
@@ -58,6 +67,8 @@ PARAMS = {
                  choices=("minus_A_m", "printed")),
     "reference": Param("sine", "str", "reference waveform on both channels",
                        choices=("sine", "cosine")),
+    "y0": Param((0.0, 0.0), "floats", "initial output (x1(0), x2(0)); section 2.4 prints "
+                "x(0) = 0 (x3(0) = x4(0) = 0 always)"),
     "amplitude": Param(1.0, "float", "reference amplitude"),
     "frequency": Param(1.0, "float", "reference frequency [rad/s]"),
     "method": Param("rk4", "str", "plant integrator", choices=("rk4", "euler")),
@@ -90,7 +101,11 @@ def build_ch2(values: dict):
         k_g = -np.linalg.solve(B_m, A_m) if B_m.ndim == 2 and B_m.shape == (m, m) else None
     ctrl = L1OutputFeedback(A_m=A_m, B_m=B_m, W=values["w"] * np.eye(m), k=values["k"],
                             T_s=values["T_s"], k_g=k_g)
-    plant = Ch2MimoPlant(c1=values["c1"], c2=values["c2"], c3=values["c3"], c4=values["c4"])
+    y0 = np.asarray(values["y0"], dtype=float)
+    if y0.shape != (m,):
+        raise ValidationError(describe("y0", f"{m} values (x1(0), x2(0))", values["y0"]))
+    plant = Ch2MimoPlant(c1=values["c1"], c2=values["c2"], c3=values["c3"], c4=values["c4"],
+                         x0=np.concatenate([y0, np.zeros(2)]))
     ref = Sinusoid(size=m, amplitude=values["amplitude"], frequency=values["frequency"],
                    kind=values["reference"])
     return plant, ctrl, ref
@@ -133,13 +148,13 @@ def _outcome(spec: ScenarioSpec, seed: int | None, values: dict, res) -> Scenari
                            timing=res.attrs["timing"])
 
 
-def run_ch2(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+def run_ch2(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
     """Run ``ch2-mimo``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     plant, ctrl, ref = build_ch2(values)
     res = simulate(plant, ctrl, ref, t_final=values["t_final"], h=values["h"],
                    method=values["method"], record_every=values["record_every"], throw=False,
-                   progress=True)
+                   progress=progress)
     return _outcome(spec, seed, values, res)
 
 
@@ -224,6 +239,6 @@ CH2_MIMO = ScenarioSpec(
              "figures/fig_2_4_2_internal_states.png", "figures/fig_2_4_3_controls.png"),
     uncertain=UNCERTAIN,
     checks=checks_ch2,
-    notes=(K_G_NOTE, SIGN_NOTE, REFERENCE_NOTE),
+    notes=(K_G_NOTE, SIGN_NOTE, REFERENCE_NOTE, FIG_243_NOTE),
     quick={"t_final": 8.5},
 )

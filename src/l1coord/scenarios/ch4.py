@@ -50,7 +50,7 @@ TWO_TOL = 0.01
 TWO_DEGRADE = 0.02
 
 
-def run_two_agent(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+def run_two_agent(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
     """Run ``ch4-two-agent``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     delta = np.array([values["delta_x"], values["delta_y"]])
@@ -75,7 +75,7 @@ def run_two_agent(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
                                 "delta": delta.tolist(),
                                 "position_frame": "physical y_i = slot coordinate + c_i, "
                                                   "c = (0, delta)"})
-    out = run_trackers(spec, seed, values, setup)
+    out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("leader_tracking_error", "offset_error", "velocity_error_to_leader")
     return out
 

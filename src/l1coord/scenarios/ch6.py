@@ -76,7 +76,7 @@ def _max_edge_error(q: np.ndarray, edges: np.ndarray, d: float) -> np.ndarray:
     return np.abs(dist - d).max(axis=1)
 
 
-def run_fixed(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+def run_fixed(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
     """Run ``ch6-flocking-fixed``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     n, q0, p0 = _initial(values, seed)
@@ -97,7 +97,7 @@ def run_fixed(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
                          series=series, adjacency=g.adjacency,
                          attrs={"law": "fixed-graph flocking (no cutoff on fixed edges)",
                                 "d": prm.d, "r": prm.r, "n_edges": int(edges.shape[0])})
-    out = run_trackers(spec, seed, values, setup)
+    out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("velocity_mismatch", "deviation_energy", "max_edge_length_error")
     out.metrics["initial_velocity_mismatch"] = float(velocity_mismatch(p0))
     return out
@@ -143,7 +143,7 @@ def checks_fixed(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
 
 
 # ------------------------------------------------------------------------ switching
-def run_switching(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+def run_switching(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
     """Run ``ch6-flocking-switching``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     n, q0, p0 = _initial(values, seed)
@@ -164,7 +164,7 @@ def run_switching(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
                          leader=leader, series=series, radius=prm.r,
                          attrs={"law": "Olfati-Saber Algorithm 2 (proximity graph)",
                                 "d": prm.d, "r": prm.r, "c1": prm.c1, "c2": prm.c2})
-    out = run_trackers(spec, seed, values, setup)
+    out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("velocity_mismatch", "deviation_energy", "leader_tracking_error")
     out.metrics["initial_velocity_mismatch"] = float(velocity_mismatch(p0))
     return out

@@ -62,7 +62,7 @@ def _initial(values: dict, seed, n: int):
     return q0, p0
 
 
-def run_consensus(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+def run_consensus(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
     """Run ``ch7-consensus``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     n = int(values["n_agents"])
@@ -80,7 +80,7 @@ def run_consensus(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
                          agents=tuple(make_agents(values, "affine", n, seed)), q0=q0, p0=p0,
                          series=series, adjacency=g.adjacency,
                          attrs={"law": "second-order consensus", "gamma": values["gamma"]})
-    out = run_trackers(spec, seed, values, setup)
+    out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("position_disagreement", "velocity_disagreement",
                         "distance_to_moving_average")
     out.metrics["initial_position_disagreement"] = float(consensus_disagreement(q0))
@@ -108,7 +108,7 @@ def checks_consensus(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
     ]
 
 
-def run_leader(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+def run_leader(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
     """Run ``ch7-leader``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     n = int(values["n_agents"])
@@ -132,7 +132,7 @@ def run_leader(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
                          leader=leader, series=series, adjacency=g.adjacency,
                          attrs={"law": "consensus with a virtual leader",
                                 "gamma": values["gamma"], "informed_agents": list(range(k))})
-    out = run_trackers(spec, seed, values, setup)
+    out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("leader_tracking_error", "leader_velocity_error",
                         "position_disagreement")
     out.metrics["initial_leader_tracking_error"] = float(

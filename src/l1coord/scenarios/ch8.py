@@ -55,7 +55,7 @@ def formation_graph(n: int) -> FixedTopology:
     return FixedTopology(A)
 
 
-def run_formation(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
+def run_formation(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
     """Run ``ch8-formation``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     n = int(values["n_agents"])
@@ -83,7 +83,7 @@ def run_formation(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
                          attrs={"law": "formation with collision avoidance",
                                 "safety_radius": law.safety_radius,
                                 "detection_radius": law.detection_radius})
-    out = run_trackers(spec, seed, values, setup)
+    out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("formation_error", "velocity_error_to_leader")
     out.metrics["initial_formation_error"] = float(formation_error(q0, c))
     out.metrics["safety_radius"] = law.safety_radius

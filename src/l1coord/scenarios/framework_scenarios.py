@@ -55,8 +55,6 @@ OUTPUTS = ("result.nc", "metrics.json", "figures/trajectories.png",
            "figures/tracking_error.png", "figures/coordination.png", "figures/controls.png",
            "figures/animation.gif")
 
-_MAX_SERIES = 201  # points of each over-time metric in metrics.json
-
 TRACKER_NOTE = (
     "Trackers: 'l1' is the chapter-2 L1 output feedback with B_m = B_nom of "
     "each agent; 'nominal' is feedback linearisation of the agent's stated nominal model "
@@ -248,14 +246,6 @@ def _pad(arr: np.ndarray, n_t: int) -> np.ndarray:
     return out
 
 
-def _subsample(t: np.ndarray, series: dict) -> dict:
-    idx = np.unique(np.round(np.linspace(0, t.size - 1, min(t.size, _MAX_SERIES))).astype(int))
-    out = {"t": t[idx].tolist()}
-    for name, by in series.items():
-        out[name] = {k: np.asarray(v)[idx].tolist() for k, v in by.items()}
-    return out
-
-
 def _summary(series: dict) -> dict:
     out = {}
     for name, v in series.items():
@@ -269,8 +259,15 @@ def _summary(series: dict) -> dict:
     return out
 
 
+def _share(progress, index: int, count: int):
+    """The callback of run ``index`` of ``count`` equal runs, reporting on the whole."""
+    def report(done: int, total: int) -> None:
+        progress(index * total + done, count * total)
+    return report
+
+
 def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
-                 setup: NetworkSetup) -> ScenarioOutcome:
+                 setup: NetworkSetup, *, progress=None) -> ScenarioOutcome:
     """Run ``setup`` under every tracker and assemble the outcome.
 
     The dataset has dimensions ``(tracker, time, agent, axis)`` with the
@@ -278,7 +275,10 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
     NaN for trackers without it.  ``metrics`` holds, per tracker, the tracking
     metrics (max and final ``||q_i - q_i^id||``, peak ``|u|``, control effort) and
     the final coordination metrics, beside the ideal network's, and the
-    deviations ``|metric(real) - metric(ideal)|`` at the final time.
+    deviations ``|metric(real) - metric(ideal)|`` at the final time.  The
+    coordination metrics over time are in the dataset, not in ``metrics``:
+    ``metric_<name>`` with dimensions ``(tracker, time)`` for the real agents and
+    ``metric_<name>_ideal`` with dimension ``time`` for the ideal network.
     """
     import xarray as xr
 
@@ -287,12 +287,13 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
     n = len(setup.agents)
     offs = np.zeros((n, 2)) if setup.offsets is None else np.asarray(setup.offsets, float)
     results = {}
-    for name, tracker in trackers.items():
+    for i, (name, tracker) in enumerate(trackers.items()):
         fw = Framework(law=setup.law, topology=setup.topology, agents=setup.agents,
                        tracker=tracker, q0=setup.q0, p0=setup.p0, K_q=values["K_q"],
                        leader=setup.leader)
+        step = None if progress is None else _share(progress, i, len(trackers))
         results[name] = simulate_framework(fw, t_final=values["t_final"], h=h,
-                                           record_every=rec, throw=False, progress=True)
+                                           record_every=rec, throw=False, progress=step)
     n_t = max(r.time.shape[0] for r in results.values())
     time = next(r.time for r in results.values() if r.time.shape[0] == n_t)
     names = list(results)
@@ -334,6 +335,17 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
     for k in names:
         if results[k].status != "success" and status == "success":
             status, message = results[k].status, f"tracker {k!r}: {results[k].message}"
+    ideal_series = setup.series(time, qi[0], pi[0], lq, lp)
+    series = {name: {"ideal": arr} for name, arr in ideal_series.items()}
+    for ti, k in enumerate(names):
+        for name, arr in setup.series(time, q[ti], v[ti], lq, lp).items():
+            series[name][k] = arr
+    for name, by in series.items():
+        data[f"metric_{name}"] = (("tracker", "time"),
+                                  np.stack([np.asarray(by[k], dtype=float) for k in names]),
+                                  {"long_name": f"{name} of the real agents"})
+        data[f"metric_{name}_ideal"] = (("time",), np.asarray(by["ideal"], dtype=float),
+                                        {"long_name": f"{name} of the ideal network"})
     ds = xr.Dataset(data, coords={"tracker": names, "time": ("time", time, {"units": "s"}),
                                   "agent": np.arange(n), "axis": ["x", "y"]})
     ds.attrs = {"scenario": spec.id, "seed": -1 if seed is None else int(seed),
@@ -345,11 +357,6 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
                 **{k: (json.dumps(v) if isinstance(v, (dict, list, tuple)) else v)
                    for k, v in (setup.attrs or {}).items()}}
 
-    ideal_series = setup.series(time, qi[0], pi[0], lq, lp)
-    series = {name: {"ideal": arr} for name, arr in ideal_series.items()}
-    for ti, k in enumerate(names):
-        for name, arr in setup.series(time, q[ti], v[ti], lq, lp).items():
-            series[name][k] = arr
     coordination = {"ideal": _summary({m: s["ideal"] for m, s in series.items()})}
     tracking, deviation = {}, {}
     for ti, k in enumerate(names):
@@ -375,7 +382,6 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
         "tracking": tracking,
         "coordination": coordination,
         "coordination_deviation_from_ideal": deviation,
-        "series": _subsample(time, series),
         "sampled_parameters": {u_.name: values[u_.name] for u_ in spec.uncertain},
         "agent_seed": _agent_seed(values, seed),
     }

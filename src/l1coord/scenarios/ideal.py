@@ -20,8 +20,8 @@ Every run writes ``result.nc`` (positions ``q`` and velocities ``p`` with dims
 ``(time, agent, axis)``; ``q_leader``, ``p_leader`` with dims ``(time, axis)``
 where there is a leader; the graph as ``adjacency (agent, neighbor)`` for fixed
 graphs or the ``radius`` attribute for proximity graphs; obstacles and shape as
-variables; the coordination metrics over time; parameters as attributes),
-``metrics.json`` (initial, final and over-time metrics), ``figures/trajectories.png``,
+variables; the coordination metrics over time as ``metric_<name>``; parameters as
+attributes), ``metrics.json`` (initial and final metrics only), ``figures/trajectories.png``,
 ``figures/metrics.png`` and ``figures/animation.gif``.
 
 Initial conditions are random but reproducible: they are drawn from
@@ -59,7 +59,6 @@ DEFAULT_SEED = 2013
 """Seed of the initial conditions of a run with ``seed=None``."""
 
 _AXES = ("x", "y")
-_MAX_SERIES = 201  # points of each over-time metric in metrics.json
 
 
 def initial_rng(seed: int | None) -> np.random.Generator:
@@ -125,13 +124,6 @@ def _leader0(values: dict) -> np.ndarray:
                      [values.get("leader_ax", 0.0), values.get("leader_ay", 0.0)]])
 
 
-def _subsample(t: np.ndarray, series: dict) -> dict:
-    idx = np.unique(np.round(np.linspace(0, t.size - 1, min(t.size, _MAX_SERIES))).astype(int))
-    out = {"t": t[idx].tolist()}
-    out.update({k: np.asarray(v)[idx].tolist() for k, v in series.items()})
-    return out
-
-
 def _simulate(law, q0, p0, topology, values, leader):
     kw = dict(topology=topology, leader=leader, method=values["method"], h=values["h"])
     t0 = time.perf_counter()
@@ -189,8 +181,6 @@ def _outcome(spec, seed, values, run, timing, *, series: dict, finals: dict, gra
     metrics = {
         "initial": {k: float(np.asarray(v)[0]) for k, v in series.items()},
         "final": finals,
-        "over_time": {"points": min(run.t.size, _MAX_SERIES),
-                      "series": _subsample(run.t, series)},
         "sampled_parameters": {u.name: values[u.name] for u in spec.uncertain},
         "time_reached_s": run.time,
     }

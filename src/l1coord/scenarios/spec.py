@@ -5,7 +5,10 @@ cites the chapter, figures and equations it reproduces, declares its
 parameters (with types, defaults and which values are our own choices), its
 uncertain parameters for Monte Carlo studies, and the outputs it writes; and a
 ``runner(spec, seed) -> ScenarioOutcome``.  ``run(spec, seed)`` is all a
-distributed executor needs.
+distributed executor needs.  A runner that also takes a keyword ``progress``
+receives the callback given to :func:`run` (``progress(done, total)``, for
+front ends such as the command line; ``None`` by default, and the library
+itself never draws progress bars).
 
 Seeds: ``seed=None`` runs the nominal values (the dissertation's); an integer
 seed draws every declared uncertain parameter from its distribution through
@@ -15,6 +18,7 @@ seed draws every declared uncertain parameter from its distribution through
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -23,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import progress_callback
 from ..errors import ParameterTypeError, UnknownNameError, ValidationError, describe, did_you_mean
 
 __all__ = ["Param", "UncertainParameter", "ScenarioSpec", "ScenarioOutcome", "register",
@@ -195,7 +200,8 @@ class ScenarioSpec:
     outputs : tuple of str
         Files written under the output directory.
     runner : callable
-        ``runner(spec, seed) -> ScenarioOutcome``.
+        ``runner(spec, seed) -> ScenarioOutcome``; a runner that also takes a
+        keyword ``progress`` receives the callback given to :func:`run`.
     plotter : callable
         ``plotter(outcome, figures_dir) -> list of paths``.
     checks : callable, optional
@@ -323,8 +329,31 @@ def make(scenario_id: str, **overrides) -> ScenarioSpec:
     return get(scenario_id).replace(**overrides)
 
 
-def run(spec: ScenarioSpec, seed: int | None = None) -> ScenarioOutcome:
-    """Run a scenario: a pure function of ``(spec, seed)``."""
+def _takes_progress(runner) -> bool:
+    try:
+        params = inspect.signature(runner).parameters
+    except (TypeError, ValueError):
+        return False
+    p = params.get("progress")
+    return p is not None and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+
+
+def run(spec: ScenarioSpec, seed: int | None = None, *, progress=None) -> ScenarioOutcome:
+    """Run a scenario: a pure function of ``(spec, seed)``.
+
+    Parameters
+    ----------
+    spec : ScenarioSpec
+    seed : int, optional
+        ``None``: the nominal values; an integer draws the uncertain parameters.
+    progress : callable, optional
+        ``progress(done, total)``, passed on to a runner that takes a keyword
+        ``progress`` (the built-in simulations do; the callback sees each
+        chunk of simulated steps).  ``None`` (default): silent.
+    """
     if not isinstance(spec, ScenarioSpec):
         raise ParameterTypeError(describe("spec", "a ScenarioSpec (see make())", spec))
+    progress = progress_callback("progress", progress)
+    if progress is not None and _takes_progress(spec.runner):
+        return spec.runner(spec, seed, progress=progress)
     return spec.runner(spec, seed)

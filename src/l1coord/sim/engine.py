@@ -20,7 +20,7 @@ from types import ModuleType
 
 import numpy as np
 
-from .._validate import positive, positive_int, steps_per
+from .._validate import positive, positive_int, progress_callback, steps_per
 from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
                       ValidationError, describe)
 from .codegen import Kernel, compile_loop, diagnose, jit_disabled, numba_reason
@@ -206,7 +206,7 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
 
 def simulate(plant, controller, reference, *, t_final: float, h: float | None = None,
              method: str = "rk4", record_every: int = 1, divergence_bound: float = 1e6,
-             throw: bool = True, progress: bool = False) -> SimulationResult:
+             throw: bool = True, progress=None) -> SimulationResult:
     """Simulate one closed loop with fixed steps and periodic adaptation.
 
     Parameters
@@ -233,8 +233,9 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     throw : bool
         Raise :class:`l1coord.errors.SimulationError` on divergence (default);
         with ``False`` return the partial result with its status and message.
-    progress : bool
-        Show a progress bar when the run takes more than about two seconds.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each chunk of steps (``total``
+        chunks; one for runs shorter than 20 000 steps).  ``None`` (default): silent.
 
     Returns
     -------
@@ -244,6 +245,7 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     """
     h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
         plant, controller, reference, t_final, h, record_every, divergence_bound)
+    progress = progress_callback("progress", progress)
     case = (plant, controller, reference)
     t0 = _time.perf_counter()
     loop = build_loop(plant, controller, reference, method=method)
@@ -259,21 +261,12 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     status_code = 0
     n_chunks = 1 if n_steps < 20_000 else 50
     bounds = np.linspace(0, n_steps + 1, n_chunks + 1).astype(np.int64)
-    bar = None
     for c in range(n_chunks):
         status_code = mod.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, *fixed, *a)
         if status_code != 0:
             break
-        if progress and bar is None and c == 0 and n_chunks > 1:
-            if (_time.perf_counter() - t1) * n_chunks > 2.0:
-                from tqdm import tqdm
-
-                bar = tqdm(total=n_chunks, initial=1, desc="simulate", unit="chunk",
-                           leave=False)
-        elif bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+        if progress is not None:
+            progress(c + 1, n_chunks)
     timing = {"compile_s": compile_s, "simulate_s": _time.perf_counter() - t1}
     return _result(ws, 0, case, h=h, method=method, record_every=record_every,
                    divergence_bound=divergence_bound, status_code=status_code, timing=timing,

@@ -41,6 +41,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from .._validate import progress_callback
 from ..errors import L1CoordError, ParameterTypeError, SimulationError, ValidationError, \
     describe
 from ..sim.result import atomic_write
@@ -282,7 +283,7 @@ def _positive(name: str, value, allow_none: bool = True) -> int | None:
 
 def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "auto",
               scheduler: str | None = None, n_workers: int | None = None,
-              batch_size: int | None = None, fmt: str = "netcdf", progress: bool = True,
+              batch_size: int | None = None, fmt: str = "netcdf", progress=None,
               study: bool = True, figures: bool = True) -> SweepResult:
     """Run (or resume) a sweep and write its Dataset.
 
@@ -305,8 +306,10 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "
         as its own task through the scenario's ``runner``.
     fmt : {"netcdf", "zarr"}
         Result format (``zarr`` needs the optional zarr package).
-    progress : bool
-        Show a progress bar with the estimated time remaining.
+    progress : callable, optional
+        Called as ``progress(done, total)`` with the number of stored runs (those
+        found in ``out_dir`` included) each time runs finish.  ``None`` (default):
+        silent.
     study : bool
         Write the built-in studies that apply (Theorem 2.3.3 for a ``ch2-mimo``
         sweep over ``T_s``: table and figure; see :mod:`l1coord.sweeps.study`).
@@ -326,6 +329,7 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "
     if not isinstance(sweep, SweepSpec):
         raise ParameterTypeError(describe("sweep", "a SweepSpec", sweep))
     require_format(fmt)
+    progress = progress_callback("progress", progress)
     executor, scheduler = _resolve_executor(executor, scheduler)
     n_workers = _positive("n_workers", n_workers)
     batch_size = _positive("batch_size", batch_size)
@@ -367,31 +371,31 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "
         size = batch_size or auto_batch_size(len(runs), width)
         tasks = make_tasks(sweep, runs, size) if runs else []
         n_tasks = len(tasks)
-        from tqdm import tqdm
 
-        with tqdm(total=n_total, initial=n_skipped, unit="run", desc=f"sweep {sweep.scenario}",
-                  disable=not progress, file=sys.stderr, smoothing=0.1) as bar:
-            def store_all(recs):
-                for rec in recs:
-                    store.save(rec)
-                    records[rec["key"]] = rec
-                bar.update(len(recs))
+        def store_all(recs):
+            for rec in recs:
+                store.save(rec)
+                records[rec["key"]] = rec
+            if progress is not None:
+                progress(len(records), n_total)
 
-            if executor == "serial":
-                for task in tasks:
-                    store_all(run_task(task))
-            elif tasks:
-                from distributed import as_completed
+        if progress is not None and n_skipped:
+            progress(n_skipped, n_total)
+        if executor == "serial":
+            for task in tasks:
+                store_all(run_task(task))
+        elif tasks:
+            from distributed import as_completed
 
-                futures = [client.submit(run_task, task, pure=False) for task in tasks]
-                which = {f.key: t for f, t in zip(futures, tasks)}
-                for fut in as_completed(futures):
-                    try:
-                        store_all(fut.result())
-                    except Exception as exc:  # lost task: its runs stay to do
-                        lost.append(f"{len(which[fut.key].runs)} runs: {_error_text(exc)}")
-                    finally:
-                        fut.release()
+            futures = [client.submit(run_task, task, pure=False) for task in tasks]
+            which = {f.key: t for f, t in zip(futures, tasks)}
+            for fut in as_completed(futures):
+                try:
+                    store_all(fut.result())
+                except Exception as exc:  # lost task: its runs stay to do
+                    lost.append(f"{len(which[fut.key].runs)} runs: {_error_text(exc)}")
+                finally:
+                    fut.release()
     finally:
         if client is not None:
             client.close()
