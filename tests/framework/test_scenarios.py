@@ -198,8 +198,9 @@ def test_cli_runs_a_quick_framework_scenario(tmp_path, capsys):
     args = ["run", "ch7-consensus"]
     for k, v in quick.items():
         args += ["--set", f"{k}={v}"]
-    code = main(args + ["--out", str(tmp_path), "--quiet"])
-    assert code == 0, capsys.readouterr()
+    code = main(args + ["--out", str(tmp_path)])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
     for rel in scenarios.get("ch7-consensus").outputs:
         assert (tmp_path / rel).is_file(), rel
     import xarray as xr
@@ -207,9 +208,28 @@ def test_cli_runs_a_quick_framework_scenario(tmp_path, capsys):
     with xr.open_dataset(tmp_path / "result.nc") as ds:
         assert ds["q"].dims == ("tracker", "time", "agent", "axis")
         assert list(ds["tracker"].values) == ["l1", "nominal", "mrac"]
+        names = [k[len("metric_"):] for k in ds.data_vars
+                 if k.startswith("metric_") and not k.endswith("_ideal")]
+        assert "position_disagreement" in names
+        series = {n: ds[f"metric_{n}"].values for n in names}
+        ideal = {n: ds[f"metric_{n}_ideal"].values for n in names}
+        assert all(ds[f"metric_{n}"].dims == ("tracker", "time") for n in names)
+        # the stored series is the library metric of the stored trajectory
+        np.testing.assert_allclose(series["position_disagreement"][0],
+                                   consensus_disagreement(ds["q"].sel(tracker="l1").values),
+                                   rtol=1e-12)
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert doc["status"] == "success"
     assert set(doc["metrics"]["tracking"]) == {"l1", "nominal", "mrac"}
+    # metrics.json: final values only, equal to the last point of each stored series
+    assert "series" not in doc["metrics"]
+    for n in names:
+        assert doc["metrics"]["coordination"]["l1"][n] == pytest.approx(series[n][0][-1])
+        assert doc["metrics"]["coordination"]["ideal"][n] == pytest.approx(ideal[n][-1])
+    assert (tmp_path / "metrics.json").stat().st_size < 20_000
+    # the summary: the per-tracker tables, no line of more than a few numbers
+    assert "  tracking:" in printed and "  coordination:" in printed
+    assert max(len(line.split()) for line in printed.splitlines()) <= 12
 
 
 def test_padding_states_of_smaller_agents_stay_zero():

@@ -98,6 +98,26 @@ def test_a_failed_check_fails_the_command_and_shows_on_the_page(tmp_path, monkey
     page = (tmp_path / "index.html").read_text()
     assert "an expected property that does not hold" in page
     assert "<tr class='check fail'>" in page and "&#10008;" in page
+    # the reading of the printed text, stated plainly
+    assert "No printed setting of section 2.4 reproduces it" in page
+    assert "nonzero initial output" in page
+
+
+def test_reproduce_json_and_progress_callback(tmp_path, capsys):
+    code = main(["reproduce", "--quick", "--only", "ch2-mimo", "--out", str(tmp_path / "a"),
+                 "--json"])
+    cap = capsys.readouterr()
+    assert code == 0 and cap.err == ""
+    doc = json.loads(cap.out)
+    assert len(cap.out.strip().splitlines()) == 1
+    assert doc["scenarios"] == ["ch2-mimo"] and doc["passed"] is True
+    assert doc["n_checks"] >= 2 and doc["n_failed"] == 0 and doc["failed"] == []
+    assert doc["report"] == str(tmp_path / "a" / "index.html")
+    calls = []
+    report = rp.reproduce(tmp_path / "b", quick=True, only="ch2-mimo",
+                          progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(1, 1)] and report.passed
+    assert capsys.readouterr().err == ""
 
 
 def test_only_pattern_and_unknown_pattern(tmp_path, capsys):

@@ -3,8 +3,8 @@ r"""Canonical (Frobenius) transformation and time-varying eigenvalue assignment.
 This implements the eigenvalue assignment of the dissertation's chapter 3 (section 3.2, and
 the stabilization of disturbed systems of section 3.2.1), reconstructed from the chapter's
 introduction (section 3.1) after Valasek & Olgac, "Efficient pole placement technique for
-linear time-variant SISO systems" (IEE Proc. Control Theory Appl., 1995) and "Efficient eigenvalue assignment for
-general linear MIMO systems" (Automatica 31(11), 1995).  For the plant
+linear time-variant SISO systems" (IEE Proc. Control Theory Appl., 1995) and "Efficient
+eigenvalue assignment for general linear MIMO systems" (Automatica 31(11), 1995).  For the plant
 ``x' = A(t) x + B(t) u + d(t)`` with ``n`` states and ``m`` inputs ``b_1 .. b_m``:
 
 * controllability vectors ``q_(l,1) = b_l``, ``q_(l,k+1) = A q_(l,k) - q_(l,k)'``;

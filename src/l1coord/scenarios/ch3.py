@@ -39,8 +39,8 @@ __all__ = ["CH3_STABILIZE", "CH3_TRACK", "CH3_ESTIMATE", "decay_rate", "estimate
            "estimate_error_bound"]
 
 EXAMPLE_NOTE = (
-    "The LTV examples are our choice (l1coord.ltv.examples): the dissertation's chapter-3 "
-    "simulations are not in the text we have. Coefficients vary as 1 + a1 sin(omega t); the "
+    "The LTV examples are our choice (l1coord.ltv.examples), not the plants of the "
+    "dissertation's simulations (section 3.2.3). Coefficients vary as 1 + a1 sin(omega t); the "
     "disturbance is a biased sinusoid scaled by disturbance_scale.")
 HOLD_NOTE = (
     "The engine holds u over each step h (zero-order hold), so the cancellation is exact only "
