@@ -93,16 +93,15 @@ def main(argv=None) -> int:
     data = {}
     with tempfile.TemporaryDirectory() as tmp:
         # prime the compile cache (single-run and batch loops)
-        run_sweep(warm, f"{tmp}/prime1", executor="serial", batch_size=1, progress=False)
-        run_sweep(warm, f"{tmp}/prime2", executor="serial", batch_size=2, progress=False)
+        run_sweep(warm, f"{tmp}/prime1", executor="serial", batch_size=1)
+        run_sweep(warm, f"{tmp}/prime2", executor="serial", batch_size=2)
 
         t = time.perf_counter()
-        data["serial"] = run_sweep(sweep, f"{tmp}/serial", executor="serial", batch_size=1,
-                                   progress=False).dataset
+        data["serial"] = run_sweep(sweep, f"{tmp}/serial", executor="serial",
+                                   batch_size=1).dataset
         out["serial"] = time.perf_counter() - t
         t = time.perf_counter()
-        data["serial_batch"] = run_sweep(sweep, f"{tmp}/serial_batch", executor="serial",
-                                         progress=False).dataset
+        data["serial_batch"] = run_sweep(sweep, f"{tmp}/serial_batch", executor="serial").dataset
         out["serial_batch"] = time.perf_counter() - t
 
         cluster, client = start_local(args.workers, _worker_env())
@@ -110,15 +109,14 @@ def main(argv=None) -> int:
             addr = cluster.scheduler_address
             for i, bs in enumerate((1, 2)):  # every worker loads both loops
                 run_sweep(warm, f"{tmp}/warm{i}", executor="cluster", scheduler=addr,
-                          batch_size=bs, progress=False)
+                          batch_size=bs)
             t = time.perf_counter()
             r1 = run_sweep(sweep, f"{tmp}/one", executor="cluster", scheduler=addr,
-                           batch_size=1, progress=False)
+                           batch_size=1)
             out["cluster_one_task_per_run"] = time.perf_counter() - t
             data["cluster_one_task_per_run"] = r1.dataset
             t = time.perf_counter()
-            rb = run_sweep(sweep, f"{tmp}/batch", executor="cluster", scheduler=addr,
-                           progress=False)
+            rb = run_sweep(sweep, f"{tmp}/batch", executor="cluster", scheduler=addr)
             out["cluster_batch"] = time.perf_counter() - t
             data["cluster_batch"] = rb.dataset
             n_tiny = 200
