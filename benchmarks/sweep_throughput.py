@@ -67,9 +67,8 @@ def agreement(runs: int = 4, t_final: float = 0.2) -> list[str]:
     sweep = SweepSpec("ch2-mimo", seeds=runs, base_seed=5,
                       params={"T_s": 1e-4, "t_final": t_final})
     with tempfile.TemporaryDirectory() as tmp:
-        one = run_sweep(sweep, f"{tmp}/one", executor="serial", batch_size=1, progress=False)
-        batch = run_sweep(sweep, f"{tmp}/batch", executor="serial", batch_size=runs,
-                          progress=False)
+        one = run_sweep(sweep, f"{tmp}/one", executor="serial", batch_size=1)
+        batch = run_sweep(sweep, f"{tmp}/batch", executor="serial", batch_size=runs)
         if one.n_failed or batch.n_failed:
             return ["<failed runs>"]
         return differences(one.dataset, batch.dataset)

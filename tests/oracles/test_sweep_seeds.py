@@ -39,8 +39,7 @@ def test_seed_list_is_the_documented_formula(base_seed):
 def test_stored_runs_use_the_documented_seeds(tmp_path, batch_size):
     params = {"t_final": 0.2, "T_s": 1e-3}
     sw = SweepSpec("ch2-mimo", grid={"k": [40]}, seeds=2, base_seed=11, params=params)
-    ds = run_sweep(sw, tmp_path, executor="serial", batch_size=batch_size,
-                   progress=False).dataset
+    ds = run_sweep(sw, tmp_path, executor="serial", batch_size=batch_size).dataset
     expected = documented_seeds(2, 11)
     np.testing.assert_array_equal(ds.seed.values, expected)
     name = "max_abs_y_minus_y_des_after_transient"
