@@ -26,11 +26,60 @@ __all__ = [
 ]
 
 
+def _shape_text(shape: tuple) -> str:
+    return "a scalar" if shape == () else f"of shape {shape}"
+
+
+def _ragged_detail(name: str, value, path: str = "") -> str | None:
+    """Where a nested sequence stops being rectangular (``"A[1] is of shape (1,) but A[0]
+    is of shape (2,)"``), or ``None`` when it is rectangular."""
+    if not isinstance(value, (list, tuple)):
+        return None
+    shapes = []
+    for k, item in enumerate(value):
+        inner = _ragged_detail(name, item, f"{path}[{k}]")
+        if inner is not None:
+            return inner
+        shapes.append(np.shape(item) if isinstance(item, (list, tuple, np.ndarray)) else ())
+    for k, shp in enumerate(shapes[1:], start=1):
+        if shp != shapes[0]:
+            return (f"{name}{path}[{k}] is {_shape_text(shp)} but {name}{path}[0] is "
+                    f"{_shape_text(shapes[0])}")
+    return None
+
+
 def as_array(name: str, value, *, ndim: int | None = None, shape: tuple | None = None,
              finite: bool = True) -> np.ndarray:
-    """Convert to a C-contiguous float64 array, checking dimensions, shape and finiteness."""
+    """Convert to a C-contiguous float64 array, checking dimensions, shape and finiteness.
+
+    Raises
+    ------
+    ShapeError
+        For a ragged nested sequence (rows of different lengths), a wrong number of
+        dimensions or a wrong shape.
+    ParameterTypeError
+        For complex values (never silently made real) and values that are not numbers.
+    ValidationError
+        For NaN or infinite entries (unless ``finite=False``).
+    """
     try:
-        arr = np.array(value, dtype=np.float64, copy=True, order="C")
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        ragged = _ragged_detail(name, value)
+        if ragged is not None:
+            raise ShapeError(describe(name, "a rectangular array (every row of the same length)",
+                                      value, hint=ragged)) from None
+        raise ParameterTypeError(describe(name, "an array of real numbers", value)) from None
+    if raw.dtype.kind == "c" or (raw.dtype.kind == "O" and any(
+            isinstance(x, (complex, np.complexfloating)) for x in raw.flat)):
+        raise ParameterTypeError(describe(
+            name, "an array of real numbers", value,
+            hint="complex values are refused, not made real; pass numpy.real(...) if the "
+                 "imaginary part is rounding noise"))
+    if raw.dtype.kind == "O" and any(x is None for x in raw.flat):
+        raise ParameterTypeError(describe(name, "an array of real numbers", value))
+    try:
+        arr = np.array(raw, dtype=np.float64, copy=True, order="C")
     except (TypeError, ValueError):
         raise ParameterTypeError(describe(name, "an array of real numbers", value)) from None
     if ndim is not None and arr.ndim != ndim:
@@ -48,8 +97,12 @@ def as_array(name: str, value, *, ndim: int | None = None, shape: tuple | None =
 
 def as_square(name: str, value, n: int | None = None) -> np.ndarray:
     """A square float64 matrix; a scalar becomes a 1x1 matrix."""
-    arr = np.atleast_2d(np.asarray(value, dtype=object) if np.isscalar(value) else value)
-    arr = as_array(name, arr, ndim=2)
+    arr = as_array(name, value)
+    if arr.ndim < 2:
+        arr = np.atleast_2d(arr)
+        arr.setflags(write=False)
+    if arr.ndim != 2:
+        raise ShapeError(describe(name, "an array with 2 dimension(s)", f"shape {arr.shape}"))
     if arr.shape[0] != arr.shape[1]:
         raise ShapeError(describe(name, "a square matrix", f"shape {arr.shape}"))
     if n is not None and arr.shape[0] != n:
@@ -58,7 +111,13 @@ def as_square(name: str, value, n: int | None = None) -> np.ndarray:
 
 
 def as_vector(name: str, value, n: int | None = None) -> np.ndarray:
-    arr = as_array(name, np.atleast_1d(value), ndim=1)
+    """A float64 vector; a scalar becomes a vector of length 1."""
+    arr = as_array(name, value)
+    if arr.ndim == 0:
+        arr = np.atleast_1d(arr)
+        arr.setflags(write=False)
+    if arr.ndim != 1:
+        raise ShapeError(describe(name, "an array with 1 dimension(s)", f"shape {arr.shape}"))
     if n is not None and arr.shape[0] != n:
         raise ShapeError(describe(name, f"a vector of length {n}", f"length {arr.shape[0]}"))
     return arr

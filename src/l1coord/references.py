@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import abc
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,8 +79,10 @@ class Sinusoid(AbstractReference):
     kind: str = "sine"
 
     def __post_init__(self):
-        if not isinstance(self.size, int) or self.size < 1:
+        if isinstance(self.size, bool) or not isinstance(self.size, numbers.Integral) \
+                or self.size < 1:
             raise ShapeError(describe("size", "a positive integer", self.size))
+        object.__setattr__(self, "size", int(self.size))
         if self.kind not in ("sine", "cosine"):
             raise ValidationError(describe("kind", "'sine' or 'cosine'", self.kind))
         for key in ("amplitude", "frequency", "phase", "offset"):

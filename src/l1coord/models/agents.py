@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import abc
 import math
+import numbers
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
@@ -299,10 +300,11 @@ class UserAgent(AbstractAgent):
         if not callable(self.f):
             raise ParameterTypeError(describe("f", "a function f(t, x, u, p[, dx])", self.f))
         object.__setattr__(self, "dim", _dim(self.dim))
-        if isinstance(self.n_internal, bool) or not isinstance(self.n_internal, int) \
-                or self.n_internal < 0:
+        if isinstance(self.n_internal, bool) \
+                or not isinstance(self.n_internal, numbers.Integral) or self.n_internal < 0:
             raise ValidationError(describe("n_internal", "a non-negative integer",
                                            self.n_internal))
+        object.__setattr__(self, "n_internal", int(self.n_internal))
         object.__setattr__(self, "params", as_vector("params", self.params))
         if self.nominal is None:
             raise ValidationError(describe("nominal", "the nominal model (A_nom, B_nom)", None))

@@ -118,7 +118,8 @@ class Plant(AbstractPlant):
 
     def __post_init__(self):
         n = positive_int("n_states", self.n_states)
-        positive_int("n_inputs", self.n_inputs)
+        object.__setattr__(self, "n_states", n)
+        object.__setattr__(self, "n_inputs", positive_int("n_inputs", self.n_inputs))
         if not callable(self.f):
             raise ParameterTypeError(describe("f", "a function f(t, x, u, p[, dx])", self.f))
         ar = _arity(self.f, "f")
@@ -136,7 +137,7 @@ class Plant(AbstractPlant):
             if self.n_outputs is None:
                 raise ValidationError(describe("n_outputs", "the size of y when output is a "
                                                "function", None))
-            positive_int("n_outputs", self.n_outputs)
+            object.__setattr__(self, "n_outputs", positive_int("n_outputs", self.n_outputs))
         else:
             try:
                 idx = tuple(int(i) for i in self.output)

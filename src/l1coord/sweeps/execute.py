@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import numbers
 import os
 import pathlib
 import sys
@@ -275,9 +276,9 @@ def _resolve_executor(executor: str, scheduler: str | None) -> tuple[str, str | 
 def _positive(name: str, value, allow_none: bool = True) -> int | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
         raise ParameterTypeError(describe(name, "a positive integer", value))
-    return value
+    return int(value)
 
 
 def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "auto",
