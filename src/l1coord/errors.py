@@ -21,6 +21,7 @@ __all__ = [
     "CompilationError",
     "SimulationError",
     "OutputError",
+    "OptionalDependencyError",
     "describe",
     "did_you_mean",
 ]
@@ -70,6 +71,10 @@ class SimulationError(L1CoordError, RuntimeError):
 
 class OutputError(L1CoordError, OSError):
     """An output directory or file cannot be written."""
+
+
+class OptionalDependencyError(L1CoordError, ImportError):
+    """A feature needs an optional package that is not installed; the message names the extra."""
 
 
 def _short(value: object, limit: int = 120) -> str:

@@ -38,7 +38,7 @@ class LowPassFilter:
     require_strictly_proper: bool = True
 
     def __post_init__(self):
-        ss = as_state_space(self.system)
+        ss = as_state_space(self.system, name="system")
         if ss.n_inputs != ss.n_outputs:
             raise ValidationError(describe("system", "a square filter (inputs = outputs)",
                                            f"{ss.n_outputs} outputs, {ss.n_inputs} inputs"))

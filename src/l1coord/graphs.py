@@ -23,11 +23,18 @@ Three kinds of topology are provided (a small family of frozen dataclasses;
 Kernels receive a graph as CSR arrays ``(indptr, indices, weights)``
 (:meth:`FixedTopology.csr`): row ``i`` lists the agents that ``i`` listens to.
 
-networkx graphs are converted by :func:`from_networkx` with the convention that
-a networkx edge ``j -> i`` means *information flows from j to i*, i.e. agent
-``i`` listens to agent ``j`` and ``a_ij`` is the edge weight.  (networkx's own
-``laplacian_matrix`` of a ``DiGraph`` is the out-degree Laplacian of the
-transposed convention; we never use it.)
+networkx interop
+----------------
+:func:`from_networkx` (also :meth:`FixedTopology.from_networkx`) and
+:func:`to_networkx` (also :meth:`FixedTopology.to_networkx`) convert with the
+convention that a networkx ``DiGraph`` edge ``j -> i`` means *information flows
+from j to i*: agent ``i`` listens to agent ``j``, and ``a_ij`` is the edge weight.
+So ``networkx.to_numpy_array(G)`` is the **transpose** of our adjacency, and
+networkx's own ``laplacian_matrix`` of a ``DiGraph`` (an out-degree Laplacian)
+is not our ``L``; l1coord never uses it.  An undirected ``Graph`` is the
+symmetric case.  :class:`SwitchingTopology` also takes networkx graphs in its
+schedule.  networkx is optional: it is imported only by these conversions
+(``pip install 'l1coord[graphs]'``).
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
 
+from ._optional import require
 from ._validate import as_array, as_vector, positive, positive_int
 from .errors import ParameterTypeError, ShapeError, ValidationError, describe
 
@@ -50,6 +58,7 @@ __all__ = [
     "Topology",
     "laplacian_of",
     "from_networkx",
+    "to_networkx",
     "cycle",
     "path",
     "star",
@@ -237,6 +246,18 @@ class FixedTopology:
         ii, jj = np.nonzero(mask)  # row-major: ascending j within each row
         return indptr, jj.astype(np.int64), A[ii, jj].astype(np.float64)
 
+    # -- networkx ------------------------------------------------------------------
+    @classmethod
+    def from_networkx(cls, graph, weight: str | None = "weight",
+                      nodelist=None) -> "FixedTopology":
+        """The topology of a networkx graph; see :func:`from_networkx`."""
+        return from_networkx(graph, weight=weight, nodelist=nodelist)
+
+    def to_networkx(self, *, directed: bool | None = None, weight: str = "weight",
+                    nodelist=None):
+        """This graph as a networkx graph; see :func:`to_networkx`."""
+        return to_networkx(self, directed=directed, weight=weight, nodelist=nodelist)
+
     def edges(self) -> np.ndarray:
         """Unordered edges ``(i, j)``, ``i < j``, with ``a_ij > 0`` or ``a_ji > 0``; shape (m, 2)."""
         mask = np.triu((self.adjacency > 0) | (self.adjacency.T > 0), k=1)
@@ -284,8 +305,9 @@ class SwitchingTopology:
     times : (K,) array_like
         Strictly increasing switching times with ``times[0] == 0``; the last graph
         holds for all later times.
-    graphs : sequence of FixedTopology
-        ``K`` graphs on the same number of agents.
+    graphs : sequence of FixedTopology or networkx graphs
+        ``K`` graphs on the same number of agents (networkx graphs are converted by
+        :func:`from_networkx` with its defaults).
     """
 
     times: np.ndarray
@@ -294,6 +316,8 @@ class SwitchingTopology:
     def __post_init__(self):
         times = as_vector("times", self.times)
         graphs = tuple(self.graphs) if isinstance(self.graphs, (list, tuple)) else None
+        if graphs is not None:
+            graphs = tuple(from_networkx(g) if _is_networkx(g) else g for g in graphs)
         if graphs is None or not graphs or not all(isinstance(g, FixedTopology) for g in graphs):
             raise ParameterTypeError(describe("graphs", "a non-empty sequence of FixedTopology",
                                               type(self.graphs).__name__))
@@ -330,26 +354,38 @@ Topology = FixedTopology | ProximityTopology | SwitchingTopology
 
 
 # -- conversion and factories -------------------------------------------------------------
+def _is_networkx(obj) -> bool:
+    """True for a networkx graph, recognised without importing networkx."""
+    return any(k.__module__.split(".")[0] == "networkx" for k in type(obj).__mro__)
+
+
 def from_networkx(graph, weight: str | None = "weight", nodelist=None) -> FixedTopology:
     """Convert a networkx graph, edge ``j -> i`` meaning *information flows from j to i*.
 
     For a ``DiGraph`` an edge ``(j, i)`` (from ``j`` to ``i``) gives ``a_ij = w``:
     agent ``i`` listens to agent ``j``.  An undirected ``Graph`` gives a symmetric
-    adjacency.  networkx is imported only here.
+    adjacency.  The result's adjacency is ``networkx.to_numpy_array(graph).T``.
 
     Parameters
     ----------
     graph : networkx.Graph or networkx.DiGraph
+        A simple graph (no multigraph), without self-loops, with non-negative weights.
     weight : str or None
         Edge attribute holding the weight; ``None`` (or a missing attribute) gives 1.
     nodelist : sequence, optional
         Node order (agent ``k`` is ``nodelist[k]``); default ``list(graph.nodes)``.
+
+    Raises
+    ------
+    ParameterTypeError
+        For an object that is not a simple networkx graph.
+    OptionalDependencyError
+        When networkx is not installed (``pip install 'l1coord[graphs]'``).
     """
-    try:
-        import networkx as nx
-    except ImportError:  # pragma: no cover
-        raise ParameterTypeError(describe("graph", "a networkx graph (networkx installed)",
-                                          type(graph).__name__)) from None
+    if not _is_networkx(graph):
+        raise ParameterTypeError(describe("graph", "a networkx Graph or DiGraph",
+                                          type(graph).__name__))
+    nx = require("networkx", "from_networkx")
     if not isinstance(graph, nx.Graph):
         raise ParameterTypeError(describe("graph", "a networkx Graph or DiGraph",
                                           type(graph).__name__))
@@ -369,6 +405,62 @@ def from_networkx(graph, weight: str | None = "weight", nodelist=None) -> FixedT
         if not graph.is_directed():
             A[j, i] = w
     return FixedTopology(A)
+
+
+def to_networkx(topology, *, directed: bool | None = None, weight: str = "weight",
+                nodelist=None, t: float = 0.0, q=None):
+    """Convert a topology to a networkx graph, ``a_ij > 0`` giving the edge ``j -> i``.
+
+    The inverse of :func:`from_networkx`: agent ``i`` listening to agent ``j`` with
+    weight ``a_ij`` is the ``DiGraph`` edge ``(j, i)`` with ``graph[j][i][weight] =
+    a_ij``, i.e. ``networkx.to_numpy_array(graph) == adjacency.T``.
+
+    Parameters
+    ----------
+    topology : FixedTopology, SwitchingTopology or ProximityTopology
+        Switching and proximity topologies are converted at time ``t`` (and positions
+        ``q``, which a proximity graph needs), through their ``at(t, q)``.
+    directed : bool, optional
+        ``True`` gives a ``DiGraph``, ``False`` a ``Graph`` (only for a symmetric
+        adjacency); default: a ``Graph`` when the adjacency is symmetric, else a
+        ``DiGraph``.
+    weight : str
+        Edge attribute that receives ``a_ij``.
+    nodelist : sequence, optional
+        Node labels (agent ``k`` becomes ``nodelist[k]``); default ``0 .. n-1``.
+    t : float, optional
+        Time for a switching topology.
+    q : (n, dim) array_like, optional
+        Positions for a proximity topology.
+
+    Raises
+    ------
+    ValidationError
+        ``directed=False`` for a directed topology, or a bad ``nodelist``.
+    OptionalDependencyError
+        When networkx is not installed (``pip install 'l1coord[graphs]'``).
+    """
+    if not isinstance(topology, (FixedTopology, ProximityTopology, SwitchingTopology)):
+        raise ParameterTypeError(describe("topology", "a FixedTopology, SwitchingTopology "
+                                          "or ProximityTopology", type(topology).__name__))
+    g = topology.at(t, q)
+    if directed is None:
+        directed = g.is_directed
+    elif not isinstance(directed, (bool, np.bool_)):
+        raise ParameterTypeError(describe("directed", "True, False or None", directed))
+    if not directed and g.is_directed:
+        raise ValidationError(describe("directed", "True (the adjacency is not symmetric)",
+                                       directed, hint="use .symmetrized() for the mirror graph"))
+    nodes = list(range(g.n)) if nodelist is None else list(nodelist)
+    if len(nodes) != g.n or len(set(nodes)) != g.n:
+        raise ValidationError(describe("nodelist", f"{g.n} distinct node labels", nodes))
+    nx = require("networkx", "to_networkx")
+    graph = nx.DiGraph() if directed else nx.Graph()
+    graph.add_nodes_from(nodes)
+    A = g.adjacency
+    for i, j in zip(*np.nonzero(A > 0)):
+        graph.add_edge(nodes[j], nodes[i], **{weight: float(A[i, j])})  # j -> i
+    return graph
 
 
 def _undirected(n: int, pairs) -> FixedTopology:

@@ -1,20 +1,40 @@
 """Linear time-invariant systems: state-space and transfer-function objects.
 
-These are the descriptions that filters, the L1 norm and the design checks work
-on.  :func:`as_state_space` also accepts SciPy LTI objects and python-control
-systems (duck-typed, so python-control is not a dependency).
+These are the descriptions that filters, the L1 norm and the design checks work on.
+Every function of l1coord that accepts an LTI system converts it with
+:func:`as_state_space`, the one conversion point, which accepts
+
+* l1coord's :class:`StateSpace` and :class:`TransferFunction`;
+* continuous-time SciPy systems (``scipy.signal.lti``: ``StateSpace``,
+  ``TransferFunction``, ``ZerosPolesGain``);
+* python-control systems (``control.StateSpace`` and ``control.TransferFunction``,
+  SISO or MIMO) with ``dt = 0`` (continuous time) or ``dt = None`` (unspecified
+  timebase, as python-control gives static gains), and any object with the attributes
+  ``A, B, C, D`` (and optionally ``dt``).
+
+Discrete-time systems (``scipy.signal.dlti``, python-control systems with ``dt > 0`` or
+``dt = True``) are refused with a :class:`~l1coord.errors.ParameterTypeError`: every
+design in l1coord is in continuous time.
+
+The other way, :meth:`StateSpace.to_scipy` and :meth:`StateSpace.to_control` (and the
+same methods of :class:`TransferFunction`) return SciPy and python-control objects.
+python-control is optional: it is imported only by ``to_control`` (install it with
+``pip install 'l1coord[control]'``); converting python-control objects *in* needs no
+import.
 """
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from ._optional import require
 from ._validate import as_array
-from .errors import ParameterTypeError, ShapeError, ValidationError, describe
+from .errors import L1CoordError, ParameterTypeError, ShapeError, ValidationError, describe
 
 __all__ = ["StateSpace", "TransferFunction", "as_state_space", "zoh_matrices"]
 
@@ -55,28 +75,35 @@ class StateSpace:
     D: np.ndarray | None = None
 
     def __post_init__(self):
-        A = as_array("A", np.atleast_2d(self.A), ndim=2)
-        n = A.shape[0]
-        if A.shape != (n, n):
+        A = as_array("A", self.A)
+        if A.ndim < 2:
+            A = np.atleast_2d(A)
+        if A.ndim != 2 or A.shape[0] != A.shape[1]:
             raise ShapeError(describe("A", "a square matrix", f"shape {A.shape}"))
+        n = A.shape[0]
+        B = as_array("B", self.B)
+        C = as_array("C", self.C)
+        D = None if self.D is None else as_array("D", self.D)
+        if D is not None and D.ndim < 2:
+            D = np.atleast_2d(D)
         if n == 0:  # a pure gain: sizes come from D
-            D0 = np.atleast_2d(np.zeros((0, 0)) if self.D is None else self.D)
-            B = as_array("B", np.zeros((0, D0.shape[1])), ndim=2)
-            C = as_array("C", np.zeros((D0.shape[0], 0)), ndim=2)
+            D0 = np.zeros((0, 0)) if D is None else D
+            B = np.zeros((0, D0.shape[1]))
+            C = np.zeros((D0.shape[0], 0))
         else:
-            B = as_array("B", np.reshape(self.B, (n, -1)) if np.size(self.B)
-                         else np.zeros((n, 0)), ndim=2)
-            C = as_array("C", np.reshape(self.C, (-1, n)), ndim=2)
+            # a vector B is one input column, a vector C one output row
+            B = _as_matrix("B", B, n, column=True)
+            C = _as_matrix("C", C, n, column=False)
         if B.shape[0] != n:
             raise ShapeError(describe("B", f"{n} rows (as A)", f"shape {B.shape}"))
         if C.shape[1] != n:
             raise ShapeError(describe("C", f"{n} columns (as A)", f"shape {C.shape}"))
-        D = np.zeros((C.shape[0], B.shape[1])) if self.D is None else np.atleast_2d(self.D)
-        D = as_array("D", D, shape=(C.shape[0], B.shape[1]))
-        object.__setattr__(self, "A", A)
-        object.__setattr__(self, "B", B)
-        object.__setattr__(self, "C", C)
-        object.__setattr__(self, "D", D)
+        D = as_array("D", np.zeros((C.shape[0], B.shape[1])) if D is None else D,
+                     shape=(C.shape[0], B.shape[1]))
+        for key, val in (("A", A), ("B", B), ("C", C), ("D", D)):
+            val = np.ascontiguousarray(val, dtype=np.float64)
+            val.setflags(write=False)
+            object.__setattr__(self, key, val)
 
     @property
     def n_states(self) -> int:
@@ -116,9 +143,61 @@ class StateSpace:
             out[i] = self.C @ np.linalg.solve(1j * w * eye - self.A, self.B) + self.D
         return out
 
+    # -- conversion ----------------------------------------------------------------------
+    def to_scipy(self) -> scipy.signal.StateSpace:
+        """This system as a continuous-time ``scipy.signal.StateSpace`` (copies of A, B, C, D)."""
+        return scipy.signal.StateSpace(self.A.copy(), self.B.copy(), self.C.copy(),
+                                       self.D.copy())
+
+    def to_control(self):
+        """This system as a continuous-time python-control ``StateSpace`` (``dt = 0``).
+
+        Raises
+        ------
+        OptionalDependencyError
+            When python-control is not installed (``pip install 'l1coord[control]'``).
+        """
+        control = require("control", "StateSpace.to_control")
+        return control.ss(self.A.copy(), self.B.copy(), self.C.copy(), self.D.copy(), dt=0)
+
+    @classmethod
+    def from_scipy(cls, system) -> "StateSpace":
+        """Convert a continuous-time ``scipy.signal.lti`` object (any of its three forms).
+
+        Raises
+        ------
+        ParameterTypeError
+            For a discrete-time ``scipy.signal.dlti`` or an object that is not a SciPy
+            LTI system.
+        ValidationError
+            For an improper transfer function.
+        """
+        if not isinstance(system, (scipy.signal.lti, scipy.signal.dlti)):
+            raise ParameterTypeError(describe("system", "a scipy.signal.lti object",
+                                              type(system).__name__))
+        return as_state_space(system)
+
+    @classmethod
+    def from_control(cls, system) -> "StateSpace":
+        """Convert a continuous-time python-control ``StateSpace`` or ``TransferFunction``.
+
+        SISO and MIMO; a MIMO transfer function is realised entry by entry (see
+        :func:`as_state_space`).  python-control need not be importable for this.
+
+        Raises
+        ------
+        ParameterTypeError
+            For a discrete-time system (``dt > 0`` or ``dt = True``) or an object that is
+            not a python-control LTI system.
+        """
+        if not _is_control(system):
+            raise ParameterTypeError(describe("system", "a python-control StateSpace or "
+                                              "TransferFunction", type(system).__name__))
+        return as_state_space(system)
+
     def __matmul__(self, other: "StateSpace") -> "StateSpace":
         """Series connection ``self(s) @ other(s)`` (``other`` first)."""
-        other = as_state_space(other)
+        other = as_state_space(other, name="other")
         if other.n_outputs != self.n_inputs:
             raise ShapeError(describe("other", f"{self.n_inputs} outputs", other.n_outputs))
         n1, n2 = other.n_states, self.n_states
@@ -128,7 +207,7 @@ class StateSpace:
         return StateSpace(A, B, C, self.D @ other.D)
 
     def __sub__(self, other: "StateSpace") -> "StateSpace":
-        other = as_state_space(other)
+        other = as_state_space(other, name="other")
         if (other.n_inputs, other.n_outputs) != (self.n_inputs, self.n_outputs):
             raise ShapeError(describe("other", f"{self.n_outputs}x{self.n_inputs} system",
                                       f"{other.n_outputs}x{other.n_inputs}"))
@@ -145,8 +224,13 @@ class TransferFunction:
     den: np.ndarray
 
     def __post_init__(self):
-        num = np.trim_zeros(as_array("num", np.atleast_1d(self.num), ndim=1), "f")
-        den = np.trim_zeros(as_array("den", np.atleast_1d(self.den), ndim=1), "f")
+        num = np.trim_zeros(np.atleast_1d(as_array("num", self.num)), "f")
+        den = np.trim_zeros(np.atleast_1d(as_array("den", self.den)), "f")
+        for key, arr in (("num", num), ("den", den)):
+            if arr.ndim != 1:
+                raise ShapeError(describe(key, "a 1-D array of coefficients (SISO)",
+                                          f"shape {arr.shape}",
+                                          hint="a MIMO system is a StateSpace"))
         if den.size == 0:
             raise ValidationError(describe("den", "a nonzero polynomial", self.den))
         if num.size == 0:
@@ -159,36 +243,210 @@ class TransferFunction:
         object.__setattr__(self, "den", den)
 
     def to_state_space(self) -> StateSpace:
+        """Controllable-canonical realisation (:func:`scipy.signal.tf2ss`); a constant
+        ``num/den`` is a pure gain with no state."""
+        if self.den.size == 1:
+            return StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)),
+                              [[self.num[-1] / self.den[0]]])
         A, B, C, D = scipy.signal.tf2ss(self.num, self.den)
         return StateSpace(A, B, C, D)
 
+    def to_scipy(self) -> scipy.signal.TransferFunction:
+        """This transfer function as a continuous-time ``scipy.signal.TransferFunction``."""
+        return scipy.signal.TransferFunction(self.num.copy(), self.den.copy())
 
-def as_state_space(system) -> StateSpace:
-    """Convert our objects, SciPy LTI objects and python-control systems to :class:`StateSpace`."""
+    def to_control(self):
+        """This transfer function as a continuous-time python-control ``TransferFunction``.
+
+        Raises
+        ------
+        OptionalDependencyError
+            When python-control is not installed (``pip install 'l1coord[control]'``).
+        """
+        control = require("control", "TransferFunction.to_control")
+        return control.tf(self.num.copy(), self.den.copy(), dt=0)
+
+
+def _as_matrix(name: str, arr: np.ndarray, n: int, *, column: bool) -> np.ndarray:
+    """``B`` (``column=True``, shape ``(n, m)``) or ``C`` (shape ``(p, n)``) from an array;
+    a vector of length ``n`` is one column of ``B`` or one row of ``C``."""
+    if arr.size == 0:
+        return np.zeros((n, 0)) if column else np.zeros((0, n))
+    if arr.ndim <= 1:
+        if arr.size != n:
+            raise ShapeError(describe(name, f"a vector of length {n} or a matrix with {n} "
+                                      f"{'rows' if column else 'columns'} (as A)",
+                                      f"shape {arr.shape}"))
+        return arr.reshape((n, 1) if column else (1, n))
+    if arr.ndim != 2:
+        raise ShapeError(describe(name, "a matrix", f"shape {arr.shape}"))
+    return arr
+
+
+def _is_control(system) -> bool:
+    """True for python-control's LTI objects, recognised without importing python-control."""
+    return any(k.__module__.split(".")[0] == "control" and k.__name__ == "LTI"
+               for k in type(system).__mro__)
+
+
+def _continuous_dt(system, name: str) -> None:
+    """Refuse a python-control (or duck-typed) system whose ``dt`` marks discrete time."""
+    dt = getattr(system, "dt", 0)
+    if dt is None or (not isinstance(dt, bool) and dt == 0):
+        return
+    raise ParameterTypeError(describe(
+        name, "a continuous-time system (dt = 0)",
+        f"a discrete-time {type(system).__name__} with dt={dt!r}",
+        hint="l1coord designs are in continuous time; convert with an inverse "
+             "discretisation (e.g. python-control's d2c) if that is what you mean"))
+
+
+def _improper(name: str, detail: str) -> ValidationError:
+    return ValidationError(describe(
+        name, "a proper system (numerator degree at most the denominator degree)", detail))
+
+
+def _from_scipy(system, name: str) -> StateSpace:
+    if not isinstance(system, scipy.signal.StateSpace):
+        tf = system.to_tf()
+        num = np.atleast_2d(tf.num)
+        den = np.trim_zeros(np.atleast_1d(tf.den), "f")
+        num_deg = max((np.trim_zeros(row, "f").size - 1 for row in num), default=-1)
+        if num_deg > den.size - 1:
+            raise _improper(name, f"numerator degree {num_deg}, denominator degree "
+                            f"{den.size - 1}")
+    try:
+        ss = system.to_ss()
+    except ValueError as exc:
+        raise ValidationError(describe(name, "a valid LTI system", str(exc))) from None
+    return StateSpace(ss.A, ss.B, ss.C, ss.D)
+
+
+def _tf_entries(system, name: str) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    """The ``(num, den)`` pairs of a transfer-function matrix, ``entries[i][j]`` for output
+    ``i`` and input ``j`` (python-control's ``num[i][j]`` layout; a flat SISO ``num`` and
+    ``den`` is one entry)."""
+    num, den = system.num, system.den
+    if _is_flat(num) and _is_flat(den):
+        return [[(num, den)]]
+    rows = []
+    for i in range(len(num)):
+        if len(num[i]) != len(num[0]) or len(den[i]) != len(num[i]):
+            raise ShapeError(describe(name, "a transfer-function matrix with as many "
+                                      "numerators as denominators in every row",
+                                      f"row {i}"))
+        rows.append([(num[i][j], den[i][j]) for j in range(len(num[i]))])
+    return rows
+
+
+def _is_flat(coeffs) -> bool:
+    """True for a flat sequence of numbers (one polynomial), False for nested ones."""
+    try:
+        return all(isinstance(c, (numbers.Number, np.generic))
+                   or (isinstance(c, np.ndarray) and c.ndim == 0) for c in coeffs)
+    except TypeError:  # not iterable
+        return False
+
+
+def _from_tf_matrix(system, name: str) -> StateSpace:
+    """Realise a (MIMO) transfer-function matrix entry by entry.
+
+    Each nonzero entry ``g_ij = n_ij / d_ij`` gets its controllable-canonical realisation
+    ``(A_ij, b_ij, c_ij, d_ij)``, driven by input ``j`` and summed into output ``i``: the
+    realisation has ``sum deg d_ij`` states (not minimal when entries share poles) and
+    exactly the given transfer-function matrix; its poles are the roots of the
+    denominators of the nonzero entries.
+    """
+    entries = _tf_entries(system, name)
+    p, m = len(entries), len(entries[0]) if entries else 0
+    blocks, cols, rows = [], [], []
+    D = np.zeros((p, m))
+    for i in range(p):
+        for j in range(m):
+            num_ij, den_ij = entries[i][j]
+            label = f"{name}[{i}, {j}]" if (p, m) != (1, 1) else name
+            num_ij = np.trim_zeros(as_array(f"{label} numerator", np.ravel(num_ij)), "f")
+            den_ij = np.trim_zeros(as_array(f"{label} denominator", np.ravel(den_ij)), "f")
+            if den_ij.size == 0:
+                raise ValidationError(describe(label, "a nonzero denominator", "zero"))
+            if num_ij.size > den_ij.size:
+                raise _improper(label, f"numerator degree {num_ij.size - 1}, denominator "
+                                f"degree {den_ij.size - 1}")
+            tf = TransferFunction(num_ij, den_ij)
+            if not np.any(tf.num):
+                continue
+            ss = tf.to_state_space()
+            D[i, j] = ss.D[0, 0]
+            if ss.n_states:
+                blocks.append(ss.A)
+                cols.append((j, ss.B[:, 0]))
+                rows.append((i, ss.C[0]))
+    n = sum(b.shape[0] for b in blocks)
+    A = scipy.linalg.block_diag(*blocks) if blocks else np.zeros((0, 0))
+    B, C = np.zeros((n, m)), np.zeros((p, n))
+    k = 0
+    for blk, (j, b), (i, c) in zip(blocks, cols, rows):
+        size = blk.shape[0]
+        B[k:k + size, j] = b
+        C[i, k:k + size] = c
+        k += size
+    return StateSpace(A, B, C, D)
+
+
+def as_state_space(system, *, name: str = "system") -> StateSpace:
+    """Convert any accepted LTI description to :class:`StateSpace` (the one conversion point).
+
+    Parameters
+    ----------
+    system : StateSpace, TransferFunction, scipy.signal.lti or python-control system
+        See the module docstring for what is accepted.  A python-control MIMO transfer
+        function is realised entry by entry (each nonzero entry ``n_ij/d_ij`` in
+        controllable canonical form, driven by input ``j``, summed into output ``i``):
+        exactly the given matrix, ``sum deg d_ij`` states, not minimal when entries
+        share poles.
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    StateSpace
+
+    Raises
+    ------
+    ParameterTypeError
+        For a discrete-time system or an object that is not an LTI system.
+    ValidationError
+        For an improper transfer function (and the checks of :class:`StateSpace`).
+
+    Examples
+    --------
+    >>> import scipy.signal
+    >>> round(as_state_space(scipy.signal.lti([2.0], [1.0, 3.0])).dc_gain().item(), 6)
+    0.666667
+    """
     if isinstance(system, StateSpace):
         return system
     if isinstance(system, TransferFunction):
         return system.to_state_space()
     if isinstance(system, scipy.signal.dlti):
-        raise ParameterTypeError(describe("system", "a continuous-time system",
-                                          type(system).__name__))
+        raise ParameterTypeError(describe(
+            name, "a continuous-time system",
+            f"a discrete-time {type(system).__name__} with dt={system.dt!r}"))
     if isinstance(system, scipy.signal.lti):
-        ss = system.to_ss()
-        return StateSpace(ss.A, ss.B, ss.C, ss.D)
+        return _from_scipy(system, name)
     if all(hasattr(system, k) for k in ("A", "B", "C", "D")):  # python-control StateSpace
-        dt = getattr(system, "dt", 0)
-        if dt not in (0, None):
-            raise ParameterTypeError(describe("system", "a continuous-time system",
-                                              f"dt={dt}"))
-        return StateSpace(np.asarray(system.A), np.asarray(system.B), np.asarray(system.C),
-                          np.asarray(system.D))
+        _continuous_dt(system, name)
+        return StateSpace(*(as_array(f"{name}.{k}", getattr(system, k)) for k in "ABCD"))
     if hasattr(system, "num") and hasattr(system, "den"):  # python-control TransferFunction
+        _continuous_dt(system, name)
         try:
-            import control  # noqa: F401  (only when a python-control object is given)
-            ss = control.tf2ss(system)
-            return as_state_space(ss)
-        except ImportError:  # pragma: no cover
-            pass
+            return _from_tf_matrix(system, name)
+        except L1CoordError:
+            raise
+        except (TypeError, ValueError, IndexError) as exc:
+            raise ParameterTypeError(describe(
+                name, "a transfer function with numerator and denominator coefficients",
+                type(system).__name__, hint=str(exc))) from None
     raise ParameterTypeError(describe(
-        "system", "an l1coord StateSpace/TransferFunction, a scipy.signal.lti or a "
+        name, "an l1coord StateSpace/TransferFunction, a scipy.signal.lti or a "
         "python-control system", type(system).__name__))

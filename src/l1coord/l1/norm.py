@@ -21,10 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from .._validate import positive, positive_int
-from ..errors import L1CoordError, ValidationError, describe
+from ..errors import ValidationError, describe
 from ..lti import StateSpace, as_state_space, zoh_matrices
 
 __all__ = ["L1NormDetails", "l1_norm", "l1_norm_details", "to_stable_state_space"]
@@ -85,19 +84,13 @@ class L1NormDetails:
         return float(np.max(self.tail_bound.sum(axis=1))) if self.tail_bound.size else 0.0
 
 
-def _improper_error(given: object) -> ValidationError:
-    return ValidationError(describe(
-        "system", "a proper system (numerator degree at most the denominator degree)", given,
-        hint="the L1 norm of an improper system is infinite"))
-
-
 def to_stable_state_space(system, *, name: str = "system") -> StateSpace:
     """Convert ``system`` to :class:`~l1coord.lti.StateSpace`, refusing improper or unstable ones.
 
     Parameters
     ----------
     system : StateSpace, TransferFunction, scipy.signal.lti or python-control system
-        Anything :func:`l1coord.lti.as_state_space` accepts.
+        Anything :func:`l1coord.lti.as_state_space` accepts (continuous time).
     name : str
         Argument name used in error messages.
 
@@ -107,25 +100,9 @@ def to_stable_state_space(system, *, name: str = "system") -> StateSpace:
         For an improper transfer function, or a realisation with a pole of
         non-negative real part (the message lists the poles).
     ParameterTypeError
-        For an object that is not an LTI system.
+        For an object that is not an LTI system, or a discrete-time one.
     """
-    if isinstance(system, scipy.signal.lti) and not isinstance(system, scipy.signal.StateSpace):
-        tf = system.to_tf()
-        num = np.atleast_2d(tf.num)
-        den = np.trim_zeros(np.atleast_1d(tf.den), "f")
-        num_deg = max((np.trim_zeros(row, "f").size - 1 for row in num), default=-1)
-        if num_deg > den.size - 1:
-            raise _improper_error(f"numerator degree {num_deg}, denominator degree {den.size - 1}")
-    try:
-        ss = as_state_space(system)
-    except L1CoordError as exc:
-        if name != "system":
-            raise type(exc)(str(exc).replace("argument 'system'", f"argument {name!r}")) from None
-        raise
-    except ValueError as exc:  # e.g. an improper transfer function inside a foreign object
-        if "mproper" in str(exc):
-            raise _improper_error(str(exc)) from None
-        raise ValidationError(describe(name, "a valid LTI system", str(exc))) from None
+    ss = as_state_space(system, name=name)
     poles = ss.poles()
     if np.any(poles.real >= 0):
         bad = poles[poles.real >= 0]

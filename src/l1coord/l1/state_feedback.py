@@ -173,7 +173,7 @@ def check_filter_requirements(K, D, omega_range, *, n_grid: int = 101) -> Filter
         When ``D`` is not strictly proper, or ``C(s)`` is unstable or has ``C(0) != I``
         at some checked gain (the message names the gain).
     """
-    D = as_state_space(D)
+    D = as_state_space(D, name="D")
     m = D.n_inputs
     K = _gain("K", K, m)
     lo, hi = _omega_range(omega_range)
@@ -594,7 +594,7 @@ class L1StateFeedback:
             raise ValidationError(describe("C", "C A_m^-1 B_m nonsingular (K_g = -(C A_m^-1 "
                                            "B_m)^-1 exists)", H0.tolist())) from None
         K_g = -np.linalg.inv(H0)
-        Dsys = _integrator(m) if self.D is None else as_state_space(self.D)
+        Dsys = _integrator(m) if self.D is None else as_state_space(self.D, name="D")
         if (Dsys.n_inputs, Dsys.n_outputs) != (m, m):
             raise ShapeError(describe("D", f"a {m}x{m} system",
                                       f"{Dsys.n_outputs}x{Dsys.n_inputs}"))
@@ -905,7 +905,7 @@ class L1ProjectionStateFeedback:
         if not np.allclose(Q, Q.T) or np.linalg.eigvalsh(0.5 * (Q + Q.T))[0] <= 0:
             raise ValidationError(describe("Q", "a symmetric positive definite matrix",
                                            Q.tolist()))
-        Dsys = _integrator(1) if self.D is None else as_state_space(self.D)
+        Dsys = _integrator(1) if self.D is None else as_state_space(self.D, name="D")
         check_filter_requirements(np.array([[k]]), Dsys, (lo, hi), n_grid=self.n_grid)
         dc = float(c @ np.linalg.solve(A_m, b))
         if abs(dc) < 1e-12 * max(1.0, np.abs(c).max() * np.abs(b).max()):
