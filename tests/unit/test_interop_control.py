@@ -11,7 +11,8 @@ import scipy.signal
 
 from l1coord.errors import ParameterTypeError, ValidationError
 from l1coord.filters import LowPassFilter, chapter2_filter
-from l1coord.l1 import L1StateFeedback, check_filter_requirements, l1_norm
+from l1coord.l1 import (L1ProjectionStateFeedback, L1StateFeedback, ProjectionBound,
+                        check_filter_requirements, l1_norm)
 from l1coord.l1.norm import l1_norm_details
 from l1coord.l1.design import first_order_filter, l1_stability_lambda, min_filter_bandwidth
 from l1coord.lti import StateSpace, TransferFunction, as_state_space
@@ -148,10 +149,17 @@ def test_discrete_time_refused_by_every_consumer(make):
         return L1StateFeedback(A_m=[[-1.0, 0.0], [0.0, -2.0]], B_m=[[1.0], [1.0]],
                                C=[[1.0, 0.0]], K=10.0, T_s=1e-3, D=D, unmatched="none")
 
+    def projection(D):
+        return L1ProjectionStateFeedback(A_m=[[0.0, 1.0], [-25.0, -10.0]], b=[0.0, 1.0],
+                                         c=[1.0, 0.0], k=60.0, Gamma=1e4,
+                                         theta_bound=ProjectionBound(40.0),
+                                         sigma_bound=ProjectionBound(5.0),
+                                         omega_range=(0.5, 1.5), D=D)
+
     consumers = [l1_norm, as_state_space, LowPassFilter, StateSpace.from_control,
                  lambda D: l1_stability_lambda([[-1.0]], [1.0], D, 0.5),
                  lambda D: check_filter_requirements(10.0, D, (0.5, 2.0)),
-                 state_feedback]
+                 state_feedback, projection]
     for consume in consumers:
         with pytest.raises(ParameterTypeError, match="continuous-time") as info:
             consume(make())
@@ -206,3 +214,9 @@ def test_state_feedback_accepts_control_D():
     np.testing.assert_allclose(given.filter_system().frequency_response([0.1, 1.0, 10.0]),
                                default.filter_system().frequency_response([0.1, 1.0, 10.0]),
                                rtol=1e-12)
+    proj = dict(A_m=[[0.0, 1.0], [-25.0, -10.0]], b=[0.0, 1.0], c=[1.0, 0.0], k=60.0,
+                Gamma=1e4, theta_bound=ProjectionBound(40.0), sigma_bound=ProjectionBound(5.0),
+                omega_range=(0.5, 1.5))
+    a = L1ProjectionStateFeedback(**proj)
+    b = L1ProjectionStateFeedback(**proj, D=control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]]))
+    np.testing.assert_array_equal(a.pack(1e-4), b.pack(1e-4))
