@@ -20,6 +20,7 @@ __all__ = [
     "ConfigError",
     "CompilationError",
     "SimulationError",
+    "KernelError",
     "OutputError",
     "describe",
     "did_you_mean",
@@ -66,6 +67,14 @@ class SimulationError(L1CoordError, RuntimeError):
         self.time = time
         self.index = index
         self.agent = agent
+
+
+class KernelError(SimulationError):
+    """A user's kernel raised an exception, or returned or wrote a result of the wrong size.
+
+    The message names the kernel (its role and function name); ``time`` is the
+    simulation time when it is known.
+    """
 
 
 class OutputError(L1CoordError, OSError):

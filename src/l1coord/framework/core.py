@@ -30,7 +30,8 @@ from ..errors import (CompilationError, ParameterTypeError, ShapeError, Simulati
                       ValidationError, describe)
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from ..models.agents import AbstractAgent
-from ..sim.codegen import Kernel, compile_loop, numba_reason
+from ..sim.codegen import (Kernel, compile_loop, numba_reason, runtime_error, trial_call,
+                           user_kernels)
 from ..sim.result import versions
 from .template import dispatch_source, network_loop_source
 
@@ -231,7 +232,20 @@ def _loop(agents, controller):
     kernels.update(controller.kernels())
     module = compile_loop(network_loop_source(), kernels,
                           name=f"framework_{type(controller).__name__.lower()}")
-    return module, np.array(kind_of, dtype=np.int64)
+    return module, np.array(kind_of, dtype=np.int64), kernels
+
+
+def _trial_agents(agents, X, PP) -> None:
+    """One plain-Python call of each user agent function (see ``sim.engine._trial``)."""
+    seen = set()
+    for i, a in enumerate(agents):
+        kern = a.derivative_kernel()
+        if id(kern.func) in seen or not user_kernels({"f": kern}):
+            continue
+        seen.add(id(kern.func))
+        n = a.n_states
+        trial_call(kern, (0.0, X[i].copy(), np.zeros(a.dim), PP[i].copy()), np.zeros(n),
+                   out_name=f"dx (n_states = {n})", must_fill=True)
 
 
 def simulate_framework(framework: Framework, *, t_final: float, h: float,
@@ -291,7 +305,7 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
                                        "every switching time of the topology", ideal_every))
 
     t0 = _time.perf_counter()
-    module, kind = _loop(fw.agents, c0)
+    module, kind, kernels = _loop(fw.agents, c0)
     nx = fw.x0.shape[1]
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
@@ -318,6 +332,7 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
                CS_r=np.full((n_rec, n, c0.n_state), np.nan),
                L_r=np.full((n_rec, 3 * d), np.nan))
     info = np.zeros(3, dtype=np.int64)
+    _trial_agents(fw.agents, X, PP)
     from ..cooperative.neighbors import cell_list_work_size
 
     work = np.zeros(cell_list_work_size(n, d) if fw.law.proximity_radius else 1, np.int64)
@@ -345,7 +360,7 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         if type(exc).__module__.startswith("numba"):
             raise CompilationError(f"the framework loop could not be built: "
                                    f"{numba_reason(exc)}") from None
-        raise
+        raise runtime_error(kernels, exc, "at t = 0") from exc
     compile_s = _time.perf_counter() - t0
 
     t1 = _time.perf_counter()
@@ -358,11 +373,16 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         n_chunks = max(1, min(50, (stop - s) // 20_000))
         bounds = np.linspace(s, stop, n_chunks + 1).astype(np.int64)
         for c in range(n_chunks):
-            code = module.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, h, n_sample,
-                                    record_every, divergence_bound, methods[ideal_method],
-                                    ideal_every, fw.law.law_id, prm, radius, work, indptr,
-                                    indices, weights, lead0, s * h, Q, P, kind, X, PP, CS, PC,
-                                    KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info)
+            try:
+                code = module.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, h,
+                                        n_sample, record_every, divergence_bound,
+                                        methods[ideal_method], ideal_every, fw.law.law_id, prm,
+                                        radius, work, indptr, indices, weights, lead0, s * h, Q,
+                                        P, kind, X, PP, CS, PC, KQ, Y, U, REF, lead, UC, S, MR,
+                                        *rec.values(), info)
+            except Exception as exc:
+                raise runtime_error(kernels, exc, f"between t = {bounds[c] * h:.6g} and "
+                                    f"{min(bounds[c + 1], n_steps) * h:.6g} s") from exc
             if code != 0:
                 break
             if progress and bar is None and (_time.perf_counter() - t1) * n_chunks > 2.0:

@@ -316,7 +316,8 @@ class UserAgent(AbstractAgent):
         from .base import _arity
 
         ar = _arity(self.f, "f")
-        return Kernel(self.f, returns=4 if ar == 4 else None, role="agent function")
+        return Kernel(self.f, returns=4 if ar == 4 else None, role="agent function",
+                      size=self.n_states)
 
     def nominal_model(self):
         return self.nominal

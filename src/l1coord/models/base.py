@@ -157,10 +157,12 @@ class Plant(AbstractPlant):
 
     def derivative_kernel(self) -> Kernel:
         ar = _arity(self.f, "f")
-        return Kernel(self.f, returns=4 if ar == 4 else None, role="plant function")
+        return Kernel(self.f, returns=4 if ar == 4 else None, role="plant function",
+                      size=self.n_states)
 
     def output_kernel(self) -> Kernel:
         if not callable(self.output):
             return AbstractPlant.output_kernel(self)
         ar = _arity(self.output, "output")
-        return Kernel(self.output, returns=3 if ar == 3 else None, role="output function")
+        return Kernel(self.output, returns=3 if ar == 3 else None, role="output function",
+                      size=self.n_outputs)

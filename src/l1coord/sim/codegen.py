@@ -3,18 +3,23 @@
 A loop *template* (Python source whose functions are ``@njit(cache=True)``) is
 combined with the *kernels* of the models and controllers of one closed loop
 into one generated module.  Library kernels are imported by module and name;
-functions defined where they cannot be imported again (``__main__``, a notebook)
-are copied into the module.  The module's file name carries a SHA-256 of
-everything that can change the machine code:
+a function defined where it cannot be imported again (``__main__``, a notebook,
+a closure) is handed to the module as the function object itself, so it keeps
+the globals of the script that defined it.  The module's file name carries a
+SHA-256 of everything that can change the machine code:
 
-* the template source,
-* every kernel's source, as the whole source file of its module,
+* the template and the generated source,
+* every kernel's code and, transitively, the code and values of the globals it
+  reads (:mod:`l1coord.sim._depkey`): ``numba.njit`` helpers of other modules,
+  module constants, arrays computed at import; installed packages and the
+  standard library by their distribution version,
 * all l1coord source files,
 * the Python, NumPy and Numba versions.
 
-So editing a user's plant, or the library, gives a new module and a fresh
-compile; an unchanged loop is loaded from Numba's on-disk cache in a fraction
-of a second, in any process.
+So editing a user's plant, a helper it imports, or the library, gives a new
+module and a fresh compile; an unchanged loop is loaded from Numba's on-disk
+cache in a fraction of a second, in any process.  A kernel that reads a global
+that cannot be keyed is refused (:class:`~l1coord.errors.CompilationError`).
 """
 
 from __future__ import annotations
@@ -27,16 +32,20 @@ import inspect
 import os
 import pathlib
 import sys
-import tempfile
 import textwrap
+import types
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import ModuleType
 
-from ..errors import CompilationError, ParameterTypeError, describe
+import numpy as np
+
+from ..errors import CompilationError, KernelError, ParameterTypeError, describe
+from ._depkey import dependency_digest, is_library_function
 
 __all__ = ["Kernel", "compile_loop", "cache_dir", "jit_disabled", "controller_kernels",
-           "size_constants"]
+           "size_constants", "kernel_name", "user_kernels", "diagnose", "numba_reason",
+           "trial_call", "runtime_error"]
 
 _PKG_ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -80,6 +89,11 @@ class Kernel:
         output argument.
     role : str
         What the function is for (``"plant derivative"``, ...); used in messages.
+    size : int, optional
+        For the return form: the number of values the function must return
+        (at most the size of the output array).  The adapter raises
+        :class:`~l1coord.errors.KernelError` on any other length; without
+        ``size`` the length must equal the output's.
     """
 
     func: Callable | None = None
@@ -87,6 +101,7 @@ class Kernel:
     role: str = "kernel"
     source: str | None = None
     constants: dict | None = None
+    size: int | None = None
 
     def __post_init__(self):
         if (self.func is None) == (self.source is None):
@@ -143,6 +158,19 @@ def _is_importable(func: Callable) -> bool:
     return getattr(module, func.__name__, None) is func
 
 
+def kernel_name(kern: Kernel) -> str:
+    """``"plant function 'f'"``: the kernel's role and its function's name, for messages."""
+    if kern.func is None:
+        return kern.role
+    return f"{kern.role} {getattr(_py_func(kern.func), '__name__', kern.func)!r}"
+
+
+def user_kernels(kernels: Mapping[str, Kernel]) -> dict[str, Kernel]:
+    """The kernels of ``kernels`` whose function is not part of l1coord (alias -> kernel)."""
+    return {alias: k for alias, k in kernels.items()
+            if k.func is not None and not is_library_function(_py_func(k.func))}
+
+
 def _function_source(func: Callable, role: str) -> str:
     try:
         src = textwrap.dedent(inspect.getsource(func))
@@ -153,38 +181,21 @@ def _function_source(func: Callable, role: str) -> str:
     return src
 
 
-def _embedded_source(func: Callable, new_name: str, role: str) -> str:
-    """The source of ``func`` renamed to ``new_name``, decorators stripped."""
-    src = _function_source(func, role)
-    tree = ast.parse(src)
-    defs = [n for n in tree.body if isinstance(n, ast.FunctionDef)]
-    if len(defs) != 1:
-        raise CompilationError(
-            f"{role} {func.__name__!r}: expected a function defined with 'def', got "
-            f"source that is not a single function (lambdas cannot be compiled here)")
-    defs[0].name = new_name
-    defs[0].decorator_list = []
-    return ast.unparse(defs[0])
-
-
-class _DropAssignments(ast.NodeTransformer):
-    def __init__(self, names):
-        self.names = set(names)
-
-    def visit_Assign(self, node):
-        targets = []
-        for tgt in node.targets:
-            elts = tgt.elts if isinstance(tgt, ast.Tuple) else [tgt]
-            targets.extend(e.id for e in elts if isinstance(e, ast.Name))
-        if targets and set(targets) <= self.names:
-            return None
-        return node
-
-
 def _specialised_source(func: Callable, new_name: str, constants: Mapping[str, float],
                         role: str) -> str:
     """Copy of ``func`` with the structural ``constants`` assigned as literals."""
     return _specialised_source_cached(func, new_name, tuple(constants.items()), role)
+
+
+def _assigned_names(stmt: ast.stmt) -> list[str] | None:
+    """Names bound by ``a = ...`` or ``a, b = ...``; ``None`` for any other statement."""
+    if not isinstance(stmt, ast.Assign) or len(stmt.targets) != 1:
+        return None
+    tgt = stmt.targets[0]
+    elts = tgt.elts if isinstance(tgt, (ast.Tuple, ast.List)) else [tgt]
+    if not elts or not all(isinstance(e, ast.Name) for e in elts):
+        return None
+    return [e.id for e in elts]
 
 
 @functools.lru_cache(maxsize=512)
@@ -194,33 +205,63 @@ def _specialised_source_cached(func: Callable, new_name: str, constants: tuple,
     src = _function_source(func, role)
     tree = ast.parse(src)
     fdef = tree.body[0]
+    if not isinstance(fdef, ast.FunctionDef):
+        raise CompilationError(f"{role} {func.__name__!r}: expected a function defined with "
+                               "'def' to specialise to its sizes")
     fdef.name = new_name
     fdef.decorator_list = []
-    fdef = _DropAssignments(constants).visit(fdef)
-    body = [stmt for stmt in fdef.body
-            if not (isinstance(stmt, ast.Expr) and isinstance(getattr(stmt, "value", None),
-                                                             ast.Constant))]
-    assigns = [ast.parse(f"{k} = {v!r}").body[0] for k, v in constants.items()]
-    fdef.body = assigns + body
+    body = []
+    bound: set[str] = set()
+    for stmt in fdef.body:
+        if isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant):
+            continue  # docstring
+        names = _assigned_names(stmt)
+        if (names and isinstance(stmt.value, ast.Call) and set(names) <= set(constants)
+                and not bound & set(names) and len(set(names)) == len(names)):
+            # the statement reading the sizes: the same names, bound to their literals
+            for k in names:
+                body.append(ast.parse(f"{k} = {constants[k]!r}").body[0])
+            bound.update(names)
+            continue
+        body.append(stmt)
+    fdef.body = body or [ast.Pass()]
     ast.fix_missing_locations(fdef)
     return ast.unparse(fdef)
 
 
-@functools.lru_cache(maxsize=1024)
-def _kernel_digest(func: Callable) -> str:
-    func = _py_func(func)
-    h = hashlib.sha256()
-    h.update(f"{getattr(func, '__module__', '')}:{getattr(func, '__qualname__', '')}".encode())
-    mod = sys.modules.get(getattr(func, "__module__", "") or "")
-    path = getattr(mod, "__file__", None) if mod is not None else None
-    if path and os.path.exists(path) and _is_importable(func):
-        h.update(pathlib.Path(path).read_bytes())
-    else:
-        try:
-            h.update(inspect.getsource(func).encode())
-        except (OSError, TypeError):
-            h.update(repr(func.__code__.co_code).encode())
-    return h.hexdigest()
+# Objects handed to generated modules: key -> function, or globals of a copied function.
+# Generated files name only the (deterministic) key, so their text is the same in every
+# process; compile_loop registers the objects before it imports the module.
+_REGISTRY: dict[str, object] = {}
+
+
+def _registered(key: str):
+    """The object registered under ``key`` (used by generated modules)."""
+    try:
+        return _REGISTRY[key]
+    except KeyError:
+        raise CompilationError(f"the generated loop module refers to {key!r}, which this "
+                               "process has not registered; build loops with "
+                               "l1coord.sim.codegen.compile_loop") from None
+
+
+def _with_globals(copy: types.FunctionType, key: str) -> types.FunctionType:
+    """``copy`` (a specialised copy of a function) with the original's globals."""
+    globs = _registered(key)
+    return types.FunctionType(copy.__code__, globs, copy.__name__, copy.__defaults__)
+
+
+def _original_globals(func: Callable) -> dict:
+    globs = func.__globals__
+    cells = getattr(func, "__closure__", None)
+    if cells:  # a copied closure reads its free variables as globals
+        globs = dict(globs)
+        for var, cell in zip(func.__code__.co_freevars, cells):
+            try:
+                globs[var] = cell.cell_contents
+            except ValueError:
+                pass
+    return globs
 
 
 _IMPORTS = """# Generated by l1coord.sim.codegen: one closed loop, compiled as a whole.
@@ -228,13 +269,19 @@ import math
 import numpy as np
 from numba import njit, prange
 from importlib import import_module as _import_module
+from l1coord.errors import KernelError
+from l1coord.sim import codegen as _l1c_codegen
 """
 
 
-def _bindings(kernels: Mapping[str, Kernel]) -> tuple[str, list[str]]:
-    """Lines binding each alias to its compiled kernel, and the copied user sources."""
+def _bindings(kernels: Mapping[str, Kernel], digests: Mapping[str, str] | None = None
+              ) -> tuple[str, list[str], dict[str, object]]:
+    """Lines binding each alias to its compiled kernel, the copied sources, and the
+    objects the module reads from the registry (key -> object)."""
+    digests = digests or {}
     lines: list[str] = []
     user_blocks: list[str] = []
+    registry: dict[str, object] = {}
     for alias, kern in kernels.items():
         if kern.source is not None:
             target = f"_gen_{alias}"
@@ -244,9 +291,13 @@ def _bindings(kernels: Mapping[str, Kernel]) -> tuple[str, list[str]]:
             lines.append(f"{alias} = njit({target}, inline='always')")
             continue
         func = _py_func(kern.func)
+        key = f"{alias}:{digests.get(alias, '')}"
         if kern.constants:
             target = f"_spec_{alias}"
-            user_blocks.append(_specialised_source(func, target, kern.constants, kern.role))
+            block = _specialised_source(func, target, kern.constants, kern.role)
+            registry[f"globals:{key}"] = _original_globals(func)
+            user_blocks.append(f"{block}\n\n\n{target} = _l1c_codegen._with_globals({target}, "
+                               f"{'globals:' + key!r})")
         elif _is_importable(func):
             target = f"_src_{alias}"
             lines.append(f"{target} = getattr(_import_module({func.__module__!r}), "
@@ -254,20 +305,42 @@ def _bindings(kernels: Mapping[str, Kernel]) -> tuple[str, list[str]]:
             lines.append(f"{target} = getattr({target}, 'py_func', {target})")
         else:
             target = f"_user_{alias}"
-            user_blocks.append(_embedded_source(func, target, kern.role))
+            registry[f"func:{key}"] = func
+            lines.append(f"{target} = _l1c_codegen._registered({'func:' + key!r})")
         if kern.returns is None:
             lines.append(f"{alias} = njit({target}, inline='always')")
         else:
             args = ", ".join(f"a{i}" for i in range(kern.returns))
+            size = "out.shape[0]" if kern.size is None else str(int(kern.size))
+            msg = (f"{kernel_name(kern)} returned a number of values other than "
+                   + ("the size of its output" if kern.size is None else str(int(kern.size))))
             lines.append(f"{target}_j = njit({target})")
             lines.append("")
             lines.append("@njit")
             lines.append(f"def {alias}({args}, out):")
             lines.append(f"    res = {target}_j({args})")
-            lines.append("    for i in range(out.shape[0]):")
+            lines.append(f"    if len(res) != {size} or {size} > out.shape[0]:")
+            lines.append(f"        raise KernelError({msg!r})")
+            lines.append(f"    for i in range({size}):")
             lines.append("        out[i] = res[i]")
             lines.append("")
-    return "\n".join(lines), user_blocks
+    return "\n".join(lines), user_blocks, registry
+
+
+def _write_text(path: pathlib.Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically; the file's mode follows the process umask."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> ModuleType:
@@ -288,11 +361,19 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     module
         The imported module; its loop functions compile on first call, or load
         from Numba's cache when the same module was compiled before.
+
+    Raises
+    ------
+    CompilationError
+        When a kernel reads a global that cannot be keyed (see
+        :mod:`l1coord.sim._depkey`), or the module cannot be built.
     """
     for alias in kernels:
         if not alias.isidentifier():
             raise ParameterTypeError(describe("kernels", "identifier aliases", alias))
-    binds, user_blocks = _bindings(kernels)
+    digests = {alias: dependency_digest(kern.func, kernel_name(kern))
+               for alias, kern in kernels.items() if kern.func is not None}
+    binds, user_blocks, registry = _bindings(kernels, digests)
     # copied user functions come before the aliases that wrap them
     source = "\n\n".join([_IMPORTS, *user_blocks, binds, textwrap.dedent(template)])
 
@@ -301,15 +382,15 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
 
     h = hashlib.sha256()
     h.update(source.encode())
-    for kern in kernels.values():
-        if kern.func is not None:
-            h.update(_kernel_digest(kern.func).encode())
+    for alias in sorted(digests):
+        h.update(f"{alias}={digests[alias]}".encode())
     h.update(_package_digest().encode())
     h.update(f"{sys.version_info[:3]}|{numpy.__version__}|{numba.__version__}".encode())
     digest = h.hexdigest()[:20]
     modname = f"l1coord_loop_{name}_{digest}"
     if modname in sys.modules:
         return sys.modules[modname]
+    _REGISTRY.update(registry)
 
     directory = cache_dir()
     try:
@@ -320,10 +401,7 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
                                "directory") from None
     path = directory / f"{modname}.py"
     if not path.exists() or path.read_text() != source:
-        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(source)
-        os.replace(tmp, path)
+        _write_text(path, source)
     spec = importlib.util.spec_from_file_location(modname, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[modname] = module
@@ -331,9 +409,7 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
         spec.loader.exec_module(module)
     except Exception as exc:
         del sys.modules[modname]
-        users = [k for k in kernels.values()
-                 if k.func is not None and not _is_importable(_py_func(k.func))]
-        names = ", ".join(f"{k.role} {_py_func(k.func).__name__!r}" for k in users) or "kernels"
+        names = ", ".join(kernel_name(k) for k in user_kernels(kernels).values()) or "kernels"
         raise CompilationError(f"could not build the compiled loop for {names}: "
                                f"{type(exc).__name__}: {exc}") from exc
     return module
@@ -356,18 +432,102 @@ def diagnose(kernels: Mapping[str, Kernel], signatures: Mapping[str, tuple]) -> 
     """
     import numba
 
-    for alias, kern in kernels.items():
-        if kern.func is None:
-            continue
+    for alias, kern in user_kernels(kernels).items():
         func = _py_func(kern.func)
         sig = signatures.get(alias)
-        if sig is None or _is_importable(func) and func.__module__.startswith("l1coord."):
+        if sig is None:
             continue
+        if kern.returns is not None:  # the return form takes all but the output argument
+            sig = tuple(sig)[:kern.returns]
         try:
             numba.njit(func).compile(sig)
         except Exception as exc:  # numba raises many error classes
             detail = numba_reason(exc)
-            return (f"{kern.role} {func.__name__!r} could not be compiled by Numba: {detail}. "
+            return (f"{kernel_name(kern)} could not be compiled by Numba: {detail}. "
                     "Kernels may use only numbers, NumPy arrays, 'math' and supported NumPy "
                     "functions, and must not call plain Python functions or objects")
     return None
+
+
+# a NaN whose payload no arithmetic produces: marks output entries a kernel did not write
+_UNWRITTEN = np.frombuffer(np.uint64(0x7FF8_0000_DEAD_BEEF).tobytes(), dtype=np.float64)[0]
+
+
+def trial_call(kern: Kernel, args: tuple, out: np.ndarray, *, out_name: str,
+               must_fill: bool) -> None:
+    """Call a user kernel once in plain Python and check the size of its result.
+
+    Parameters
+    ----------
+    kern : Kernel
+        In-place (``returns is None``: called as ``f(*args, out)``) or return
+        form (called as ``f(*args)``; the result must have ``out.size`` values).
+    args : tuple
+        Arguments before the output (copies; the kernel may write into them).
+    out : ndarray
+        The output array, written in place.
+    out_name : str
+        How to name the output in messages (``"dx (n_states = 2)"``).
+    must_fill : bool
+        Whether an in-place kernel must write every element of ``out``.
+
+    Raises
+    ------
+    KernelError
+        When the kernel raises (an ``IndexError`` from a write past the end of
+        an array included), returns a result of the wrong length, or leaves
+        part of ``out`` unwritten when ``must_fill``.
+    """
+    import warnings
+
+    func = _py_func(kern.func)
+    who = kernel_name(kern)
+    if must_fill and kern.returns is None:
+        out[:] = _UNWRITTEN
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            if kern.returns is None:
+                res = func(*args, out)
+            else:
+                res = func(*args[:kern.returns])
+    except IndexError as exc:
+        raise KernelError(f"{who} indexed past the end of an array in a trial call at t = 0 "
+                          f"(its output {out_name} has {out.shape[0]} elements): "
+                          f"IndexError: {exc}") from exc
+    except Exception as exc:
+        raise KernelError(f"{who} raised {type(exc).__name__} in a trial call at t = 0: "
+                          f"{exc}") from exc
+    if kern.returns is not None:
+        want = out.shape[0] if kern.size is None else int(kern.size)
+        try:
+            arr = np.asarray(res, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise KernelError(f"{who} must return {want} numbers ({out_name}), "
+                              f"got {type(res).__name__}") from None
+        if arr.ndim != 1 or arr.shape[0] != want:
+            got = "a scalar" if arr.ndim == 0 else f"an array of shape {arr.shape}"
+            raise KernelError(f"{who} must return {want} values ({out_name}), got {got}")
+        out[:want] = arr
+    elif must_fill:
+        left = [i for i in range(out.shape[0])
+                if out[i:i + 1].view(np.uint64)[0] == _UNWRITTEN.view(np.uint64)]
+        if left:
+            raise KernelError(f"{who} did not write {out_name.split()[0]}"
+                              f"[{', '.join(map(str, left))}] (it must write all "
+                              f"{out.shape[0]} elements of {out_name})")
+
+
+def runtime_error(kernels: Mapping[str, Kernel], exc: Exception, where: str) -> KernelError:
+    """A :class:`KernelError` for ``exc``, raised by compiled code ``where`` (``"between t =
+    0 and 1 s"``), naming the user kernel (or the user kernels that may have raised it)."""
+    users = [kernel_name(k) for k in user_kernels(kernels).values()]
+    if len(users) == 1:
+        who = users[0]
+    elif users:
+        who = "one of the kernels " + ", ".join(users)
+    else:
+        who = "a kernel of the loop"
+    if isinstance(exc, KernelError):
+        return KernelError(f"{exc} ({where})")
+    return KernelError(f"{who} raised {type(exc).__name__} {where}: {exc}")

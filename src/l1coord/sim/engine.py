@@ -23,7 +23,8 @@ import numpy as np
 from .._validate import positive, positive_int, steps_per
 from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
                       ValidationError, describe)
-from .codegen import Kernel, compile_loop, diagnose, jit_disabled, numba_reason
+from .codegen import (Kernel, compile_loop, diagnose, jit_disabled, numba_reason, runtime_error,
+                      trial_call, user_kernels)
 from .result import SimulationResult, Status, versions
 from .templates import STEPPERS, single_loop_source
 
@@ -161,6 +162,38 @@ def _validate_run(plant, controller, reference, t_final, h, record_every, diverg
     return h, record_every, divergence_bound, n_sample, n_steps
 
 
+def _trial(loop: CompiledLoop, case, a: tuple, h: float) -> None:
+    """One plain-Python call of every user kernel at ``t = 0``, before anything compiles.
+
+    Catches results of the wrong size (a return-form function's length, an in-place
+    write past its output) and exceptions, as :class:`~l1coord.errors.KernelError`.
+    """
+    users = user_kernels(loop.kernels)
+    if not users:
+        return
+    plant, controller, reference = case
+    x, cs, p, pc, pr, y, u, ref = (np.array(v, dtype=np.float64) for v in a[:8])
+    n = plant.n_states
+    # alias -> (arguments before the output, output, its name, whether all of it is written)
+    calls = {
+        "plant_g": ((0.0, x.copy(), p.copy()), y, f"y (n_outputs = {y.size})", True),
+        "reference": ((0.0, pr.copy()), ref, f"out ({ref.size} reference values)", True),
+        "ctrl_init": ((0.0, y, ref, pc.copy()), cs, f"cs ({cs.size} controller states)", False),
+        "ctrl_sample": ((0.0, y, ref, pc.copy()), cs, f"cs ({cs.size} controller states)",
+                        False),
+        "ctrl_control": ((0.0, y, ref, pc.copy(), cs), u, f"u (n_inputs = {u.size})", False),
+        "ctrl_advance": ((0.0, y, ref, u, pc.copy()), cs, f"cs ({cs.size} controller states)",
+                         False),
+        "plant_f": ((0.0, x.copy(), u.copy(), p.copy()), np.zeros(n), f"dx (n_states = {n})",
+                    True),
+        "plant_exact": ((0.0, x.copy(), u.copy(), p.copy(), h), np.zeros(n),
+                        f"xnew (n_states = {n})", True),
+    }
+    for alias, (args, out, out_name, fill) in calls.items():
+        if alias in users:
+            trial_call(users[alias], args, out, out_name=out_name, must_fill=fill)
+
+
 def _warm(loop: CompiledLoop, case, call) -> None:
     """Compile (or load from the cache) by a zero-step call, turning Numba errors into ours."""
     try:
@@ -172,7 +205,16 @@ def _warm(loop: CompiledLoop, case, call) -> None:
             why = diagnose(loop.kernels, _signatures(*case))
             raise CompilationError(why or f"the compiled loop could not be built: "
                                    f"{numba_reason(exc)}") from None
-        raise
+        raise runtime_error(loop.kernels, exc, "at t = 0") from exc
+
+
+def _guarded(loop: CompiledLoop, call, t_a: float, t_b: float):
+    """``call()``, an exception of the compiled loop becoming a KernelError naming the kernel."""
+    try:
+        return call()
+    except Exception as exc:
+        raise runtime_error(loop.kernels, exc, f"between t = {t_a:.6g} and {t_b:.6g} s") \
+            from exc
 
 
 def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence_bound,
@@ -251,6 +293,7 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     ws = _workspace([case], h, method, n_steps, record_every)
     a = ws.run_args(0)
     fixed = (h, n_sample, record_every, divergence_bound)
+    _trial(loop, case, a, h)
     _warm(loop, case, lambda: (mod.initialise(h, *a[:6], a[7]),
                                mod.run_chunk(0, 0, n_steps, *fixed, *a)))
     compile_s = _time.perf_counter() - t0
@@ -261,7 +304,9 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     bounds = np.linspace(0, n_steps + 1, n_chunks + 1).astype(np.int64)
     bar = None
     for c in range(n_chunks):
-        status_code = mod.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, *fixed, *a)
+        k_a, k_b = int(bounds[c]), int(bounds[c + 1])
+        status_code = _guarded(loop, lambda: mod.run_chunk(k_a, k_b, n_steps, *fixed, *a),
+                               k_a * h, min(k_b, n_steps) * h)
         if status_code != 0:
             break
         if progress and bar is None and c == 0 and n_chunks > 1:
@@ -326,6 +371,7 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
     ws = _workspace(cases, h, method, n_steps, record_every)
     a = ws.run_args(None)
     fixed = (h, n_sample, record_every, divergence_bound)
+    _trial(loop, first, ws.run_args(0), h)
 
     import numba
 
@@ -337,7 +383,8 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
                                     mod.run_batch(0, 0, n_steps, *fixed, *a)))
         compile_s = _time.perf_counter() - t0
         t1 = _time.perf_counter()
-        mod.run_batch(0, n_steps + 1, n_steps, *fixed, *a)
+        _guarded(loop, lambda: mod.run_batch(0, n_steps + 1, n_steps, *fixed, *a), 0.0,
+                 n_steps * h)
         simulate_s = _time.perf_counter() - t1
     finally:
         numba.set_num_threads(previous)
