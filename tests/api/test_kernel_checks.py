@@ -155,6 +155,13 @@ def user_control_lone(t, y, ref, pc, cs, u):
     u[0] = g
 
 
+PLANT_TEMPLATE = """
+@njit(cache=True)
+def run(t, x, u, p, out):
+    plant_f(t, x, u, p, out)
+    return out[0]
+"""
+
 CONTROL_TEMPLATE = """
 @njit(cache=True)
 def run(t, y, ref, pc, cs, u):
@@ -333,6 +340,28 @@ def test_key_follows_global_values_and_helper_code():
     a = dependency_digest(scope["f"], "f")
     scope["C"][0] = 1.5
     assert dependency_digest(scope["f"], "f") != a
+
+
+def test_a_helper_global_changed_after_its_compile_is_refused():
+    """Numba froze the old value into the compiled helper: a new loop would carry it."""
+    import types
+
+    helpers = types.ModuleType("l1c_test_inprocess_helpers")
+    exec("from numba import njit\nSCALE = 2.0\n\n@njit\ndef gain(v):\n    return SCALE * v\n",
+         helpers.__dict__)
+
+    def plant(t, x, u, p, dx):
+        dx[0] = helpers.gain(x[0])
+
+    template = PLANT_TEMPLATE
+    mod = compile_loop(template, {"plant_f": Kernel(plant, role="plant function")},
+                       name="test_inprocess")
+    assert mod.run(0.0, np.ones(1), np.zeros(1), np.zeros(0), np.zeros(1)) == 2.0
+    helpers.SCALE = 3.0
+    with pytest.raises(CompilationError, match="'helpers.gain', whose code or globals "
+                                               "changed after Numba compiled it"):
+        compile_loop(template, {"plant_f": Kernel(plant, role="plant function")},
+                     name="test_inprocess")
 
 
 # -- generated files follow the process umask ------------------------------------------------

@@ -5,9 +5,9 @@ Numba compiles a function together with the values of the globals it reads
 it calls.  :func:`dependency_digest` hashes exactly that, transitively:
 
 * a function of user code (any module outside the installed packages and the
-  standard library, ``__main__`` included): its bytecode, constants, default
-  values and closure cells, and each global it loads (``LOAD_GLOBAL``, with the
-  attribute chain that follows when the global is a module), recursively;
+  standard library, ``__main__`` included): its bytecode, constants and default
+  values, and each global or closure variable it loads (with the attribute chain
+  that follows when it is a module), recursively;
 * a ``numba.njit`` dispatcher: its options and its Python function;
 * values: numbers, strings, bytes, ``None``, tuples of values, NumPy arrays,
   scalars and dtypes (dtype, shape and bytes), enum members;
@@ -233,26 +233,24 @@ class _Walker:
         try:
             h = hashlib.sha256()
             h.update(f"func:{qual}".encode())
-            self.code(h, func.__code__, func.__globals__)
+            cells = {}
+            for var, cell in zip(func.__code__.co_freevars, func.__closure__ or ()):
+                try:
+                    cells[var] = cell.cell_contents
+                except ValueError:  # not yet assigned
+                    pass
+            self.code(h, func.__code__, func.__globals__, cells)
             for i, d in enumerate(func.__defaults__ or ()):
                 h.update(self.value(f"{qual} default {i}", d).encode())
             for k, d in sorted((func.__kwdefaults__ or {}).items()):
                 h.update(self.value(f"{qual} default {k}", d).encode())
-            for var, cell in zip(func.__code__.co_freevars, func.__closure__ or ()):
-                try:
-                    content = cell.cell_contents
-                except ValueError:
-                    h.update(f"cell:{var}:empty".encode())
-                    continue
-                h.update(f"cell:{var}=".encode())
-                h.update(self.value(var, content).encode())
             digest = h.hexdigest()
         finally:
             self.active.discard(ident)
         self.memo[ident] = digest
         return digest
 
-    def code(self, h, code: types.CodeType, globs: dict) -> None:
+    def code(self, h, code: types.CodeType, globs: dict, cells: dict | None = None) -> None:
         h.update(repr((code.co_argcount, code.co_posonlyargcount, code.co_kwonlyargcount,
                        code.co_flags, code.co_names, code.co_varnames, code.co_freevars,
                        code.co_cellvars)).encode())
@@ -260,16 +258,23 @@ class _Walker:
         h.update(getattr(code, "co_exceptiontable", b""))
         h.update(_const_repr(code.co_consts).encode())
         instrs = list(dis.get_instructions(code))
+        cells = cells or {}
         for i, ins in enumerate(instrs):
-            if ins.opname not in ("LOAD_GLOBAL", "LOAD_NAME"):
+            closure = ins.opname in ("LOAD_DEREF", "LOAD_CLASSDEREF")
+            if ins.opname not in ("LOAD_GLOBAL", "LOAD_NAME") and not closure:
                 continue
             name = ins.argval
+            if closure and name not in cells:
+                h.update(f"cell:{name}:unset".encode())
+                continue
             attrs = []
             for nxt in instrs[i + 1:]:
                 if nxt.opname not in ("LOAD_ATTR", "LOAD_METHOD"):
                     break
                 attrs.append(nxt.argval)
-            if name in globs:
+            if closure:
+                key = self.value(name, cells[name], tuple(attrs))
+            elif name in globs:
                 key = self.value(name, globs[name], tuple(attrs))
             elif hasattr(builtins, name):
                 key = f"builtin:{name}"
