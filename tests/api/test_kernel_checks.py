@@ -93,6 +93,26 @@ def test_any_wrong_size_is_a_named_error_never_a_result(n, data):
         simulate(plant, _ctrl(), Constant([1.0]), t_final=0.01)
 
 
+def agent_too_short(t, x, u, p):
+    return np.concatenate((x[2:4], -x[2:4] + u))[:3]
+
+
+def test_user_agent_of_the_wrong_length_is_refused():
+    from l1coord.cooperative import Consensus
+    from l1coord.framework import Framework, L1Tracker, simulate_framework
+    from l1coord.graphs import cycle
+    from l1coord.models.agents import UserAgent
+
+    agents = [UserAgent(f=agent_too_short, dim=2, nominal=(-np.eye(2), np.eye(2)))
+              for _ in range(3)]
+    fw = Framework(law=Consensus(gamma=1.0), topology=cycle(3), agents=agents,
+                   tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3),
+                   q0=np.arange(6.0).reshape(3, 2), p0=np.zeros((3, 2)))
+    with pytest.raises(KernelError, match=r"agent function 'agent_too_short' must return 4 "
+                                          r"values"):
+        simulate_framework(fw, t_final=0.01, h=1e-3)
+
+
 # -- exceptions raised while the compiled loop runs ------------------------------------------
 
 def late_failure(t, x, u, p):
@@ -229,7 +249,7 @@ def run(t, x, u, p, out):
     return out[0]
 '''
 x, u, p = np.array([0.5]), np.array([2.0]), np.zeros(0)
-mod = compile_loop(TEMPLATE, {"plant_f": Kernel(plant, returns=4, size=1)}, name="script")
+mod = compile_loop(TEMPLATE, {"plant_f": Kernel(plant, returns=4)}, name="script")
 print(repr(float(mod.run(0.0, x, u, p, np.zeros(1)))), repr(float(plant(0.0, x, u, p)[0])))
 """
 

@@ -58,7 +58,9 @@ print(repr(float(res["x"][-1, 0])), res.attrs["timing"]["compile_s"] > 0)
 
 def test_script_plant_edits_compile_fresh(tmp_path):
     """A plant defined in a script (__main__) is copied into the loop; editing it recompiles."""
-    env = dict(os.environ)
+    env = dict(os.environ)  # the suite's cache directories, and this checkout's sources first
+    src = os.path.join(os.path.dirname(__file__), os.pardir, os.pardir, "src")
+    env["PYTHONPATH"] = os.path.abspath(src) + os.pathsep + env.get("PYTHONPATH", "")
     script = tmp_path / "myplant.py"
     outs = []
     for gain in ("1.0", "3.0"):

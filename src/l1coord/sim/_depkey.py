@@ -84,11 +84,13 @@ def _distributions() -> dict:
 def _installed_version(modname: str) -> str | None:
     """``"name==version"`` for a module of an installed package or the stdlib, else None."""
     top = modname.split(".")[0]
-    if top in sys.builtin_module_names or top in getattr(sys, "stdlib_module_names", ()):
-        return f"python=={sys.version}"
     module = sys.modules.get(modname) or sys.modules.get(top)
     path = getattr(module, "__file__", None) if module is not None else None
-    if not path:
+    if not path:  # built into the interpreter, or a module made at run time (user code)
+        if top in sys.builtin_module_names or (
+                module is not None and getattr(module, "__spec__", None) is not None
+                and getattr(module.__spec__, "origin", None) in ("built-in", "frozen")):
+            return f"python=={sys.version}"
         return None
     path = os.path.realpath(path)
     if not path.startswith(_installed_roots()):
@@ -175,6 +177,16 @@ class _Walker:
         mod = type(value).__module__
         if mod.startswith("numba.") and hasattr(value, "key"):  # numba types
             return f"numbatype:{value!r}"
+        # functions of installed packages that are not plain functions (NumPy's array
+        # function dispatchers, numba's extending API, ...): by name and version
+        own = getattr(value, "__module__", None)
+        qual = getattr(value, "__qualname__", None) or getattr(value, "__name__", None)
+        if isinstance(own, str) and isinstance(qual, str) and callable(value):
+            if _is_library(own):
+                return f"lib:{own}.{qual}"
+            ver = _installed_version(own)
+            if ver is not None:
+                return f"ext:{own}.{qual}:{ver}"
         self.refuse(name, value)
 
     def refuse(self, name: str, value) -> None:

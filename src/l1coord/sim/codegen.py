@@ -246,9 +246,23 @@ def _registered(key: str):
 
 
 def _with_globals(copy: types.FunctionType, key: str) -> types.FunctionType:
-    """``copy`` (a specialised copy of a function) with the original's globals."""
-    globs = _registered(key)
+    """``copy`` (a specialised copy of a function) reading a copy of the original's globals.
+
+    :func:`_link` adds the generated module's names (the kernel aliases) when the
+    module has run; Numba reads the globals when it compiles, after that.
+    """
+    globs = dict(_registered(key))
     return types.FunctionType(copy.__code__, globs, copy.__name__, copy.__defaults__)
+
+
+def _link(module_globals: dict, copies: tuple[str, ...], aliases: tuple[str, ...]) -> None:
+    """Let the specialised copies ``copies`` of a generated module see its kernel aliases
+    (and its other names, where the original module has none of that name)."""
+    for name in copies:
+        ns = module_globals[name].__globals__
+        for k, v in module_globals.items():
+            if k in aliases or k not in ns:
+                ns[k] = v
 
 
 def _original_globals(func: Callable) -> dict:
@@ -375,7 +389,12 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
                for alias, kern in kernels.items() if kern.func is not None}
     binds, user_blocks, registry = _bindings(kernels, digests)
     # copied user functions come before the aliases that wrap them
-    source = "\n\n".join([_IMPORTS, *user_blocks, binds, textwrap.dedent(template)])
+    parts = [_IMPORTS, *user_blocks, binds, textwrap.dedent(template)]
+    copies = tuple(f"_spec_{alias}" for alias, k in kernels.items() if k.func is not None
+                   and k.constants)
+    if copies:
+        parts.append(f"_l1c_codegen._link(globals(), {copies!r}, {tuple(kernels)!r})\n")
+    source = "\n\n".join(parts)
 
     import numba
     import numpy
