@@ -257,8 +257,8 @@ print(repr(float(mod.run(0.0, x, u, p, np.zeros(1)))), repr(float(plant(0.0, x, 
 def test_script_function_sees_the_script_globals(tmp_path):
     script = tmp_path / "script_globals.py"
     script.write_text(textwrap.dedent(SCRIPT_GLOBALS))
-    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                          env=_env(), timeout=600, cwd=tmp_path)
+    proc = subprocess.run([sys.executable, str(script)], check=False, capture_output=True,
+                          text=True, env=_env(), timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     compiled, plain = (float(v) for v in proc.stdout.split())
     assert compiled == pytest.approx(plain, rel=1e-15, abs=0)
@@ -312,8 +312,8 @@ def test_a_helper_edited_between_processes_is_recompiled(tmp_path):
     helper = tmp_path / "stale_helper.py"
 
     def run(**env):
-        proc = subprocess.run([sys.executable, "run.py"], capture_output=True, text=True,
-                              env=_env(**env), timeout=900, cwd=tmp_path)
+        proc = subprocess.run([sys.executable, "run.py"], check=False, capture_output=True,
+                              text=True, env=_env(**env), timeout=900, cwd=tmp_path)
         assert proc.returncode == 0, proc.stderr
         return float(proc.stdout.split()[-1])
 
@@ -351,7 +351,7 @@ def test_key_follows_global_values_and_helper_code():
     from l1coord.sim._depkey import dependency_digest
 
     scope = {"np": np, "C": 1.0}
-    exec("def f(t, x, u, p):\n    return np.array([C * x[0]])\n", scope)
+    exec("def f(t, x, u, p):\n    return np.array([C * x[0]])\n", scope)  # noqa: S102
     first = dependency_digest(scope["f"], "f")
     assert dependency_digest(scope["f"], "f") == first
     scope["C"] = 2.0
@@ -367,8 +367,8 @@ def test_a_helper_global_changed_after_its_compile_is_refused():
     import types
 
     helpers = types.ModuleType("l1c_test_inprocess_helpers")
-    exec("from numba import njit\nSCALE = 2.0\n\n@njit\ndef gain(v):\n    return SCALE * v\n",
-         helpers.__dict__)
+    code = "from numba import njit\nSCALE = 2.0\n\n@njit\ndef gain(v):\n    return SCALE * v\n"
+    exec(code, helpers.__dict__)  # noqa: S102
 
     def plant(t, x, u, p, dx):
         dx[0] = helpers.gain(x[0])
@@ -412,9 +412,9 @@ def test_generated_modules_and_their_cache_follow_the_umask(tmp_path):
     loops, numba_dir = tmp_path / "loops", tmp_path / "numba"
     script = tmp_path / "umask_script.py"
     script.write_text(textwrap.dedent(UMASK_SCRIPT))
-    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                          env=_env(L1COORD_CACHE_DIR=str(loops), NUMBA_CACHE_DIR=str(numba_dir)),
-                          timeout=600, cwd=tmp_path)
+    env = _env(L1COORD_CACHE_DIR=str(loops), NUMBA_CACHE_DIR=str(numba_dir))
+    proc = subprocess.run([sys.executable, str(script)], check=False, capture_output=True,
+                          text=True, env=env, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert float(proc.stdout.split()[-1]) == -1.0
     files = [f for d in (loops, numba_dir) for f in d.rglob("*") if f.is_file()]

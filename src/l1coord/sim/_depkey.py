@@ -76,7 +76,7 @@ def _stdlib_roots() -> tuple[str, ...]:
 def _distributions() -> dict:
     try:
         return importlib.metadata.packages_distributions()
-    except Exception:  # broken metadata of some unrelated distribution
+    except Exception:  # noqa: BLE001 -- broken metadata of some unrelated distribution
         return {}
 
 

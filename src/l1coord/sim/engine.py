@@ -171,9 +171,8 @@ def _trial(loop: CompiledLoop, case, a: tuple, h: float) -> None:
     users = user_kernels(loop.kernels)
     if not users:
         return
-    plant, controller, reference = case
     x, cs, p, pc, pr, y, u, ref = (np.array(v, dtype=np.float64) for v in a[:8])
-    n = plant.n_states
+    n = case[0].n_states
     # alias -> (arguments before the output, output, its name, whether all of it is written)
     calls = {
         "plant_g": ((0.0, x.copy(), p.copy()), y, f"y (n_outputs = {y.size})", True),
@@ -305,8 +304,8 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     bar = None
     for c in range(n_chunks):
         k_a, k_b = int(bounds[c]), int(bounds[c + 1])
-        status_code = _guarded(loop, lambda: mod.run_chunk(k_a, k_b, n_steps, *fixed, *a),
-                               k_a * h, min(k_b, n_steps) * h)
+        status_code = _guarded(loop, lambda k_a=k_a, k_b=k_b: mod.run_chunk(
+            k_a, k_b, n_steps, *fixed, *a), k_a * h, min(k_b, n_steps) * h)
         if status_code != 0:
             break
         if progress and bar is None and c == 0 and n_chunks > 1:
