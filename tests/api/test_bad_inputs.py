@@ -131,5 +131,7 @@ def _uncompilable_plant(t, x, u, p):
 def test_uncompilable_plant_names_the_function():
     plant = Plant(f=_uncompilable_plant, n_states=1, n_inputs=1, output=(0,))
     ctrl = L1OutputFeedback(A_m=-np.eye(1), B_m=np.eye(1), W=-np.eye(1), k=10.0, T_s=1e-3)
-    with pytest.raises(CompilationError, match="'_uncompilable_plant' could not be compiled"):
+    # refused before Numba sees it: an object's value cannot be keyed in the loop cache
+    with pytest.raises(CompilationError, match="plant function '_uncompilable_plant' reads "
+                                               "the global '_OPAQUE', a _Opaque"):
         simulate(plant, ctrl, Sinusoid(size=1), t_final=0.01)
