@@ -9,7 +9,10 @@ docs/kernels.md for the kernel interface and the hybrid timing):
   discretisation (:class:`l1coord.models.LinearPlant`) also take ``"exact"``;
 * the controller's linear parts stepped exactly (zero-order hold);
 * the controller's discrete update (the piecewise-constant adaptive law) every
-  ``T_s``, which must be an integer multiple of ``h``.
+  ``T_s``, which must be an integer multiple of ``h``;
+* optionally an input delay ``tau`` between controller output and plant input
+  (``input_delay``; a ring buffer of ``u`` in the compiled loop, see
+  :mod:`l1coord.sim.templates` for the interpolation of a fractional step).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from ..errors import (CompilationError, ParameterTypeError, ShapeError, Simulati
                       ValidationError, describe)
 from .codegen import Kernel, compile_loop, diagnose, jit_disabled, numba_reason
 from .result import SimulationResult, Status, versions
-from .templates import STEPPERS, single_loop_source
+from .templates import STEPPERS, delay_steps, single_loop_source
 
 __all__ = ["simulate", "simulate_batch", "build_loop", "CompiledLoop", "METHODS"]
 
@@ -55,13 +58,20 @@ def _loop_kernels(plant, controller, reference, method: str) -> dict[str, Kernel
     return kernels
 
 
-def build_loop(plant, controller, reference, *, method: str = "rk4") -> CompiledLoop:
-    """Generate (or fetch from the cache) the compiled loop of one closed-loop structure."""
+def build_loop(plant, controller, reference, *, method: str = "rk4",
+               delay: bool = False) -> CompiledLoop:
+    """Generate (or fetch from the cache) the compiled loop of one closed-loop structure.
+
+    ``delay=True`` builds the loop with the input delay line.
+    """
     if method not in STEPPERS:
         raise ValidationError(describe("method", f"one of {list(STEPPERS)}", method))
     kernels = _loop_kernels(plant, controller, reference, method)
     name = f"{type(plant).__name__}_{type(controller).__name__}_{method}".lower()
-    module = compile_loop(single_loop_source(method, plant.n_states), kernels, name=name)
+    if delay:
+        name += "_delayed"
+    module = compile_loop(single_loop_source(method, plant.n_states, delay=delay), kernels,
+                          name=name)
     return CompiledLoop(module=module, kernels=kernels, method=method)
 
 
@@ -114,10 +124,14 @@ class _Workspace:
     R: np.ndarray
     CS: np.ndarray
     info: np.ndarray
+    ubuf: np.ndarray | None = None
+    dly: np.ndarray | None = None
 
     def run_args(self, r: int | None) -> tuple:
         arrays = (self.x, self.cs, self.p, self.pc, self.pr, self.y, self.u, self.ref, self.T,
                   self.X, self.Y, self.U, self.R, self.CS, self.info)
+        if self.ubuf is not None:
+            arrays += (self.ubuf, self.dly)
         return arrays if r is None else tuple(a[r] for a in arrays)
 
 
@@ -150,6 +164,35 @@ def _workspace(cases, h: float, method: str, n_steps: int, record_every: int) ->
         info=np.zeros((R_, 3), dtype=np.int64))
 
 
+def _delay_line(ws: _Workspace, taus: list[float], h: float, n_inputs: int) -> None:
+    """Attach the ring buffer and the ``(n, a)`` of each run's delay to ``ws``."""
+    steps = [delay_steps(tau, h) for tau in taus]
+    n_buf = max(n for n, _ in steps) + 2
+    ws.ubuf = np.zeros((len(taus), n_buf, n_inputs))
+    ws.dly = np.array([[n, a] for n, a in steps], dtype=np.float64)
+
+
+def _input_delays(input_delay, n_runs: int) -> list[float] | None:
+    """``input_delay`` as one non-negative delay per run, or ``None`` (no delay line)."""
+    if input_delay is None:
+        return None
+    values = np.atleast_1d(np.asarray(input_delay, dtype=object))
+    if values.ndim != 1 or values.size not in (1, n_runs):
+        raise ShapeError(describe("input_delay", f"one delay or {n_runs} (one per case)",
+                                  input_delay))
+    out = []
+    for v in values:
+        try:
+            tau = float(v)
+        except (TypeError, ValueError):
+            raise ParameterTypeError(describe("input_delay", "a number of seconds",
+                                              v)) from None
+        if not (np.isfinite(tau) and tau >= 0.0):
+            raise ValidationError(describe("input_delay", "a finite delay >= 0 [s]", v))
+        out.append(tau)
+    return out * n_runs if len(out) == 1 else out
+
+
 def _validate_run(plant, controller, reference, t_final, h, record_every, divergence_bound):
     t_final = positive("t_final", t_final)
     h = float(controller.T_s) if h is None else positive("h", h)
@@ -176,7 +219,8 @@ def _warm(loop: CompiledLoop, case, call) -> None:
 
 
 def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence_bound,
-            status_code: int, timing: dict, throw: bool) -> SimulationResult:
+            status_code: int, timing: dict, throw: bool,
+            input_delay: float | None = None) -> SimulationResult:
     plant, controller, _ = case
     T, X, Y, U, R, CS = (a[r] for a in (ws.T, ws.X, ws.Y, ws.U, ws.R, ws.CS))
     status, message = Status.SUCCESS, ""
@@ -200,13 +244,16 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
              "record_every": record_every, "plant": getattr(plant, "name", type(plant).__name__),
              "controller": type(controller).__name__, "jit": not jit_disabled(),
              "versions": versions(), "timing": dict(timing)}
+    if input_delay is not None:
+        attrs["input_delay"] = float(input_delay)
     return SimulationResult(time=T, signals=signals, dims=dims, status=status,
                             message=message, attrs=attrs)
 
 
 def simulate(plant, controller, reference, *, t_final: float, h: float | None = None,
              method: str = "rk4", record_every: int = 1, divergence_bound: float = 1e6,
-             throw: bool = True, progress: bool = False) -> SimulationResult:
+             throw: bool = True, progress: bool = False,
+             input_delay: float | None = None) -> SimulationResult:
     """Simulate one closed loop with fixed steps and periodic adaptation.
 
     Parameters
@@ -235,6 +282,13 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
         with ``False`` return the partial result with its status and message.
     progress : bool
         Show a progress bar when the run takes more than about two seconds.
+    input_delay : float, optional
+        Delay ``tau >= 0`` [s] between controller output and plant input (every
+        input channel).  ``None`` (default) builds the loop without the delay
+        line; ``0.0`` builds it and reproduces that loop bit for bit.  A delay
+        that is not a whole number of steps ``h`` is interpolated linearly
+        between held outputs (:mod:`l1coord.sim.templates`).  The recorded ``u``
+        is the controller's output, before the delay.
 
     Returns
     -------
@@ -245,10 +299,13 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
         plant, controller, reference, t_final, h, record_every, divergence_bound)
     case = (plant, controller, reference)
+    taus = _input_delays(input_delay, 1)
     t0 = _time.perf_counter()
-    loop = build_loop(plant, controller, reference, method=method)
+    loop = build_loop(plant, controller, reference, method=method, delay=taus is not None)
     mod = loop.module
     ws = _workspace([case], h, method, n_steps, record_every)
+    if taus is not None:
+        _delay_line(ws, taus, h, plant.n_inputs)
     a = ws.run_args(0)
     fixed = (h, n_sample, record_every, divergence_bound)
     _warm(loop, case, lambda: (mod.initialise(h, *a[:6], a[7]),
@@ -277,12 +334,13 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     timing = {"compile_s": compile_s, "simulate_s": _time.perf_counter() - t1}
     return _result(ws, 0, case, h=h, method=method, record_every=record_every,
                    divergence_bound=divergence_bound, status_code=status_code, timing=timing,
-                   throw=throw)
+                   throw=throw, input_delay=None if taus is None else taus[0])
 
 
 def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str = "rk4",
                    record_every: int = 1, divergence_bound: float = 1e6,
-                   threads: int | None = None) -> list[SimulationResult]:
+                   threads: int | None = None,
+                   input_delay=None) -> list[SimulationResult]:
     """Simulate independent runs of one loop structure in one compiled, parallel loop.
 
     Parameters
@@ -296,6 +354,8 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
         As in :func:`simulate`, shared by every run.
     threads : int, optional
         Numba threads for this call (default: Numba's current setting).
+    input_delay : float or sequence of float, optional
+        Input delay [s], one for every run or one per case (as in :func:`simulate`).
 
     Returns
     -------
@@ -310,20 +370,24 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
     first = cases[0]
     h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
         *first, t_final, h, record_every, divergence_bound)
+    taus = _input_delays(input_delay, len(cases))
+    delay = taus is not None
     t0 = _time.perf_counter()
-    loop = build_loop(*first, method=method)
+    loop = build_loop(*first, method=method, delay=delay)
     for i, c in enumerate(cases[1:], start=1):
         _check_sizes(*c)
         if float(c[1].T_s) != float(first[1].T_s):
             raise ValidationError(describe(f"cases[{i}]", f"T_s = {first[1].T_s} (as case 0)",
                                            c[1].T_s))
-        if build_loop(*c, method=method).module is not loop.module:
+        if build_loop(*c, method=method, delay=delay).module is not loop.module:
             raise ValidationError(describe(f"cases[{i}]", "the loop structure of case 0 "
                                            "(same model, controller and reference kinds and "
                                            "sizes)", f"{type(c[0]).__name__}, "
                                            f"{type(c[1]).__name__}, {type(c[2]).__name__}"))
     mod = loop.module
     ws = _workspace(cases, h, method, n_steps, record_every)
+    if delay:
+        _delay_line(ws, taus, h, first[0].n_inputs)
     a = ws.run_args(None)
     fixed = (h, n_sample, record_every, divergence_bound)
 
@@ -344,4 +408,5 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
     timing = {"compile_s": compile_s, "simulate_s": simulate_s, "batch_size": len(cases)}
     return [_result(ws, r, c, h=h, method=method, record_every=record_every,
                     divergence_bound=divergence_bound, status_code=int(ws.info[r, 2]),
-                    timing=timing, throw=False) for r, c in enumerate(cases)]
+                    timing=timing, throw=False, input_delay=None if taus is None else taus[r])
+            for r, c in enumerate(cases)]

@@ -8,11 +8,21 @@ Single-plant loop aliases: ``plant_f`` (``f(t, x, u, p, dx)``), ``plant_g``
 (``g(t, x, p, y)``), ``plant_exact`` (``step(t, x, u, p, h, xnew)``, only for the
 exact stepper), ``reference`` (``r(t, pr, ref)``), ``ctrl_init``,
 ``ctrl_sample``, ``ctrl_control``, ``ctrl_advance`` (docs/kernels.md).
+
+Input delay (``single_loop_source(..., delay=True)``): the loop functions take
+two more arguments, a ring buffer ``ubuf`` (``n_buf`` rows of controller outputs,
+``n_buf >= n + 2``) and ``dly = (n, a)`` for a delay ``tau = (n + a) h`` with
+``n`` whole steps and ``0 <= a < 1``.  Over step ``k`` the plant receives
+``(1 - a) u[k - n] + a u[k - n - 1]`` -- the mean over the step of the
+controller's held output delayed by ``tau`` -- and zero for indices before the
+start (the controller is off before ``t = 0``).  With ``a = 0`` the delayed
+value is copied, with no arithmetic, so ``tau = 0`` reproduces the undelayed
+loop bit for bit.
 """
 
 from __future__ import annotations
 
-__all__ = ["SINGLE_LOOP", "STEPPERS", "single_loop_source"]
+__all__ = ["SINGLE_LOOP", "STEPPERS", "single_loop_source", "delay_steps"]
 
 STEPPERS = {
     "rk4": """
@@ -120,8 +130,66 @@ def initialise_batch(h, x, cs, p, pc, pr, y, ref):
 '''
 
 
-def single_loop_source(stepper: str, n_states: int) -> str:
-    """The single-plant loop with the stepper spliced in and the state size as a constant."""
+_DELAY_WRITE = """
+        nb = ubuf.shape[0]
+        slot = k % nb
+        for i in range(nu):
+            ubuf[slot, i] = u[i]
+        kd = k - nd
+        if kd < 0:
+            for i in range(nu):
+                ud[i] = 0.0
+        elif fr == 0.0:
+            for i in range(nu):
+                ud[i] = ubuf[kd % nb, i]
+        elif kd == 0:
+            for i in range(nu):
+                ud[i] = (1.0 - fr) * ubuf[0, i]
+        else:
+            for i in range(nu):
+                ud[i] = (1.0 - fr) * ubuf[kd % nb, i] + fr * ubuf[(kd - 1) % nb, i]
+"""
+
+
+def _delayed(src: str) -> str:
+    """The loop source with the input delay line (see the module docstring)."""
+    src = src.replace("R, CS, info):", "R, CS, info, ubuf, dly):")
+    src = src.replace("T[r], X[r], Y[r], U[r], R[r], CS[r], info[r])",
+                      "T[r], X[r], Y[r], U[r], R[r], CS[r], info[r],\n"
+                      "                           ubuf[r], dly[r])")
+    src = src.replace("    xt = np.empty(nx)\n",
+                      "    xt = np.empty(nx)\n    nu = u.shape[0]\n    ud = np.empty(nu)\n"
+                      "    nd = int(dly[0])\n    fr = dly[1]\n", 1)
+    src = src.replace("        ctrl_advance(t, y, ref, u, pc, cs)\n",
+                      "        ctrl_advance(t, y, ref, u, pc, cs)\n" + _DELAY_WRITE.strip("\n")
+                      + "\n", 1)
+    return src
+
+
+def delay_steps(tau: float, h: float) -> tuple[int, float]:
+    """``(n, a)`` with ``tau = (n + a) h``, ``n`` whole and ``0 <= a < 1``.
+
+    A ``tau`` within ``1e-9`` steps of a whole number of steps is taken as that
+    number (``a = 0``, no interpolation).
+    """
+    q = tau / h
+    n = round(q)
+    if abs(q - n) <= 1e-9 * max(1.0, q):
+        return int(n), 0.0
+    n = int(q // 1.0)
+    return n, float(q - n)
+
+
+def single_loop_source(stepper: str, n_states: int, delay: bool = False) -> str:
+    """The single-plant loop with the stepper spliced in and the state size as a constant.
+
+    With ``delay=True`` the plant receives the controller output through the
+    input delay line (module docstring).
+    """
     step = STEPPERS[stepper]
+    if delay:
+        step = step.replace(", u, p,", ", ud, p,")
     src = SINGLE_LOOP.replace("{step}", step.strip("\n"))
+    if delay:
+        src = _delayed(src)
     return src.replace("nx = x.shape[0]", f"nx = {int(n_states)}")
