@@ -7,6 +7,7 @@ order; nothing registers itself by walking folders.
 from .ch2 import CH2_MIMO
 from .ch3 import CH3_ESTIMATE, CH3_STABILIZE, CH3_TRACK
 from .l1_state_feedback import L1_STATE_FEEDBACK
+from .delay_margin import L1_DELAY_MARGIN
 from .ideal import (CONSENSUS_IDEAL, FLOCKING_IDEAL, FLOCKING_OBSTACLES, FORMATION_IDEAL,
                     LEADER_IDEAL)
 from .ch4 import CH4_TWO_AGENT
@@ -22,6 +23,7 @@ register(CH3_STABILIZE)
 register(CH3_TRACK)
 register(CH3_ESTIMATE)
 register(L1_STATE_FEEDBACK)
+register(L1_DELAY_MARGIN)
 register(FLOCKING_IDEAL)
 register(FLOCKING_OBSTACLES)
 register(CONSENSUS_IDEAL)

@@ -56,7 +56,7 @@ def write_outputs(outcome: ScenarioOutcome, out_dir, *, figures: bool = True,
     ds = outcome.dataset
     paths["result.nc"] = atomic_write(out / "result.nc",
                                       lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
-    if figures and outcome.dataset is not None and ds.sizes.get("time", 0) > 1:
+    if figures and ds is not None and ds.sizes.get("time", 2) > 1:  # studies have no time
         for p in outcome.spec.plotter(outcome, out / "figures"):
             paths[str(pathlib.Path(p).relative_to(out))] = pathlib.Path(p)
     doc = {
