@@ -208,6 +208,32 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _cmd_tune(args) -> int:
+    from .tune import tune
+
+    out = pathlib.Path(args.out or os.path.join("runs", f"tune-{args.scenario}"))
+    res = tune(args.scenario, args.param or [], out, n_trials=args.trials, seeds=args.seeds,
+               base_seed=args.base_seed, constraints=args.constraint or [],
+               w_effort=args.w_effort, w_hf=args.w_hf, fixed=parse_assignments(args.set or []),
+               executor=args.executor or "auto", scheduler=args.scheduler,
+               n_workers=args.workers, sampler_seed=args.sampler_seed,
+               progress=not args.quiet)
+    if not args.quiet:
+        best = ", ".join(f"{k} = {v:.6g}" for k, v in res.best_params.items())
+        print(f"{args.scenario}: best of {res.n_trials} trials ({res.n_feasible} feasible): "
+              f"{best}")
+        print(f"  tracking error {res.best['error']:.6g}, delay margin "
+              f"{res.best.get('delay_margin', float('nan')):.6g} s, objective "
+              f"{res.best['objective']:.6g}")
+        if res.ratio() is not None:
+            d = res.default
+            print(f"  default design: error {d['error']:.6g}, delay margin "
+                  f"{d.get('delay_margin', float('nan')):.6g} s; error ratio best/default "
+                  f"{res.ratio():.4g}")
+        print(f"  wrote {', '.join(str(p) for p in res.files.values())}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="l1coord", description="L1 adaptive control and multi-agent "
                      "coordination: run the dissertation's scenarios.")
@@ -262,6 +288,34 @@ def build_parser() -> argparse.ArgumentParser:
     p_sw.add_argument("--no-figures", action="store_true", help="skip the figures")
     p_sw.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p_sw.set_defaults(func=_cmd_sweep)
+    p_tu = sub.add_parser("tune", help="search a scenario's design parameters (Optuna TPE)")
+    p_tu.add_argument("scenario", help="scenario id (ch2-mimo, l1-state-feedback)")
+    p_tu.add_argument("--param", action="append", metavar="NAME=LOW:HIGH[:log]",
+                      help="searched parameter and its range (repeatable)")
+    p_tu.add_argument("--constraint", action="append", metavar="delay_margin>=S|l1_condition",
+                      help="constraint (repeatable); delay_margin>=default: the default "
+                      "design's margin")
+    p_tu.add_argument("--trials", type=int, default=60, help="trials of the study (default 60)")
+    p_tu.add_argument("--seeds", type=int, default=4,
+                      help="Monte Carlo seeds per trial (0: the nominal plant)")
+    p_tu.add_argument("--base-seed", type=int, default=0, help="base of the seed streams")
+    p_tu.add_argument("--w-effort", type=float, default=0.0,
+                      help="weight of the control effort in the objective")
+    p_tu.add_argument("--w-hf", type=float, default=0.0,
+                      help="weight of the high-frequency content of u in the objective")
+    p_tu.add_argument("--set", action="append", metavar="KEY=VALUE",
+                      help="fixed override in every trial (repeatable)")
+    p_tu.add_argument("--out", metavar="DIR",
+                      help="study directory, resumed on rerun (default runs/tune-ID)")
+    p_tu.add_argument("--executor", choices=("local", "cluster", "serial"), default=None,
+                      help="local Dask cluster (default), an existing cluster, or serial")
+    p_tu.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
+                      help="evaluate on this Dask scheduler")
+    p_tu.add_argument("--workers", type=int, default=None,
+                      help="local cluster workers, trials per round (default: one per core)")
+    p_tu.add_argument("--sampler-seed", type=int, default=0, help="seed of the TPE sampler")
+    p_tu.add_argument("--quiet", action="store_true", help="no progress, no summary")
+    p_tu.set_defaults(func=_cmd_tune)
     return parser
 
 

@@ -297,10 +297,11 @@ L1_DELAY_MARGIN = ScenarioSpec(
            "The chapter-2 runs regulate at the operating point (x = 0, u = (-1/60, 0)); "
            "the analytic margins are those of the loop linearised there and broken at the "
            "plant input.",
-           "MRAC is not defined for the non-affine chapter-2 plant; its panel is empty.",
+           "MRAC is not defined for the non-affine chapter-2 plant; its panel says so.",
            "The metrics' 'trends' state in which direction each margin moves as adaptation "
            "speeds up, as measured."),
-    quick={"ch2_t_final": 3.0, "ch2_sweep_T_s": (1e-3, 1e-5), "ch2_sweep_k": (40.0, 80.0), "sf_t_final": 10.0, "sf_sweep_T_s": (1e-2, 1e-3),
+    quick={"ch2_t_final": 3.0, "ch2_sweep_T_s": (1e-3, 1e-5), "ch2_sweep_k": (40.0, 80.0),
+           "sf_t_final": 10.0, "sf_sweep_T_s": (1e-2, 1e-3),
            "sf_sweep_K": (50.0, 200.0), "sf_sweep_gamma": (1e2, 1e4), "rel_tol": 0.05,
            "record_every": 20},
 )
