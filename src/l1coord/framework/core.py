@@ -215,7 +215,7 @@ def _segments(law, topology, n_steps: int, h: float):
                                       "SwitchingTopology", type(topology).__name__))
 
 
-def _loop(agents, controller):
+def _loop(agents, controller, delay: bool = False):
     kinds = []
     kernels: dict[str, Kernel] = {}
     kind_of = []
@@ -229,15 +229,16 @@ def _loop(agents, controller):
         kind_of.append(kinds.index(key))
     kernels["agent_f"] = Kernel(source=dispatch_source(len(kinds)), role="agent dispatch")
     kernels.update(controller.kernels())
-    module = compile_loop(network_loop_source(), kernels,
-                          name=f"framework_{type(controller).__name__.lower()}")
+    name = f"framework_{type(controller).__name__.lower()}" + ("_delayed" if delay else "")
+    module = compile_loop(network_loop_source(delay), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64)
 
 
 def simulate_framework(framework: Framework, *, t_final: float, h: float,
                        ideal_method: str = "rk4", ideal_every: int = 1, record_every: int = 1,
                        divergence_bound: float = 1e6, throw: bool = True,
-                       progress: bool = False) -> FrameworkResult:
+                       progress: bool = False,
+                       input_delay: float | None = None) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
 
     Parameters
@@ -261,6 +262,10 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         Raise on divergence or an ideal collision instead of returning the status.
     progress : bool
         Show a progress bar for runs longer than a couple of seconds.
+    input_delay : float, optional
+        Delay ``tau >= 0`` [s] between every tracker's output and its agent's input
+        (the delay line of :func:`l1coord.sim.simulate`; ``None``: no delay line).
+        The recorded ``u`` is the trackers' output, before the delay.
     """
     if not isinstance(framework, Framework):
         raise ParameterTypeError(describe("framework", "a Framework", framework))
@@ -290,8 +295,12 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         raise ValidationError(describe("ideal_every", "a step H = ideal_every * h dividing "
                                        "every switching time of the topology", ideal_every))
 
+    from ..sim.engine import _input_delays
+    from ..sim.templates import delay_steps
+
+    taus = _input_delays(input_delay, 1)
     t0 = _time.perf_counter()
-    module, kind = _loop(fw.agents, c0)
+    module, kind = _loop(fw.agents, c0, delay=taus is not None)
     nx = fw.x0.shape[1]
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
@@ -318,6 +327,10 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
                CS_r=np.full((n_rec, n, c0.n_state), np.nan),
                L_r=np.full((n_rec, 3 * d), np.nan))
     info = np.zeros(3, dtype=np.int64)
+    extra = ()
+    if taus is not None:
+        nd, fr = delay_steps(taus[0], h)
+        extra = (np.zeros((nd + 2, n, d)), np.array([nd, fr], dtype=float))
     from ..cooperative.neighbors import cell_list_work_size
 
     work = np.zeros(cell_list_work_size(n, d) if fw.law.proximity_radius else 1, np.int64)
@@ -338,7 +351,8 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         module.run_chunk(0, 0, n_steps, h, n_sample, record_every, divergence_bound,
                          methods[ideal_method], ideal_every, fw.law.law_id, prm, radius, work,
                          indptr, indices, weights, fw.leader.copy(), 0.0, Q, P, kind, X, PP,
-                         CS, PC, KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info)
+                         CS, PC, KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info,
+                         *extra)
     except CompilationError:
         raise
     except Exception as exc:
@@ -362,7 +376,8 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
                                     record_every, divergence_bound, methods[ideal_method],
                                     ideal_every, fw.law.law_id, prm, radius, work, indptr,
                                     indices, weights, lead0, s * h, Q, P, kind, X, PP, CS, PC,
-                                    KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info)
+                                    KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info,
+                                    *extra)
             if code != 0:
                 break
             if progress and bar is None and (_time.perf_counter() - t1) * n_chunks > 2.0:
@@ -402,6 +417,7 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     attrs = {"h": h, "T_s": T_s, "K_q": fw.K_q, "tracker": getattr(fw.tracker, "name", ""),
              "ideal_method": ideal_method, "ideal_every": ideal_every,
              "record_every": record_every,
+             **({} if taus is None else {"input_delay": taus[0]}),
              "versions": versions(), "timing": {"compile_s": compile_s,
                                                 "simulate_s": simulate_s}}
     return FrameworkResult(time=r["T_r"], q_ideal=r["Q_r"], p_ideal=r["P_r"], x=r["X_r"],

@@ -16,6 +16,12 @@ Per step ``k`` (``t = k h``):
    Euler, as the ideal-only integrator); 6. advance every agent by RK4 with its
    held control; 7. check every agent's state.
 
+Input delay (``network_loop_source(delay=True)``): ``run_chunk`` takes a ring
+buffer ``UB`` (``n_buf`` rows of every agent's control) and ``dly = (n, a)``, and
+each agent receives the control of the single-plant delay line
+(:mod:`l1coord.sim.templates`): ``(1 - a) u[k - n] + a u[k - n - 1]``, zero before
+``t = 0``; ``a = 0`` copies, so ``tau = 0`` is the undelayed loop bit for bit.
+
 Multirate (``m_ideal > 1``): the ideal network steps by ``H = m_ideal h`` at every
 ``m_ideal``-th step (the same integrator, so its states at those times are the
 ideal-only run's with step ``H``), evaluating its accelerations at both ends;
@@ -196,9 +202,42 @@ def initialise(X, Y, REF, PC, CS, Q, P, KQ):
 '''
 
 
-def network_loop_source() -> str:
-    """Source of the framework loop."""
-    return NETWORK_LOOP
+_DELAY = """        nb = UB.shape[0]
+        slot = k % nb
+        kd = k - nd
+        for i in range(n):
+            for a in range(d):
+                UB[slot, i, a] = U[i, a]
+                if kd < 0:
+                    UD[i, a] = 0.0
+                elif fr == 0.0:
+                    UD[i, a] = UB[kd % nb, i, a]
+                elif kd == 0:
+                    UD[i, a] = (1.0 - fr) * UB[0, i, a]
+                else:
+                    UD[i, a] = ((1.0 - fr) * UB[kd % nb, i, a]
+                                + fr * UB[(kd - 1) % nb, i, a])
+"""
+
+
+_ADVANCE = ("        for i in range(n):\n"
+            "            ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])\n")
+
+
+def network_loop_source(delay: bool = False) -> str:
+    """Source of the framework loop (with the input delay line when ``delay``)."""
+    if not delay:
+        return NETWORK_LOOP
+    src = NETWORK_LOOP
+    for a, b in (("CS_r, L_r, info):", "CS_r, L_r, info, UB, dly):"),
+                 ("    xt = np.zeros(nx)\n", "    xt = np.zeros(nx)\n    UD = np.zeros((n, d))\n"
+                  "    nd = int(dly[0])\n    fr = dly[1]\n"),
+                 (_ADVANCE, _ADVANCE + _DELAY),
+                 ("            u = U[i]\n", "            u = UD[i]\n")):
+        if src.count(a) != 1:
+            raise RuntimeError(f"framework loop template: cannot place the delay line at {a!r}")
+        src = src.replace(a, b)
+    return src
 
 
 def dispatch_source(n_kinds: int) -> str:
