@@ -11,9 +11,9 @@ delay-margin search of its design), in two modes, in fresh study directories:
    round as workers.
 
 Warm, steady state, the method of ``sweep_throughput.py``: the compile cache
-is primed first (a serial study and a cluster study of two trials each, so
-that every worker has loaded the loops), and the cluster is started by the
-timed study itself (its start-up is included; it is small against a study).
+is primed first (a serial study, then a study of two trials on the cluster, so
+that every worker has loaded the loops), and the cluster is started once,
+outside the timings, and reached through its scheduler address.
 
 Compare against: the serial mode (target: the cluster at least 1.8x faster on
 two cores).
@@ -37,6 +37,8 @@ def main(argv=None) -> dict:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args(argv)
 
+    from l1coord.sweeps._dask import start_local
+    from l1coord.sweeps.execute import _worker_env
     from l1coord.tune import tune
 
     params = ["k=20:320:log", "T_s=1e-4:1e-3:log"]
@@ -45,16 +47,22 @@ def main(argv=None) -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         tune("ch2-mimo", params, f"{tmp}/prime1", n_trials=2, executor="serial", **kw)
-        tune("ch2-mimo", params, f"{tmp}/prime2", n_trials=2, executor="local",
-             n_workers=args.workers, **kw)
         t = time.perf_counter()
         tune("ch2-mimo", params, f"{tmp}/serial", n_trials=args.trials, executor="serial",
              **kw)
         out["serial"] = time.perf_counter() - t
-        t = time.perf_counter()
-        tune("ch2-mimo", params, f"{tmp}/cluster", n_trials=args.trials, executor="local",
-             n_workers=args.workers, **kw)
-        out["cluster"] = time.perf_counter() - t
+        cluster, client = start_local(args.workers, _worker_env())
+        try:
+            addr = cluster.scheduler_address
+            tune("ch2-mimo", params, f"{tmp}/prime2", n_trials=args.workers,
+                 executor="cluster", scheduler=addr, **kw)
+            t = time.perf_counter()
+            tune("ch2-mimo", params, f"{tmp}/cluster", n_trials=args.trials,
+                 executor="cluster", scheduler=addr, **kw)
+            out["cluster"] = time.perf_counter() - t
+        finally:
+            client.close()
+            cluster.close()
     n = args.trials
     ratio = out["serial"] / out["cluster"]
     print(f"{n} trials of l1coord tune ch2-mimo (k, T_s), {args.seeds} seeds, "
