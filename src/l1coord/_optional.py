@@ -1,7 +1,7 @@
 """Lazy imports of optional dependencies (internal).
 
-networkx and python-control are not needed at run time; the functions that convert to
-their objects import them on first use through :func:`require`, which names the extra
+networkx, python-control and Optuna are not needed at run time; the functions that use
+them import them on first use through :func:`require`, which names the extra
 that installs the package.
 """
 
@@ -18,6 +18,7 @@ __all__ = ["require"]
 _EXTRAS = {
     "networkx": ("networkx", "graphs"),
     "control": ("control", "control"),
+    "optuna": ("optuna", "tune"),
 }
 
 
