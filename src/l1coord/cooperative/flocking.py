@@ -212,7 +212,10 @@ def _gamma_terms(q, p, leader, c1, c2, bounded, out):
 
 @register_jitable
 def flocking_alpha_accel(t, q, p, prm, indptr, indices, weights, leader, out):
-    """Olfati-Saber Algorithm 1 (eq. (23)); ``prm`` = :meth:`FlockingParams.pack`. Returns -1 or a colliding agent."""
+    """Olfati-Saber Algorithm 1 (eq. (23)); ``prm`` = :meth:`~l1coord.potentials.FlockingParams.pack`.
+
+    Returns -1 or a colliding agent.
+    """
     return _alpha_terms(q, p, prm, indptr, indices, weights, out, 1.0, 1.0)
 
 
@@ -413,7 +416,7 @@ class AbstractProximityFlocking:
         return self.params.r
 
     def pack(self) -> np.ndarray:
-        """:meth:`FlockingParams.pack`."""
+        """:meth:`~l1coord.potentials.FlockingParams.pack`."""
         return self.params.pack()
 
     def validate(self, q0, p0, topology) -> None:
@@ -443,7 +446,7 @@ class FlockingAlgorithm2(AbstractProximityFlocking):
     """Olfati-Saber Algorithm 2 (eq. (24)): Algorithm 1 plus ``-c1 (q_i - q_r) - c2 (p_i - p_r)``.
 
     The gamma-agent ``(q_r, p_r, a_r)`` travels in the ``leader`` array;
-    ``c1, c2`` come from :class:`FlockingParams`.
+    ``c1, c2`` come from :class:`~l1coord.potentials.FlockingParams`.
     """
 
     params: FlockingParams = FlockingParams()

@@ -7,7 +7,7 @@ heterogeneous: :mod:`l1coord.models.agents`) is driven by its tracker to follow
 its ideal agent: the tracker receives ``y* = p^id + K_q (q^id - q)`` and
 ``y*' = u^c + K_q (p^id - v)`` (SPEC section 5).  The ideal network never reads
 a real state, so its trajectory is the ideal-only run of the same law
-(:func:`l1coord.cooperative.simulate_ideal`), bit for bit.
+(``l1coord.cooperative._ideal_step.simulate_ideal``), bit for bit.
 
 Everything -- the law, the neighbour search, every agent and every tracker --
 runs in one compiled loop (:mod:`l1coord.framework.template`), cached on disk.

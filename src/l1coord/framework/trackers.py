@@ -316,8 +316,8 @@ class MRACTracker:
     at the nominal model's matching values (``k_x = (a_m - a_nom)/b_nom``, ``k_r = 1``).
     The laws are integrated by one Euler step per ``h`` (stated; ``h`` small).
 
-    MRAC is not defined for non-affine agents (:class:`~l1coord.models.NonAffineAgent`):
-    :meth:`controller_for` refuses them.
+    MRAC is not defined for non-affine agents (:class:`~l1coord.models.agents.NonAffineAgent`):
+    ``controller_for`` refuses them.
     """
 
     a_m: float = -10.0

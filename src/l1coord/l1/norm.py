@@ -435,6 +435,7 @@ def l1_norm(system, *, rtol: float = 1e-6, max_steps: int = 1_000_000) -> float:
 
     Examples
     --------
+    >>> from l1coord.l1 import l1_norm
     >>> from l1coord.lti import TransferFunction
     >>> round(l1_norm(TransferFunction([1.0], [1.0, 2.0])), 6)
     0.5

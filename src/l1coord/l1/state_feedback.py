@@ -509,7 +509,7 @@ class L1StateFeedback:
         How ``H_m^-1(s) H_um(s) sigma2_hat`` enters the control:
 
         * ``"dynamic"`` (default): the full term, realised with the filter as one proper
-          system ``K D (I + omega_0 K D)^-1 H_m^-1 H_um`` (:func:`_unmatched_compensator`).
+          system ``K D (I + omega_0 K D)^-1 H_m^-1 H_um`` (``_unmatched_compensator``).
           Needs ``H_m`` square and minimum-phase and the product proper; costs extra
           controller states (the zeros of ``H_m``, poles of ``A_m`` and of the filter, per
           unmatched channel) and, when the product has a feed-through, steps in ``u``

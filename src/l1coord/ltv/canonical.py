@@ -33,7 +33,7 @@ general linear MIMO systems" (Automatica 31(11), 1995).  For the plant
 
 Derivatives of ``A``, ``B``, ``d`` come from the plant (exact on the SymPy path); ``Q^-1`` and
 all derivatives of ``t_(j,k)`` are built **numerically** from the derivatives of ``Q`` by the
-Leibniz rule (see :mod:`l1coord.ltv._jets`), never by symbolic inversion.
+Leibniz rule (see ``l1coord.ltv._jets``), never by symbolic inversion.
 """
 
 from __future__ import annotations

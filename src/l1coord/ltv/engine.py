@@ -22,7 +22,8 @@ parameter, so runs "with" and "without the disturbance term" are one compiled lo
 
     ``u = -K(t) x + F(t) r + u_d(t) - sum_a G_a(t) eta_a``,
 
-with ``K, F, u_d, G`` interpolated linearly from the table (:func:`table_control`) and
+with ``K, F, u_d, G`` interpolated linearly from the table
+(:func:`~l1coord.ltv.simulate.table_control`) and
 ``eta_a`` the filtered derivatives of the adaptive estimate (mode ``"estimate"``).  The
 variants (:func:`build_controller`): ``"cancel"`` (known ``d``), ``"no_cancellation"``,
 ``"estimate"``, ``"frozen"`` (frozen-time pole placement) and ``"track"`` (reference gain

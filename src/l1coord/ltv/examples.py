@@ -71,7 +71,7 @@ class LTVExample:
         object.__setattr__(self, "polynomials", tuple(self.polynomials))
 
     def design(self, *, check_points: int = 201) -> LTVDesign:
-        """The :class:`LTVDesign` of this example over its horizon."""
+        """The :class:`~l1coord.ltv.canonical.LTVDesign` of this example over its horizon."""
         return LTVDesign(self.plant, self.polynomials, horizon=self.horizon,
                          check_points=check_points)
 

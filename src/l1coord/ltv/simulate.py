@@ -163,7 +163,9 @@ def tabulate(design: LTVDesign, times, *, disturbance: str = "cancel",
 
 
 def frozen_time_table(plant: LTVPlant, polynomials, times) -> GainTable:
-    """Table of the frozen-time pole-placement baseline (:func:`frozen_time_gain`).
+    """Table of the frozen-time pole-placement baseline.
+
+    Gains from :func:`~l1coord.ltv.canonical.frozen_time_gain`.
 
     No feed-forward and no disturbance term.
     """

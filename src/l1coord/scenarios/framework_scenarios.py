@@ -23,7 +23,7 @@ Seeds
 :func:`~l1coord.models.agents.heterogeneous` with the parameter ``agent_seed`` and
 the initial conditions from ``SeedSequence(DEFAULT_SEED, spawn_key=(1,))``.  An
 integer seed draws the declared uncertain parameters from ``SeedSequence(seed)``
-(:meth:`ScenarioSpec.sampled_values`), the agents from ``SeedSequence(seed,
+(:meth:`~l1coord.scenarios.spec.ScenarioSpec.sampled_values`), the agents from ``SeedSequence(seed,
 spawn_key=(2,))`` and the initial conditions from ``SeedSequence(seed,
 spawn_key=(1,))``; the same seed gives bit-identical runs.
 """
@@ -110,9 +110,10 @@ def tracker_params(*, t_final: float, frames: int = 100, fps: float = 10.0) -> d
 def group_params(group: str) -> dict:
     """Parameters of the heterogeneous agent group ``"affine"`` or ``"nonaffine"``.
 
-    ``"affine"`` alternates :class:`VaryingGainAgent` (even indices) and
-    :class:`InternalDynamicsAgent` (odd); ``"nonaffine"`` alternates
-    :class:`NonAffineAgent` and :class:`InternalDynamicsAgent`.  Every float
+    ``"affine"`` alternates :class:`~l1coord.models.agents.VaryingGainAgent` (even
+    indices) and :class:`~l1coord.models.agents.InternalDynamicsAgent` (odd);
+    ``"nonaffine"`` alternates :class:`~l1coord.models.agents.NonAffineAgent` and
+    :class:`~l1coord.models.agents.InternalDynamicsAgent`.  Every float
     coefficient of each agent is scaled by an independent factor in
     ``[1 - spread, 1 + spread]``.
     """

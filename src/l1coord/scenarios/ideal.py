@@ -2,7 +2,7 @@
 
 Ideal agents are double integrators ``q_i' = p_i``, ``p_i' = u_i`` under one law
 of :mod:`l1coord.cooperative`, integrated by the compiled, disk-cached
-:func:`l1coord.cooperative._ideal_step.simulate_ideal` (RK4 by default).  They
+``l1coord.cooperative._ideal_step.simulate_ideal`` (RK4 by default).  They
 are the uncertainty-free reference networks of the chapter-5 framework, and
 runnable on their own:
 
@@ -66,7 +66,7 @@ def initial_rng(seed: int | None) -> np.random.Generator:
     """Generator of the initial conditions: ``SeedSequence(seed or DEFAULT_SEED, spawn_key=(1,))``.
 
     Independent of the stream ``SeedSequence(seed)`` that draws the uncertain
-    parameters (:meth:`ScenarioSpec.sampled_values`).
+    parameters (:meth:`~l1coord.scenarios.spec.ScenarioSpec.sampled_values`).
     """
     root = DEFAULT_SEED if seed is None else int(seed)
     return np.random.default_rng(np.random.SeedSequence(root, spawn_key=(1,)))

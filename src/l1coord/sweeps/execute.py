@@ -197,7 +197,7 @@ def run_task(task: Task) -> list[dict]:
 
 
 def auto_batch_size(n_runs: int, n_workers: int) -> int:
-    """About four tasks per worker, at most :data:`MAX_AUTO_BATCH` runs per task."""
+    """About four tasks per worker, at most ``MAX_AUTO_BATCH`` (64) runs per task."""
     return max(1, min(MAX_AUTO_BATCH, math.ceil(n_runs / (4 * max(1, n_workers)))))
 
 

@@ -156,7 +156,7 @@ def assemble_dataset(sweep: SweepSpec, records: Mapping[str, Mapping[str, Any]])
     ----------
     sweep : SweepSpec
     records : mapping of key to record
-        Every run of the sweep (keys from :func:`point_key`).
+        Every run of the sweep (keys from :func:`~l1coord.sweeps.spec.point_key`).
 
     Returns
     -------
