@@ -30,6 +30,7 @@ extensions = [
     "sphinx.ext.doctest",
     "numpydoc",
     "myst_parser",
+    "sphinx-mathjax-offline",  # MathJax served with the site: the pages need no network
     "l1coord_docs",
 ]
 
@@ -55,7 +56,11 @@ doctest_global_setup = "import numpy as np"
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"l1coord {release}"
+# the chapter titles are long: the whole table of contents goes in the side bar, not the
+# top bar
+html_sidebars = {"**": ["globaltoc.html"]}
 html_theme_options = {
+    "navbar_center": [],
     "navigation_with_keys": False,
     "show_toc_level": 2,
     "footer_start": ["copyright"],

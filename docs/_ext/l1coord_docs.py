@@ -5,15 +5,17 @@ generated, never edited by hand):
 
 * ``api/``: one page per public module of :mod:`l1coord` (every module whose
   dotted name has no part starting with an underscore).  Each page documents
-  every name of the module's ``__all__``; an object exported by several modules
-  is documented once, under the shallowest one, and the other pages link to it.
+  every name of the module's ``__all__``.  An object exported by several modules
+  is documented once, in the module that defines it (else the shallowest that
+  exports it); the other modules give the name a short entry linking there.
 * ``scenarios/``: one page per registered scenario (:func:`l1coord.scenarios.ids`).
   Each scenario's ``quick`` variant is run once into a cache directory
   (``L1COORD_DOCS_RUNS``, default ``docs/_build/scenario-runs``), and its page shows
   the citation, the parameters (our own choices marked), the expected properties
   with their measured values, the metrics and the figures of that run.  A run is
   reused while the code of :mod:`l1coord` (its sources without docstrings and
-  comments) and the quick spec are unchanged.
+  comments) and the quick spec are unchanged; missing runs go to one worker
+  process per core (``L1COORD_DOCS_JOBS`` to change).
 
 A run that fails, or an expected property that does not hold, is reported as a
 Sphinx warning, so a build with ``-W`` fails on it.
@@ -281,8 +283,8 @@ def write_api(srcdir: pathlib.Path) -> list[str]:
     index = (heading("API reference")
              + "\nGenerated from the docstrings: every public module of ``l1coord`` and every "
                "name of its ``__all__``.  An object exported by several modules (a package "
-               "re-exporting its modules' names) is documented under the shallowest one; "
-               "the other modules' tables link there.\n\n"
+               "re-exporting its modules' names) is documented in full in the module that "
+               "defines it; the other modules list it and link there.\n\n"
              + f".. toctree::\n   :maxdepth: 1\n\n{toc}\n")
     write_if_changed(out / "index.rst", index)
     for stale in out.glob("*.rst"):
@@ -333,19 +335,29 @@ def source_hash() -> str:
     return digest.hexdigest()
 
 
-def run_scenario(sid: str, runs: pathlib.Path, src_key: str) -> dict:
-    """The cached quick run of ``sid`` (run now when missing or stale)."""
-    from l1coord import reproduce, scenarios
+def run_key(sid: str, src_key: str) -> str:
+    """Cache key of the quick run of ``sid``: the code's hash and the quick spec."""
+    from l1coord import scenarios
 
     spec = scenarios.get(sid).quick_spec()
-    key = hashlib.sha256((src_key + json.dumps(spec.describe(), sort_keys=True, default=str))
-                         .encode()).hexdigest()
+    text = src_key + json.dumps(spec.describe(), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def cached_run(sid: str, runs: pathlib.Path, key: str) -> dict | None:
+    """The stored quick run of ``sid`` if its key matches, else None."""
     cache = runs / sid / "docs-run.json"
     if cache.is_file():
         doc = json.loads(cache.read_text())
         if doc.get("key") == key:
-            doc["cached"] = True
             return doc
+    return None
+
+
+def fresh_run(sid: str, runs: pathlib.Path, key: str) -> dict:
+    """Run the quick variant of ``sid`` into ``runs/sid`` and store its summary."""
+    from l1coord import reproduce
+
     if (runs / sid).exists():
         shutil.rmtree(runs / sid)
     t0 = time.perf_counter()
@@ -355,9 +367,38 @@ def run_scenario(sid: str, runs: pathlib.Path, src_key: str) -> dict:
            "checks": [[c.description, c.measured, c.passed] for c in rep.checks],
            "files": [str(pathlib.Path(f).relative_to(runs / sid)) for f in rep.files]}
     (runs / sid).mkdir(parents=True, exist_ok=True)
-    cache.write_text(json.dumps(doc, default=str))
-    doc["cached"] = False
+    (runs / sid / "docs-run.json").write_text(json.dumps(doc, default=str))
     return doc
+
+
+def run_all(ids, runs: pathlib.Path, src_key: str) -> dict[str, dict]:
+    """Every scenario's quick run: from the cache, or run now.
+
+    Missing runs go to ``L1COORD_DOCS_JOBS`` worker processes (default: one per core),
+    each run in its own process state; ``L1COORD_DOCS_JOBS=1`` runs them here.
+    """
+    keys = {sid: run_key(sid, src_key) for sid in ids}
+    docs = {}
+    for sid in ids:
+        doc = cached_run(sid, runs, keys[sid])
+        if doc is not None:
+            docs[sid] = {**doc, "cached": True}
+    missing = [sid for sid in ids if sid not in docs]
+    jobs = int(os.environ.get("L1COORD_DOCS_JOBS", os.cpu_count() or 1))
+    if len(missing) > 1 and jobs > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(jobs, len(missing)),
+                                 mp_context=multiprocessing.get_context("spawn")) as pool:
+            done = pool.map(fresh_run, missing, [runs] * len(missing),
+                            [keys[s] for s in missing])
+            for sid, doc in zip(missing, done):
+                docs[sid] = {**doc, "cached": False}
+    else:
+        for sid in missing:
+            docs[sid] = {**fresh_run(sid, runs, keys[sid]), "cached": False}
+    return docs
 
 
 def metrics_section(metrics: dict) -> str:
@@ -453,11 +494,13 @@ def write_scenarios(srcdir: pathlib.Path, runs: pathlib.Path) -> list[str]:
     out = srcdir / "scenarios"
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
-    src_key = source_hash()
+    t0 = time.perf_counter()
+    docs = run_all(scenarios.ids(), runs, source_hash())
+    elapsed = time.perf_counter() - t0
     total = 0.0
     rows = []
     for sid in scenarios.ids():
-        doc = run_scenario(sid, runs, src_key)
+        doc = docs[sid]
         if not doc["cached"]:
             total += doc["seconds"]
             logger.info(f"l1coord: ran {sid} (quick) in {doc['seconds']:.1f} s")
@@ -484,7 +527,8 @@ def write_scenarios(srcdir: pathlib.Path, runs: pathlib.Path) -> list[str]:
              + f"\n.. toctree::\n   :hidden:\n\n{toc}\n")
     write_if_changed(out / "index.rst", index)
     if total:
-        logger.info(f"l1coord: scenario runs took {total:.1f} s")
+        logger.info(f"l1coord: scenario runs took {total:.1f} s of run time, "
+                    f"{elapsed:.1f} s wall time")
     return scenarios.ids()
 
 

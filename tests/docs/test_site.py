@@ -53,10 +53,12 @@ def test_doctests_pass(site):
     proc = _sphinx("doctest", out, site.parent / "doctrees")
     assert proc.returncode == 0, proc.stdout[-5000:] + proc.stderr[-10000:]
     text = (out / "output.txt").read_text()
-    assert re.search(r"^\s*0 failures in tests", text, re.M), text[-3000:]
-    assert int(re.search(r"^\s*(\d+) tests", text, re.M).group(1)) >= 10
+    summary = re.search(r"Doctest summary\n=+\n\s*(\d+) tests\n\s*(\d+) failures in tests", text)
+    assert summary, text[-3000:]
+    assert int(summary.group(2)) == 0 and int(summary.group(1)) >= 10, text[-3000:]
     # the tutorials' blocks and the docstrings' examples all ran
-    assert "Document: tutorials/own_plant" in text and "Document: tutorials/cluster_sweep" in text
+    for doc in ("tutorials/own_plant", "tutorials/cluster_sweep", "api/l1coord.l1.norm"):
+        assert f"Document: {doc}" in text, doc
 
 
 def _public_modules():
@@ -85,6 +87,13 @@ def _objects_inventory(site):
 
 
 def test_reference_lists_every_name_of_every_all(site):
+    """Every ``modname.name`` of every public ``__all__`` is a target of the reference.
+
+    A name that is documented under another module is still a target here (pointing
+    there); the one exception is an attribute that shadows a submodule of the same
+    name (``l1coord.l1.phi``), whose target is the submodule.  Every name also appears
+    in its module's table, and every object is documented in full somewhere.
+    """
     documented = _objects_inventory(site)
     missing = []
     for modname in _public_modules():
@@ -93,18 +102,16 @@ def test_reference_lists_every_name_of_every_all(site):
         assert modname in documented, f"module {modname} not in the reference"
         page = (site / "api" / f"{modname}.html").read_text()
         for name in mod.__all__:
-            obj = getattr(mod, name)
-            # documented under this module, or listed here and linked to where it is
-            here = f"{modname}.{name}" in documented
-            elsewhere = [d for d in documented if d.rsplit(".", 1)[-1] == name
-                         and _resolve(d) is obj]
-            listed = f">{name}<" in page
-            if not listed or not (here or elsewhere):
-                missing.append(f"{modname}.{name}")
+            dotted = f"{modname}.{name}"
+            if dotted not in documented or f">{name}<" not in page:
+                missing.append(dotted)
     assert not missing, missing
+    shadowed = importlib.import_module("l1coord.l1").phi
+    assert "l1coord.l1.phi.phi" in documented and _resolve("l1coord.l1.phi.phi") is shadowed
 
 
 def _resolve(dotted):
+    """The object named by ``dotted`` (a module, then attributes), or None."""
     parts = dotted.split(".")
     for i in range(len(parts), 0, -1):
         try:
@@ -118,6 +125,12 @@ def _resolve(dotted):
             return None
         return obj
     return None
+
+
+def _pages(site):
+    """The built pages (``_static`` holds the theme's templates, not pages)."""
+    return sorted(p for p in site.rglob("*.html")
+                  if "_static" not in p.relative_to(site).parts)
 
 
 def test_one_page_per_scenario_with_its_figures(site):
@@ -174,7 +187,7 @@ def _chromium():
 
 
 def test_internal_links_resolve(site):
-    pages = sorted(site.rglob("*.html"))
+    pages = _pages(site)
     broken = []
     for page in pages:
         parser = _Links()
@@ -202,7 +215,7 @@ def test_internal_links_resolve(site):
 
 def test_every_page_in_chromium(site):
     sync_playwright, exe = _chromium()
-    pages = sorted(p.relative_to(site).as_posix() for p in site.rglob("*.html"))
+    pages = [p.relative_to(site).as_posix() for p in _pages(site)]
     assert len(pages) > 20
     server, thread = _serve(site)
     base = f"http://127.0.0.1:{server.server_address[1]}/"
