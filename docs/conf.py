@@ -66,6 +66,9 @@ html_theme_options = {
     "footer_start": ["copyright"],
     "footer_end": [],
 }
+# the theme's colour mode when the reader has chosen none (its script reports an empty one)
+html_context = {"default_mode": "auto"}
+html_favicon = "_static/favicon.svg"  # else browsers ask for /favicon.ico, which is not there
 html_static_path = []
 html_show_sourcelink = False
 html_copy_source = False
