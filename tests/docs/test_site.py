@@ -234,7 +234,10 @@ def test_every_page_in_chromium(site):
                 page.on("console",
                         lambda m: errors.append(m.text) if m.type == "error" else None)
                 page.on("pageerror", lambda e: errors.append(str(e)))
-                page.on("requestfailed", lambda r: failed_requests.append(r.url))
+                # a request still running when the next page is opened (the favicon) is
+                # aborted by that navigation; every other failure counts
+                page.on("requestfailed", lambda r: failed_requests.append((r.url, r.failure))
+                        if "ERR_ABORTED" not in (r.failure or "") else None)
                 for rel in pages:
                     errors.clear()
                     response = page.goto(base + rel, wait_until="load")
