@@ -122,7 +122,7 @@ def public_modules() -> tuple[str, ...]:
 
 
 def _kind(obj) -> str:
-    """``"module"``, ``"class"``, ``"function"`` or ``"data"`` (compiled functions are functions)."""
+    """``"module"``, ``"class"``, ``"function"`` or ``"data"`` (compiled: ``"function"``)."""
     if inspect.ismodule(obj):
         return "module"
     if inspect.isclass(obj):
