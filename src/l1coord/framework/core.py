@@ -8,7 +8,7 @@ its ideal agent: the tracker receives ``y* = p^id + K_q (q^id - q)`` and
 ``y*' = u^c + K_q (p^id - v)`` (our construction of the L1 adaptive law of section
 5.2.2).  The ideal network never reads
 a real state, so its trajectory is the ideal-only run of the same law
-(:func:`l1coord.cooperative.simulate_ideal`), bit for bit.
+(``l1coord.cooperative._ideal_step.simulate_ideal``), bit for bit.
 
 Everything -- the law, the neighbour search, every agent and every tracker --
 runs in one compiled loop (:mod:`l1coord.framework.template`), cached on disk.
