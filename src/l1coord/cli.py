@@ -108,7 +108,7 @@ def _summary(outcome, paths, elapsed) -> str:
 
 def _cmd_run(args) -> int:
     from . import scenarios
-    from .scenarios.outputs import check_output_dir
+    from .scenarios.outputs import locked_output_dir
 
     t0 = time.perf_counter()
     spec = scenarios.get(args.scenario)
@@ -127,9 +127,9 @@ def _cmd_run(args) -> int:
     overrides.update(parse_assignments(args.set or []))
     spec = spec.replace(**overrides)
     out = pathlib.Path(args.out or os.path.join("runs", spec.id))
-    check_output_dir(out)
-    outcome = scenarios.run(spec, seed)
-    paths = scenarios.write_outputs(outcome, out, figures=not args.no_figures)
+    with locked_output_dir(out):  # refuses a second run into the same directory
+        outcome = scenarios.run(spec, seed)
+        paths = scenarios.write_outputs(outcome, out, figures=not args.no_figures)
     if not args.quiet:
         print(_summary(outcome, paths, time.perf_counter() - t0))
     if outcome.status != "success":

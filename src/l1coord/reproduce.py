@@ -25,8 +25,8 @@ import traceback
 from dataclasses import dataclass, field
 
 from . import scenarios
-from .errors import UnknownNameError
-from .scenarios.outputs import check_output_dir
+from .errors import OutputError, UnknownNameError
+from .scenarios.outputs import check_output_dir, locked_output_dir
 from .sim.result import atomic_write, versions
 
 __all__ = ["Check", "ScenarioReport", "ReproduceReport", "reproduce", "select_ids",
@@ -119,9 +119,28 @@ def _run_one(sid: str, out_dir: pathlib.Path, quick: bool) -> ScenarioReport:
 
 def reproduce(out_dir, *, quick: bool = False, only: str | None = None,
               progress: bool = True) -> ReproduceReport:
-    """Run the selected scenarios, write their outputs and ``index.html`` under ``out_dir``."""
-    out = check_output_dir(out_dir)
+    """Run the selected scenarios, write their outputs and ``index.html`` under ``out_dir``.
+
+    The report holds the directory's lock while it runs (a second report into
+    the same directory is refused); the previous ``index.html`` is removed
+    before the first scenario runs and the new one is written last, so an
+    ``index.html`` always describes the scenario directories beside it.
+    """
     ids = select_ids(only)
+    with locked_output_dir(out_dir):
+        out = check_output_dir(out_dir)
+        try:
+            (out / "index.html").unlink()
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            raise OutputError(f"cannot replace {str(out / 'index.html')!r}: "
+                              f"{exc.strerror or exc}") from None
+        return _reproduce(out, ids, quick, progress)
+
+
+def _reproduce(out: pathlib.Path, ids: list[str], quick: bool,
+               progress: bool) -> ReproduceReport:
     started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     reports = []
     bar = None

@@ -34,6 +34,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from .._validate import as_array, positive, positive_int, steps_per
+from ..sim.budget import check_recording, check_steps
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from .consensus import consensus_accel, leader_consensus_accel
@@ -325,7 +326,8 @@ def _leader_array(leader, dim: int) -> np.ndarray:
 
 
 def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=None,
-                   method: str = "rk4", record_every: int = 1, compiled: bool = True) -> IdealRun:
+                   method: str = "rk4", record_every: int = 1, compiled: bool = True,
+                   max_memory: int | str | None = None) -> IdealRun:
     """Simulate an ideal network ``q' = p``, ``p' = u(t, q, p)`` under ``law``.
 
     Parameters
@@ -348,6 +350,10 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
         Recording stride (every step by default).
     compiled : bool
         Use the ``numba.njit`` integrator (default) or the same code as plain Python.
+    max_memory : int or str, optional
+        Budget for the recorded trajectory, in bytes or as ``"8G"``; a run that
+        would record more is refused before allocating (default: half the
+        available memory; see :mod:`l1coord.sim.budget`).
     """
     if not hasattr(law, "law_id") or not hasattr(law, "pack"):
         raise ParameterTypeError(describe("law", "a cooperative law of l1coord.cooperative",
@@ -357,8 +363,12 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
     q, p = np.array(q, order="C"), np.array(p, order="C")
     n, dim = q.shape
     h = positive("h", h)
-    n_steps = steps_per("t_final", positive("t_final", t_final), h)
+    check_steps("t_final", positive("t_final", t_final), h)
+    n_steps = steps_per("t_final", t_final, h)
     record_every = positive_int("record_every", record_every)
+    # q and p recorded per segment, then joined (twice the trajectory), and the leader
+    check_recording(n_steps // record_every + 1, 1 + 4 * n * dim + 3 * dim,
+                    max_memory=max_memory, what="the ideal-network run")
     methods = {"rk4": RK4, "euler": EULER}
     if method not in methods:
         raise ValidationError(describe("method", "'rk4' or 'euler'", method))

@@ -30,7 +30,9 @@ from ..errors import (CompilationError, ParameterTypeError, ShapeError, Simulati
                       ValidationError, describe)
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from ..models.agents import AbstractAgent
+from ..sim.budget import check_recording, check_steps
 from ..sim.codegen import Kernel, compile_loop, numba_reason
+from ..sim.engine import chunks
 from ..sim.result import versions
 from .template import dispatch_source, network_loop_source
 
@@ -237,7 +239,8 @@ def _loop(agents, controller):
 def simulate_framework(framework: Framework, *, t_final: float, h: float,
                        ideal_method: str = "rk4", ideal_every: int = 1, record_every: int = 1,
                        divergence_bound: float = 1e6, throw: bool = True,
-                       progress: bool = False) -> FrameworkResult:
+                       progress: bool = False,
+                       max_memory: int | str | None = None) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
 
     Parameters
@@ -261,11 +264,16 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         Raise on divergence or an ideal collision instead of returning the status.
     progress : bool
         Show a progress bar for runs longer than a couple of seconds.
+    max_memory : int or str, optional
+        Budget for the recorded signals, in bytes or as ``"8G"``; a run that
+        would record more is refused before allocating (default: half the
+        available memory; see :mod:`l1coord.sim.budget`).
     """
     if not isinstance(framework, Framework):
         raise ParameterTypeError(describe("framework", "a Framework", framework))
     h = positive("h", h)
-    n_steps = steps_per("t_final", positive("t_final", t_final), h)
+    check_steps("t_final", positive("t_final", t_final), h)
+    n_steps = steps_per("t_final", t_final, h)
     record_every = positive_int("record_every", record_every)
     ideal_every = positive_int("ideal_every", ideal_every)
     if n_steps % ideal_every:
@@ -290,9 +298,12 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         raise ValidationError(describe("ideal_every", "a step H = ideal_every * h dividing "
                                        "every switching time of the topology", ideal_every))
 
+    nx = fw.x0.shape[1]
+    n_rec = n_steps // record_every + 1
+    check_recording(n_rec, 1 + n * (4 * d + nx + 2 * d + c0.n_state) + 3 * d,
+                    max_memory=max_memory, what="the framework run")
     t0 = _time.perf_counter()
     module, kind = _loop(fw.agents, c0)
-    nx = fw.x0.shape[1]
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
         PP[i, : a.params.size] = a.params
@@ -311,7 +322,6 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     MR[0], MR[1] = Q, P
     lead = np.zeros(3 * d)
     prm = np.ascontiguousarray(fw.law.pack(), dtype=float)
-    n_rec = n_steps // record_every + 1
     rec = dict(T_r=np.full(n_rec, np.nan), Q_r=np.full((n_rec, n, d), np.nan),
                P_r=np.full((n_rec, n, d), np.nan), X_r=np.full((n_rec, n, nx), np.nan),
                U_r=np.full((n_rec, n, d), np.nan), REF_r=np.full((n_rec, n, 2 * d), np.nan),
@@ -355,22 +365,22 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         radius, indptr, indices, weights = graph_arrays(csr)
         lead0 = _leader_at_py(fw.leader, s * h, d)
         stop = e + 1 if si == len(segments) - 1 else e
-        n_chunks = max(1, min(50, (stop - s) // 20_000))
-        bounds = np.linspace(s, stop, n_chunks + 1).astype(np.int64)
-        for c in range(n_chunks):
-            code = module.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, h, n_sample,
+        for k0, k1 in chunks(stop - s, first=max(1, 20_000 // n)):
+            code = module.run_chunk(s + k0, s + k1, n_steps, h, n_sample,
                                     record_every, divergence_bound, methods[ideal_method],
                                     ideal_every, fw.law.law_id, prm, radius, work, indptr,
                                     indices, weights, lead0, s * h, Q, P, kind, X, PP, CS, PC,
                                     KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info)
             if code != 0:
                 break
-            if progress and bar is None and (_time.perf_counter() - t1) * n_chunks > 2.0:
+            if progress and bar is None and k1 < stop - s and \
+                    (_time.perf_counter() - t1) * (n_steps + 1) / (s + k1) > 2.0:
                 from tqdm import tqdm
 
-                bar = tqdm(total=len(segments) * n_chunks, desc="simulate", leave=False)
-            if bar is not None:
-                bar.update(1)
+                bar = tqdm(total=n_steps + 1, initial=s + k1, desc="simulate", unit="step",
+                           leave=False)
+            elif bar is not None:
+                bar.update(k1 - k0)
         if code != 0:
             break
     if bar is not None:
@@ -385,7 +395,7 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         if code == 1:
             status = "diverged"
             message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): agent "
-                       f"{agent}, state x[{state}] = {X[agent, state]!r} exceeds the bound "
+                       f"{agent}, state x[{state}] = {float(X[agent, state]):.6g} exceeds the bound "
                        f"{divergence_bound:g}")
         else:
             status = "collision"

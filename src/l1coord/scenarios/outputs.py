@@ -1,8 +1,12 @@
 """Writing a scenario's outputs: ``result.nc``, figures, then ``metrics.json``.
 
-Every file is written atomically (a temporary file renamed into place), and
-``metrics.json`` is written last, so a directory whose ``metrics.json`` exists
-holds a complete run; its ``status`` says whether the run succeeded.
+A run is written into a fresh staging directory beside the output directory
+and moved into place at the end, ``metrics.json`` last (see
+:func:`l1coord._outdir.staged_write`): a directory whose ``metrics.json``
+exists holds one complete run, and every ``result.nc`` and figure beside it
+is that run's; its ``status`` says whether the run succeeded.  While a run
+writes, it holds the directory's lock (``.NAME.lock`` beside it), so a second
+run into the same directory is refused.
 """
 
 from __future__ import annotations
@@ -13,11 +17,12 @@ import pathlib
 
 import numpy as np
 
+from .._outdir import locked_output_dir, staged_write
 from ..errors import OutputError
 from ..sim.result import atomic_write, versions
 from .spec import ScenarioOutcome
 
-__all__ = ["write_outputs", "check_output_dir", "to_jsonable"]
+__all__ = ["write_outputs", "check_output_dir", "locked_output_dir", "to_jsonable"]
 
 
 def to_jsonable(obj):
@@ -50,15 +55,33 @@ def check_output_dir(out_dir) -> pathlib.Path:
 
 def write_outputs(outcome: ScenarioOutcome, out_dir, *, figures: bool = True,
                   extra_metrics: dict | None = None) -> dict[str, pathlib.Path]:
-    """Write ``result.nc``, the figures and ``metrics.json`` under ``out_dir``."""
-    out = check_output_dir(out_dir)
-    paths = {}
+    """Write ``result.nc``, the figures and ``metrics.json`` under ``out_dir``.
+
+    The files are written into a staging directory and moved into place at the
+    end (``metrics.json`` last); the previous run's ``result.nc``,
+    ``metrics.json``, figures and declared outputs in ``out_dir`` are replaced,
+    other files are kept.  Returns the final path of every file written.
+    """
+    out = pathlib.Path(out_dir)
+    rel: list[str] = []
     ds = outcome.dataset
-    paths["result.nc"] = atomic_write(out / "result.nc",
-                                      lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
-    if figures and outcome.dataset is not None and ds.sizes.get("time", 0) > 1:
-        for p in outcome.spec.plotter(outcome, out / "figures"):
-            paths[str(pathlib.Path(p).relative_to(out))] = pathlib.Path(p)
+    owned = {"result.nc", "metrics.json", "figures"}
+    owned |= {pathlib.PurePath(name).parts[0] for name in outcome.spec.outputs if name}
+
+    def write(stage: pathlib.Path) -> None:
+        atomic_write(stage / "result.nc", lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+        rel.append("result.nc")
+        if figures and outcome.dataset is not None and ds.sizes.get("time", 0) > 1:
+            for p in outcome.spec.plotter(outcome, stage / "figures"):
+                rel.append(str(pathlib.Path(p).relative_to(stage)))
+        _write_metrics(stage / "metrics.json", outcome, extra_metrics)
+        rel.append("metrics.json")
+
+    staged_write(out, write, owned=owned)
+    return {name: out / name for name in rel}
+
+
+def _write_metrics(path: pathlib.Path, outcome: ScenarioOutcome, extra_metrics) -> None:
     doc = {
         "scenario": outcome.spec.id,
         "status": outcome.status,
@@ -77,5 +100,4 @@ def write_outputs(outcome: ScenarioOutcome, out_dir, *, figures: bool = True,
         with open(tmp, "w") as fh:
             fh.write(text + "\n")
 
-    paths["metrics.json"] = atomic_write(out / "metrics.json", _write)
-    return paths
+    atomic_write(path, _write)

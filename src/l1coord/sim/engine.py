@@ -23,6 +23,7 @@ import numpy as np
 from .._validate import positive, positive_int, steps_per
 from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
                       ValidationError, describe)
+from .budget import check_recording, check_steps
 from .codegen import Kernel, compile_loop, diagnose, jit_disabled, numba_reason
 from .result import SimulationResult, Status, versions
 from .templates import STEPPERS, single_loop_source
@@ -129,6 +130,36 @@ def _stack(name: str, rows: list[np.ndarray]) -> np.ndarray:
     return np.ascontiguousarray(np.stack(rows), dtype=np.float64)
 
 
+#: Target wall time [s] of one compiled call of a chunked loop.
+CHUNK_SECONDS = 0.2
+
+
+def chunks(n: int, *, first: int = 2000, target: float = CHUNK_SECONDS):
+    """Yield ``(k0, k1)`` cutting ``range(n)`` into pieces of about ``target`` seconds each.
+
+    The consumer runs one piece between two ``next`` calls; the piece size
+    adapts to the measured time, so a compiled loop returns to Python (where
+    signals such as Ctrl-C are handled) several times a second.
+    """
+    k, size = 0, max(1, int(first))
+    while k < n:
+        stop = min(n, k + size)
+        t = _time.perf_counter()
+        yield k, stop
+        dt = _time.perf_counter() - t
+        size = max(1, min(4 * size, int(size * target / max(dt, 1e-9))))
+        k = stop
+
+
+def _check_size(case, runs: int, n_steps: int, record_every: int, max_memory) -> None:
+    """Refuse, before compiling or allocating, records above the memory budget."""
+    plant, controller, reference = case
+    per_record = (1 + plant.n_states + plant.n_outputs + plant.n_inputs + reference.size
+                  + controller.n_state)
+    check_recording(n_steps // record_every + 1, per_record, runs=runs, max_memory=max_memory,
+                    what=f"the batch of {runs} runs" if runs > 1 else "the simulation")
+
+
 def _workspace(cases, h: float, method: str, n_steps: int, record_every: int) -> _Workspace:
     plant, controller, reference = cases[0]
     R_ = len(cases)
@@ -156,6 +187,7 @@ def _validate_run(plant, controller, reference, t_final, h, record_every, diverg
     record_every = positive_int("record_every", record_every)
     divergence_bound = positive("divergence_bound", divergence_bound)
     n_sample = steps_per("T_s", controller.T_s, h)
+    check_steps("t_final", t_final, h)
     n_steps = steps_per("t_final", t_final, h)
     _check_sizes(plant, controller, reference)
     return h, record_every, divergence_bound, n_sample, n_steps
@@ -185,7 +217,7 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
         t_fail = k_fail * h
         status = Status.DIVERGED
         message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): plant state "
-                   f"x[{i_fail}] = {ws.x[r, i_fail]!r} exceeds the bound "
+                   f"x[{i_fail}] = {float(ws.x[r, i_fail]):.6g} exceeds the bound "
                    f"{divergence_bound:g}")
         keep = (k_fail - 1) // record_every + 1
         T, X, Y, U, R, CS = (a[:keep] for a in (T, X, Y, U, R, CS))
@@ -206,7 +238,8 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
 
 def simulate(plant, controller, reference, *, t_final: float, h: float | None = None,
              method: str = "rk4", record_every: int = 1, divergence_bound: float = 1e6,
-             throw: bool = True, progress: bool = False) -> SimulationResult:
+             throw: bool = True, progress: bool = False,
+             max_memory: int | str | None = None) -> SimulationResult:
     """Simulate one closed loop with fixed steps and periodic adaptation.
 
     Parameters
@@ -235,6 +268,10 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
         with ``False`` return the partial result with its status and message.
     progress : bool
         Show a progress bar when the run takes more than about two seconds.
+    max_memory : int or str, optional
+        Budget for the recorded signals, in bytes or as ``"8G"``; a run that
+        would record more is refused before allocating (default: half the
+        available memory; see :mod:`l1coord.sim.budget`).
 
     Returns
     -------
@@ -245,6 +282,7 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
         plant, controller, reference, t_final, h, record_every, divergence_bound)
     case = (plant, controller, reference)
+    _check_size(case, 1, n_steps, record_every, max_memory)
     t0 = _time.perf_counter()
     loop = build_loop(plant, controller, reference, method=method)
     mod = loop.module
@@ -257,23 +295,23 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
 
     t1 = _time.perf_counter()
     status_code = 0
-    n_chunks = 1 if n_steps < 20_000 else 50
-    bounds = np.linspace(0, n_steps + 1, n_chunks + 1).astype(np.int64)
     bar = None
-    for c in range(n_chunks):
-        status_code = mod.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, *fixed, *a)
-        if status_code != 0:
-            break
-        if progress and bar is None and c == 0 and n_chunks > 1:
-            if (_time.perf_counter() - t1) * n_chunks > 2.0:
-                from tqdm import tqdm
+    try:
+        for k0, k1 in chunks(n_steps + 1):
+            status_code = mod.run_chunk(k0, k1, n_steps, *fixed, *a)
+            if status_code != 0:
+                break
+            if progress and bar is None and k1 <= n_steps:
+                if (_time.perf_counter() - t1) * (n_steps + 1) / k1 > 2.0:
+                    from tqdm import tqdm
 
-                bar = tqdm(total=n_chunks, initial=1, desc="simulate", unit="chunk",
-                           leave=False)
-        elif bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+                    bar = tqdm(total=n_steps + 1, initial=k1, desc="simulate", unit="step",
+                               leave=False)
+            elif bar is not None:
+                bar.update(k1 - k0)
+    finally:
+        if bar is not None:
+            bar.close()
     timing = {"compile_s": compile_s, "simulate_s": _time.perf_counter() - t1}
     return _result(ws, 0, case, h=h, method=method, record_every=record_every,
                    divergence_bound=divergence_bound, status_code=status_code, timing=timing,
@@ -282,7 +320,8 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
 
 def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str = "rk4",
                    record_every: int = 1, divergence_bound: float = 1e6,
-                   threads: int | None = None) -> list[SimulationResult]:
+                   threads: int | None = None,
+                   max_memory: int | str | None = None) -> list[SimulationResult]:
     """Simulate independent runs of one loop structure in one compiled, parallel loop.
 
     Parameters
@@ -296,6 +335,8 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
         As in :func:`simulate`, shared by every run.
     threads : int, optional
         Numba threads for this call (default: Numba's current setting).
+    max_memory : int or str, optional
+        Budget for the recorded signals of all runs together (see :func:`simulate`).
 
     Returns
     -------
@@ -310,6 +351,7 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
     first = cases[0]
     h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
         *first, t_final, h, record_every, divergence_bound)
+    _check_size(first, len(cases), n_steps, record_every, max_memory)
     t0 = _time.perf_counter()
     loop = build_loop(*first, method=method)
     for i, c in enumerate(cases[1:], start=1):
@@ -337,7 +379,8 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
                                     mod.run_batch(0, 0, n_steps, *fixed, *a)))
         compile_s = _time.perf_counter() - t0
         t1 = _time.perf_counter()
-        mod.run_batch(0, n_steps + 1, n_steps, *fixed, *a)
+        for k0, k1 in chunks(n_steps + 1, first=max(16, 2000 // len(cases))):
+            mod.run_batch(k0, k1, n_steps, *fixed, *a)  # chunks: Ctrl-C is seen between them
         simulate_s = _time.perf_counter() - t1
     finally:
         numba.set_num_threads(previous)
