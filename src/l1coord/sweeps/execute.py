@@ -35,17 +35,20 @@ import inspect
 import math
 import os
 import pathlib
+import shutil
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from .._outdir import locked_output_dir
 from ..errors import L1CoordError, ParameterTypeError, SimulationError, ValidationError, \
     describe
 from ..sim.result import atomic_write
 from .spec import SweepSpec, point_key
-from .store import PointStore, assemble_dataset, flatten_metrics, require_format, save_dataset
+from .store import (FORMATS, PointStore, assemble_dataset, flatten_metrics, require_format,
+                    save_dataset)
 
 __all__ = ["Task", "SweepResult", "SweepIncompleteError", "run_sweep", "make_tasks",
            "run_task", "auto_batch_size", "SchedulerError", "configure_worker_process", "EXECUTORS",
@@ -330,7 +333,27 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "
     n_workers = _positive("n_workers", n_workers)
     batch_size = _positive("batch_size", batch_size)
     out = pathlib.Path(out_dir)
+    with locked_output_dir(out):  # refuses a second sweep into the same directory
+        created = not out.exists()
+        try:
+            return _run_locked(sweep, out, t0, executor=executor, scheduler=scheduler,
+                               n_workers=n_workers, batch_size=batch_size, fmt=fmt,
+                               progress=progress, study=study, figures=figures)
+        except BaseException:
+            if created and not any((out / "points").glob("*.json")):
+                shutil.rmtree(out, ignore_errors=True)  # nothing stored: leave nothing
+            raise
+
+
+def _run_locked(sweep: SweepSpec, out: pathlib.Path, t0: float, *, executor, scheduler,
+                n_workers, batch_size, fmt, progress, study, figures) -> SweepResult:
     store = PointStore(out)
+    for name in FORMATS.values():  # the result marks a complete sweep: remove it first
+        old = out / name
+        if old.is_dir():
+            shutil.rmtree(old)
+        elif old.exists():
+            old.unlink()
     import json
 
     text = json.dumps(sweep.describe(), indent=2)

@@ -2,7 +2,11 @@
 
 Every finished run is one small JSON file ``DIR/points/<key>.json``, written
 atomically, named by :func:`l1coord.sweeps.spec.point_key` of (scenario,
-parameter values, seed).  A rerun skips every run whose file exists.  When
+parameter values, seed).  A rerun skips every run whose file exists and holds
+a valid record.  A file that is not one (not JSON, another run's key, a
+status or message that is not text, a metric that is not a number or a list
+of numbers) is recomputed and overwritten, with a :class:`PointFileWarning`
+naming the file and what is wrong with it.  When
 all runs are stored the Dataset is assembled from the files and written
 atomically (``DIR/sweep.nc``, or ``DIR/sweep.zarr``), so a result file that
 exists holds the complete sweep.
@@ -30,6 +34,7 @@ import os
 import pathlib
 import shutil
 import tempfile
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -39,7 +44,7 @@ from ..errors import OutputError, ValidationError, describe
 from ..sim.result import atomic_write, versions
 from .spec import SweepSpec, point_key
 
-__all__ = ["flatten_metrics", "PointStore", "assemble_dataset", "save_dataset",
+__all__ = ["flatten_metrics", "PointStore", "PointFileWarning", "check_record", "assemble_dataset", "save_dataset",
            "require_format", "FORMATS"]
 
 #: Result formats and their file names.
@@ -89,6 +94,36 @@ def flatten_metrics(metrics: Mapping[str, Any]) -> dict[str, float | list[float]
     return out
 
 
+class PointFileWarning(UserWarning):
+    """A stored point file of a sweep is not a valid record; the run is recomputed."""
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_record(rec: Any, key: str) -> str | None:
+    """What is wrong with the stored record ``rec`` of run ``key``, or ``None`` if valid."""
+    if not isinstance(rec, dict):
+        return f"expected a JSON object, got {type(rec).__name__}"
+    if rec.get("key") != key:
+        return f"'key' is {str(rec.get('key'))[:80]!r}, not the file's run {key!r}"
+    if not isinstance(rec.get("status"), str):
+        return f"'status': expected text, got {type(rec.get('status')).__name__}"
+    if not isinstance(rec.get("message", ""), str):
+        return f"'message': expected text, got {type(rec.get('message')).__name__}"
+    metrics = rec.get("metrics", {})
+    if not isinstance(metrics, dict):
+        return f"'metrics': expected a JSON object, got {type(metrics).__name__}"
+    for name, val in metrics.items():
+        if isinstance(val, list):
+            if not val or not all(_is_number(v) for v in val):
+                return f"metric {str(name)[:80]!r}: expected a list of numbers, got {val!r:.80}"
+        elif not _is_number(val):
+            return f"metric {str(name)[:80]!r}: expected a number, got {val!r:.80}"
+    return None
+
+
 class PointStore:
     """The directory ``DIR/points`` of finished runs, one JSON file per run.
 
@@ -113,15 +148,27 @@ class PointStore:
         return self.root / f"{key}.json"
 
     def load(self, key: str) -> dict | None:
-        """The stored record of run ``key``, or ``None`` when it is not (validly) stored."""
+        """The stored record of run ``key``, or ``None`` when it is not (validly) stored.
+
+        A file that exists but holds no valid record gives a
+        :class:`PointFileWarning` naming it, and ``None`` (the run is recomputed).
+        """
+        path = self.path(key)
         try:
-            with open(self.path(key)) as fh:
-                rec = json.load(fh)
-        except (OSError, ValueError):
+            with open(path, "rb") as fh:
+                rec = json.loads(fh.read().decode("utf-8"))
+            why = check_record(rec, key)
+        except FileNotFoundError:
             return None
-        if not isinstance(rec, dict) or rec.get("key") != key or "status" not in rec:
-            return None
-        return rec
+        except OSError as exc:
+            why = f"cannot read it ({exc.strerror or exc})"
+        except (ValueError, RecursionError) as exc:
+            why = f"not valid JSON ({str(exc)[:120]})"
+        if why is None:
+            return rec
+        warnings.warn(f"sweep point file {str(path)!r}: {why}; the run is recomputed",
+                      PointFileWarning, stacklevel=2)
+        return None
 
     def save(self, record: Mapping[str, Any]) -> pathlib.Path:
         """Write one run's record atomically."""
