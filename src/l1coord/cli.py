@@ -4,26 +4,86 @@
 and writes ``result.nc``, ``metrics.json`` and figures; ``l1coord sweep ID``
 runs a parameter sweep and Monte Carlo study (see :mod:`l1coord.sweeps`);
 ``l1coord reproduce`` reruns every scenario into one report.  User errors (bad id,
-key, value, file, an unwritable directory, a diverged run) end with a
-one-line message on standard error and a non-zero exit status, never a
-traceback.
+key, value, file, an unwritable directory, a diverged run, a run too large
+for the memory budget) end with a one-line message on standard error and a
+non-zero exit status, never a traceback.  Ctrl-C (SIGINT) and SIGTERM stop a
+run within about a second, remove its partial outputs, print one line and
+exit with status 130 and 143.
 """
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import os
 import pathlib
+import signal
 import sys
+import threading
 import time
-import tomllib
 
+from ._budget import ENV_VAR as ENV_MAX_MEMORY
+from ._budget import parse_size
+from ._config import read_toml, shown, table
 from .errors import ConfigError, L1CoordError, UnknownNameError, did_you_mean
 
 __all__ = ["main", "parse_assignments", "load_config"]
 
 EXIT_USAGE = 2
 EXIT_FAILED = 1
+EXIT_SIGINT = 128 + signal.SIGINT
+EXIT_SIGTERM = 128 + signal.SIGTERM
+
+
+class _Terminated(KeyboardInterrupt):
+    """Raised by the SIGTERM handler: unwinds (and cleans up) like Ctrl-C."""
+
+
+class _Signals:
+    """SIGINT and SIGTERM handlers for one command; remembers the first signal.
+
+    The first signal raises ``KeyboardInterrupt`` (``_Terminated`` for SIGTERM)
+    where the main thread runs; later ones are ignored while that unwinds and
+    cleans up.  If the exception is swallowed (raised inside a callback that C
+    code calls, such as LLVM's during a Numba compile, which Python reports as
+    "Exception ignored"), it is raised again at the next opportunity instead of
+    printing a traceback.
+    """
+
+    def __init__(self):
+        self.received: int | None = None
+        self._retry = False
+        self._old: dict = {}
+        self._old_hook = None
+
+    def _handle(self, signum, frame):
+        if self.received is not None and not self._retry:
+            return  # already unwinding: let the cleanup finish
+        self._retry = False
+        self.received = self.received or signum
+        raise _Terminated() if self.received == signal.SIGTERM else KeyboardInterrupt()
+
+    def _unraisable(self, info):
+        if self.received is not None and isinstance(info.exc_value, KeyboardInterrupt):
+            self._retry = True  # swallowed by a C caller: raise it again
+            _thread.interrupt_main(self.received)
+            return
+        self._old_hook(info)
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
+            self._old_hook = sys.unraisablehook
+            sys.unraisablehook = self._unraisable
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+        if self._old_hook is not None:
+            sys.unraisablehook = self._old_hook
+        return False
 
 
 class _Parser(argparse.ArgumentParser):
@@ -44,20 +104,15 @@ def parse_assignments(items: list[str]) -> dict[str, str]:
 
 def load_config(path: str) -> dict:
     """Parameter values from a TOML file: top-level keys, or a ``[params]`` table, and ``seed``."""
-    p = pathlib.Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"config file {path!r}: no such file") from None
-    except OSError as exc:
-        raise ConfigError(f"config file {path!r}: cannot read it ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file {path!r}: not valid TOML ({exc})") from None
-    params = dict(data.pop("params", {}))
+    data = read_toml(path)
+    params = dict(table(path, "params", data.pop("params"))) if "params" in data else {}
     for key, val in data.items():
         if isinstance(val, dict):
-            raise ConfigError(f"config file {path!r}: key {key!r}: unexpected table; use "
-                              "top-level keys or a [params] table")
+            raise ConfigError(f"config file {str(path)!r}: key {shown(key)}: unexpected table; "
+                              "use top-level keys or a [params] table")
+        if key in params:
+            raise ConfigError(f"config file {str(path)!r}: key {shown(key)}: given both at the "
+                              "top level and in [params]")
         params[key] = val
     return params
 
@@ -120,7 +175,7 @@ def _cmd_run(args) -> int:
             seed = cfg.pop("seed") if seed is None else seed
         for key in cfg:
             if key not in spec.params:
-                raise ConfigError(f"config file {args.config!r}: key {key!r}: scenario "
+                raise ConfigError(f"config file {args.config!r}: key {shown(key)}: scenario "
                                   f"{spec.id!r} has no such parameter"
                                   f"{did_you_mean(key, spec.params)}")
         overrides.update(cfg)
@@ -160,7 +215,7 @@ def _cmd_sweep(args) -> int:
             raise ConfigError(f"argument --grid: expected key=v1,v2,..., got {item!r}")
         if key not in base.params:
             raise UnknownNameError(f"argument --grid: scenario {base.id!r} has no parameter "
-                                   f"{key!r}{did_you_mean(key, base.params)}")
+                                   f"{shown(key)}{did_you_mean(key, base.params)}")
         grid[key] = parse_grid_values(key, text, base.params[key].kind)
     params = dict(cfg.get("params", {}))
     params.update(parse_assignments(args.set or []))
@@ -224,6 +279,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="draw the uncertain parameters from this seed (default: nominal)")
     p_run.add_argument("--no-figures", action="store_true", help="skip the figures")
     p_run.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p_run.add_argument("--max-memory", metavar="SIZE",
+                       help="refuse a run whose recorded signals need more memory than SIZE "
+                       "(e.g. 2G, 500M; default: half the available memory)")
     p_run.set_defaults(func=_cmd_run)
     p_rep = sub.add_parser("reproduce", help="rerun every dissertation scenario and write a "
                            "browsable report (DIR/index.html)")
@@ -233,6 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_rep.add_argument("--only", metavar="PATTERN",
                        help="scenario ids matching a glob (ch6-*) or containing a substring")
     p_rep.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p_rep.add_argument("--max-memory", metavar="SIZE",
+                       help="refuse a run whose recorded signals need more memory than SIZE "
+                       "(e.g. 2G, 500M; default: half the available memory)")
     p_rep.set_defaults(func=_cmd_reproduce)
     p_sw = sub.add_parser("sweep", help="parameter sweep and Monte Carlo study of a scenario")
     p_sw.add_argument("scenario", nargs="?", help="scenario id (or 'scenario' in --config)")
@@ -261,24 +322,70 @@ def build_parser() -> argparse.ArgumentParser:
                       help="runs per task (default: automatic; 1: one task per run)")
     p_sw.add_argument("--no-figures", action="store_true", help="skip the figures")
     p_sw.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p_sw.add_argument("--max-memory", metavar="SIZE",
+                      help="refuse a run whose recorded signals need more memory than SIZE "
+                      "(e.g. 2G, 500M; default: half the available memory)")
     p_sw.set_defaults(func=_cmd_sweep)
     return parser
 
 
+def _interrupted(signum: int | None, command: bool) -> int:
+    if signum == signal.SIGTERM:
+        print("l1coord: terminated (SIGTERM); partial outputs removed", file=sys.stderr)
+        code = EXIT_SIGTERM
+    else:
+        print("l1coord: interrupted; partial outputs removed", file=sys.stderr)
+        code = EXIT_SIGINT
+    if command:  # the outputs are cleaned up: skip the seconds of interpreter teardown
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except UnknownNameError as exc:
-        print(f"l1coord: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except L1CoordError as exc:
-        print(f"l1coord: error: {exc}", file=sys.stderr)
-        return EXIT_FAILED if not isinstance(exc, ValueError | TypeError) else EXIT_USAGE
-    except KeyboardInterrupt:
-        print("l1coord: interrupted", file=sys.stderr)
-        return 130
+    """Run the command ``argv`` (default ``sys.argv[1:]``) and return its exit status.
+
+    Run as the command (``argv=None``), an interrupted process exits at once
+    after its cleanup (status 130 for SIGINT, 143 for SIGTERM).
+    """
+    command = argv is None
+    with _Signals() as signals:
+        env_before = os.environ.get(ENV_MAX_MEMORY)
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            if getattr(args, "max_memory", None) is not None:  # read by every simulator
+                os.environ[ENV_MAX_MEMORY] = str(parse_size("--max-memory", args.max_memory))
+            return args.func(args)
+        except SystemExit:
+            raise
+        except KeyboardInterrupt as exc:
+            return _interrupted(signal.SIGTERM if isinstance(exc, _Terminated) else
+                                signal.SIGINT, command)
+        except BaseException as exc:
+            # a signal can surface as another error, e.g. when it lands while a C
+            # extension is importing: the signal is the cause, report it
+            if signals.received is not None:
+                return _interrupted(signals.received, command)
+            if isinstance(exc, UnknownNameError):
+                print(f"l1coord: error: {exc}", file=sys.stderr)
+                return EXIT_USAGE
+            if isinstance(exc, L1CoordError):
+                print(f"l1coord: error: {exc}", file=sys.stderr)
+                return EXIT_FAILED if not isinstance(exc, ValueError | TypeError) \
+                    else EXIT_USAGE
+            if isinstance(exc, MemoryError):
+                print(f"l1coord: error: out of memory ({exc or 'allocation failed'}); record "
+                      "fewer samples (a larger record_every) or a shorter t_final",
+                      file=sys.stderr)
+                return EXIT_FAILED
+            raise
+        finally:
+            if env_before is None:
+                os.environ.pop(ENV_MAX_MEMORY, None)
+            else:
+                os.environ[ENV_MAX_MEMORY] = env_before
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -73,6 +73,8 @@ class OutputError(L1CoordError, OSError):
 
 
 def _short(value: object, limit: int = 120) -> str:
+    if isinstance(value, str) and len(value) > 4 * limit:
+        value = value[: 4 * limit]
     text = repr(value)
     text = " ".join(text.split())
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -86,9 +88,20 @@ def describe(name: str, expected: str, given: object, *, hint: str | None = None
     return msg
 
 
+_MAX_SUGGEST = 200
+
+
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
-    """Return ``"; did you mean 'x'?"`` for the closest choice, or ``""``."""
-    choices = list(choices)
+    """Return ``"; did you mean 'x'?"`` for the closest choice, or ``""``.
+
+    A ``word`` more than three times as long as every choice cannot reach the
+    similarity cutoff (0.5) with any of them, and one above 200 characters is
+    not a typo: either gets no suggestion, in constant time however long it is.
+    """
+    choices = [str(c) for c in choices]
+    if not isinstance(word, str) or not choices or \
+            len(word) > min(_MAX_SUGGEST, 3 * max(len(c) for c in choices)):
+        return ""
     close = difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
     if not close:  # case-insensitive second try ("TS" -> "T_s")
         lower = {c.lower(): c for c in choices}

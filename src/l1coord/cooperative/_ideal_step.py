@@ -34,7 +34,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from .._validate import as_array, positive, positive_int, steps_per
-from ..sim.budget import check_recording, check_steps
+from .._budget import check_recording, check_steps
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from .consensus import consensus_accel, leader_consensus_accel
@@ -353,7 +353,7 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
     max_memory : int or str, optional
         Budget for the recorded trajectory, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
-        available memory; see :mod:`l1coord.sim.budget`).
+        available memory; see :mod:`l1coord._budget`).
     """
     if not hasattr(law, "law_id") or not hasattr(law, "pack"):
         raise ParameterTypeError(describe("law", "a cooperative law of l1coord.cooperative",

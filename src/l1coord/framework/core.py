@@ -30,7 +30,7 @@ from ..errors import (CompilationError, ParameterTypeError, ShapeError, Simulati
                       ValidationError, describe)
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from ..models.agents import AbstractAgent
-from ..sim.budget import check_recording, check_steps
+from .._budget import check_recording, check_steps
 from ..sim.codegen import Kernel, compile_loop, numba_reason
 from ..sim.engine import chunks
 from ..sim.result import versions
@@ -267,7 +267,7 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     max_memory : int or str, optional
         Budget for the recorded signals, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
-        available memory; see :mod:`l1coord.sim.budget`).
+        available memory; see :mod:`l1coord._budget`).
     """
     if not isinstance(framework, Framework):
         raise ParameterTypeError(describe("framework", "a Framework", framework))
@@ -395,8 +395,8 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         if code == 1:
             status = "diverged"
             message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): agent "
-                       f"{agent}, state x[{state}] = {float(X[agent, state]):.6g} exceeds the bound "
-                       f"{divergence_bound:g}")
+                       f"{agent}, state x[{state}] = {float(X[agent, state]):.6g} exceeds the "
+                       f"bound {divergence_bound:g}")
         else:
             status = "collision"
             message = f"ideal agents collided at t = {t_fail:.6g} s (step {k_fail}): agent {agent}"

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .._config import shown
 from ..errors import ParameterTypeError, UnknownNameError, ValidationError, describe, did_you_mean
 
 __all__ = ["Param", "UncertainParameter", "ScenarioSpec", "ScenarioOutcome", "register",
@@ -234,7 +235,7 @@ class ScenarioSpec:
         vals = {k: p.default for k, p in self.params.items()}
         for key, val in dict(self.values).items():
             if key not in self.params:
-                raise UnknownNameError(f"scenario {self.id!r} has no parameter {key!r}"
+                raise UnknownNameError(f"scenario {self.id!r} has no parameter {shown(key)}"
                                        f"{did_you_mean(key, self.params)}; parameters: "
                                        f"{sorted(self.params)}")
             vals[key] = parse_value(key, self.params[key], val)
@@ -256,7 +257,7 @@ class ScenarioSpec:
         try:
             return self.values[key]
         except KeyError:
-            raise UnknownNameError(f"scenario {self.id!r} has no parameter {key!r}"
+            raise UnknownNameError(f"scenario {self.id!r} has no parameter {shown(key)}"
                                    f"{did_you_mean(key, self.values)}") from None
 
     def replace(self, **overrides) -> "ScenarioSpec":
@@ -313,7 +314,7 @@ def get(scenario_id: str) -> ScenarioSpec:
     try:
         return _REGISTRY[scenario_id]
     except KeyError:
-        raise UnknownNameError(f"unknown scenario {scenario_id!r}"
+        raise UnknownNameError(f"unknown scenario {shown(scenario_id)}"
                                f"{did_you_mean(scenario_id, _REGISTRY)}; "
                                f"known: {', '.join(_REGISTRY)}") from None
 

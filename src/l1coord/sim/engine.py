@@ -23,7 +23,7 @@ import numpy as np
 from .._validate import positive, positive_int, steps_per
 from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
                       ValidationError, describe)
-from .budget import check_recording, check_steps
+from .._budget import check_recording, check_steps
 from .codegen import Kernel, compile_loop, diagnose, jit_disabled, numba_reason
 from .result import SimulationResult, Status, versions
 from .templates import STEPPERS, single_loop_source
@@ -271,7 +271,7 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     max_memory : int or str, optional
         Budget for the recorded signals, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
-        available memory; see :mod:`l1coord.sim.budget`).
+        available memory; see :mod:`l1coord._budget`).
 
     Returns
     -------

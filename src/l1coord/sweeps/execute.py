@@ -58,6 +58,7 @@ EXECUTORS = ("auto", "local", "cluster", "serial")
 #: Largest automatic batch size.
 MAX_AUTO_BATCH = 64
 _CACHE_VARS = ("NUMBA_CACHE_DIR", "L1COORD_CACHE_DIR")
+_BUDGET_VAR = "L1COORD_MAX_MEMORY"  # l1coord._budget.ENV_VAR
 
 
 class SweepIncompleteError(SimulationError):
@@ -250,6 +251,8 @@ class SweepResult:
 def _worker_env() -> dict[str, str]:
     env = {k: os.environ[k] for k in _CACHE_VARS if os.environ.get(k)}
     env["NUMBA_NUM_THREADS"] = "1"
+    if os.environ.get(_BUDGET_VAR):
+        env[_BUDGET_VAR] = os.environ[_BUDGET_VAR]
     return env
 
 

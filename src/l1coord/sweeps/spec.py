@@ -22,7 +22,6 @@ import hashlib
 import itertools
 import json
 import pathlib
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -30,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .._config import read_toml, shown, table
 from ..errors import ConfigError, ParameterTypeError, UnknownNameError, ValidationError, \
     describe, did_you_mean
 
@@ -193,7 +193,7 @@ class SweepSpec:
         sweep_seeds(self.seeds, self.base_seed)  # validates both (cheap)
         for key in list(self.grid) + list(self.params):
             if key not in base.params:
-                raise UnknownNameError(f"scenario {base.id!r} has no parameter {key!r}"
+                raise UnknownNameError(f"scenario {base.id!r} has no parameter {shown(key)}"
                                        f"{did_you_mean(key, base.params)}; parameters: "
                                        f"{sorted(base.params)}")
         both = sorted(set(self.grid) & set(self.params))
@@ -296,27 +296,20 @@ def load_sweep_config(path: str | pathlib.Path) -> dict[str, Any]:
         Unreadable file, invalid TOML, or an unknown key or a value of the wrong
         type (the message names the file and the key).
     """
-    p = pathlib.Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"config file {str(path)!r}: no such file") from None
-    except OSError as exc:
-        raise ConfigError(f"config file {str(path)!r}: cannot read it ({exc.strerror})") \
-            from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file {str(path)!r}: not valid TOML ({exc})") from None
+    data = read_toml(path)
     known = {"scenario": str, "seeds": int, "base_seed": int, "nominal": bool,
              "grid": dict, "params": dict}
     out: dict[str, Any] = {}
     for key, val in data.items():
         if key not in known:
-            raise ConfigError(f"config file {str(path)!r}: unknown key {key!r}"
+            raise ConfigError(f"config file {str(path)!r}: unknown key {shown(key)}"
                               f"{did_you_mean(key, known)}; known: {', '.join(known)}")
         typ = known[key]
+        if typ is dict:
+            val = table(path, key, val)
         if not isinstance(val, typ) or (typ is int and isinstance(val, bool)):
             raise ConfigError(f"config file {str(path)!r}: key {key!r}: expected "
-                              f"{'a table' if typ is dict else typ.__name__}, got {val!r}")
+                              f"{typ.__name__}, got {shown(val)}")
         out[key] = val
     if "grid" in out:
         out["grid"] = {k: (list(v) if isinstance(v, list) else [v])

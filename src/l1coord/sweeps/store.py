@@ -44,8 +44,8 @@ from ..errors import OutputError, ValidationError, describe
 from ..sim.result import atomic_write, versions
 from .spec import SweepSpec, point_key
 
-__all__ = ["flatten_metrics", "PointStore", "PointFileWarning", "check_record", "assemble_dataset", "save_dataset",
-           "require_format", "FORMATS"]
+__all__ = ["flatten_metrics", "PointStore", "PointFileWarning", "check_record",
+           "assemble_dataset", "save_dataset", "require_format", "FORMATS"]
 
 #: Result formats and their file names.
 FORMATS = {"netcdf": "sweep.nc", "zarr": "sweep.zarr"}

@@ -20,7 +20,7 @@ import math
 import os
 import re
 
-from ..errors import ParameterTypeError, ValidationError, describe
+from .errors import ParameterTypeError, ValidationError, describe
 
 __all__ = ["DEFAULT_SHARE", "MAX_STEPS", "ENV_VAR", "MemoryBudgetError", "available_memory",
            "parse_size", "format_size", "memory_budget", "check_steps", "check_recording"]
