@@ -36,8 +36,20 @@ class OutputBusyError(OutputError):
     """Another run holds the lock of the output directory."""
 
 
+def _spot(out: pathlib.Path) -> tuple[pathlib.Path, str]:
+    """Where the lock and staging directories of ``out`` go, and their name prefix.
+
+    Beside ``out`` (``.NAME.lock``, ``.NAME.*.part``); inside it when only
+    ``out`` itself is writable (``--out .`` in a directory whose parent is not).
+    """
+    if out.is_dir() and out.parent.is_dir() and not os.access(out.parent, os.W_OK):
+        return out, ".l1coord"
+    return out.parent, f".{out.name}"
+
+
 def _lock_path(out: pathlib.Path) -> pathlib.Path:
-    return out.parent / f".{out.name}.lock"
+    spot, prefix = _spot(out)
+    return spot / f"{prefix}.lock"
 
 
 def _missing_parents(out: pathlib.Path) -> list[pathlib.Path]:
@@ -49,7 +61,7 @@ def _missing_parents(out: pathlib.Path) -> list[pathlib.Path]:
     return missing
 
 
-def _acquire(lock: pathlib.Path) -> int:
+def _acquire(lock: pathlib.Path, out: pathlib.Path) -> int:
     while True:
         try:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
@@ -67,7 +79,7 @@ def _acquire(lock: pathlib.Path) -> int:
                 except OSError:
                     holder = ""
                 raise OutputBusyError(
-                    f"the output directory {str(lock.parent / lock.name[1:-5])!r} is in use "
+                    f"the output directory {str(out)!r} is in use "
                     f"by another l1coord run{f' (process {holder})' if holder else ''}; wait "
                     "for it to finish or choose another output directory") from None
             raise OutputError(f"cannot lock {str(lock)!r}: {exc.strerror or exc}") from None
@@ -87,12 +99,13 @@ def remove_leftovers(out: pathlib.Path) -> None:
 
     Call it only while holding the directory's lock.
     """
-    out = pathlib.Path(out)
-    if out.parent.is_dir():
-        for p in out.parent.glob(f".{out.name}.*.part"):
+    out = pathlib.Path(os.path.abspath(out))
+    spot, prefix = _spot(out)
+    if spot.is_dir():
+        for p in spot.glob(f"{prefix}.*.part"):
             shutil.rmtree(p, ignore_errors=True) if p.is_dir() else _unlink(p)
-    if out.is_dir():
-        for p in sorted(out.rglob("*.part"), reverse=True):
+    if out.is_dir():  # temporaries of atomic writes: .NAME.XXXX.part
+        for p in sorted(out.rglob(".*.part"), reverse=True):
             shutil.rmtree(p, ignore_errors=True) if p.is_dir() else _unlink(p)
 
 
@@ -118,7 +131,7 @@ def locked_output_dir(out_dir) -> Iterator[pathlib.Path]:
     OutputError
         The location is not a writable directory.
     """
-    out = pathlib.Path(out_dir)
+    out = pathlib.Path(os.path.abspath(out_dir))
     if out.exists() and not out.is_dir():
         raise OutputError(f"the output directory {str(out)!r} exists and is not a directory")
     if out.is_dir() and not os.access(out, os.W_OK):
@@ -140,7 +153,7 @@ def locked_output_dir(out_dir) -> Iterator[pathlib.Path]:
         raise OutputError(f"cannot create the output directory {str(out)!r}: "
                           f"{exc.strerror or exc}") from None
     try:
-        fd = _acquire(lock)
+        fd = _acquire(lock, pathlib.Path(out_dir))
     except BaseException:
         _remove_empty(created)
         raise
@@ -181,13 +194,13 @@ def staged_write(out_dir, write: Callable[[pathlib.Path], None], *, owned: Itera
     pathlib.Path
         ``out_dir``.
     """
-    out = pathlib.Path(out_dir)
+    out = pathlib.Path(os.path.abspath(out_dir))
     with locked_output_dir(out):
+        spot, prefix = _spot(out)
         try:
-            stage = pathlib.Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.",
-                                                  suffix=".part"))
+            stage = pathlib.Path(tempfile.mkdtemp(dir=spot, prefix=f"{prefix}.", suffix=".part"))
         except OSError as exc:
-            raise OutputError(f"cannot write into {str(out.parent)!r}: "
+            raise OutputError(f"cannot write into {str(spot)!r}: "
                               f"{exc.strerror or exc}") from None
         try:
             umask = os.umask(0)
@@ -197,7 +210,7 @@ def staged_write(out_dir, write: Callable[[pathlib.Path], None], *, owned: Itera
             if not out.exists():
                 os.rename(stage, out)
                 return out
-            trash = pathlib.Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.",
+            trash = pathlib.Path(tempfile.mkdtemp(dir=spot, prefix=f"{prefix}.",
                                                   suffix=".old.part"))
             try:
                 if (out / marker).exists():
