@@ -288,6 +288,8 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     controllers = [fw.tracker.controller_for(a) for a in fw.agents]
     c0 = controllers[0]
     T_s = getattr(c0, "T_s", None)
+    if T_s is not None:
+        check_steps("T_s", float(T_s), h)
     n_sample = 1 if T_s is None else steps_per("T_s", float(T_s), h)
     for c in controllers:
         if c.n_ref != 2 * d or c.n_inputs != d:

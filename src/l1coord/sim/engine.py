@@ -186,6 +186,7 @@ def _validate_run(plant, controller, reference, t_final, h, record_every, diverg
     h = float(controller.T_s) if h is None else positive("h", h)
     record_every = positive_int("record_every", record_every)
     divergence_bound = positive("divergence_bound", divergence_bound)
+    check_steps("T_s", controller.T_s, h)
     n_sample = steps_per("T_s", controller.T_s, h)
     check_steps("t_final", t_final, h)
     n_steps = steps_per("t_final", t_final, h)
