@@ -65,8 +65,10 @@ class _Signals:
 
     def _unraisable(self, info):
         if self.received is not None and isinstance(info.exc_value, KeyboardInterrupt):
-            self._retry = True  # swallowed by a C caller: raise it again
-            _thread.interrupt_main(self.received)
+            self._retry = True  # swallowed by a C caller: raise it again, from outside the hook
+            timer = threading.Timer(0.005, _thread.interrupt_main, (self.received,))
+            timer.daemon = True
+            timer.start()
             return
         self._old_hook(info)
 

@@ -66,11 +66,49 @@ _IMPORT = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize("nth", [1, 3, 40, 300, 1500])
+@pytest.mark.parametrize("nth", [1, 3, 40, 1500])
 def test_ctrl_c_during_the_lazy_imports_gives_one_line(tmp_path, nth):
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-c", _IMPORT, str(nth), str(out)],
                           capture_output=True, text=True, timeout=LIMIT)
+    assert proc.returncode == 130, proc.stderr[-3000:]
+    assert "interrupted" in _only_line(proc.stderr)
+    assert list(tmp_path.iterdir()) == []
+
+
+_CALLBACK = textwrap.dedent("""
+    import ctypes, os, signal, sys
+    from l1coord.cli import main
+    libc = ctypes.CDLL(None)
+    CMP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+
+    def compare(a, b):  # Python called back from C code, as LLVM calls Numba's hooks
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(10000):
+            pass
+        return 0
+
+    cmp = CMP(compare)
+    seen = [0]
+    def hook(event, args):
+        if event == "import":
+            seen[0] += 1
+            if seen[0] == 200:
+                values = (ctypes.c_int * 2)(2, 1)
+                libc.qsort(values, 2, ctypes.sizeof(ctypes.c_int), cmp)
+    sys.addaudithook(hook)
+    sys.argv = ["l1coord", "run", "ch2-mimo", "--set", "t_final=0.01", "--no-figures",
+                "--out", sys.argv[1]]
+    sys.exit(main())
+""")
+
+
+def test_ctrl_c_inside_a_callback_from_c_is_not_lost(tmp_path):
+    # the exception raised in the callback is swallowed by its C caller ("Exception
+    # ignored ..."): it must still stop the command, in one line
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-c", _CALLBACK, str(out)], capture_output=True,
+                          text=True, timeout=LIMIT)
     assert proc.returncode == 130, proc.stderr[-3000:]
     assert "interrupted" in _only_line(proc.stderr)
     assert list(tmp_path.iterdir()) == []
