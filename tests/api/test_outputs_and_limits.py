@@ -79,7 +79,7 @@ def test_huge_recording_refused_in_one_line_by_the_command(tmp_path):
     out = tmp_path / "runs" / "big"
     proc = subprocess.run([sys.executable, "-m", "l1coord.cli", "run", "ch2-mimo", "--set",
                            "t_final=1e6", "--set", "record_every=1", "--out", str(out)],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode != 0
     line = _one_line(proc.stderr)
     assert line.startswith("l1coord: error:") and "record_every" in line

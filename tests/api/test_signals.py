@@ -70,7 +70,7 @@ _IMPORT = textwrap.dedent("""
 def test_ctrl_c_during_the_lazy_imports_gives_one_line(tmp_path, nth):
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-c", _IMPORT, str(nth), str(out)],
-                          capture_output=True, text=True, timeout=LIMIT)
+                          capture_output=True, text=True, timeout=LIMIT, check=False)
     assert proc.returncode == 130, proc.stderr[-3000:]
     assert "interrupted" in _only_line(proc.stderr)
     assert list(tmp_path.iterdir()) == []
@@ -108,7 +108,7 @@ def test_ctrl_c_inside_a_callback_from_c_is_not_lost(tmp_path):
     # ignored ..."): it must still stop the command, in one line
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-c", _CALLBACK, str(out)], capture_output=True,
-                          text=True, timeout=LIMIT)
+                          text=True, timeout=LIMIT, check=False)
     assert proc.returncode == 130, proc.stderr[-3000:]
     assert "interrupted" in _only_line(proc.stderr)
     assert list(tmp_path.iterdir()) == []
