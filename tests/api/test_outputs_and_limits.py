@@ -265,6 +265,16 @@ def test_concurrent_sweep_into_the_same_directory_is_refused(held):
         run_sweep(sweep, held, executor="serial", progress=False)
 
 
+def test_concurrent_report_into_the_same_directory_is_refused(held, tmp_path, capsys):
+    assert main(["reproduce", "--quick", "--only", "ch2-mimo", "--quiet", "--out",
+                 str(held)]) != 0
+    assert "in use by another l1coord run" in _one_line(capsys.readouterr().err)
+    assert not held.exists()
+    assert main(["reproduce", "--only", "no-such-*", "--out", str(tmp_path / "r")]) != 0
+    capsys.readouterr()
+    assert not (tmp_path / "r").exists()  # refused before anything was written
+
+
 def test_refused_run_leaves_no_directory(tmp_path, capsys):
     out = tmp_path / "deep" / "er"
     assert main(["run", "ch2-mimo", "--set", "t_final=1e300", "--out", str(out)]) != 0
