@@ -351,7 +351,11 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "
 def _run_locked(sweep: SweepSpec, out: pathlib.Path, t0: float, *, executor, scheduler,
                 n_workers, batch_size, fmt, progress, study, figures) -> SweepResult:
     store = PointStore(out)
-    for name in FORMATS.values():  # the result marks a complete sweep: remove it first
+    from .study import STUDY_FILES
+
+    # the result file marks a complete sweep and the studies are made from it: remove them
+    # before the first run, so that they never describe another sweep than sweep.json
+    for name in (*FORMATS.values(), *STUDY_FILES):
         old = out / name
         if old.is_dir():
             shutil.rmtree(old)

@@ -29,7 +29,10 @@ from ..sim.result import atomic_write
 from .spec import SweepSpec
 
 __all__ = ["TheoremCurve", "theorem_233_curves", "theorem_233_table", "write_studies",
-           "ERROR_METRIC"]
+           "ERROR_METRIC", "STUDY_FILES"]
+
+#: Every file a study may write under the sweep's directory.
+STUDY_FILES = ("theorem_2_3_3.csv", "theorem_2_3_3.txt", "figures/theorem_2_3_3.png")
 
 ERROR_METRIC = "max_abs_y_minus_y_des_after_transient"
 
