@@ -32,8 +32,10 @@ from ..errors import (CompilationError, ParameterTypeError, ShapeError, Simulati
                       ValidationError, describe)
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from ..models.agents import AbstractAgent
+from .._budget import check_recording, check_steps
 from ..sim.codegen import (Kernel, compile_loop, numba_reason, runtime_error, trial_call,
                            user_kernels)
+from ..sim.engine import chunks
 from ..sim.result import versions
 from .template import dispatch_source, network_loop_source
 
@@ -253,8 +255,8 @@ def _trial_agents(agents, X, PP) -> None:
 def simulate_framework(framework: Framework, *, t_final: float, h: float,
                        ideal_method: str = "rk4", ideal_every: int = 1, record_every: int = 1,
                        divergence_bound: float = 1e6, throw: bool = True,
-                       progress=None,
-                       input_delay: float | None = None) -> FrameworkResult:
+                       progress=None, input_delay: float | None = None,
+                       max_memory: int | str | None = None) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
 
     Parameters
@@ -277,17 +279,22 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     throw : bool
         Raise on divergence or an ideal collision instead of returning the status.
     progress : callable, optional
-        Called as ``progress(done, total)`` after each chunk of steps.  ``None``
-        (default): silent.
+        Called as ``progress(done, total)`` with the steps done out of ``total``
+        after each chunk of steps.  ``None`` (default): silent.
     input_delay : float, optional
         Delay ``tau >= 0`` [s] between every tracker's output and its agent's input
         (the delay line of :func:`l1coord.sim.simulate`; ``None``: no delay line).
         The recorded ``u`` is the trackers' output, before the delay.
+    max_memory : int or str, optional
+        Budget for the recorded signals, in bytes or as ``"8G"``; a run that
+        would record more is refused before allocating (default: half the
+        available memory; see :mod:`l1coord._budget`).
     """
     if not isinstance(framework, Framework):
         raise ParameterTypeError(describe("framework", "a Framework", framework))
     h = positive("h", h)
-    n_steps = steps_per("t_final", positive("t_final", t_final), h)
+    check_steps("t_final", positive("t_final", t_final), h)
+    n_steps = steps_per("t_final", t_final, h)
     record_every = positive_int("record_every", record_every)
     ideal_every = positive_int("ideal_every", ideal_every)
     if n_steps % ideal_every:
@@ -303,6 +310,8 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     controllers = [fw.tracker.controller_for(a) for a in fw.agents]
     c0 = controllers[0]
     T_s = getattr(c0, "T_s", None)
+    if T_s is not None:
+        check_steps("T_s", float(T_s), h)
     n_sample = 1 if T_s is None else steps_per("T_s", float(T_s), h)
     for c in controllers:
         if c.n_ref != 2 * d or c.n_inputs != d:
@@ -317,9 +326,12 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     from ..sim.templates import delay_steps
 
     taus = _input_delays(input_delay, 1)
+    nx = fw.x0.shape[1]
+    n_rec = n_steps // record_every + 1
+    check_recording(n_rec, 1 + n * (4 * d + nx + 2 * d + c0.n_state) + 3 * d,
+                    max_memory=max_memory, what="the framework run")
     t0 = _time.perf_counter()
     module, kind, kernels = _loop(fw.agents, c0, delay=taus is not None)
-    nx = fw.x0.shape[1]
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
         PP[i, : a.params.size] = a.params
@@ -338,7 +350,6 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     MR[0], MR[1] = Q, P
     lead = np.zeros(3 * d)
     prm = np.ascontiguousarray(fw.law.pack(), dtype=float)
-    n_rec = n_steps // record_every + 1
     rec = dict(T_r=np.full(n_rec, np.nan), Q_r=np.full((n_rec, n, d), np.nan),
                P_r=np.full((n_rec, n, d), np.nan), X_r=np.full((n_rec, n, nx), np.nan),
                U_r=np.full((n_rec, n, d), np.nan), REF_r=np.full((n_rec, n, 2 * d), np.nan),
@@ -384,34 +395,24 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     t1 = _time.perf_counter()
     code = 0
 
-    def chunks(si, s, e):
-        stop = e + 1 if si == len(segments) - 1 else e
-        return max(1, min(50, (stop - s) // 20_000)), stop
-
-    total = sum(chunks(si, s, e)[0] for si, (s, e, _) in enumerate(segments))
-    done = 0
     for si, (s, e, csr) in enumerate(segments):
         radius, indptr, indices, weights = graph_arrays(csr)
         lead0 = _leader_at_py(fw.leader, s * h, d)
-        n_chunks, stop = chunks(si, s, e)
-        bounds = np.linspace(s, stop, n_chunks + 1).astype(np.int64)
-        for c in range(n_chunks):
+        stop = e + 1 if si == len(segments) - 1 else e
+        for k0, k1 in chunks(stop - s, first=max(1, 20_000 // n)):
             try:
-                code = module.run_chunk(int(bounds[c]), int(bounds[c + 1]), n_steps, h,
-                                        n_sample, record_every, divergence_bound,
-                                        methods[ideal_method], ideal_every, fw.law.law_id, prm,
-                                        radius, work, indptr, indices, weights, lead0, s * h, Q,
-                                        P, kind, X, PP, CS, PC, KQ, Y, U, REF, lead, UC, S, MR,
-                                        *rec.values(), info,
-                                        *extra)
+                code = module.run_chunk(s + k0, s + k1, n_steps, h, n_sample, record_every,
+                                        divergence_bound, methods[ideal_method], ideal_every,
+                                        fw.law.law_id, prm, radius, work, indptr, indices,
+                                        weights, lead0, s * h, Q, P, kind, X, PP, CS, PC, KQ, Y,
+                                        U, REF, lead, UC, S, MR, *rec.values(), info, *extra)
             except Exception as exc:
-                raise runtime_error(kernels, exc, f"between t = {bounds[c] * h:.6g} and "
-                                    f"{min(bounds[c + 1], n_steps) * h:.6g} s") from exc
+                raise runtime_error(kernels, exc, f"between t = {(s + k0) * h:.6g} and "
+                                    f"{min(s + k1, n_steps) * h:.6g} s") from exc
             if code != 0:
                 break
-            done += 1
             if progress is not None:
-                progress(done, total)
+                progress(min(s + k1, n_steps), n_steps)
         if code != 0:
             break
     simulate_s = _time.perf_counter() - t1
@@ -424,8 +425,8 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         if code == 1:
             status = "diverged"
             message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): agent "
-                       f"{agent}, state x[{state}] = {X[agent, state]!r} exceeds the bound "
-                       f"{divergence_bound:g}")
+                       f"{agent}, state x[{state}] = {float(X[agent, state]):.6g} exceeds the "
+                       f"bound {divergence_bound:g}")
         else:
             status = "collision"
             message = f"ideal agents collided at t = {t_fail:.6g} s (step {k_fail}): agent {agent}"

@@ -26,6 +26,7 @@ import numpy as np
 from .._validate import positive, positive_int, progress_callback, steps_per
 from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
                       ValidationError, describe)
+from .._budget import check_recording, check_steps
 from .codegen import (Kernel, compile_loop, diagnose, jit_disabled, numba_reason, runtime_error,
                       trial_call, user_kernels)
 from .result import SimulationResult, Status, versions
@@ -144,6 +145,36 @@ def _stack(name: str, rows: list[np.ndarray]) -> np.ndarray:
     return np.ascontiguousarray(np.stack(rows), dtype=np.float64)
 
 
+#: Target wall time [s] of one compiled call of a chunked loop.
+CHUNK_SECONDS = 0.2
+
+
+def chunks(n: int, *, first: int = 2000, target: float = CHUNK_SECONDS):
+    """Yield ``(k0, k1)`` cutting ``range(n)`` into pieces of about ``target`` seconds each.
+
+    The consumer runs one piece between two ``next`` calls; the piece size
+    adapts to the measured time, so a compiled loop returns to Python (where
+    signals such as Ctrl-C are handled) several times a second.
+    """
+    k, size = 0, max(1, int(first))
+    while k < n:
+        stop = min(n, k + size)
+        t = _time.perf_counter()
+        yield k, stop
+        dt = _time.perf_counter() - t
+        size = max(1, min(4 * size, int(size * target / max(dt, 1e-9))))
+        k = stop
+
+
+def _check_size(case, runs: int, n_steps: int, record_every: int, max_memory) -> None:
+    """Refuse, before compiling or allocating, records above the memory budget."""
+    plant, controller, reference = case
+    per_record = (1 + plant.n_states + plant.n_outputs + plant.n_inputs + reference.size
+                  + controller.n_state)
+    check_recording(n_steps // record_every + 1, per_record, runs=runs, max_memory=max_memory,
+                    what=f"the batch of {runs} runs" if runs > 1 else "the simulation")
+
+
 def _workspace(cases, h: float, method: str, n_steps: int, record_every: int) -> _Workspace:
     plant, controller, reference = cases[0]
     R_ = len(cases)
@@ -199,7 +230,9 @@ def _validate_run(plant, controller, reference, t_final, h, record_every, diverg
     h = float(controller.T_s) if h is None else positive("h", h)
     record_every = positive_int("record_every", record_every)
     divergence_bound = positive("divergence_bound", divergence_bound)
+    check_steps("T_s", controller.T_s, h)
     n_sample = steps_per("T_s", controller.T_s, h)
+    check_steps("t_final", t_final, h)
     n_steps = steps_per("t_final", t_final, h)
     _check_sizes(plant, controller, reference)
     return h, record_every, divergence_bound, n_sample, n_steps
@@ -270,7 +303,7 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
         t_fail = k_fail * h
         status = Status.DIVERGED
         message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): plant state "
-                   f"x[{i_fail}] = {ws.x[r, i_fail]!r} exceeds the bound "
+                   f"x[{i_fail}] = {float(ws.x[r, i_fail]):.6g} exceeds the bound "
                    f"{divergence_bound:g}")
         keep = (k_fail - 1) // record_every + 1
         T, X, Y, U, R, CS = (a[:keep] for a in (T, X, Y, U, R, CS))
@@ -293,8 +326,8 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
 
 def simulate(plant, controller, reference, *, t_final: float, h: float | None = None,
              method: str = "rk4", record_every: int = 1, divergence_bound: float = 1e6,
-             throw: bool = True, progress=None,
-             input_delay: float | None = None) -> SimulationResult:
+             throw: bool = True, progress=None, input_delay: float | None = None,
+             max_memory: int | str | None = None) -> SimulationResult:
     """Simulate one closed loop with fixed steps and periodic adaptation.
 
     Parameters
@@ -322,8 +355,9 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
         Raise :class:`l1coord.errors.SimulationError` on divergence (default);
         with ``False`` return the partial result with its status and message.
     progress : callable, optional
-        Called as ``progress(done, total)`` after each chunk of steps (``total``
-        chunks; one for runs shorter than 20 000 steps).  ``None`` (default): silent.
+        Called as ``progress(done, total)`` with the steps done out of ``total``
+        after each chunk of steps (chunks of about 0.2 s of wall time).  ``None``
+        (default): silent.
     input_delay : float, optional
         Delay ``tau >= 0`` [s] between controller output and plant input (every
         input channel).  ``None`` (default) builds the loop without the delay
@@ -331,6 +365,10 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
         that is not a whole number of steps ``h`` is interpolated linearly
         between held outputs (:mod:`l1coord.sim.templates`).  The recorded ``u``
         is the controller's output, before the delay.
+    max_memory : int or str, optional
+        Budget for the recorded signals, in bytes or as ``"8G"``; a run that
+        would record more is refused before allocating (default: half the
+        available memory; see :mod:`l1coord._budget`).
 
     Returns
     -------
@@ -342,6 +380,7 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
         plant, controller, reference, t_final, h, record_every, divergence_bound)
     progress = progress_callback("progress", progress)
     case = (plant, controller, reference)
+    _check_size(case, 1, n_steps, record_every, max_memory)
     taus = _input_delays(input_delay, 1)
     t0 = _time.perf_counter()
     loop = build_loop(plant, controller, reference, method=method, delay=taus is not None)
@@ -358,16 +397,13 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
 
     t1 = _time.perf_counter()
     status_code = 0
-    n_chunks = 1 if n_steps < 20_000 else 50
-    bounds = np.linspace(0, n_steps + 1, n_chunks + 1).astype(np.int64)
-    for c in range(n_chunks):
-        k_a, k_b = int(bounds[c]), int(bounds[c + 1])
-        status_code = _guarded(loop, lambda k_a=k_a, k_b=k_b: mod.run_chunk(
-            k_a, k_b, n_steps, *fixed, *a), k_a * h, min(k_b, n_steps) * h)
+    for k0, k1 in chunks(n_steps + 1):
+        status_code = _guarded(loop, lambda k0=k0, k1=k1: mod.run_chunk(
+            k0, k1, n_steps, *fixed, *a), k0 * h, min(k1, n_steps) * h)
         if status_code != 0:
             break
         if progress is not None:
-            progress(c + 1, n_chunks)
+            progress(min(k1, n_steps), n_steps)
     timing = {"compile_s": compile_s, "simulate_s": _time.perf_counter() - t1}
     return _result(ws, 0, case, h=h, method=method, record_every=record_every,
                    divergence_bound=divergence_bound, status_code=status_code, timing=timing,
@@ -377,7 +413,8 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
 def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str = "rk4",
                    record_every: int = 1, divergence_bound: float = 1e6,
                    threads: int | None = None,
-                   input_delay=None) -> list[SimulationResult]:
+                   input_delay=None,
+                   max_memory: int | str | None = None) -> list[SimulationResult]:
     """Simulate independent runs of one loop structure in one compiled, parallel loop.
 
     Parameters
@@ -393,6 +430,8 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
         Numba threads for this call (default: Numba's current setting).
     input_delay : float or sequence of float, optional
         Input delay [s], one for every run or one per case (as in :func:`simulate`).
+    max_memory : int or str, optional
+        Budget for the recorded signals of all runs together (see :func:`simulate`).
 
     Returns
     -------
@@ -407,6 +446,7 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
     first = cases[0]
     h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
         *first, t_final, h, record_every, divergence_bound)
+    _check_size(first, len(cases), n_steps, record_every, max_memory)
     taus = _input_delays(input_delay, len(cases))
     delay = taus is not None
     t0 = _time.perf_counter()
@@ -439,8 +479,10 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
                                     mod.run_batch(0, 0, n_steps, *fixed, *a)))
         compile_s = _time.perf_counter() - t0
         t1 = _time.perf_counter()
-        _guarded(loop, lambda: mod.run_batch(0, n_steps + 1, n_steps, *fixed, *a), 0.0,
-                 n_steps * h)
+        for k0, k1 in chunks(n_steps + 1, first=max(16, 2000 // len(cases))):
+            # chunks: Ctrl-C is seen between them
+            _guarded(loop, lambda k0=k0, k1=k1: mod.run_batch(k0, k1, n_steps, *fixed, *a),
+                     k0 * h, min(k1, n_steps) * h)
         simulate_s = _time.perf_counter() - t1
     finally:
         numba.set_num_threads(previous)

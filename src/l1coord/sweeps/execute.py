@@ -36,18 +36,21 @@ import math
 import numbers
 import os
 import pathlib
+import shutil
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from .._outdir import locked_output_dir
 from .._validate import progress_callback
 from ..errors import L1CoordError, ParameterTypeError, SimulationError, ValidationError, \
     describe
 from ..sim.result import atomic_write
 from .spec import SweepSpec, point_key
-from .store import PointStore, assemble_dataset, flatten_metrics, require_format, save_dataset
+from .store import (FORMATS, PointStore, assemble_dataset, flatten_metrics, require_format,
+                    save_dataset)
 
 __all__ = ["Task", "SweepResult", "SweepIncompleteError", "run_sweep", "make_tasks",
            "run_task", "auto_batch_size", "SchedulerError", "configure_worker_process", "EXECUTORS",
@@ -57,6 +60,7 @@ EXECUTORS = ("auto", "local", "cluster", "serial")
 #: Largest automatic batch size.
 MAX_AUTO_BATCH = 64
 _CACHE_VARS = ("NUMBA_CACHE_DIR", "L1COORD_CACHE_DIR")
+_BUDGET_VAR = "L1COORD_MAX_MEMORY"  # l1coord._budget.ENV_VAR
 
 
 class SweepIncompleteError(SimulationError):
@@ -249,6 +253,8 @@ class SweepResult:
 def _worker_env() -> dict[str, str]:
     env = {k: os.environ[k] for k in _CACHE_VARS if os.environ.get(k)}
     env["NUMBA_NUM_THREADS"] = "1"
+    if os.environ.get(_BUDGET_VAR):
+        env[_BUDGET_VAR] = os.environ[_BUDGET_VAR]
     return env
 
 
@@ -335,7 +341,31 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "
     n_workers = _positive("n_workers", n_workers)
     batch_size = _positive("batch_size", batch_size)
     out = pathlib.Path(out_dir)
+    with locked_output_dir(out):  # refuses a second sweep into the same directory
+        created = not out.exists()
+        try:
+            return _run_locked(sweep, out, t0, executor=executor, scheduler=scheduler,
+                               n_workers=n_workers, batch_size=batch_size, fmt=fmt,
+                               progress=progress, study=study, figures=figures)
+        except BaseException:
+            if created and not any((out / "points").glob("*.json")):
+                shutil.rmtree(out, ignore_errors=True)  # nothing stored: leave nothing
+            raise
+
+
+def _run_locked(sweep: SweepSpec, out: pathlib.Path, t0: float, *, executor, scheduler,
+                n_workers, batch_size, fmt, progress, study, figures) -> SweepResult:
     store = PointStore(out)
+    from .study import STUDY_FILES
+
+    # the result file marks a complete sweep and the studies are made from it: remove them
+    # before the first run, so that they never describe another sweep than sweep.json
+    for name in (*FORMATS.values(), *STUDY_FILES):
+        old = out / name
+        if old.is_dir():
+            shutil.rmtree(old)
+        elif old.exists():
+            old.unlink()
     import json
 
     text = json.dumps(sweep.describe(), indent=2)
