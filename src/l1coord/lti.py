@@ -81,16 +81,16 @@ class StateSpace:
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
             raise ShapeError(describe("A", "a square matrix", f"shape {A.shape}"))
         n = A.shape[0]
-        B = as_array("B", self.B)
-        C = as_array("C", self.C)
         D = None if self.D is None else as_array("D", self.D)
         if D is not None and D.ndim < 2:
             D = np.atleast_2d(D)
-        if n == 0:  # a pure gain: sizes come from D
+        if n == 0:  # a pure gain: sizes come from D, and B and C (or None) are ignored
             D0 = np.zeros((0, 0)) if D is None else D
             B = np.zeros((0, D0.shape[1]))
             C = np.zeros((D0.shape[0], 0))
         else:
+            B = as_array("B", self.B)
+            C = as_array("C", self.C)
             # a vector B is one input column, a vector C one output row
             B = _as_matrix("B", B, n, column=True)
             C = _as_matrix("C", C, n, column=False)
