@@ -464,14 +464,50 @@ def proximity_auto(q, radius, work, indptr, indices, weights):
     return proximity_cell_list(q, radius, work, indptr, indices, weights)
 
 
+_WRAPPERS = """
+@njit(cache=True)
+def proximity_auto_c(q, radius, work, indptr, indices, weights):
+    return proximity_auto(q, radius, work, indptr, indices, weights)
+
+
+@njit(cache=True)
+def proximity_cell_list_c(q, radius, work, indptr, indices, weights):
+    return proximity_cell_list(q, radius, work, indptr, indices, weights)
+
+
+@njit(cache=True)
+def proximity_grid_c(q, radius, work, indptr, indices, weights):
+    return proximity_grid(q, radius, work, indptr, indices, weights)
+
+
+@njit(cache=True)
+def proximity_hashed_c(q, radius, work, indptr, indices, weights):
+    return proximity_hashed(q, radius, work, indptr, indices, weights)
+
+
+@njit(cache=True)
+def proximity_dense_c(q, radius, indptr, indices, weights):
+    return proximity_dense(q, radius, indptr, indices, weights)
+"""
+
+_KERNEL_NAMES = ("proximity_auto", "proximity_cell_list", "proximity_grid", "proximity_hashed",
+                 "proximity_dense")
+
 _COMPILED: dict = {}
 
 
 def _compiled(name: str):
-    """The ``numba.njit`` version of a kernel of this module (compiled on first use)."""
-    if name not in _COMPILED:
-        import numba
-        _COMPILED[name] = numba.njit(globals()[name])
+    """The compiled version of a kernel of this module, cached on disk across processes.
+
+    Built by :func:`l1coord.sim.codegen.compile_loop` (``cache=True``): a new
+    process loads the machine code from Numba's cache instead of compiling.
+    """
+    if not _COMPILED:
+        from ..sim.codegen import Kernel, compile_loop
+
+        module = compile_loop(_WRAPPERS, {k: Kernel(func=globals()[k], role="neighbour search")
+                                          for k in _KERNEL_NAMES}, name="neighbors")
+        _COMPILED.update({k: getattr(module, k + "_c") for k in _KERNEL_NAMES})
     return _COMPILED[name]
 
 
