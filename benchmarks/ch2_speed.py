@@ -87,10 +87,24 @@ def handwritten(n_steps, h, ad, ph, ks, fa, fb, rec_every, out):
         e1 = fa * e1 + fb * s1
         e2 = fa * e2 + fb * s2
         a1, a2, a3, a4 = _f(t, x1, x2, x3, x4, u1, u2)
-        b1, b2, b3, b4 = _f(t + 0.5 * h, x1 + 0.5 * h * a1, x2 + 0.5 * h * a2,
-                            x3 + 0.5 * h * a3, x4 + 0.5 * h * a4, u1, u2)
-        c1, c2, c3, c4 = _f(t + 0.5 * h, x1 + 0.5 * h * b1, x2 + 0.5 * h * b2,
-                            x3 + 0.5 * h * b3, x4 + 0.5 * h * b4, u1, u2)
+        b1, b2, b3, b4 = _f(
+            t + 0.5 * h,
+            x1 + 0.5 * h * a1,
+            x2 + 0.5 * h * a2,
+            x3 + 0.5 * h * a3,
+            x4 + 0.5 * h * a4,
+            u1,
+            u2,
+        )
+        c1, c2, c3, c4 = _f(
+            t + 0.5 * h,
+            x1 + 0.5 * h * b1,
+            x2 + 0.5 * h * b2,
+            x3 + 0.5 * h * b3,
+            x4 + 0.5 * h * b4,
+            u1,
+            u2,
+        )
         d1, d2, d3, d4 = _f(t + h, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, u1, u2)
         x1 += h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
         x2 += h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
@@ -100,10 +114,14 @@ def handwritten(n_steps, h, ad, ph, ks, fa, fb, rec_every, out):
 
 
 def _f_np(t, x, u):
-    return np.array([-np.tanh(0.5 * x[0]) + (5.0 + np.cos(x[0] * u[0])) * u[0] + 0.1,
-                     0.3 * u[1] + 0.1 * np.exp(-3.0 * t),
-                     (-2.0 + np.sin(x[0] * x[3])) * x[2] + x[0] * u[0],
-                     0.5 * u[1] - np.sin(x[3]) * np.exp(-x[2] ** 2)])
+    return np.array(
+        [
+            -np.tanh(0.5 * x[0]) + (5.0 + np.cos(x[0] * u[0])) * u[0] + 0.1,
+            0.3 * u[1] + 0.1 * np.exp(-3.0 * t),
+            (-2.0 + np.sin(x[0] * x[3])) * x[2] + x[0] * u[0],
+            0.5 * u[1] - np.sin(x[3]) * np.exp(-(x[2] ** 2)),
+        ]
+    )
 
 
 def _np_controller(t, x, yh, eta, sc):
@@ -140,8 +158,14 @@ def scipy_loop(n_steps, h):
     for k in range(n_steps):
         t = k * h
         u, yh, eta = _np_controller(t, x, yh, eta, sc)
-        sol = solve_ivp(lambda tt, xx: _f_np(tt, xx, u), (t, t + h), x, method="RK45",
-                        rtol=1e-10, atol=1e-12)
+        sol = solve_ivp(
+            lambda tt, xx, u=u: _f_np(tt, xx, u),
+            (t, t + h),
+            x,
+            method="RK45",
+            rtol=1e-10,
+            atol=1e-12,
+        )
         x = sol.y[:, -1]
     return x
 
@@ -156,8 +180,9 @@ def agrees(devs: dict) -> bool:
 
 
 def _ours_final(n_steps: int) -> np.ndarray:
-    res = simulate(Ch2MimoPlant(), controller(), Sinusoid(size=2), t_final=n_steps * TS,
-                   record_every=n_steps)
+    res = simulate(
+        Ch2MimoPlant(), controller(), Sinusoid(size=2), t_final=n_steps * TS, record_every=n_steps
+    )
     return res["x"][-1]
 
 
@@ -165,23 +190,41 @@ def agreement(n_hand: int = 2_000, n_numpy: int = 2_000, n_scipy: int = 200) -> 
     """``max |x - x_ours|`` of each baseline after its number of steps (``h = T_s``)."""
     sc = _scalars(TS)
     out = np.zeros((n_hand // 10 + 1, 4))
-    devs = {"hand": np.max(np.abs(np.array(handwritten(n_hand, TS, *sc, 10, out))
-                                  - _ours_final(n_hand))),
-            "numpy": np.max(np.abs(numpy_loop(n_numpy, TS) - _ours_final(n_numpy))),
-            "solve_ivp": np.max(np.abs(scipy_loop(n_scipy, TS) - _ours_final(n_scipy)))}
+    devs = {
+        "hand": np.max(
+            np.abs(np.array(handwritten(n_hand, TS, *sc, 10, out)) - _ours_final(n_hand))
+        ),
+        "numpy": np.max(np.abs(numpy_loop(n_numpy, TS) - _ours_final(n_numpy))),
+        "solve_ivp": np.max(np.abs(scipy_loop(n_scipy, TS) - _ours_final(n_scipy))),
+    }
     return {k: float(v) for k, v in devs.items()}
 
 
 def end_to_end() -> tuple[float, float]:
     """Wall time of ``l1coord run ch2-mimo`` in a fresh process: empty cache, then warm."""
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"),
-                   L1COORD_CACHE_DIR=os.path.join(tmp, "loops"))
+        env = dict(
+            os.environ,
+            NUMBA_CACHE_DIR=os.path.join(tmp, "numba"),
+            L1COORD_CACHE_DIR=os.path.join(tmp, "loops"),
+        )
         times = []
         for _ in range(2):
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "l1coord.cli", "run", "ch2-mimo", "--out",
-                            os.path.join(tmp, "out"), "--quiet"], env=env, check=True)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "l1coord.cli",
+                    "run",
+                    "ch2-mimo",
+                    "--out",
+                    os.path.join(tmp, "out"),
+                    "--quiet",
+                ],
+                env=env,
+                check=True,
+            )
             times.append(time.perf_counter() - t0)
     return times[0], times[1]
 
@@ -199,8 +242,12 @@ def main(argv=None):
     t0 = time.perf_counter()
     res = simulate(plant, ctrl, ref, t_final=args.t_final, record_every=10)
     first = time.perf_counter() - t0
-    ours = min(simulate(plant, ctrl, ref, t_final=args.t_final, record_every=10)
-               .attrs["timing"]["simulate_s"] for _ in range(args.repeat))
+    ours = min(
+        simulate(plant, ctrl, ref, t_final=args.t_final, record_every=10).attrs["timing"][
+            "simulate_s"
+        ]
+        for _ in range(args.repeat)
+    )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
     sc = _scalars(h)
@@ -232,9 +279,12 @@ def main(argv=None):
 
     print(f"chapter-2 loop, {n} steps (T_s = h = {h:g}, {args.t_final:g} s)")
     print(f"{'implementation':<34}{'time [s]':>12}{'ratio to ours':>16}{'max |dx|':>12}")
-    rows = [("l1coord engine", ours, 0.0), ("hand-written Numba (reference)", hand, dev_hand),
-            (f"NumPy loop (x{n / n_np:.0f} scaled)", t_np, dev_np),
-            (f"solve_ivp per T_s (x{n / n_sp:.0f} scaled)", t_sp, dev_sp)]
+    rows = [
+        ("l1coord engine", ours, 0.0),
+        ("hand-written Numba (reference)", hand, dev_hand),
+        (f"NumPy loop (x{n / n_np:.0f} scaled)", t_np, dev_np),
+        (f"solve_ivp per T_s (x{n / n_sp:.0f} scaled)", t_sp, dev_sp),
+    ]
     for name, t, dev in rows:
         print(f"{name:<34}{t:>12.3f}{t / ours:>16.2f}{dev:>12.2e}")
     print(f"ours / hand-written = {ours / hand:.2f} (target <= 1.2)")
@@ -242,8 +292,10 @@ def main(argv=None):
     print(f"peak memory (RSS) of this process: {peak_mb:.0f} MB (target < 500 MB)")
     if not args.skip_cli:
         cold, warm = end_to_end()
-        print(f"l1coord run ch2-mimo end to end: {cold:.2f} s with an empty cache (target < 10),"
-              f" {warm:.2f} s afterwards (target < 5)")
+        print(
+            f"l1coord run ch2-mimo end to end: {cold:.2f} s with an empty cache (target < 10),"
+            f" {warm:.2f} s afterwards (target < 5)"
+        )
     ok = agrees({"hand": dev_hand, "numpy": dev_np, "solve_ivp": dev_sp})
     print("agreement:", "ok" if ok else "FAILED")
     return 0 if ok else 1

@@ -74,7 +74,7 @@ def _pair_terms(dq, dp, prm: FlockingParams):
 
 
 def step_dense(q, p, prm: FlockingParams):
-    dq = q[None, :, :] - q[:, None, :]          # q_j - q_i at [i, j]
+    dq = q[None, :, :] - q[:, None, :]  # q_j - q_i at [i, j]
     dp = p[None, :, :] - p[:, None, :]
     r2 = np.einsum("ijk,ijk->ij", dq, dq)
     mask = r2 < prm.r * prm.r
@@ -88,10 +88,10 @@ def step_dense(q, p, prm: FlockingParams):
 def step_kdtree(q, p, prm: FlockingParams):
     pairs = cKDTree(q).query_pairs(prm.r, output_type="ndarray")
     dq = q[pairs[:, 0]] - q[pairs[:, 1]]
-    keep = np.einsum("ik,ik->i", dq, dq) < prm.r * prm.r   # strict, as Olfati-Saber
+    keep = np.einsum("ik,ik->i", dq, dq) < prm.r * prm.r  # strict, as Olfati-Saber
     pairs = pairs[keep]
     i, j = pairs[:, 0], pairs[:, 1]
-    f = _pair_terms(q[j] - q[i], p[j] - p[i], prm)        # force on i from j; -f on j
+    f = _pair_terms(q[j] - q[i], p[j] - p[i], prm)  # force on i from j; -f on j
     n = q.shape[0]
     u = np.empty_like(q)
     for k in range(2):
@@ -116,8 +116,25 @@ class Ours:
         rec_q = np.zeros((2, n, 2))
         rec_p = np.zeros((2, n, 2))
         info = np.zeros(4, np.int64)
-        self.fn(self.law.law_id, self.prm, PARAMS.r, indptr, indices, weights, q, p,
-                np.zeros(6), 0.0, H, steps, EULER, steps, rec_q, rec_p, info)
+        self.fn(
+            self.law.law_id,
+            self.prm,
+            PARAMS.r,
+            indptr,
+            indices,
+            weights,
+            q,
+            p,
+            np.zeros(6),
+            0.0,
+            H,
+            steps,
+            EULER,
+            steps,
+            rec_q,
+            rec_p,
+            info,
+        )
         if info[0] != 0:
             raise RuntimeError(f"status {info.tolist()}")
         return q, p
@@ -125,10 +142,10 @@ class Ours:
     @staticmethod
     def bytes_per_agent(n: int) -> float:
         dim = 2
-        state = 2 * n * dim * 8                     # q, p
-        scratch = 7 * n * dim * 8                   # a1..a4, qs, ps, vs of the RK/Euler loop
-        records = 2 * 2 * n * dim * 8               # two recorded rows of q and p
-        csr = (n + 1) * 8 + 16 * n * (8 + 8)        # indptr, indices + weights (16 per agent)
+        state = 2 * n * dim * 8  # q, p
+        scratch = 7 * n * dim * 8  # a1..a4, qs, ps, vs of the RK/Euler loop
+        records = 2 * 2 * n * dim * 8  # two recorded rows of q and p
+        csr = (n + 1) * 8 + 16 * n * (8 + 8)  # indptr, indices + weights (16 per agent)
         work = cell_list_work_size(n, dim) * 8
         return (state + scratch + records + csr + work) / n
 
@@ -168,8 +185,9 @@ def main() -> int:
     q, p = initial_state(100)
     ours.run(q, p, 1)
     compile_s = time.perf_counter() - t0
-    print(f"first call of our integrator (compile, or load from the on-disk cache): "
-          f"{compile_s:.2f} s")
+    print(
+        f"first call of our integrator (compile, or load from the on-disk cache): {compile_s:.2f} s"
+    )
 
     results = {}
     for n in SIZES:
@@ -178,35 +196,51 @@ def main() -> int:
         nb = (sum(len(x) for x in tree.query_ball_point(q, PARAMS.r * (1 - 1e-12))) - n) / n
         diff = agreement(n, ours)  # after one step
         steps = max(10, int(2_000_000 / n))
-        t_ours = best_time(lambda: ours.run(q, p, steps), 5) / steps
+        t_ours = best_time(lambda q=q, p=p, steps=steps: ours.run(q, p, steps), 5) / steps
         reps = 7 if n <= 10_000 else 3  # best of several: the 2 cores are shared
-        t_kd = best_time(lambda: step_kdtree(q, p, PARAMS), reps)
-        t_dense = best_time(lambda: step_dense(q, p, PARAMS), 3) if n <= DENSE_MAX else math.nan
-        results[n] = dict(neighbours=nb, ours=t_ours, kdtree=t_kd, dense=t_dense, diff=diff,
-                          bytes=Ours.bytes_per_agent(n))
+        t_kd = best_time(lambda q=q, p=p: step_kdtree(q, p, PARAMS), reps)
+        t_dense = (
+            best_time(lambda q=q, p=p: step_dense(q, p, PARAMS), 3) if n <= DENSE_MAX else math.nan
+        )
+        results[n] = dict(
+            neighbours=nb,
+            ours=t_ours,
+            kdtree=t_kd,
+            dense=t_dense,
+            diff=diff,
+            bytes=Ours.bytes_per_agent(n),
+        )
 
-    print(f"\n{'N':>8} {'nbrs':>5} {'ours [us]':>11} {'cKDTree [us]':>13} {'dense [us]':>11} "
-          f"{'kd/ours':>8} {'dense/ours':>10} {'max rel diff':>12} {'B/agent':>8}")
+    print(
+        f"\n{'N':>8} {'nbrs':>5} {'ours [us]':>11} {'cKDTree [us]':>13} {'dense [us]':>11} "
+        f"{'kd/ours':>8} {'dense/ours':>10} {'max rel diff':>12} {'B/agent':>8}"
+    )
     for n, r in results.items():
         dense = f"{r['dense'] * 1e6:11.1f}" if not math.isnan(r["dense"]) else f"{'-':>11}"
         ratio_d = f"{r['dense'] / r['ours']:10.1f}" if not math.isnan(r["dense"]) else f"{'-':>10}"
-        print(f"{n:>8} {r['neighbours']:5.2f} {r['ours'] * 1e6:11.1f} {r['kdtree'] * 1e6:13.1f} "
-              f"{dense} {r['kdtree'] / r['ours']:8.1f} {ratio_d} {r['diff']:12.1e} "
-              f"{r['bytes']:8.0f}")
+        print(
+            f"{n:>8} {r['neighbours']:5.2f} {r['ours'] * 1e6:11.1f} {r['kdtree'] * 1e6:13.1f} "
+            f"{dense} {r['kdtree'] / r['ours']:8.1f} {ratio_d} {r['diff']:12.1e} "
+            f"{r['bytes']:8.0f}"
+        )
     ns = np.array([n for n in SIZES if n >= 1_000], float)
     times = np.array([results[int(n)]["ours"] for n in ns])
     slope = np.polyfit(np.log(ns), np.log(times), 1)[0]
     speedup = results[10_000]["kdtree"] / results[10_000]["ours"]
     print(f"\ngrowth exponent of ours, N = 1,000 ... 100,000: {slope:.3f} (target <= 1.15)")
     print(f"speed-up over cKDTree at N = 10,000: {speedup:.2f}x (target >= 5x)")
-    print("memory: bytes per agent of our arrays is constant in N (linear memory): "
-          + ", ".join(f"{results[n]['bytes']:.0f}" for n in SIZES))
+    print(
+        "memory: bytes per agent of our arrays is constant in N (linear memory): "
+        + ", ".join(f"{results[n]['bytes']:.0f}" for n in SIZES)
+    )
     ok = slope <= 1.15 and speedup >= 5
     print("targets met" if ok else "TARGETS NOT MET")
     worst = float(np.max([r["diff"] for r in results.values()]))
     agree = worst <= TOLERANCE  # a NaN fails
-    print(f"agreement (largest relative difference {worst:.1e}, tolerance {TOLERANCE:g}):",
-          "ok" if agree else "FAILED")
+    print(
+        f"agreement (largest relative difference {worst:.1e}, tolerance {TOLERANCE:g}):",
+        "ok" if agree else "FAILED",
+    )
     return 0 if agree else 1
 
 

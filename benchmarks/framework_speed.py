@@ -73,13 +73,25 @@ def build(n: int):
     q0 = grid_positions(n, values["spacing"], values["jitter"], rng)
     p0 = rng.uniform(-values["speed"], values["speed"], q0.shape)
     prm = FlockingParams(c1=values["c1"])
-    leader = np.array([[values["leader_x"], values["leader_y"]],
-                       [values["leader_vx"], values["leader_vy"]], [0.0, 0.0]])
+    leader = np.array(
+        [
+            [values["leader_x"], values["leader_y"]],
+            [values["leader_vx"], values["leader_vy"]],
+            [0.0, 0.0],
+        ]
+    )
     agents = make_agents(values, "affine", n, None)
     tracker = _trackers(values, agents)["l1"]
-    fw = Framework(law=FlockingAlgorithm2(prm), topology=ProximityTopology(prm.r),
-                   agents=agents, tracker=tracker, q0=q0, p0=p0, K_q=values["K_q"],
-                   leader=leader)
+    fw = Framework(
+        law=FlockingAlgorithm2(prm),
+        topology=ProximityTopology(prm.r),
+        agents=agents,
+        tracker=tracker,
+        q0=q0,
+        p0=p0,
+        K_q=values["K_q"],
+        leader=leader,
+    )
     return fw
 
 
@@ -95,7 +107,7 @@ TOL_FUSED = 1e-13
 def _flock_accel(t, q, p, prm, leader0):
     eps, apb, amb, c = prm[P_EPS], prm[P_A] + prm[P_B], prm[P_A] - prm[P_B], prm[P_C]
     h, d_alpha, r_alpha = prm[P_H_ALPHA], prm[P_D_ALPHA], prm[P_R_ALPHA]
-    dq = q[None, :, :] - q[:, None, :]          # q_j - q_i, (i, j, dim)
+    dq = q[None, :, :] - q[:, None, :]  # q_j - q_i, (i, j, dim)
     dp = p[None, :, :] - p[:, None, :]
     r2 = np.einsum("ijk,ijk->ij", dq, dq)
     root = np.sqrt(1.0 + eps * r2)
@@ -109,28 +121,35 @@ def _flock_accel(t, q, p, prm, leader0):
     g = rho * 0.5 * (apb * s / np.sqrt(1.0 + s * s) + amb) / root
     out = np.einsum("ij,ijk->ik", g, dq) + np.einsum("ij,ijk->ik", rho, dp)
     dim = q.shape[1]
-    qr = leader0[:dim] + leader0[dim:2 * dim] * t
-    pr = leader0[dim:2 * dim]
+    qr = leader0[:dim] + leader0[dim : 2 * dim] * t
+    pr = leader0[dim : 2 * dim]
     return out - prm[P_C1] * (q - qr) - prm[P_C2] * (p - pr)
 
 
 def _agents_f(t, x, u, P, vg):
     """Vectorised dynamics: VaryingGainAgent rows where ``vg``, InternalDynamicsAgent elsewhere."""
     d = 2
-    q, v = x[:, :d], x[:, d:2 * d]
+    q, v = x[:, :d], x[:, d : 2 * d]
     dx = np.zeros_like(x)
     dx[:, :d] = v
     # varying gain: p = (dim, g0, g1, w, phase, c_d, d0, d1)
     gain = P[:, 1] * (1.0 + P[:, 2] * np.sin(P[:, 3] * t + P[:, 4]))
-    fv = (gain[:, None] * u - P[:, 5, None] * v * np.abs(v)
-          + P[:, 6, None] * np.sin(q) * np.cos(v) + P[:, 7, None])
+    fv = (
+        gain[:, None] * u
+        - P[:, 5, None] * v * np.abs(v)
+        + P[:, 6, None] * np.sin(q) * np.cos(v)
+        + P[:, 7, None]
+    )
     # internal dynamics: p = (dim, a, b, c, e, l), z = x[:, 4:6]
-    z = x[:, 2 * d:3 * d]
-    fi = (-P[:, 1, None] * v + P[:, 2, None] * (1.0 + P[:, 3, None] * np.tanh(z)) * u
-          + P[:, 4, None] * z)
+    z = x[:, 2 * d : 3 * d]
+    fi = (
+        -P[:, 1, None] * v
+        + P[:, 2, None] * (1.0 + P[:, 3, None] * np.tanh(z)) * u
+        + P[:, 4, None] * z
+    )
     fz = -P[:, 5, None] * z + v + 0.2 * np.sin(q)
-    dx[:, d:2 * d] = np.where(vg[:, None], fv, fi)
-    dx[:, 2 * d:3 * d] = np.where(vg[:, None], 0.0, fz)
+    dx[:, d : 2 * d] = np.where(vg[:, None], fv, fi)
+    dx[:, 2 * d : 3 * d] = np.where(vg[:, None], 0.0, fz)
     return dx
 
 
@@ -145,9 +164,11 @@ def numpy_run(fw, t_final: float, h: float):
     sizes = [m * m, m * m, m * m, nf * nf, nf * m, m * nf, m * m, m * m, m * m, m * nr]
     cuts = np.cumsum([PACK_HEADER] + sizes)
     if any(pk.size != cuts[-1] for pk in packs):
-        raise RuntimeError(f"controller pack of {packs[0].size} values, expected {cuts[-1]} "
-                           f"(header {PACK_HEADER} + matrices): the layout changed")
-    mats = [np.stack([pk[cuts[k]:cuts[k + 1]] for pk in packs]) for k in range(len(sizes))]
+        raise RuntimeError(
+            f"controller pack of {packs[0].size} values, expected {cuts[-1]} "
+            f"(header {PACK_HEADER} + matrices): the layout changed"
+        )
+    mats = [np.stack([pk[cuts[k] : cuts[k + 1]] for pk in packs]) for k in range(len(sizes))]
     shp = [(m, m), (m, m), (m, m), (nf, nf), (nf, m), (m, nf), (m, m), (m, m), (m, m), (m, nr)]
     Ad, Ph, Ks, Fa, Fb, Fc, Fd, Bm, Bi, Kg = (M.reshape((n,) + s) for M, s in zip(mats, shp))
     n_sample = round(ctrls[0].T_s / h)
@@ -156,13 +177,13 @@ def numpy_run(fw, t_final: float, h: float):
     nx = fw.x0.shape[1]
     P = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
-        P[i, :a.params.size] = a.params
+        P[i, : a.params.size] = a.params
     vg = np.array([isinstance(a, VaryingGainAgent) for a in fw.agents])
     X = fw.x0.copy()
     Q, Pv = fw.q0.copy(), fw.p0.copy()
     KQ = fw.K_q
     mv = lambda M, x: np.einsum("nij,nj->ni", M, x)  # noqa: E731
-    y = X[:, d:2 * d]
+    y = X[:, d : 2 * d]
     yhat = y.copy()
     sig = np.zeros((n, m))
     eta = np.zeros((n, nf))
@@ -171,7 +192,7 @@ def numpy_run(fw, t_final: float, h: float):
     for k in range(n_steps + 1):
         t = k * h
         uc = _flock_accel(t, Q, Pv, prm, lead0)
-        v, q = X[:, d:2 * d], X[:, :d]
+        v, q = X[:, d : 2 * d], X[:, :d]
         ref = np.concatenate([Pv + KQ * (Q - q), uc + KQ * (Pv - v)], axis=1)
         if k % n_sample == 0:
             sig = mv(Ks, yhat - v)
@@ -381,24 +402,37 @@ def fused_inputs(fw, h: float):
             kind[i] = KIND_INTERNAL
         else:
             raise TypeError(f"agent {i}: the fused loop has no {type(a).__name__}")
-        PA[i, :a.params.size] = a.params
+        PA[i, : a.params.size] = a.params
         pk = c.pack(h)
         m, nf, nr, dg = (int(v) for v in pk[:PACK_HEADER])
         if (m, nf, nr, dg) != (2, 2, 4, 1):
-            raise RuntimeError(f"agent {i}: the fused loop needs the diagonal 2-channel "
-                               f"design, pack header {(m, nf, nr, dg)}")
+            raise RuntimeError(
+                f"agent {i}: the fused loop needs the diagonal 2-channel "
+                f"design, pack header {(m, nf, nr, dg)}"
+            )
         o = PACK_HEADER
-        Ad, Ph, Ks = (pk[o + 4 * j:o + 4 * (j + 1)].reshape(2, 2) for j in range(3))
+        Ad, Ph, Ks = (pk[o + 4 * j : o + 4 * (j + 1)].reshape(2, 2) for j in range(3))
         o += 12
-        Fa, Fb, Fc, Fd, Bm, Bi = (pk[o + 4 * j:o + 4 * (j + 1)].reshape(2, 2) for j in range(6))
-        Kg = pk[o + 24:o + 32].reshape(2, 4)
+        Fa, Fb, Fc, Fd, Bm, Bi = (pk[o + 4 * j : o + 4 * (j + 1)].reshape(2, 2) for j in range(6))
+        Kg = pk[o + 24 : o + 32].reshape(2, 4)
         if pk.size != o + 32:
             raise RuntimeError(f"controller pack of {pk.size} values, expected {o + 32}")
         for k in range(2):
-            L1[i, k] = (Ad[k, k], Ph[k, k], Ks[k, k], Fa[k, k], Fb[k, k], Fc[k, k], Fd[k, k],
-                        Bm[k, k], Bi[k, k], Kg[k, k], Kg[k, 2 + k])
+            L1[i, k] = (
+                Ad[k, k],
+                Ph[k, k],
+                Ks[k, k],
+                Fa[k, k],
+                Fb[k, k],
+                Fc[k, k],
+                Fd[k, k],
+                Bm[k, k],
+                Bi[k, k],
+                Kg[k, k],
+                Kg[k, 2 + k],
+            )
     n_sample = round(ctrls[0].T_s / h)
-    prm = np.concatenate([fw.law.pack(), [fw.topology.radius ** 2]])
+    prm = np.concatenate([fw.law.pack(), [fw.topology.radius**2]])
     lead0 = fw.leader.ravel().copy()
     return n_sample, prm, lead0, float(fw.K_q), kind, PA, L1
 
@@ -440,11 +474,15 @@ def agreement(n_agents: int = 50, t_final: float = 0.2, h: float = 1e-4) -> dict
     *got_np, numpy_s = numpy_run(fw, t_final, h)
     got_fused = fused_run(fw, t_final, h)[:3]
     names = ("q_ideal", "p_ideal", "x")
-    out = {"numpy": {k: _rel(a, b) for k, a, b in zip(names, got_np, lib)},
-           "fused": {k: _rel(a, b) for k, a, b in zip(names, got_fused, lib)},
-           "numpy_s": numpy_s, "reference": ref}
-    out["ok"] = (all(v <= TOL_NUMPY for v in out["numpy"].values())
-                 and all(v <= TOL_FUSED for v in out["fused"].values()))
+    out = {
+        "numpy": {k: _rel(a, b) for k, a, b in zip(names, got_np, lib)},
+        "fused": {k: _rel(a, b) for k, a, b in zip(names, got_fused, lib)},
+        "numpy_s": numpy_s,
+        "reference": ref,
+    }
+    out["ok"] = all(v <= TOL_NUMPY for v in out["numpy"].values()) and all(
+        v <= TOL_FUSED for v in out["fused"].values()
+    )
     return out
 
 
@@ -453,8 +491,12 @@ def main(argv=None) -> int:
     ap.add_argument("--agents", type=int, default=50)
     ap.add_argument("--t-final", type=float, default=30.0)
     ap.add_argument("--short", type=float, default=0.2, help="NumPy horizon [s]")
-    ap.add_argument("--ideal-every", type=int, default=10,
-                    help="multirate variant: ideal step H = ideal_every * h")
+    ap.add_argument(
+        "--ideal-every",
+        type=int,
+        default=10,
+        help="multirate variant: ideal step H = ideal_every * h",
+    )
     args = ap.parse_args(argv)
     h = 1e-4
     fw = build(args.agents)
@@ -468,33 +510,47 @@ def main(argv=None) -> int:
     numpy_scaled = numpy_s * args.t_final / args.short
     ratio = numpy_scaled / tm["simulate_s"]
     ratio_fused = tm["simulate_s"] / fused_s
-    print(f"ch6-flocking-switching: {args.agents} agents, {args.t_final:g} s, "
-          f"h = T_s = {h:g} ({round(args.t_final / h)} steps), per-agent L1")
-    print(f"  l1coord: compile/cache load {tm['compile_s']:.2f} s, simulate "
-          f"{tm['simulate_s']:.2f} s  (target < {args.t_final:g} s: "
-          f"{'met' if tm['simulate_s'] < args.t_final else 'NOT met'}); status {res.status}")
-    print(f"  hand-fused Numba loop (practical limit): {fused_s:.2f} s; "
-          f"l1coord / fused = {ratio_fused:.2f}x  (target <= 1.1x: "
-          f"{'met' if ratio_fused <= 1.1 else 'NOT met'})")
-    print(f"  NumPy (vectorised over agents): {numpy_s:.2f} s for {args.short:g} s, scaled "
-          f"{numpy_scaled:.1f} s")
-    print(f"  ratio NumPy / l1coord: {ratio:.1f}x  (target >= 5x: "
-          f"{'met' if ratio >= 5 else 'NOT met'})")
+    print(
+        f"ch6-flocking-switching: {args.agents} agents, {args.t_final:g} s, "
+        f"h = T_s = {h:g} ({round(args.t_final / h)} steps), per-agent L1"
+    )
+    print(
+        f"  l1coord: compile/cache load {tm['compile_s']:.2f} s, simulate "
+        f"{tm['simulate_s']:.2f} s  (target < {args.t_final:g} s: "
+        f"{'met' if tm['simulate_s'] < args.t_final else 'NOT met'}); status {res.status}"
+    )
+    print(
+        f"  hand-fused Numba loop (practical limit): {fused_s:.2f} s; "
+        f"l1coord / fused = {ratio_fused:.2f}x  (target <= 1.1x: "
+        f"{'met' if ratio_fused <= 1.1 else 'NOT met'})"
+    )
+    print(
+        f"  NumPy (vectorised over agents): {numpy_s:.2f} s for {args.short:g} s, scaled "
+        f"{numpy_scaled:.1f} s"
+    )
+    print(
+        f"  ratio NumPy / l1coord: {ratio:.1f}x  (target >= 5x: "
+        f"{'met' if ratio >= 5 else 'NOT met'})"
+    )
     for name, tol in (("numpy", TOL_NUMPY), ("fused", TOL_FUSED)):
         errs = check[name]
         good = all(v <= tol for v in errs.values())
-        print(f"  agreement of {name} on {args.short:g} s (max relative difference): "
-              + ", ".join(f"{k} {v:.2e}" for k, v in errs.items())
-              + f"  -> {'agree' if good else 'DISAGREE'} (tolerance {tol:g})")
+        print(
+            f"  agreement of {name} on {args.short:g} s (max relative difference): "
+            + ", ".join(f"{k} {v:.2e}" for k, v in errs.items())
+            + f"  -> {'agree' if good else 'DISAGREE'} (tolerance {tol:g})"
+        )
     print(f"  tracking: max ||q_i - q_i^id|| = {res.tracking_error().max():.4f} m")
     m = args.ideal_every
     multi = simulate_framework(fw, t_final=args.t_final, h=h, ideal_every=m, record_every=100)
     mt = multi.attrs["timing"]
     dq = np.abs(multi.q - res.q).max()
-    print(f"  multirate (ideal step {m * h:g} s, trackers and agents {h:g} s): simulate "
-          f"{mt['simulate_s']:.2f} s ({tm['simulate_s'] / mt['simulate_s']:.2f}x the single "
-          f"rate); max |q_multi - q_single| = {dq:.2e} m against the tracking bound "
-          f"{res.tracking_error().max():.4f} m; status {multi.status}")
+    print(
+        f"  multirate (ideal step {m * h:g} s, trackers and agents {h:g} s): simulate "
+        f"{mt['simulate_s']:.2f} s ({tm['simulate_s'] / mt['simulate_s']:.2f}x the single "
+        f"rate); max |q_multi - q_single| = {dq:.2e} m against the tracking bound "
+        f"{res.tracking_error().max():.4f} m; status {multi.status}"
+    )
     if not check["ok"]:
         print("agreement: FAILED")
         return 1

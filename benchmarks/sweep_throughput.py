@@ -64,8 +64,7 @@ def agreement(runs: int = 4, t_final: float = 0.2) -> list[str]:
     ``runs`` short ``ch2-mimo`` runs (see :func:`differences`)."""
     from l1coord.sweeps import SweepSpec, run_sweep
 
-    sweep = SweepSpec("ch2-mimo", seeds=runs, base_seed=5,
-                      params={"T_s": 1e-4, "t_final": t_final})
+    sweep = SweepSpec("ch2-mimo", seeds=runs, base_seed=5, params={"T_s": 1e-4, "t_final": t_final})
     with tempfile.TemporaryDirectory() as tmp:
         one = run_sweep(sweep, f"{tmp}/one", executor="serial", batch_size=1)
         batch = run_sweep(sweep, f"{tmp}/batch", executor="serial", batch_size=runs)
@@ -96,8 +95,7 @@ def main(argv=None) -> int:
         run_sweep(warm, f"{tmp}/prime2", executor="serial", batch_size=2)
 
         t = time.perf_counter()
-        data["serial"] = run_sweep(sweep, f"{tmp}/serial", executor="serial",
-                                   batch_size=1).dataset
+        data["serial"] = run_sweep(sweep, f"{tmp}/serial", executor="serial", batch_size=1).dataset
         out["serial"] = time.perf_counter() - t
         t = time.perf_counter()
         data["serial_batch"] = run_sweep(sweep, f"{tmp}/serial_batch", executor="serial").dataset
@@ -107,11 +105,9 @@ def main(argv=None) -> int:
         try:
             addr = cluster.scheduler_address
             for i, bs in enumerate((1, 2)):  # every worker loads both loops
-                run_sweep(warm, f"{tmp}/warm{i}", executor="cluster", scheduler=addr,
-                          batch_size=bs)
+                run_sweep(warm, f"{tmp}/warm{i}", executor="cluster", scheduler=addr, batch_size=bs)
             t = time.perf_counter()
-            r1 = run_sweep(sweep, f"{tmp}/one", executor="cluster", scheduler=addr,
-                           batch_size=1)
+            r1 = run_sweep(sweep, f"{tmp}/one", executor="cluster", scheduler=addr, batch_size=1)
             out["cluster_one_task_per_run"] = time.perf_counter() - t
             data["cluster_one_task_per_run"] = r1.dataset
             t = time.perf_counter()
@@ -130,21 +126,30 @@ def main(argv=None) -> int:
     n = args.runs
     serial_per_run = out["serial"] / n
     cluster_per_run = out["cluster_one_task_per_run"] * args.workers / n
-    print(f"{n} runs of ch2-mimo, T_s = 1e-4, {args.t_final:g} s horizon, "
-          f"{args.workers} workers")
-    print(f"  serial (one process)            {n / out['serial']:7.1f} runs/s  "
-          f"({out['serial']:.2f} s)")
-    print(f"  one process, batch mode         {n / out['serial_batch']:7.1f} runs/s  "
-          f"({out['serial_batch']:.2f} s)")
-    print(f"  local cluster, one task per run {n / out['cluster_one_task_per_run']:7.1f} runs/s  "
-          f"({out['cluster_one_task_per_run']:.2f} s, {r1.n_tasks} tasks)")
-    print(f"  local cluster, batch mode       {n / out['cluster_batch']:7.1f} runs/s  "
-          f"({out['cluster_batch']:.2f} s, {rb.n_tasks} tasks of {rb.batch_size})")
+    print(f"{n} runs of ch2-mimo, T_s = 1e-4, {args.t_final:g} s horizon, {args.workers} workers")
+    print(
+        f"  serial (one process)            {n / out['serial']:7.1f} runs/s  "
+        f"({out['serial']:.2f} s)"
+    )
+    print(
+        f"  one process, batch mode         {n / out['serial_batch']:7.1f} runs/s  "
+        f"({out['serial_batch']:.2f} s)"
+    )
+    print(
+        f"  local cluster, one task per run {n / out['cluster_one_task_per_run']:7.1f} runs/s  "
+        f"({out['cluster_one_task_per_run']:.2f} s, {r1.n_tasks} tasks)"
+    )
+    print(
+        f"  local cluster, batch mode       {n / out['cluster_batch']:7.1f} runs/s  "
+        f"({out['cluster_batch']:.2f} s, {rb.n_tasks} tasks of {rb.batch_size})"
+    )
     ratio = out["serial"] / out["cluster_batch"]
     print(f"  batch / serial throughput       {ratio:7.2f}x (target >= 1.8x)")
-    print(f"  Dask overhead per task: tiny-task round trip {1e3 * tiny:.1f} ms; "
-          f"cluster one-task x workers - serial per run "
-          f"{1e3 * (cluster_per_run - serial_per_run):.1f} ms (target < 50 ms)")
+    print(
+        f"  Dask overhead per task: tiny-task round trip {1e3 * tiny:.1f} ms; "
+        f"cluster one-task x workers - serial per run "
+        f"{1e3 * (cluster_per_run - serial_per_run):.1f} ms (target < 50 ms)"
+    )
     ok = True
     for mode, ds in data.items():
         diff = differences(data["serial"], ds)

@@ -48,25 +48,40 @@ def main(argv=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tune("ch2-mimo", params, f"{tmp}/prime1", n_trials=2, executor="serial", **kw)
         t = time.perf_counter()
-        tune("ch2-mimo", params, f"{tmp}/serial", n_trials=args.trials, executor="serial",
-             **kw)
+        tune("ch2-mimo", params, f"{tmp}/serial", n_trials=args.trials, executor="serial", **kw)
         out["serial"] = time.perf_counter() - t
         cluster, client = start_local(args.workers, _worker_env())
         try:
             addr = cluster.scheduler_address
-            tune("ch2-mimo", params, f"{tmp}/prime2", n_trials=args.workers,
-                 executor="cluster", scheduler=addr, **kw)
+            tune(
+                "ch2-mimo",
+                params,
+                f"{tmp}/prime2",
+                n_trials=args.workers,
+                executor="cluster",
+                scheduler=addr,
+                **kw,
+            )
             t = time.perf_counter()
-            tune("ch2-mimo", params, f"{tmp}/cluster", n_trials=args.trials,
-                 executor="cluster", scheduler=addr, **kw)
+            tune(
+                "ch2-mimo",
+                params,
+                f"{tmp}/cluster",
+                n_trials=args.trials,
+                executor="cluster",
+                scheduler=addr,
+                **kw,
+            )
             out["cluster"] = time.perf_counter() - t
         finally:
             client.close()
             cluster.close()
     n = args.trials
     ratio = out["serial"] / out["cluster"]
-    print(f"{n} trials of l1coord tune ch2-mimo (k, T_s), {args.seeds} seeds, "
-          f"{args.t_final:g} s horizon, {args.workers} workers")
+    print(
+        f"{n} trials of l1coord tune ch2-mimo (k, T_s), {args.seeds} seeds, "
+        f"{args.t_final:g} s horizon, {args.workers} workers"
+    )
     print(f"  serial          {n / out['serial']:6.3f} trials/s  ({out['serial']:.1f} s)")
     print(f"  local cluster   {n / out['cluster']:6.3f} trials/s  ({out['cluster']:.1f} s)")
     print(f"  cluster / serial throughput {ratio:5.2f}x (target >= 1.8x)")

@@ -77,7 +77,10 @@ html_copy_source = False
 # the documentation is built offline, so references into other libraries stay plain text
 nitpicky = True
 nitpick_ignore_regex = [
-    (r"py:.*", r"(numpy|scipy|sympy|xarray|dask|distributed|matplotlib|networkx|numba|"
-               r"tqdm|netCDF4|zarr|control)(\..*)?"),
+    (
+        r"py:.*",
+        r"(numpy|scipy|sympy|xarray|dask|distributed|matplotlib|networkx|numba|"
+        r"tqdm|netCDF4|zarr|control)(\..*)?",
+    ),
     (r"py:.*", r"(dataclasses|pathlib|os|typing|collections|enum|json|math|abc)(\..*)?"),
 ]

@@ -1,6 +1,6 @@
 """Run the section-2.4 example from Python and print the tracking error.
 
-    python examples/ch2_quickstart.py [t_final]
+python examples/ch2_quickstart.py [t_final]
 """
 
 import sys

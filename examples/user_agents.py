@@ -27,12 +27,25 @@ def main(t_final: float = 10.0) -> dict:
     n = 8
     rng = np.random.default_rng(7)
     q0, p0 = rng.uniform(-10, 10, size=(n, 2)), rng.normal(size=(n, 2))
-    agents = [UserAgent(f=boat, dim=2, params=[0.4 + 0.1 * i, 2.0 + 0.2 * (i % 3)],
-                        nominal=(-0.5 * np.eye(2), 2.0 * np.eye(2))) for i in range(n)]
+    agents = [
+        UserAgent(
+            f=boat,
+            dim=2,
+            params=[0.4 + 0.1 * i, 2.0 + 0.2 * (i % 3)],
+            nominal=(-0.5 * np.eye(2), 2.0 * np.eye(2)),
+        )
+        for i in range(n)
+    ]
     errors = {}
     for tracker in (L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3), NominalTracker(a_m=-10.0)):
-        fw = Framework(law=Consensus(gamma=1.0), topology=cycle(n), agents=agents,
-                       tracker=tracker, q0=q0, p0=p0)
+        fw = Framework(
+            law=Consensus(gamma=1.0),
+            topology=cycle(n),
+            agents=agents,
+            tracker=tracker,
+            q0=q0,
+            p0=p0,
+        )
         res = simulate_framework(fw, t_final=t_final, h=1e-3, record_every=10)
         errors[tracker.name] = float(res.tracking_error().max())
         print(f"{tracker.name:>8}: max ||q_i - q_i^id|| = {errors[tracker.name]:.4f}")

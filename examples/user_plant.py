@@ -21,8 +21,13 @@ def pendulum(t, x, u, p):
 def main(t_final: float = 5.0) -> float:
     plant = Plant(f=pendulum, n_states=1, n_inputs=1, output=(0,), params=[0.3, 2.0])
     ctrl = L1OutputFeedback(A_m=[[-20.0]], B_m=[[1.0]], W=[[-1.0]], k=60.0, T_s=1e-4)
-    res = simulate(plant, ctrl, Sinusoid(size=1, amplitude=0.5, frequency=2.0),
-                   t_final=t_final, record_every=10)
+    res = simulate(
+        plant,
+        ctrl,
+        Sinusoid(size=1, amplitude=0.5, frequency=2.0),
+        t_final=t_final,
+        record_every=10,
+    )
     late = res.time > 1.0
     err = float(np.max(np.abs(res["y"][late] - res["y_des"][late])))
     print(f"max |y - y_des| after 1 s: {err:.4f}")

@@ -69,8 +69,9 @@ def fmt(value) -> str:
 
 def short(value) -> bool:
     if isinstance(value, (list, tuple)):
-        return len(value) <= SHORT and all(short(v) and not isinstance(v, (list, tuple, dict))
-                                           for v in value)
+        return len(value) <= SHORT and all(
+            short(v) and not isinstance(v, (list, tuple, dict)) for v in value
+        )
     return isinstance(value, (int, float, str, bool)) or value is None
 
 
@@ -149,8 +150,12 @@ def api_entries() -> dict[str, list[tuple[str, str, str]]]:
         for name in exports[modname]:
             obj = getattr(mod, name)
             defined = getattr(obj, "__module__", None)
-            if (_kind(obj) != "data" and defined in exports and name in exports[defined]
-                    and getattr(importlib.import_module(defined), name, None) is obj):
+            if (
+                _kind(obj) != "data"
+                and defined in exports
+                and name in exports[defined]
+                and getattr(importlib.import_module(defined), name, None) is obj
+            ):
                 home.setdefault(id(obj), f"{defined}.{name}")
             home.setdefault(id(obj), f"{modname}.{name}")
     entries: dict[str, list[tuple[str, str, str]]] = {}
@@ -214,8 +219,10 @@ def _data_entry(dotted: str, obj, doc: list[str] | None) -> str:
         lines.append(f"   :value: {text}")
     lines.append("")
     if isinstance(obj, ScenarioSpec):
-        lines.append(f"   A :py:class:`~l1coord.scenarios.ScenarioSpec`: the registered scenario "
-                     f":doc:`{obj.id} </scenarios/{obj.id}>` ({esc(obj.title)}).")
+        lines.append(
+            f"   A :py:class:`~l1coord.scenarios.ScenarioSpec`: the registered scenario "
+            f":doc:`{obj.id} </scenarios/{obj.id}>` ({esc(obj.title)})."
+        )
     elif doc:
         lines.extend(f"   {line}" for line in doc)
     else:
@@ -237,8 +244,12 @@ def module_page(modname: str, rows) -> str:
     for name, canonical, kind in rows:
         obj = getattr(mod, name)
         if kind == "module":
-            table.append([f":py:mod:`{name} <{canonical}>`",
-                          _first_paragraph((obj.__doc__ or "").split("\n"))])
+            table.append(
+                [
+                    f":py:mod:`{name} <{canonical}>`",
+                    _first_paragraph((obj.__doc__ or "").split("\n")),
+                ]
+            )
             continue
         if kind == "data":
             summary = _data_summary(obj, attr_docs.get(name))
@@ -259,9 +270,11 @@ def module_page(modname: str, rows) -> str:
         if canonical != dotted:
             if dotted in modules:  # the name of a submodule, shadowed by this attribute
                 continue
-            parts.append(f".. {directive[kind]}:: {name}\n   :module: {modname}\n"
-                         f"   :no-index-entry:\n\n"
-                         f"   Exported here; documented as :py:obj:`{canonical}`.\n")
+            parts.append(
+                f".. {directive[kind]}:: {name}\n   :module: {modname}\n"
+                f"   :no-index-entry:\n\n"
+                f"   Exported here; documented as :py:obj:`{canonical}`.\n"
+            )
         elif kind == "class":
             parts.append(f".. autoclass:: {dotted}\n   :members:\n")
         elif kind == "function":
@@ -280,12 +293,14 @@ def write_api(srcdir: pathlib.Path) -> list[str]:
         write_if_changed(out / f"{modname}.rst", module_page(modname, rows))
         keep.add(f"{modname}.rst")
     toc = "\n".join(f"   {m}" for m in entries)
-    index = (heading("API reference")
-             + "\nGenerated from the docstrings: every public module of ``l1coord`` and every "
-               "name of its ``__all__``.  An object exported by several modules (a package "
-               "re-exporting its modules' names) is documented in full in the module that "
-               "defines it; the other modules list it and link there.\n\n"
-             + f".. toctree::\n   :maxdepth: 1\n\n{toc}\n")
+    index = (
+        heading("API reference")
+        + "\nGenerated from the docstrings: every public module of ``l1coord`` and every "
+        "name of its ``__all__``.  An object exported by several modules (a package "
+        "re-exporting its modules' names) is documented in full in the module that "
+        "defines it; the other modules list it and link there.\n\n"
+        + f".. toctree::\n   :maxdepth: 1\n\n{toc}\n"
+    )
     write_if_changed(out / "index.rst", index)
     for stale in out.glob("*.rst"):
         if stale.name not in keep:
@@ -294,9 +309,16 @@ def write_api(srcdir: pathlib.Path) -> list[str]:
 
 
 # --------------------------------------------------------------------------- scenarios
-CHAPTER_PAGES = (("2", "chapter2"), ("3", "chapter3"), ("toolbox", "l1_toolbox"),
-                 ("4", "framework"), ("5", "framework"), ("6", "framework"),
-                 ("7", "framework"), ("8", "framework"))
+CHAPTER_PAGES = (
+    ("2", "chapter2"),
+    ("3", "chapter3"),
+    ("toolbox", "l1_toolbox"),
+    ("4", "framework"),
+    ("5", "framework"),
+    ("6", "framework"),
+    ("7", "framework"),
+    ("8", "framework"),
+)
 
 
 def chapter_page(sid: str, chapter: str) -> str | None:
@@ -316,9 +338,13 @@ def _code_only(source: str) -> str:
     tree = ast.parse(source)
     for node in ast.walk(tree):
         body = getattr(node, "body", None)
-        if (isinstance(body, list) and body and isinstance(body[0], ast.Expr)
-                and isinstance(body[0].value, ast.Constant)
-                and isinstance(body[0].value.value, str)):
+        if (
+            isinstance(body, list)
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
             node.body = body[1:] or [ast.Pass()]
     return ast.dump(tree)
 
@@ -362,10 +388,17 @@ def fresh_run(sid: str, runs: pathlib.Path, key: str) -> dict:
         shutil.rmtree(runs / sid)
     t0 = time.perf_counter()
     rep = reproduce._run_one(sid, runs, True)
-    doc = {"key": key, "status": rep.status, "message": rep.message, "error": rep.error,
-           "metrics": rep.metrics, "spec": rep.spec, "seconds": time.perf_counter() - t0,
-           "checks": [[c.description, c.measured, c.passed] for c in rep.checks],
-           "files": [str(pathlib.Path(f).relative_to(runs / sid)) for f in rep.files]}
+    doc = {
+        "key": key,
+        "status": rep.status,
+        "message": rep.message,
+        "error": rep.error,
+        "metrics": rep.metrics,
+        "spec": rep.spec,
+        "seconds": time.perf_counter() - t0,
+        "checks": [[c.description, c.measured, c.passed] for c in rep.checks],
+        "files": [str(pathlib.Path(f).relative_to(runs / sid)) for f in rep.files],
+    }
     (runs / sid).mkdir(parents=True, exist_ok=True)
     (runs / sid / "docs-run.json").write_text(json.dumps(doc, default=str))
     return doc
@@ -389,10 +422,10 @@ def run_all(ids, runs: pathlib.Path, src_key: str) -> dict[str, dict]:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(max_workers=min(jobs, len(missing)),
-                                 mp_context=multiprocessing.get_context("spawn")) as pool:
-            done = pool.map(fresh_run, missing, [runs] * len(missing),
-                            [keys[s] for s in missing])
+        with ProcessPoolExecutor(
+            max_workers=min(jobs, len(missing)), mp_context=multiprocessing.get_context("spawn")
+        ) as pool:
+            done = pool.map(fresh_run, missing, [runs] * len(missing), [keys[s] for s in missing])
             for sid, doc in zip(missing, done):
                 docs[sid] = {**doc, "cached": False}
     else:
@@ -410,9 +443,12 @@ def metrics_section(metrics: dict) -> str:
         cols = [t for t in TRACKERS if t in per]
         flat = {t: flatten(per[t]) for t in cols}
         names = sorted({n for f in flat.values() for n in f})
-        rows = [[literal(n)] + [esc(fmt(flat[c][n])) if n in flat[c] and short(flat[c][n])
-                                else "" for c in cols]
-                for n in names if any(short(flat[c].get(n)) for c in cols if n in flat[c])]
+        rows = [
+            [literal(n)]
+            + [esc(fmt(flat[c][n])) if n in flat[c] and short(flat[c][n]) else "" for c in cols]
+            for n in names
+            if any(short(flat[c].get(n)) for c in cols if n in flat[c])
+        ]
         if rows:
             parts.append(list_table(["metric"] + cols, rows))
     rest = flatten({k: v for k, v in metrics.items() if k not in per})
@@ -438,8 +474,10 @@ def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, runs: pathlib.Path)
     page = chapter_page(sid, full.chapter)
     if page:
         parts.append(f"The model, the controller and our choices: :doc:`../{page}`.\n")
-    parts.append(f"Run it: ``l1coord run {sid} --out DIR`` (full horizon); this page shows "
-                 "its quick variant, run when the documentation was built.\n")
+    parts.append(
+        f"Run it: ``l1coord run {sid} --out DIR`` (full horizon); this page shows "
+        "its quick variant, run when the documentation was built.\n"
+    )
     for note in full.notes:
         parts.append(".. note::\n\n   " + esc(note) + "\n")
 
@@ -448,17 +486,27 @@ def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, runs: pathlib.Path)
     for name, prm in full.params.items():
         value = full.values[name]
         qv = quick.values[name]
-        rows.append([literal(name), literal(fmt(value)),
-                     literal(fmt(qv)) if name in full.quick else "",
-                     "ours" if prm.our_choice else "", esc(prm.doc)])
-    parts.append(list_table(["parameter", "default", "quick", "choice", "meaning"], rows,
-                            "18 14 12 8 48"))
+        rows.append(
+            [
+                literal(name),
+                literal(fmt(value)),
+                literal(fmt(qv)) if name in full.quick else "",
+                "ours" if prm.our_choice else "",
+                esc(prm.doc),
+            ]
+        )
+    parts.append(
+        list_table(["parameter", "default", "quick", "choice", "meaning"], rows, "18 14 12 8 48")
+    )
     if full.uncertain:
-        rows = [[literal(u.name), esc(u.distribution), esc(fmt(u.low)), esc(fmt(u.high)),
-                 esc(u.doc)] for u in full.uncertain]
+        rows = [
+            [literal(u.name), esc(u.distribution), esc(fmt(u.low)), esc(fmt(u.high)), esc(u.doc)]
+            for u in full.uncertain
+        ]
         parts.append("Drawn by an integer seed (Monte Carlo):\n")
-        parts.append(list_table(["parameter", "distribution", "low / mean", "high / std",
-                                 "meaning"], rows))
+        parts.append(
+            list_table(["parameter", "distribution", "low / mean", "high / std", "meaning"], rows)
+        )
 
     parts.append(heading("Quick run", "-"))
     state = "reused from the cache" if doc["cached"] else "run for this build"
@@ -483,8 +531,10 @@ def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, runs: pathlib.Path)
         if not target.is_file() or target.read_bytes() != src.read_bytes():
             shutil.copyfile(src, target)
         caption = pathlib.Path(rel).stem.replace("_", " ")
-        parts.append(f".. figure:: figures/{sid}/{target.name}\n   :width: 90%\n"
-                     f"   :alt: {esc(caption)}\n\n   {esc(caption)}\n")
+        parts.append(
+            f".. figure:: figures/{sid}/{target.name}\n   :width: 90%\n"
+            f"   :alt: {esc(caption)}\n\n   {esc(caption)}\n"
+        )
     return "\n".join(parts)
 
 
@@ -505,8 +555,7 @@ def write_scenarios(srcdir: pathlib.Path, runs: pathlib.Path) -> list[str]:
             total += doc["seconds"]
             logger.info(f"l1coord: ran {sid} (quick) in {doc['seconds']:.1f} s")
         if doc["status"] != "success":
-            logger.warning(f"scenario {sid}: the quick run ended {doc['status']}: "
-                           f"{doc['message']}")
+            logger.warning(f"scenario {sid}: the quick run ended {doc['status']}: {doc['message']}")
         for desc, measured, ok in doc["checks"]:
             if not ok:
                 logger.warning(f"scenario {sid}: expected property fails: {desc} ({measured})")
@@ -518,17 +567,20 @@ def write_scenarios(srcdir: pathlib.Path, runs: pathlib.Path) -> list[str]:
         if stale.name not in keep:
             stale.unlink()
     toc = "\n".join(f"   {sid}" for sid in scenarios.ids())
-    index = (heading("Scenarios")
-             + "\nEvery registered scenario (``l1coord list``), in the registry's order.  Each "
-               "page shows the quick variant (``l1coord reproduce --quick``) run when this "
-               "documentation was built: its expected properties with the measured values, "
-               "its metrics and its figures.\n\n"
-             + list_table(["id", "chapter", "what it runs"], rows, "25 15 60")
-             + f"\n.. toctree::\n   :hidden:\n\n{toc}\n")
+    index = (
+        heading("Scenarios")
+        + "\nEvery registered scenario (``l1coord list``), in the registry's order.  Each "
+        "page shows the quick variant (``l1coord reproduce --quick``) run when this "
+        "documentation was built: its expected properties with the measured values, "
+        "its metrics and its figures.\n\n"
+        + list_table(["id", "chapter", "what it runs"], rows, "25 15 60")
+        + f"\n.. toctree::\n   :hidden:\n\n{toc}\n"
+    )
     write_if_changed(out / "index.rst", index)
     if total:
-        logger.info(f"l1coord: scenario runs took {total:.1f} s of run time, "
-                    f"{elapsed:.1f} s wall time")
+        logger.info(
+            f"l1coord: scenario runs took {total:.1f} s of run time, {elapsed:.1f} s wall time"
+        )
     return scenarios.ids()
 
 

@@ -22,8 +22,18 @@ import re
 
 from .errors import ParameterTypeError, ValidationError, describe
 
-__all__ = ["DEFAULT_SHARE", "MAX_STEPS", "ENV_VAR", "MemoryBudgetError", "available_memory",
-           "parse_size", "format_size", "memory_budget", "check_steps", "check_recording"]
+__all__ = [
+    "DEFAULT_SHARE",
+    "MAX_STEPS",
+    "ENV_VAR",
+    "MemoryBudgetError",
+    "available_memory",
+    "parse_size",
+    "format_size",
+    "memory_budget",
+    "check_steps",
+    "check_recording",
+]
 
 #: Share of the available memory a run may record into by default.
 DEFAULT_SHARE = 0.5
@@ -32,9 +42,22 @@ MAX_STEPS = 10**12
 #: Environment variable holding the budget in bytes (or a size such as ``"8G"``).
 ENV_VAR = "L1COORD_MAX_MEMORY"
 
-_UNITS = {"": 1, "b": 1, "k": 2**10, "kb": 10**3, "kib": 2**10, "m": 2**20, "mb": 10**6,
-          "mib": 2**20, "g": 2**30, "gb": 10**9, "gib": 2**30, "t": 2**40, "tb": 10**12,
-          "tib": 2**40}
+_UNITS = {
+    "": 1,
+    "b": 1,
+    "k": 2**10,
+    "kb": 10**3,
+    "kib": 2**10,
+    "m": 2**20,
+    "mb": 10**6,
+    "mib": 2**20,
+    "g": 2**30,
+    "gb": 10**9,
+    "gib": 2**30,
+    "t": 2**40,
+    "tb": 10**12,
+    "tib": 2**40,
+}
 
 
 class MemoryBudgetError(ValidationError):
@@ -65,8 +88,7 @@ def parse_size(name: str, value) -> int:
     elif isinstance(value, str):
         m = re.fullmatch(r"\s*([0-9.]+(?:[eE][+-]?[0-9]+)?)\s*([A-Za-z]*)\s*", value[:64])
         if m is None or m.group(2).lower() not in _UNITS or len(value) > 64:
-            raise ValidationError(describe(name, "a size such as 512M, 8G or 2e9 (bytes)",
-                                           value))
+            raise ValidationError(describe(name, "a size such as 512M, 8G or 2e9 (bytes)", value))
         number, unit = float(m.group(1)), m.group(2).lower()
     else:
         raise ParameterTypeError(describe(name, "a size in bytes or a text such as '8G'", value))
@@ -110,13 +132,19 @@ def check_steps(name: str, period, h: float) -> None:
     except (TypeError, ValueError, OverflowError, ZeroDivisionError):
         return  # the caller's own validation names the bad value
     if not math.isfinite(ratio) or ratio > MAX_STEPS:
-        raise MemoryBudgetError(describe(
-            name, f"at most {MAX_STEPS:.0e} integration steps of h = {float(h):g} s", period,
-            hint=f"{name}/h = {ratio:.3g} steps; shorten {name} or lengthen the step"))
+        raise MemoryBudgetError(
+            describe(
+                name,
+                f"at most {MAX_STEPS:.0e} integration steps of h = {float(h):g} s",
+                period,
+                hint=f"{name}/h = {ratio:.3g} steps; shorten {name} or lengthen the step",
+            )
+        )
 
 
-def check_recording(n_records: int, floats_per_record: int, *, runs: int = 1,
-                    max_memory=None, what: str = "the run") -> int:
+def check_recording(
+    n_records: int, floats_per_record: int, *, runs: int = 1, max_memory=None, what: str = "the run"
+) -> int:
     """Refuse a recording of ``runs * n_records * floats_per_record`` doubles above the budget.
 
     Parameters
@@ -152,5 +180,6 @@ def check_recording(n_records: int, floats_per_record: int, *, runs: int = 1,
             + (f" for {runs} runs" if runs > 1 else "")
             + f", {format_size(nbytes)}, above the memory budget of {format_size(budget)} "
             f"({source}); record fewer samples (record_every at least {factor} times larger), "
-            "shorten t_final, or raise the budget (max_memory=, l1coord --max-memory)")
+            "shorten t_final, or raise the budget (max_memory=, l1coord --max-memory)"
+        )
     return nbytes

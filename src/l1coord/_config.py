@@ -30,14 +30,15 @@ def read_toml(path: str | os.PathLike) -> dict[str, Any]:
     except IsADirectoryError:
         raise ConfigError(f"config file {name!r}: is a directory, not a file") from None
     except OSError as exc:
-        raise ConfigError(f"config file {name!r}: cannot read it ({exc.strerror or exc})") \
-            from None
+        raise ConfigError(f"config file {name!r}: cannot read it ({exc.strerror or exc})") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
-        raise ConfigError(f"config file {name!r}: not UTF-8 text (byte 0x{raw[exc.start]:02x} "
-                          f"on line {line}); TOML files must be UTF-8") from None
+        raise ConfigError(
+            f"config file {name!r}: not UTF-8 text (byte 0x{raw[exc.start]:02x} "
+            f"on line {line}); TOML files must be UTF-8"
+        ) from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -51,9 +52,13 @@ def table(path: str | os.PathLike, key: str, value: Any) -> dict[str, Any]:
     if isinstance(value, dict):
         for k, v in value.items():
             if isinstance(v, dict):
-                raise ConfigError(f"config file {str(path)!r}: key {shown(f'{key}.{k}')}: "
-                                  "expected a value, got a table")
+                raise ConfigError(
+                    f"config file {str(path)!r}: key {shown(f'{key}.{k}')}: "
+                    "expected a value, got a table"
+                )
         return value
-    raise ConfigError(f"config file {str(path)!r}: key {shown(key)}: expected a table "
-                          f"([{key}] with key = value lines), got {type(value).__name__} "
-                          f"{shown(value)}")
+    raise ConfigError(
+        f"config file {str(path)!r}: key {shown(key)}: expected a table "
+        f"([{key}] with key = value lines), got {type(value).__name__} "
+        f"{shown(value)}"
+    )

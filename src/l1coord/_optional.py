@@ -38,4 +38,5 @@ def require(module: str, purpose: str) -> ModuleType:
     except ImportError as exc:
         raise OptionalDependencyError(
             f"{purpose} needs the optional package {dist!r}, which is not installed: "
-            f"pip install 'l1coord[{extra}]' (or pip install {dist})") from exc
+            f"pip install 'l1coord[{extra}]' (or pip install {dist})"
+        ) from exc

@@ -66,8 +66,9 @@ def _acquire(lock: pathlib.Path, out: pathlib.Path) -> int:
         try:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
         except OSError as exc:
-            raise OutputError(f"cannot write into {str(lock.parent)!r}: "
-                              f"{exc.strerror or exc}") from None
+            raise OutputError(
+                f"cannot write into {str(lock.parent)!r}: {exc.strerror or exc}"
+            ) from None
         try:
             if fcntl is not None:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -81,7 +82,8 @@ def _acquire(lock: pathlib.Path, out: pathlib.Path) -> int:
                 raise OutputBusyError(
                     f"the output directory {str(out)!r} is in use "
                     f"by another l1coord run{f' (process {holder})' if holder else ''}; wait "
-                    "for it to finish or choose another output directory") from None
+                    "for it to finish or choose another output directory"
+                ) from None
             raise OutputError(f"cannot lock {str(lock)!r}: {exc.strerror or exc}") from None
         try:  # the file may have been removed by its previous holder: lock the new one
             same = os.fstat(fd).st_ino == os.stat(lock).st_ino
@@ -150,8 +152,9 @@ def locked_output_dir(out_dir) -> Iterator[pathlib.Path]:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         _remove_empty(created)
-        raise OutputError(f"cannot create the output directory {str(out)!r}: "
-                          f"{exc.strerror or exc}") from None
+        raise OutputError(
+            f"cannot create the output directory {str(out)!r}: {exc.strerror or exc}"
+        ) from None
     try:
         fd = _acquire(lock, pathlib.Path(out_dir))
     except BaseException:
@@ -176,8 +179,13 @@ def _remove_empty(dirs: Iterable[pathlib.Path]) -> None:
             break
 
 
-def staged_write(out_dir, write: Callable[[pathlib.Path], None], *, owned: Iterable[str] = (),
-                 marker: str = "metrics.json") -> pathlib.Path:
+def staged_write(
+    out_dir,
+    write: Callable[[pathlib.Path], None],
+    *,
+    owned: Iterable[str] = (),
+    marker: str = "metrics.json",
+) -> pathlib.Path:
     """Write a run into a staging directory, then move it into ``out_dir``.
 
     ``write(stage)`` writes every file of the run under ``stage``, the
@@ -200,8 +208,7 @@ def staged_write(out_dir, write: Callable[[pathlib.Path], None], *, owned: Itera
         try:
             stage = pathlib.Path(tempfile.mkdtemp(dir=spot, prefix=f"{prefix}.", suffix=".part"))
         except OSError as exc:
-            raise OutputError(f"cannot write into {str(spot)!r}: "
-                              f"{exc.strerror or exc}") from None
+            raise OutputError(f"cannot write into {str(spot)!r}: {exc.strerror or exc}") from None
         try:
             umask = os.umask(0)
             os.umask(umask)
@@ -210,8 +217,9 @@ def staged_write(out_dir, write: Callable[[pathlib.Path], None], *, owned: Itera
             if not out.exists():
                 os.rename(stage, out)
                 return out
-            trash = pathlib.Path(tempfile.mkdtemp(dir=spot, prefix=f"{prefix}.",
-                                                  suffix=".old.part"))
+            trash = pathlib.Path(
+                tempfile.mkdtemp(dir=spot, prefix=f"{prefix}.", suffix=".old.part")
+            )
             try:
                 if (out / marker).exists():
                     os.replace(out / marker, trash / marker)
@@ -228,8 +236,9 @@ def staged_write(out_dir, write: Callable[[pathlib.Path], None], *, owned: Itera
         except OutputError:
             raise
         except OSError as exc:
-            raise OutputError(f"cannot write the outputs into {str(out)!r}: "
-                              f"{exc.strerror or exc}") from None
+            raise OutputError(
+                f"cannot write the outputs into {str(out)!r}: {exc.strerror or exc}"
+            ) from None
         finally:
             shutil.rmtree(stage, ignore_errors=True)
     return out

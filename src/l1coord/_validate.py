@@ -44,13 +44,16 @@ def _ragged_detail(name: str, value, path: str = "") -> str | None:
         shapes.append(np.shape(item) if isinstance(item, (list, tuple, np.ndarray)) else ())
     for k, shp in enumerate(shapes[1:], start=1):
         if shp != shapes[0]:
-            return (f"{name}{path}[{k}] is {_shape_text(shp)} but {name}{path}[0] is "
-                    f"{_shape_text(shapes[0])}")
+            return (
+                f"{name}{path}[{k}] is {_shape_text(shp)} but {name}{path}[0] is "
+                f"{_shape_text(shapes[0])}"
+            )
     return None
 
 
-def as_array(name: str, value, *, ndim: int | None = None, shape: tuple | None = None,
-             finite: bool = True) -> np.ndarray:
+def as_array(
+    name: str, value, *, ndim: int | None = None, shape: tuple | None = None, finite: bool = True
+) -> np.ndarray:
     """Convert to a C-contiguous float64 array, checking dimensions, shape and finiteness.
 
     Raises
@@ -68,15 +71,25 @@ def as_array(name: str, value, *, ndim: int | None = None, shape: tuple | None =
     except (TypeError, ValueError):
         ragged = _ragged_detail(name, value)
         if ragged is not None:
-            raise ShapeError(describe(name, "a rectangular array (every row of the same length)",
-                                      value, hint=ragged)) from None
+            raise ShapeError(
+                describe(
+                    name, "a rectangular array (every row of the same length)", value, hint=ragged
+                )
+            ) from None
         raise ParameterTypeError(describe(name, "an array of real numbers", value)) from None
-    if raw.dtype.kind == "c" or (raw.dtype.kind == "O" and any(
-            isinstance(x, (complex, np.complexfloating)) for x in raw.flat)):
-        raise ParameterTypeError(describe(
-            name, "an array of real numbers", value,
-            hint="complex values are refused, not made real; pass numpy.real(...) if the "
-                 "imaginary part is rounding noise"))
+    if raw.dtype.kind == "c" or (
+        raw.dtype.kind == "O"
+        and any(isinstance(x, (complex, np.complexfloating)) for x in raw.flat)
+    ):
+        raise ParameterTypeError(
+            describe(
+                name,
+                "an array of real numbers",
+                value,
+                hint="complex values are refused, not made real; pass numpy.real(...) if the "
+                "imaginary part is rounding noise",
+            )
+        )
     if raw.dtype.kind == "O" and any(x is None for x in raw.flat):
         raise ParameterTypeError(describe(name, "an array of real numbers", value))
     try:
@@ -84,10 +97,11 @@ def as_array(name: str, value, *, ndim: int | None = None, shape: tuple | None =
     except (TypeError, ValueError):
         raise ParameterTypeError(describe(name, "an array of real numbers", value)) from None
     if ndim is not None and arr.ndim != ndim:
-        raise ShapeError(describe(name, f"an array with {ndim} dimension(s)",
-                                  f"shape {arr.shape}"))
+        raise ShapeError(describe(name, f"an array with {ndim} dimension(s)", f"shape {arr.shape}"))
     if shape is not None:
-        if len(shape) != arr.ndim or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        if len(shape) != arr.ndim or any(
+            s is not None and s != a for s, a in zip(shape, arr.shape)
+        ):
             want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
             raise ShapeError(describe(name, f"shape {want}", f"shape {arr.shape}"))
     if finite and not np.all(np.isfinite(arr)):
@@ -128,17 +142,21 @@ def check_hurwitz(name: str, mat: np.ndarray) -> None:
     """Refuse a matrix with an eigenvalue of non-negative real part."""
     eig = np.linalg.eigvals(mat)
     if np.any(eig.real >= 0):
-        raise ValidationError(describe(
-            name, "a Hurwitz matrix (every eigenvalue with negative real part)",
-            f"eigenvalues {np.round(eig, 6).tolist()}"))
+        raise ValidationError(
+            describe(
+                name,
+                "a Hurwitz matrix (every eigenvalue with negative real part)",
+                f"eigenvalues {np.round(eig, 6).tolist()}",
+            )
+        )
 
 
 def check_nonsingular(name: str, mat: np.ndarray, *, rcond: float = 1e-12) -> None:
     sv = np.linalg.svd(mat, compute_uv=False)
     if sv.size == 0 or sv[-1] <= rcond * max(sv[0], 1e-300):
-        raise ValidationError(describe(
-            name, "a nonsingular matrix",
-            f"singular values {np.round(sv, 12).tolist()}"))
+        raise ValidationError(
+            describe(name, "a nonsingular matrix", f"singular values {np.round(sv, 12).tolist()}")
+        )
 
 
 def finite_float(name: str, value) -> float:
@@ -170,9 +188,14 @@ def steps_per(name: str, period: float, h: float, *, rtol: float = 1e-9) -> int:
     ratio = period / h
     n = int(round(ratio))
     if n < 1 or abs(ratio - n) > rtol * max(1.0, ratio):
-        raise ValidationError(describe(
-            name, f"an integer multiple of the integration step h={h!r}",
-            period, hint=f"{name}/h = {ratio!r}; choose h = {name}/n for an integer n"))
+        raise ValidationError(
+            describe(
+                name,
+                f"an integer multiple of the integration step h={h!r}",
+                period,
+                hint=f"{name}/h = {ratio!r}; choose h = {name}/n for an integer n",
+            )
+        )
     return n
 
 

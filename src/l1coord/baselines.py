@@ -30,16 +30,28 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from ._validate import (as_array, as_square, as_vector, check_hurwitz, finite_float, positive,
-                        positive_int, steps_per)
+from ._validate import (
+    as_array,
+    as_square,
+    as_vector,
+    check_hurwitz,
+    finite_float,
+    positive,
+    positive_int,
+    steps_per,
+)
 from .errors import ParameterTypeError, ShapeError, ValidationError, describe
 from .filters import LowPassFilter
 from .l1.projection import ProjectionBound, project
 from .lti import zoh_matrices
 from .sim.codegen import Kernel, controller_kernels, size_constants
 
-__all__ = ["NominalController", "MRACController", "nominal_state_feedback",
-           "nominal_output_feedback"]
+__all__ = [
+    "NominalController",
+    "MRACController",
+    "nominal_state_feedback",
+    "nominal_output_feedback",
+]
 
 
 def _matrix(name, value, rows, cols=None):
@@ -52,6 +64,7 @@ def _matrix(name, value, rows, cols=None):
 
 # --------------------------------------------------------------------------- nominal
 # cs: eta (nf), y_des (p), z_des (nz), scratch (p + nf)
+
 
 @njit
 def _nom_offsets(pc):
@@ -73,14 +86,28 @@ def _nom_offsets(pc):
     return p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz
 
 
-_NOM_NAMES = ("p", "m", "nr", "nf", "nz", "o_kx", "o_u0", "o_kr", "o_fc", "o_fd", "o_fa",
-              "o_fb", "o_ad", "o_pg", "o_cz")
+_NOM_NAMES = (
+    "p",
+    "m",
+    "nr",
+    "nf",
+    "nz",
+    "o_kx",
+    "o_u0",
+    "o_kr",
+    "o_fc",
+    "o_fd",
+    "o_fa",
+    "o_fb",
+    "o_ad",
+    "o_pg",
+    "o_cz",
+)
 
 
 def nom_init(t, y, ref, pc, cs):
     """Prefilter at rest, ``y_des(0) = y(0)``."""
-    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = \
-        _nom_offsets(pc)
+    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = _nom_offsets(pc)
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     for i in range(p):
@@ -94,8 +121,7 @@ def nom_sample(t, y, ref, pc, cs):
 
 def nom_control(t, y, ref, pc, cs, u):
     """``u = K_x y + u_0 + K_r r_f``, ``r_f = C_f eta + D_f r``; ``z_des = C_z y_des``."""
-    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = \
-        _nom_offsets(pc)
+    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = _nom_offsets(pc)
     w = nf + p + nz
     for i in range(nr):
         s = 0.0
@@ -120,8 +146,7 @@ def nom_control(t, y, ref, pc, cs, u):
 
 def nom_advance(t, y, ref, u, pc, cs):
     """Exact step of the prefilter and the desired system, ``r`` held."""
-    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = \
-        _nom_offsets(pc)
+    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = _nom_offsets(pc)
     w = nf + p + nz
     for i in range(nf):
         s = 0.0
@@ -209,22 +234,41 @@ class NominalController:
         for name, M in (("A_nom", A_m - A_nom), ("d_nom", d_nom[:, None]), ("G_r", G_r)):
             res = np.abs(M - B @ (Bp @ M)).max()
             if res > 1e-9 * max(1.0, np.abs(M).max()):
-                raise ValidationError(describe(
-                    name, "a nominal model that input B_nom can bring to A_m (A_m - A_nom, "
-                    "d_nom and G_r in the range of B_nom)", f"residual {res:.3g}"))
+                raise ValidationError(
+                    describe(
+                        name,
+                        "a nominal model that input B_nom can bring to A_m (A_m - A_nom, "
+                        "d_nom and G_r in the range of B_nom)",
+                        f"residual {res:.3g}",
+                    )
+                )
         if self.prefilter is not None:
             if not isinstance(self.prefilter, LowPassFilter):
-                raise ParameterTypeError(describe("prefilter", "an l1coord LowPassFilter",
-                                                  self.prefilter))
+                raise ParameterTypeError(
+                    describe("prefilter", "an l1coord LowPassFilter", self.prefilter)
+                )
             if self.prefilter.size != G_r.shape[1]:
-                raise ShapeError(describe("prefilter", f"{G_r.shape[1]} channels",
-                                          self.prefilter.size))
-        C_out = None if self.C_out is None else as_array(
-            "C_out", np.reshape(self.C_out, (-1, p)), ndim=2)
+                raise ShapeError(
+                    describe("prefilter", f"{G_r.shape[1]} channels", self.prefilter.size)
+                )
+        C_out = (
+            None
+            if self.C_out is None
+            else as_array("C_out", np.reshape(self.C_out, (-1, p)), ndim=2)
+        )
         T_s = positive("T_s", self.T_s)
-        for key, val in (("A_m", A_m), ("B_nom", B), ("G_r", G_r), ("A_nom", A_nom),
-                         ("d_nom", d_nom), ("C_out", C_out), ("T_s", T_s),
-                         ("K_x", Bp @ (A_m - A_nom)), ("K_r", Bp @ G_r), ("u_0", -Bp @ d_nom)):
+        for key, val in (
+            ("A_m", A_m),
+            ("B_nom", B),
+            ("G_r", G_r),
+            ("A_nom", A_nom),
+            ("d_nom", d_nom),
+            ("C_out", C_out),
+            ("T_s", T_s),
+            ("K_x", Bp @ (A_m - A_nom)),
+            ("K_r", Bp @ G_r),
+            ("u_0", -Bp @ d_nom),
+        ):
             object.__setattr__(self, key, val)
 
     @property
@@ -257,10 +301,15 @@ class NominalController:
         return {"x_des": (nf, nf + p, "state"), "y_des": (nf + p, nf + p + nz, "reference")}
 
     def kernels(self) -> dict[str, Kernel]:
-        consts = size_constants(_nom_offsets, _NOM_NAMES,
-                                np.array(self._sizes, dtype=np.float64))
-        return controller_kernels(nom_init, nom_sample, nom_control, nom_advance,
-                                  constants=consts, name="nominal controller")
+        consts = size_constants(_nom_offsets, _NOM_NAMES, np.array(self._sizes, dtype=np.float64))
+        return controller_kernels(
+            nom_init,
+            nom_sample,
+            nom_control,
+            nom_advance,
+            constants=consts,
+            name="nominal controller",
+        )
 
     def sample_steps(self, h: float) -> int:
         return steps_per("T_s", self.T_s, h)
@@ -280,9 +329,16 @@ class NominalController:
         return np.concatenate([np.ravel(a) for a in parts]).astype(np.float64)
 
 
-def nominal_state_feedback(A_m, B_m, C, *, omega_0: float = 1.0, A_nom=None,
-                           prefilter: LowPassFilter | None = None,
-                           T_s: float = 1e-3) -> NominalController:
+def nominal_state_feedback(
+    A_m,
+    B_m,
+    C,
+    *,
+    omega_0: float = 1.0,
+    A_nom=None,
+    prefilter: LowPassFilter | None = None,
+    T_s: float = 1e-3,
+) -> NominalController:
     """Nominal controller for the state-feedback L1 setting.
 
     Nominal model ``x' = A_nom x + B_m omega_0 u`` (``A_nom = A_m`` by default), desired
@@ -296,13 +352,20 @@ def nominal_state_feedback(A_m, B_m, C, *, omega_0: float = 1.0, A_nom=None,
     C = as_array("C", np.reshape(C, (-1, n)), ndim=2)
     w0 = positive("omega_0", omega_0)
     K_g = -np.linalg.inv(C @ np.linalg.solve(A_m, B_m))
-    return NominalController(A_m=A_m, B_nom=w0 * B_m, G_r=B_m @ K_g,
-                             A_nom=A_m if A_nom is None else A_nom, prefilter=prefilter,
-                             C_out=C, T_s=T_s)
+    return NominalController(
+        A_m=A_m,
+        B_nom=w0 * B_m,
+        G_r=B_m @ K_g,
+        A_nom=A_m if A_nom is None else A_nom,
+        prefilter=prefilter,
+        C_out=C,
+        T_s=T_s,
+    )
 
 
-def nominal_output_feedback(A_m, B_nom, *, k_g=None, A_nom=None, d_nom=None,
-                            T_s: float = 1e-3) -> NominalController:
+def nominal_output_feedback(
+    A_m, B_nom, *, k_g=None, A_nom=None, d_nom=None, T_s: float = 1e-3
+) -> NominalController:
     """Nominal controller for the chapter-2 setting (measured output ``y``, ``m = p``).
 
     Stated nominal model ``y' = A_nom y + B_nom u + d_nom``; desired system (2.2.5)
@@ -340,8 +403,21 @@ def _mr_offsets(pc):
     return n, m, nr, nphi, npp, proj, o_ad, o_pg, o_pb, o_c, o_pp, o_kr, o_th
 
 
-_MR_NAMES = ("n", "m", "nr", "nphi", "npp", "proj", "o_ad", "o_pg", "o_pb", "o_c", "o_pp",
-             "o_kr", "o_th")
+_MR_NAMES = (
+    "n",
+    "m",
+    "nr",
+    "nphi",
+    "npp",
+    "proj",
+    "o_ad",
+    "o_pg",
+    "o_pb",
+    "o_c",
+    "o_pp",
+    "o_kr",
+    "o_th",
+)
 
 
 def mrac_init(t, y, ref, pc, cs):
@@ -369,7 +445,8 @@ def mrac_control(t, y, ref, pc, cs, u):
     ot = ok + m * nr
     oy = ot + m * nphi
     of = oy + m + n + m
-    ctrl_phi(t, y, pc[o_pp:o_pp + npp], cs[of:of + nphi])
+    # ctrl_phi: the regressor kernel, bound beside this one in the generated loop module
+    ctrl_phi(t, y, pc[o_pp : o_pp + npp], cs[of : of + nphi])  # noqa: F821
     for j in range(m):
         s = 0.0
         for i in range(nr):
@@ -396,7 +473,8 @@ def mrac_advance(t, y, ref, u, pc, cs):
     os_ = oe + n
     of = os_ + m
     ow = of + nphi
-    ctrl_phi(t, y, pc[o_pp:o_pp + npp], cs[of:of + nphi])
+    # ctrl_phi: the regressor kernel, bound beside this one in the generated loop module
+    ctrl_phi(t, y, pc[o_pp : o_pp + npp], cs[of : of + nphi])  # noqa: F821
     for i in range(n):
         cs[oe + i] = y[i] - cs[i]
     for j in range(m):
@@ -413,8 +491,12 @@ def mrac_advance(t, y, ref, u, pc, cs):
         for a in range(nphi):
             cs[ow + n + a] = cs[of + a] * cs[os_ + j]
         if proj == 1:
-            _project_nb(cs[ot + j * nphi:ot + (j + 1) * nphi], cs[ow + n:ow + n + nphi],
-                        pc[9:11], cs[ow + n:ow + n + nphi])
+            _project_nb(
+                cs[ot + j * nphi : ot + (j + 1) * nphi],
+                cs[ow + n : ow + n + nphi],
+                pc[9:11],
+                cs[ow + n : ow + n + nphi],
+            )
         for a in range(nphi):
             cs[ot + j * nphi + a] += h * gam * cs[ow + n + a]
     # reference model x_ref+ = Ad x_ref + Pg r
@@ -433,8 +515,9 @@ def _phi_arity(func: Callable) -> int:
     try:
         sig = inspect.signature(getattr(func, "py_func", func))
     except (TypeError, ValueError):
-        raise ParameterTypeError(describe("phi", "a Python function phi(t, x, p, out)",
-                                          func)) from None
+        raise ParameterTypeError(
+            describe("phi", "a Python function phi(t, x, p, out)", func)
+        ) from None
     return len(sig.parameters)
 
 
@@ -522,8 +605,9 @@ class MRACController:
         m = B.shape[1]
         if np.linalg.matrix_rank(B) < m:
             raise ValidationError(describe("B", "full column rank", B.tolist()))
-        C = as_array("C", np.reshape(self.C, (-1, n)) if np.size(self.C) % n == 0 else self.C,
-                     shape=(m, n))
+        C = as_array(
+            "C", np.reshape(self.C, (-1, n)) if np.size(self.C) % n == 0 else self.C, shape=(m, n)
+        )
         H0 = C @ np.linalg.solve(A_m, B)
         if np.linalg.matrix_rank(H0) < m:
             raise ValidationError(describe("C", "C A_m^-1 B nonsingular", H0.tolist()))
@@ -534,23 +618,40 @@ class MRACController:
         gam_r = gam if self.Gamma_r is None else finite_float("Gamma_r", self.Gamma_r)
         if gam_r < 0:
             raise ValidationError(describe("Gamma_r", "a non-negative number", self.Gamma_r))
-        pp = np.zeros(0) if self.phi_params is None else as_vector("phi_params",
-                                                                    self.phi_params)
+        pp = np.zeros(0) if self.phi_params is None else as_vector("phi_params", self.phi_params)
         Q = np.eye(n) if self.Q is None else as_square("Q", self.Q, n)
         if not np.allclose(Q, Q.T) or np.linalg.eigvalsh(0.5 * (Q + Q.T))[0] <= 0:
-            raise ValidationError(describe("Q", "a symmetric positive definite matrix",
-                                           Q.tolist()))
+            raise ValidationError(describe("Q", "a symmetric positive definite matrix", Q.tolist()))
         if self.projection is not None and not isinstance(self.projection, ProjectionBound):
-            raise ParameterTypeError(describe("projection", "a ProjectionBound or None",
-                                              self.projection))
-        th0 = np.zeros((N, m)) if self.theta_0 is None else as_array(
-            "theta_0", np.reshape(self.theta_0, (N, -1)) if np.size(self.theta_0) == N * m
-            else self.theta_0, shape=(N, m))
+            raise ParameterTypeError(
+                describe("projection", "a ProjectionBound or None", self.projection)
+            )
+        th0 = (
+            np.zeros((N, m))
+            if self.theta_0 is None
+            else as_array(
+                "theta_0",
+                np.reshape(self.theta_0, (N, -1))
+                if np.size(self.theta_0) == N * m
+                else self.theta_0,
+                shape=(N, m),
+            )
+        )
         P = scipy.linalg.solve_continuous_lyapunov(A_m.T, -Q)
-        for key, val in (("A_m", A_m), ("B", B), ("C", C), ("n_phi", N), ("Gamma", gam),
-                         ("Gamma_r", gam_r), ("phi_params", pp), ("Q", Q), ("theta_0", th0),
-                         ("T_s", positive("T_s", self.T_s)), ("P", 0.5 * (P + P.T)),
-                         ("K_g", -np.linalg.inv(H0))):
+        for key, val in (
+            ("A_m", A_m),
+            ("B", B),
+            ("C", C),
+            ("n_phi", N),
+            ("Gamma", gam),
+            ("Gamma_r", gam_r),
+            ("phi_params", pp),
+            ("Q", Q),
+            ("theta_0", th0),
+            ("T_s", positive("T_s", self.T_s)),
+            ("P", 0.5 * (P + P.T)),
+            ("K_g", -np.linalg.inv(H0)),
+        ):
             object.__setattr__(self, key, val)
 
     @property
@@ -571,19 +672,27 @@ class MRACController:
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
         n, m, N = self.n_outputs, self.n_inputs, self.n_phi
         ot = n + m * m
-        return {"x_des": (0, n, "state"), "K_r_hat": (n, ot, "gain"),
-                "theta_hat": (ot, ot + m * N, "regressor"),
-                "y_des": (ot + m * N, ot + m * N + m, "reference")}
+        return {
+            "x_des": (0, n, "state"),
+            "K_r_hat": (n, ot, "gain"),
+            "theta_hat": (ot, ot + m * N, "regressor"),
+            "y_des": (ot + m * N, ot + m * N + m, "reference"),
+        }
 
     def kernels(self) -> dict[str, Kernel]:
         n, m = self.n_outputs, self.n_inputs
-        header = np.array([n, m, m, self.n_phi, self.phi_params.size,
-                           0 if self.projection is None else 1], dtype=np.float64)
+        header = np.array(
+            [n, m, m, self.n_phi, self.phi_params.size, 0 if self.projection is None else 1],
+            dtype=np.float64,
+        )
         consts = size_constants(_mr_offsets, _MR_NAMES, header)
-        return {**controller_kernels(mrac_init, mrac_sample, mrac_control, mrac_advance,
-                                     constants=consts, name="MRAC"),
-                "ctrl_phi": Kernel(self.phi, role="MRAC regressor"),
-                "_project_nb": Kernel(project, role="projection operator")}
+        return {
+            **controller_kernels(
+                mrac_init, mrac_sample, mrac_control, mrac_advance, constants=consts, name="MRAC"
+            ),
+            "ctrl_phi": Kernel(self.phi, role="MRAC regressor"),
+            "_project_nb": Kernel(project, role="projection operator"),
+        }
 
     def sample_steps(self, h: float) -> int:
         return steps_per("T_s", self.T_s, h)
@@ -593,10 +702,27 @@ class MRACController:
         n, m = self.n_outputs, self.n_inputs
         Ad, Pg = zoh_matrices(self.A_m, self.B @ self.K_g, h)
         pr = [0.0, 0.0] if self.projection is None else list(self.projection.pack())
-        head = [n, m, m, self.n_phi, self.phi_params.size,
-                0 if self.projection is None else 1, h, self.Gamma, self.Gamma_r] + pr
-        parts = [head, Ad, Pg, (self.P @ self.B).T, self.C, self.phi_params, self.K_g.T,
-                 self.theta_0.T]
+        head = [
+            n,
+            m,
+            m,
+            self.n_phi,
+            self.phi_params.size,
+            0 if self.projection is None else 1,
+            h,
+            self.Gamma,
+            self.Gamma_r,
+        ] + pr
+        parts = [
+            head,
+            Ad,
+            Pg,
+            (self.P @ self.B).T,
+            self.C,
+            self.phi_params,
+            self.K_g.T,
+            self.theta_0.T,
+        ]
         return np.concatenate([np.ravel(a) for a in parts]).astype(np.float64)
 
     def lyapunov_function(self, e, theta_tilde, kr_tilde, Lambda) -> np.ndarray:

@@ -94,6 +94,7 @@ class _Signals:
             sys.unraisablehook = self._old_hook
         return False
 
+
 #: Longest list the summary prints; longer ones are only in the written files.
 MAX_VECTOR = 8
 #: Longest table the summary prints; longer ones are only in the written files.
@@ -122,11 +123,15 @@ def load_config(path: str) -> dict:
     params = dict(table(path, "params", data.pop("params"))) if "params" in data else {}
     for key, val in data.items():
         if isinstance(val, dict):
-            raise ConfigError(f"config file {str(path)!r}: key {shown(key)}: unexpected table; "
-                              "use top-level keys or a [params] table")
+            raise ConfigError(
+                f"config file {str(path)!r}: key {shown(key)}: unexpected table; "
+                "use top-level keys or a [params] table"
+            )
         if key in params:
-            raise ConfigError(f"config file {str(path)!r}: key {shown(key)}: given both at the "
-                              "top level and in [params]")
+            raise ConfigError(
+                f"config file {str(path)!r}: key {shown(key)}: given both at the "
+                "top level and in [params]"
+            )
         params[key] = val
     return params
 
@@ -134,9 +139,15 @@ def load_config(path: str) -> dict:
 def _cmd_list(args) -> int:
     from . import scenarios
 
-    rows = [(s.id, s.title, f"ch. {s.chapter}" + (f", fig. {', '.join(s.figures)}"
-                                                   if s.figures else ""), s.reproduces)
-            for s in (scenarios.get(i) for i in scenarios.ids())]
+    rows = [
+        (
+            s.id,
+            s.title,
+            f"ch. {s.chapter}" + (f", fig. {', '.join(s.figures)}" if s.figures else ""),
+            s.reproduces,
+        )
+        for s in (scenarios.get(i) for i in scenarios.ids())
+    ]
     width = max(len(r[0]) for r in rows)
     for sid, title, where, what in rows:
         print(f"{sid:<{width}}  {title}")
@@ -180,8 +191,11 @@ def summary_metrics(metrics: dict, max_vector: int = MAX_VECTOR) -> tuple[dict, 
             return out if out or not value else _DROP
         if _is_scalar(value):
             return value
-        if (isinstance(value, (list, tuple)) and len(value) <= max_vector
-                and all(_is_scalar(v) for v in value)):
+        if (
+            isinstance(value, (list, tuple))
+            and len(value) <= max_vector
+            and all(_is_scalar(v) for v in value)
+        ):
             return list(value)
         left_out += 1
         return _DROP
@@ -213,8 +227,11 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 
 def _is_table(value) -> bool:
     """A dict of dicts (e.g. one column per tracker) prints as a table."""
-    return (isinstance(value, dict) and len(value) > 1
-            and all(isinstance(v, dict) and v for v in value.values()))
+    return (
+        isinstance(value, dict)
+        and len(value) > 1
+        and all(isinstance(v, dict) and v for v in value.values())
+    )
 
 
 def _metric_lines(metrics: dict) -> list[str]:
@@ -223,14 +240,15 @@ def _metric_lines(metrics: dict) -> list[str]:
     width = max((len(k) for k in flat), default=0)
     for key, val in flat.items():
         lines.append(f"  {key:<{width}}  {_format_metric(val)}")
-    for key, table in metrics.items():
-        if not _is_table(table):
+    for key, tab in metrics.items():
+        if not _is_table(tab):
             continue
-        cols = list(table)
-        cells = {c: _flatten(table[c]) for c in cols}
+        cols = list(tab)
+        cells = {c: _flatten(tab[c]) for c in cols}
         rows = list(dict.fromkeys(r for c in cols for r in cells[c]))
-        text = {c: [_format_metric(cells[c][r]) if r in cells[c] else "-" for r in rows]
-                for c in cols}
+        text = {
+            c: [_format_metric(cells[c][r]) if r in cells[c] else "-" for r in rows] for c in cols
+        }
         w0 = max(len(r) for r in rows)
         ws = {c: max([len(c)] + [len(s) for s in text[c]]) for c in cols}
         lines.append(f"  {key}:")
@@ -241,17 +259,26 @@ def _metric_lines(metrics: dict) -> list[str]:
 
 
 def _summary(outcome, paths, elapsed) -> str:
-    lines = [f"scenario {outcome.spec.id}: {outcome.status}"
-             + (f" ({outcome.message})" if outcome.message else "")]
+    lines = [
+        f"scenario {outcome.spec.id}: {outcome.status}"
+        + (f" ({outcome.message})" if outcome.message else "")
+    ]
     shown, left_out = summary_metrics(outcome.metrics)
     lines += _metric_lines(shown)
     t = outcome.timing
-    lines.append(f"  compile {t.get('compile_s', 0):.2f} s, simulate {t.get('simulate_s', 0):.2f} s,"
-                 f" total {elapsed:.2f} s")
+    lines.append(
+        f"  compile {t.get('compile_s', 0):.2f} s, simulate {t.get('simulate_s', 0):.2f} s,"
+        f" total {elapsed:.2f} s"
+    )
     where = paths["metrics.json"].parent
-    lines.append(f"  wrote {len(paths)} files under {where}"
-                 + (f" ({left_out} longer entries only in metrics.json; series over time "
-                    "in result.nc)" if left_out else "; time series in result.nc"))
+    lines.append(
+        f"  wrote {len(paths)} files under {where}"
+        + (
+            f" ({left_out} longer entries only in metrics.json; series over time in result.nc)"
+            if left_out
+            else "; time series in result.nc"
+        )
+    )
     return "\n".join(lines)
 
 
@@ -259,12 +286,21 @@ def _run_json(outcome, paths, elapsed) -> dict:
     shown, left_out = summary_metrics(outcome.metrics)
     where = paths["metrics.json"].parent
     t = outcome.timing
-    return {"scenario": outcome.spec.id, "status": outcome.status, "message": outcome.message,
-            "seed": outcome.seed, "metrics": shown, "left_out": left_out,
-            "timing": {"compile_s": t.get("compile_s", 0.0),
-                       "simulate_s": t.get("simulate_s", 0.0), "total_s": elapsed},
-            "out_dir": str(where),
-            "files": sorted(str(pathlib.Path(p).relative_to(where)) for p in paths.values())}
+    return {
+        "scenario": outcome.spec.id,
+        "status": outcome.status,
+        "message": outcome.message,
+        "seed": outcome.seed,
+        "metrics": shown,
+        "left_out": left_out,
+        "timing": {
+            "compile_s": t.get("compile_s", 0.0),
+            "simulate_s": t.get("simulate_s", 0.0),
+            "total_s": elapsed,
+        },
+        "out_dir": str(where),
+        "files": sorted(str(pathlib.Path(p).relative_to(where)) for p in paths.values()),
+    }
 
 
 def _print_json(doc: dict) -> None:
@@ -291,9 +327,15 @@ class _Bar:
         bar = self._bar
         if bar is None or bar.total != total or done < bar.n:
             self.close()
-            bar = self._bar = tqdm(total=total, desc=self.desc, unit=self.unit,
-                                   file=sys.stderr, leave=False, delay=self.delay,
-                                   smoothing=0.1)
+            bar = self._bar = tqdm(
+                total=total,
+                desc=self.desc,
+                unit=self.unit,
+                file=sys.stderr,
+                leave=False,
+                delay=self.delay,
+                smoothing=0.1,
+            )
         bar.update(done - bar.n)
 
     def close(self) -> None:
@@ -323,9 +365,11 @@ def _cmd_run(args) -> int:
             seed = cfg.pop("seed") if seed is None else seed
         for key in cfg:
             if key not in spec.params:
-                raise ConfigError(f"config file {args.config!r}: key {shown(key)}: scenario "
-                                  f"{spec.id!r} has no such parameter"
-                                  f"{did_you_mean(key, spec.params)}")
+                raise ConfigError(
+                    f"config file {args.config!r}: key {shown(key)}: scenario "
+                    f"{spec.id!r} has no such parameter"
+                    f"{did_you_mean(key, spec.params)}"
+                )
         overrides.update(cfg)
     overrides.update(parse_assignments(args.set or []))
     spec = spec.replace(**overrides)
@@ -356,11 +400,14 @@ def _cmd_sweep(args) -> int:
     cfg = load_sweep_config(args.config) if args.config else {}
     scenario_id = args.scenario or cfg.get("scenario")
     if not scenario_id:
-        raise ConfigError("argument scenario: expected a scenario id (or 'scenario' in "
-                          "--config), got none")
+        raise ConfigError(
+            "argument scenario: expected a scenario id (or 'scenario' in --config), got none"
+        )
     if args.scenario and cfg.get("scenario") and cfg["scenario"] != args.scenario:
-        raise ConfigError(f"config file {args.config!r}: key 'scenario': {cfg['scenario']!r} "
-                          f"differs from the command line's {args.scenario!r}")
+        raise ConfigError(
+            f"config file {args.config!r}: key 'scenario': {cfg['scenario']!r} "
+            f"differs from the command line's {args.scenario!r}"
+        )
     base = scenarios.get(scenario_id)
     grid = dict(cfg.get("grid", {}))
     for item in args.grid or []:
@@ -369,51 +416,80 @@ def _cmd_sweep(args) -> int:
         if not sep or not key:
             raise ConfigError(f"argument --grid: expected key=v1,v2,..., got {item!r}")
         if key not in base.params:
-            raise UnknownNameError(f"argument --grid: scenario {base.id!r} has no parameter "
-                                   f"{shown(key)}{did_you_mean(key, base.params)}")
+            raise UnknownNameError(
+                f"argument --grid: scenario {base.id!r} has no parameter "
+                f"{shown(key)}{did_you_mean(key, base.params)}"
+            )
         grid[key] = parse_grid_values(key, text, base.params[key].kind)
     params = dict(cfg.get("params", {}))
     params.update(parse_assignments(args.set or []))
     seeds = args.seeds if args.seeds is not None else cfg.get("seeds", 0)
     base_seed = args.base_seed if args.base_seed is not None else cfg.get("base_seed", 0)
-    sweep = SweepSpec(scenario=scenario_id, grid=grid, seeds=seeds, base_seed=base_seed,
-                      nominal=bool(args.nominal or cfg.get("nominal", False)), params=params)
+    sweep = SweepSpec(
+        scenario=scenario_id,
+        grid=grid,
+        seeds=seeds,
+        base_seed=base_seed,
+        nominal=bool(args.nominal or cfg.get("nominal", False)),
+        params=params,
+    )
     out = pathlib.Path(args.out or os.path.join("runs", f"sweep-{sweep.scenario}"))
     executor = args.executor or "auto"
     bar = _progress(args, f"sweep {sweep.scenario}", "run")
     try:
-        result = run_sweep(sweep, out, executor=executor, scheduler=args.scheduler,
-                           n_workers=args.workers, batch_size=args.batch_size, fmt=args.format,
-                           progress=bar, figures=not args.no_figures)
+        result = run_sweep(
+            sweep,
+            out,
+            executor=executor,
+            scheduler=args.scheduler,
+            n_workers=args.workers,
+            batch_size=args.batch_size,
+            fmt=args.format,
+            progress=bar,
+            figures=not args.no_figures,
+        )
     finally:
         if bar is not None:
             bar.close()
     if args.json:
-        _print_json({"scenario": sweep.scenario, "n_runs": result.n_runs,
-                     "n_run_now": result.n_runs - result.n_skipped,
-                     "n_skipped": result.n_skipped, "n_failed": result.n_failed,
-                     "executor": result.executor, "n_tasks": result.n_tasks,
-                     "batch_size": result.batch_size, "elapsed_s": result.elapsed_s,
-                     "path": str(result.path),
-                     "files": {k: str(v) for k, v in result.extra_files.items()}})
+        _print_json(
+            {
+                "scenario": sweep.scenario,
+                "n_runs": result.n_runs,
+                "n_run_now": result.n_runs - result.n_skipped,
+                "n_skipped": result.n_skipped,
+                "n_failed": result.n_failed,
+                "executor": result.executor,
+                "n_tasks": result.n_tasks,
+                "batch_size": result.batch_size,
+                "elapsed_s": result.elapsed_s,
+                "path": str(result.path),
+                "files": {k: str(v) for k, v in result.extra_files.items()},
+            }
+        )
     elif not args.quiet:
         ran = result.n_runs - result.n_skipped
-        print(f"sweep {sweep.scenario}: {result.n_runs} runs ({ran} run now, "
-              f"{result.n_skipped} already stored), {result.n_failed} not successful; "
-              f"executor {result.executor}, {result.n_tasks} tasks of up to "
-              f"{result.batch_size} runs, {result.elapsed_s:.1f} s")
+        print(
+            f"sweep {sweep.scenario}: {result.n_runs} runs ({ran} run now, "
+            f"{result.n_skipped} already stored), {result.n_failed} not successful; "
+            f"executor {result.executor}, {result.n_tasks} tasks of up to "
+            f"{result.batch_size} runs, {result.elapsed_s:.1f} s"
+        )
         print(f"  wrote {result.path}")
-        for name, path in result.extra_files.items():
+        for path in result.extra_files.values():
             print(f"  wrote {path}")
         if "theorem_2_3_3.csv" in result.extra_files:
             header, rows = theorem_233_table(theorem_233_curves(result.dataset))
             if len(rows) <= MAX_TABLE_ROWS:
-                print("Theorem 2.3.3: mean over seeds of the worst-channel max |y - y_des| "
-                      "after the transient")
+                print(
+                    "Theorem 2.3.3: mean over seeds of the worst-channel max |y - y_des| "
+                    "after the transient"
+                )
                 print(format_table(header, rows))
             else:
-                print(f"Theorem 2.3.3: {len(rows)} rows in "
-                      f"{result.extra_files['theorem_2_3_3.csv']}")
+                print(
+                    f"Theorem 2.3.3: {len(rows)} rows in {result.extra_files['theorem_2_3_3.csv']}"
+                )
     return 0
 
 
@@ -429,20 +505,33 @@ def _cmd_reproduce(args) -> int:
             bar.close()
     failed = [c for c in report.checks if not c.passed]
     if args.json:
-        _print_json({"scenarios": [s.scenario for s in report.scenarios],
-                     "n_checks": len(report.checks), "n_failed": len(failed),
-                     "passed": report.passed, "quick": report.quick,
-                     "report": str(out / "index.html"),
-                     "failed": [{"scenario": c.scenario, "description": c.description,
-                                 "measured": c.measured} for c in failed]})
+        _print_json(
+            {
+                "scenarios": [s.scenario for s in report.scenarios],
+                "n_checks": len(report.checks),
+                "n_failed": len(failed),
+                "passed": report.passed,
+                "quick": report.quick,
+                "report": str(out / "index.html"),
+                "failed": [
+                    {"scenario": c.scenario, "description": c.description, "measured": c.measured}
+                    for c in failed
+                ],
+            }
+        )
     elif not args.quiet:
-        print(f"reproduced {len(report.scenarios)} scenarios: {len(report.checks)} checks, "
-              f"{len(failed)} failed; report: {out / 'index.html'}")
+        print(
+            f"reproduced {len(report.scenarios)} scenarios: {len(report.checks)} checks, "
+            f"{len(failed)} failed; report: {out / 'index.html'}"
+        )
         for c in failed:
             print(f"  FAILED {c.scenario}: {c.description} (measured {c.measured})")
     if failed:
-        print(f"l1coord: error: {len(failed)} of {len(report.checks)} expected properties "
-              f"failed; see {out / 'index.html'}", file=sys.stderr)
+        print(
+            f"l1coord: error: {len(failed)} of {len(report.checks)} expected properties "
+            f"failed; see {out / 'index.html'}",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
     return 0
 
@@ -450,130 +539,244 @@ def _cmd_reproduce(args) -> int:
 def _output_flags(parser: argparse.ArgumentParser, quiet_help: str) -> None:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--quiet", action="store_true", help=quiet_help)
-    group.add_argument("--json", action="store_true",
-                       help="print the summary as one JSON object on standard output "
-                            "(no progress bar)")
+    group.add_argument(
+        "--json",
+        action="store_true",
+        help="print the summary as one JSON object on standard output (no progress bar)",
+    )
 
 
 def _cmd_tune(args) -> int:
     from .tune import tune
 
     out = pathlib.Path(args.out or os.path.join("runs", f"tune-{args.scenario}"))
-    res = tune(args.scenario, args.param or [], out, n_trials=args.trials, seeds=args.seeds,
-               base_seed=args.base_seed, constraints=args.constraint or [],
-               w_effort=args.w_effort, w_hf=args.w_hf, fixed=parse_assignments(args.set or []),
-               executor=args.executor or "auto", scheduler=args.scheduler,
-               n_workers=args.workers, sampler_seed=args.sampler_seed,
-               progress=_progress(args, f"tune {args.scenario}", "trial"))
+    res = tune(
+        args.scenario,
+        args.param or [],
+        out,
+        n_trials=args.trials,
+        seeds=args.seeds,
+        base_seed=args.base_seed,
+        constraints=args.constraint or [],
+        w_effort=args.w_effort,
+        w_hf=args.w_hf,
+        fixed=parse_assignments(args.set or []),
+        executor=args.executor or "auto",
+        scheduler=args.scheduler,
+        n_workers=args.workers,
+        sampler_seed=args.sampler_seed,
+        progress=_progress(args, f"tune {args.scenario}", "trial"),
+    )
     if args.json:
-        print(json.dumps({"best_params": res.best_params, "best": res.best,
-                          "default": res.default, "error_ratio_best_to_default": res.ratio(),
-                          "n_trials": res.n_trials, "n_feasible": res.n_feasible,
-                          "files": {k: str(v) for k, v in res.files.items()}}, default=float))
+        print(
+            json.dumps(
+                {
+                    "best_params": res.best_params,
+                    "best": res.best,
+                    "default": res.default,
+                    "error_ratio_best_to_default": res.ratio(),
+                    "n_trials": res.n_trials,
+                    "n_feasible": res.n_feasible,
+                    "files": {k: str(v) for k, v in res.files.items()},
+                },
+                default=float,
+            )
+        )
     elif not args.quiet:
         best = ", ".join(f"{k} = {v:.6g}" for k, v in res.best_params.items())
-        print(f"{args.scenario}: best of {res.n_trials} trials ({res.n_feasible} feasible): "
-              f"{best}")
-        print(f"  tracking error {res.best['error']:.6g}, delay margin "
-              f"{res.best.get('delay_margin', float('nan')):.6g} s, objective "
-              f"{res.best['objective']:.6g}")
+        print(f"{args.scenario}: best of {res.n_trials} trials ({res.n_feasible} feasible): {best}")
+        print(
+            f"  tracking error {res.best['error']:.6g}, delay margin "
+            f"{res.best.get('delay_margin', float('nan')):.6g} s, objective "
+            f"{res.best['objective']:.6g}"
+        )
         if res.ratio() is not None:
             d = res.default
-            print(f"  default design: error {d['error']:.6g}, delay margin "
-                  f"{d.get('delay_margin', float('nan')):.6g} s; error ratio best/default "
-                  f"{res.ratio():.4g}")
+            print(
+                f"  default design: error {d['error']:.6g}, delay margin "
+                f"{d.get('delay_margin', float('nan')):.6g} s; error ratio best/default "
+                f"{res.ratio():.4g}"
+            )
         print(f"  wrote {', '.join(str(p) for p in res.files.values())}")
     return 0
 
 
 def _max_memory_flag(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--max-memory", metavar="SIZE",
-                        help="refuse a run whose recorded signals need more memory than SIZE "
-                        "(e.g. 2G, 500M; default: half the available memory)")
+    parser.add_argument(
+        "--max-memory",
+        metavar="SIZE",
+        help="refuse a run whose recorded signals need more memory than SIZE "
+        "(e.g. 2G, 500M; default: half the available memory)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="l1coord", description="L1 adaptive control and multi-agent "
-                     "coordination: run the dissertation's scenarios.")
+    parser = _Parser(
+        prog="l1coord",
+        description="L1 adaptive control and multi-agent "
+        "coordination: run the dissertation's scenarios.",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p_list = sub.add_parser("list", help="list the registered scenarios")
     p_list.set_defaults(func=_cmd_list)
     p_run = sub.add_parser("run", help="run one scenario and write its outputs")
     p_run.add_argument("scenario", help="scenario id (see 'l1coord list')")
-    p_run.add_argument("--set", action="append", metavar="KEY=VALUE",
-                       help="override a parameter (repeatable)")
+    p_run.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override a parameter (repeatable)"
+    )
     p_run.add_argument("--config", metavar="FILE.toml", help="parameter values from a TOML file")
     p_run.add_argument("--out", metavar="DIR", help="output directory (default runs/ID)")
-    p_run.add_argument("--seed", type=int, default=None,
-                       help="draw the uncertain parameters from this seed (default: nominal)")
+    p_run.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="draw the uncertain parameters from this seed (default: nominal)",
+    )
     p_run.add_argument("--no-figures", action="store_true", help="skip the figures")
     _output_flags(p_run, "print nothing on success")
     _max_memory_flag(p_run)
     p_run.set_defaults(func=_cmd_run)
-    p_rep = sub.add_parser("reproduce", help="rerun every dissertation scenario and write a "
-                           "browsable report (DIR/index.html)")
-    p_rep.add_argument("--quick", action="store_true",
-                       help="shorter horizons and fewer agents (a few minutes in all)")
+    p_rep = sub.add_parser(
+        "reproduce",
+        help="rerun every dissertation scenario and write a browsable report (DIR/index.html)",
+    )
+    p_rep.add_argument(
+        "--quick",
+        action="store_true",
+        help="shorter horizons and fewer agents (a few minutes in all)",
+    )
     p_rep.add_argument("--out", metavar="DIR", help="output directory (default report)")
-    p_rep.add_argument("--only", metavar="PATTERN",
-                       help="scenario ids matching a glob (ch6-*) or containing a substring")
+    p_rep.add_argument(
+        "--only",
+        metavar="PATTERN",
+        help="scenario ids matching a glob (ch6-*) or containing a substring",
+    )
     _output_flags(p_rep, "no progress bar or summary")
     _max_memory_flag(p_rep)
     p_rep.set_defaults(func=_cmd_reproduce)
     p_sw = sub.add_parser("sweep", help="parameter sweep and Monte Carlo study of a scenario")
     p_sw.add_argument("scenario", nargs="?", help="scenario id (or 'scenario' in --config)")
-    p_sw.add_argument("--grid", action="append", metavar="KEY=V1,V2,...",
-                      help="grid axis (repeatable); tuple parameters separate values by ';'")
-    p_sw.add_argument("--seeds", type=int, default=None,
-                      help="Monte Carlo seeds per grid point (0: the nominal plant once)")
-    p_sw.add_argument("--base-seed", type=int, default=None,
-                      help="base of the SeedSequence streams (default 0)")
-    p_sw.add_argument("--nominal", action="store_true",
-                      help="run the nominal plant (seed None) once per grid point")
-    p_sw.add_argument("--set", action="append", metavar="KEY=VALUE",
-                      help="fixed override at every point (repeatable)")
-    p_sw.add_argument("--config", metavar="FILE.toml",
-                      help="sweep from a TOML file: scenario, seeds, [grid], [params]")
+    p_sw.add_argument(
+        "--grid",
+        action="append",
+        metavar="KEY=V1,V2,...",
+        help="grid axis (repeatable); tuple parameters separate values by ';'",
+    )
+    p_sw.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help="Monte Carlo seeds per grid point (0: the nominal plant once)",
+    )
+    p_sw.add_argument(
+        "--base-seed", type=int, default=None, help="base of the SeedSequence streams (default 0)"
+    )
+    p_sw.add_argument(
+        "--nominal",
+        action="store_true",
+        help="run the nominal plant (seed None) once per grid point",
+    )
+    p_sw.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="fixed override at every point (repeatable)",
+    )
+    p_sw.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        help="sweep from a TOML file: scenario, seeds, [grid], [params]",
+    )
     p_sw.add_argument("--out", metavar="DIR", help="output directory (default runs/sweep-ID)")
-    p_sw.add_argument("--format", choices=("netcdf", "zarr"), default="netcdf",
-                      help="result format (zarr needs 'pip install zarr')")
-    p_sw.add_argument("--executor", choices=("local", "cluster", "serial"), default=None,
-                      help="local Dask cluster (default), an existing cluster, or serial")
-    p_sw.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
-                      help="run on this Dask scheduler (default $DASK_SCHEDULER_ADDRESS)")
-    p_sw.add_argument("--workers", type=int, default=None,
-                      help="worker processes of the local cluster (default: one per core)")
-    p_sw.add_argument("--batch-size", type=int, default=None,
-                      help="runs per task (default: automatic; 1: one task per run)")
+    p_sw.add_argument(
+        "--format",
+        choices=("netcdf", "zarr"),
+        default="netcdf",
+        help="result format (zarr needs 'pip install zarr')",
+    )
+    p_sw.add_argument(
+        "--executor",
+        choices=("local", "cluster", "serial"),
+        default=None,
+        help="local Dask cluster (default), an existing cluster, or serial",
+    )
+    p_sw.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        default=None,
+        help="run on this Dask scheduler (default $DASK_SCHEDULER_ADDRESS)",
+    )
+    p_sw.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes of the local cluster (default: one per core)",
+    )
+    p_sw.add_argument(
+        "--batch-size",
+        type=int,
+        default=None,
+        help="runs per task (default: automatic; 1: one task per run)",
+    )
     p_sw.add_argument("--no-figures", action="store_true", help="skip the figures")
     _output_flags(p_sw, "no progress bar, no summary")
     _max_memory_flag(p_sw)
     p_sw.set_defaults(func=_cmd_sweep)
     p_tu = sub.add_parser("tune", help="search a scenario's design parameters (Optuna TPE)")
     p_tu.add_argument("scenario", help="scenario id (ch2-mimo, l1-state-feedback)")
-    p_tu.add_argument("--param", action="append", metavar="NAME=LOW:HIGH[:log]",
-                      help="searched parameter and its range (repeatable)")
-    p_tu.add_argument("--constraint", action="append", metavar="delay_margin>=S|l1_condition",
-                      help="constraint (repeatable); delay_margin>=default: the default "
-                      "design's margin")
+    p_tu.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=LOW:HIGH[:log]",
+        help="searched parameter and its range (repeatable)",
+    )
+    p_tu.add_argument(
+        "--constraint",
+        action="append",
+        metavar="delay_margin>=S|l1_condition",
+        help="constraint (repeatable); delay_margin>=default: the default design's margin",
+    )
     p_tu.add_argument("--trials", type=int, default=60, help="trials of the study (default 60)")
-    p_tu.add_argument("--seeds", type=int, default=4,
-                      help="Monte Carlo seeds per trial (0: the nominal plant)")
+    p_tu.add_argument(
+        "--seeds", type=int, default=4, help="Monte Carlo seeds per trial (0: the nominal plant)"
+    )
     p_tu.add_argument("--base-seed", type=int, default=0, help="base of the seed streams")
-    p_tu.add_argument("--w-effort", type=float, default=0.0,
-                      help="weight of the control effort in the objective")
-    p_tu.add_argument("--w-hf", type=float, default=0.0,
-                      help="weight of the high-frequency content of u in the objective")
-    p_tu.add_argument("--set", action="append", metavar="KEY=VALUE",
-                      help="fixed override in every trial (repeatable)")
-    p_tu.add_argument("--out", metavar="DIR",
-                      help="study directory, resumed on rerun (default runs/tune-ID)")
-    p_tu.add_argument("--executor", choices=("local", "cluster", "serial"), default=None,
-                      help="local Dask cluster (default), an existing cluster, or serial")
-    p_tu.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
-                      help="evaluate on this Dask scheduler")
-    p_tu.add_argument("--workers", type=int, default=None,
-                      help="local cluster workers, trials per round (default: one per core)")
+    p_tu.add_argument(
+        "--w-effort", type=float, default=0.0, help="weight of the control effort in the objective"
+    )
+    p_tu.add_argument(
+        "--w-hf",
+        type=float,
+        default=0.0,
+        help="weight of the high-frequency content of u in the objective",
+    )
+    p_tu.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="fixed override in every trial (repeatable)",
+    )
+    p_tu.add_argument(
+        "--out", metavar="DIR", help="study directory, resumed on rerun (default runs/tune-ID)"
+    )
+    p_tu.add_argument(
+        "--executor",
+        choices=("local", "cluster", "serial"),
+        default=None,
+        help="local Dask cluster (default), an existing cluster, or serial",
+    )
+    p_tu.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        default=None,
+        help="evaluate on this Dask scheduler",
+    )
+    p_tu.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local cluster workers, trials per round (default: one per core)",
+    )
     p_tu.add_argument("--sampler-seed", type=int, default=0, help="seed of the TPE sampler")
     _output_flags(p_tu, "no progress bar, no summary")
     p_tu.set_defaults(func=_cmd_tune)
@@ -612,8 +815,9 @@ def main(argv: list[str] | None = None) -> int:
         except SystemExit:
             raise
         except KeyboardInterrupt as exc:
-            return _interrupted(signal.SIGTERM if isinstance(exc, _Terminated) else
-                                signal.SIGINT, command)
+            return _interrupted(
+                signal.SIGTERM if isinstance(exc, _Terminated) else signal.SIGINT, command
+            )
         except BaseException as exc:
             # a signal can surface as another error, e.g. when it lands while a C
             # extension is importing: the signal is the cause, report it
@@ -624,12 +828,13 @@ def main(argv: list[str] | None = None) -> int:
                 return EXIT_USAGE
             if isinstance(exc, L1CoordError):
                 print(f"l1coord: error: {exc}", file=sys.stderr)
-                return EXIT_FAILED if not isinstance(exc, ValueError | TypeError) \
-                    else EXIT_USAGE
+                return EXIT_FAILED if not isinstance(exc, ValueError | TypeError) else EXIT_USAGE
             if isinstance(exc, MemoryError):
-                print(f"l1coord: error: out of memory ({exc or 'allocation failed'}); record "
-                      "fewer samples (a larger record_every) or a shorter t_final",
-                      file=sys.stderr)
+                print(
+                    f"l1coord: error: out of memory ({exc or 'allocation failed'}); record "
+                    "fewer samples (a larger record_every) or a shorter t_final",
+                    file=sys.stderr,
+                )
                 return EXIT_FAILED
             raise
         finally:

@@ -62,8 +62,14 @@ class CompilationError(L1CoordError, TypeError):
 class SimulationError(L1CoordError, RuntimeError):
     """A simulation diverged or otherwise failed; carries time, state index and agent."""
 
-    def __init__(self, message: str, *, time: float | None = None, index: int | None = None,
-                 agent: int | None = None):
+    def __init__(
+        self,
+        message: str,
+        *,
+        time: float | None = None,
+        index: int | None = None,
+        agent: int | None = None,
+    ):
         super().__init__(message)
         self.time = time
         self.index = index
@@ -113,12 +119,16 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     not a typo: either gets no suggestion, in constant time however long it is.
     """
     choices = [str(c) for c in choices]
-    if not isinstance(word, str) or not choices or \
-            len(word) > min(_MAX_SUGGEST, 3 * max(len(c) for c in choices)):
+    if (
+        not isinstance(word, str)
+        or not choices
+        or len(word) > min(_MAX_SUGGEST, 3 * max(len(c) for c in choices))
+    ):
         return ""
     close = difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
     if not close:  # case-insensitive second try ("TS" -> "T_s")
         lower = {c.lower(): c for c in choices}
-        close = [lower[c] for c in difflib.get_close_matches(word.lower(), list(lower), n=1,
-                                                             cutoff=0.5)]
+        close = [
+            lower[c] for c in difflib.get_close_matches(word.lower(), list(lower), n=1, cutoff=0.5)
+        ]
     return f"; did you mean {close[0]!r}?" if close else ""

@@ -40,19 +40,31 @@ class LowPassFilter:
     def __post_init__(self):
         ss = as_state_space(self.system, name="system")
         if ss.n_inputs != ss.n_outputs:
-            raise ValidationError(describe("system", "a square filter (inputs = outputs)",
-                                           f"{ss.n_outputs} outputs, {ss.n_inputs} inputs"))
+            raise ValidationError(
+                describe(
+                    "system",
+                    "a square filter (inputs = outputs)",
+                    f"{ss.n_outputs} outputs, {ss.n_inputs} inputs",
+                )
+            )
         if ss.n_states == 0 or not ss.is_stable():
-            raise ValidationError(describe("system", "a stable filter (poles in the open left "
-                                           "half-plane)", f"poles {np.round(ss.poles(), 6)}"))
+            raise ValidationError(
+                describe(
+                    "system",
+                    "a stable filter (poles in the open left half-plane)",
+                    f"poles {np.round(ss.poles(), 6)}",
+                )
+            )
         if self.require_strictly_proper and np.any(ss.D != 0):
-            raise ValidationError(describe("system", "a strictly proper filter (D = 0)",
-                                           f"D = {ss.D.tolist()}"))
+            raise ValidationError(
+                describe("system", "a strictly proper filter (D = 0)", f"D = {ss.D.tolist()}")
+            )
         dc = ss.dc_gain()
         err = np.max(np.abs(dc - np.eye(ss.n_inputs)))
         if not err <= self.dc_tol:
-            raise ValidationError(describe("system", "unit DC gain C(0) = I",
-                                           f"C(0) = {np.round(dc, 9).tolist()}"))
+            raise ValidationError(
+                describe("system", "unit DC gain C(0) = I", f"C(0) = {np.round(dc, 9).tolist()}")
+            )
         object.__setattr__(self, "system", ss)
 
     @property

@@ -109,16 +109,21 @@ class FixedTopology:
         if A.shape[0] != A.shape[1]:
             raise ShapeError(describe("adjacency", "a square (n, n) matrix", f"shape {A.shape}"))
         if A.shape[0] < 1:
-            raise ValidationError(describe("adjacency", "at least one agent (n >= 1)",
-                                           f"shape {A.shape}"))
+            raise ValidationError(
+                describe("adjacency", "at least one agent (n >= 1)", f"shape {A.shape}")
+            )
         if np.any(A < 0):
             i, j = np.argwhere(A < 0)[0]
-            raise ValidationError(describe("adjacency", "non-negative weights",
-                                           f"a[{i},{j}] = {A[i, j]!r}"))
+            raise ValidationError(
+                describe("adjacency", "non-negative weights", f"a[{i},{j}] = {A[i, j]!r}")
+            )
         if np.any(np.diag(A) != 0):
             i = int(np.flatnonzero(np.diag(A))[0])
-            raise ValidationError(describe("adjacency", "a zero diagonal (no self-loops)",
-                                           f"a[{i},{i}] = {A[i, i]!r}"))
+            raise ValidationError(
+                describe(
+                    "adjacency", "a zero diagonal (no self-loops)", f"a[{i},{i}] = {A[i, i]!r}"
+                )
+            )
         object.__setattr__(self, "adjacency", A)
 
     # -- basic properties -------------------------------------------------------------
@@ -138,7 +143,7 @@ class FixedTopology:
         A = self.adjacency
         return bool(np.any((A != 0) & (A != 1)))
 
-    def at(self, t: float = 0.0, q: np.ndarray | None = None) -> "FixedTopology":
+    def at(self, t: float = 0.0, q: np.ndarray | None = None) -> FixedTopology:
         """The graph in force at time ``t`` (itself)."""
         return self
 
@@ -149,10 +154,11 @@ class FixedTopology:
         return np.flatnonzero(self.adjacency[i] > 0)
 
     def laplacian(self) -> np.ndarray:
-        """``L = D - A``, row ``i`` built from the in-neighbours of ``i`` (see :func:`laplacian_of`)."""
+        """``L = D - A``, row ``i`` built from the in-neighbours of ``i`` (see
+        :func:`laplacian_of`)."""
         return laplacian_of(self.adjacency)
 
-    def symmetrized(self) -> "FixedTopology":
+    def symmetrized(self) -> FixedTopology:
         """The undirected graph ``(A + A^T) / 2``."""
         return FixedTopology(0.5 * (self.adjacency + self.adjacency.T))
 
@@ -167,7 +173,8 @@ class FixedTopology:
         A single agent counts as connected.
         """
         ncomp, _ = scipy.sparse.csgraph.connected_components(
-            self._sparse(), directed=True, connection="strong")
+            self._sparse(), directed=True, connection="strong"
+        )
         return ncomp == 1
 
     def reachable_from(self, sources) -> np.ndarray:
@@ -178,8 +185,9 @@ class FixedTopology:
         """
         src = np.unique(np.asarray(sources, dtype=np.int64).ravel())
         if src.size and (src.min() < 0 or src.max() >= self.n):
-            raise ValidationError(describe("sources", f"agent indices in [0, {self.n})",
-                                           src.tolist()))
+            raise ValidationError(
+                describe("sources", f"agent indices in [0, {self.n})", src.tolist())
+            )
         reached = np.zeros(self.n, dtype=bool)
         reached[src] = True
         frontier = list(src)
@@ -197,7 +205,8 @@ class FixedTopology:
         For an undirected graph this is the same as :meth:`is_connected`.
         """
         ncomp, labels = scipy.sparse.csgraph.connected_components(
-            self._sparse(), directed=True, connection="strong")
+            self._sparse(), directed=True, connection="strong"
+        )
         if ncomp == 1:
             return True
         # A spanning tree exists iff exactly one strong component has no incoming
@@ -222,10 +231,15 @@ class FixedTopology:
             If the graph is directed or has a single agent.
         """
         if self.is_directed:
-            raise ValidationError(describe(
-                "topology", "an undirected (symmetric) graph", "a directed graph",
-                hint="lambda_2 is defined here for symmetric Laplacians; call "
-                     ".symmetrized().algebraic_connectivity() for the mirror graph"))
+            raise ValidationError(
+                describe(
+                    "topology",
+                    "an undirected (symmetric) graph",
+                    "a directed graph",
+                    hint="lambda_2 is defined here for symmetric Laplacians; call "
+                    ".symmetrized().algebraic_connectivity() for the mirror graph",
+                )
+            )
         if self.n < 2:
             raise ValidationError(describe("topology", "at least 2 agents", f"n = {self.n}"))
         eig = np.linalg.eigvalsh(self.laplacian())
@@ -233,7 +247,8 @@ class FixedTopology:
 
     # -- export ----------------------------------------------------------------------
     def csr(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """CSR arrays for kernels: ``(indptr int64 (n+1,), indices int64 (nnz,), weights float64 (nnz,))``.
+        """CSR arrays for kernels:
+        ``(indptr int64 (n+1,), indices int64 (nnz,), weights float64 (nnz,))``.
 
         Row ``i`` (entries ``indptr[i]:indptr[i+1]``) lists, in ascending order, the
         agents ``j`` that agent ``i`` listens to, with ``weights = a_ij``.
@@ -248,18 +263,17 @@ class FixedTopology:
 
     # -- networkx ------------------------------------------------------------------
     @classmethod
-    def from_networkx(cls, graph, weight: str | None = "weight",
-                      nodelist=None) -> "FixedTopology":
+    def from_networkx(cls, graph, weight: str | None = "weight", nodelist=None) -> FixedTopology:
         """The topology of a networkx graph; see :func:`from_networkx`."""
         return from_networkx(graph, weight=weight, nodelist=nodelist)
 
-    def to_networkx(self, *, directed: bool | None = None, weight: str = "weight",
-                    nodelist=None):
+    def to_networkx(self, *, directed: bool | None = None, weight: str = "weight", nodelist=None):
         """This graph as a networkx graph; see :func:`to_networkx`."""
         return to_networkx(self, directed=directed, weight=weight, nodelist=nodelist)
 
     def edges(self) -> np.ndarray:
-        """Unordered edges ``(i, j)``, ``i < j``, with ``a_ij > 0`` or ``a_ji > 0``; shape (m, 2)."""
+        """Unordered edges ``(i, j)``, ``i < j``, with ``a_ij > 0`` or ``a_ji > 0``; shape
+        (m, 2)."""
         mask = np.triu((self.adjacency > 0) | (self.adjacency.T > 0), k=1)
         return np.argwhere(mask).astype(np.int64)
 
@@ -286,8 +300,14 @@ class ProximityTopology:
     def at(self, t: float = 0.0, q: np.ndarray | None = None) -> FixedTopology:
         """The disk graph of positions ``q`` (shape ``(n, dim)``) as a :class:`FixedTopology`."""
         if q is None:
-            raise ValidationError(describe("q", "positions of shape (n, dim)", None,
-                                           hint="a proximity graph needs positions"))
+            raise ValidationError(
+                describe(
+                    "q",
+                    "positions of shape (n, dim)",
+                    None,
+                    hint="a proximity graph needs positions",
+                )
+            )
         q = as_array("q", q, ndim=2)
         diff = q[:, None, :] - q[None, :, :]
         dist2 = np.einsum("ijk,ijk->ij", diff, diff)
@@ -319,19 +339,26 @@ class SwitchingTopology:
         if graphs is not None:
             graphs = tuple(from_networkx(g) if _is_networkx(g) else g for g in graphs)
         if graphs is None or not graphs or not all(isinstance(g, FixedTopology) for g in graphs):
-            raise ParameterTypeError(describe("graphs", "a non-empty sequence of FixedTopology",
-                                              type(self.graphs).__name__))
+            raise ParameterTypeError(
+                describe(
+                    "graphs", "a non-empty sequence of FixedTopology", type(self.graphs).__name__
+                )
+            )
         if times.shape[0] != len(graphs):
-            raise ShapeError(describe("times", f"{len(graphs)} switching times (one per graph)",
-                                      f"{times.shape[0]}"))
+            raise ShapeError(
+                describe(
+                    "times", f"{len(graphs)} switching times (one per graph)", f"{times.shape[0]}"
+                )
+            )
         if times[0] != 0.0:
             raise ValidationError(describe("times", "times[0] == 0", float(times[0])))
         if np.any(np.diff(times) <= 0):
             raise ValidationError(describe("times", "strictly increasing times", times.tolist()))
         ns = {g.n for g in graphs}
         if len(ns) != 1:
-            raise ValidationError(describe("graphs", "graphs on the same number of agents",
-                                           sorted(ns)))
+            raise ValidationError(
+                describe("graphs", "graphs on the same number of agents", sorted(ns))
+            )
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "graphs", graphs)
 
@@ -383,19 +410,21 @@ def from_networkx(graph, weight: str | None = "weight", nodelist=None) -> FixedT
         When networkx is not installed (``pip install 'l1coord[graphs]'``).
     """
     if not _is_networkx(graph):
-        raise ParameterTypeError(describe("graph", "a networkx Graph or DiGraph",
-                                          type(graph).__name__))
+        raise ParameterTypeError(
+            describe("graph", "a networkx Graph or DiGraph", type(graph).__name__)
+        )
     nx = require("networkx", "from_networkx")
     if not isinstance(graph, nx.Graph):
-        raise ParameterTypeError(describe("graph", "a networkx Graph or DiGraph",
-                                          type(graph).__name__))
+        raise ParameterTypeError(
+            describe("graph", "a networkx Graph or DiGraph", type(graph).__name__)
+        )
     if graph.is_multigraph():
-        raise ParameterTypeError(describe("graph", "a simple Graph or DiGraph (no multigraph)",
-                                          type(graph).__name__))
+        raise ParameterTypeError(
+            describe("graph", "a simple Graph or DiGraph (no multigraph)", type(graph).__name__)
+        )
     nodes = list(graph.nodes) if nodelist is None else list(nodelist)
     if len(set(nodes)) != len(nodes) or set(nodes) != set(graph.nodes):
-        raise ValidationError(describe("nodelist", "every node of the graph exactly once",
-                                       nodes))
+        raise ValidationError(describe("nodelist", "every node of the graph exactly once", nodes))
     index = {v: k for k, v in enumerate(nodes)}
     A = np.zeros((len(nodes), len(nodes)))
     for u, v, data in graph.edges(data=True):
@@ -407,8 +436,15 @@ def from_networkx(graph, weight: str | None = "weight", nodelist=None) -> FixedT
     return FixedTopology(A)
 
 
-def to_networkx(topology, *, directed: bool | None = None, weight: str = "weight",
-                nodelist=None, t: float = 0.0, q=None):
+def to_networkx(
+    topology,
+    *,
+    directed: bool | None = None,
+    weight: str = "weight",
+    nodelist=None,
+    t: float = 0.0,
+    q=None,
+):
     """Convert a topology to a networkx graph, ``a_ij > 0`` giving the edge ``j -> i``.
 
     The inverse of :func:`from_networkx`: agent ``i`` listening to agent ``j`` with
@@ -441,16 +477,27 @@ def to_networkx(topology, *, directed: bool | None = None, weight: str = "weight
         When networkx is not installed (``pip install 'l1coord[graphs]'``).
     """
     if not isinstance(topology, (FixedTopology, ProximityTopology, SwitchingTopology)):
-        raise ParameterTypeError(describe("topology", "a FixedTopology, SwitchingTopology "
-                                          "or ProximityTopology", type(topology).__name__))
+        raise ParameterTypeError(
+            describe(
+                "topology",
+                "a FixedTopology, SwitchingTopology or ProximityTopology",
+                type(topology).__name__,
+            )
+        )
     g = topology.at(t, q)
     if directed is None:
         directed = g.is_directed
     elif not isinstance(directed, (bool, np.bool_)):
         raise ParameterTypeError(describe("directed", "True, False or None", directed))
     if not directed and g.is_directed:
-        raise ValidationError(describe("directed", "True (the adjacency is not symmetric)",
-                                       directed, hint="use .symmetrized() for the mirror graph"))
+        raise ValidationError(
+            describe(
+                "directed",
+                "True (the adjacency is not symmetric)",
+                directed,
+                hint="use .symmetrized() for the mirror graph",
+            )
+        )
     nodes = list(range(g.n)) if nodelist is None else list(nodelist)
     if len(nodes) != g.n or len(set(nodes)) != g.n:
         raise ValidationError(describe("nodelist", f"{g.n} distinct node labels", nodes))
@@ -520,8 +567,12 @@ def random_connected(n: int, p: float, seed: int | np.random.SeedSequence) -> Fi
     seed : int or numpy.random.SeedSequence
     """
     n = positive_int("n", n)
-    if isinstance(p, bool) or not isinstance(p, numbers.Real) or not 0.0 <= float(p) <= 1.0 \
-            or math.isnan(float(p)):
+    if (
+        isinstance(p, bool)
+        or not isinstance(p, numbers.Real)
+        or not 0.0 <= float(p) <= 1.0
+        or math.isnan(float(p))
+    ):
         raise ValidationError(describe("p", "a probability in [0, 1]", p))
     rng = np.random.default_rng(seed)
     order = rng.permutation(n)

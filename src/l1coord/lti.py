@@ -98,8 +98,11 @@ class StateSpace:
             raise ShapeError(describe("B", f"{n} rows (as A)", f"shape {B.shape}"))
         if C.shape[1] != n:
             raise ShapeError(describe("C", f"{n} columns (as A)", f"shape {C.shape}"))
-        D = as_array("D", np.zeros((C.shape[0], B.shape[1])) if D is None else D,
-                     shape=(C.shape[0], B.shape[1]))
+        D = as_array(
+            "D",
+            np.zeros((C.shape[0], B.shape[1])) if D is None else D,
+            shape=(C.shape[0], B.shape[1]),
+        )
         for key, val in (("A", A), ("B", B), ("C", C), ("D", D)):
             val = np.ascontiguousarray(val, dtype=np.float64)
             val.setflags(write=False)
@@ -146,8 +149,7 @@ class StateSpace:
     # -- conversion ----------------------------------------------------------------------
     def to_scipy(self) -> scipy.signal.StateSpace:
         """This system as a continuous-time ``scipy.signal.StateSpace`` (copies of A, B, C, D)."""
-        return scipy.signal.StateSpace(self.A.copy(), self.B.copy(), self.C.copy(),
-                                       self.D.copy())
+        return scipy.signal.StateSpace(self.A.copy(), self.B.copy(), self.C.copy(), self.D.copy())
 
     def to_control(self):
         """This system as a continuous-time python-control ``StateSpace`` (``dt = 0``).
@@ -161,7 +163,7 @@ class StateSpace:
         return control.ss(self.A.copy(), self.B.copy(), self.C.copy(), self.D.copy(), dt=0)
 
     @classmethod
-    def from_scipy(cls, system) -> "StateSpace":
+    def from_scipy(cls, system) -> StateSpace:
         """Convert a continuous-time ``scipy.signal.lti`` object (any of its three forms).
 
         Raises
@@ -173,12 +175,13 @@ class StateSpace:
             For an improper transfer function.
         """
         if not isinstance(system, (scipy.signal.lti, scipy.signal.dlti)):
-            raise ParameterTypeError(describe("system", "a scipy.signal.lti object",
-                                              type(system).__name__))
+            raise ParameterTypeError(
+                describe("system", "a scipy.signal.lti object", type(system).__name__)
+            )
         return as_state_space(system)
 
     @classmethod
-    def from_control(cls, system) -> "StateSpace":
+    def from_control(cls, system) -> StateSpace:
         """Convert a continuous-time python-control ``StateSpace`` or ``TransferFunction``.
 
         SISO and MIMO; a MIMO transfer function is realised entry by entry (see
@@ -191,11 +194,16 @@ class StateSpace:
             not a python-control LTI system.
         """
         if not _is_control(system):
-            raise ParameterTypeError(describe("system", "a python-control StateSpace or "
-                                              "TransferFunction", type(system).__name__))
+            raise ParameterTypeError(
+                describe(
+                    "system",
+                    "a python-control StateSpace or TransferFunction",
+                    type(system).__name__,
+                )
+            )
         return as_state_space(system)
 
-    def __matmul__(self, other: "StateSpace") -> "StateSpace":
+    def __matmul__(self, other: StateSpace) -> StateSpace:
         """Series connection ``self(s) @ other(s)`` (``other`` first)."""
         other = as_state_space(other, name="other")
         if other.n_outputs != self.n_inputs:
@@ -206,14 +214,20 @@ class StateSpace:
         C = np.hstack([self.D @ other.C, self.C])
         return StateSpace(A, B, C, self.D @ other.D)
 
-    def __sub__(self, other: "StateSpace") -> "StateSpace":
+    def __sub__(self, other: StateSpace) -> StateSpace:
         other = as_state_space(other, name="other")
         if (other.n_inputs, other.n_outputs) != (self.n_inputs, self.n_outputs):
-            raise ShapeError(describe("other", f"{self.n_outputs}x{self.n_inputs} system",
-                                      f"{other.n_outputs}x{other.n_inputs}"))
+            raise ShapeError(
+                describe(
+                    "other",
+                    f"{self.n_outputs}x{self.n_inputs} system",
+                    f"{other.n_outputs}x{other.n_inputs}",
+                )
+            )
         A = scipy.linalg.block_diag(self.A, other.A)
-        return StateSpace(A, np.vstack([self.B, other.B]), np.hstack([self.C, -other.C]),
-                          self.D - other.D)
+        return StateSpace(
+            A, np.vstack([self.B, other.B]), np.hstack([self.C, -other.C]), self.D - other.D
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -228,17 +242,26 @@ class TransferFunction:
         den = np.trim_zeros(np.atleast_1d(as_array("den", self.den)), "f")
         for key, arr in (("num", num), ("den", den)):
             if arr.ndim != 1:
-                raise ShapeError(describe(key, "a 1-D array of coefficients (SISO)",
-                                          f"shape {arr.shape}",
-                                          hint="a MIMO system is a StateSpace"))
+                raise ShapeError(
+                    describe(
+                        key,
+                        "a 1-D array of coefficients (SISO)",
+                        f"shape {arr.shape}",
+                        hint="a MIMO system is a StateSpace",
+                    )
+                )
         if den.size == 0:
             raise ValidationError(describe("den", "a nonzero polynomial", self.den))
         if num.size == 0:
             num = np.zeros(1)
         if num.size > den.size:
-            raise ValidationError(describe(
-                "num", f"degree at most {den.size - 1} (a proper transfer function)",
-                f"degree {num.size - 1}"))
+            raise ValidationError(
+                describe(
+                    "num",
+                    f"degree at most {den.size - 1} (a proper transfer function)",
+                    f"degree {num.size - 1}",
+                )
+            )
         object.__setattr__(self, "num", num)
         object.__setattr__(self, "den", den)
 
@@ -246,8 +269,9 @@ class TransferFunction:
         """Controllable-canonical realisation (:func:`scipy.signal.tf2ss`); a constant
         ``num/den`` is a pure gain with no state."""
         if self.den.size == 1:
-            return StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)),
-                              [[self.num[-1] / self.den[0]]])
+            return StateSpace(
+                np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[self.num[-1] / self.den[0]]]
+            )
         A, B, C, D = scipy.signal.tf2ss(self.num, self.den)
         return StateSpace(A, B, C, D)
 
@@ -274,9 +298,14 @@ def _as_matrix(name: str, arr: np.ndarray, n: int, *, column: bool) -> np.ndarra
         return np.zeros((n, 0)) if column else np.zeros((0, n))
     if arr.ndim <= 1:
         if arr.size != n:
-            raise ShapeError(describe(name, f"a vector of length {n} or a matrix with {n} "
-                                      f"{'rows' if column else 'columns'} (as A)",
-                                      f"shape {arr.shape}"))
+            raise ShapeError(
+                describe(
+                    name,
+                    f"a vector of length {n} or a matrix with {n} "
+                    f"{'rows' if column else 'columns'} (as A)",
+                    f"shape {arr.shape}",
+                )
+            )
         return arr.reshape((n, 1) if column else (1, n))
     if arr.ndim != 2:
         raise ShapeError(describe(name, "a matrix", f"shape {arr.shape}"))
@@ -285,8 +314,10 @@ def _as_matrix(name: str, arr: np.ndarray, n: int, *, column: bool) -> np.ndarra
 
 def _is_control(system) -> bool:
     """True for python-control's LTI objects, recognised without importing python-control."""
-    return any(k.__module__.split(".")[0] == "control" and k.__name__ == "LTI"
-               for k in type(system).__mro__)
+    return any(
+        k.__module__.split(".")[0] == "control" and k.__name__ == "LTI"
+        for k in type(system).__mro__
+    )
 
 
 def _continuous_dt(system, name: str) -> None:
@@ -294,16 +325,21 @@ def _continuous_dt(system, name: str) -> None:
     dt = getattr(system, "dt", 0)
     if dt is None or (not isinstance(dt, bool) and dt == 0):
         return
-    raise ParameterTypeError(describe(
-        name, "a continuous-time system (dt = 0)",
-        f"a discrete-time {type(system).__name__} with dt={dt!r}",
-        hint="l1coord designs are in continuous time; convert with an inverse "
-             "discretisation (e.g. python-control's d2c) if that is what you mean"))
+    raise ParameterTypeError(
+        describe(
+            name,
+            "a continuous-time system (dt = 0)",
+            f"a discrete-time {type(system).__name__} with dt={dt!r}",
+            hint="l1coord designs are in continuous time; convert with an inverse "
+            "discretisation (e.g. python-control's d2c) if that is what you mean",
+        )
+    )
 
 
 def _improper(name: str, detail: str) -> ValidationError:
-    return ValidationError(describe(
-        name, "a proper system (numerator degree at most the denominator degree)", detail))
+    return ValidationError(
+        describe(name, "a proper system (numerator degree at most the denominator degree)", detail)
+    )
 
 
 def _from_scipy(system, name: str) -> StateSpace:
@@ -313,8 +349,7 @@ def _from_scipy(system, name: str) -> StateSpace:
         den = np.trim_zeros(np.atleast_1d(tf.den), "f")
         num_deg = max((np.trim_zeros(row, "f").size - 1 for row in num), default=-1)
         if num_deg > den.size - 1:
-            raise _improper(name, f"numerator degree {num_deg}, denominator degree "
-                            f"{den.size - 1}")
+            raise _improper(name, f"numerator degree {num_deg}, denominator degree {den.size - 1}")
     try:
         ss = system.to_ss()
     except ValueError as exc:
@@ -332,9 +367,14 @@ def _tf_entries(system, name: str) -> list[list[tuple[np.ndarray, np.ndarray]]]:
     rows = []
     for i in range(len(num)):
         if len(num[i]) != len(num[0]) or len(den[i]) != len(num[i]):
-            raise ShapeError(describe(name, "a transfer-function matrix with as many "
-                                      "numerators as denominators in every row",
-                                      f"row {i}"))
+            raise ShapeError(
+                describe(
+                    name,
+                    "a transfer-function matrix with as many "
+                    "numerators as denominators in every row",
+                    f"row {i}",
+                )
+            )
         rows.append([(num[i][j], den[i][j]) for j in range(len(num[i]))])
     return rows
 
@@ -342,8 +382,11 @@ def _tf_entries(system, name: str) -> list[list[tuple[np.ndarray, np.ndarray]]]:
 def _is_flat(coeffs) -> bool:
     """True for a flat sequence of numbers (one polynomial), False for nested ones."""
     try:
-        return all(isinstance(c, (numbers.Number, np.generic))
-                   or (isinstance(c, np.ndarray) and c.ndim == 0) for c in coeffs)
+        return all(
+            isinstance(c, (numbers.Number, np.generic))
+            or (isinstance(c, np.ndarray) and c.ndim == 0)
+            for c in coeffs
+        )
     except TypeError:  # not iterable
         return False
 
@@ -370,8 +413,10 @@ def _from_tf_matrix(system, name: str) -> StateSpace:
             if den_ij.size == 0:
                 raise ValidationError(describe(label, "a nonzero denominator", "zero"))
             if num_ij.size > den_ij.size:
-                raise _improper(label, f"numerator degree {num_ij.size - 1}, denominator "
-                                f"degree {den_ij.size - 1}")
+                raise _improper(
+                    label,
+                    f"numerator degree {num_ij.size - 1}, denominator degree {den_ij.size - 1}",
+                )
             tf = TransferFunction(num_ij, den_ij)
             if not np.any(tf.num):
                 continue
@@ -387,8 +432,8 @@ def _from_tf_matrix(system, name: str) -> StateSpace:
     k = 0
     for blk, (j, b), (i, c) in zip(blocks, cols, rows):
         size = blk.shape[0]
-        B[k:k + size, j] = b
-        C[i, k:k + size] = c
+        B[k : k + size, j] = b
+        C[i, k : k + size] = c
         k += size
     return StateSpace(A, B, C, D)
 
@@ -429,9 +474,13 @@ def as_state_space(system, *, name: str = "system") -> StateSpace:
     if isinstance(system, TransferFunction):
         return system.to_state_space()
     if isinstance(system, scipy.signal.dlti):
-        raise ParameterTypeError(describe(
-            name, "a continuous-time system",
-            f"a discrete-time {type(system).__name__} with dt={system.dt!r}"))
+        raise ParameterTypeError(
+            describe(
+                name,
+                "a continuous-time system",
+                f"a discrete-time {type(system).__name__} with dt={system.dt!r}",
+            )
+        )
     if isinstance(system, scipy.signal.lti):
         return _from_scipy(system, name)
     if all(hasattr(system, k) for k in ("A", "B", "C", "D")):  # python-control StateSpace
@@ -444,9 +493,18 @@ def as_state_space(system, *, name: str = "system") -> StateSpace:
         except L1CoordError:
             raise
         except (TypeError, ValueError, IndexError) as exc:
-            raise ParameterTypeError(describe(
-                name, "a transfer function with numerator and denominator coefficients",
-                type(system).__name__, hint=str(exc))) from None
-    raise ParameterTypeError(describe(
-        name, "an l1coord StateSpace/TransferFunction, a scipy.signal.lti or a "
-        "python-control system", type(system).__name__))
+            raise ParameterTypeError(
+                describe(
+                    name,
+                    "a transfer function with numerator and denominator coefficients",
+                    type(system).__name__,
+                    hint=str(exc),
+                )
+            ) from None
+    raise ParameterTypeError(
+        describe(
+            name,
+            "an l1coord StateSpace/TransferFunction, a scipy.signal.lti or a python-control system",
+            type(system).__name__,
+        )
+    )

@@ -57,21 +57,63 @@ from .errors import ValidationError, describe
 
 __all__ = [
     # parameters
-    "FlockingParams", "N_FLOCKING_PARAMS",
-    "P_EPS", "P_A", "P_B", "P_C", "P_H_ALPHA", "P_H_BETA", "P_D", "P_R", "P_D_BETA",
-    "P_R_BETA", "P_D_ALPHA", "P_R_ALPHA", "P_D_BETA_SIGMA", "P_R_BETA_SIGMA", "P_C1", "P_C2",
+    "FlockingParams",
+    "N_FLOCKING_PARAMS",
+    "P_EPS",
+    "P_A",
+    "P_B",
+    "P_C",
+    "P_H_ALPHA",
+    "P_H_BETA",
+    "P_D",
+    "P_R",
+    "P_D_BETA",
+    "P_R_BETA",
+    "P_D_ALPHA",
+    "P_R_ALPHA",
+    "P_D_BETA_SIGMA",
+    "P_R_BETA_SIGMA",
+    "P_C1",
+    "P_C2",
     # scalar kernels
-    "sigma_norm_r2", "sigma_factor_r2", "bump_s", "bump_derivative_s", "sigma1_s", "phi_s",
-    "phi_alpha_s", "psi_alpha_s", "psi_fixed_s", "phi_beta_s", "psi_beta_s",
-    "collision_s", "collision_ds_s",
+    "sigma_norm_r2",
+    "sigma_factor_r2",
+    "bump_s",
+    "bump_derivative_s",
+    "sigma1_s",
+    "phi_s",
+    "phi_alpha_s",
+    "psi_alpha_s",
+    "psi_fixed_s",
+    "phi_beta_s",
+    "psi_beta_s",
+    "collision_s",
+    "collision_ds_s",
     # NumPy functions
-    "sigma_norm", "sigma_norm_grad", "bump", "phi", "phi_alpha", "psi_alpha", "psi_fixed",
-    "phi_beta", "psi_beta",
-    "alpha_potential", "alpha_potential_grad", "fixed_alpha_potential",
-    "fixed_alpha_potential_grad", "sphere_potential", "sphere_potential_grad",
-    "wall_potential", "wall_potential_grad", "formation_potential", "formation_potential_grad",
-    "distance_formation_potential", "distance_formation_potential_grad",
-    "collision_potential", "collision_potential_derivative", "collision_pair_potential",
+    "sigma_norm",
+    "sigma_norm_grad",
+    "bump",
+    "phi",
+    "phi_alpha",
+    "psi_alpha",
+    "psi_fixed",
+    "phi_beta",
+    "psi_beta",
+    "alpha_potential",
+    "alpha_potential_grad",
+    "fixed_alpha_potential",
+    "fixed_alpha_potential_grad",
+    "sphere_potential",
+    "sphere_potential_grad",
+    "wall_potential",
+    "wall_potential_grad",
+    "formation_potential",
+    "formation_potential_grad",
+    "distance_formation_potential",
+    "distance_formation_potential_grad",
+    "collision_potential",
+    "collision_potential_derivative",
+    "collision_pair_potential",
     "collision_pair_potential_grad",
 ]
 
@@ -95,7 +137,8 @@ N_FLOCKING_PARAMS = 16
 # ====================================================================================
 @register_jitable
 def sigma_norm_r2(r2, eps):
-    """``||z||_sigma`` from ``r2 = ||z||^2``: ``r2 / (sqrt(1 + eps r2) + 1)`` (Olfati-Saber eq. (8))."""
+    """``||z||_sigma`` from ``r2 = ||z||^2``: ``r2 / (sqrt(1 + eps r2) + 1)`` (Olfati-Saber
+    eq. (8))."""
     return r2 / (math.sqrt(1.0 + eps * r2) + 1.0)
 
 
@@ -116,8 +159,23 @@ def _cos_quarter(theta):
     # cos(theta) for theta in [0, pi/2] by Horner in theta^2 (about 4x cheaper than libm cos,
     # which dominated the per-pair cost of the flocking kernels)
     u = theta * theta
-    return (_C0 + u * (_C1 + u * (_C2 + u * (_C3 + u * (_C4 + u * (_C5 + u * (_C6 + u * (
-        _C7 + u * (_C8 + u * (_C9 + u * (_C10 + u * _C11)))))))))))
+    return _C0 + u * (
+        _C1
+        + u
+        * (
+            _C2
+            + u
+            * (
+                _C3
+                + u
+                * (
+                    _C4
+                    + u
+                    * (_C5 + u * (_C6 + u * (_C7 + u * (_C8 + u * (_C9 + u * (_C10 + u * _C11))))))
+                )
+            )
+        )
+    )
 
 
 @register_jitable
@@ -198,8 +256,9 @@ def psi_alpha_s(z, r_alpha, d_alpha, h, a, b, c):
     Closed form on ``[0, h r_alpha]``, Gauss-Legendre on the bump interval,
     constant beyond ``r_alpha``.
     """
-    return (_g_alpha_s(z, r_alpha, d_alpha, h, a, b, c)
-            - _g_alpha_s(d_alpha, r_alpha, d_alpha, h, a, b, c))
+    return _g_alpha_s(z, r_alpha, d_alpha, h, a, b, c) - _g_alpha_s(
+        d_alpha, r_alpha, d_alpha, h, a, b, c
+    )
 
 
 @register_jitable
@@ -239,7 +298,8 @@ def _g_beta_s(z, d_beta, h):
 
 @register_jitable
 def psi_beta_s(z, d_beta, h):
-    """Obstacle potential ``psi_beta(z) = integral_(d_beta)^z phi_beta(s) ds``; 0 for ``z >= d_beta``."""
+    """Obstacle potential ``psi_beta(z) = integral_(d_beta)^z phi_beta(s) ds``; 0 for
+    ``z >= d_beta``."""
     if z >= d_beta:
         return 0.0
     return _g_beta_s(z, d_beta, h) - _g_beta_s(d_beta, d_beta, h)
@@ -247,7 +307,8 @@ def psi_beta_s(z, d_beta, h):
 
 @register_jitable
 def collision_s(s, R, r_s):
-    """``V_col(s) = (min(0, (s^2 - R^2)/(s^2 - r_s^2)))^2``; ``+inf`` for ``s <= r_s`` (collision)."""
+    """``V_col(s) = (min(0, (s^2 - R^2)/(s^2 - r_s^2)))^2``; ``+inf`` for ``s <= r_s``
+    (collision)."""
     if s <= r_s:
         return math.inf
     if s >= R:
@@ -393,10 +454,27 @@ class FlockingParams:
         Layout: ``eps, a, b, c, h_alpha, h_beta, d, r, d_beta, r_beta, d_alpha,
         r_alpha, ||d'||_sigma, ||r'||_sigma, c1, c2``.
         """
-        return np.array([self.eps, self.a, self.b, self.c, self.h_alpha, self.h_beta,
-                         self.d, self.r, self.d_beta, self.r_beta, self.d_alpha, self.r_alpha,
-                         self.d_beta_sigma, self.r_beta_sigma, self.c1, self.c2],
-                        dtype=np.float64)
+        return np.array(
+            [
+                self.eps,
+                self.a,
+                self.b,
+                self.c,
+                self.h_alpha,
+                self.h_beta,
+                self.d,
+                self.r,
+                self.d_beta,
+                self.r_beta,
+                self.d_alpha,
+                self.r_alpha,
+                self.d_beta_sigma,
+                self.r_beta_sigma,
+                self.c1,
+                self.c2,
+            ],
+            dtype=np.float64,
+        )
 
 
 # ====================================================================================
@@ -449,7 +527,8 @@ def phi_alpha(z, params: FlockingParams) -> np.ndarray:
 
 
 def _bump_integral(z, z_flat, z_end, closed, integrand):
-    """``integral_0^z`` of an integrand equal to ``closed'`` below ``z_flat`` and zero beyond ``z_end``."""
+    """``integral_0^z`` of an integrand equal to ``closed'`` below ``z_flat`` and zero beyond
+    ``z_end``."""
     z = _f(z)
     npan = max(1, int(math.ceil((z_end - z_flat) / _PANEL)))
     w = (z_end - z_flat) / npan
@@ -469,21 +548,26 @@ def _bump_integral(z, z_flat, z_end, closed, integrand):
 def _g_alpha(z, params: FlockingParams):
     a, b, c, da = params.a, params.b, params.c, params.d_alpha
     return _bump_integral(
-        z, params.h_alpha * params.r_alpha, params.r_alpha,
+        z,
+        params.h_alpha * params.r_alpha,
+        params.r_alpha,
         lambda s: _phi_primitive(s - da, a, b, c),
-        lambda s: phi_alpha(s, params))
+        lambda s: phi_alpha(s, params),
+    )
 
 
 def psi_alpha(z, params: FlockingParams) -> np.ndarray:
-    """``psi_alpha(z) = integral_(d_alpha)^z phi_alpha(s) ds`` elementwise (see :func:`psi_alpha_s`)."""
+    """``psi_alpha(z) = integral_(d_alpha)^z phi_alpha(s) ds`` elementwise (see
+    :func:`psi_alpha_s`)."""
     return _g_alpha(z, params) - _g_alpha(params.d_alpha, params)
 
 
 def psi_fixed(z, params: FlockingParams) -> np.ndarray:
     """No-cutoff pair potential ``integral_(d_alpha)^z phi(s - d_alpha) ds`` (closed form)."""
     z = _f(z)
-    return (_phi_primitive(z - params.d_alpha, params.a, params.b, params.c)
-            - _phi_primitive(0.0, params.a, params.b, params.c))
+    return _phi_primitive(z - params.d_alpha, params.a, params.b, params.c) - _phi_primitive(
+        0.0, params.a, params.b, params.c
+    )
 
 
 def phi_beta(z, params: FlockingParams) -> np.ndarray:
@@ -499,16 +583,22 @@ def psi_beta(z, params: FlockingParams) -> np.ndarray:
     db = params.d_beta_sigma
 
     def g(x):
-        return _bump_integral(x, params.h_beta * db, db,
-                              lambda s: np.sqrt(1.0 + (s - db) ** 2) - s,
-                              lambda s: phi_beta(s, params))
+        return _bump_integral(
+            x,
+            params.h_beta * db,
+            db,
+            lambda s: np.sqrt(1.0 + (s - db) ** 2) - s,
+            lambda s: phi_beta(s, params),
+        )
+
     return g(z) - g(db)
 
 
 def _check_dim(name: str, x: np.ndarray) -> None:
     if x.ndim < 1 or x.shape[-1] not in (2, 3):
-        raise ValidationError(describe(name, "positions with last axis of length 2 or 3",
-                                       f"shape {x.shape}"))
+        raise ValidationError(
+            describe(name, "positions with last axis of length 2 or 3", f"shape {x.shape}")
+        )
 
 
 def alpha_potential(q_i, q_j, params: FlockingParams) -> np.ndarray:
@@ -577,7 +667,8 @@ def sphere_potential_grad(q, centre, radius: float, params: FlockingParams) -> n
 
 
 def wall_potential(q, point, normal, params: FlockingParams) -> np.ndarray:
-    """Obstacle potential of the half-space wall ``{x : (x - y) . a <= 0}``, ``a`` the unit normal into free space.
+    """Obstacle potential of the half-space wall ``{x : (x - y) . a <= 0}``, ``a`` the unit normal
+    into free space.
 
     ``s = (q - y) . a`` is the distance to the wall, the beta-agent is the
     projection ``q - s a``; ``+inf`` for ``s <= 0`` (a collision).
@@ -591,7 +682,8 @@ def wall_potential(q, point, normal, params: FlockingParams) -> np.ndarray:
 
 
 def wall_potential_grad(q, point, normal, params: FlockingParams) -> np.ndarray:
-    """Gradient of :func:`wall_potential`: ``phi_beta(z) s/sqrt(1 + eps s^2) a``; NaN for ``s <= 0``."""
+    """Gradient of :func:`wall_potential`: ``phi_beta(z) s/sqrt(1 + eps s^2) a``; NaN for
+    ``s <= 0``."""
     q, y, a = _f(q), _f(point), _f(normal)
     _check_dim("q", q)
     a = a / np.linalg.norm(a)
@@ -601,7 +693,8 @@ def wall_potential_grad(q, point, normal, params: FlockingParams) -> np.ndarray:
 
 
 def formation_potential(q_i, q_j, delta, k_f: float = 1.0) -> np.ndarray:
-    """Displacement formation potential ``k_f/2 ||q_i - q_j - delta_ij||^2`` (dissertation ch. 8)."""
+    """Displacement formation potential ``k_f/2 ||q_i - q_j - delta_ij||^2`` (dissertation
+    ch. 8)."""
     e = _f(q_i) - _f(q_j) - _f(delta)
     return 0.5 * k_f * _last_axis_sq(e)
 
@@ -625,7 +718,8 @@ def distance_formation_potential_grad(q_i, q_j, distance, k_f: float = 1.0) -> n
 
 
 def collision_potential(s, R: float, r_s: float) -> np.ndarray:
-    """``V_col(s) = (min(0, (s^2 - R^2)/(s^2 - r_s^2)))^2`` for ``s > r_s``; ``+inf`` at ``s <= r_s``.
+    """``V_col(s) = (min(0, (s^2 - R^2)/(s^2 - r_s^2)))^2`` for ``s > r_s``; ``+inf`` at
+    ``s <= r_s``.
 
     Zero for ``s >= R``, unbounded as ``s -> r_s``; a distance at or below ``r_s``
     is a collision and is returned as ``+inf``, never 0.
@@ -638,7 +732,8 @@ def collision_potential(s, R: float, r_s: float) -> np.ndarray:
 
 
 def collision_potential_derivative(s, R: float, r_s: float) -> np.ndarray:
-    """``dV_col/ds = 4 s (s^2 - R^2)(R^2 - r_s^2)/(s^2 - r_s^2)^3`` on ``(r_s, R)``, 0 beyond, ``-inf`` at ``s <= r_s``."""
+    """``dV_col/ds = 4 s (s^2 - R^2)(R^2 - r_s^2)/(s^2 - r_s^2)^3`` on ``(r_s, R)``, 0 beyond,
+    ``-inf`` at ``s <= r_s``."""
     s = _f(s)
     s2 = s * s
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -652,7 +747,8 @@ def collision_pair_potential(q_i, q_j, R: float, r_s: float) -> np.ndarray:
 
 
 def collision_pair_potential_grad(q_i, q_j, R: float, r_s: float) -> np.ndarray:
-    """Gradient in ``q_i``: ``V_col'(s) (q_i - q_j)/s``, ``s = ||q_i - q_j||``; NaN for a colliding pair."""
+    """Gradient in ``q_i``: ``V_col'(s) (q_i - q_j)/s``, ``s = ||q_i - q_j||``; NaN for a colliding
+    pair."""
     z = _f(q_i) - _f(q_j)
     s = np.sqrt(_last_axis_sq(z))
     dv = collision_potential_derivative(s, R, r_s)

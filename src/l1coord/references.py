@@ -79,8 +79,11 @@ class Sinusoid(AbstractReference):
     kind: str = "sine"
 
     def __post_init__(self):
-        if isinstance(self.size, bool) or not isinstance(self.size, numbers.Integral) \
-                or self.size < 1:
+        if (
+            isinstance(self.size, bool)
+            or not isinstance(self.size, numbers.Integral)
+            or self.size < 1
+        ):
             raise ShapeError(describe("size", "a positive integer", self.size))
         object.__setattr__(self, "size", int(self.size))
         if self.kind not in ("sine", "cosine"):
@@ -114,5 +117,3 @@ class Constant(AbstractReference):
 
     def kernel(self) -> Kernel:
         return Kernel(constant_kernel, role="reference")
-
-

@@ -32,8 +32,7 @@ from .errors import OutputError, UnknownNameError
 from .scenarios.outputs import check_output_dir, locked_output_dir
 from .sim.result import atomic_write, versions
 
-__all__ = ["Check", "ScenarioReport", "ReproduceReport", "reproduce", "select_ids",
-           "render_html"]
+__all__ = ["Check", "ScenarioReport", "ReproduceReport", "reproduce", "select_ids", "render_html"]
 
 TRACKERS = ("ideal", "l1", "nominal", "mrac")
 
@@ -90,8 +89,9 @@ def select_ids(only: str | None) -> list[str]:
     pattern = only if any(ch in only for ch in "*?[") else f"*{only}*"
     chosen = [i for i in ids if fnmatch.fnmatchcase(i, pattern)]
     if not chosen:
-        raise UnknownNameError(f"argument --only: no scenario matches {only!r}; known: "
-                               f"{', '.join(ids)}")
+        raise UnknownNameError(
+            f"argument --only: no scenario matches {only!r}; known: {', '.join(ids)}"
+        )
     return chosen
 
 
@@ -106,22 +106,37 @@ def _run_one(sid: str, out_dir: pathlib.Path, quick: bool) -> ScenarioReport:
         raw = spec.checks(outcome) if spec.checks is not None else []
         checks = tuple(Check(sid, str(d), str(m), bool(ok)) for d, m, ok in raw)
         if outcome.status != "success":
-            checks = (Check(sid, "run completes", f"{outcome.status}: {outcome.message}",
-                            False),) + checks
-        return ScenarioReport(scenario=sid, spec=spec.describe(), status=outcome.status,
-                              message=outcome.message, metrics=outcome.metrics, checks=checks,
-                              files=tuple(sorted(str(p) for p in paths.values())),
-                              seconds=time.perf_counter() - t0)
+            checks = (
+                Check(sid, "run completes", f"{outcome.status}: {outcome.message}", False),
+            ) + checks
+        return ScenarioReport(
+            scenario=sid,
+            spec=spec.describe(),
+            status=outcome.status,
+            message=outcome.message,
+            metrics=outcome.metrics,
+            checks=checks,
+            files=tuple(sorted(str(p) for p in paths.values())),
+            seconds=time.perf_counter() - t0,
+        )
     except Exception as exc:  # recorded, shown on the page, and failing the exit status
         detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
-        return ScenarioReport(scenario=sid, spec=spec.describe(), status="failed",
-                              message=detail, metrics={},
-                              checks=(Check(sid, "runs without error", detail, False),),
-                              files=(), seconds=time.perf_counter() - t0, error=detail)
+        return ScenarioReport(
+            scenario=sid,
+            spec=spec.describe(),
+            status="failed",
+            message=detail,
+            metrics={},
+            checks=(Check(sid, "runs without error", detail, False),),
+            files=(),
+            seconds=time.perf_counter() - t0,
+            error=detail,
+        )
 
 
-def reproduce(out_dir, *, quick: bool = False, only: str | None = None,
-              progress=None) -> ReproduceReport:
+def reproduce(
+    out_dir, *, quick: bool = False, only: str | None = None, progress=None
+) -> ReproduceReport:
     """Run the selected scenarios, write their outputs and ``index.html`` under ``out_dir``.
 
     The report holds the directory's lock while it runs (a second report into
@@ -149,21 +164,22 @@ def reproduce(out_dir, *, quick: bool = False, only: str | None = None,
         except FileNotFoundError:
             pass
         except OSError as exc:
-            raise OutputError(f"cannot replace {str(out / 'index.html')!r}: "
-                              f"{exc.strerror or exc}") from None
+            raise OutputError(
+                f"cannot replace {str(out / 'index.html')!r}: {exc.strerror or exc}"
+            ) from None
         return _reproduce(out, ids, quick, progress)
 
 
-def _reproduce(out: pathlib.Path, ids: list[str], quick: bool,
-               progress) -> ReproduceReport:
-    started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+def _reproduce(out: pathlib.Path, ids: list[str], quick: bool, progress) -> ReproduceReport:
+    started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     reports = []
     for i, sid in enumerate(ids):
         reports.append(_run_one(sid, out, quick))
         if progress is not None:
             progress(i + 1, len(ids))
-    report = ReproduceReport(scenarios=tuple(reports), out_dir=out, quick=quick,
-                             started=started, versions=versions())
+    report = ReproduceReport(
+        scenarios=tuple(reports), out_dir=out, quick=quick, started=started, versions=versions()
+    )
     page = render_html(report)
     atomic_write(out / "index.html", lambda tmp: pathlib.Path(tmp).write_text(page))
     return report
@@ -213,11 +229,15 @@ def _metrics_table(metrics: dict) -> str:
         cols = [t for t in TRACKERS if t in per_tracker]
         flat = {t: _flatten(per_tracker[t]) for t in cols}
         names = sorted({n for f in flat.values() for n in f})
-        rows.append("<tr><th>metric</th>" + "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-                    + "</tr>")
+        rows.append(
+            "<tr><th>metric</th>" + "".join(f"<th>{html.escape(c)}</th>" for c in cols) + "</tr>"
+        )
         for n in names:
-            rows.append(f"<tr><td>{html.escape(n)}</td>" + "".join(
-                f"<td>{html.escape(_fmt(flat[c].get(n, '')))}</td>" for c in cols) + "</tr>")
+            rows.append(
+                f"<tr><td>{html.escape(n)}</td>"
+                + "".join(f"<td>{html.escape(_fmt(flat[c].get(n, '')))}</td>" for c in cols)
+                + "</tr>"
+            )
         rest = {k: v for k, v in metrics.items() if k not in per_tracker}
     else:
         rest = metrics
@@ -225,14 +245,19 @@ def _metrics_table(metrics: dict) -> str:
     if other:
         rows.append("<tr><th>metric</th><th colspan='4'>value</th></tr>")
         for n, v in other.items():
-            rows.append(f"<tr><td>{html.escape(n)}</td><td colspan='4'>"
-                        f"{html.escape(_fmt(v))}</td></tr>")
+            rows.append(
+                f"<tr><td>{html.escape(n)}</td><td colspan='4'>{html.escape(_fmt(v))}</td></tr>"
+            )
     return "<table>" + "".join(rows) + "</table>"
 
 
 def _data_uri(path: pathlib.Path) -> str:
-    mime = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg",
-            ".svg": "image/svg+xml"}[path.suffix.lower()]
+    mime = {
+        ".png": "image/png",
+        ".gif": "image/gif",
+        ".jpg": "image/jpeg",
+        ".svg": "image/svg+xml",
+    }[path.suffix.lower()]
     return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
@@ -241,8 +266,10 @@ def _figures(rep: ScenarioReport) -> str:
     for f in rep.files:
         p = pathlib.Path(f)
         if p.suffix.lower() in (".png", ".gif") and p.is_file():
-            imgs.append(f"<figure><img alt='{html.escape(p.name)}' src='{_data_uri(p)}'>"
-                        f"<figcaption>{html.escape(p.name)}</figcaption></figure>")
+            imgs.append(
+                f"<figure><img alt='{html.escape(p.name)}' src='{_data_uri(p)}'>"
+                f"<figcaption>{html.escape(p.name)}</figcaption></figure>"
+            )
     return "".join(imgs) or "<p>No figures.</p>"
 
 
@@ -251,8 +278,9 @@ def _params(spec: dict) -> str:
     rows = ["<tr><th>parameter</th><th>value</th></tr>"]
     for k, v in spec.get("parameters", {}).items():
         mark = " <span class='choice'>(our choice)</span>" if k in ours else ""
-        rows.append(f"<tr><td><code>{html.escape(k)}</code>{mark}</td>"
-                    f"<td>{html.escape(_fmt(v))}</td></tr>")
+        rows.append(
+            f"<tr><td><code>{html.escape(k)}</code>{mark}</td><td>{html.escape(_fmt(v))}</td></tr>"
+        )
     return "<table>" + "".join(rows) + "</table>"
 
 
@@ -262,43 +290,55 @@ def render_html(report: ReproduceReport) -> str:
 
     checks = report.checks
     n_fail = sum(not c.passed for c in checks)
-    head = (f"<h1>l1coord: reproduction of <i>Adaptive Control for Distributed Multi-Agent "
-            f"Coordination</i></h1><p>{len(report.scenarios)} scenarios, {len(checks)} checks, "
-            f"<b>{'all passed' if n_fail == 0 else f'{n_fail} failed'}</b>"
-            f"{' (quick variants)' if report.quick else ''}. Run {html.escape(report.started)}."
-            "</p>")
+    head = (
+        f"<h1>l1coord: reproduction of <i>Adaptive Control for Distributed Multi-Agent "
+        f"Coordination</i></h1><p>{len(report.scenarios)} scenarios, {len(checks)} checks, "
+        f"<b>{'all passed' if n_fail == 0 else f'{n_fail} failed'}</b>"
+        f"{' (quick variants)' if report.quick else ''}. Run {html.escape(report.started)}."
+        "</p>"
+    )
     rows = ["<tr><th>scenario</th><th>expected property</th><th>measured</th><th></th></tr>"]
     for c in checks:
         cls = "pass" if c.passed else "fail"
-        rows.append(f"<tr class='check {cls}'><td><a href='#{html.escape(c.scenario)}'>"
-                    f"{html.escape(c.scenario)}</a></td><td>{html.escape(c.description)}</td>"
-                    f"<td>{html.escape(c.measured)}</td><td class='{cls}'>"
-                    f"{'&#10004;' if c.passed else '&#10008;'}</td></tr>")
+        rows.append(
+            f"<tr class='check {cls}'><td><a href='#{html.escape(c.scenario)}'>"
+            f"{html.escape(c.scenario)}</a></td><td>{html.escape(c.description)}</td>"
+            f"<td>{html.escape(c.measured)}</td><td class='{cls}'>"
+            f"{'&#10004;' if c.passed else '&#10008;'}</td></tr>"
+        )
     summary = "<h2>Summary</h2><table id='summary'>" + "".join(rows) + "</table>"
-    notes = ("<h2>Reading the printed text</h2>"
-             f"<p class='note'>{html.escape(K_G_NOTE)}</p>"
-             f"<p class='note'>{html.escape(SIGN_NOTE)}</p>"
-             f"<p class='note'>{html.escape(FIG_243_NOTE)}</p>")
+    notes = (
+        "<h2>Reading the printed text</h2>"
+        f"<p class='note'>{html.escape(K_G_NOTE)}</p>"
+        f"<p class='note'>{html.escape(SIGN_NOTE)}</p>"
+        f"<p class='note'>{html.escape(FIG_243_NOTE)}</p>"
+    )
     sections = []
     for rep in report.scenarios:
         spec = rep.spec
-        cite = (f"Chapter {html.escape(spec.get('chapter', ''))}; figures "
-                f"{html.escape(', '.join(spec.get('figures', [])) or '-')}; equations "
-                f"{html.escape(', '.join(spec.get('equations', [])) or '-')}.")
-        status = html.escape(rep.status) + (f": {html.escape(rep.message)}" if rep.message
-                                            else "")
-        spec_notes = "".join(f"<p class='note'>{html.escape(n)}</p>"
-                             for n in spec.get("notes", []))
+        cite = (
+            f"Chapter {html.escape(spec.get('chapter', ''))}; figures "
+            f"{html.escape(', '.join(spec.get('figures', [])) or '-')}; equations "
+            f"{html.escape(', '.join(spec.get('equations', [])) or '-')}."
+        )
+        status = html.escape(rep.status) + (f": {html.escape(rep.message)}" if rep.message else "")
+        spec_notes = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in spec.get("notes", []))
         sections.append(
             f"<section id='{html.escape(rep.scenario)}'><h2>{html.escape(rep.scenario)}: "
             f"{html.escape(spec.get('title', ''))}</h2><p>{cite}</p>"
             f"<p>Reproduces: {html.escape(spec.get('reproduces', ''))}</p>"
             f"<p>Status: {status} ({rep.seconds:.1f} s)</p>{spec_notes}"
             f"<h3>Parameters</h3>{_params(spec)}<h3>Metrics</h3>{_metrics_table(rep.metrics)}"
-            f"<h3>Figures</h3>{_figures(rep)}</section>")
+            f"<h3>Figures</h3>{_figures(rep)}</section>"
+        )
     vers = ", ".join(f"{k} {v}" for k, v in report.versions.items())
-    foot = f"<hr><p>Library versions: {html.escape(vers)}. Run date: {html.escape(report.started)}.</p>"
-    return ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
-            "<title>l1coord reproduction report</title>"
-            f"<style>{_CSS}</style></head><body>{head}{summary}{notes}{''.join(sections)}"
-            f"{foot}</body></html>\n")
+    foot = (
+        f"<hr><p>Library versions: {html.escape(vers)}. "
+        f"Run date: {html.escape(report.started)}.</p>"
+    )
+    return (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        "<title>l1coord reproduction report</title>"
+        f"<style>{_CSS}</style></head><body>{head}{summary}{notes}{''.join(sections)}"
+        f"{foot}</body></html>\n"
+    )

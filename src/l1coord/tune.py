@@ -55,18 +55,38 @@ import numpy as np
 
 from ._optional import require
 from ._validate import progress_callback
-from .errors import ConfigError, L1CoordError, UnknownNameError, ValidationError, describe, \
-    did_you_mean
+from .errors import (
+    ConfigError,
+    L1CoordError,
+    UnknownNameError,
+    ValidationError,
+    describe,
+    did_you_mean,
+)
 
-__all__ = ["ParamRange", "Constraint", "OBJECTIVES", "parse_param", "parse_constraint",
-           "evaluate_design", "tune", "TuneResult"]
+__all__ = [
+    "ParamRange",
+    "Constraint",
+    "OBJECTIVES",
+    "parse_param",
+    "parse_constraint",
+    "evaluate_design",
+    "tune",
+    "TuneResult",
+]
 
 #: Metric names (flattened, as in sweeps) of the objective's terms per scenario.
 OBJECTIVES = {
-    "ch2-mimo": {"error": "max_abs_y_minus_r_after_transient", "effort": "control_effort",
-                 "hf": None},
-    "l1-state-feedback": {"error": "l1.max_abs_y_minus_y_des_after_transient",
-                          "effort": "l1.control_effort", "hf": "l1.high_frequency_content_u"},
+    "ch2-mimo": {
+        "error": "max_abs_y_minus_r_after_transient",
+        "effort": "control_effort",
+        "hf": None,
+    },
+    "l1-state-feedback": {
+        "error": "l1.max_abs_y_minus_y_des_after_transient",
+        "effort": "l1.control_effort",
+        "hf": "l1.high_frequency_content_u",
+    },
 }
 
 #: Lipschitz bound ``L`` of the state-feedback example's matched uncertainty for
@@ -116,25 +136,30 @@ def parse_param(text: str, spec) -> ParamRange:
     if not sep or not name:
         raise ConfigError(f"argument --param: expected name=low:high[:log], got {text!r}")
     if name not in spec.params:
-        raise UnknownNameError(f"argument --param: scenario {spec.id!r} has no parameter "
-                               f"{name!r}{did_you_mean(name, spec.params)}")
+        raise UnknownNameError(
+            f"argument --param: scenario {spec.id!r} has no parameter "
+            f"{name!r}{did_you_mean(name, spec.params)}"
+        )
     kind = spec.params[name].kind
     if kind not in ("float", "int"):
-        raise ConfigError(f"argument --param {name}: a {kind} parameter cannot be searched "
-                          "(numeric parameters only)")
+        raise ConfigError(
+            f"argument --param {name}: a {kind} parameter cannot be searched "
+            "(numeric parameters only)"
+        )
     parts = [p.strip() for p in rng.split(":")]
     log = len(parts) == 3 and parts[2] == "log"
     if len(parts) not in (2, 3) or (len(parts) == 3 and not log):
-        raise ConfigError(f"argument --param {name}: expected low:high or low:high:log, got "
-                          f"{rng!r}")
+        raise ConfigError(
+            f"argument --param {name}: expected low:high or low:high:log, got {rng!r}"
+        )
     try:
         low, high = float(parts[0]), float(parts[1])
     except ValueError:
-        raise ConfigError(f"argument --param {name}: bounds must be numbers, got {rng!r}") \
-            from None
+        raise ConfigError(f"argument --param {name}: bounds must be numbers, got {rng!r}") from None
     if not (math.isfinite(low) and math.isfinite(high)) or not low < high:
-        raise ConfigError(f"argument --param {name}: expected finite low < high, got "
-                          f"{low:g}:{high:g}")
+        raise ConfigError(
+            f"argument --param {name}: expected finite low < high, got {low:g}:{high:g}"
+        )
     if log and low <= 0:
         raise ConfigError(f"argument --param {name}: a log range needs low > 0, got {low:g}")
     return ParamRange(name, low, high, log, kind == "int")
@@ -147,28 +172,38 @@ def parse_constraint(text: str, spec) -> Constraint:
     t = str(text).replace(" ", "")
     if t == "l1_condition":
         if spec.id not in OBJECTIVES:
-            raise ConfigError(f"argument --constraint: l1_condition is defined for "
-                              f"{', '.join(OBJECTIVES)}, not {spec.id!r}")
+            raise ConfigError(
+                f"argument --constraint: l1_condition is defined for "
+                f"{', '.join(OBJECTIVES)}, not {spec.id!r}"
+            )
         return Constraint("l1_condition")
     name, sep, value = t.partition(">=")
     if name != "delay_margin" or not sep:
-        raise ConfigError(f"argument --constraint: expected delay_margin>=SECONDS, "
-                          f"delay_margin>=default or l1_condition, got {text!r}")
+        raise ConfigError(
+            f"argument --constraint: expected delay_margin>=SECONDS, "
+            f"delay_margin>=default or l1_condition, got {text!r}"
+        )
     if spec.id not in LOOPS:
-        raise ConfigError(f"argument --constraint: scenario {spec.id!r} has no delay margin "
-                          f"(defined for {', '.join(LOOPS)})")
+        raise ConfigError(
+            f"argument --constraint: scenario {spec.id!r} has no delay margin "
+            f"(defined for {', '.join(LOOPS)})"
+        )
     if value == "default":
         return Constraint("delay_margin", None)
     try:
         bound = float(value)
     except ValueError:
-        raise ConfigError(f"argument --constraint: delay margin must be a number of seconds "
-                          f"or 'default', got {value!r}") from None
+        raise ConfigError(
+            f"argument --constraint: delay margin must be a number of seconds "
+            f"or 'default', got {value!r}"
+        ) from None
     tau_max = LOOPS[spec.id].tau_max
     if not math.isfinite(bound) or bound <= 0 or bound >= tau_max:
-        raise ConfigError(f"argument --constraint: delay_margin>={value} cannot be satisfied "
-                          f"or checked: margins are searched in (0, {tau_max:g}) s for "
-                          f"{spec.id!r}")
+        raise ConfigError(
+            f"argument --constraint: delay_margin>={value} cannot be satisfied "
+            f"or checked: margins are searched in (0, {tau_max:g}) s for "
+            f"{spec.id!r}"
+        )
     return Constraint("delay_margin", bound)
 
 
@@ -203,12 +238,17 @@ def _l1_condition(spec) -> bool:
 
     # C(s) = omega K / (s + omega K) at the smallest input gain of the known range
     bw = v["K"] * v["omega_lo"]
-    return bool(l1_stability_lambda(A_M, B_M[:, 0], first_order_filter(bw),
-                                    SF_LIPSCHITZ).satisfied)
+    return bool(l1_stability_lambda(A_M, B_M[:, 0], first_order_filter(bw), SF_LIPSCHITZ).satisfied)
 
 
-def evaluate_design(scenario_id: str, overrides: dict, seeds: list, store_dir: str | None,
-                    margin: bool, condition: bool) -> dict:
+def evaluate_design(
+    scenario_id: str,
+    overrides: dict,
+    seeds: list,
+    store_dir: str | None,
+    margin: bool,
+    condition: bool,
+) -> dict:
     """Objective terms and constraint values of one design (what a worker runs)."""
     from . import scenarios
     from .analysis import scenario_delay_margin
@@ -287,11 +327,24 @@ def _violations(ev: dict, constraints, default_margin) -> list[float]:
     return out
 
 
-def tune(scenario_id: str, params: list[str], out_dir, *, n_trials: int = 60, seeds: int = 4,
-         base_seed: int = 0, constraints: list[str] = (), w_effort: float = 0.0,
-         w_hf: float = 0.0, fixed: dict | None = None, executor: str = "auto",
-         scheduler: str | None = None, n_workers: int | None = None, sampler_seed: int = 0,
-         progress=None) -> TuneResult:
+def tune(
+    scenario_id: str,
+    params: list[str],
+    out_dir,
+    *,
+    n_trials: int = 60,
+    seeds: int = 4,
+    base_seed: int = 0,
+    constraints: list[str] = (),
+    w_effort: float = 0.0,
+    w_hf: float = 0.0,
+    fixed: dict | None = None,
+    executor: str = "auto",
+    scheduler: str | None = None,
+    n_workers: int | None = None,
+    sampler_seed: int = 0,
+    progress=None,
+) -> TuneResult:
     """Run (or resume) a tuning study; see the module docstring.
 
     Parameters
@@ -334,8 +387,9 @@ def tune(scenario_id: str, params: list[str], out_dir, *, n_trials: int = 60, se
     t0 = time.perf_counter()
     spec = scenarios.get(scenario_id)
     if spec.id not in OBJECTIVES:
-        raise ConfigError(f"scenario {spec.id!r} has no tuning objective; tunable: "
-                          f"{', '.join(OBJECTIVES)}")
+        raise ConfigError(
+            f"scenario {spec.id!r} has no tuning objective; tunable: {', '.join(OBJECTIVES)}"
+        )
     fixed = dict(fixed or {})
     base = spec.replace(**fixed)
     ranges = [parse_param(p, base) for p in params]
@@ -358,32 +412,46 @@ def tune(scenario_id: str, params: list[str], out_dir, *, n_trials: int = 60, se
     need_margin = True  # the Pareto figure shows every trial's margin
     need_cond = any(c.name == "l1_condition" for c in cons)
 
-    search = {"scenario": spec.id, "params": [r.describe() for r in ranges],
-              "constraints": [c.describe() for c in cons], "seeds": seeds,
-              "base_seed": base_seed, "fixed": {k: str(v) for k, v in fixed.items()},
-              "w_effort": w_effort, "w_hf": w_hf}
+    search = {
+        "scenario": spec.id,
+        "params": [r.describe() for r in ranges],
+        "constraints": [c.describe() for c in cons],
+        "seeds": seeds,
+        "base_seed": base_seed,
+        "fixed": {k: str(v) for k, v in fixed.items()},
+        "w_effort": w_effort,
+        "w_hf": w_hf,
+    }
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = f"sqlite:///{out / 'study.db'}"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # experimental-feature notices of Optuna
         sampler = optuna.samplers.TPESampler(
-            seed=sampler_seed, constant_liar=True,
-            constraints_func=lambda t: t.user_attrs.get("constraints", [0.0]))
-        study = optuna.create_study(study_name="l1coord-tune", storage=storage,
-                                    sampler=sampler, direction="minimize",
-                                    load_if_exists=True)
+            seed=sampler_seed,
+            constant_liar=True,
+            constraints_func=lambda t: t.user_attrs.get("constraints", [0.0]),
+        )
+        study = optuna.create_study(
+            study_name="l1coord-tune",
+            storage=storage,
+            sampler=sampler,
+            direction="minimize",
+            load_if_exists=True,
+        )
     stored = study.user_attrs.get("search")
     if stored is None:
         study.set_user_attr("search", search)
     elif stored != search:
-        raise ConfigError(f"{str(out)!r} holds a study of another search ({stored['params']}, "
-                          f"{stored['constraints']}); use another --out")
+        raise ConfigError(
+            f"{str(out)!r} holds a study of another search ({stored['params']}, "
+            f"{stored['constraints']}); use another --out"
+        )
     dists = {}
     for r in ranges:
         if r.integer:
-            dists[r.name] = optuna.distributions.IntDistribution(int(math.ceil(r.low)),
-                                                                 int(math.floor(r.high)),
-                                                                 log=r.log)
+            dists[r.name] = optuna.distributions.IntDistribution(
+                int(math.ceil(r.low)), int(math.floor(r.high)), log=r.log
+            )
         else:
             dists[r.name] = optuna.distributions.FloatDistribution(r.low, r.high, log=r.log)
 
@@ -393,14 +461,25 @@ def tune(scenario_id: str, params: list[str], out_dir, *, n_trials: int = 60, se
         default = study.user_attrs.get("default")
         if default is None:
             defaults = {r.name: base[r.name] for r in ranges}
-            default = pool.map([(spec.id, {**fixed, **design_values(base, defaults)},
-                                 seed_list, store_dir, need_margin, need_cond)])[0]
+            default = pool.map(
+                [
+                    (
+                        spec.id,
+                        {**fixed, **design_values(base, defaults)},
+                        seed_list,
+                        store_dir,
+                        need_margin,
+                        need_cond,
+                    )
+                ]
+            )[0]
             default["params"] = defaults
             study.set_user_attr("default", default)
         default_margin = default.get("delay_margin")
         if any(c.bound is None for c in cons) and default.get("status") != "success":
-            raise ConfigError(f"delay_margin>=default: the default design fails "
-                              f"({default.get('message')})")
+            raise ConfigError(
+                f"delay_margin>=default: the default design fails ({default.get('message')})"
+            )
         for t in study.trials:  # trials of an interrupted round: failed, asked again
             if t.state == optuna.trial.TrialState.RUNNING:
                 study.tell(t.number, state=optuna.trial.TrialState.FAIL)
@@ -414,8 +493,9 @@ def tune(scenario_id: str, params: list[str], out_dir, *, n_trials: int = 60, se
             for tr in trials:
                 ov = design_values(base, tr.params)
                 tr.set_user_attr("design", {n: float(v) for n, v in ov.items()})
-                jobs.append((spec.id, {**fixed, **ov}, seed_list, store_dir, need_margin,
-                             need_cond))
+                jobs.append(
+                    (spec.id, {**fixed, **ov}, seed_list, store_dir, need_margin, need_cond)
+                )
             for tr, ev in zip(trials, pool.map(jobs)):
                 if ev["status"] != "success":
                     tr.set_user_attr("message", ev.get("message", ""))
@@ -431,8 +511,18 @@ def tune(scenario_id: str, params: list[str], out_dir, *, n_trials: int = 60, se
                 progress(len([t for t in study.trials if t.state.is_finished()]), n_trials)
     finally:
         pool.close()
-    return _write_outputs(study, base, ranges, cons, default, out, w_effort, w_hf,
-                          time.perf_counter() - t0, fixed_keys=tuple(fixed))
+    return _write_outputs(
+        study,
+        base,
+        ranges,
+        cons,
+        default,
+        out,
+        w_effort,
+        w_hf,
+        time.perf_counter() - t0,
+        fixed_keys=tuple(fixed),
+    )
 
 
 class _Pool:
@@ -449,8 +539,7 @@ class _Pool:
 
             env = _worker_env()
             if executor == "local":
-                self.cluster, self.client = _dask.start_local(n_workers or os.cpu_count() or 1,
-                                                              env)
+                self.cluster, self.client = _dask.start_local(n_workers or os.cpu_count() or 1, env)
             else:
                 self.client = _dask.connect(scheduler, env)
             self.width = _dask.n_threads(self.client)
@@ -486,8 +575,7 @@ def _toml_value(v) -> str:
     return repr(float(v))
 
 
-def _write_outputs(study, spec, ranges, cons, default, out, w_effort, w_hf, elapsed,
-                   fixed_keys=()):
+def _write_outputs(study, spec, ranges, cons, default, out, w_effort, w_hf, elapsed, fixed_keys=()):
     import optuna
 
     from .sim.result import atomic_write
@@ -495,52 +583,80 @@ def _write_outputs(study, spec, ranges, cons, default, out, w_effort, w_hf, elap
     trials = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     feasible = [t for t in trials if all(c <= 0 for c in t.user_attrs.get("constraints", []))]
     files = {}
-    header = (["number", "state"] + [r.name for r in ranges]
-              + ["objective", "error", "effort", "hf", "delay_margin", "l1_condition",
-                 "feasible"])
+    header = (
+        ["number", "state"]
+        + [r.name for r in ranges]
+        + ["objective", "error", "effort", "hf", "delay_margin", "l1_condition", "feasible"]
+    )
     lines = [",".join(header)]
     for t in study.trials:
         design = t.user_attrs.get("design", t.params)
         ok = t in feasible
-        row = [str(t.number), t.state.name] + [repr(float(design.get(r.name, math.nan)))
-                                               for r in ranges]
+        row = [str(t.number), t.state.name] + [
+            repr(float(design.get(r.name, math.nan))) for r in ranges
+        ]
         row += ["" if t.value is None else repr(t.value)]
-        row += [str(t.user_attrs.get(k, "")) for k in ("error", "effort", "hf",
-                                                         "delay_margin", "l1_condition")]
+        row += [
+            str(t.user_attrs.get(k, ""))
+            for k in ("error", "effort", "hf", "delay_margin", "l1_condition")
+        ]
         row += [str(ok)]
         lines.append(",".join(row))
-    files["trials.csv"] = atomic_write(out / "trials.csv", lambda tmp: pathlib.Path(tmp)
-                                       .write_text("\n".join(lines) + "\n"))
+    files["trials.csv"] = atomic_write(
+        out / "trials.csv", lambda tmp: pathlib.Path(tmp).write_text("\n".join(lines) + "\n")
+    )
     if not feasible:
         best_m = max((t.user_attrs.get("delay_margin", 0.0) for t in trials), default=0.0)
-        raise ConfigError(f"no trial of {len(study.trials)} satisfies "
-                          f"{', '.join(c.describe() for c in cons)} (largest delay margin "
-                          f"found {best_m:.4g} s); the trials are in "
-                          f"{str(out / 'trials.csv')!r}")
+        raise ConfigError(
+            f"no trial of {len(study.trials)} satisfies "
+            f"{', '.join(c.describe() for c in cons)} (largest delay margin "
+            f"found {best_m:.4g} s); the trials are in "
+            f"{str(out / 'trials.csv')!r}"
+        )
     best = min(feasible, key=lambda t: t.value)
     best_params = dict(best.user_attrs.get("design", best.params))
-    best_ev = {k: best.user_attrs.get(k) for k in ("error", "effort", "hf", "delay_margin",
-                                                   "l1_condition") if k in best.user_attrs}
+    best_ev = {
+        k: best.user_attrs.get(k)
+        for k in ("error", "effort", "hf", "delay_margin", "l1_condition")
+        if k in best.user_attrs
+    }
     best_ev["objective"] = best.value
     fixed = {k: v for k, v in spec.values.items() if k in fixed_keys and v is not None}
-    text = (f"# l1coord tune {spec.id}: best feasible of {len(trials)} trials "
-            f"(objective {best.value:.6g}); use: l1coord run {spec.id} --config best.toml\n"
-            + "".join(f"{k} = {_toml_value(v)}  # held fixed\n" for k, v in fixed.items())
-            + "".join(f"{k} = {_toml_value(v)}\n" for k, v in best_params.items()))
-    files["best.toml"] = atomic_write(out / "best.toml",
-                                      lambda tmp: pathlib.Path(tmp).write_text(text))
-    res = TuneResult(best_params=best_params, best=best_ev, default=default,
-                     n_trials=len(study.trials), n_feasible=len(feasible), out_dir=out,
-                     files=files, elapsed_s=elapsed)
-    summary = {"scenario": spec.id, "search": study.user_attrs.get("search"),
-               "best": {"params": best_params, **best_ev}, "default": default,
-               "error_ratio_best_to_default": res.ratio(), "n_trials": res.n_trials,
-               "n_feasible": res.n_feasible, "weights": {"effort": w_effort, "hf": w_hf}}
+    text = (
+        f"# l1coord tune {spec.id}: best feasible of {len(trials)} trials "
+        f"(objective {best.value:.6g}); use: l1coord run {spec.id} --config best.toml\n"
+        + "".join(f"{k} = {_toml_value(v)}  # held fixed\n" for k, v in fixed.items())
+        + "".join(f"{k} = {_toml_value(v)}\n" for k, v in best_params.items())
+    )
+    files["best.toml"] = atomic_write(
+        out / "best.toml", lambda tmp: pathlib.Path(tmp).write_text(text)
+    )
+    res = TuneResult(
+        best_params=best_params,
+        best=best_ev,
+        default=default,
+        n_trials=len(study.trials),
+        n_feasible=len(feasible),
+        out_dir=out,
+        files=files,
+        elapsed_s=elapsed,
+    )
+    summary = {
+        "scenario": spec.id,
+        "search": study.user_attrs.get("search"),
+        "best": {"params": best_params, **best_ev},
+        "default": default,
+        "error_ratio_best_to_default": res.ratio(),
+        "n_trials": res.n_trials,
+        "n_feasible": res.n_feasible,
+        "weights": {"effort": w_effort, "hf": w_hf},
+    }
     from .scenarios.outputs import to_jsonable
 
     files["summary.json"] = atomic_write(
         out / "summary.json",
-        lambda tmp: pathlib.Path(tmp).write_text(json.dumps(to_jsonable(summary), indent=2)))
+        lambda tmp: pathlib.Path(tmp).write_text(json.dumps(to_jsonable(summary), indent=2)),
+    )
     files["pareto.png"] = _pareto_figure(trials, feasible, best, default, out / "pareto.png")
     res.files = files
     return res
@@ -567,19 +683,47 @@ def _pareto_figure(trials, feasible, best, default, path):
         f = np.array([t.user_attrs["effort"] for t in have])
         front = _pareto_front(np.column_stack([e, -m, f]))
         ok = np.array([t in feasible for t in have])
-        sc = ax.scatter(m[ok] * 1e3, e[ok], c=f[ok], s=22, cmap="viridis",
-                        label="feasible trials")
-        ax.scatter(m[~ok] * 1e3, e[~ok], c=f[~ok], s=22, cmap="viridis", marker="x",
-                   label="infeasible trials")
-        ax.scatter(m[front] * 1e3, e[front], s=80, facecolors="none", edgecolors="C3",
-                   label="Pareto front (error, margin, effort)")
+        sc = ax.scatter(m[ok] * 1e3, e[ok], c=f[ok], s=22, cmap="viridis", label="feasible trials")
+        ax.scatter(
+            m[~ok] * 1e3,
+            e[~ok],
+            c=f[~ok],
+            s=22,
+            cmap="viridis",
+            marker="x",
+            label="infeasible trials",
+        )
+        ax.scatter(
+            m[front] * 1e3,
+            e[front],
+            s=80,
+            facecolors="none",
+            edgecolors="C3",
+            label="Pareto front (error, margin, effort)",
+        )
         fig.colorbar(sc, ax=ax, label="control effort")
     if default and default.get("status") == "success" and "delay_margin" in default:
-        ax.scatter([default["delay_margin"] * 1e3], [default["error"]], marker="*", s=160,
-                   color="k", label="default design")
-    ax.scatter([best.user_attrs["delay_margin"] * 1e3], [best.user_attrs["error"]],
-               marker="D", s=60, color="C1", label="best feasible")
-    ax.set(xlabel="delay margin (ms)", ylabel="tracking error (mean over seeds)",
-           yscale="log", title="tuning trials")
+        ax.scatter(
+            [default["delay_margin"] * 1e3],
+            [default["error"]],
+            marker="*",
+            s=160,
+            color="k",
+            label="default design",
+        )
+    ax.scatter(
+        [best.user_attrs["delay_margin"] * 1e3],
+        [best.user_attrs["error"]],
+        marker="D",
+        s=60,
+        color="C1",
+        label="best feasible",
+    )
+    ax.set(
+        xlabel="delay margin (ms)",
+        ylabel="tracking error (mean over seeds)",
+        yscale="log",
+        title="tuning trials",
+    )
     ax.legend(loc="best", fontsize="small")
     return save_figure(fig, path)

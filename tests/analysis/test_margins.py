@@ -7,9 +7,17 @@ import warnings
 import numpy as np
 import pytest
 
-from l1coord.analysis import (DelayCriterion, controller_state_space, equilibrium_input,
-                              equivalent_linear, linearize, loop_at_a_time_margins,
-                              loop_margins, margins, simulated_delay_margin)
+from l1coord.analysis import (
+    DelayCriterion,
+    controller_state_space,
+    equilibrium_input,
+    equivalent_linear,
+    linearize,
+    loop_at_a_time_margins,
+    loop_margins,
+    margins,
+    simulated_delay_margin,
+)
 from l1coord.baselines import nominal_output_feedback
 from l1coord.errors import L1CoordError, ValidationError
 from l1coord.filters import LowPassFilter
@@ -45,8 +53,11 @@ def test_first_order_loop_margin_is_the_closed_form(a, K):
 def test_gain_margin_of_a_third_order_lag():
     # L = K / (s + 1)^3: phase -pi at w = sqrt(3), |L| = K / 8 there
     K = 4.0
-    P = StateSpace([[-1.0, 1.0, 0.0], [0.0, -1.0, 1.0], [0.0, 0.0, -1.0]],
-                   [[0.0], [0.0], [1.0]], [[1.0, 0.0, 0.0]])
+    P = StateSpace(
+        [[-1.0, 1.0, 0.0], [0.0, -1.0, 1.0], [0.0, 0.0, -1.0]],
+        [[0.0], [0.0], [1.0]],
+        [[1.0, 0.0, 0.0]],
+    )
     m = loop_margins(P, _static(-K))
     assert m.phase_crossover_frequency == pytest.approx(math.sqrt(3.0), rel=1e-9)
     assert m.gain_margin == pytest.approx(8.0 / K, rel=1e-9)
@@ -58,8 +69,9 @@ def test_unstable_closed_loop_has_zero_delay_margin():
 
 
 def _ch2_design(k=80.0):
-    return L1OutputFeedback(A_m=-100 * np.eye(2), B_m=np.diag([1.0, 5.0]), W=-np.eye(2),
-                            k=k, T_s=1e-5)
+    return L1OutputFeedback(
+        A_m=-100 * np.eye(2), B_m=np.diag([1.0, 5.0]), W=-np.eye(2), k=k, T_s=1e-5
+    )
 
 
 def test_equivalent_linear_controller_is_the_printed_pi_law():
@@ -73,14 +85,14 @@ def test_equivalent_linear_controller_is_the_printed_pi_law():
 
 def test_margins_agree_with_python_control():
     import control
+
     P = linearize(Ch2MimoPlant(), np.zeros(4), [-1.0 / 60.0, 0.0])
     K = controller_state_space(_ch2_design())
     ours = loop_at_a_time_margins(P, K)
     for i, m in enumerate(ours):
         # channel i alone: the design and the plant are decoupled from y to u
         Pi = control.ss(P.A, P.B[:, [i]], P.C[[i], :], 0.0)
-        Ki = control.ss(K.A[[i]][:, [i]], K.B[[i]][:, [i]], K.C[[i]][:, [i]],
-                        K.D[[i]][:, [i]])
+        Ki = control.ss(K.A[[i]][:, [i]], K.B[[i]][:, [i]], K.C[[i]][:, [i]], K.D[[i]][:, [i]])
         with warnings.catch_warnings():  # python-control evaluates the integrators at w = 0
             warnings.simplefilter("ignore", RuntimeWarning)
             gm, pm, wg, wp = control.margin(-Ki * Pi)
@@ -93,7 +105,7 @@ def test_margins_agree_with_python_control():
 def test_integrator_channel_closed_form():
     # channel 2 of the equivalent L1 loop: L = 0.3 k / 5 (s + 100) / s^2
     c = 0.06 * 80.0
-    w2 = (c * c + math.sqrt(c ** 4 + 4 * c * c * 1e4)) / 2
+    w2 = (c * c + math.sqrt(c**4 + 4 * c * c * 1e4)) / 2
     wc = math.sqrt(w2)
     tau = math.atan(wc / 100.0) / wc
     P = StateSpace([[0.0]], [[0.3]], [[1.0]])
@@ -106,35 +118,60 @@ def test_integrator_channel_closed_form():
 
 def test_simulated_margin_equals_the_closed_form_within_5_percent():
     a, K = 1.0, 2.0
-    case = (LinearPlant(A=[[-a]], B=[[1.0]], x0=[1.0]),
-            nominal_output_feedback([[-K]], [[1.0]], k_g=[[0.0]], T_s=1e-3), Constant([0.0]))
-    res = simulated_delay_margin(case, t_final=40.0, tau_max=3.0, h=1e-3, method="exact",
-                                 criterion=DelayCriterion(tolerance=1e-3, target="zero"),
-                                 rel_tol=1e-3)
+    case = (
+        LinearPlant(A=[[-a]], B=[[1.0]], x0=[1.0]),
+        nominal_output_feedback([[-K]], [[1.0]], k_g=[[0.0]], T_s=1e-3),
+        Constant([0.0]),
+    )
+    res = simulated_delay_margin(
+        case,
+        t_final=40.0,
+        tau_max=3.0,
+        h=1e-3,
+        method="exact",
+        criterion=DelayCriterion(tolerance=1e-3, target="zero"),
+        rel_tol=1e-3,
+    )
     _, tau = _closed_form(a, K)
     assert res.bracketed and res.passes_without_delay
     assert res.margin <= res.upper
     assert abs(res.margin / tau - 1.0) < 0.05
     # the tracking rule asks for the stated accuracy within the horizon: a smaller margin
-    strict = simulated_delay_margin(case, t_final=40.0, tau_max=3.0, h=1e-3, method="exact",
-                                    criterion=DelayCriterion(tolerance=0.05, target="zero",
-                                                             rule="tracking"), rel_tol=1e-2)
+    strict = simulated_delay_margin(
+        case,
+        t_final=40.0,
+        tau_max=3.0,
+        h=1e-3,
+        method="exact",
+        criterion=DelayCriterion(tolerance=0.05, target="zero", rule="tracking"),
+        rel_tol=1e-2,
+    )
     assert strict.margin < res.margin
 
 
 def test_nominal_ch2_design_simulated_margin_within_10_percent_of_its_linearisation():
     values = dict(make("ch2-mimo", amplitude=0.0).values)
     plant, _, ref = build_ch2(values)
-    nom = nominal_output_feedback(-100 * np.eye(2), np.diag([6.0, 0.3]),
-                                  A_nom=np.diag([-0.5, 0.0]), d_nom=[0.1, 0.0], T_s=1e-4)
+    nom = nominal_output_feedback(
+        -100 * np.eye(2),
+        np.diag([6.0, 0.3]),
+        A_nom=np.diag([-0.5, 0.0]),
+        d_nom=[0.1, 0.0],
+        T_s=1e-4,
+    )
     x_op = np.zeros(4)
     u_op, _ = equilibrium_input(plant, nom, x_op)
     lin = linearize(plant, x_op, u_op, t=10.0)  # the e^(-3t) disturbance has died out
     analytic = loop_margins(lin, controller_state_space(nom))
     assert analytic.delay_margin == pytest.approx(math.pi / 200.0, rel=1e-6)  # integrator
-    res = simulated_delay_margin((plant, nom, ref), t_final=3.0, tau_max=0.05, h=1e-4,
-                                 criterion=DelayCriterion(tolerance=1e-3, target="zero"),
-                                 rel_tol=5e-3)
+    res = simulated_delay_margin(
+        (plant, nom, ref),
+        t_final=3.0,
+        tau_max=0.05,
+        h=1e-4,
+        criterion=DelayCriterion(tolerance=1e-3, target="zero"),
+        rel_tol=5e-3,
+    )
     assert abs(res.margin / analytic.delay_margin - 1.0) < 0.10
 
 
@@ -152,8 +189,9 @@ def test_l1_at_small_T_s_is_its_equivalent_linear_controller():
 
 def test_equivalent_linear_refuses_a_custom_filter():
     filt = LowPassFilter(StateSpace(-20 * np.eye(2), 20 * np.eye(2), np.eye(2)))
-    ctrl = L1OutputFeedback(A_m=-100 * np.eye(2), B_m=np.eye(2), W=-np.eye(2), k=80.0,
-                            T_s=1e-4, filter=filt)
+    ctrl = L1OutputFeedback(
+        A_m=-100 * np.eye(2), B_m=np.eye(2), W=-np.eye(2), k=80.0, T_s=1e-4, filter=filt
+    )
     with pytest.raises(ValidationError, match="filter"):
         equivalent_linear(ctrl)
 

@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from l1coord import scenarios
-from l1coord.errors import (CompilationError, L1CoordError, ParameterTypeError, ShapeError,
-                            SimulationError, UnknownNameError, ValidationError)
+from l1coord.errors import (
+    CompilationError,
+    L1CoordError,
+    ParameterTypeError,
+    ShapeError,
+    SimulationError,
+    UnknownNameError,
+    ValidationError,
+)
 from l1coord.l1 import L1OutputFeedback
 from l1coord.models import Ch2MimoPlant, LinearPlant, Plant
 from l1coord.references import Sinusoid
@@ -16,20 +23,23 @@ from l1coord.sim import simulate
 GOOD = dict(A_m=-100 * np.eye(2), B_m=np.diag([1.0, 5.0]), W=-np.eye(2), k=80.0, T_s=1e-4)
 
 
-@pytest.mark.parametrize("change,exc,pattern", [
-    (dict(A_m=np.eye(2)), ValidationError, "'A_m': expected a Hurwitz matrix"),
-    (dict(A_m=np.ones((2, 3))), ShapeError, "'A_m': expected a square matrix"),
-    (dict(B_m=np.zeros((2, 2))), ValidationError, "'B_m': expected a nonsingular matrix"),
-    (dict(B_m=np.eye(3)), ShapeError, "'B_m': expected a 2x2 matrix"),
-    (dict(W=np.eye(2)), ValidationError, "'W': expected a Hurwitz matrix"),
-    (dict(k=0.0), ValidationError, "'k': expected a positive number"),
-    (dict(k=-3.0), ValidationError, "'k': expected a positive number"),
-    (dict(T_s=0.0), ValidationError, "'T_s': expected a positive number"),
-    (dict(T_s=-1e-3), ValidationError, "'T_s': expected a positive number"),
-    (dict(k="big"), ParameterTypeError, "'k': expected a real number"),
-    (dict(A_m=[[np.nan, 0], [0, -1]]), ValidationError, "'A_m': expected finite values"),
-    (dict(k_g=np.eye(3)), ShapeError, "'k_g'"),
-])
+@pytest.mark.parametrize(
+    "change,exc,pattern",
+    [
+        (dict(A_m=np.eye(2)), ValidationError, "'A_m': expected a Hurwitz matrix"),
+        (dict(A_m=np.ones((2, 3))), ShapeError, "'A_m': expected a square matrix"),
+        (dict(B_m=np.zeros((2, 2))), ValidationError, "'B_m': expected a nonsingular matrix"),
+        (dict(B_m=np.eye(3)), ShapeError, "'B_m': expected a 2x2 matrix"),
+        (dict(W=np.eye(2)), ValidationError, "'W': expected a Hurwitz matrix"),
+        (dict(k=0.0), ValidationError, "'k': expected a positive number"),
+        (dict(k=-3.0), ValidationError, "'k': expected a positive number"),
+        (dict(T_s=0.0), ValidationError, "'T_s': expected a positive number"),
+        (dict(T_s=-1e-3), ValidationError, "'T_s': expected a positive number"),
+        (dict(k="big"), ParameterTypeError, "'k': expected a real number"),
+        (dict(A_m=[[np.nan, 0], [0, -1]]), ValidationError, "'A_m': expected finite values"),
+        (dict(k_g=np.eye(3)), ShapeError, "'k_g'"),
+    ],
+)
 def test_controller_validation(change, exc, pattern):
     with pytest.raises(exc, match=pattern):
         L1OutputFeedback(**{**GOOD, **change})
@@ -46,8 +56,9 @@ def test_errors_are_library_and_builtin_subclasses():
 
 def test_T_s_must_be_a_multiple_of_h():
     ctrl = L1OutputFeedback(**GOOD)
-    with pytest.raises(ValidationError, match="'T_s': expected an integer multiple of the "
-                                              "integration step h=3e-05"):
+    with pytest.raises(
+        ValidationError, match="'T_s': expected an integer multiple of the integration step h=3e-05"
+    ):
         simulate(Ch2MimoPlant(), ctrl, Sinusoid(), t_final=0.1, h=3e-5)
     with pytest.raises(ValidationError, match="'t_final'"):
         simulate(Ch2MimoPlant(), ctrl, Sinusoid(), t_final=0.10005, h=1e-4)
@@ -132,6 +143,8 @@ def test_uncompilable_plant_names_the_function():
     plant = Plant(f=_uncompilable_plant, n_states=1, n_inputs=1, output=(0,))
     ctrl = L1OutputFeedback(A_m=-np.eye(1), B_m=np.eye(1), W=-np.eye(1), k=10.0, T_s=1e-3)
     # refused before Numba sees it: an object's value cannot be keyed in the loop cache
-    with pytest.raises(CompilationError, match="plant function '_uncompilable_plant' reads "
-                                               "the global '_OPAQUE', a _Opaque"):
+    with pytest.raises(
+        CompilationError,
+        match="plant function '_uncompilable_plant' reads the global '_OPAQUE', a _Opaque",
+    ):
         simulate(plant, ctrl, Sinusoid(size=1), t_final=0.01)

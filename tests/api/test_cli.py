@@ -37,8 +37,11 @@ def test_run_writes_declared_outputs(tmp_path, capsys):
     assert doc["spec"]["parameters"]["T_s"] == 1e-4
     assert {"compile_s", "simulate_s"} <= set(doc["timing"])
     assert {"numpy", "numba", "l1coord"} <= set(doc["versions"])
-    for name in ("fig_2_4_1_outputs.png", "fig_2_4_2_internal_states.png",
-                 "fig_2_4_3_controls.png"):
+    for name in (
+        "fig_2_4_1_outputs.png",
+        "fig_2_4_2_internal_states.png",
+        "fig_2_4_3_controls.png",
+    ):
         assert (out / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     leftovers = [p for p in out.rglob("*") if p.name.endswith(".part")]
     assert not leftovers
@@ -48,23 +51,30 @@ def test_config_file_and_seed(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text("seed = 3\n[params]\nt_final = 0.2\nT_s = 1e-4\n")
     out = tmp_path / "o"
-    assert main(["run", "ch2-mimo", "--config", str(cfg), "--out", str(out), "--quiet",
-                 "--no-figures"]) == 0
+    assert (
+        main(
+            ["run", "ch2-mimo", "--config", str(cfg), "--out", str(out), "--quiet", "--no-figures"]
+        )
+        == 0
+    )
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["seed"] == 3 and doc["spec"]["parameters"]["t_final"] == 0.2
     assert doc["metrics"]["sampled_parameters"]["c1"] != 5.0
 
 
-@pytest.mark.parametrize("argv,pattern", [
-    (["run", "ch2-mimoo"], "unknown scenario 'ch2-mimoo'; did you mean 'ch2-mimo'"),
-    (["run", "ch2-mimo", "--set", "T_S=1e-4"], "no parameter 'T_S'; did you mean 'T_s'"),
-    (["run", "ch2-mimo", "--set", "k=fast"], "argument 'k': expected a value of type float"),
-    (["run", "ch2-mimo", "--set", "k=-1"], "argument 'k': expected a positive number"),
-    (["run", "ch2-mimo", "--set", "reference=sinus"], "argument 'reference'"),
-    (["run", "ch2-mimo", "--set", "T_s=1e-4", "--set", "h=3e-5"], "integer multiple"),
-    (["run", "ch2-mimo", "--set", "a_m=1"], "argument 'A_m': expected a Hurwitz matrix"),
-    (["run", "ch2-mimo", "--set", "kequals"], "expected key=value"),
-])
+@pytest.mark.parametrize(
+    "argv,pattern",
+    [
+        (["run", "ch2-mimoo"], "unknown scenario 'ch2-mimoo'; did you mean 'ch2-mimo'"),
+        (["run", "ch2-mimo", "--set", "T_S=1e-4"], "no parameter 'T_S'; did you mean 'T_s'"),
+        (["run", "ch2-mimo", "--set", "k=fast"], "argument 'k': expected a value of type float"),
+        (["run", "ch2-mimo", "--set", "k=-1"], "argument 'k': expected a positive number"),
+        (["run", "ch2-mimo", "--set", "reference=sinus"], "argument 'reference'"),
+        (["run", "ch2-mimo", "--set", "T_s=1e-4", "--set", "h=3e-5"], "integer multiple"),
+        (["run", "ch2-mimo", "--set", "a_m=1"], "argument 'A_m': expected a Hurwitz matrix"),
+        (["run", "ch2-mimo", "--set", "kequals"], "expected key=value"),
+    ],
+)
 def test_user_errors_give_one_line_and_nonzero_exit(argv, pattern, capsys, tmp_path):
     code = main(argv + ["--out", str(tmp_path / "x")])
     err = capsys.readouterr().err
@@ -95,8 +105,20 @@ def test_unwritable_output_directory(tmp_path, capsys):
 def test_divergence_exits_nonzero_with_where_and_when(tmp_path, capsys):
     # a wrong-signed predictor input gain destabilises the loop
     out = tmp_path / "div"
-    code = main(["run", "ch2-mimo", "--set", "b_m=-1,5", "--set", "t_final=2",
-                 "--set", "T_s=1e-4", "--out", str(out)])
+    code = main(
+        [
+            "run",
+            "ch2-mimo",
+            "--set",
+            "b_m=-1,5",
+            "--set",
+            "t_final=2",
+            "--set",
+            "T_s=1e-4",
+            "--out",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 1
     assert "diverged at t =" in err and "x[" in err
@@ -105,8 +127,13 @@ def test_divergence_exits_nonzero_with_where_and_when(tmp_path, capsys):
 
 
 def test_console_script_runs_in_a_subprocess(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "l1coord.cli", "run", "nope"],
-                          capture_output=True, text=True, env=dict(os.environ), timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "l1coord.cli", "run", "nope"],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ),
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("l1coord: error: unknown scenario 'nope'")
 
@@ -127,14 +154,22 @@ def _fake_runner(spec, seed, *, progress=None):
         "final_error": 0.125,
         "per_channel": [0.5, 0.25],
         "status_text": "fine",
-        "tracking": {"l1": {"max_error": 0.01, "peak_u": 2.0},
-                     "nominal": {"max_error": 0.2, "peak_u": 1.5}},
+        "tracking": {
+            "l1": {"max_error": 0.01, "peak_u": 2.0},
+            "nominal": {"max_error": 0.2, "peak_u": 1.5},
+        },
         "series": {"t": t.tolist(), "e": np.exp(-t).tolist()},
         "per_agent": list(range(50)),
     }
-    return ScenarioOutcome(spec=spec, seed=seed, dataset=ds, metrics=metrics,
-                           status="success", message="", timing={"compile_s": 0.0,
-                                                                 "simulate_s": 0.0})
+    return ScenarioOutcome(
+        spec=spec,
+        seed=seed,
+        dataset=ds,
+        metrics=metrics,
+        status="success",
+        message="",
+        timing={"compile_s": 0.0, "simulate_s": 0.0},
+    )
 
 
 @pytest.fixture
@@ -142,10 +177,17 @@ def fake_scenario(monkeypatch):
     from l1coord.scenarios import Param, ScenarioSpec
     from l1coord.scenarios import spec as spec_module
 
-    spec = ScenarioSpec(id="fake-metrics", title="fake", chapter="0", figures=(),
-                        equations=(), reproduces="nothing", params={"x": Param(1.0, "float",
-                                                                                 "unused")},
-                        runner=_fake_runner, plotter=lambda outcome, d: [])
+    spec = ScenarioSpec(
+        id="fake-metrics",
+        title="fake",
+        chapter="0",
+        figures=(),
+        equations=(),
+        reproduces="nothing",
+        params={"x": Param(1.0, "float", "unused")},
+        runner=_fake_runner,
+        plotter=lambda outcome, d: [],
+    )
     monkeypatch.setitem(spec_module._REGISTRY, spec.id, spec)
     return spec.id
 
@@ -153,12 +195,14 @@ def fake_scenario(monkeypatch):
 def _numbers_per_line(text):
     import re
 
-    return max(len(re.findall(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?", line))
-               for line in text.splitlines())
+    return max(
+        len(re.findall(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?", line)) for line in text.splitlines()
+    )
 
 
-def test_summary_prints_scalars_short_vectors_and_tables_not_series(fake_scenario, tmp_path,
-                                                                     capsys):
+def test_summary_prints_scalars_short_vectors_and_tables_not_series(
+    fake_scenario, tmp_path, capsys
+):
     assert main(["run", fake_scenario, "--out", str(tmp_path), "--no-figures"]) == 0
     out = capsys.readouterr().out
     assert "final_error" in out and "0.125" in out and "[0.5, 0.25]" in out
@@ -167,8 +211,9 @@ def test_summary_prints_scalars_short_vectors_and_tables_not_series(fake_scenari
     head = lines.index("  tracking:")
     assert lines[head + 1].split() == ["l1", "nominal"]
     assert lines[head + 2].split() == ["max_error", "0.01", "0.2"]
-    assert not any(line.split()[0].startswith(("series", "per_agent"))
-                   for line in lines if line.strip())
+    assert not any(
+        line.split()[0].startswith(("series", "per_agent")) for line in lines if line.strip()
+    )
     assert "3 longer entries only in metrics.json" in out
     assert _numbers_per_line(out) <= 8
     # the written file keeps everything
@@ -179,9 +224,16 @@ def test_summary_prints_scalars_short_vectors_and_tables_not_series(fake_scenari
 def test_summary_metrics_keeps_nesting_and_counts_what_it_leaves_out():
     from l1coord.cli import summary_metrics
 
-    kept, left = summary_metrics({"a": 1.0, "v": [1, 2, 3], "long": list(range(9)),
-                                  "deep": {"x": {"y": "z", "s": [0.0] * 100}},
-                                  "only_long": {"s": [0.0] * 100}, "empty": {}})
+    kept, left = summary_metrics(
+        {
+            "a": 1.0,
+            "v": [1, 2, 3],
+            "long": list(range(9)),
+            "deep": {"x": {"y": "z", "s": [0.0] * 100}},
+            "only_long": {"s": [0.0] * 100},
+            "empty": {},
+        }
+    )
     assert kept == {"a": 1.0, "v": [1, 2, 3], "deep": {"x": {"y": "z"}}, "empty": {}}
     assert left == 3
     kept, left = summary_metrics({"v": list(range(9))}, max_vector=9)
@@ -198,14 +250,30 @@ def test_json_prints_one_object_and_nothing_else(tmp_path, capsys):
     assert doc["scenario"] == "ch2-mimo" and doc["status"] == "success"
     assert doc["out_dir"] == str(out) and "metrics.json" in doc["files"]
     written = json.loads((out / "metrics.json").read_text())["metrics"]
-    assert doc["metrics"]["max_abs_y_minus_r_after_transient"] == \
-        written["max_abs_y_minus_r_after_transient"]
+    assert (
+        doc["metrics"]["max_abs_y_minus_r_after_transient"]
+        == written["max_abs_y_minus_r_after_transient"]
+    )
     assert doc["timing"]["total_s"] >= doc["timing"]["simulate_s"] >= 0
 
 
 def test_json_of_a_failed_run_still_one_object_and_exit_status(tmp_path, capsys):
-    code = main(["run", "ch2-mimo", "--set", "b_m=-1,5", "--set", "t_final=2",
-                 "--set", "T_s=1e-4", "--out", str(tmp_path), "--json", "--no-figures"])
+    code = main(
+        [
+            "run",
+            "ch2-mimo",
+            "--set",
+            "b_m=-1,5",
+            "--set",
+            "t_final=2",
+            "--set",
+            "T_s=1e-4",
+            "--out",
+            str(tmp_path),
+            "--json",
+            "--no-figures",
+        ]
+    )
     cap = capsys.readouterr()
     assert code == 1
     doc = json.loads(cap.out)
@@ -214,8 +282,7 @@ def test_json_of_a_failed_run_still_one_object_and_exit_status(tmp_path, capsys)
 
 
 def test_quiet_prints_nothing_and_excludes_json(tmp_path, capsys):
-    assert main(["run", "ch2-mimo", *SHORT, "--out", str(tmp_path), "--quiet",
-                 "--no-figures"]) == 0
+    assert main(["run", "ch2-mimo", *SHORT, "--out", str(tmp_path), "--quiet", "--no-figures"]) == 0
     cap = capsys.readouterr()
     assert cap.out == "" and cap.err == ""
     with pytest.raises(SystemExit) as exc:
@@ -287,9 +354,22 @@ def test_library_runs_are_silent_and_report_progress_through_the_callback(capfd)
 def test_sweep_json_and_progress_callback(tmp_path, capsys):
     from l1coord.sweeps import SweepSpec, run_sweep
 
-    argv = ["sweep", "ch2-mimo", "--grid", "k=40,80", "--set", "t_final=0.2", "--set",
-            "T_s=1e-4", "--executor", "serial", "--out", str(tmp_path / "s"), "--json",
-            "--no-figures"]
+    argv = [
+        "sweep",
+        "ch2-mimo",
+        "--grid",
+        "k=40,80",
+        "--set",
+        "t_final=0.2",
+        "--set",
+        "T_s=1e-4",
+        "--executor",
+        "serial",
+        "--out",
+        str(tmp_path / "s"),
+        "--json",
+        "--no-figures",
+    ]
     assert main(argv) == 0
     cap = capsys.readouterr()
     doc = json.loads(cap.out)
@@ -297,9 +377,16 @@ def test_sweep_json_and_progress_callback(tmp_path, capsys):
     assert doc["n_runs"] == 2 and doc["n_run_now"] == 2 and doc["n_failed"] == 0
     assert doc["path"].endswith("sweep.nc")
     calls = []
-    sweep = SweepSpec("ch2-mimo", grid={"k": [40.0, 80.0, 160.0]},
-                      params={"t_final": 0.2, "T_s": 1e-4})
-    run_sweep(sweep, tmp_path / "s", executor="serial", batch_size=1, study=False,
-              progress=lambda done, total: calls.append((done, total)))
+    sweep = SweepSpec(
+        "ch2-mimo", grid={"k": [40.0, 80.0, 160.0]}, params={"t_final": 0.2, "T_s": 1e-4}
+    )
+    run_sweep(
+        sweep,
+        tmp_path / "s",
+        executor="serial",
+        batch_size=1,
+        study=False,
+        progress=lambda done, total: calls.append((done, total)),
+    )
     # two runs were stored by the command above: reported first, then the new one
     assert calls == [(2, 3), (3, 3)]

@@ -49,8 +49,12 @@ def top_level_imports(path: pathlib.Path) -> set[str]:
             func = node.func
             called = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", None)
             arg = node.args[0]
-            if called in _IMPORT_CALLS and isinstance(arg, ast.Constant) \
-                    and isinstance(arg.value, str) and not arg.value.startswith("."):
+            if (
+                called in _IMPORT_CALLS
+                and isinstance(arg, ast.Constant)
+                and isinstance(arg.value, str)
+                and not arg.value.startswith(".")
+            ):
                 names.add(arg.value.split(".")[0])
     return names
 
@@ -124,8 +128,9 @@ def undeclared(root: pathlib.Path) -> dict[str, list[str]]:
                     continue
                 dists = distributions_of(module, mapping)
                 if not dists & allowed:
-                    missing.append(f"{module} ({', '.join(sorted(dists))}) in "
-                                   f"{path.relative_to(root)}")
+                    missing.append(
+                        f"{module} ({', '.join(sorted(dists))}) in {path.relative_to(root)}"
+                    )
         report[label] = missing
     return report
 
@@ -151,16 +156,23 @@ def test_the_scan_sees_the_known_optional_imports():
 def test_lazy_imports_name_an_existing_extra():
     from l1coord._optional import _EXTRAS
 
-    optional = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))[
-        "project"]["optional-dependencies"]
+    optional = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"][
+        "optional-dependencies"
+    ]
     for module, (dist, extra) in _EXTRAS.items():
         assert extra in optional, module
         assert normalize(dist) in {_requirement(r)[0] for r in optional[extra]}, module
 
 
 # -- the check itself, on a temporary tree ------------------------------------------------
-def _tree(tmp_path: pathlib.Path, src: str, test: str, deps: list[str],
-          test_extra: list[str], other_extra: list[str] | None = None) -> pathlib.Path:
+def _tree(
+    tmp_path: pathlib.Path,
+    src: str,
+    test: str,
+    deps: list[str],
+    test_extra: list[str],
+    other_extra: list[str] | None = None,
+) -> pathlib.Path:
     (tmp_path / "src" / "pkg").mkdir(parents=True)
     (tmp_path / "src" / "pkg" / "__init__.py").write_text("")
     (tmp_path / "src" / "pkg" / "core.py").write_text(src)
@@ -168,15 +180,21 @@ def _tree(tmp_path: pathlib.Path, src: str, test: str, deps: list[str],
     (tmp_path / "tests" / "helpers.py").write_text("import json\n")
     (tmp_path / "tests" / "test_core.py").write_text(test)
     extras = {"test": test_extra, **({"extra": other_extra} if other_extra else {})}
-    lines = ["[project]", 'name = "pkg"', f"dependencies = {deps!r}".replace("'", '"'),
-             "[project.optional-dependencies]"]
+    lines = [
+        "[project]",
+        'name = "pkg"',
+        f"dependencies = {deps!r}".replace("'", '"'),
+        "[project.optional-dependencies]",
+    ]
     lines += [f"{k} = {v!r}".replace("'", '"') for k, v in extras.items()]
     (tmp_path / "pyproject.toml").write_text("\n".join(lines) + "\n")
     return tmp_path
 
 
-SRC = ("import os\nimport numpy as np\nfrom . import core\nfrom ._optional import require\n\n"
-       "def f():\n    import PIL.Image\n\ndef g():\n    return require('.relative', 'g')\n")
+SRC = (
+    "import os\nimport numpy as np\nfrom . import core\nfrom ._optional import require\n\n"
+    "def f():\n    import PIL.Image\n\ndef g():\n    return require('.relative', 'g')\n"
+)
 TEST = "import helpers\nimport pkg.core\nimport pytest\nfrom numpy import testing\n"
 
 
@@ -194,8 +212,14 @@ def test_check_passes_once_declared_with_any_spelling(tmp_path):
 
 
 def test_optional_extra_counts_for_src_but_not_for_tests(tmp_path):
-    root = _tree(tmp_path, SRC, TEST + "import PIL\n", ["numpy>=1.26"], ["pytest>=8"],
-                 other_extra=["pillow>=10"])
+    root = _tree(
+        tmp_path,
+        SRC,
+        TEST + "import PIL\n",
+        ["numpy>=1.26"],
+        ["pytest>=8"],
+        other_extra=["pillow>=10"],
+    )
     report = undeclared(root)
     assert report["src"] == []
     assert [r.split(" in ")[0] for r in report["tests"]] == ["PIL (pillow)"]
@@ -203,17 +227,23 @@ def test_optional_extra_counts_for_src_but_not_for_tests(tmp_path):
 
 def test_uninstalled_module_is_reported_under_its_own_name(tmp_path):
     lazy = "def h():\n    return require('surely_not_installed_xyz', 'h')\n"
-    root = _tree(tmp_path, SRC + lazy, TEST,
-                 ["numpy", "pillow"], ["pytest"])
+    root = _tree(tmp_path, SRC + lazy, TEST, ["numpy", "pillow"], ["pytest"])
     assert [r.split(" in ")[0] for r in undeclared(root)["src"]] == [
-        "surely_not_installed_xyz (surely-not-installed-xyz)"]
+        "surely_not_installed_xyz (surely-not-installed-xyz)"
+    ]
 
 
 def test_extras_of_a_declared_requirement_count(tmp_path):
     # dask[distributed] declares distributed through dask's own metadata
-    root = _tree(tmp_path, "import distributed\n", "import pytest\n",
-                 ["dask[distributed]>=2024.1"], ["pytest"])
+    root = _tree(
+        tmp_path,
+        "import distributed\n",
+        "import pytest\n",
+        ["dask[distributed]>=2024.1"],
+        ["pytest"],
+    )
     assert undeclared(root)["src"] == []
-    root2 = _tree(tmp_path / "b", "import distributed\n", "import pytest\n",
-                  ["dask>=2024.1"], ["pytest"])
+    root2 = _tree(
+        tmp_path / "b", "import distributed\n", "import pytest\n", ["dask>=2024.1"], ["pytest"]
+    )
     assert len(undeclared(root2)["src"]) == 1

@@ -39,6 +39,7 @@ def _ctrl(n=1):
 
 # -- result sizes: one plain-Python trial call before anything compiles -----------------------
 
+
 def sized_return(t, x, u, p):
     """Returns int(p[0]) derivatives, whatever n_states is."""
     return np.zeros(int(p[0])) - x[0] + u[0]
@@ -58,15 +59,21 @@ def writes_too_few(t, x, u, p, dx):
 @pytest.mark.parametrize("length", [1, 3])
 def test_return_form_plant_of_the_wrong_length_is_refused(length):
     plant = Plant(f=sized_return, n_states=2, n_inputs=1, output=(0,), params=[length])
-    with pytest.raises(KernelError, match=r"plant function 'sized_return' must return 2 "
-                                          rf"values .*shape \({length},\)"):
+    with pytest.raises(
+        KernelError,
+        match=r"plant function 'sized_return' must return 2 "
+        rf"values .*shape \({length},\)",
+    ):
         simulate(plant, _ctrl(), Constant([1.0]), t_final=0.01)
 
 
 def test_inplace_plant_writing_past_its_output_is_refused():
     plant = Plant(f=writes_at, n_states=2, n_inputs=1, output=(0,), params=[2.0])
-    with pytest.raises(KernelError, match=r"plant function 'writes_at' indexed past the end "
-                                          r".*dx \(n_states = 2\) has 2 elements.*IndexError"):
+    with pytest.raises(
+        KernelError,
+        match=r"plant function 'writes_at' indexed past the end "
+        r".*dx \(n_states = 2\) has 2 elements.*IndexError",
+    ):
         simulate(plant, _ctrl(), Constant([1.0]), t_final=0.01)
 
 
@@ -103,17 +110,27 @@ def test_user_agent_of_the_wrong_length_is_refused():
     from l1coord.graphs import cycle
     from l1coord.models.agents import UserAgent
 
-    agents = [UserAgent(f=agent_too_short, dim=2, nominal=(-np.eye(2), np.eye(2)))
-              for _ in range(3)]
-    fw = Framework(law=Consensus(gamma=1.0), topology=cycle(3), agents=agents,
-                   tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3),
-                   q0=np.arange(6.0).reshape(3, 2), p0=np.zeros((3, 2)))
-    with pytest.raises(KernelError, match=r"agent function 'agent_too_short' must return 4 "
-                                          r"values"):
+    agents = [
+        UserAgent(f=agent_too_short, dim=2, nominal=(-np.eye(2), np.eye(2))) for _ in range(3)
+    ]
+    fw = Framework(
+        law=Consensus(gamma=1.0),
+        topology=cycle(3),
+        agents=agents,
+        tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3),
+        q0=np.arange(6.0).reshape(3, 2),
+        p0=np.zeros((3, 2)),
+    )
+    with pytest.raises(
+        KernelError,
+        match=r"agent function 'agent_too_short' must return 4 "
+        r"values",
+    ):
         simulate_framework(fw, t_final=0.01, h=1e-3)
 
 
 # -- exceptions raised while the compiled loop runs ------------------------------------------
+
 
 def late_failure(t, x, u, p):
     """Fine at t = 0; after t = 2.5 ms divides by zero (p[0] = 1) or grows (p[0] = 2)."""
@@ -124,8 +141,9 @@ def late_failure(t, x, u, p):
     return np.array([-x[0] + u[0]])
 
 
-@pytest.mark.parametrize("mode, error", [(1.0, "ZeroDivisionError"),
-                                         (2.0, "returned a number of values other than 1")])
+@pytest.mark.parametrize(
+    "mode, error", [(1.0, "ZeroDivisionError"), (2.0, "returned a number of values other than 1")]
+)
 def test_failure_inside_the_compiled_loop_names_the_kernel(mode, error):
     plant = Plant(f=late_failure, n_states=1, n_inputs=1, output=(0,), params=[mode])
     with pytest.raises(KernelError, match=rf"plant function 'late_failure'.*{error}") as info:
@@ -139,12 +157,16 @@ def zero_division_at_start(t, x, u, p):
 
 def test_exception_in_the_trial_call_is_a_named_error():
     plant = Plant(f=zero_division_at_start, n_states=1, n_inputs=1, output=(0,))
-    with pytest.raises(KernelError, match="plant function 'zero_division_at_start' raised "
-                                          "ZeroDivisionError in a trial call at t = 0"):
+    with pytest.raises(
+        KernelError,
+        match="plant function 'zero_division_at_start' raised "
+        "ZeroDivisionError in a trial call at t = 0",
+    ):
         simulate(plant, _ctrl(), Constant([1.0]), t_final=0.01)
 
 
 # -- size constants baked into a copy of a kernel ----------------------------------------------
+
 
 def _header_sizes(pc):
     return int(pc[0]), int(pc[1])
@@ -154,7 +176,7 @@ def user_control(t, y, ref, pc, cs, u):
     """-1.5 per unit of m, doubled when m is redefined in the loop: -3.0 for pc = [1, 1]."""
     m, nr = _header_sizes(pc)
     g = 0.0
-    for i in range(nr):
+    for _ in range(nr):
         g = -1.5
         if t >= 0.0:
             m = 2
@@ -167,7 +189,7 @@ def user_control_lone(t, y, ref, pc, cs, u):
     """As user_control, with the reassignment alone in its block."""
     m, nr = _header_sizes(pc)
     g = 0.0
-    for i in range(nr):
+    for _ in range(nr):
         g = -1.5
         if t >= 0.0:
             m = 2
@@ -204,6 +226,7 @@ def test_size_constants_keep_user_assignments_of_the_same_name(func):
 
 # -- diagnose: the real cause for return-form functions ----------------------------------------
 
+
 def _plain_python_helper(v):
     return v
 
@@ -214,8 +237,10 @@ def calls_plain_python(t, x, u, p):
 
 def test_diagnose_compiles_return_form_functions_with_their_own_signature():
     v = float64[::1]
-    why = diagnose({"plant_f": Kernel(calls_plain_python, returns=4, role="plant function")},
-                   {"plant_f": (float64, v, v, v, v)})
+    why = diagnose(
+        {"plant_f": Kernel(calls_plain_python, returns=4, role="plant function")},
+        {"plant_f": (float64, v, v, v, v)},
+    )
     assert why is not None and "plant function 'calls_plain_python'" in why
     assert "Signature mismatch" not in why
     assert "_plain_python_helper" in why
@@ -257,8 +282,15 @@ print(repr(float(mod.run(0.0, x, u, p, np.zeros(1)))), repr(float(plant(0.0, x, 
 def test_script_function_sees_the_script_globals(tmp_path):
     script = tmp_path / "script_globals.py"
     script.write_text(textwrap.dedent(SCRIPT_GLOBALS))
-    proc = subprocess.run([sys.executable, str(script)], check=False, capture_output=True,
-                          text=True, env=_env(), timeout=600, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, str(script)],
+        check=False,
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=600,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     compiled, plain = (float(v) for v in proc.stdout.split())
     assert compiled == pytest.approx(plain, rel=1e-15, abs=0)
@@ -312,8 +344,15 @@ def test_a_helper_edited_between_processes_is_recompiled(tmp_path):
     helper = tmp_path / "stale_helper.py"
 
     def run(**env):
-        proc = subprocess.run([sys.executable, "run.py"], check=False, capture_output=True,
-                              text=True, env=_env(**env), timeout=900, cwd=tmp_path)
+        proc = subprocess.run(
+            [sys.executable, "run.py"],
+            check=False,
+            capture_output=True,
+            text=True,
+            env=_env(**env),
+            timeout=900,
+            cwd=tmp_path,
+        )
         assert proc.returncode == 0, proc.stderr
         return float(proc.stdout.split()[-1])
 
@@ -322,8 +361,10 @@ def test_a_helper_edited_between_processes_is_recompiled(tmp_path):
     # the edit keeps the file's size, so only its content tells the versions apart
     helper.write_text(textwrap.dedent(HELPER_V1).replace("SCALE = 2.0", "SCALE = 5.0"))
     second = run()
-    fresh = run(L1COORD_CACHE_DIR=str(tmp_path / "fresh_loops"),
-                NUMBA_CACHE_DIR=str(tmp_path / "fresh_numba"))
+    fresh = run(
+        L1COORD_CACHE_DIR=str(tmp_path / "fresh_loops"),
+        NUMBA_CACHE_DIR=str(tmp_path / "fresh_numba"),
+    )
     assert second == fresh
     assert second != first
 
@@ -340,11 +381,16 @@ def reads_an_object(t, x, u, p):
 
 
 def test_a_global_that_cannot_be_keyed_is_refused():
-    with pytest.raises(CompilationError, match=r"plant function 'reads_an_object' reads the "
-                                               r"global '_GAINS', a _Gains"):
-        compile_loop(CONTROL_TEMPLATE, {"plant_f": Kernel(reads_an_object, returns=4,
-                                                          role="plant function")},
-                     name="unkeyed")
+    with pytest.raises(
+        CompilationError,
+        match=r"plant function 'reads_an_object' reads the "
+        r"global '_GAINS', a _Gains",
+    ):
+        compile_loop(
+            CONTROL_TEMPLATE,
+            {"plant_f": Kernel(reads_an_object, returns=4, role="plant function")},
+            name="unkeyed",
+        )
 
 
 def test_key_follows_global_values_and_helper_code():
@@ -374,14 +420,18 @@ def test_a_helper_global_changed_after_its_compile_is_refused():
         dx[0] = helpers.gain(x[0])
 
     template = PLANT_TEMPLATE
-    mod = compile_loop(template, {"plant_f": Kernel(plant, role="plant function")},
-                       name="test_inprocess")
+    mod = compile_loop(
+        template, {"plant_f": Kernel(plant, role="plant function")}, name="test_inprocess"
+    )
     assert mod.run(0.0, np.ones(1), np.zeros(1), np.zeros(0), np.zeros(1)) == 2.0
     helpers.SCALE = 3.0
-    with pytest.raises(CompilationError, match="'helpers.gain', whose code or globals "
-                                               "changed after Numba compiled it"):
-        compile_loop(template, {"plant_f": Kernel(plant, role="plant function")},
-                     name="test_inprocess")
+    with pytest.raises(
+        CompilationError,
+        match="'helpers.gain', whose code or globals changed after Numba compiled it",
+    ):
+        compile_loop(
+            template, {"plant_f": Kernel(plant, role="plant function")}, name="test_inprocess"
+        )
 
 
 # -- generated files follow the process umask ------------------------------------------------
@@ -413,8 +463,15 @@ def test_generated_modules_and_their_cache_follow_the_umask(tmp_path):
     script = tmp_path / "umask_script.py"
     script.write_text(textwrap.dedent(UMASK_SCRIPT))
     env = _env(L1COORD_CACHE_DIR=str(loops), NUMBA_CACHE_DIR=str(numba_dir))
-    proc = subprocess.run([sys.executable, str(script)], check=False, capture_output=True,
-                          text=True, env=env, timeout=600, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, str(script)],
+        check=False,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     assert float(proc.stdout.split()[-1]) == -1.0
     files = [f for d in (loops, numba_dir) for f in d.rglob("*") if f.is_file()]

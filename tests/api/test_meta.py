@@ -8,8 +8,11 @@ import pytest
 
 import l1coord
 
-MODULES = sorted(m.name for m in pkgutil.walk_packages(l1coord.__path__, "l1coord.")
-                 if not m.name.split(".")[-1].startswith("_"))
+MODULES = sorted(
+    m.name
+    for m in pkgutil.walk_packages(l1coord.__path__, "l1coord.")
+    if not m.name.split(".")[-1].startswith("_")
+)
 
 
 @pytest.mark.parametrize("name", MODULES)
@@ -27,8 +30,11 @@ def test_no_var_keyword_arguments_in_public_api(name):
         obj = getattr(mod, item)
         targets = [obj]
         if inspect.isclass(obj):
-            targets = [getattr(obj, m) for m in dir(obj)
-                       if not m.startswith("_") and callable(getattr(obj, m, None))]
+            targets = [
+                getattr(obj, m)
+                for m in dir(obj)
+                if not m.startswith("_") and callable(getattr(obj, m, None))
+            ]
             targets.append(obj.__init__)
         for fn in targets:
             if not (getattr(fn, "__module__", "") or "").startswith("l1coord"):

@@ -64,9 +64,15 @@ def test_framework_divergence_message_prints_plain_numbers():
     n = 4
     rng = np.random.default_rng(0)
     q0, p0 = rng.normal(size=(n, 2)) * 3.0, rng.normal(size=(n, 2))
-    fw = Framework(law=Consensus(), topology=cycle(n), agents=[NonAffineAgent()] * n,
-                   tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3), q0=q0, p0=p0,
-                   x0=np.column_stack([q0, p0 * 1e7, np.zeros((n, 2))]))
+    fw = Framework(
+        law=Consensus(),
+        topology=cycle(n),
+        agents=[NonAffineAgent()] * n,
+        tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3),
+        q0=q0,
+        p0=p0,
+        x0=np.column_stack([q0, p0 * 1e7, np.zeros((n, 2))]),
+    )
     res = simulate_framework(fw, t_final=0.1, h=1e-3, throw=False)
     m = re.search(r"state x\[\d\] = (\S+) exceeds the bound", res.message)
     assert res.status == "diverged" and m is not None, res.message
@@ -77,9 +83,25 @@ def test_framework_divergence_message_prints_plain_numbers():
 # ------------------------------------------------------------------ size before allocation
 def test_huge_recording_refused_in_one_line_by_the_command(tmp_path):
     out = tmp_path / "runs" / "big"
-    proc = subprocess.run([sys.executable, "-m", "l1coord.cli", "run", "ch2-mimo", "--set",
-                           "t_final=1e6", "--set", "record_every=1", "--out", str(out)],
-                          capture_output=True, text=True, timeout=300, check=False)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "l1coord.cli",
+            "run",
+            "ch2-mimo",
+            "--set",
+            "t_final=1e6",
+            "--set",
+            "record_every=1",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert proc.returncode != 0
     line = _one_line(proc.stderr)
     assert line.startswith("l1coord: error:") and "record_every" in line
@@ -107,8 +129,9 @@ def test_max_memory_option_and_keyword_agree_with_the_recorded_arrays():
     with pytest.raises(MemoryBudgetError, match="record_every"):
         simulate(plant, ctrl, ref, t_final=0.05, record_every=5, max_memory=need - 1)
     with pytest.raises(MemoryBudgetError, match="for 3 runs"):
-        simulate_batch([(plant, ctrl, ref)] * 3, t_final=0.05, record_every=5,
-                       max_memory=3 * need - 1)
+        simulate_batch(
+            [(plant, ctrl, ref)] * 3, t_final=0.05, record_every=5, max_memory=3 * need - 1
+        )
 
 
 def test_max_memory_on_the_command_line(tmp_path, capsys):
@@ -132,15 +155,29 @@ def test_ideal_network_and_framework_sized_before_allocation():
         simulate_ideal(Consensus(1.0), q0, p0, topology=cycle(3), t_final=1e6, h=1e-3)
     with pytest.raises(MemoryBudgetError, match="steps"):
         simulate_ideal(Consensus(1.0), q0, p0, topology=cycle(3), t_final=1e300, h=1e-3)
-    fw = Framework(law=Consensus(), topology=cycle(3), agents=[NonAffineAgent()] * 3,
-                   tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3), q0=q0, p0=p0)
+    fw = Framework(
+        law=Consensus(),
+        topology=cycle(3),
+        agents=[NonAffineAgent()] * 3,
+        tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3),
+        q0=q0,
+        p0=p0,
+    )
     with pytest.raises(MemoryBudgetError, match="framework run"):
         simulate_framework(fw, t_final=1.0, h=1e-3, max_memory="1K")
 
 
-@pytest.mark.parametrize("text,nbytes", [("2G", 2 * 2**30), ("500M", 500 * 2**20),
-                                         ("1.5GiB", 3 * 2**29), ("2e9", 2 * 10**9),
-                                         (4096, 4096), ("3 kB", 3000)])
+@pytest.mark.parametrize(
+    "text,nbytes",
+    [
+        ("2G", 2 * 2**30),
+        ("500M", 500 * 2**20),
+        ("1.5GiB", 3 * 2**29),
+        ("2e9", 2 * 10**9),
+        (4096, 4096),
+        ("3 kB", 3000),
+    ],
+)
 def test_parse_size(text, nbytes):
     assert parse_size("max_memory", text) == nbytes
 
@@ -178,8 +215,9 @@ def test_interrupted_second_run_keeps_the_finished_one_whole(tmp_path, two_outco
 
 
 @pytest.mark.parametrize("stop_at", range(1, 8))  # every file move of the write
-def test_interruption_while_moving_into_place_never_mixes_runs(tmp_path, two_outcomes,
-                                                               monkeypatch, stop_at):
+def test_interruption_while_moving_into_place_never_mixes_runs(
+    tmp_path, two_outcomes, monkeypatch, stop_at
+):
     import l1coord._outdir as outdir
 
     old, new = two_outcomes
@@ -236,8 +274,9 @@ _HOLD = textwrap.dedent("""
 def held(tmp_path):
     """A directory whose lock another process holds (a run in progress)."""
     out = tmp_path / "busy"
-    proc = subprocess.Popen([sys.executable, "-c", _HOLD, str(out)], stdout=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _HOLD, str(out)], stdout=subprocess.PIPE, text=True
+    )
     try:
         assert proc.stdout.readline().strip() == "held"
         yield out
@@ -266,8 +305,7 @@ def test_concurrent_sweep_into_the_same_directory_is_refused(held):
 
 
 def test_concurrent_report_into_the_same_directory_is_refused(held, tmp_path, capsys):
-    assert main(["reproduce", "--quick", "--only", "ch2-mimo", "--quiet", "--out",
-                 str(held)]) != 0
+    assert main(["reproduce", "--quick", "--only", "ch2-mimo", "--quiet", "--out", str(held)]) != 0
     assert "in use by another l1coord run" in _one_line(capsys.readouterr().err)
     assert not held.exists()
     assert main(["reproduce", "--only", "no-such-*", "--out", str(tmp_path / "r")]) != 0
@@ -288,8 +326,13 @@ def test_interrupted_sweep_removes_the_old_result_first(tmp_path, monkeypatch):
 
     out = tmp_path / "sw"
     params = dict(t_final=0.05, T_s=1e-4)
-    run_sweep(SweepSpec(scenario="ch2-mimo", grid={"k": [80.0]}, params=params), out,
-              executor="serial", progress=False, study=False)
+    run_sweep(
+        SweepSpec(scenario="ch2-mimo", grid={"k": [80.0]}, params=params),
+        out,
+        executor="serial",
+        progress=False,
+        study=False,
+    )
     assert (out / "sweep.nc").exists()
 
     def interrupted(task):
@@ -297,22 +340,30 @@ def test_interrupted_sweep_removes_the_old_result_first(tmp_path, monkeypatch):
 
     monkeypatch.setattr(execute, "run_task", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(SweepSpec(scenario="ch2-mimo", grid={"k": [60.0]}, params=params), out,
-                  executor="serial", progress=False, study=False)
+        run_sweep(
+            SweepSpec(scenario="ch2-mimo", grid={"k": [60.0]}, params=params),
+            out,
+            executor="serial",
+            progress=False,
+            study=False,
+        )
     # the old sweep.nc would describe another grid than sweep.json: it must be gone
     assert not (out / "sweep.nc").exists()
     assert json.loads((out / "sweep.json").read_text())["grid"]["k"] == [60.0]
 
 
 # ------------------------------------------------------------------ configuration files
-@pytest.mark.parametrize("content,pattern", [
-    (b'k = "\xff\xfe"\n', r"not UTF-8 .*line 1"),
-    (b"params = 3\n", r"key 'params': expected a table"),
-    (b"params = [1, 2]\n", r"key 'params': expected a table"),
-    (b'params = "k=1"\n', r"key 'params': expected a table"),
-    (b"[params.k]\nx = 1\n", r"key 'params.k': expected a value, got a table"),
-    (b"[k]\nx = 1\n", r"key 'k': unexpected table"),
-])
+@pytest.mark.parametrize(
+    "content,pattern",
+    [
+        (b'k = "\xff\xfe"\n', r"not UTF-8 .*line 1"),
+        (b"params = 3\n", r"key 'params': expected a table"),
+        (b"params = [1, 2]\n", r"key 'params': expected a table"),
+        (b'params = "k=1"\n', r"key 'params': expected a table"),
+        (b"[params.k]\nx = 1\n", r"key 'params.k': expected a value, got a table"),
+        (b"[k]\nx = 1\n", r"key 'k': unexpected table"),
+    ],
+)
 def test_bad_run_config_files_give_one_line(tmp_path, capsys, content, pattern):
     cfg = tmp_path / "c.toml"
     cfg.write_bytes(content)
@@ -322,12 +373,15 @@ def test_bad_run_config_files_give_one_line(tmp_path, capsys, content, pattern):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("content,pattern", [
-    (b'scenario = "ch2-mimo"\n# \xe9\n', r"not UTF-8 .*line 2"),
-    (b'scenario = "ch2-mimo"\ngrid = 3\n', r"key 'grid': expected a table"),
-    (b'scenario = "ch2-mimo"\nparams = [1]\n', r"key 'params': expected a table"),
-    (b'scenario = "ch2-mimo"\n[grid.k]\nx = 1\n', r"key 'grid.k': expected a value"),
-])
+@pytest.mark.parametrize(
+    "content,pattern",
+    [
+        (b'scenario = "ch2-mimo"\n# \xe9\n', r"not UTF-8 .*line 2"),
+        (b'scenario = "ch2-mimo"\ngrid = 3\n', r"key 'grid': expected a table"),
+        (b'scenario = "ch2-mimo"\nparams = [1]\n', r"key 'params': expected a table"),
+        (b'scenario = "ch2-mimo"\n[grid.k]\nx = 1\n', r"key 'grid.k': expected a value"),
+    ],
+)
 def test_bad_sweep_config_files_give_one_line(tmp_path, capsys, content, pattern):
     cfg = tmp_path / "s.toml"
     cfg.write_bytes(content)

@@ -24,19 +24,36 @@ def _wait_for(path: pathlib.Path, proc: subprocess.Popen) -> None:
 
 
 def _only_line(err: str) -> str:
-    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("simulate:")
-             and "step/s" not in ln]
+    lines = [
+        ln
+        for ln in err.splitlines()
+        if ln.strip() and not ln.startswith("simulate:") and "step/s" not in ln
+    ]
     assert len(lines) == 1 and "Traceback" not in err, err[-3000:]
     return lines[0]
 
 
-@pytest.mark.parametrize("sig,code,word", [(signal.SIGTERM, 143, "terminated"),
-                                           (signal.SIGINT, 130, "interrupted")])
+@pytest.mark.parametrize(
+    "sig,code,word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")]
+)
 def test_signal_during_a_run_cleans_up_and_exits(tmp_path, sig, code, word):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "l1coord.cli", "run", "ch2-mimo",
-                             "--set", "t_final=200", "--no-figures", "--out", str(out)],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "l1coord.cli",
+            "run",
+            "ch2-mimo",
+            "--set",
+            "t_final=200",
+            "--no-figures",
+            "--out",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         _wait_for(tmp_path / ".run.lock", proc)  # in main, the output directory locked
         time.sleep(1.0)
@@ -69,8 +86,13 @@ _IMPORT = textwrap.dedent("""
 @pytest.mark.parametrize("nth", [1, 3, 40, 1500])
 def test_ctrl_c_during_the_lazy_imports_gives_one_line(tmp_path, nth):
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-c", _IMPORT, str(nth), str(out)],
-                          capture_output=True, text=True, timeout=LIMIT, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", _IMPORT, str(nth), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=LIMIT,
+        check=False,
+    )
     assert proc.returncode == 130, proc.stderr[-3000:]
     assert "interrupted" in _only_line(proc.stderr)
     assert list(tmp_path.iterdir()) == []
@@ -107,8 +129,13 @@ def test_ctrl_c_inside_a_callback_from_c_is_not_lost(tmp_path):
     # the exception raised in the callback is swallowed by its C caller ("Exception
     # ignored ..."): it must still stop the command, in one line
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-c", _CALLBACK, str(out)], capture_output=True,
-                          text=True, timeout=LIMIT, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", _CALLBACK, str(out)],
+        capture_output=True,
+        text=True,
+        timeout=LIMIT,
+        check=False,
+    )
     assert proc.returncode == 130, proc.stderr[-3000:]
     assert "interrupted" in _only_line(proc.stderr)
     assert list(tmp_path.iterdir()) == []
@@ -157,11 +184,30 @@ def test_ctrl_c_stops_a_serial_batch_within_about_a_second():
 
 def test_ctrl_c_stops_a_serial_sweep(tmp_path):
     out = tmp_path / "sw"
-    proc = subprocess.Popen([sys.executable, "-m", "l1coord.cli", "sweep", "ch2-mimo",
-                             "--executor", "serial", "--seeds", "4", "--batch-size", "4",
-                             "--set", "t_final=400", "--set", "record_every=100000",
-                             "--quiet", "--out", str(out)],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "l1coord.cli",
+            "sweep",
+            "ch2-mimo",
+            "--executor",
+            "serial",
+            "--seeds",
+            "4",
+            "--batch-size",
+            "4",
+            "--set",
+            "t_final=400",
+            "--set",
+            "record_every=100000",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         _wait_for(tmp_path / ".sw.lock", proc)
         time.sleep(1.0)

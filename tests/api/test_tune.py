@@ -22,11 +22,27 @@ def _rows(path):
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("tune")
-    first = tune("ch2-mimo", PARAMS, out, n_trials=2, seeds=2, fixed=FIXED,
-                 constraints=["delay_margin>=0.001"], executor="serial")
+    first = tune(
+        "ch2-mimo",
+        PARAMS,
+        out,
+        n_trials=2,
+        seeds=2,
+        fixed=FIXED,
+        constraints=["delay_margin>=0.001"],
+        executor="serial",
+    )
     rows_first = _rows(out / "trials.csv")
-    second = tune("ch2-mimo", PARAMS, out, n_trials=3, seeds=2, fixed=FIXED,
-                  constraints=["delay_margin>=0.001"], executor="serial")
+    second = tune(
+        "ch2-mimo",
+        PARAMS,
+        out,
+        n_trials=3,
+        seeds=2,
+        fixed=FIXED,
+        constraints=["delay_margin>=0.001"],
+        executor="serial",
+    )
     return out, first, rows_first, second
 
 
@@ -59,26 +75,45 @@ def test_best_is_the_feasible_minimum_and_runs_from_its_toml(study):
 
 def test_a_constraint_no_trial_meets_is_an_error(tmp_path):
     with pytest.raises(ConfigError, match="no trial of 1 satisfies delay_margin>=0.039"):
-        tune("ch2-mimo", PARAMS, tmp_path, n_trials=1, seeds=0, fixed=FIXED,
-             constraints=["delay_margin>=0.039"], executor="serial")
+        tune(
+            "ch2-mimo",
+            PARAMS,
+            tmp_path,
+            n_trials=1,
+            seeds=0,
+            fixed=FIXED,
+            constraints=["delay_margin>=0.039"],
+            executor="serial",
+        )
 
 
 def test_another_search_in_the_same_directory_is_refused(study):
     out = study[0]
     with pytest.raises(ConfigError, match="another search"):
-        tune("ch2-mimo", ["k=20:80"], out, n_trials=4, seeds=2, fixed=FIXED,
-             constraints=["delay_margin>=0.001"], executor="serial")
+        tune(
+            "ch2-mimo",
+            ["k=20:80"],
+            out,
+            n_trials=4,
+            seeds=2,
+            fixed=FIXED,
+            constraints=["delay_margin>=0.001"],
+            executor="serial",
+        )
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["--param", "kk=1:2"], "no parameter 'kk'"),
-    (["--param", "k=80:20"], "low < high"),
-    (["--param", "k=0:20:log"], "low > 0"),
-    (["--param", "k=a:b"], "numbers"),
-    (["--param", "reference=1:2"], "numeric parameters only"),
-    (["--param", "k=20:80", "--constraint", "delay_margin>=0.5"], "cannot be satisfied"),
-    (["--param", "k=20:80", "--constraint", "overshoot<=3"], "expected delay_margin"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--param", "kk=1:2"], "no parameter 'kk'"),
+        (["--param", "k=80:20"], "low < high"),
+        (["--param", "k=0:20:log"], "low > 0"),
+        (["--param", "k=a:b"], "numbers"),
+        (["--param", "reference=1:2"], "numeric parameters only"),
+        (["--param", "k=20:80", "--constraint", "delay_margin>=0.5"], "cannot be satisfied"),
+        (["--param", "k=20:80", "--constraint", "overshoot<=3"], "expected delay_margin"),
+    ],
+)
 def test_bad_input_is_one_line(args, needle, tmp_path, capsys):
     code = main(["tune", "ch2-mimo", "--out", str(tmp_path), "--executor", "serial", *args])
     err = capsys.readouterr().err

@@ -22,8 +22,7 @@ def first_order_inplace(t, x, u, p, dx):
 
 
 def _ctrl():
-    return L1OutputFeedback(A_m=-np.eye(1) * 5, B_m=2 * np.eye(1), W=-np.eye(1), k=30.0,
-                            T_s=1e-3)
+    return L1OutputFeedback(A_m=-np.eye(1) * 5, B_m=2 * np.eye(1), W=-np.eye(1), k=30.0, T_s=1e-3)
 
 
 def test_both_signatures_match_the_library_linear_plant():
@@ -66,14 +65,26 @@ def test_script_plant_edits_compile_fresh(tmp_path):
     for gain in ("1.0", "3.0"):
         text = SCRIPT.replace("GAIN * u[0]", f"{gain} * u[0]")
         script.write_text(textwrap.dedent(text))
-        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                              env=env, timeout=300, cwd=tmp_path)
+        proc = subprocess.run(
+            [sys.executable, str(script)],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=300,
+            cwd=tmp_path,
+        )
         assert proc.returncode == 0, proc.stderr
         outs.append(float(proc.stdout.split()[0]))
     # independent oracle: with yhat(0) = y(0) = 0 and sigma_hat(0) = 0, the first 1 ms of
     # x' = -x + g u has u = r = 1 held, the later samples adapt; the two gains must differ
     assert outs[0] != outs[1]
     # and a rerun of the unchanged (second) script reproduces its result bit for bit
-    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                          env=env, timeout=300, cwd=tmp_path)
+    proc = subprocess.run(
+        [sys.executable, str(script)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert float(proc.stdout.split()[0]) == outs[1]

@@ -32,7 +32,8 @@ def _source_version() -> str:
     tree = ast.parse((ROOT / "src" / "l1coord" / "__init__.py").read_text())
     for node in tree.body:
         if isinstance(node, ast.Assign) and any(
-                isinstance(t, ast.Name) and t.id == "__version__" for t in node.targets):
+            isinstance(t, ast.Name) and t.id == "__version__" for t in node.targets
+        ):
             return ast.literal_eval(node.value)
     raise AssertionError("no __version__ in src/l1coord/__init__.py")
 
@@ -44,11 +45,18 @@ def dist(tmp_path_factory) -> dict[str, pathlib.Path]:
     tree.mkdir()
     for name in DIST_FILES:
         shutil.copy2(ROOT / name, tree / name)
-    shutil.copytree(ROOT / "src", tree / "src",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.egg-info", "*.pyc"))
+    shutil.copytree(
+        ROOT / "src",
+        tree / "src",
+        ignore=shutil.ignore_patterns("__pycache__", "*.egg-info", "*.pyc"),
+    )
     out = tmp / "dist"
-    proc = subprocess.run([sys.executable, "-m", "build", "--no-isolation", "--outdir",
-                           str(out), str(tree)], capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-m", "build", "--no-isolation", "--outdir", str(out), str(tree)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     wheels, sdists = sorted(out.glob("*.whl")), sorted(out.glob("*.tar.gz"))
     assert len(wheels) == 1 and len(sdists) == 1, sorted(out.iterdir())
@@ -56,9 +64,20 @@ def dist(tmp_path_factory) -> dict[str, pathlib.Path]:
 
 
 def test_twine_check_passes(dist):
-    proc = subprocess.run([sys.executable, "-m", "twine", "check", "--strict",
-                           str(dist["wheel"]), str(dist["sdist"])],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "twine",
+            "check",
+            "--strict",
+            str(dist["wheel"]),
+            str(dist["sdist"]),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count("PASSED") == 2, proc.stdout
     assert "WARNING" not in proc.stdout + proc.stderr
@@ -80,12 +99,16 @@ def test_distributions_carry_license_version_and_changelog(dist):
     # optional extras are declared, and optional packages are not runtime requirements
     requires = re.findall(r"^Requires-Dist: (.*)$", meta, re.M)
     assert any(r.startswith("networkx") and 'extra == "graphs"' in r for r in requires)
-    assert not any(r.startswith(("networkx", "control")) and "extra" not in r
-                   for r in requires)
+    assert not any(r.startswith(("networkx", "control")) and "extra" not in r for r in requires)
     with tarfile.open(dist["sdist"]) as sd:
         members = {m.name.split("/", 1)[1] for m in sd.getmembers() if "/" in m.name}
-    assert {"LICENSE", "CHANGELOG.md", "README.md", "pyproject.toml",
-            "src/l1coord/__init__.py"} <= members
+    assert {
+        "LICENSE",
+        "CHANGELOG.md",
+        "README.md",
+        "pyproject.toml",
+        "src/l1coord/__init__.py",
+    } <= members
     changelog = (ROOT / "CHANGELOG.md").read_text()
     assert f"## {version}" in changelog
 
@@ -94,9 +117,24 @@ def test_distributions_carry_license_version_and_changelog(dist):
 def test_installed_wheel_runs_the_command(dist):
     tmp = dist["tmp"]
     site = tmp / "site"
-    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-index",
-                           "--no-compile", "--quiet", "--target", str(site),
-                           str(dist["wheel"])], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--no-index",
+            "--no-compile",
+            "--quiet",
+            "--target",
+            str(site),
+            str(dist["wheel"]),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     script = site / "bin" / "l1coord"
     assert script.is_file()
@@ -106,19 +144,32 @@ def test_installed_wheel_runs_the_command(dist):
     env["PYTHONPATH"] = str(site)  # the wheel's copy first; the source tree not at all
 
     probe = subprocess.run(
-        [sys.executable, "-c", "import importlib.metadata as m, l1coord; "
-         "print(l1coord.__file__); print(l1coord.__version__); print(m.version('l1coord'))"],
-        cwd=elsewhere, env=env, capture_output=True, text=True, timeout=120)
+        [
+            sys.executable,
+            "-c",
+            "import importlib.metadata as m, l1coord; "
+            "print(l1coord.__file__); print(l1coord.__version__); print(m.version('l1coord'))",
+        ],
+        cwd=elsewhere,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert probe.returncode == 0, probe.stderr
     path, version, meta_version = probe.stdout.split()
     assert pathlib.Path(path).is_relative_to(site), path
     assert version == meta_version == _source_version()
 
     out = tmp / "run"
-    run = subprocess.run([sys.executable, str(script), "run", "ch2-mimo", "--set", "t_final=1",
-                          "--out", str(out)], cwd=elsewhere,
-                         env={**env, "PYTHONVERBOSE": "1"},
-                         capture_output=True, text=True, timeout=900)
+    run = subprocess.run(
+        [sys.executable, str(script), "run", "ch2-mimo", "--set", "t_final=1", "--out", str(out)],
+        cwd=elsewhere,
+        env={**env, "PYTHONVERBOSE": "1"},
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert run.returncode == 0, run.stdout + run.stderr[-5000:]
     # every l1coord module the command imported came from the installed wheel
     loaded = set(re.findall(r"(/\S*/l1coord/\S*\.py)\b", run.stderr))

@@ -29,8 +29,7 @@ def test_runs_small_deterministically_and_writes_outputs(sid, tmp_path):
     b = scenarios.run(spec, seed)
     assert a.status == "success", a.message
     for name in a.dataset.data_vars:
-        np.testing.assert_array_equal(a.dataset[name].values, b.dataset[name].values,
-                                      err_msg=name)
+        np.testing.assert_array_equal(a.dataset[name].values, b.dataset[name].values, err_msg=name)
     paths = scenarios.write_outputs(a, tmp_path)
     for rel in spec.outputs:
         assert (tmp_path / rel).is_file(), rel

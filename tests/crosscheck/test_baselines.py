@@ -25,10 +25,12 @@ def affine_regressor(t, x, p, out):
 def test_l1_with_zero_uncertainty_equals_nominal_loop(method, tol):
     # plant = predictor model (omega = omega_0, no f1, f2): sigma_hat = 0 and u = C(s) K_g r /
     # omega_0, which is the nominal design with the L1 filter as reference prefilter
-    l1 = L1StateFeedback(A_m=A_M, B_m=B_M, C=C, K=50.0, T_s=1e-3, omega_0=1.5,
-                         omega_range=(0.5, 2.0))
-    nom = nominal_state_feedback(A_M, B_M, C, omega_0=1.5,
-                                 prefilter=LowPassFilter(l1.filter_system()))
+    l1 = L1StateFeedback(
+        A_m=A_M, B_m=B_M, C=C, K=50.0, T_s=1e-3, omega_0=1.5, omega_range=(0.5, 2.0)
+    )
+    nom = nominal_state_feedback(
+        A_M, B_M, C, omega_0=1.5, prefilter=LowPassFilter(l1.filter_system())
+    )
     plant = LinearPlant(A_M, 1.5 * B_M, x0=[0.2, -0.1])
     ref = Sinusoid(size=1, frequency=2.0)
     a = simulate(plant, l1, ref, t_final=2.0, h=1e-3, method=method)
@@ -54,8 +56,7 @@ def test_mrac_constant_theta_error_vanishes_and_lyapunov_decreases():
     b = B_M[:, 0]
     A = A_M + lam * np.outer(b, theta[:2])
     plant = LinearPlant(A, lam * B_M, c=lam * b * theta[2], x0=[0.0, 0.0])
-    mr = MRACController(A_m=A_M, B=B_M, C=C, phi=affine_regressor, n_phi=3, Gamma=200.0,
-                        T_s=1e-4)
+    mr = MRACController(A_m=A_M, B=B_M, C=C, phi=affine_regressor, n_phi=3, Gamma=200.0, T_s=1e-4)
     ref = Sinusoid(size=1, frequency=(1.0,), amplitude=1.0)
     res = simulate(plant, mr, ref, t_final=30.0, h=1e-4, method="exact", record_every=10)
     e = res["x"] - res["x_des"]

@@ -35,8 +35,14 @@ print(json.dumps({"jit_disabled": jit_disabled(), "x": res["x"].tolist(),
 
 def test_compiled_equals_plain_python():
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    proc = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
-                          text=True, timeout=300, check=True)
+    proc = subprocess.run(
+        [sys.executable, "-c", SCRIPT],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     plain = json.loads(proc.stdout.strip().splitlines()[-1])
     assert plain["jit_disabled"] is True
     spec = scenarios.make("ch2-mimo", t_final=0.02, record_every=1)

@@ -29,8 +29,21 @@ pytestmark = pytest.mark.slow
 
 
 def _sphinx(builder: str, out: pathlib.Path, doctrees: pathlib.Path):
-    cmd = [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-n", "-q", "-b", builder,
-           "-d", str(doctrees), str(DOCS), str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "sphinx",
+        "-W",
+        "--keep-going",
+        "-n",
+        "-q",
+        "-b",
+        builder,
+        "-d",
+        str(doctrees),
+        str(DOCS),
+        str(out),
+    ]
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), env.get("PYTHONPATH", "")])
     return subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=1800)
@@ -129,8 +142,7 @@ def _resolve(dotted):
 
 def _pages(site):
     """The built pages (``_static`` holds the theme's templates, not pages)."""
-    return sorted(p for p in site.rglob("*.html")
-                  if "_static" not in p.relative_to(site).parts)
+    return sorted(p for p in site.rglob("*.html") if "_static" not in p.relative_to(site).parts)
 
 
 def test_one_page_per_scenario_with_its_figures(site):
@@ -224,30 +236,46 @@ def test_every_page_in_chromium(site):
     n_images = 0
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=exe, args=[
-                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update",
-                "--disable-sync"])
+            browser = pw.chromium.launch(
+                executable_path=exe,
+                args=[
+                    "--no-sandbox",
+                    "--disable-gpu",
+                    "--disable-quic",
+                    "--no-first-run",
+                    "--disable-background-networking",
+                    "--disable-component-update",
+                    "--disable-sync",
+                ],
+            )
             try:
                 page = browser.new_page(viewport={"width": 1200, "height": 900})
                 errors = []
-                page.on("console",
-                        lambda m: errors.append(m.text) if m.type == "error" else None)
+                page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
                 page.on("pageerror", lambda e: errors.append(str(e)))
                 # a request still running when the next page is opened (the favicon) is
                 # aborted by that navigation; every other failure counts
-                page.on("requestfailed", lambda r: failed_requests.append((r.url, r.failure))
-                        if "ERR_ABORTED" not in (r.failure or "") else None)
+                page.on(
+                    "requestfailed",
+                    lambda r: (
+                        failed_requests.append((r.url, r.failure))
+                        if "ERR_ABORTED" not in (r.failure or "")
+                        else None
+                    ),
+                )
                 for rel in pages:
                     errors.clear()
                     response = page.goto(base + rel, wait_until="load")
                     if response is None or response.status != 200:
                         problems.append(f"{rel}: HTTP {response and response.status}")
-                    page.evaluate("Promise.all(Array.from(document.images).map(i => "
-                                  "i.decode().catch(() => null)))")
+                    page.evaluate(
+                        "Promise.all(Array.from(document.images).map(i => "
+                        "i.decode().catch(() => null)))"
+                    )
                     widths = page.evaluate(
                         "Array.from(document.images).map(i => [i.currentSrc, "
-                        "i.complete ? i.naturalWidth : 0])")
+                        "i.complete ? i.naturalWidth : 0])"
+                    )
                     n_images += len(widths)
                     bad = [src for src, w in widths if not w > 0]
                     if bad:

@@ -31,8 +31,14 @@ def test_zero_uncertainty_real_equals_ideal():
     n = 6
     q0, p0 = _states(n)
     agent = UserAgent(f=model_agent, dim=2, nominal=(A_M * np.eye(2), B_GAIN * np.eye(2)))
-    fw = Framework(law=Consensus(gamma=1.0), topology=cycle(n), agents=[agent] * n,
-                   tracker=L1Tracker(a_m=A_M, k=100.0, T_s=1e-4), q0=q0, p0=p0)
+    fw = Framework(
+        law=Consensus(gamma=1.0),
+        topology=cycle(n),
+        agents=[agent] * n,
+        tracker=L1Tracker(a_m=A_M, k=100.0, T_s=1e-4),
+        q0=q0,
+        p0=p0,
+    )
     res = simulate_framework(fw, t_final=3.0, h=1e-4, record_every=10)
     err = np.max(np.abs(res.q - res.q_ideal))
     verr = np.max(np.abs(res.v - res.p_ideal))
@@ -54,8 +60,11 @@ def test_ideal_network_is_independent_of_the_real_agents(topology_kind):
         top = ProximityTopology(radius=law.proximity_radius)
     else:
         law = Consensus(gamma=1.5)
-        top = cycle(n) if topology_kind == "fixed" else SwitchingTopology(
-            times=[0.0, 0.5, 1.2], graphs=[cycle(n), path(n), cycle(n)])
+        top = (
+            cycle(n)
+            if topology_kind == "fixed"
+            else SwitchingTopology(times=[0.0, 0.5, 1.2], graphs=[cycle(n), path(n), cycle(n)])
+        )
     agents = heterogeneous(NonAffineAgent(), n, seed=2)
     ideal = simulate_ideal(law, q0, p0, topology=top, t_final=2.0, h=1e-3, record_every=10)
     runs = []
@@ -73,8 +82,14 @@ def _l1_error(T_s, k, h=1e-4):
     n = 6
     q0, p0 = _states(n, seed=5)
     agents = heterogeneous(NonAffineAgent(), n, seed=6)
-    fw = Framework(law=Consensus(gamma=1.0), topology=cycle(n), agents=agents,
-                   tracker=L1Tracker(a_m=-10.0, k=k, T_s=T_s), q0=q0, p0=p0)
+    fw = Framework(
+        law=Consensus(gamma=1.0),
+        topology=cycle(n),
+        agents=agents,
+        tracker=L1Tracker(a_m=-10.0, k=k, T_s=T_s),
+        q0=q0,
+        p0=p0,
+    )
     res = simulate_framework(fw, t_final=4.0, h=h, record_every=20)
     return float(res.tracking_error().max())
 
@@ -92,9 +107,15 @@ def test_divergence_names_the_agent():
     n = 4
     q0, p0 = _states(n)
     agents = [NonAffineAgent()] * n
-    fw = Framework(law=Consensus(), topology=cycle(n), agents=agents,
-                   tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3), q0=q0, p0=p0,
-                   x0=np.column_stack([q0, p0 * 1e7, np.zeros((n, 2))]))
+    fw = Framework(
+        law=Consensus(),
+        topology=cycle(n),
+        agents=agents,
+        tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3),
+        q0=q0,
+        p0=p0,
+        x0=np.column_stack([q0, p0 * 1e7, np.zeros((n, 2))]),
+    )
     with pytest.raises(SimulationError, match=r"agent \d, state x\[\d\]") as info:
         simulate_framework(fw, t_final=0.1, h=1e-3)
     assert info.value.agent in range(n)
@@ -105,11 +126,23 @@ def test_divergence_names_the_agent():
 def test_bad_framework_inputs():
     q0, p0 = _states(4)
     with pytest.raises(ShapeError, match="'agents'"):
-        Framework(law=Consensus(), topology=cycle(4), agents=[NonAffineAgent()] * 3,
-                  tracker=L1Tracker(), q0=q0, p0=p0)
+        Framework(
+            law=Consensus(),
+            topology=cycle(4),
+            agents=[NonAffineAgent()] * 3,
+            tracker=L1Tracker(),
+            q0=q0,
+            p0=p0,
+        )
     with pytest.raises(ShapeError, match="'agents'"):
-        Framework(law=Consensus(), topology=cycle(4), agents=[NonAffineAgent(dim=3)] * 4,
-                  tracker=L1Tracker(), q0=q0, p0=p0)
+        Framework(
+            law=Consensus(),
+            topology=cycle(4),
+            agents=[NonAffineAgent(dim=3)] * 4,
+            tracker=L1Tracker(),
+            q0=q0,
+            p0=p0,
+        )
 
 
 def test_multirate_ideal_network_is_the_ideal_run_with_the_large_step():
@@ -122,8 +155,7 @@ def test_multirate_ideal_network_is_the_ideal_run_with_the_large_step():
     agents = heterogeneous(NonAffineAgent(), n, seed=2)
     H, m = 1e-3, 10
     ideal = simulate_ideal(law, q0, p0, topology=top, t_final=2.0, h=H, record_every=10)
-    fw = Framework(law=law, topology=top, agents=agents, tracker=L1Tracker(T_s=1e-4),
-                   q0=q0, p0=p0)
+    fw = Framework(law=law, topology=top, agents=agents, tracker=L1Tracker(T_s=1e-4), q0=q0, p0=p0)
     multi = simulate_framework(fw, t_final=2.0, h=H / m, ideal_every=m, record_every=m * 10)
     single = simulate_framework(fw, t_final=2.0, h=H / m, record_every=m * 10)
     np.testing.assert_array_equal(multi.q_ideal, ideal.q)

@@ -20,9 +20,14 @@ def linear_agent(t, x, u, p, dx):
 
 def _fw(agents, n=4, seed=3):
     rng = np.random.default_rng(seed)
-    return Framework(law=Consensus(gamma=1.0), topology=cycle(n), agents=agents,
-                     tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=H),
-                     q0=rng.normal(size=(n, 2)), p0=rng.normal(size=(n, 2)))
+    return Framework(
+        law=Consensus(gamma=1.0),
+        topology=cycle(n),
+        agents=agents,
+        tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=H),
+        q0=rng.normal(size=(n, 2)),
+        p0=rng.normal(size=(n, 2)),
+    )
 
 
 def test_zero_delay_is_the_undelayed_framework_loop_bit_for_bit():

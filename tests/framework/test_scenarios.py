@@ -21,12 +21,17 @@ import pytest
 
 from l1coord import scenarios
 from l1coord.cli import main
-from l1coord.metrics import (consensus_disagreement, deviation_energy, formation_error,
-                             min_distance)
+from l1coord.metrics import consensus_disagreement, deviation_energy, formation_error, min_distance
 from l1coord.scenarios.ch8 import polygon_shape
 
-IDS = ("ch4-two-agent", "ch6-flocking-fixed", "ch6-flocking-switching", "ch7-consensus",
-       "ch7-leader", "ch8-formation")
+IDS = (
+    "ch4-two-agent",
+    "ch6-flocking-fixed",
+    "ch6-flocking-switching",
+    "ch7-consensus",
+    "ch7-leader",
+    "ch8-formation",
+)
 AFFINE = {"ch6-flocking-switching", "ch7-consensus", "ch7-leader", "ch8-formation"}
 
 _CACHE: dict = {}
@@ -84,12 +89,12 @@ def _metric(sid, ds, var, tracker):
 
 # (tolerance under L1, degradation under nominal), both absolute, in the metric's units
 THRESHOLDS = {
-    "ch4-two-agent": (0.01, 0.02),           # ||y_2 - y_1 - delta|| [m]
-    "ch6-flocking-fixed": (0.01, 0.015),      # max over fixed edges of | ||q_j - q_i|| - d | [m]
+    "ch4-two-agent": (0.01, 0.02),  # ||y_2 - y_1 - delta|| [m]
+    "ch6-flocking-fixed": (0.01, 0.015),  # max over fixed edges of | ||q_j - q_i|| - d | [m]
     "ch6-flocking-switching": (0.01, 0.02),  # minimum inter-agent distance [m]
-    "ch7-consensus": (0.01, 0.02),           # position disagreement [m]
-    "ch7-leader": (0.02, 0.02),              # max_i ||q_i - q_0|| [m]
-    "ch8-formation": (0.01, 0.02),           # formation error [m]
+    "ch7-consensus": (0.01, 0.02),  # position disagreement [m]
+    "ch7-leader": (0.02, 0.02),  # max_i ||q_i - q_0|| [m]
+    "ch8-formation": (0.01, 0.02),  # formation error [m]
 }
 
 
@@ -106,11 +111,18 @@ def test_l1_keeps_coordination_of_ideal_network_nominal_degrades(sid):
     assert l1 <= tol
     assert nominal > degrade
     # the metrics.json numbers agree with the recomputation
-    assert out.metrics["tracking"]["nominal"]["final_tracking_error"] > \
-            3 * out.metrics["tracking"]["l1"]["final_tracking_error"]
+    assert (
+        out.metrics["tracking"]["nominal"]["final_tracking_error"]
+        > 3 * out.metrics["tracking"]["l1"]["final_tracking_error"]
+    )
     if sid == "ch6-flocking-fixed":  # near the lattice: deviation energy second order, small
-        assert abs(_fixed_deviation_energy(ds, "q", "l1")
-                   - _fixed_deviation_energy(ds, "q_ideal", "l1")) < 0.002
+        assert (
+            abs(
+                _fixed_deviation_energy(ds, "q", "l1")
+                - _fixed_deviation_energy(ds, "q_ideal", "l1")
+            )
+            < 0.002
+        )
 
 
 @pytest.mark.parametrize("sid", IDS)
@@ -135,12 +147,12 @@ def test_dataset_variables_and_dims(sid):
         assert np.all(np.isnan(ds["sigma_hat"].sel(tracker=k).values))
     # the ideal network does not depend on the tracker
     for k in trackers[1:]:
-        np.testing.assert_array_equal(ds["q_ideal"].sel(tracker=k).values,
-                                      ds["q_ideal"].sel(tracker="l1").values)
+        np.testing.assert_array_equal(
+            ds["q_ideal"].sel(tracker=k).values, ds["q_ideal"].sel(tracker="l1").values
+        )
     # the real agents start on their ideal agents
     np.testing.assert_array_equal(ds["q"].values[:, 0], ds["q_ideal"].values[:, 0])
-    has_leader = sid in ("ch4-two-agent", "ch6-flocking-switching", "ch7-leader",
-                         "ch8-formation")
+    has_leader = sid in ("ch4-two-agent", "ch6-flocking-switching", "ch7-leader", "ch8-formation")
     assert ("q_leader" in ds) == has_leader and ("p_leader" in ds) == has_leader
     if sid not in AFFINE:
         assert out.metrics["mrac"].startswith("skipped")
@@ -153,8 +165,9 @@ def test_ch7_ideal_consensus_reaches_moving_average():
     target = q[0].mean(axis=0) + t[-1] * p[0].mean(axis=0)
     spread0 = float(consensus_disagreement(q[0]))
     assert np.abs(q[-1] - target).max() < 0.02 * spread0
-    np.testing.assert_allclose(p[-1], np.broadcast_to(p[0].mean(axis=0), p[-1].shape),
-                               atol=0.01 * np.abs(p[0]).max())
+    np.testing.assert_allclose(
+        p[-1], np.broadcast_to(p[0].mean(axis=0), p[-1].shape), atol=0.01 * np.abs(p[0]).max()
+    )
 
 
 def test_ch8_real_agents_keep_safety_radius_minus_tracking_bound():
@@ -208,16 +221,21 @@ def test_cli_runs_a_quick_framework_scenario(tmp_path, capsys):
     with xr.open_dataset(tmp_path / "result.nc") as ds:
         assert ds["q"].dims == ("tracker", "time", "agent", "axis")
         assert list(ds["tracker"].values) == ["l1", "nominal", "mrac"]
-        names = [k[len("metric_"):] for k in ds.data_vars
-                 if k.startswith("metric_") and not k.endswith("_ideal")]
+        names = [
+            k[len("metric_") :]
+            for k in ds.data_vars
+            if k.startswith("metric_") and not k.endswith("_ideal")
+        ]
         assert "position_disagreement" in names
         series = {n: ds[f"metric_{n}"].values for n in names}
         ideal = {n: ds[f"metric_{n}_ideal"].values for n in names}
         assert all(ds[f"metric_{n}"].dims == ("tracker", "time") for n in names)
         # the stored series is the library metric of the stored trajectory
-        np.testing.assert_allclose(series["position_disagreement"][0],
-                                   consensus_disagreement(ds["q"].sel(tracker="l1").values),
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            series["position_disagreement"][0],
+            consensus_disagreement(ds["q"].sel(tracker="l1").values),
+            rtol=1e-12,
+        )
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert doc["status"] == "success"
     assert set(doc["metrics"]["tracking"]) == {"l1", "nominal", "mrac"}
@@ -244,9 +262,14 @@ def test_padding_states_of_smaller_agents_stay_zero():
     values = scenarios.get("ch7-consensus").values
     agents = make_agents(dict(values), "affine", 4, None)
     rng = np.random.default_rng(1)
-    fw = Framework(law=Consensus(), topology=cycle(4), agents=agents,
-                   tracker=NominalTracker(), q0=rng.normal(size=(4, 2)),
-                   p0=rng.normal(size=(4, 2)))
+    fw = Framework(
+        law=Consensus(),
+        topology=cycle(4),
+        agents=agents,
+        tracker=NominalTracker(),
+        q0=rng.normal(size=(4, 2)),
+        p0=rng.normal(size=(4, 2)),
+    )
     res = simulate_framework(fw, t_final=0.5, h=1e-3)
     vg = np.array([isinstance(a, VaryingGainAgent) for a in agents])
     assert vg.any() and (~vg).any()

@@ -71,8 +71,15 @@ def test_consensus_equals_modal_closed_form(gamma):
     T = 6.0
     errs = []
     for h in (0.005, 0.0025):
-        run = simulate_ideal(Consensus(gamma=gamma), q0, p0, topology=FixedTopology(A),
-                             t_final=T, h=h, record_every=round(0.5 / h))
+        run = simulate_ideal(
+            Consensus(gamma=gamma),
+            q0,
+            p0,
+            topology=FixedTopology(A),
+            t_final=T,
+            h=h,
+            record_every=round(0.5 / h),
+        )
         np.testing.assert_allclose(run.t, np.arange(13) * 0.5, rtol=0, atol=1e-12)
         q_ex, p_ex = modal_solution(L, gamma, q0, p0, run.t)
         errs.append(max(np.abs(run.q - q_ex).max(), np.abs(run.p - p_ex).max()))
@@ -96,8 +103,16 @@ def test_leader_consensus_equals_modal_closed_form_of_the_errors():
     leader = np.array([[1.0, -2.0], [0.5, 0.3], [0.2, -0.1]])  # q_0, p_0, a_0 at t = 0
     q0, p0 = rng.normal(size=(n, 2)) * 3, rng.normal(size=(n, 2))
     T, h = 6.0, 0.0025
-    run = simulate_ideal(LeaderConsensus(gamma=gamma, b=b), q0, p0, topology=FixedTopology(A),
-                         t_final=T, h=h, leader=leader, record_every=200)
+    run = simulate_ideal(
+        LeaderConsensus(gamma=gamma, b=b),
+        q0,
+        p0,
+        topology=FixedTopology(A),
+        t_final=T,
+        h=h,
+        leader=leader,
+        record_every=200,
+    )
     t = run.t
     ql = leader[0] + leader[1] * t[:, None] + 0.5 * leader[2] * t[:, None] ** 2
     pl = leader[1] + leader[2] * t[:, None]
@@ -119,9 +134,15 @@ def test_switching_consensus_equals_the_chained_modal_solutions():
     times = [0.0, 1.5, 3.5]
     T = 5.0
     q0, p0 = rng.normal(size=(n, 2)) * 2, rng.normal(size=(n, 2))
-    run = simulate_ideal(Consensus(gamma=gamma), q0, p0,
-                         topology=SwitchingTopology(times, [FixedTopology(A) for A in adj]),
-                         t_final=T, h=h, record_every=100)
+    run = simulate_ideal(
+        Consensus(gamma=gamma),
+        q0,
+        p0,
+        topology=SwitchingTopology(times, [FixedTopology(A) for A in adj]),
+        t_final=T,
+        h=h,
+        record_every=100,
+    )
     q_ex = np.empty_like(run.q)
     q, p = q0, p0
     bounds = times[1:] + [T]

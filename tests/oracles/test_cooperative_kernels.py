@@ -117,8 +117,16 @@ def _kernel(law, q, p, csr, leader):
 
 def _compiled(law, q, p, topology, leader):
     """``u(q, p)`` from one compiled semi-implicit Euler step of ``h = 1``."""
-    run = simulate_ideal(law, q, p, topology=topology, t_final=1.0, h=1.0, method="euler",
-                         leader=leader.reshape(3, q.shape[1]))
+    run = simulate_ideal(
+        law,
+        q,
+        p,
+        topology=topology,
+        t_final=1.0,
+        h=1.0,
+        method="euler",
+        leader=leader.reshape(3, q.shape[1]),
+    )
     assert run.p.shape[0] == 2
     return run.p[1] - p
 
@@ -138,7 +146,7 @@ def test_algorithms_1_and_2_equal_the_printed_formulas(seed, dim):
     P = FlockingParams(eps=0.1 + 0.05 * seed, a=4.0, b=6.0 + seed, d=6.0 + seed, c1=0.3)
     n = {2: 24, 3: 40}[dim]
     q, p = _states(rng, n, half={2: 12.0, 3: 9.0}[dim], dim=dim)
-    leader = np.concatenate([LEADER[:dim], LEADER[2:2 + dim], np.zeros(dim)])
+    leader = np.concatenate([LEADER[:dim], LEADER[2 : 2 + dim], np.zeros(dim)])
     grad, cons = alpha_terms(q, p, P)
     # every regime of the bump is exercised: flat part, transition, beyond r
     dist = np.linalg.norm(q[:, None] - q[None], axis=-1)
@@ -147,7 +155,7 @@ def test_algorithms_1_and_2_equal_the_printed_formulas(seed, dim):
     csr = proximity_neighbors(q, P.r, compiled=False)
     top = ProximityTopology(P.r)
     want1 = grad + cons
-    want2 = want1 + gamma_term(q, p, leader[:dim], leader[dim:2 * dim], P.c1, P.c2)
+    want2 = want1 + gamma_term(q, p, leader[:dim], leader[dim : 2 * dim], P.c1, P.c2)
     for law, want in ((FlockingAlgorithm1(P), want1), (FlockingAlgorithm2(P), want2)):
         _close(_kernel(law, q, p, csr, leader), want)
         _close(_compiled(law, q, p, top, leader), want)
@@ -160,18 +168,31 @@ def test_algorithm_3_equals_the_printed_formulas(bounded):
     centres, radii = np.array([[3.0, 2.0], [-8.0, 6.0]]), np.array([3.0, 1.5])
     wall_pts, wall_normals = np.array([[0.0, -13.0]]), np.array([[0.0, 1.0]])
     q, p = _states(rng, 60, half=13.0)
-    outside = ((np.linalg.norm(q[:, None] - centres[None], axis=-1) > radii + 0.2).all(1)
-               & (q[:, 1] > -12.8))
+    outside = (np.linalg.norm(q[:, None] - centres[None], axis=-1) > radii + 0.2).all(1) & (
+        q[:, 1] > -12.8
+    )
     q, p = q[outside], p[outside]
-    law = FlockingAlgorithm3(P, sphere_centres=centres, sphere_radii=radii,
-                             wall_points=wall_pts, wall_normals=wall_normals, c1_alpha=1.3,
-                             c2_alpha=0.7, c1_beta=9.0, c2_beta=5.0,
-                             bounded_navigation=bounded)
+    law = FlockingAlgorithm3(
+        P,
+        sphere_centres=centres,
+        sphere_radii=radii,
+        wall_points=wall_pts,
+        wall_normals=wall_normals,
+        c1_alpha=1.3,
+        c2_alpha=0.7,
+        c1_beta=9.0,
+        c2_beta=5.0,
+        bounded_navigation=bounded,
+    )
     grad, cons = alpha_terms(q, p, P)
     beta = beta_terms(q, p, P, centres, radii, wall_pts, wall_normals, 9.0, 5.0)
     assert np.count_nonzero(np.abs(beta).sum(1)) >= 5  # several agents see an obstacle
-    want = (1.3 * grad + 0.7 * cons + beta
-            + gamma_term(q, p, LEADER[:2], LEADER[2:4], P.c1, P.c2, bounded))
+    want = (
+        1.3 * grad
+        + 0.7 * cons
+        + beta
+        + gamma_term(q, p, LEADER[:2], LEADER[2:4], P.c1, P.c2, bounded)
+    )
     _close(_kernel(law, q, p, proximity_neighbors(q, P.r, compiled=False), LEADER), want)
     _close(_compiled(law, q, p, ProximityTopology(P.r), LEADER), want)
 
@@ -221,15 +242,24 @@ def _formation_potential(q, A, shape, k_f, k_c, R, r_s, distance_based):
 def test_formation_law_equals_minus_the_gradient_of_its_potential(distance_based):
     rng = np.random.default_rng(8)
     n, R, r_s = 6, 2.0, 0.5
-    shape = 3.0 * np.column_stack([np.cos(np.arange(n) * 2 * np.pi / n),
-                                   np.sin(np.arange(n) * 2 * np.pi / n)])
+    shape = 3.0 * np.column_stack(
+        [np.cos(np.arange(n) * 2 * np.pi / n), np.sin(np.arange(n) * 2 * np.pi / n)]
+    )
     A = np.zeros((n, n))
     for i in range(n):
         for j in (i + 1, i + 2):
             A[i, j % n] = A[j % n, i] = rng.uniform(0.5, 1.5)
     k_f, k_v, k_d, k_c = 1.3, 0.8, 0.6, 2.5
-    law = Formation(shape=shape, k_f=k_f, k_v=k_v, detection_radius=R, safety_radius=r_s,
-                    k_c=k_c, k_d=k_d, distance_based=distance_based)
+    law = Formation(
+        shape=shape,
+        k_f=k_f,
+        k_v=k_v,
+        detection_radius=R,
+        safety_radius=r_s,
+        k_c=k_c,
+        k_d=k_d,
+        distance_based=distance_based,
+    )
     # near the shape, but with pairs inside the detection radius
     q = shape + rng.normal(scale=0.6, size=shape.shape)
     q[1] = q[0] + [1.2, 0.3]
@@ -243,16 +273,24 @@ def test_formation_law_equals_minus_the_gradient_of_its_potential(distance_based
         for k in range(2):
             e = np.zeros_like(q)
             e[i, k] = step
-            grad[i, k] = (_formation_potential(q + e, A, shape, k_f, k_c, R, r_s,
-                                               distance_based)
-                          - _formation_potential(q - e, A, shape, k_f, k_c, R, r_s,
-                                                 distance_based)) / (2 * step)
+            grad[i, k] = (
+                _formation_potential(q + e, A, shape, k_f, k_c, R, r_s, distance_based)
+                - _formation_potential(q - e, A, shape, k_f, k_c, R, r_s, distance_based)
+            ) / (2 * step)
     damping = k_v * (A[..., None] * (p[:, None, :] - p[None, :, :])).sum(1)
     want = -grad - damping + leader[4:6] - k_d * (p - leader[2:4])
     top = FixedTopology(A)
     for got in (_kernel(law, q, p, top.csr(), leader), _compiled(law, q, p, top, leader)):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-7 * np.abs(want).max())
     # the avoidance term is active: without it the law would differ well beyond that
-    no_col = Formation(shape=shape, k_f=k_f, k_v=k_v, detection_radius=R, safety_radius=r_s,
-                       k_c=1e-9, k_d=k_d, distance_based=distance_based)
+    no_col = Formation(
+        shape=shape,
+        k_f=k_f,
+        k_v=k_v,
+        detection_radius=R,
+        safety_radius=r_s,
+        k_c=1e-9,
+        k_d=k_d,
+        distance_based=distance_based,
+    )
     assert np.abs(_kernel(no_col, q, p, top.csr(), leader) - want).max() > 1e-3

@@ -55,10 +55,19 @@ def _framework(tracker, affine=False):
         agents = [a[i] if i % 2 == 0 else b[i] for i in range(N)]
     else:
         agents = heterogeneous(NonAffineAgent(), N, seed=22)
-    x0 = np.column_stack([q0 + rng.uniform(-1, 1, (N, 2)), p0 + rng.uniform(-1, 1, (N, 2)),
-                          np.zeros((N, 2))])
-    return Framework(law=Consensus(gamma=GAMMA), topology=cycle(N), agents=agents,
-                     tracker=tracker, q0=q0, p0=p0, x0=x0, K_q=K_Q)
+    x0 = np.column_stack(
+        [q0 + rng.uniform(-1, 1, (N, 2)), p0 + rng.uniform(-1, 1, (N, 2)), np.zeros((N, 2))]
+    )
+    return Framework(
+        law=Consensus(gamma=GAMMA),
+        topology=cycle(N),
+        agents=agents,
+        tracker=tracker,
+        q0=q0,
+        p0=p0,
+        x0=x0,
+        K_q=K_Q,
+    )
 
 
 def _ideal_accel(q, p):
@@ -72,8 +81,9 @@ def _check_reference(res):
     # the agents really are away from their ideal agents, so K_q matters
     assert np.abs(q_id - q).max() > 0.3
     np.testing.assert_allclose(res.y_star, p_id + K_Q * (q_id - q), rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(res.y_star_dot, _ideal_accel(q_id, p_id) + K_Q * (p_id - v),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        res.y_star_dot, _ideal_accel(q_id, p_id) + K_Q * (p_id - v), rtol=1e-12, atol=1e-12
+    )
     # and the oracle is sharp: a gain 5 % off is far outside the tolerance
     assert np.abs(res.y_star - (p_id + 0.95 * K_Q * (q_id - q))).max() > 1e-2
 
@@ -87,8 +97,9 @@ def test_reference_and_nominal_law_equal_their_formulas():
     for i, agent in enumerate(fw.agents):
         A_nom, B_nom = agent.nominal_model()
         target = ysd[:, i] + (v[:, i] - ys[:, i]) @ (-8.0 * np.eye(2)).T - v[:, i] @ A_nom.T
-        np.testing.assert_allclose(res.u[:, i], target @ np.linalg.inv(B_nom).T,
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            res.u[:, i], target @ np.linalg.inv(B_nom).T, rtol=1e-12, atol=1e-12
+        )
 
 
 def test_reference_and_l1_output_feedback_equal_their_formulas():
@@ -112,10 +123,8 @@ def test_reference_and_l1_output_feedback_equal_their_formulas():
             kgr = ysd[s, i] - a_m * ys[s, i]
             u = (kgr - eta) / b
             np.testing.assert_allclose(res.signals["yhat"][s, i], yhat, rtol=1e-11, atol=1e-11)
-            np.testing.assert_allclose(res.signals["sigma_hat"][s, i], sigma, rtol=1e-9,
-                                       atol=1e-9)
-            np.testing.assert_allclose(res.signals["y_des"][s, i], y_des, rtol=1e-11,
-                                       atol=1e-11)
+            np.testing.assert_allclose(res.signals["sigma_hat"][s, i], sigma, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(res.signals["y_des"][s, i], y_des, rtol=1e-11, atol=1e-11)
             np.testing.assert_allclose(res.u[s, i], u, rtol=1e-10, atol=1e-10)
             yhat = ea * yhat + (ea - 1.0) / a_m * (b * u + sigma)
             y_des = ea * y_des + (ea - 1.0) / a_m * kgr
@@ -143,14 +152,13 @@ def test_reference_and_mrac_law_equal_their_formulas():
             phi = np.stack([vv * np.abs(vv), np.sin(qq) * np.cos(vv), np.ones(2), vv], axis=1)
             rbar = (ysd[s, i] - a_m * ys[s, i]) / b
             u_ad = -np.sum(theta * phi, axis=1)
-            np.testing.assert_allclose(res.signals["v_model"][s, i], v_m, rtol=1e-11,
-                                       atol=1e-11)
+            np.testing.assert_allclose(res.signals["v_model"][s, i], v_m, rtol=1e-11, atol=1e-11)
             np.testing.assert_allclose(res.signals["k_x"][s, i], k_x, rtol=1e-11, atol=1e-11)
             np.testing.assert_allclose(res.signals["k_r"][s, i], k_r, rtol=1e-11, atol=1e-11)
-            np.testing.assert_allclose(res.signals["u_ad"][s, i], u_ad, rtol=1e-10,
-                                       atol=1e-11)
-            np.testing.assert_allclose(res.u[s, i], k_x * vv + k_r * rbar + u_ad, rtol=1e-10,
-                                       atol=1e-11)
+            np.testing.assert_allclose(res.signals["u_ad"][s, i], u_ad, rtol=1e-10, atol=1e-11)
+            np.testing.assert_allclose(
+                res.u[s, i], k_x * vv + k_r * rbar + u_ad, rtol=1e-10, atol=1e-11
+            )
             e = vv - v_m
             k_x = k_x - h * gamma * vv * e
             k_r = k_r - h * gamma * rbar * e

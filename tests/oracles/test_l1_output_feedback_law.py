@@ -39,10 +39,12 @@ def test_output_feedback_signals_follow_the_equations(steps_per_sample):
     k = 20.0
     ctrl = L1OutputFeedback(A_m=A_m, B_m=B_m, W=W, k=k, T_s=T_s)
     assert ctrl.pack(h)[3] == 0.0  # the general (non-diagonal) path of the kernels
-    plant = LinearPlant(A_m + np.array([[0.5, -0.4], [0.3, 0.6]]), 1.4 * B_m, c=[0.4, -0.7],
-                        x0=[0.2, -0.1])
-    res = simulate(plant, ctrl, Sinusoid(size=2, frequency=(3.0, 1.0)), t_final=0.3, h=h,
-                   method="exact")
+    plant = LinearPlant(
+        A_m + np.array([[0.5, -0.4], [0.3, 0.6]]), 1.4 * B_m, c=[0.4, -0.7], x0=[0.2, -0.1]
+    )
+    res = simulate(
+        plant, ctrl, Sinusoid(size=2, frequency=(3.0, 1.0)), t_final=0.3, h=h, method="exact"
+    )
     y, r = res["y"], res["r"]
     Ad, Gh = scipy.linalg.expm(A_m * h), _gamma(A_m, h)
     Ks = -np.linalg.solve(_gamma(A_m, T_s), scipy.linalg.expm(A_m * T_s))

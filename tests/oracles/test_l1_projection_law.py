@@ -24,8 +24,8 @@ from l1coord.sim import simulate
 
 
 def proj(theta, y, theta_max, eps):
-    f = ((eps + 1.0) * theta @ theta - theta_max ** 2) / (eps * theta_max ** 2)
-    grad = 2.0 * (eps + 1.0) / (eps * theta_max ** 2) * theta
+    f = ((eps + 1.0) * theta @ theta - theta_max**2) / (eps * theta_max**2)
+    grad = 2.0 * (eps + 1.0) / (eps * theta_max**2) * theta
     if f > 0 and y @ grad > 0:
         return y - grad * (grad @ y) * f / (grad @ grad), True
     return y, False
@@ -37,14 +37,21 @@ def test_projection_state_feedback_follows_its_equations():
     c = np.array([1.0, 0.0])
     k, G, h = 60.0, 2e3, 1e-4
     tb, sb, lo, hi, weps = ProjectionBound(0.03, 0.2), ProjectionBound(0.5, 0.3), 0.5, 1.5, 0.1
-    ctrl = L1ProjectionStateFeedback(A_m=A_m, b=b, c=c, k=k, Gamma=G, theta_bound=tb,
-                                     sigma_bound=sb, omega_range=(lo, hi),
-                                     omega_epsilon=weps, T_s=h)
+    ctrl = L1ProjectionStateFeedback(
+        A_m=A_m,
+        b=b,
+        c=c,
+        k=k,
+        Gamma=G,
+        theta_bound=tb,
+        sigma_bound=sb,
+        omega_range=(lo, hi),
+        omega_epsilon=weps,
+        T_s=h,
+    )
     # true theta far outside the bound: the projection must act
-    plant = LinearPlant(A_m + np.outer(b, [-20.0, 4.0]), 1.2 * b[:, None], c=0.8 * b,
-                        x0=[0.1, 0.0])
-    res = simulate(plant, ctrl, Sinusoid(size=1, frequency=2.0), t_final=0.3, h=h,
-                   method="exact")
+    plant = LinearPlant(A_m + np.outer(b, [-20.0, 4.0]), 1.2 * b[:, None], c=0.8 * b, x0=[0.1, 0.0])
+    res = simulate(plant, ctrl, Sinusoid(size=1, frequency=2.0), t_final=0.3, h=h, method="exact")
     x, r = res["x"], res["r"][:, 0]
     n = 2
     # A^T P + P A = -I as (I kron A^T + A^T kron I) vec(P) = -vec(I)

@@ -36,23 +36,28 @@ def _gamma(A, h):
 @pytest.mark.parametrize("unmatched", ["dc", "none"])
 def test_state_feedback_signals_follow_the_equations(unmatched):
     h, T_s, k, w0 = 1e-3, 4e-3, 30.0, 1.5
-    ctrl = L1StateFeedback(A_m=A3, B_m=B3, C=C3, K=k, T_s=T_s, omega_0=w0,
-                           omega_range=(1.0, 2.0), unmatched=unmatched)
+    ctrl = L1StateFeedback(
+        A_m=A3, B_m=B3, C=C3, K=k, T_s=T_s, omega_0=w0, omega_range=(1.0, 2.0), unmatched=unmatched
+    )
     B_um = ctrl.B_um
     B = np.hstack([B3, B_um])
     # the plant: other dynamics, another input gain, a constant disturbance
-    plant = LinearPlant(A3 + np.array([[0.4, 0.0, -0.3], [0.0, 0.5, 0.0], [0.2, 0.0, 0.3]]),
-                        1.8 * B3, c=[0.3, -0.2, 0.5], x0=[0.2, -0.1, 0.3])
-    res = simulate(plant, ctrl, Sinusoid(size=1, frequency=3.0), t_final=0.4, h=h,
-                   method="exact")
+    plant = LinearPlant(
+        A3 + np.array([[0.4, 0.0, -0.3], [0.0, 0.5, 0.0], [0.2, 0.0, 0.3]]),
+        1.8 * B3,
+        c=[0.3, -0.2, 0.5],
+        x0=[0.2, -0.1, 0.3],
+    )
+    res = simulate(plant, ctrl, Sinusoid(size=1, frequency=3.0), t_final=0.4, h=h, method="exact")
     x, r = res["x"], res["r"]
     Ad = scipy.linalg.expm(A3 * h)
     Gh = _gamma(A3, h)
     Ks = -np.linalg.solve(B, np.linalg.solve(_gamma(A3, T_s), scipy.linalg.expm(A3 * T_s)))
     Ainv = np.linalg.inv(A3)
     K_g = -np.linalg.inv(C3 @ Ainv @ B3)
-    G0 = (np.linalg.solve(C3 @ Ainv @ B3, C3 @ Ainv @ B_um) if unmatched == "dc"
-          else np.zeros((1, 2)))
+    G0 = (
+        np.linalg.solve(C3 @ Ainv @ B3, C3 @ Ainv @ B_um) if unmatched == "dc" else np.zeros((1, 2))
+    )
     assert unmatched == "none" or np.abs(G0).max() > 0.05  # the compensation is not trivial
     ef = np.exp(-w0 * k * h)
     xhat, x_des = x[0].copy(), x[0].copy()

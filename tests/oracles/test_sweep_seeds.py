@@ -26,13 +26,14 @@ def documented_seeds(n, base_seed):
     return out
 
 
-@pytest.mark.parametrize("base_seed", [0, 1, 7, 2 ** 40 + 3])
+@pytest.mark.parametrize("base_seed", [0, 1, 7, 2**40 + 3])
 def test_seed_list_is_the_documented_formula(base_seed):
     expected = documented_seeds(9, base_seed)
     assert sweep_seeds(9, base_seed=base_seed) == expected
     assert SweepSpec("ch2-mimo", seeds=9, base_seed=base_seed).seed_list() == expected
     np.testing.assert_array_equal(
-        SweepSpec("ch2-mimo", seeds=9, base_seed=base_seed).seed_coordinate(), expected)
+        SweepSpec("ch2-mimo", seeds=9, base_seed=base_seed).seed_coordinate(), expected
+    )
 
 
 @pytest.mark.parametrize("batch_size", [1, 2], ids=["one-by-one", "batched"])

@@ -34,8 +34,21 @@ def test_scenario_checks_pass_and_outputs_written(outcomes, sid, tmp_path):
 
 @pytest.mark.parametrize("sid", list(SMALL))
 def test_cli_runs_scenario(sid, tmp_path):
-    assert main(["run", sid, "--set", "t_final=2.0", "--out", str(tmp_path / sid),
-                 "--quiet", "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                sid,
+                "--set",
+                "t_final=2.0",
+                "--out",
+                str(tmp_path / sid),
+                "--quiet",
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((tmp_path / sid / "metrics.json").read_text())
     assert doc["spec"]["parameters"]["t_final"] == 2.0
 

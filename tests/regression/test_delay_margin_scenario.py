@@ -13,10 +13,13 @@ def test_quick_delay_margin_study(tmp_path):
     for desc, measured, ok in spec.checks(out):
         assert ok, f"{desc}: {measured}"
     m = out.metrics
-    np.testing.assert_array_equal(out.dataset["ch2_l1_margin_k"].values,
-                                  [r["margin_s"] for r in m["ch2"]["l1_over_k"]])
-    np.testing.assert_array_equal(out.dataset["sf_mrac_margin_gamma"].values,
-                                  [r["margin_s"] for r in m["state_feedback"]["mrac_over_gamma"]])
+    np.testing.assert_array_equal(
+        out.dataset["ch2_l1_margin_k"].values, [r["margin_s"] for r in m["ch2"]["l1_over_k"]]
+    )
+    np.testing.assert_array_equal(
+        out.dataset["sf_mrac_margin_gamma"].values,
+        [r["margin_s"] for r in m["state_feedback"]["mrac_over_gamma"]],
+    )
     for row in m["ch2"]["l1_over_k"] + m["state_feedback"]["mrac_over_gamma"]:
         # bisection stops at a relative width rel_tol of the bracket's upper end
         assert row["margin_s"] < row["upper_s"]

@@ -13,8 +13,7 @@ from l1coord.errors import ShapeError, ValidationError
 from l1coord.plotting.network import Obstacles, animate_network, proximity_edges
 from l1coord.scenarios.ideal import DEFAULT_SEED, initial_rng, obstacle_clearance
 
-IDS = ["flocking-ideal", "flocking-obstacles", "consensus-ideal", "leader-ideal",
-       "formation-ideal"]
+IDS = ["flocking-ideal", "flocking-obstacles", "consensus-ideal", "leader-ideal", "formation-ideal"]
 WITH_LEADER = {"flocking-ideal", "flocking-obstacles", "leader-ideal", "formation-ideal"}
 MAX_GIF_BYTES = 5_000_000
 
@@ -72,7 +71,7 @@ def test_quick_variant_passes_checks_and_cli_writes_outputs(sid, tmp_path):
         np.testing.assert_array_equal(ds["q"].values, outcome.dataset["q"].values)
         names = [k for k in ds.data_vars if k.startswith("metric_")]
         assert names and all(ds[k].dims == ("time",) for k in names)
-        series = {k[len("metric_"):]: ds[k].values for k in names}
+        series = {k[len("metric_") :]: ds[k].values for k in names}
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["status"] == "success"
     # metrics.json holds the final and initial values of every series, no series itself
@@ -104,8 +103,7 @@ def test_seeds_are_reproducible_and_documented_default():
     sampled = c.metrics["sampled_parameters"]["spread"]
     assert 2.0 <= sampled <= 8.0 and sampled != spec["spread"]
     assert not np.array_equal(c.dataset["q"].values[0], a.dataset["q"].values[0])
-    np.testing.assert_array_equal(scenarios.run(spec, 3).dataset["q"].values,
-                                  c.dataset["q"].values)
+    np.testing.assert_array_equal(scenarios.run(spec, 3).dataset["q"].values, c.dataset["q"].values)
 
 
 def test_obstacle_clearance_closed_form():
@@ -121,15 +119,25 @@ def test_animate_network_with_ghosts_is_reusable_and_atomic(tmp_path):
     t = np.linspace(0.0, 1.0, 30)
     q = rng.normal(size=(30, 5, 2)).cumsum(0) * 0.1
     ghosts = q + 0.2
-    path = animate_network(tmp_path / "a.gif", t, q, ghosts=ghosts, radius=1.0,
-                           leader=q.mean(axis=1), frames=7, fps=5, title="ghosts")
+    path = animate_network(
+        tmp_path / "a.gif",
+        t,
+        q,
+        ghosts=ghosts,
+        radius=1.0,
+        leader=q.mean(axis=1),
+        frames=7,
+        fps=5,
+        title="ghosts",
+    )
     with Image.open(path) as im:
         assert im.n_frames == 7
     with pytest.raises(ShapeError):
         animate_network(tmp_path / "b.gif", t, q, ghosts=ghosts[:, :4], frames=3, fps=5)
     with pytest.raises(ValidationError):
-        animate_network(tmp_path / "b.gif", t, q, frames=3, fps=5, radius=1.0,
-                        adjacency=np.ones((5, 5)))
+        animate_network(
+            tmp_path / "b.gif", t, q, frames=3, fps=5, radius=1.0, adjacency=np.ones((5, 5))
+        )
 
     def broken(_):
         raise RuntimeError("edges failed")

@@ -50,16 +50,19 @@ def _ctrl(**kw):
     return L1StateFeedback(**args)
 
 
-@pytest.mark.parametrize("kw,match", [
-    ({"A_m": [[0.0, 1.0], [25.0, -10.0]]}, "Hurwitz"),
-    ({"B_um": [[1.0], [1.0]]}, "B_m\\^T B_um = 0"),
-    ({"B_um": [[0.0], [0.0]]}, "'B': expected a nonsingular"),
-    ({"omega_range": (2.0, 1.0)}, "omega_range"),
-    ({"omega_range": (-1.0, 2.0)}, "omega_range"),
-    ({"omega_0": 3.0}, "omega_0"),
-    ({"C": [[-2.0, 1.0]]}, "minimum-phase"),
-    ({"T_s": -1e-3}, "T_s"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        ({"A_m": [[0.0, 1.0], [25.0, -10.0]]}, "Hurwitz"),
+        ({"B_um": [[1.0], [1.0]]}, "B_m\\^T B_um = 0"),
+        ({"B_um": [[0.0], [0.0]]}, "'B': expected a nonsingular"),
+        ({"omega_range": (2.0, 1.0)}, "omega_range"),
+        ({"omega_range": (-1.0, 2.0)}, "omega_range"),
+        ({"omega_0": 3.0}, "omega_0"),
+        ({"C": [[-2.0, 1.0]]}, "minimum-phase"),
+        ({"T_s": -1e-3}, "T_s"),
+    ],
+)
 def test_bad_inputs_give_documented_errors(kw, match):
     with pytest.raises(ValidationError, match=match):
         _ctrl(**kw)

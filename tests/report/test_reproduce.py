@@ -11,8 +11,11 @@ from l1coord import reproduce as rp
 from l1coord import scenarios
 from l1coord.cli import main
 
-ARTIFACTS = pathlib.Path(os.environ.get(
-    "L1COORD_ARTIFACTS", pathlib.Path(__file__).resolve().parents[2] / "test-artifacts"))
+ARTIFACTS = pathlib.Path(
+    os.environ.get(
+        "L1COORD_ARTIFACTS", pathlib.Path(__file__).resolve().parents[2] / "test-artifacts"
+    )
+)
 
 
 @pytest.fixture(scope="module")
@@ -52,17 +55,27 @@ def test_report_page_in_headless_chromium(report_dir):
         exe, sync_playwright = None, None
     if exe is None or sync_playwright is None:
         if os.environ.get("CI"):
-            pytest.fail("CI must install Debian's chromium and the playwright package "
-                        "(.ci/run does)")
+            pytest.fail(
+                "CI must install Debian's chromium and the playwright package (.ci/run does)"
+            )
         pytest.skip("chromium or playwright not installed (.ci/run installs them)")
     out, _ = report_dir
     page_text = (out / "index.html").read_text()
     expected_rows = page_text.count("<tr class='check ")
     errors = []
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=exe, args=[
-            "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-            "--disable-background-networking", "--disable-component-update", "--disable-sync"])
+        browser = pw.chromium.launch(
+            executable_path=exe,
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-quic",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+            ],
+        )
         try:
             page = browser.new_page(viewport={"width": 1200, "height": 900})
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
@@ -70,7 +83,8 @@ def test_report_page_in_headless_chromium(report_dir):
             page.goto((out / "index.html").as_uri())
             page.wait_for_load_state("load")
             widths = page.evaluate(
-                "Array.from(document.images).map(i => i.complete ? i.naturalWidth : 0)")
+                "Array.from(document.images).map(i => i.complete ? i.naturalWidth : 0)"
+            )
             rows = page.evaluate("document.querySelectorAll('#summary tr.check').length")
             ARTIFACTS.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(ARTIFACTS / "report.png"), full_page=False)
@@ -104,8 +118,9 @@ def test_a_failed_check_fails_the_command_and_shows_on_the_page(tmp_path, monkey
 
 
 def test_reproduce_json_and_progress_callback(tmp_path, capsys):
-    code = main(["reproduce", "--quick", "--only", "ch2-mimo", "--out", str(tmp_path / "a"),
-                 "--json"])
+    code = main(
+        ["reproduce", "--quick", "--only", "ch2-mimo", "--out", str(tmp_path / "a"), "--json"]
+    )
     cap = capsys.readouterr()
     assert code == 0 and cap.err == ""
     doc = json.loads(cap.out)
@@ -114,8 +129,12 @@ def test_reproduce_json_and_progress_callback(tmp_path, capsys):
     assert doc["n_checks"] >= 2 and doc["n_failed"] == 0 and doc["failed"] == []
     assert doc["report"] == str(tmp_path / "a" / "index.html")
     calls = []
-    report = rp.reproduce(tmp_path / "b", quick=True, only="ch2-mimo",
-                          progress=lambda done, total: calls.append((done, total)))
+    report = rp.reproduce(
+        tmp_path / "b",
+        quick=True,
+        only="ch2-mimo",
+        progress=lambda done, total: calls.append((done, total)),
+    )
     assert calls == [(1, 1)] and report.passed
     assert capsys.readouterr().err == ""
 

@@ -7,8 +7,9 @@ from _sweep_helpers import SHORT, assert_same_results
 from l1coord import scenarios
 from l1coord.sweeps import SweepSpec, make_tasks, run_sweep, run_task
 
-SWEEP = SweepSpec("ch2-mimo", grid={"k": [40, 80], "a_m": [-100, -60]}, seeds=3, base_seed=11,
-                  params=SHORT)
+SWEEP = SweepSpec(
+    "ch2-mimo", grid={"k": [40, 80], "a_m": [-100, -60]}, seeds=3, base_seed=11, params=SHORT
+)
 
 
 @pytest.fixture(scope="module")
@@ -39,16 +40,20 @@ def test_one_batch_spans_grid_points_that_share_the_loop(monkeypatch):
         return real(cases, **options)
 
     monkeypatch.setattr(ch2, "simulate_batch", spy)
-    todo = [(f"key{i}", {**SHORT, "k": k}, s)
-            for i, (k, s) in enumerate([(40.0, 1), (40.0, 2), (80.0, 1), (80.0, 2)])]
+    todo = [
+        (f"key{i}", {**SHORT, "k": k}, s)
+        for i, (k, s) in enumerate([(40.0, 1), (40.0, 2), (80.0, 1), (80.0, 2)])
+    ]
     (task,) = make_tasks(SWEEP, todo, 4)
     recs = run_task(task)
     assert sizes == [4]  # two grid points, one compiled loop
     singles = [scenarios.run(scenarios.make("ch2-mimo", **o), s) for _, o, s in todo]
     for rec, out in zip(recs, singles):
         assert rec["status"] == "success"
-        assert rec["metrics"]["max_abs_y_minus_y_des_after_transient"] == \
-            out.metrics["max_abs_y_minus_y_des_after_transient"]
+        assert (
+            rec["metrics"]["max_abs_y_minus_y_des_after_transient"]
+            == out.metrics["max_abs_y_minus_y_des_after_transient"]
+        )
     assert recs[0]["metrics"] != recs[2]["metrics"]
     sizes.clear()
     mixed = [(f"m{i}", {**SHORT, "T_s": ts}, 1) for i, ts in enumerate([1e-4, 2e-4])]

@@ -31,25 +31,60 @@ def cluster(tmp_path, request):
     request.addfinalizer(finalize)
     sched_log = tmp_path / "scheduler.log"
     with open(sched_log, "w") as log:
-        procs.append(subprocess.Popen(
-            ["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port),
-             "--no-dashboard", "--no-show"], stdout=log, stderr=log, env=env(), cwd=tmp_path))
-    wait_for(lambda: "Scheduler at:" in sched_log.read_text(), 60, "the scheduler",
-             interval=0.1)
+        procs.append(
+            subprocess.Popen(
+                [
+                    "dask",
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    str(port),
+                    "--no-dashboard",
+                    "--no-show",
+                ],
+                stdout=log,
+                stderr=log,
+                env=env(),
+                cwd=tmp_path,
+            )
+        )
+    wait_for(lambda: "Scheduler at:" in sched_log.read_text(), 60, "the scheduler", interval=0.1)
     workers, logs = [], []
     for i in range(2):
         wlog = tmp_path / f"worker{i}.log"
         logs.append(wlog)
         with open(wlog, "w") as log:
             p = subprocess.Popen(
-                ["dask", "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                 "--host", "127.0.0.1", "--name", f"w{i}", "--death-timeout", "60"],
-                stdout=log, stderr=log, env=env(), cwd=tmp_path)
+                [
+                    "dask",
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                    "--name",
+                    f"w{i}",
+                    "--death-timeout",
+                    "60",
+                ],
+                stdout=log,
+                stderr=log,
+                env=env(),
+                cwd=tmp_path,
+            )
         procs.append(p)
         workers.append(p)
     for wlog in logs:
-        wait_for(lambda: "Registered to" in wlog.read_text(), 60, f"worker {wlog.name}",
-                 interval=0.1)
+        wait_for(
+            lambda wlog=wlog: "Registered to" in wlog.read_text(),
+            60,
+            f"worker {wlog.name}",
+            interval=0.1,
+        )
     return address, workers
 
 
@@ -59,13 +94,37 @@ def test_a_sweep_survives_a_killed_worker(cluster, tmp_path):
     out = tmp_path / "out"
     points = out / "points"
     sweep = subprocess.Popen(
-        cli("sweep", "ch2-mimo", "--grid", "k=40,80,160", "--seeds", "4", "--set",
-            "t_final=1.0", "--set", "T_s=1e-4", "--scheduler", address, "--batch-size", "1",
-            "--out", str(out), "--quiet"),
-        cwd=ROOT, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        cli(
+            "sweep",
+            "ch2-mimo",
+            "--grid",
+            "k=40,80,160",
+            "--seeds",
+            "4",
+            "--set",
+            "t_final=1.0",
+            "--set",
+            "T_s=1e-4",
+            "--scheduler",
+            address,
+            "--batch-size",
+            "1",
+            "--out",
+            str(out),
+            "--quiet",
+        ),
+        cwd=ROOT,
+        env=env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        wait_for(lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1, 120,
-                 "the first stored run")
+        wait_for(
+            lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 1,
+            120,
+            "the first stored run",
+        )
         before = len(list(points.glob("*.json")))
         workers[1].send_signal(signal.SIGKILL)
         workers[1].wait(10)
@@ -77,8 +136,11 @@ def test_a_sweep_survives_a_killed_worker(cluster, tmp_path):
     assert workers[0].poll() is None  # the survivor did the rest
     files = sorted(points.glob("*.json"))
     assert len(files) == 12 and len({f.name for f in files}) == 12
-    serial = run_sweep(SweepSpec("ch2-mimo", grid=GRID, seeds=4, params=PARAMS),
-                       tmp_path / "serial", executor="serial").dataset
+    serial = run_sweep(
+        SweepSpec("ch2-mimo", grid=GRID, seeds=4, params=PARAMS),
+        tmp_path / "serial",
+        executor="serial",
+    ).dataset
     import xarray as xr
 
     with xr.open_dataset(out / "sweep.nc") as ds:
@@ -93,9 +155,24 @@ def test_sweep_through_dask_scheduler_address_variable(cluster, tmp_path):
     e["DASK_SCHEDULER_ADDRESS"] = address
     out = tmp_path / "out"
     proc = subprocess.run(
-        cli("sweep", "ch2-mimo", "--grid", "k=40,80", "--set", "t_final=0.5", "--set",
-            "T_s=1e-4", "--out", str(out)),
-        cwd=ROOT, env=e, capture_output=True, text=True, timeout=180)
+        cli(
+            "sweep",
+            "ch2-mimo",
+            "--grid",
+            "k=40,80",
+            "--set",
+            "t_final=0.5",
+            "--set",
+            "T_s=1e-4",
+            "--out",
+            str(out),
+        ),
+        cwd=ROOT,
+        env=e,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "executor cluster" in proc.stdout and (out / "sweep.nc").exists()
 
@@ -103,9 +180,22 @@ def test_sweep_through_dask_scheduler_address_variable(cluster, tmp_path):
 def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path):
     port = free_port()
     proc = subprocess.run(
-        cli("sweep", "ch2-mimo", "--set", "t_final=0.1", "--scheduler",
-            f"tcp://127.0.0.1:{port}", "--out", str(tmp_path), "--quiet"),
-        cwd=ROOT, env={**env(), "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"},
-        capture_output=True, text=True, timeout=120)
+        cli(
+            "sweep",
+            "ch2-mimo",
+            "--set",
+            "t_final=0.1",
+            "--scheduler",
+            f"tcp://127.0.0.1:{port}",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+        ),
+        cwd=ROOT,
+        env={**env(), "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 1
     assert proc.stderr.count("\n") == 1 and "cannot connect to the Dask scheduler" in proc.stderr

@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 import xarray as xr
-from _sweep_helpers import SHORT, ROOT, assert_same_results, cli, env, stop, wait_for
+from _sweep_helpers import ROOT, SHORT, assert_same_results, cli, env, stop, wait_for
 
 from l1coord import cli as l1cli
 from l1coord import scenarios
@@ -16,8 +16,12 @@ from l1coord.sweeps import SweepSpec, load_sweep_config, point_key, run_sweep, s
 
 
 def test_grid_expands_to_the_cartesian_product_first_axis_slowest():
-    sw = SweepSpec("ch2-mimo", grid={"T_s": ["1e-3", 1e-4], "k": [20, 40, 80]}, seeds=2,
-                   params={"t_final": "0.5"})
+    sw = SweepSpec(
+        "ch2-mimo",
+        grid={"T_s": ["1e-3", 1e-4], "k": [20, 40, 80]},
+        seeds=2,
+        params={"t_final": "0.5"},
+    )
     pts = sw.points()
     assert len(pts) == 6 and sw.n_runs() == 12
     assert [p.index for p in pts[:4]] == [(0, 0), (0, 1), (0, 2), (1, 0)]
@@ -46,12 +50,13 @@ def test_seeds_are_reproducible_independent_and_extendable():
     a = sweep_seeds(6, base_seed=7)
     assert a == sweep_seeds(6, base_seed=7)
     assert sweep_seeds(3, base_seed=7) == a[:3]
-    assert len(set(a)) == 6 and all(0 <= s < 2 ** 63 for s in a)
+    assert len(set(a)) == 6 and all(0 <= s < 2**63 for s in a)
     assert set(sweep_seeds(6, base_seed=8)).isdisjoint(a)
     assert SweepSpec("ch2-mimo", seeds=0).seed_list() == [None]
     assert SweepSpec("ch2-mimo", seeds=4, nominal=True).seed_list() == [None]
-    np.testing.assert_array_equal(SweepSpec("ch2-mimo", seeds=2, base_seed=7).seed_coordinate(),
-                                  a[:2])
+    np.testing.assert_array_equal(
+        SweepSpec("ch2-mimo", seeds=2, base_seed=7).seed_coordinate(), a[:2]
+    )
 
 
 def test_point_key_changes_with_any_value_and_the_seed():
@@ -69,8 +74,10 @@ def test_each_stored_run_equals_the_scenario_run_with_its_seed(tmp_path):
     seed = int(ds.seed.values[1])
     out = scenarios.run(scenarios.make("ch2-mimo", k=80, **SHORT), seed)
     got = ds.sel(k=80.0, seed=seed)
-    np.testing.assert_array_equal(got["max_abs_y_minus_y_des_after_transient"].values,
-                                  out.metrics["max_abs_y_minus_y_des_after_transient"])
+    np.testing.assert_array_equal(
+        got["max_abs_y_minus_y_des_after_transient"].values,
+        out.metrics["max_abs_y_minus_y_des_after_transient"],
+    )
     assert float(got["sampled_parameters.c1"]) == out.metrics["sampled_parameters"]["c1"]
     assert float(got["x3_range_min"]) == out.metrics["x3_range"][0]
     assert ds["status"].dims == ("k", "seed")
@@ -82,11 +89,25 @@ def test_each_stored_run_equals_the_scenario_run_with_its_seed(tmp_path):
 
 def test_toml_config_and_cli_overrides(tmp_path, capsys):
     cfg = tmp_path / "sweep.toml"
-    cfg.write_text('scenario = "ch2-mimo"\nseeds = 1\n[grid]\nk = [40, 80]\n'
-                   '[params]\nt_final = 0.5\nT_s = 1e-3\n')
+    cfg.write_text(
+        'scenario = "ch2-mimo"\nseeds = 1\n[grid]\nk = [40, 80]\n'
+        "[params]\nt_final = 0.5\nT_s = 1e-3\n"
+    )
     assert load_sweep_config(cfg)["grid"] == {"k": [40, 80]}
-    rc = l1cli.main(["sweep", "--config", str(cfg), "--set", "T_s=1e-4", "--executor",
-                     "serial", "--out", str(tmp_path / "out"), "--quiet"])
+    rc = l1cli.main(
+        [
+            "sweep",
+            "--config",
+            str(cfg),
+            "--set",
+            "T_s=1e-4",
+            "--executor",
+            "serial",
+            "--out",
+            str(tmp_path / "out"),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     ds = xr.open_dataset(tmp_path / "out" / "sweep.nc")
     assert list(ds.k.values) == [40.0, 80.0] and ds.sizes["seed"] == 1
@@ -104,31 +125,83 @@ def test_cli_user_errors_are_one_line(tmp_path, capsys):
     assert err.count("\n") == 1 and "did you mean 'k'" in err
     assert l1cli.main(["sweep", "ch2-mimo", "--grid", "k=1,,2", "--out", str(tmp_path)]) == 2
     assert "--grid k" in capsys.readouterr().err
-    assert l1cli.main(["sweep", "ch2-mimo", "--format", "zarr", "--executor", "serial",
-                       "--out", str(tmp_path / "z")]) == 2
+    assert (
+        l1cli.main(
+            [
+                "sweep",
+                "ch2-mimo",
+                "--format",
+                "zarr",
+                "--executor",
+                "serial",
+                "--out",
+                str(tmp_path / "z"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "pip install zarr" in err and err.count("\n") == 1
     assert not (tmp_path / "z" / "points").exists()  # refused before any run
-    assert l1cli.main(["sweep", "ch2-mimo", "--executor", "serial", "--scheduler",
-                       "tcp://127.0.0.1:1", "--out", str(tmp_path)]) == 2
+    assert (
+        l1cli.main(
+            [
+                "sweep",
+                "ch2-mimo",
+                "--executor",
+                "serial",
+                "--scheduler",
+                "tcp://127.0.0.1:1",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
     assert "scheduler" in capsys.readouterr().err
 
 
 @pytest.mark.slow
 def test_a_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
-    args = ["--grid", "k=40,80", "--grid", "a_m=-100,-50", "--seeds", "4", "--set",
-            "t_final=1.0", "--set", "T_s=1e-4", "--executor", "serial", "--batch-size", "1",
-            "--quiet"]
-    sw = SweepSpec("ch2-mimo", grid={"k": [40, 80], "a_m": [-100, -50]}, seeds=4,
-                   params={"t_final": 1.0, "T_s": 1e-4})
+    args = [
+        "--grid",
+        "k=40,80",
+        "--grid",
+        "a_m=-100,-50",
+        "--seeds",
+        "4",
+        "--set",
+        "t_final=1.0",
+        "--set",
+        "T_s=1e-4",
+        "--executor",
+        "serial",
+        "--batch-size",
+        "1",
+        "--quiet",
+    ]
+    sw = SweepSpec(
+        "ch2-mimo",
+        grid={"k": [40, 80], "a_m": [-100, -50]},
+        seeds=4,
+        params={"t_final": 1.0, "T_s": 1e-4},
+    )
     full = run_sweep(sw, tmp_path / "full", executor="serial", batch_size=1).dataset
     out = tmp_path / "killed"
     points = out / "points"
-    proc = subprocess.Popen(cli("sweep", "ch2-mimo", *args, "--out", str(out)), cwd=ROOT,
-                            env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        cli("sweep", "ch2-mimo", *args, "--out", str(out)),
+        cwd=ROOT,
+        env=env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
-        wait_for(lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 2, 60,
-                 "the first stored runs")
+        wait_for(
+            lambda: points.is_dir() and len(list(points.glob("*.json"))) >= 2,
+            60,
+            "the first stored runs",
+        )
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
     finally:

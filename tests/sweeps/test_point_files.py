@@ -36,8 +36,17 @@ def _corrupt(text: str, how: str) -> str:
     return json.dumps(rec)
 
 
-@pytest.mark.parametrize("how", ["metric text", "metric table", "metric list of text",
-                                 "metrics list", "status number", "not json"])
+@pytest.mark.parametrize(
+    "how",
+    [
+        "metric text",
+        "metric table",
+        "metric list of text",
+        "metrics list",
+        "status number",
+        "not json",
+    ],
+)
 def test_bad_point_file_is_recomputed_with_a_warning(stored, how):
     out, point, good, first = stored
     point.write_text(_corrupt(good, how))

@@ -29,18 +29,23 @@ def test_constant_sigma_identity(name, steps_per_sample):
     T_s = steps_per_sample * h
     ctrl = L1OutputFeedback(A_m=A_m, B_m=B_m, W=-np.eye(2), k=20.0, T_s=T_s)
     plant = LinearPlant(A_m, B_m, c=sigma, x0=[0.2, -0.1])
-    res = simulate(plant, ctrl, Sinusoid(size=2, frequency=3.0), t_final=40 * T_s, h=h,
-                   method="exact")
+    res = simulate(
+        plant, ctrl, Sinusoid(size=2, frequency=3.0), t_final=40 * T_s, h=h, method="exact"
+    )
     samples = np.arange(0, res.time.size, steps_per_sample)
     ytilde = res["yhat"][samples] - res["y"][samples]
     sigma_hat = res["sigma_hat"][samples]
     scale = np.max(np.abs(sigma))
     np.testing.assert_allclose(ytilde[0], 0.0, atol=1e-15)  # yhat(0) = y(0)
-    np.testing.assert_allclose(ytilde[1:], np.tile(-phi(A_m, T_s) @ sigma, (samples.size - 1, 1)),
-                               atol=1e-12 * scale)
-    np.testing.assert_allclose(sigma_hat[1:],
-                               np.tile(scipy.linalg.expm(A_m * T_s) @ sigma,
-                                       (samples.size - 1, 1)), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        ytilde[1:], np.tile(-phi(A_m, T_s) @ sigma, (samples.size - 1, 1)), atol=1e-12 * scale
+    )
+    np.testing.assert_allclose(
+        sigma_hat[1:],
+        np.tile(scipy.linalg.expm(A_m * T_s) @ sigma, (samples.size - 1, 1)),
+        rtol=1e-9,
+        atol=1e-12,
+    )
     # sigma_hat is held between samples
     if steps_per_sample > 1:
         np.testing.assert_array_equal(res["sigma_hat"][samples[2] + 1], sigma_hat[2])
@@ -51,8 +56,14 @@ def test_diagonal_structure_skips_only_structural_zeros(reference_input):
     """The kernels' diagonal path (dg = 1) equals the full matrix path on a diagonal design."""
     from l1coord.l1.output_feedback import of_advance, of_control, of_init, of_sample
 
-    ctrl = L1OutputFeedback(A_m=np.diag([-100.0, -40.0]), B_m=np.diag([1.0, 5.0]),
-                            W=-np.eye(2), k=80.0, T_s=1e-4, reference_input=reference_input)
+    ctrl = L1OutputFeedback(
+        A_m=np.diag([-100.0, -40.0]),
+        B_m=np.diag([1.0, 5.0]),
+        W=-np.eye(2),
+        k=80.0,
+        T_s=1e-4,
+        reference_input=reference_input,
+    )
     pc_diag = ctrl.pack(1e-4)
     assert pc_diag[3] == 1.0
     pc_full = pc_diag.copy()
@@ -68,10 +79,11 @@ def test_diagonal_structure_skips_only_structural_zeros(reference_input):
             of_sample(0.0, y, ref, pc, cs)
             of_control(0.0, y, ref, pc, cs, u)
             of_advance(0.0, y, ref, u, pc, cs)
-        outs.append((cs[:4 * 2 + 2].copy(), u.copy()))
+        outs.append((cs[: 4 * 2 + 2].copy(), u.copy()))
     np.testing.assert_array_equal(outs[0][0], outs[1][0])
     np.testing.assert_array_equal(outs[0][1], outs[1][1])
     # a non-diagonal design takes the full path
-    full = L1OutputFeedback(A_m=[[-3.0, 1.0], [0.0, -4.0]], B_m=np.eye(2), W=-np.eye(2),
-                            k=10.0, T_s=1e-3)
+    full = L1OutputFeedback(
+        A_m=[[-3.0, 1.0], [0.0, -4.0]], B_m=np.eye(2), W=-np.eye(2), k=10.0, T_s=1e-3
+    )
     assert full.pack(1e-3)[3] == 0.0

@@ -9,17 +9,40 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from l1coord import potentials as pt
-from l1coord.cooperative import (Consensus, FixedGraphFlocking, FlockingAlgorithm1,
-                                 FlockingAlgorithm2, FlockingAlgorithm3, Formation,
-                                 LeaderConsensus, flocking_alpha_accel, flocking_beta_accel,
-                                 flocking_fixed_accel, formation_accel, proximity_neighbors)
+from l1coord.cooperative import (
+    Consensus,
+    FixedGraphFlocking,
+    FlockingAlgorithm1,
+    FlockingAlgorithm2,
+    FlockingAlgorithm3,
+    Formation,
+    LeaderConsensus,
+    flocking_alpha_accel,
+    flocking_beta_accel,
+    flocking_fixed_accel,
+    formation_accel,
+    proximity_neighbors,
+)
 from l1coord.cooperative._ideal_step import simulate_ideal
 from l1coord.errors import ParameterTypeError, ShapeError, ValidationError
-from l1coord.graphs import (FixedTopology, ProximityTopology, SwitchingTopology, complete,
-                            cycle, path, random_connected)
-from l1coord.metrics.coordination import (consensus_disagreement, deviation_energy,
-                                          formation_error, hamiltonian, min_distance,
-                                          relative_connectivity, velocity_mismatch)
+from l1coord.graphs import (
+    FixedTopology,
+    ProximityTopology,
+    SwitchingTopology,
+    complete,
+    cycle,
+    path,
+    random_connected,
+)
+from l1coord.metrics.coordination import (
+    consensus_disagreement,
+    deviation_energy,
+    formation_error,
+    hamiltonian,
+    min_distance,
+    relative_connectivity,
+    velocity_mismatch,
+)
 from l1coord.potentials import FlockingParams
 
 P = FlockingParams()
@@ -39,7 +62,6 @@ def brute_neighbours(q, r):
 
 def alpha_force_numpy(q, p, params):
     """Algorithm 1 from the NumPy potential gradients (independent of the kernel)."""
-    n = q.shape[0]
     u = np.zeros_like(q)
     for i, nb in enumerate(brute_neighbours(q, params.r)):
         for j in nb:
@@ -62,7 +84,7 @@ def test_cell_list_and_dense_give_same_neighbours_and_forces(dim):
         np.testing.assert_array_equal(a, b)
     ref = brute_neighbours(q, P.r)
     for i in range(n):
-        assert cell[1][cell[0][i]:cell[0][i + 1]].tolist() == ref[i].tolist()
+        assert cell[1][cell[0][i] : cell[0][i + 1]].tolist() == ref[i].tolist()
     assert cell[1].size > 4 * n  # non-trivial neighbourhoods
     p = rng.normal(size=(n, dim))
     prm, lead = P.pack(), np.zeros(3 * dim)
@@ -92,9 +114,9 @@ def test_grid_hashed_and_dense_agree(dim, layout):
     q = rng.uniform(0, side, (n, dim))
     if layout == "spread":  # bounding box far too large for the dense grid: hashed fallback
         q[:3] *= 1e6
-    q[7] = q[8]                       # a pair just inside the range ...
+    q[7] = q[8]  # a pair just inside the range ...
     q[7, 0] += P.r * (1 - 1e-12)
-    q[10] = 0.0                       # ... and one exactly at it (not neighbours: strict)
+    q[10] = 0.0  # ... and one exactly at it (not neighbours: strict)
     q[9] = 0.0
     q[9, 0] = P.r
     ref = proximity_neighbors(q, P.r, "dense")
@@ -131,12 +153,18 @@ def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
     p = rng.normal(size=(n, dim))
     csr = proximity_neighbors(q, P.r)
     lead = rng.normal(size=3 * dim)
-    law3 = FlockingAlgorithm3(P, sphere_centres=[[-20.0] * dim], sphere_radii=[3.0],
-                              wall_points=[[0.0] * (dim - 1) + [-3.0]],
-                              wall_normals=[[0.0] * (dim - 1) + [1.0]])
-    cases = [(0, flocking_alpha_accel, P.pack()),
-             (1, FlockingAlgorithm2.kernel, P.pack()),
-             (2, flocking_beta_accel, law3.pack())]
+    law3 = FlockingAlgorithm3(
+        P,
+        sphere_centres=[[-20.0] * dim],
+        sphere_radii=[3.0],
+        wall_points=[[0.0] * (dim - 1) + [-3.0]],
+        wall_normals=[[0.0] * (dim - 1) + [1.0]],
+    )
+    cases = [
+        (0, flocking_alpha_accel, P.pack()),
+        (1, FlockingAlgorithm2.kernel, P.pack()),
+        (2, flocking_beta_accel, law3.pack()),
+    ]
     for law_id, kernel, prm in cases:
         ref, got = np.empty((n, dim)), np.empty((n, dim))
         s_ref = kernel(0.0, q, p, prm, *csr, lead, ref)
@@ -150,8 +178,11 @@ def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
     # a coincident pair is flagged at the smaller index, as by the per-law kernel
     q[50] = q[20]
     csr = proximity_neighbors(q, P.r)
-    assert flocking_symmetric_accel(0, 0.0, q, p, P.pack(), *csr, lead, out) == \
-        flocking_alpha_accel(0.0, q, p, P.pack(), *csr, lead, out) == 20
+    assert (
+        flocking_symmetric_accel(0, 0.0, q, p, P.pack(), *csr, lead, out)
+        == flocking_alpha_accel(0.0, q, p, P.pack(), *csr, lead, out)
+        == 20
+    )
 
 
 def test_compiled_integrator_is_a_cached_generated_module():
@@ -162,8 +193,14 @@ def test_compiled_integrator_is_a_cached_generated_module():
     from l1coord.cooperative._ideal_step import compiled_integrator
     from l1coord.sim.codegen import cache_dir
 
-    run = simulate_ideal(Consensus(1.0), [[0.0, 0.0], [1.0, 0.0]], np.zeros((2, 2)),
-                         topology=path(2), t_final=0.1, h=0.01)
+    run = simulate_ideal(
+        Consensus(1.0),
+        [[0.0, 0.0], [1.0, 0.0]],
+        np.zeros((2, 2)),
+        topology=path(2),
+        t_final=0.1,
+        h=0.01,
+    )
     assert run.status == "ok"
     fn = compiled_integrator()
     modname = fn.py_func.__module__
@@ -188,8 +225,9 @@ def test_algorithm1_conserves_mean_velocity_and_hamiltonian_decreases():
     rng = np.random.default_rng(4)
     q0 = grid(5, 4, 6.5, 1.0, rng)
     p0 = rng.uniform(-1, 1, q0.shape)
-    run = simulate_ideal(FlockingAlgorithm1(P), q0, p0, topology=PROX, t_final=10.0, h=0.01,
-                         record_every=10)
+    run = simulate_ideal(
+        FlockingAlgorithm1(P), q0, p0, topology=PROX, t_final=10.0, h=0.01, record_every=10
+    )
     assert run.status == "ok"
     drift = np.abs(run.p.mean(axis=1) - p0.mean(axis=0)).max()
     assert drift < 1e-12
@@ -203,15 +241,23 @@ def test_fifty_agent_algorithm2_flock():
     q0 = grid(10, 5, 5.0, 1.5, rng)
     p0 = rng.uniform(-2, 2, q0.shape)
     leader = np.array([[20.0, 10.0], [1.0, 0.5]])
-    run = simulate_ideal(FlockingAlgorithm2(P), q0, p0, topology=PROX, t_final=60.0, h=0.01,
-                         leader=leader, record_every=500)
+    run = simulate_ideal(
+        FlockingAlgorithm2(P),
+        q0,
+        p0,
+        topology=PROX,
+        t_final=60.0,
+        h=0.01,
+        leader=leader,
+        record_every=500,
+    )
     assert run.status == "ok"
     q, p = run.q[-1], run.p[-1]
     assert relative_connectivity(q, r=P.r) == 1.0
     assert velocity_mismatch(run.p[0]) > 1.0
-    assert velocity_mismatch(p) < 1e-3                      # velocities agree
+    assert velocity_mismatch(p) < 1e-3  # velocities agree
     np.testing.assert_allclose(p.mean(axis=0), [1.0, 0.5], atol=1e-3)  # ... with the leader
-    assert deviation_energy(q, P.d, P.r) < 1.0               # rms spacing error < 1 (d = 7)
+    assert deviation_energy(q, P.d, P.r) < 1.0  # rms spacing error < 1 (d = 7)
     assert min_distance(q) > 0.5 * P.d
 
 
@@ -228,16 +274,28 @@ def test_fixed_graph_flocking_kernel_and_invariants():
             ref[i] += -pt.fixed_alpha_potential_grad(q[i], q[j], P) + (p[j] - p[i])
     np.testing.assert_allclose(out, ref, rtol=1e-11, atol=1e-12)
     # beyond r the fixed edges keep pulling (no cutoff): a stretched pair contracts
-    run = simulate_ideal(FixedGraphFlocking(P), [[0.0, 0.0], [30.0, 0.0]], np.zeros((2, 2)),
-                         topology=path(2), t_final=20.0, h=0.01, record_every=100)
+    run = simulate_ideal(
+        FixedGraphFlocking(P),
+        [[0.0, 0.0], [30.0, 0.0]],
+        np.zeros((2, 2)),
+        topology=path(2),
+        t_final=20.0,
+        h=0.01,
+        record_every=100,
+    )
     dist = np.linalg.norm(run.q[:, 1] - run.q[:, 0], axis=1)
     assert dist[-1] == pytest.approx(P.d, abs=1e-3)
     np.testing.assert_allclose(run.p.mean(axis=1), 0.0, atol=1e-12)
 
 
 def _obstacle_case():
-    return FlockingAlgorithm3(P, sphere_centres=[[10.0, 0.0]], sphere_radii=[3.0],
-                              wall_points=[[0.0, -5.0]], wall_normals=[[0.0, 2.0]])
+    return FlockingAlgorithm3(
+        P,
+        sphere_centres=[[10.0, 0.0]],
+        sphere_radii=[3.0],
+        wall_points=[[0.0, -5.0]],
+        wall_normals=[[0.0, 2.0]],
+    )
 
 
 def test_algorithm3_beta_terms_are_obstacle_gradients():
@@ -245,29 +303,42 @@ def test_algorithm3_beta_terms_are_obstacle_gradients():
     q = np.array([[5.5, 1.0], [-20.0, -2.0], [40.0, 40.0]])  # near sphere; near wall; free
     p = np.zeros_like(q)
     out = np.empty_like(q)
-    st_ = flocking_beta_accel(0.0, q, p, law.pack(), *proximity_neighbors(q, P.r), np.zeros(6),
-                              out)
+    st_ = flocking_beta_accel(0.0, q, p, law.pack(), *proximity_neighbors(q, P.r), np.zeros(6), out)
     assert st_ == -1
     gamma = -P.c1 * q  # leader at rest at the origin, p = 0
     np.testing.assert_allclose(
-        out[0] - gamma[0], -law.c1_beta * pt.sphere_potential_grad(q[0], [10.0, 0.0], 3.0, P),
-        rtol=1e-10)
+        out[0] - gamma[0],
+        -law.c1_beta * pt.sphere_potential_grad(q[0], [10.0, 0.0], 3.0, P),
+        rtol=1e-10,
+    )
     np.testing.assert_allclose(
-        out[1] - gamma[1], -law.c1_beta * pt.wall_potential_grad(q[1], [0, -5.0], [0, 1.0], P),
-        rtol=1e-10)
+        out[1] - gamma[1],
+        -law.c1_beta * pt.wall_potential_grad(q[1], [0, -5.0], [0, 1.0], P),
+        rtol=1e-10,
+    )
     np.testing.assert_allclose(out[2], gamma[2], rtol=1e-12)
     # an agent inside the ball is a collision
     q[0] = [9.0, 0.5]
-    assert flocking_beta_accel(0.0, q, p, law.pack(), *proximity_neighbors(q, P.r),
-                               np.zeros(6), out) == 0
+    assert (
+        flocking_beta_accel(0.0, q, p, law.pack(), *proximity_neighbors(q, P.r), np.zeros(6), out)
+        == 0
+    )
 
 
 def test_algorithm3_avoids_sphere_on_the_way_to_the_leader():
     law = FlockingAlgorithm3(P, sphere_centres=[[30.0, 1.0]], sphere_radii=[4.0])
     rng = np.random.default_rng(6)
     q0 = grid(3, 3, 6.0, 0.5, rng) - [6.0, 6.0]
-    run = simulate_ideal(law, q0, np.zeros_like(q0), topology=PROX, t_final=60.0, h=0.01,
-                         leader=[[60.0, 0.0], [0.0, 0.0]], record_every=20)
+    run = simulate_ideal(
+        law,
+        q0,
+        np.zeros_like(q0),
+        topology=PROX,
+        t_final=60.0,
+        h=0.01,
+        leader=[[60.0, 0.0], [0.0, 0.0]],
+        record_every=20,
+    )
     assert run.status == "ok"
     gap = np.linalg.norm(run.q - [30.0, 1.0], axis=2).min() - 4.0
     assert gap > 0.5
@@ -280,14 +351,16 @@ def test_consensus_reaches_moving_average():
     g = random_connected(12, 0.2, 11)
     q0, p0 = rng.normal(size=(12, 2)) * 5, rng.normal(size=(12, 2))
     T = 60.0
-    run = simulate_ideal(Consensus(gamma=1.5), q0, p0, topology=g, t_final=T, h=0.01,
-                         record_every=100)
+    run = simulate_ideal(
+        Consensus(gamma=1.5), q0, p0, topology=g, t_final=T, h=0.01, record_every=100
+    )
     target_q = q0.mean(axis=0) + T * p0.mean(axis=0)
     np.testing.assert_allclose(run.q[-1], np.broadcast_to(target_q, (12, 2)), atol=1e-6)
     np.testing.assert_allclose(run.p[-1], np.broadcast_to(p0.mean(axis=0), (12, 2)), atol=1e-6)
     # the average is exact at every recorded time
-    np.testing.assert_allclose(run.q.mean(axis=1), q0.mean(0) + run.t[:, None] * p0.mean(0),
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        run.q.mean(axis=1), q0.mean(0) + run.t[:, None] * p0.mean(0), atol=1e-10
+    )
 
 
 def test_consensus_cycle50_decays_at_slowest_mode_rate():
@@ -331,24 +404,34 @@ def test_leader_consensus_tracks_accelerating_leader():
     rate = min(-np.roots([1.0, law.gamma * m, m]).real.max() for m in mu)
     T = 250.0
     assert rate * T > 15
-    run = simulate_ideal(law, rng.normal(size=(n, 2)) * 4, rng.normal(size=(n, 2)),
-                         topology=path(n), t_final=T, h=0.02, leader=leader, record_every=250)
+    run = simulate_ideal(
+        law,
+        rng.normal(size=(n, 2)) * 4,
+        rng.normal(size=(n, 2)),
+        topology=path(n),
+        t_final=T,
+        h=0.02,
+        leader=leader,
+        record_every=250,
+    )
     err_q = np.linalg.norm(run.q - run.leader[:, None, :2], axis=2).max(axis=1)
     err_p = np.linalg.norm(run.p - run.leader[:, None, 2:4], axis=2).max(axis=1)
     assert err_q[0] > 1.0
     assert err_q[-1] < 1e-5 and err_p[-1] < 1e-5
     # the leader really moved along its parabola
-    np.testing.assert_allclose(run.leader[-1, :2], [1 + 0.5 * T, -2 + 0.05 * T ** 2])
+    np.testing.assert_allclose(run.leader[-1, :2], [1 + 0.5 * T, -2 + 0.05 * T**2])
 
 
 def test_consensus_on_schedule_switches_graphs():
     rng = np.random.default_rng(12)
     sched = SwitchingTopology([0.0, 5.0, 10.0], [path(5), cycle(5), complete(5)])
     q0, p0 = rng.normal(size=(5, 2)), rng.normal(size=(5, 2))
-    run = simulate_ideal(Consensus(1.0), q0, p0, topology=sched, t_final=40.0, h=0.01,
-                         record_every=50)
-    one = simulate_ideal(Consensus(1.0), q0, p0, topology=path(5), t_final=5.0, h=0.01,
-                         record_every=50)
+    run = simulate_ideal(
+        Consensus(1.0), q0, p0, topology=sched, t_final=40.0, h=0.01, record_every=50
+    )
+    one = simulate_ideal(
+        Consensus(1.0), q0, p0, topology=path(5), t_final=5.0, h=0.01, record_every=50
+    )
     np.testing.assert_allclose(run.q[:11], one.q, rtol=0, atol=1e-14)
     assert run.t.size == 4000 // 50 + 1 and consensus_disagreement(run.q[-1]) < 1e-6
     np.testing.assert_allclose(run.p[-1].mean(0), p0.mean(0), atol=1e-12)
@@ -365,20 +448,23 @@ def test_formation_converges_from_perturbed_shape():
     law = Formation(c, k_f=1.0, k_v=1.0, detection_radius=2.0, safety_radius=0.5, k_d=0.5)
     rng = np.random.default_rng(13)
     q0 = c + [10.0, -3.0] + rng.uniform(-1.0, 1.0, c.shape)
-    run = simulate_ideal(law, q0, rng.normal(size=c.shape), topology=cycle(6), t_final=40.0,
-                         h=0.01, record_every=100)
+    run = simulate_ideal(
+        law, q0, rng.normal(size=c.shape), topology=cycle(6), t_final=40.0, h=0.01, record_every=100
+    )
     err = formation_error(run.q, c)
     assert run.status == "ok" and err[0] > 0.3 and err[-1] < 1e-6
 
 
 def test_distance_formation_converges_on_rigid_graph():
     c = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 3.0], [0.0, 3.0]])
-    law = Formation(c, k_f=0.2, k_v=1.0, detection_radius=1.5, safety_radius=0.5, k_d=0.5,
-                    distance_based=True)
+    law = Formation(
+        c, k_f=0.2, k_v=1.0, detection_radius=1.5, safety_radius=0.5, k_d=0.5, distance_based=True
+    )
     rng = np.random.default_rng(14)
     q0 = c @ np.array([[0.8, 0.6], [-0.6, 0.8]]) + rng.uniform(-0.4, 0.4, c.shape)
-    run = simulate_ideal(law, q0, np.zeros_like(c), topology=complete(4), t_final=60.0, h=0.01,
-                         record_every=100)
+    run = simulate_ideal(
+        law, q0, np.zeros_like(c), topology=complete(4), t_final=60.0, h=0.01, record_every=100
+    )
     dq = np.linalg.norm(run.q[:, :, None] - run.q[:, None], axis=3)
     dc = np.linalg.norm(c[:, None] - c[None], axis=2)
     assert np.abs(dq[0] - dc).max() > 0.2 and np.abs(dq[-1] - dc).max() < 1e-6
@@ -389,18 +475,21 @@ def formation_energy(q, p, law, g):
     e = g.edges()
     V = pt.formation_potential(q[e[:, 0]], q[e[:, 1]], c[e[:, 0]] - c[e[:, 1]], law.k_f).sum()
     iu = np.triu_indices(q.shape[0], 1)
-    V += law.k_c * pt.collision_pair_potential(q[iu[0]], q[iu[1]], law.detection_radius,
-                                               law.safety_radius).sum()
-    return V + 0.5 * (p ** 2).sum()
+    V += (
+        law.k_c
+        * pt.collision_pair_potential(
+            q[iu[0]], q[iu[1]], law.detection_radius, law.safety_radius
+        ).sum()
+    )
+    return V + 0.5 * (p**2).sum()
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2 ** 31 - 1), speed=st.floats(0.0, 3.0))
+@given(seed=st.integers(0, 2**31 - 1), speed=st.floats(0.0, 3.0))
 def test_bounded_energy_never_breaks_safety_radius(seed, speed):
     rng = np.random.default_rng(seed)
     c = np.array([[0.0, 0.0], [2.5, 0.0], [0.0, 2.5], [2.5, 2.5]])
-    law = Formation(c, k_f=1.0, k_v=0.5, detection_radius=2.0, safety_radius=0.5, k_c=1.0,
-                    k_d=0.2)
+    law = Formation(c, k_f=1.0, k_v=0.5, detection_radius=2.0, safety_radius=0.5, k_c=1.0, k_d=0.2)
     g = cycle(4)
     while True:  # start outside the detection radius of every pair
         q0 = rng.uniform(-3.0, 3.0, (4, 2))
@@ -427,18 +516,30 @@ def test_collision_flagged_at_and_below_safety_radius():
         if expect < 0:
             assert out[0, 0] < -1e3  # huge repulsion just outside r_s
     # a fast head-on run with a coarse step ends in a reported collision, not silently
-    run = simulate_ideal(law, [[0.0, 0.0], [2.5, 0.0]], [[30.0, 0.0], [-30.0, 0.0]],
-                         topology=g, t_final=1.0, h=0.05)
+    run = simulate_ideal(
+        law, [[0.0, 0.0], [2.5, 0.0]], [[30.0, 0.0], [-30.0, 0.0]], topology=g, t_final=1.0, h=0.05
+    )
     assert run.status == "collision" and run.agent in (0, 1) and run.time < 1.0
     # coincident flocking agents are flagged too
     q = np.array([[0.0, 0.0], [0.0, 0.0], [3.0, 0.0]])
-    assert flocking_alpha_accel(0.0, q, np.zeros((3, 2)), P.pack(),
-                                *proximity_neighbors(q, P.r), np.zeros(6), np.empty((3, 2))) == 0
+    assert (
+        flocking_alpha_accel(
+            0.0,
+            q,
+            np.zeros((3, 2)),
+            P.pack(),
+            *proximity_neighbors(q, P.r),
+            np.zeros(6),
+            np.empty((3, 2)),
+        )
+        == 0
+    )
 
 
 # ----------------------------------------------------------------------------- compiled vs plain
-@pytest.mark.parametrize("case", ["alg1", "alg2", "alg3", "fixed", "consensus", "leader",
-                                  "formation"])
+@pytest.mark.parametrize(
+    "case", ["alg1", "alg2", "alg3", "fixed", "consensus", "leader", "formation"]
+)
 def test_compiled_and_plain_python_agree(case):
     rng = np.random.default_rng(20)
     q0 = grid(3, 2, 5.0, 1.0, rng)
@@ -447,8 +548,16 @@ def test_compiled_and_plain_python_agree(case):
     laws = {
         "alg1": (FlockingAlgorithm1(P), PROX),
         "alg2": (FlockingAlgorithm2(P), PROX),
-        "alg3": (FlockingAlgorithm3(P, sphere_centres=[[20.0, 3.0]], sphere_radii=[3.0],
-                                    wall_points=[[0.0, -4.0]], wall_normals=[[0.0, 1.0]]), PROX),
+        "alg3": (
+            FlockingAlgorithm3(
+                P,
+                sphere_centres=[[20.0, 3.0]],
+                sphere_radii=[3.0],
+                wall_points=[[0.0, -4.0]],
+                wall_normals=[[0.0, 1.0]],
+            ),
+            PROX,
+        ),
         "fixed": (FixedGraphFlocking(P, navigation=True), cycle(6)),
         "consensus": (Consensus(1.0), random_connected(6, 0.3, 2)),
         "leader": (LeaderConsensus(1.0, b), path(6)),
@@ -474,8 +583,9 @@ def test_bad_inputs():
     with pytest.raises(ValidationError, match="informed"):
         LeaderConsensus(1.0, np.zeros(4))
     with pytest.raises(ValidationError, match="unreached"):
-        simulate_ideal(LeaderConsensus(1.0, [1.0, 0, 0, 0]), q0, p0, topology=disc,
-                       t_final=1.0, h=0.1)
+        simulate_ideal(
+            LeaderConsensus(1.0, [1.0, 0, 0, 0]), q0, p0, topology=disc, t_final=1.0, h=0.1
+        )
     with pytest.raises(ValidationError):
         FlockingParams(r=-1.0)
     with pytest.raises(ValidationError):
@@ -485,27 +595,46 @@ def test_bad_inputs():
     with pytest.raises(ShapeError):
         simulate_ideal(Consensus(1.0), q0, p0, topology=path(5), t_final=1.0, h=0.1)
     with pytest.raises(ShapeError):
-        simulate_ideal(Consensus(1.0), np.zeros((4, 4)), np.zeros((4, 4)), topology=path(4),
-                       t_final=1.0, h=0.1)
+        simulate_ideal(
+            Consensus(1.0), np.zeros((4, 4)), np.zeros((4, 4)), topology=path(4), t_final=1.0, h=0.1
+        )
     with pytest.raises(ValidationError, match="obstacle 0"):
-        simulate_ideal(FlockingAlgorithm3(P, sphere_centres=[[3.0, 3.5]], sphere_radii=[1.0]),
-                       q0, p0, topology=PROX, t_final=1.0, h=0.1)
+        simulate_ideal(
+            FlockingAlgorithm3(P, sphere_centres=[[3.0, 3.5]], sphere_radii=[1.0]),
+            q0,
+            p0,
+            topology=PROX,
+            t_final=1.0,
+            h=0.1,
+        )
     with pytest.raises(ValidationError, match="wall"):
-        simulate_ideal(FlockingAlgorithm3(P, wall_points=[[5.0, 0.0]], wall_normals=[[-1.0, 0]]),
-                       q0, p0, topology=PROX, t_final=1.0, h=0.1)
+        simulate_ideal(
+            FlockingAlgorithm3(P, wall_points=[[5.0, 0.0]], wall_normals=[[-1.0, 0]]),
+            q0,
+            p0,
+            topology=PROX,
+            t_final=1.0,
+            h=0.1,
+        )
     with pytest.raises(ParameterTypeError):
         simulate_ideal(FlockingAlgorithm1(P), q0, p0, topology=path(4), t_final=1.0, h=0.1)
     with pytest.raises(ValidationError, match="radius"):
-        simulate_ideal(FlockingAlgorithm1(P), q0, p0, topology=ProximityTopology(5.0),
-                       t_final=1.0, h=0.1)
+        simulate_ideal(
+            FlockingAlgorithm1(P), q0, p0, topology=ProximityTopology(5.0), t_final=1.0, h=0.1
+        )
     with pytest.raises(ValidationError, match="multiple"):
         simulate_ideal(Consensus(1.0), q0, p0, topology=path(4), t_final=1.05, h=0.1)
     with pytest.raises(ValidationError):
         simulate_ideal(Consensus(1.0), q0 * np.nan, p0, topology=path(4), t_final=1.0, h=0.1)
     with pytest.raises(ValidationError, match="safety_radius"):
-        simulate_ideal(Formation(hexagon()[:4], detection_radius=2.0, safety_radius=0.5),
-                       np.zeros((4, 2)) + [[0, 0], [0.2, 0], [5, 0], [9, 0]], p0,
-                       topology=cycle(4), t_final=1.0, h=0.1)
+        simulate_ideal(
+            Formation(hexagon()[:4], detection_radius=2.0, safety_radius=0.5),
+            np.zeros((4, 2)) + [[0, 0], [0.2, 0], [5, 0], [9, 0]],
+            p0,
+            topology=cycle(4),
+            t_final=1.0,
+            h=0.1,
+        )
     with pytest.raises(ValidationError, match="smallest desired distance"):
         Formation(hexagon(), detection_radius=5.0, safety_radius=0.5)
     with pytest.raises(ValidationError):

@@ -8,10 +8,17 @@ import pytest
 from l1coord import potentials as pt
 from l1coord.errors import ShapeError, ValidationError
 from l1coord.graphs import FixedTopology, ProximityTopology, path
-from l1coord.metrics.coordination import (cohesion_radius, consensus_disagreement,
-                                          deviation_energy, formation_error, hamiltonian,
-                                          leader_tracking_error, min_distance,
-                                          relative_connectivity, velocity_mismatch)
+from l1coord.metrics.coordination import (
+    cohesion_radius,
+    consensus_disagreement,
+    deviation_energy,
+    formation_error,
+    hamiltonian,
+    leader_tracking_error,
+    min_distance,
+    relative_connectivity,
+    velocity_mismatch,
+)
 from l1coord.potentials import FlockingParams
 
 P = FlockingParams()
@@ -71,8 +78,7 @@ def test_formation_and_leader_errors():
     assert formation_error(q, c) == pytest.approx(math.sqrt((1 + 1 + 4) / 3))
     x0 = np.array([1.0, 1.0])
     assert leader_tracking_error(c, x0) == pytest.approx(math.sqrt(2))
-    assert leader_tracking_error(c, x0, "centroid") == pytest.approx(
-        np.linalg.norm(c.mean(0) - x0))
+    assert leader_tracking_error(c, x0, "centroid") == pytest.approx(np.linalg.norm(c.mean(0) - x0))
     assert leader_tracking_error(c, x0, "rms") == pytest.approx(math.sqrt((2 + 2 + 0) / 3))
     with pytest.raises(ValidationError):
         leader_tracking_error(c, x0, "median")
@@ -86,16 +92,20 @@ def test_hamiltonian_against_all_pairs_sum():
     p = rng.normal(size=(12, 2))
     iu = np.triu_indices(12, 1)
     z = pt.sigma_norm(q[iu[1]] - q[iu[0]], P.eps)
-    brute = pt.psi_alpha(z, P).sum() + 0.5 * (p ** 2).sum()  # every unordered pair once
+    brute = pt.psi_alpha(z, P).sum() + 0.5 * (p**2).sum()  # every unordered pair once
     assert hamiltonian(q, p, P) == pytest.approx(brute, rel=1e-12)
     # fixed-graph variant: edges of the graph, no cutoff
     g = path(12)
     e = g.edges()
     zz = pt.sigma_norm(q[e[:, 1]] - q[e[:, 0]], P.eps)
     assert hamiltonian(q, p, P, topology=g) == pytest.approx(
-        pt.psi_fixed(zz, P).sum() + 0.5 * (p ** 2).sum(), rel=1e-12)
-    np.testing.assert_allclose(hamiltonian(np.stack([q, q]), np.stack([p, 0 * p]), P),
-                               [brute, brute - 0.5 * (p ** 2).sum()], rtol=1e-12)
+        pt.psi_fixed(zz, P).sum() + 0.5 * (p**2).sum(), rel=1e-12
+    )
+    np.testing.assert_allclose(
+        hamiltonian(np.stack([q, q]), np.stack([p, 0 * p]), P),
+        [brute, brute - 0.5 * (p**2).sum()],
+        rtol=1e-12,
+    )
     with pytest.raises(ShapeError):
         hamiltonian(q, p[:5], P)
 

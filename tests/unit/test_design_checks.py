@@ -9,8 +9,12 @@ import scipy.optimize
 import scipy.signal
 
 from l1coord.errors import ParameterTypeError, ShapeError, ValidationError
-from l1coord.l1.design import (check_input_condition, first_order_filter, l1_stability_lambda,
-                               min_filter_bandwidth)
+from l1coord.l1.design import (
+    check_input_condition,
+    first_order_filter,
+    l1_stability_lambda,
+    min_filter_bandwidth,
+)
 from l1coord.lti import StateSpace, TransferFunction
 
 
@@ -28,6 +32,7 @@ def g_norm_scalar(a, k):
 
 
 # ------------------------------------------------------------------------ lambda
+
 
 @pytest.mark.parametrize("a, k", [(1.0, 0.3), (2.0, 5.0), (2.0, 2.0), (10.0, 400.0)])
 def test_lambda_scalar_closed_form(a, k):
@@ -53,7 +58,7 @@ def test_lambda_two_states_against_dense_impulse_integral():
     t = np.linspace(0.0, 40.0, 200_001)
     rows = []
     for i in range(2):
-        C = np.hstack([np.zeros((1, 2)), np.eye(2)[i:i + 1]])
+        C = np.hstack([np.zeros((1, 2)), np.eye(2)[i : i + 1]])
         _, y = scipy.signal.impulse((A, B, C, [[0.0]]), T=t)
         rows.append(scipy.integrate.simpson(np.abs(y), x=t))
     assert res.g_norm == pytest.approx(max(rows), rel=1e-5)
@@ -76,10 +81,16 @@ def test_lambda_bad_inputs_named():
         (([[-1.0]], [1.0], f, -1.0), ValidationError, "L"),
         (([[-1.0]], [1.0], TransferFunction([2.0], [1.0, 1.0]), 1.0), ValidationError, "filter"),
         (([[-1.0]], [1.0], TransferFunction([1.0], [1.0, -1.0]), 1.0), ValidationError, "filter"),
-        (([[-1.0]], [1.0], TransferFunction([1.0, 2.0], [1.0, 2.0]), 1.0), ValidationError,
-         "filter"),
-        (([[-1.0]], [1.0], StateSpace(-np.eye(2), np.eye(2), np.eye(2)), 1.0), ShapeError,
-         "filter"),
+        (
+            ([[-1.0]], [1.0], TransferFunction([1.0, 2.0], [1.0, 2.0]), 1.0),
+            ValidationError,
+            "filter",
+        ),
+        (
+            ([[-1.0]], [1.0], StateSpace(-np.eye(2), np.eye(2), np.eye(2)), 1.0),
+            ShapeError,
+            "filter",
+        ),
         (([[-1.0]], [1.0], "k/(s+k)", 1.0), ParameterTypeError, "filter"),
     ]
     for args, exc, name in cases:
@@ -89,12 +100,12 @@ def test_lambda_bad_inputs_named():
 
 # ------------------------------------------------------------------- bandwidth search
 
+
 def test_min_bandwidth_matches_closed_form_crossing():
     a, L, rtol = 2.0, 4.0, 1e-4
     res = min_filter_bandwidth([[-a]], [1.0], L, bandwidth_range=(0.1, 1e3), rtol=rtol)
     assert res.found
-    k_star = scipy.optimize.brentq(lambda k: L * g_norm_scalar(a, k) - 1.0, 0.1, 1e3,
-                                   xtol=1e-12)
+    k_star = scipy.optimize.brentq(lambda k: L * g_norm_scalar(a, k) - 1.0, 0.1, 1e3, xtol=1e-12)
     assert res.bandwidth == pytest.approx(k_star, rel=2 * rtol)
     # Meets the condition, and slightly below it does not (closed form, independent of code).
     assert L * g_norm_scalar(a, res.bandwidth) < 1.0
@@ -144,8 +155,11 @@ def test_min_bandwidth_bad_inputs_named():
         (dict(bandwidth_range=(0.0, 1.0)), ValidationError, "bandwidth_range"),
         (dict(bandwidth_range=5.0), ParameterTypeError, "bandwidth_range"),
         (dict(filter_factory=3.0), ParameterTypeError, "filter_factory"),
-        (dict(filter_factory=lambda k: TransferFunction([2 * k], [1.0, k])), ValidationError,
-         "filter_factory"),
+        (
+            dict(filter_factory=lambda k: TransferFunction([2 * k], [1.0, k])),
+            ValidationError,
+            "filter_factory",
+        ),
         (dict(rtol=0.0), ValidationError, "rtol"),
         (dict(n_scan=1), ValidationError, "n_scan"),
         (dict(L=math.nan), ValidationError, "L"),
@@ -158,9 +172,10 @@ def test_min_bandwidth_bad_inputs_named():
 
 # ----------------------------------------------------------------- input sign condition
 
+
 def _ch2_derivative(t, x, u, p, dx):
     """Chapter-2 example plant (section 2.4), constants in p = [0.1, 5, 0.3, 0.1, 0.5]."""
-    x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
+    x1, x3, x4 = x[0], x[2], x[3]
     dx[0] = (1.0 - math.exp(x1)) / (1.0 + math.exp(x1)) + (p[1] + math.cos(x1 * u[0])) * u[0] + p[0]
     dx[1] = p[2] * u[1] + p[3] * math.exp(-3.0 * t)
     dx[2] = (-2.0 + math.sin(x1 * x4)) * x3 + x1 * u[0]
@@ -191,8 +206,9 @@ def _grid(lo, hi, n):
 def test_ch2_condition_holds_near_origin():
     x_box = [(-1.0, 1.0), (-1.0, 1.0), (-1.5, 1.5), (-1.5, 1.5)]
     u_box = [(-2.0, 2.0), (-10.0, 25.0)]
-    res = check_input_condition(Ch2Plant(), B_M, W, x_box=x_box, u_box=u_box,
-                                n_grid=(5, 2, 3, 3, 5, 3))
+    res = check_input_condition(
+        Ch2Plant(), B_M, W, x_box=x_box, u_box=u_box, n_grid=(5, 2, 3, 3, 5, 3)
+    )
     assert res.holds and res.n_failing == 0
     assert res.n_points == 5 * 2 * 3 * 3 * 5 * 3
     # -(df/du) B_m^-1 W = diag(df1/du1, 0.3 / 5): smallest eigenvalue over the grid.
@@ -207,8 +223,9 @@ def test_ch2_condition_fails_where_x1_u1_is_large():
     u1 = _grid(-3.0, 3.0, 13)
     x_box = [(-3.0, 3.0), (0.0, 0.0), (-0.5, 0.5), (-0.5, 0.5)]
     u_box = [(-3.0, 3.0), (1.0, 1.0)]
-    res = check_input_condition(Ch2Plant(), B_M, W, x_box=x_box, u_box=u_box, t=0.5,
-                                n_grid=(13, 1, 2, 2, 13, 1))
+    res = check_input_condition(
+        Ch2Plant(), B_M, W, x_box=x_box, u_box=u_box, t=0.5, n_grid=(13, 1, 2, 2, 13, 1)
+    )
     assert not res.holds
     # Oracle: a point fails exactly where df1/du1(x1 u1) < 0.
     s = np.multiply.outer(x1, u1)
@@ -216,8 +233,9 @@ def test_ch2_condition_fails_where_x1_u1_is_large():
     assert np.min(np.abs(g)) > 1e-3  # no grid point sits on the boundary
     gx, gu = np.meshgrid(x1, u1, indexing="ij")
     expected_fail = {(round(a, 9), round(b, 9)) for a, b in zip(gx[g < 0], gu[g < 0])}
-    got_fail = {(round(a, 9), round(b, 9))
-                for a, b in zip(res.failing_x[:, 0], res.failing_u[:, 0])}
+    got_fail = {
+        (round(a, 9), round(b, 9)) for a, b in zip(res.failing_x[:, 0], res.failing_u[:, 0])
+    }
     assert got_fail == expected_fail and len(expected_fail) > 0
     assert res.n_failing == 4 * len(expected_fail)  # x3, x4 each have two grid values
     # The sign change of 5 + cos(s) - s sin(s) sits near |s| = 7.18.
@@ -226,8 +244,9 @@ def test_ch2_condition_fails_where_x1_u1_is_large():
     assert np.all(np.abs(res.failing_x[:, 0] * res.failing_u[:, 0]) > s_root)
     assert res.min_eigenvalue == pytest.approx(g.min(), rel=1e-6)
     assert abs(res.worst_x[0] * res.worst_u[0]) == pytest.approx(np.abs(s).ravel()[np.argmin(g)])
-    np.testing.assert_allclose(res.failing_eigenvalues, df1_du1(res.failing_x[:, 0]
-                                                                * res.failing_u[:, 0]), rtol=1e-6)
+    np.testing.assert_allclose(
+        res.failing_eigenvalues, df1_du1(res.failing_x[:, 0] * res.failing_u[:, 0]), rtol=1e-6
+    )
     text = str(res)
     assert "FAILS" in text and "minimum eigenvalue" in text and "t = 0.5" in text
 
@@ -249,8 +268,9 @@ class LinearPlant:
 def test_symmetric_part_decides_not_eigenvalues():
     # J has eigenvalues 1, 1 but its symmetric part [[1, 1.5], [1.5, 1]] has -0.5 and 2.5.
     box = [(-1.0, 1.0), (-1.0, 1.0)]
-    res = check_input_condition(LinearPlant(), np.eye(2), -np.eye(2), x_box=box, u_box=box,
-                                n_grid=2)
+    res = check_input_condition(
+        LinearPlant(), np.eye(2), -np.eye(2), x_box=box, u_box=box, n_grid=2
+    )
     assert not res.holds and res.n_failing == res.n_points == 16
     assert res.min_eigenvalue == pytest.approx(-0.5, rel=1e-8)
     # With the printed sign (W = +I would make the filter unstable) the check refuses W.
@@ -289,11 +309,21 @@ def test_input_condition_on_the_library_ch2_plant():
     """The library's own chapter-2 plant object is accepted and gives the analytic answer."""
     from l1coord.models import Ch2MimoPlant
 
-    near = check_input_condition(Ch2MimoPlant(), np.diag([1.0, 5.0]), -np.eye(2),
-                                 x_box=[(-1, 1), (-1, 1), (-1, 1), (-1, 1)],
-                                 u_box=[(-1, 1), (-10, 25)], n_grid=3)
-    far = check_input_condition(Ch2MimoPlant(), np.diag([1.0, 5.0]), -np.eye(2),
-                                x_box=[(2.0, 2.0), (0, 0), (0, 0), (0, 0)],
-                                u_box=[(3.8, 3.8), (0, 0)], n_grid=1)
+    near = check_input_condition(
+        Ch2MimoPlant(),
+        np.diag([1.0, 5.0]),
+        -np.eye(2),
+        x_box=[(-1, 1), (-1, 1), (-1, 1), (-1, 1)],
+        u_box=[(-1, 1), (-10, 25)],
+        n_grid=3,
+    )
+    far = check_input_condition(
+        Ch2MimoPlant(),
+        np.diag([1.0, 5.0]),
+        -np.eye(2),
+        x_box=[(2.0, 2.0), (0, 0), (0, 0), (0, 0)],
+        u_box=[(3.8, 3.8), (0, 0)],
+        n_grid=1,
+    )
     # |x1 u1| <= 1 keeps 5 + cos(s) - s sin(s) > 0; s = 7.6 is past its first root 7.18
     assert near.holds and not far.holds

@@ -5,8 +5,17 @@ import numpy as np
 import pytest
 
 from l1coord.errors import ParameterTypeError, ShapeError, ValidationError
-from l1coord.graphs import (FixedTopology, ProximityTopology, SwitchingTopology, complete,
-                            cycle, from_networkx, path, random_connected, star)
+from l1coord.graphs import (
+    FixedTopology,
+    ProximityTopology,
+    SwitchingTopology,
+    complete,
+    cycle,
+    from_networkx,
+    path,
+    random_connected,
+    star,
+)
 
 
 def test_laplacian_rows_sum_to_zero_and_use_in_neighbours():
@@ -60,7 +69,9 @@ def test_networkx_undirected_and_nodelist():
     G = nx.path_graph(4)
     g = from_networkx(G, nodelist=[3, 2, 1, 0])
     np.testing.assert_array_equal(g.adjacency, path(4).adjacency)  # reversed path is a path
-    np.testing.assert_allclose(g.laplacian(), nx.laplacian_matrix(G, nodelist=[3, 2, 1, 0]).toarray())
+    np.testing.assert_allclose(
+        g.laplacian(), nx.laplacian_matrix(G, nodelist=[3, 2, 1, 0]).toarray()
+    )
     with pytest.raises(ValidationError):
         from_networkx(G, nodelist=[0, 1, 2])
     with pytest.raises(ParameterTypeError):
@@ -69,14 +80,19 @@ def test_networkx_undirected_and_nodelist():
 
 @pytest.mark.parametrize("n", [3, 5, 12])
 def test_factories_against_networkx(n):
-    pairs = [(cycle(n), nx.cycle_graph(n)), (path(n), nx.path_graph(n)),
-             (star(n), nx.star_graph(n - 1)), (complete(n), nx.complete_graph(n))]
+    pairs = [
+        (cycle(n), nx.cycle_graph(n)),
+        (path(n), nx.path_graph(n)),
+        (star(n), nx.star_graph(n - 1)),
+        (complete(n), nx.complete_graph(n)),
+    ]
     for ours, ref in pairs:
         np.testing.assert_array_equal(ours.adjacency, nx.to_numpy_array(ref, nodelist=range(n)))
         assert ours.is_connected() and not ours.is_directed
         # lambda_2 against networkx's independent computation
         assert ours.algebraic_connectivity() == pytest.approx(
-            nx.algebraic_connectivity(ref, method="tracemin_lu", tol=1e-12), rel=1e-6)
+            nx.algebraic_connectivity(ref, method="tracemin_lu", tol=1e-12), rel=1e-6
+        )
 
 
 def test_cycle_lambda2_closed_form_and_directed_cycle():
@@ -88,17 +104,18 @@ def test_cycle_lambda2_closed_form_and_directed_cycle():
     with pytest.raises(ValidationError, match="directed"):
         dc.algebraic_connectivity()
     assert dc.symmetrized().algebraic_connectivity() == pytest.approx(
-        0.5 * (2 - 2 * np.cos(2 * np.pi / n)))
+        0.5 * (2 - 2 * np.cos(2 * np.pi / n))
+    )
 
 
 def test_connectivity_strong_versus_spanning_tree():
     A = np.zeros((3, 3))
     A[1, 0] = A[2, 1] = 1.0  # chain 0 -> 1 -> 2
     g = FixedTopology(A)
-    assert not g.is_connected()      # not strongly connected
-    assert g.has_spanning_tree()     # but 0 reaches everyone
+    assert not g.is_connected()  # not strongly connected
+    assert g.has_spanning_tree()  # but 0 reaches everyone
     B = np.zeros((3, 3))
-    B[1, 0] = B[1, 2] = 1.0          # two roots 0 and 2
+    B[1, 0] = B[1, 2] = 1.0  # two roots 0 and 2
     assert not FixedTopology(B).has_spanning_tree()
     disc = FixedTopology(np.kron(np.eye(2), np.ones((2, 2)) - np.eye(2)))
     assert not disc.is_connected() and not disc.has_spanning_tree()
@@ -109,25 +126,27 @@ def test_random_connected_seeded_and_connected():
     for seed in range(20):
         g = random_connected(15, 0.05, seed)
         assert g.is_connected() and not g.is_directed
-    np.testing.assert_array_equal(random_connected(30, 0.2, 7).adjacency,
-                                  random_connected(30, 0.2, 7).adjacency)
-    assert not np.array_equal(random_connected(30, 0.2, 7).adjacency,
-                              random_connected(30, 0.2, 8).adjacency)
+    np.testing.assert_array_equal(
+        random_connected(30, 0.2, 7).adjacency, random_connected(30, 0.2, 7).adjacency
+    )
+    assert not np.array_equal(
+        random_connected(30, 0.2, 7).adjacency, random_connected(30, 0.2, 8).adjacency
+    )
     with pytest.raises(ValidationError):
         random_connected(5, 1.5, 0)
 
 
 def test_csr_export_matches_adjacency():
     g = random_connected(12, 0.3, 1)
-    A = g.adjacency * np.arange(1, 13)[None, :]   # weighted, not symmetric
+    A = g.adjacency * np.arange(1, 13)[None, :]  # weighted, not symmetric
     g = FixedTopology(A)
     indptr, indices, weights = g.csr()
     assert indptr.dtype == np.int64 and indices.dtype == np.int64 and weights.dtype == np.float64
     dense = np.zeros_like(A)
     for i in range(12):
-        row = indices[indptr[i]:indptr[i + 1]]
+        row = indices[indptr[i] : indptr[i + 1]]
         assert np.all(np.diff(row) > 0)
-        dense[i, row] = weights[indptr[i]:indptr[i + 1]]
+        dense[i, row] = weights[indptr[i] : indptr[i + 1]]
     np.testing.assert_array_equal(dense, A)
 
 
@@ -147,13 +166,16 @@ def test_proximity_graph_and_schedule():
         ProximityTopology(0.0)
 
 
-@pytest.mark.parametrize("bad, err", [
-    (np.ones((2, 3)), ShapeError),
-    (np.zeros((0, 0)), ValidationError),
-    ([[0, -1], [1, 0]], ValidationError),
-    ([[1, 1], [1, 0]], ValidationError),
-    ([[0, np.nan], [1, 0]], ValidationError),
-])
+@pytest.mark.parametrize(
+    "bad, err",
+    [
+        (np.ones((2, 3)), ShapeError),
+        (np.zeros((0, 0)), ValidationError),
+        ([[0, -1], [1, 0]], ValidationError),
+        ([[1, 1], [1, 0]], ValidationError),
+        ([[0, np.nan], [1, 0]], ValidationError),
+    ],
+)
 def test_bad_adjacency(bad, err):
     with pytest.raises(err):
         FixedTopology(bad)

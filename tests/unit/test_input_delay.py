@@ -20,8 +20,9 @@ A, B = np.array([[-1.0, 0.3], [0.0, -0.5]]), np.array([[1.0], [0.4]])
 
 def _loop(x0=(1.0, -0.5)):
     plant = LinearPlant(A=A, B=B, x0=np.array(x0), output_index=(0,))
-    ctrl = nominal_output_feedback(np.array([[-3.0]]), np.array([[1.0]]),
-                                   k_g=np.array([[0.0]]), T_s=H)  # u = -3 y
+    ctrl = nominal_output_feedback(
+        np.array([[-3.0]]), np.array([[1.0]]), k_g=np.array([[0.0]]), T_s=H
+    )  # u = -3 y
     return plant, ctrl, Constant(np.array([0.0]))
 
 
@@ -55,8 +56,7 @@ def test_delayed_loop_is_the_plant_driven_by_the_shifted_output(n_steps, frac):
     k = np.arange(u.shape[0] - 1)
     cur, prev = padded[k + 1], padded[k]  # u[k - n], u[k - n - 1] (zero before t = 0)
     applied = (1 - frac) * cur + frac * prev
-    np.testing.assert_allclose(res.signals["x"], _replay(plant.x0, applied), rtol=0,
-                               atol=1e-12)
+    np.testing.assert_allclose(res.signals["x"], _replay(plant.x0, applied), rtol=0, atol=1e-12)
     # the delay changes the run: the undelayed loop is different
     undelayed = simulate(plant, ctrl, ref, t_final=0.5, h=H, method="exact")
     assert np.abs(undelayed.signals["x"] - res.signals["x"]).max() > 1e-3

@@ -11,10 +11,15 @@ import scipy.signal
 
 from l1coord.errors import ParameterTypeError, ValidationError
 from l1coord.filters import LowPassFilter, chapter2_filter
-from l1coord.l1 import (L1ProjectionStateFeedback, L1StateFeedback, ProjectionBound,
-                        check_filter_requirements, l1_norm)
-from l1coord.l1.norm import l1_norm_details
+from l1coord.l1 import (
+    L1ProjectionStateFeedback,
+    L1StateFeedback,
+    ProjectionBound,
+    check_filter_requirements,
+    l1_norm,
+)
 from l1coord.l1.design import first_order_filter, l1_stability_lambda, min_filter_bandwidth
+from l1coord.l1.norm import l1_norm_details
 from l1coord.lti import StateSpace, TransferFunction, as_state_space
 
 S_POINTS = np.array([0.3j, 1.0 + 2.0j, 7.0j, -0.5 + 10.0j])
@@ -26,16 +31,21 @@ def _eval(ss: StateSpace, s: complex) -> np.ndarray:
 
 def _mimo_tf():
     """[[1/(s+2), (2s+1)/(s^2+3s+2)], [s/(s+4), 3/(s+5)]]."""
-    return control.tf([[[1.0], [2.0, 1.0]], [[1.0, 0.0], [3.0]]],
-                      [[[1.0, 2.0], [1.0, 3.0, 2.0]], [[1.0, 4.0], [1.0, 5.0]]])
+    return control.tf(
+        [[[1.0], [2.0, 1.0]], [[1.0, 0.0], [3.0]]],
+        [[[1.0, 2.0], [1.0, 3.0, 2.0]], [[1.0, 4.0], [1.0, 5.0]]],
+    )
 
 
 DISCRETE = [
     pytest.param(lambda: control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.1), id="ss-dt0.1"),
     pytest.param(lambda: control.tf([1.0], [1.0, -0.5], dt=True), id="tf-dtTrue"),
-    pytest.param(lambda: control.tf([[[1.0], [0.0]], [[0.0], [1.0]]],
-                                    [[[1.0, 0.5], [1.0]], [[1.0], [1.0, 0.5]]], dt=0.01),
-                 id="tf-mimo-dt0.01"),
+    pytest.param(
+        lambda: control.tf(
+            [[[1.0], [0.0]], [[0.0], [1.0]]], [[[1.0, 0.5], [1.0]], [[1.0], [1.0, 0.5]]], dt=0.01
+        ),
+        id="tf-mimo-dt0.01",
+    ),
 ]
 
 
@@ -73,8 +83,9 @@ def test_mimo_ss_and_static_gain():
 
 
 def test_round_trips_through_control_and_scipy():
-    ours = StateSpace([[-1.0, 2.0], [-2.0, -1.0]], [[1.0, 0.0], [0.0, 1.0]],
-                      [[1.0, 1.0]], [[0.0, 0.25]])
+    ours = StateSpace(
+        [[-1.0, 2.0], [-2.0, -1.0]], [[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0]], [[0.0, 0.25]]
+    )
     to_c = ours.to_control()
     assert isinstance(to_c, control.StateSpace) and to_c.dt == 0
     to_s = ours.to_scipy()
@@ -137,8 +148,13 @@ def test_l1_norm_same_for_every_form_of_one_system():
     G = control.tf([1.0, -2.0, 5.0], [1.0, 1.0, 4.0, 2.0])
     ours = TransferFunction([1.0, -2.0, 5.0], [1.0, 1.0, 4.0, 2.0])
     ref = l1_norm(ours, rtol=1e-9)
-    for form in (G, control.ss(G), scipy.signal.lti([1.0, -2.0, 5.0], [1.0, 1.0, 4.0, 2.0]),
-                 ours.to_state_space().to_control(), ours.to_state_space().to_scipy()):
+    for form in (
+        G,
+        control.ss(G),
+        scipy.signal.lti([1.0, -2.0, 5.0], [1.0, 1.0, 4.0, 2.0]),
+        ours.to_state_space().to_control(),
+        ours.to_state_space().to_scipy(),
+    ):
         assert l1_norm(form, rtol=1e-9) == pytest.approx(ref, rel=1e-8)
 
 
@@ -146,20 +162,39 @@ def test_l1_norm_same_for_every_form_of_one_system():
 @pytest.mark.parametrize("make", DISCRETE)
 def test_discrete_time_refused_by_every_consumer(make):
     def state_feedback(D):
-        return L1StateFeedback(A_m=[[-1.0, 0.0], [0.0, -2.0]], B_m=[[1.0], [1.0]],
-                               C=[[1.0, 0.0]], K=10.0, T_s=1e-3, D=D, unmatched="none")
+        return L1StateFeedback(
+            A_m=[[-1.0, 0.0], [0.0, -2.0]],
+            B_m=[[1.0], [1.0]],
+            C=[[1.0, 0.0]],
+            K=10.0,
+            T_s=1e-3,
+            D=D,
+            unmatched="none",
+        )
 
     def projection(D):
-        return L1ProjectionStateFeedback(A_m=[[0.0, 1.0], [-25.0, -10.0]], b=[0.0, 1.0],
-                                         c=[1.0, 0.0], k=60.0, Gamma=1e4,
-                                         theta_bound=ProjectionBound(40.0),
-                                         sigma_bound=ProjectionBound(5.0),
-                                         omega_range=(0.5, 1.5), D=D)
+        return L1ProjectionStateFeedback(
+            A_m=[[0.0, 1.0], [-25.0, -10.0]],
+            b=[0.0, 1.0],
+            c=[1.0, 0.0],
+            k=60.0,
+            Gamma=1e4,
+            theta_bound=ProjectionBound(40.0),
+            sigma_bound=ProjectionBound(5.0),
+            omega_range=(0.5, 1.5),
+            D=D,
+        )
 
-    consumers = [l1_norm, as_state_space, LowPassFilter, StateSpace.from_control,
-                 lambda D: l1_stability_lambda([[-1.0]], [1.0], D, 0.5),
-                 lambda D: check_filter_requirements(10.0, D, (0.5, 2.0)),
-                 state_feedback, projection]
+    consumers = [
+        l1_norm,
+        as_state_space,
+        LowPassFilter,
+        StateSpace.from_control,
+        lambda D: l1_stability_lambda([[-1.0]], [1.0], D, 0.5),
+        lambda D: check_filter_requirements(10.0, D, (0.5, 2.0)),
+        state_feedback,
+        projection,
+    ]
     for consume in consumers:
         with pytest.raises(ParameterTypeError, match="continuous-time") as info:
             consume(make())
@@ -174,10 +209,12 @@ def test_low_pass_filter_from_control():
     from_c = LowPassFilter(mimo.system.to_control())
     t = np.linspace(0.0, 0.5, 6)
     np.testing.assert_allclose(from_c.step_response(t), mimo.step_response(t), atol=1e-14)
-    diag = control.tf([[[20.0], [0.0]], [[0.0], [20.0]]],
-                      [[[1.0, 20.0], [1.0]], [[1.0], [1.0, 20.0]]])
-    np.testing.assert_allclose(LowPassFilter(diag).step_response(t), mimo.step_response(t),
-                               atol=1e-12)
+    diag = control.tf(
+        [[[20.0], [0.0]], [[0.0], [20.0]]], [[[1.0, 20.0], [1.0]], [[1.0], [1.0, 20.0]]]
+    )
+    np.testing.assert_allclose(
+        LowPassFilter(diag).step_response(t), mimo.step_response(t), atol=1e-12
+    )
     with pytest.raises(ValidationError, match="unit DC gain"):
         LowPassFilter(control.tf([5.0], [1.0, 10.0]))
 
@@ -185,13 +222,15 @@ def test_low_pass_filter_from_control():
 def test_design_checks_accept_control_filters():
     A_m, b = [[0.0, 1.0], [-2.0, -3.0]], [0.0, 1.0]
     ours = l1_stability_lambda(A_m, b, first_order_filter(40.0), 2.0)
-    for filt in (control.tf([40.0], [1.0, 40.0]), control.ss([[-40.0]], [[40.0]], [[1.0]], 0),
-                 scipy.signal.lti([40.0], [1.0, 40.0])):
+    for filt in (
+        control.tf([40.0], [1.0, 40.0]),
+        control.ss([[-40.0]], [[40.0]], [[1.0]], 0),
+        scipy.signal.lti([40.0], [1.0, 40.0]),
+    ):
         chk = l1_stability_lambda(A_m, b, filt, 2.0)
         assert chk.g_norm == pytest.approx(ours.g_norm, rel=1e-9)
         assert chk.satisfied == ours.satisfied
-    search = min_filter_bandwidth(A_m, b, 2.0,
-                                  filter_factory=lambda k: control.tf([k], [1.0, k]))
+    search = min_filter_bandwidth(A_m, b, 2.0, filter_factory=lambda k: control.tf([k], [1.0, k]))
     assert search.found
     assert search.bandwidth == pytest.approx(min_filter_bandwidth(A_m, b, 2.0).bandwidth)
     with pytest.raises(ValidationError, match="'filter'.*strictly proper"):
@@ -199,24 +238,40 @@ def test_design_checks_accept_control_filters():
 
 
 def test_state_feedback_accepts_control_D():
-    integrators = control.tf([[[1.0], [0.0]], [[0.0], [1.0]]], [[[1.0, 0.0], [1.0]],
-                                                                [[1.0], [1.0, 0.0]]])
+    integrators = control.tf(
+        [[[1.0], [0.0]], [[0.0], [1.0]]], [[[1.0, 0.0], [1.0]], [[1.0], [1.0, 0.0]]]
+    )
     ours = StateSpace(np.zeros((2, 2)), np.eye(2), np.eye(2))
     K = [[10.0, 1.0], [0.0, 8.0]]
     a = check_filter_requirements(K, integrators, (0.5, 2.0), n_grid=11)
     b = check_filter_requirements(K, ours, (0.5, 2.0), n_grid=11)
     assert a.max_pole_real == pytest.approx(b.max_pole_real, rel=1e-12)
     assert a.max_dc_error == pytest.approx(b.max_dc_error, abs=1e-12)
-    kw = dict(A_m=[[-1.0, 0.0], [0.0, -2.0]], B_m=[[1.0], [1.0]], C=[[1.0, 0.0]], K=10.0,
-              T_s=1e-3, unmatched="none")
+    kw = dict(
+        A_m=[[-1.0, 0.0], [0.0, -2.0]],
+        B_m=[[1.0], [1.0]],
+        C=[[1.0, 0.0]],
+        K=10.0,
+        T_s=1e-3,
+        unmatched="none",
+    )
     default = L1StateFeedback(**kw)
     given = L1StateFeedback(**kw, D=control.tf([1.0], [1.0, 0.0]))
-    np.testing.assert_allclose(given.filter_system().frequency_response([0.1, 1.0, 10.0]),
-                               default.filter_system().frequency_response([0.1, 1.0, 10.0]),
-                               rtol=1e-12)
-    proj = dict(A_m=[[0.0, 1.0], [-25.0, -10.0]], b=[0.0, 1.0], c=[1.0, 0.0], k=60.0,
-                Gamma=1e4, theta_bound=ProjectionBound(40.0), sigma_bound=ProjectionBound(5.0),
-                omega_range=(0.5, 1.5))
+    np.testing.assert_allclose(
+        given.filter_system().frequency_response([0.1, 1.0, 10.0]),
+        default.filter_system().frequency_response([0.1, 1.0, 10.0]),
+        rtol=1e-12,
+    )
+    proj = dict(
+        A_m=[[0.0, 1.0], [-25.0, -10.0]],
+        b=[0.0, 1.0],
+        c=[1.0, 0.0],
+        k=60.0,
+        Gamma=1e4,
+        theta_bound=ProjectionBound(40.0),
+        sigma_bound=ProjectionBound(5.0),
+        omega_range=(0.5, 1.5),
+    )
     a = L1ProjectionStateFeedback(**proj)
     b = L1ProjectionStateFeedback(**proj, D=control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]]))
     np.testing.assert_array_equal(a.pack(1e-4), b.pack(1e-4))

@@ -12,8 +12,15 @@ import numpy as np
 import pytest
 
 from l1coord.errors import OptionalDependencyError, ParameterTypeError, ValidationError
-from l1coord.graphs import (FixedTopology, ProximityTopology, SwitchingTopology, cycle,
-                            from_networkx, random_connected, to_networkx)
+from l1coord.graphs import (
+    FixedTopology,
+    ProximityTopology,
+    SwitchingTopology,
+    cycle,
+    from_networkx,
+    random_connected,
+    to_networkx,
+)
 from l1coord.lti import StateSpace
 
 
@@ -100,9 +107,12 @@ def test_missing_optional_packages_name_the_extra(monkeypatch):
 
 
 def test_optional_packages_not_imported_by_the_library():
-    code = ("import sys; import l1coord.graphs, l1coord.lti, l1coord.l1, l1coord.filters, "
-            "l1coord.scenarios; "
-            "print(sorted(m for m in ('networkx', 'control') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, timeout=120)
+    code = (
+        "import sys; import l1coord.graphs, l1coord.lti, l1coord.l1, l1coord.filters, "
+        "l1coord.scenarios; "
+        "print(sorted(m for m in ('networkx', 'control') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
     assert out.stdout.strip() == "[]"

@@ -146,15 +146,15 @@ def test_l1_norm_bounds_the_frequency_response():
     sys = TransferFunction([1.0, -2.0, 5.0], [1.0, 1.0, 4.0, 2.0])
     norm = l1_norm(sys)
     resp = StateSpace(*scipy.signal.tf2ss(sys.num, sys.den)).frequency_response(
-        np.linspace(0.0, 20.0, 2001))
+        np.linspace(0.0, 20.0, 2001)
+    )
     assert np.max(np.abs(resp)) <= norm * (1 + 1e-6)
 
 
 def test_zero_system_and_pure_gain():
     assert l1_norm(StateSpace(np.diag([-1.0, -2.0]), np.zeros((2, 1)), [[1.0, 1.0]])) == 0.0
     # A static gain (its dynamics not excited): only the feed-through counts.
-    assert l1_norm(StateSpace([[-1.0]], [[0.0, 0.0]], [[1.0]],
-                              [[1.5, -2.0]])) == pytest.approx(3.5)
+    assert l1_norm(StateSpace([[-1.0]], [[0.0, 0.0]], [[1.0]], [[1.5, -2.0]])) == pytest.approx(3.5)
 
 
 @pytest.mark.parametrize("den", [[1.0, -1.0], [1.0, 0.0], [1.0, 0.0, 4.0]])

@@ -9,9 +9,16 @@ import scipy.signal
 import sympy as sp
 
 from l1coord.errors import L1CoordError, ParameterTypeError, ShapeError, ValidationError
-from l1coord.ltv import (DesiredPolynomial, LTVDesign, LTVPlant, NumericalDifferentiation,
-                         controllability_indices, frozen_time_gain, simulate_reference,
-                         tabulate)
+from l1coord.ltv import (
+    DesiredPolynomial,
+    LTVDesign,
+    LTVPlant,
+    NumericalDifferentiation,
+    controllability_indices,
+    frozen_time_gain,
+    simulate_reference,
+    tabulate,
+)
 from l1coord.ltv import examples as ex
 
 t = sp.Symbol("t", real=True)
@@ -76,8 +83,10 @@ def test_mimo_block_structure(examples):
 def test_numerical_path_against_stated_accuracy(examples):
     e, design = examples["three_state"]
     p = e.plant
-    for diff, tol in ((NumericalDifferentiation("cauchy", step=0.5, points=32), 1e-9),
-                      (NumericalDifferentiation("central", step=0.05, accuracy=8), 1e-6)):
+    for diff, tol in (
+        (NumericalDifferentiation("cauchy", step=0.5, points=32), 1e-9),
+        (NumericalDifferentiation("central", step=0.05, accuracy=8), 1e-6),
+    ):
         num = LTVPlant.from_callables(p.A, p.B, p.d, differentiation=diff)
         d_num = LTVDesign(num, e.polynomials, horizon=e.horizon, check_points=21)
         K, K_ref = d_num.gain(GRID), design.gain(GRID)
@@ -88,10 +97,11 @@ def test_numerical_path_against_stated_accuracy(examples):
 def test_numerical_derivatives_of_a_known_function():
     f = lambda s: np.array([[np.sin(2 * s)]])  # noqa: E731
     times = np.array([0.3, 1.7])
-    exact = np.array([[2 ** k * math.sin(2 * s + k * math.pi / 2) for s in times]
-                      for k in range(6)])
-    for diff, tol in ((NumericalDifferentiation("cauchy", step=0.5, points=32), 1e-10),
-                      (NumericalDifferentiation("central", step=0.05, accuracy=8), 1e-5)):
+    exact = np.array([[2**k * math.sin(2 * s + k * math.pi / 2) for s in times] for k in range(6)])
+    for diff, tol in (
+        (NumericalDifferentiation("cauchy", step=0.5, points=32), 1e-10),
+        (NumericalDifferentiation("central", step=0.05, accuracy=8), 1e-5),
+    ):
         got = diff.derivatives("A", f, (1, 1), times, 5)[..., 0, 0]
         assert np.abs(got - exact).max() < tol * 32
     central = NumericalDifferentiation("central", step=0.05, accuracy=8)
@@ -105,8 +115,9 @@ def test_lti_gain_equals_scipy_and_ackermann():
     b0 = np.array([[0.0], [0.5], [1.0]])
     roots = [-1.0, -2.0, -3.0]
     plant = LTVPlant.from_sympy(sp.Matrix(A0), sp.Matrix(b0), t=t)
-    design = LTVDesign(plant, DesiredPolynomial.from_roots(roots), horizon=(0.0, 1.0),
-                       check_points=5)
+    design = LTVDesign(
+        plant, DesiredPolynomial.from_roots(roots), horizon=(0.0, 1.0), check_points=5
+    )
     K = design.gain([0.0, 0.7])
     K_scipy = scipy.signal.place_poles(A0, b0, roots).gain_matrix
     ctrb = np.hstack([np.linalg.matrix_power(A0, k) @ b0 for k in range(3)])
@@ -153,8 +164,9 @@ def test_cancellation_leaves_companion_dynamics(examples, name):
     pred = np.array([scipy.linalg.expm(C * s) @ xi[0] for s in te])
     assert np.abs(xi - pred).max() < 1e-7 * np.abs(xi[0]).max()
     # without the cancellation term the disturbance drives xi away from companion dynamics
-    bare = simulate_reference(e.plant, tabulate(design, table.times, disturbance="ignore"),
-                              e.x0, (0.0, 6.0), t_eval=te)
+    bare = simulate_reference(
+        e.plant, tabulate(design, table.times, disturbance="ignore"), e.x0, (0.0, 6.0), t_eval=te
+    )
     xi_b = design.canonical_state(te, bare.x)
     pred_b = np.array([scipy.linalg.expm(C * s) @ xi_b[0] for s in te])
     assert np.abs(xi_b - pred_b).max() > 1e-2
@@ -179,17 +191,20 @@ def test_frozen_time_design_unstable_ltv_design_stable():
     # Cayley-Hamilton: p(A(t)) = 0, so Ackermann's frozen-time gain vanishes
     assert np.abs(K_frozen).max() < 1e-12
     from l1coord.ltv import frozen_time_table
+
     te = np.linspace(0.0, 10.0, 101)
-    frozen = simulate_reference(e.plant, frozen_time_table(e.plant, e.polynomials, times),
-                                e.x0, (0.0, 10.0), t_eval=te)
+    frozen = simulate_reference(
+        e.plant, frozen_time_table(e.plant, e.polynomials, times), e.x0, (0.0, 10.0), t_eval=te
+    )
     closed = np.exp(te / 2)[:, None] * np.column_stack([np.cos(te), -np.sin(te)])
     assert np.allclose(frozen.x, closed, rtol=1e-7, atol=1e-7)
     # every frozen-time closed loop is Hurwitz, yet the state grows like e^(t/2)
     A = e.plant.values("A", times)
     assert np.all(np.linalg.eigvals(A).real < 0)
     design = e.design(check_points=201)
-    ltv = simulate_reference(e.plant, tabulate(design, times, disturbance="ignore"), e.x0,
-                             (0.0, 10.0), t_eval=te)
+    ltv = simulate_reference(
+        e.plant, tabulate(design, times, disturbance="ignore"), e.x0, (0.0, 10.0), t_eval=te
+    )
     assert np.linalg.norm(ltv.x[-1]) < 0.5 and np.linalg.norm(frozen.x[-1]) > 100
 
 
@@ -197,12 +212,10 @@ def test_frozen_time_design_unstable_ltv_design_stable():
 def test_uncontrollable_at_a_time_reports_time_and_singular_value():
     plant = LTVPlant.from_sympy([[0, 1], [-1, 0]], [0, t - 1], t=t)
     with pytest.raises(ValidationError, match=r"t=1\.0.*smallest singular value"):
-        LTVDesign(plant, DesiredPolynomial([1.0, 3.0, 2.0]), horizon=(0.0, 2.0),
-                  check_points=401)
+        LTVDesign(plant, DesiredPolynomial([1.0, 3.0, 2.0]), horizon=(0.0, 2.0), check_points=401)
     plant2 = LTVPlant.from_sympy([[0, t - 1], [0, 1]], [0, 1], t=t)
     with pytest.raises(ValidationError, match=r"t=1\.0.*singular value"):
-        LTVDesign(plant2, DesiredPolynomial([1.0, 3.0, 2.0]), horizon=(0.0, 2.0),
-                  check_points=401)
+        LTVDesign(plant2, DesiredPolynomial([1.0, 3.0, 2.0]), horizon=(0.0, 2.0), check_points=401)
 
 
 def test_changing_controllability_indices_are_refused():
@@ -238,10 +251,16 @@ def test_inconsistent_shapes_and_non_smooth_data_refused():
     with pytest.raises(ShapeError):
         LTVPlant.from_sympy([[0, 1], [1, 0]], [0, 1], [0, 1, 0], t=t)
     with pytest.raises(ShapeError):
-        LTVPlant.from_callables(lambda s: np.eye(2), lambda s: np.ones(3),
-                                differentiation=NumericalDifferentiation())
-    for bad in (sp.Abs(sp.sin(t)), sp.Heaviside(t - 1), sp.sign(t), sp.Max(t, 1),
-                sp.Piecewise((t, t < 1), (1, True))):
+        LTVPlant.from_callables(
+            lambda s: np.eye(2), lambda s: np.ones(3), differentiation=NumericalDifferentiation()
+        )
+    for bad in (
+        sp.Abs(sp.sin(t)),
+        sp.Heaviside(t - 1),
+        sp.sign(t),
+        sp.Max(t, 1),
+        sp.Piecewise((t, t < 1), (1, True)),
+    ):
         with pytest.raises(ValidationError, match="smooth"):
             LTVPlant.from_sympy([[0, 1], [bad, 0]], [0, 1], t=t)
     a = sp.Symbol("a")
@@ -260,9 +279,12 @@ def test_inconsistent_shapes_and_non_smooth_data_refused():
 
 def test_cauchy_path_needs_complex_callables():
     import math as m
+
     plant = LTVPlant.from_callables(
-        lambda s: np.array([[0.0, 1.0], [m.sin(s), 0.0]]), lambda s: np.array([0.0, 1.0]),
-        differentiation=NumericalDifferentiation("cauchy", step=0.5, points=16))
+        lambda s: np.array([[0.0, 1.0], [m.sin(s), 0.0]]),
+        lambda s: np.array([0.0, 1.0]),
+        differentiation=NumericalDifferentiation("cauchy", step=0.5, points=16),
+    )
     with pytest.raises(ParameterTypeError, match="complex"):
         plant.derivatives("A", [0.0], 2)
     assert issubclass(ParameterTypeError, L1CoordError)

@@ -6,8 +6,15 @@ import scipy.integrate
 import scipy.linalg
 
 from l1coord.errors import ValidationError
-from l1coord.ltv import (DisturbanceEstimator, LTVDesign, LTVPlant, estimator_advance,
-                         estimator_sample, simulate_reference, tabulate)
+from l1coord.ltv import (
+    DisturbanceEstimator,
+    LTVDesign,
+    LTVPlant,
+    estimator_advance,
+    estimator_sample,
+    simulate_reference,
+    tabulate,
+)
 from l1coord.ltv import examples as ex
 
 
@@ -24,8 +31,9 @@ def test_phi_closed_form():
     est = DisturbanceEstimator(A_s, 0.02)
     closed = np.linalg.solve(A_s, scipy.linalg.expm(A_s * 0.02) - np.eye(2))
     assert np.allclose(est.phi(), closed, rtol=1e-12)
-    assert np.allclose(est.adaptation_matrix(),
-                       -np.linalg.solve(closed, scipy.linalg.expm(A_s * 0.02)), rtol=1e-10)
+    assert np.allclose(
+        est.adaptation_matrix(), -np.linalg.solve(closed, scipy.linalg.expm(A_s * 0.02)), rtol=1e-10
+    )
 
 
 def test_constant_disturbance_estimate_is_exact_from_second_sample():
@@ -36,8 +44,9 @@ def test_constant_disturbance_estimate_is_exact_from_second_sample():
     design = LTVDesign(plant, e.polynomials, horizon=(0.0, 1.0), check_points=21)
     est = DisturbanceEstimator(-10.0 * np.eye(2), 0.05, filter_order=2)
     table = tabulate(design, np.linspace(0.0, 1.0, 501), disturbance="estimate")
-    res = simulate_reference(plant, table, e.x0, (0.0, 1.0), t_eval=np.arange(0, 1.0001, 0.05),
-                             estimator=est)
+    res = simulate_reference(
+        plant, table, e.x0, (0.0, 1.0), t_eval=np.arange(0, 1.0001, 0.05), estimator=est
+    )
     expected = scipy.linalg.expm(-10.0 * 0.05 * np.eye(2)) @ d  # e^(A_s T_s) d, one step late
     assert np.allclose(res.d_hat[0], 0.0)
     assert np.allclose(res.d_hat[1:], expected, rtol=1e-7, atol=1e-9)
@@ -62,10 +71,12 @@ def test_estimation_error_shrinks_with_T_s(two):
 def test_estimated_cancellation_beats_no_cancellation(two):
     e, design, table = two
     te = np.linspace(0.0, 3.0, 61)
-    res = simulate_reference(e.plant, table, e.x0, (0.0, 3.0), t_eval=te,
-                             estimator=e.estimator(T_s=0.01))
-    bare = simulate_reference(e.plant, tabulate(design, table.times, disturbance="ignore"),
-                              e.x0, (0.0, 3.0), t_eval=te)
+    res = simulate_reference(
+        e.plant, table, e.x0, (0.0, 3.0), t_eval=te, estimator=e.estimator(T_s=0.01)
+    )
+    bare = simulate_reference(
+        e.plant, tabulate(design, table.times, disturbance="ignore"), e.x0, (0.0, 3.0), t_eval=te
+    )
     late = te > 2.0  # after the estimator and filter transients
     xi = np.abs(design.canonical_state(res.t, res.x))[late].max()
     xi_bare = np.abs(design.canonical_state(bare.t, bare.x))[late].max()
@@ -98,10 +109,13 @@ def test_kernels_match_exact_stepping():
 
     def rhs(s, y):
         xh, eta = y[:2], y[2:].reshape(2, 2)
-        return np.concatenate([model + d_hat + A_s @ (xh - x), (eta @ Af.T
-                                                             + np.outer(d_hat, bf)).ravel()])
-    sol = scipy.integrate.solve_ivp(rhs, (0, h), np.concatenate([before[:2], before[4:]]),
-                                    rtol=1e-12, atol=1e-14)
+        return np.concatenate(
+            [model + d_hat + A_s @ (xh - x), (eta @ Af.T + np.outer(d_hat, bf)).ravel()]
+        )
+
+    sol = scipy.integrate.solve_ivp(
+        rhs, (0, h), np.concatenate([before[:2], before[4:]]), rtol=1e-12, atol=1e-14
+    )
     assert np.allclose(out[:2], sol.y[:2, -1], atol=1e-12)
     assert np.allclose(out[4:], sol.y[2:, -1], atol=1e-10)
     assert np.allclose(out[2:4], d_hat)

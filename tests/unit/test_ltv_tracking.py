@@ -5,8 +5,14 @@ import pytest
 import sympy as sp
 
 from l1coord.errors import ShapeError, ValidationError
-from l1coord.ltv import (LTVDesign, LTVPlant, TrackingDesign, simulate_reference, table_control,
-                         tabulate)
+from l1coord.ltv import (
+    LTVDesign,
+    LTVPlant,
+    TrackingDesign,
+    simulate_reference,
+    table_control,
+    tabulate,
+)
 from l1coord.ltv import examples as ex
 
 
@@ -14,8 +20,9 @@ def run(omega, *, horizon=12.0):
     e = ex.two_state(omega=omega, disturbance=False)
     design = e.design(check_points=51)
     tracking = TrackingDesign(design, e.output)
-    table = tabulate(design, np.linspace(0.0, horizon, 2401), disturbance="ignore",
-                     tracking=tracking)
+    table = tabulate(
+        design, np.linspace(0.0, horizon, 2401), disturbance="ignore", tracking=tracking
+    )
     te = np.linspace(0.0, horizon, 241)
     res = simulate_reference(e.plant, table, e.x0, (0.0, horizon), t_eval=te, reference=1.0)
     return e, tracking, res
@@ -57,8 +64,12 @@ def test_disturbance_offset_cancelled_for_lti_plant_with_constant_d():
     out = {}
     for cancel in (True, False):
         tr = TrackingDesign(design, [[1.0, 0.0]], cancel_disturbance=cancel)
-        tab = tabulate(design, np.linspace(0, 10, 501),
-                       disturbance="cancel" if cancel else "ignore", tracking=tr)
+        tab = tabulate(
+            design,
+            np.linspace(0, 10, 501),
+            disturbance="cancel" if cancel else "ignore",
+            tracking=tr,
+        )
         res = simulate_reference(plant, tab, e.x0, (0.0, 10.0), t_eval=te, reference=0.5)
         out[cancel] = np.abs(res.x[te > 8.0, 0] - 0.5).max()
     assert out[True] < 1e-5 and out[False] > 1e-2

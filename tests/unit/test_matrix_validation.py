@@ -16,16 +16,19 @@ from l1coord.references import Sinusoid
 RAGGED = [[-1.0, 0.0], [0.0]]
 
 
-@pytest.mark.parametrize("build, name", [
-    (lambda: StateSpace(RAGGED, [[1.0], [1.0]], [[1.0, 0.0]]), "A"),
-    (lambda: StateSpace([[-1.0, 0.0], [0.0, -2.0]], [[1.0], [1.0, 2.0]], [[1.0, 0.0]]), "B"),
-    (lambda: StateSpace([[-1.0]], [[1.0]], [[1.0]], [[0.0], []]), "D"),
-    (lambda: chapter2_filter(10.0, RAGGED), "W"),
-    (lambda: FixedTopology([[0.0, 1.0], [1.0]]), "adjacency"),
-    (lambda: TransferFunction([[1.0], [1.0, 2.0]], [1.0, 1.0]), "num"),
-    (lambda: as_square("M", RAGGED), "M"),
-    (lambda: as_vector("v", [1.0, [2.0, 3.0]]), "v"),
-])
+@pytest.mark.parametrize(
+    "build, name",
+    [
+        (lambda: StateSpace(RAGGED, [[1.0], [1.0]], [[1.0, 0.0]]), "A"),
+        (lambda: StateSpace([[-1.0, 0.0], [0.0, -2.0]], [[1.0], [1.0, 2.0]], [[1.0, 0.0]]), "B"),
+        (lambda: StateSpace([[-1.0]], [[1.0]], [[1.0]], [[0.0], []]), "D"),
+        (lambda: chapter2_filter(10.0, RAGGED), "W"),
+        (lambda: FixedTopology([[0.0, 1.0], [1.0]]), "adjacency"),
+        (lambda: TransferFunction([[1.0], [1.0, 2.0]], [1.0, 1.0]), "num"),
+        (lambda: as_square("M", RAGGED), "M"),
+        (lambda: as_vector("v", [1.0, [2.0, 3.0]]), "v"),
+    ],
+)
 def test_ragged_matrix_is_a_named_shape_error(build, name):
     with pytest.raises(ShapeError, match=f"argument '{name}': expected a rectangular") as info:
         build()
@@ -43,18 +46,25 @@ def test_ragged_detail_points_at_the_first_bad_row():
     assert "X[1][1] is of shape (1,) but X[1][0] is a scalar" in str(info.value)
 
 
-@pytest.mark.parametrize("build, name", [
-    (lambda: StateSpace([[-1.0 + 0.5j]], [[1.0]], [[1.0]]), "A"),
-    (lambda: StateSpace(np.array([[-1.0]], complex), [[1.0]], [[1.0]]), "A"),  # imag 0 too
-    (lambda: StateSpace([[-1.0]], [[1.0]], [[1.0]], [[1j]]), "D"),
-    (lambda: chapter2_filter(10.0, -np.eye(2) + 1e-3j), "W"),
-    (lambda: FixedTopology(np.array([[0.0, 1.0], [1.0 + 1j, 0.0]])), "adjacency"),
-    (lambda: TransferFunction([1.0], [1.0, 2.0 + 1j]), "den"),
-    (lambda: as_array("x", np.complex128(2.0)), "x"),
-    (lambda: as_array("x", [np.array([1.0]), np.array([2j])]), "x"),
-    (lambda: Plant(f=lambda t, x, u, p: x, n_states=1, n_inputs=1, output=(0,),
-                   params=[1.0 + 2j]), "params"),
-])
+@pytest.mark.parametrize(
+    "build, name",
+    [
+        (lambda: StateSpace([[-1.0 + 0.5j]], [[1.0]], [[1.0]]), "A"),
+        (lambda: StateSpace(np.array([[-1.0]], complex), [[1.0]], [[1.0]]), "A"),  # imag 0 too
+        (lambda: StateSpace([[-1.0]], [[1.0]], [[1.0]], [[1j]]), "D"),
+        (lambda: chapter2_filter(10.0, -np.eye(2) + 1e-3j), "W"),
+        (lambda: FixedTopology(np.array([[0.0, 1.0], [1.0 + 1j, 0.0]])), "adjacency"),
+        (lambda: TransferFunction([1.0], [1.0, 2.0 + 1j]), "den"),
+        (lambda: as_array("x", np.complex128(2.0)), "x"),
+        (lambda: as_array("x", [np.array([1.0]), np.array([2j])]), "x"),
+        (
+            lambda: Plant(
+                f=lambda t, x, u, p: x, n_states=1, n_inputs=1, output=(0,), params=[1.0 + 2j]
+            ),
+            "params",
+        ),
+    ],
+)
 def test_complex_matrix_is_refused_not_made_real(build, name):
     # Under the suite's warnings-as-errors a silent cast would surface as ComplexWarning;
     # the refusal must be the library's own error, naming the argument.
@@ -91,8 +101,9 @@ def test_numpy_integers_accepted_as_sizes(integer):
     assert ref([0.0, 0.5]).shape == (2, 3)
     assert cycle(integer(4)).n == 4
     assert random_connected(integer(5), 0.2, seed=1).n == 5
-    plant = Plant(f=lambda t, x, u, p: -x, n_states=integer(2), n_inputs=integer(1),
-                  output=(integer(0),))
+    plant = Plant(
+        f=lambda t, x, u, p: -x, n_states=integer(2), n_inputs=integer(1), output=(integer(0),)
+    )
     assert type(plant.n_states) is int and type(plant.n_inputs) is int
     assert plant.x0.shape == (2,)
 
@@ -104,8 +115,9 @@ def test_numpy_integer_sizes_of_agents_and_sweeps():
     def f(t, x, u, p):
         return u
 
-    agent = UserAgent(f=f, dim=np.int64(2), n_internal=np.int64(1),
-                      nominal=(np.zeros((2, 2)), np.eye(2)))
+    agent = UserAgent(
+        f=f, dim=np.int64(2), n_internal=np.int64(1), nominal=(np.zeros((2, 2)), np.eye(2))
+    )
     assert agent.n_internal == 1 and type(agent.n_internal) is int
     assert agent.n_states == 5
     assert _positive("n_workers", np.int64(3)) == 3

@@ -17,8 +17,12 @@ print(sum(fn.stats.cache_hits.values()), sum(fn.stats.cache_misses.values()))
 
 
 def test_compiled_neighbour_search_is_loaded_from_the_disk_cache():
-    runs = [subprocess.run([sys.executable, "-c", _SCRIPT], capture_output=True, text=True,
-                           check=True, timeout=900).stdout.split() for _ in range(2)]
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", _SCRIPT], capture_output=True, text=True, check=True, timeout=900
+        ).stdout.split()
+        for _ in range(2)
+    ]
     hits, misses = map(int, runs[1])
     # the first process compiled (or loaded); the second loads the machine code
     assert hits >= 1 and misses == 0, runs

@@ -10,8 +10,9 @@ from l1coord.l1 import phi, phi_inverse
 
 
 def _quadrature(A, T):
-    val, _ = scipy.integrate.quad_vec(lambda tau: scipy.linalg.expm(A * (T - tau)), 0.0, T,
-                                      epsrel=1e-12, epsabs=1e-14)
+    val, _ = scipy.integrate.quad_vec(
+        lambda tau: scipy.linalg.expm(A * (T - tau)), 0.0, T, epsrel=1e-12, epsabs=1e-14
+    )
     return val
 
 
@@ -22,11 +23,14 @@ def test_diagonal_closed_form():
     np.testing.assert_allclose(phi(np.diag(a), T), expected, rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("A", [
-    np.array([[-2.0, 1.0], [-3.0, -1.5]]),            # non-diagonal, Hurwitz
-    np.array([[0.0, 1.0], [0.0, 0.0]]),                # singular (double integrator)
-    np.array([[1.0, 2.0, 0.0], [0.0, 0.0, 0.0], [0.5, -1.0, -4.0]]),  # singular, non-Hurwitz
-])
+@pytest.mark.parametrize(
+    "A",
+    [
+        np.array([[-2.0, 1.0], [-3.0, -1.5]]),  # non-diagonal, Hurwitz
+        np.array([[0.0, 1.0], [0.0, 0.0]]),  # singular (double integrator)
+        np.array([[1.0, 2.0, 0.0], [0.0, 0.0, 0.0], [0.5, -1.0, -4.0]]),  # singular, non-Hurwitz
+    ],
+)
 def test_against_quadrature(A):
     T = 0.37
     np.testing.assert_allclose(phi(A, T), _quadrature(A, T), rtol=1e-10, atol=1e-13)
@@ -44,8 +48,9 @@ def test_inverse_and_nonsingular_identity():
     T = 0.1
     np.testing.assert_allclose(phi_inverse(A, T) @ phi(A, T), np.eye(2), atol=1e-12)
     # for nonsingular A, Phi = A^-1 (e^(A T) - I)
-    np.testing.assert_allclose(phi(A, T), np.linalg.solve(A, scipy.linalg.expm(A * T)
-                                                          - np.eye(2)), rtol=1e-12)
+    np.testing.assert_allclose(
+        phi(A, T), np.linalg.solve(A, scipy.linalg.expm(A * T) - np.eye(2)), rtol=1e-12
+    )
 
 
 def test_inverse_refuses_singular_phi():

@@ -26,12 +26,13 @@ def fd_grad(f, x, h=1e-6):
 def test_sigma_norm_spot_values():
     # direct textbook formula, independent of the cancellation-free form in the code
     assert P.d_alpha == pytest.approx((math.sqrt(1 + 0.1 * 49) - 1) / 0.1, rel=1e-14)
-    assert P.r_alpha == pytest.approx((math.sqrt(1 + 0.1 * 8.4 ** 2) - 1) / 0.1, rel=1e-14)
+    assert P.r_alpha == pytest.approx((math.sqrt(1 + 0.1 * 8.4**2) - 1) / 0.1, rel=1e-14)
     assert P.d_alpha == pytest.approx(14.2899156, rel=1e-7)
     assert P.r_alpha == pytest.approx(18.3830936, rel=1e-7)
     z = np.array([[3.0, 4.0], [1e-5, 0.0]])
-    np.testing.assert_allclose(pt.sigma_norm(z, 0.1), [(math.sqrt(1 + 2.5) - 1) / 0.1, 1e-10 / 2],
-                               rtol=1e-10)
+    np.testing.assert_allclose(
+        pt.sigma_norm(z, 0.1), [(math.sqrt(1 + 2.5) - 1) / 0.1, 1e-10 / 2], rtol=1e-10
+    )
 
 
 def test_phi_alpha_vanishes_at_d_alpha_and_phi_at_zero():
@@ -53,11 +54,18 @@ def test_bump_values_and_derivative():
 
 @pytest.mark.parametrize("z", [0.0, 2.0, 3.676, 5.0, 10.0, 14.29, 16.0, 18.0, 18.38, 25.0])
 def test_psi_alpha_against_adaptive_quadrature(z):
-    ref = quad(lambda s: pt.phi_alpha_s(s, P.r_alpha, P.d_alpha, P.h_alpha, P.a, P.b, P.c),
-               P.d_alpha, z, epsabs=1e-13, epsrel=1e-13, limit=200,
-               points=[P.h_alpha * P.r_alpha, P.r_alpha] if z > P.r_alpha else None)[0]
+    ref = quad(
+        lambda s: pt.phi_alpha_s(s, P.r_alpha, P.d_alpha, P.h_alpha, P.a, P.b, P.c),
+        P.d_alpha,
+        z,
+        epsabs=1e-13,
+        epsrel=1e-13,
+        limit=200,
+        points=[P.h_alpha * P.r_alpha, P.r_alpha] if z > P.r_alpha else None,
+    )[0]
     assert pt.psi_alpha_s(z, P.r_alpha, P.d_alpha, P.h_alpha, P.a, P.b, P.c) == pytest.approx(
-        ref, abs=1e-11)
+        ref, abs=1e-11
+    )
     assert float(pt.psi_alpha(z, P)) == pytest.approx(ref, abs=1e-11)
 
 
@@ -72,8 +80,9 @@ def test_psi_alpha_derivative_is_phi_alpha_and_minimum_at_d():
 def test_psi_beta_and_fixed_against_quadrature():
     db = P.d_beta_sigma
     for z in (0.0, 2.0, 5.5, 6.0, 6.6, 9.0):
-        ref = quad(lambda s: pt.phi_beta_s(s, db, P.h_beta), db, z, epsabs=1e-13, epsrel=1e-13,
-                   limit=200)[0]
+        ref = quad(
+            lambda s: pt.phi_beta_s(s, db, P.h_beta), db, z, epsabs=1e-13, epsrel=1e-13, limit=200
+        )[0]
         assert pt.psi_beta_s(z, db, P.h_beta) == pytest.approx(ref, abs=1e-11)
         assert float(pt.psi_beta(z, P)) == pytest.approx(ref, abs=1e-11)
     for z in (0.0, 7.0, 30.0):
@@ -89,24 +98,51 @@ def test_gradients_equal_finite_differences(dim):
     centre, radius = np.full(dim, 10.0), 2.0
     point, normal = np.zeros(dim), np.eye(dim)[0]
     cases = [
-        (lambda x: pt.sigma_norm(x, 0.1), lambda x: pt.sigma_norm_grad(x, 0.1), rng.normal(size=dim) * 3),
-        (lambda x: pt.alpha_potential(x, qj, P), lambda x: pt.alpha_potential_grad(x, qj, P),
-         qj + 4.5 * np.eye(dim)[1] + 0.3),
-        (lambda x: pt.alpha_potential(x, qj, P), lambda x: pt.alpha_potential_grad(x, qj, P),
-         qj + np.full(dim, 7.5 / math.sqrt(dim))),   # in the bump region
-        (lambda x: pt.fixed_alpha_potential(x, qj, P),
-         lambda x: pt.fixed_alpha_potential_grad(x, qj, P), qj + np.full(dim, 6.0)),
-        (lambda x: pt.sphere_potential(x, centre, radius, P),
-         lambda x: pt.sphere_potential_grad(x, centre, radius, P), centre + np.full(dim, 2.0)),
-        (lambda x: pt.wall_potential(x, point, normal, P),
-         lambda x: pt.wall_potential_grad(x, point, normal, P), np.r_[1.7, np.ones(dim - 1)]),
-        (lambda x: pt.formation_potential(x, qj, delta, 2.0),
-         lambda x: pt.formation_potential_grad(x, qj, delta, 2.0), rng.normal(size=dim)),
-        (lambda x: pt.distance_formation_potential(x, qj, 1.5, 2.0),
-         lambda x: pt.distance_formation_potential_grad(x, qj, 1.5, 2.0), rng.normal(size=dim)),
-        (lambda x: pt.collision_pair_potential(x, qj, 2.0, 0.5),
-         lambda x: pt.collision_pair_potential_grad(x, qj, 2.0, 0.5),
-         qj + np.eye(dim)[0] * 0.9 + 0.1),
+        (
+            lambda x: pt.sigma_norm(x, 0.1),
+            lambda x: pt.sigma_norm_grad(x, 0.1),
+            rng.normal(size=dim) * 3,
+        ),
+        (
+            lambda x: pt.alpha_potential(x, qj, P),
+            lambda x: pt.alpha_potential_grad(x, qj, P),
+            qj + 4.5 * np.eye(dim)[1] + 0.3,
+        ),
+        (
+            lambda x: pt.alpha_potential(x, qj, P),
+            lambda x: pt.alpha_potential_grad(x, qj, P),
+            qj + np.full(dim, 7.5 / math.sqrt(dim)),
+        ),  # in the bump region
+        (
+            lambda x: pt.fixed_alpha_potential(x, qj, P),
+            lambda x: pt.fixed_alpha_potential_grad(x, qj, P),
+            qj + np.full(dim, 6.0),
+        ),
+        (
+            lambda x: pt.sphere_potential(x, centre, radius, P),
+            lambda x: pt.sphere_potential_grad(x, centre, radius, P),
+            centre + np.full(dim, 2.0),
+        ),
+        (
+            lambda x: pt.wall_potential(x, point, normal, P),
+            lambda x: pt.wall_potential_grad(x, point, normal, P),
+            np.r_[1.7, np.ones(dim - 1)],
+        ),
+        (
+            lambda x: pt.formation_potential(x, qj, delta, 2.0),
+            lambda x: pt.formation_potential_grad(x, qj, delta, 2.0),
+            rng.normal(size=dim),
+        ),
+        (
+            lambda x: pt.distance_formation_potential(x, qj, 1.5, 2.0),
+            lambda x: pt.distance_formation_potential_grad(x, qj, 1.5, 2.0),
+            rng.normal(size=dim),
+        ),
+        (
+            lambda x: pt.collision_pair_potential(x, qj, 2.0, 0.5),
+            lambda x: pt.collision_pair_potential_grad(x, qj, 2.0, 0.5),
+            qj + np.eye(dim)[0] * 0.9 + 0.1,
+        ),
     ]
     for value, grad, x in cases:
         g = grad(x)
@@ -119,16 +155,20 @@ def test_collision_function_shape_and_collision_signal():
     assert pt.collision_s(2.5, R, rs) == 0.0 and pt.collision_ds_s(2.5, R, rs) == 0.0
     assert pt.collision_s(0.5, R, rs) == math.inf and pt.collision_s(0.3, R, rs) == math.inf
     assert pt.collision_ds_s(0.5, R, rs) == -math.inf
-    assert pt.collision_s(0.5 + 1e-6, R, rs) > 1e10       # unbounded towards r_s
+    assert pt.collision_s(0.5 + 1e-6, R, rs) > 1e10  # unbounded towards r_s
     s = np.linspace(0.51, 1.99, 50)
     v = pt.collision_potential(s, R, rs)
     assert np.all(np.diff(v) < 0)
     np.testing.assert_allclose(v, [pt.collision_s(x, R, rs) for x in s], rtol=1e-14)
-    np.testing.assert_allclose(pt.collision_potential_derivative(s, R, rs),
-                               (pt.collision_potential(s + 1e-7, R, rs)
-                                - pt.collision_potential(s - 1e-7, R, rs)) / 2e-7, rtol=1e-5)
+    np.testing.assert_allclose(
+        pt.collision_potential_derivative(s, R, rs),
+        (pt.collision_potential(s + 1e-7, R, rs) - pt.collision_potential(s - 1e-7, R, rs)) / 2e-7,
+        rtol=1e-5,
+    )
     assert np.isinf(pt.collision_potential(np.array([0.5, 0.1]), R, rs)).all()
-    assert np.isnan(pt.collision_pair_potential_grad(np.zeros(2), np.array([0.4, 0.0]), R, rs)).all()
+    assert np.isnan(
+        pt.collision_pair_potential_grad(np.zeros(2), np.array([0.4, 0.0]), R, rs)
+    ).all()
 
 
 def test_scalar_kernels_compile_and_agree_with_numpy():
@@ -140,7 +180,8 @@ def test_scalar_kernels_compile_and_agree_with_numpy():
         assert jit_psi(z, *args) == pytest.approx(float(pt.psi_alpha(z, P)), abs=1e-12)
         assert jit_phi(z, *args) == pytest.approx(float(pt.phi_alpha(z, P)), abs=1e-14)
         assert jit_beta(z / 3, P.d_beta_sigma, P.h_beta) == pytest.approx(
-            float(pt.psi_beta(z / 3, P)), abs=1e-12)
+            float(pt.psi_beta(z / 3, P)), abs=1e-12
+        )
 
 
 def test_flocking_params_defaults_pack_and_validation():
@@ -150,9 +191,18 @@ def test_flocking_params_defaults_pack_and_validation():
     assert v.dtype == np.float64 and v.shape == (pt.N_FLOCKING_PARAMS,)
     assert v[pt.P_D_ALPHA] == P.d_alpha and v[pt.P_R_ALPHA] == P.r_alpha
     assert v[pt.P_R] == 8.4 and v[pt.P_C] == 0.0
-    for bad in (dict(r=0.0), dict(r=-1.0), dict(d=9.0, r=8.4), dict(d=8.4, r=8.4), dict(a=6.0),
-                dict(a=0.0), dict(eps=0.0), dict(h_alpha=1.0), dict(c1=-1.0),
-                dict(d_beta=5.0, r_beta=5.0)):
+    for bad in (
+        dict(r=0.0),
+        dict(r=-1.0),
+        dict(d=9.0, r=8.4),
+        dict(d=8.4, r=8.4),
+        dict(a=6.0),
+        dict(a=0.0),
+        dict(eps=0.0),
+        dict(h_alpha=1.0),
+        dict(c1=-1.0),
+        dict(d_beta=5.0, r_beta=5.0),
+    ):
         with pytest.raises(ValidationError):
             FlockingParams(**bad)
     assert FlockingParams(a=1.0, b=4.0).c == pytest.approx(3 / 4)

@@ -9,8 +9,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from l1coord.errors import ParameterTypeError, ShapeError, ValidationError
-from l1coord.l1.projection import (ProjectionBound, ProjectionLaw, bound_function,
-                                   bound_gradient, project, projection_law_rate)
+from l1coord.l1.projection import (
+    ProjectionBound,
+    ProjectionLaw,
+    bound_function,
+    bound_gradient,
+    project,
+    projection_law_rate,
+)
 
 SETTINGS = settings(max_examples=60, deadline=None)
 
@@ -44,9 +50,12 @@ def test_bound_validation_and_pack():
     np.testing.assert_array_equal(b.pack(), [2.0, 0.5])
     assert b.pack().dtype == np.float64
     assert b.inner_radius == pytest.approx(2.0 / math.sqrt(1.5))
-    for kwargs, name in [({"theta_max": 0.0}, "theta_max"), ({"theta_max": -1.0}, "theta_max"),
-                         ({"theta_max": 1.0, "epsilon": 0.0}, "epsilon"),
-                         ({"theta_max": math.inf}, "theta_max")]:
+    for kwargs, name in [
+        ({"theta_max": 0.0}, "theta_max"),
+        ({"theta_max": -1.0}, "theta_max"),
+        ({"theta_max": 1.0, "epsilon": 0.0}, "epsilon"),
+        ({"theta_max": math.inf}, "theta_max"),
+    ]:
         with pytest.raises(ValidationError, match=f"'{name}'"):
             ProjectionBound(**kwargs)
     with pytest.raises(ParameterTypeError, match="'theta_max'"):
@@ -70,8 +79,12 @@ def test_level_sets_and_gradient(bound, q, data):
     grad = np.empty(q)
     bound_gradient(theta, prm, grad)
     h = 1e-3 * bound.theta_max
-    fd = np.array([(bound_function(theta + h * e, prm) - bound_function(theta - h * e, prm))
-                   / (2 * h) for e in np.eye(q)])
+    fd = np.array(
+        [
+            (bound_function(theta + h * e, prm) - bound_function(theta - h * e, prm)) / (2 * h)
+            for e in np.eye(q)
+        ]
+    )
     np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max() + 1e-9)
 
 
@@ -119,8 +132,9 @@ def test_projected_case_scales_only_the_outward_component(bound, q, data):
     unit = grad / np.linalg.norm(grad)
     out = _proj(theta, y, bound)
     # Change is along grad f only: tangential component unchanged.
-    np.testing.assert_allclose(out - unit * (unit @ out), y - unit * (unit @ y),
-                               atol=1e-10 * (1 + np.abs(y).max()))
+    np.testing.assert_allclose(
+        out - unit * (unit @ out), y - unit * (unit @ y), atol=1e-10 * (1 + np.abs(y).max())
+    )
     # Outward component scaled by exactly (1 - f).
     assert unit @ out == pytest.approx((1 - f) * (unit @ y), rel=1e-9, abs=1e-10)
     if f <= 1.0:
@@ -207,8 +221,9 @@ def test_kernels_compile_with_numba_and_match_python():
         project(theta, y, bound.pack(), a)
         proj_c(theta, y, bound.pack(), b)
         np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-15)
-        assert f_c(theta, bound.pack()) == pytest.approx(bound_function(theta, bound.pack()),
-                                                         rel=1e-14, abs=1e-15)
+        assert f_c(theta, bound.pack()) == pytest.approx(
+            bound_function(theta, bound.pack()), rel=1e-14, abs=1e-15
+        )
         bound_gradient(theta, bound.pack(), a)
         grad_c(theta, bound.pack(), b)
         np.testing.assert_allclose(a, b, rtol=1e-14)
@@ -234,8 +249,9 @@ def test_projection_law_matrices_and_rate():
         theta *= scale / np.linalg.norm(theta)
         x, xt = rng.normal(size=2), rng.normal(size=2)
         y = -x * float(xt @ law.P @ b)
-        np.testing.assert_allclose(law.rate(theta, x, xt), 4.0 * _proj(theta, y, bound),
-                                   rtol=1e-13, atol=1e-14)
+        np.testing.assert_allclose(
+            law.rate(theta, x, xt), 4.0 * _proj(theta, y, bound), rtol=1e-13, atol=1e-14
+        )
     # Disturbance law: scalar estimate with regressor [1].
     sig = np.array([1.95])
     xt = np.array([-1.0, -2.0])

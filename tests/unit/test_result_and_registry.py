@@ -15,10 +15,13 @@ from l1coord.sim.result import atomic_write
 
 @pytest.fixture(scope="module")
 def run():
-    ctrl = L1OutputFeedback(A_m=-100 * np.eye(2), B_m=np.diag([1.0, 5.0]), W=-np.eye(2),
-                            k=80.0, T_s=1e-4)
-    return (simulate(Ch2MimoPlant(), ctrl, Sinusoid(), t_final=0.5, record_every=1),
-            simulate(Ch2MimoPlant(), ctrl, Sinusoid(), t_final=0.5, record_every=7))
+    ctrl = L1OutputFeedback(
+        A_m=-100 * np.eye(2), B_m=np.diag([1.0, 5.0]), W=-np.eye(2), k=80.0, T_s=1e-4
+    )
+    return (
+        simulate(Ch2MimoPlant(), ctrl, Sinusoid(), t_final=0.5, record_every=1),
+        simulate(Ch2MimoPlant(), ctrl, Sinusoid(), t_final=0.5, record_every=7),
+    )
 
 
 def test_record_every_keeps_every_nth_sample(run):

@@ -16,8 +16,13 @@ import pytest
 import scipy.linalg
 
 from l1coord.errors import ValidationError
-from l1coord.l1 import (L1StateFeedback, check_filter_requirements, phi, transmission_zeros,
-                        unmatched_basis)
+from l1coord.l1 import (
+    L1StateFeedback,
+    check_filter_requirements,
+    phi,
+    transmission_zeros,
+    unmatched_basis,
+)
 from l1coord.lti import StateSpace, TransferFunction
 from l1coord.models import LinearPlant
 from l1coord.references import Sinusoid
@@ -33,18 +38,28 @@ C3 = np.array([[1.0, 0.5, 0.0]])
 def test_constant_sigma_identity(steps_per_sample, unmatched):
     h = 1e-3
     T_s = steps_per_sample * h
-    ctrl = L1StateFeedback(A_m=A3, B_m=B3, C=C3, K=30.0, T_s=T_s, omega_0=1.5,
-                           omega_range=(1.0, 2.0), unmatched=unmatched)
+    ctrl = L1StateFeedback(
+        A_m=A3,
+        B_m=B3,
+        C=C3,
+        K=30.0,
+        T_s=T_s,
+        omega_0=1.5,
+        omega_range=(1.0, 2.0),
+        unmatched=unmatched,
+    )
     sigma = np.array([0.7, -1.3, 0.4])
     plant = LinearPlant(A3, 1.5 * B3, c=ctrl.B @ sigma, x0=[0.2, -0.1, 0.3])
-    res = simulate(plant, ctrl, Sinusoid(size=1, frequency=3.0), t_final=40 * T_s, h=h,
-                   method="exact")
+    res = simulate(
+        plant, ctrl, Sinusoid(size=1, frequency=3.0), t_final=40 * T_s, h=h, method="exact"
+    )
     s = np.arange(0, res.time.size, steps_per_sample)
     xt = res["xhat"][s] - res["x"][s]
     est = np.hstack([res["sigma1_hat"], res["sigma2_hat"]])[s]
     np.testing.assert_allclose(xt[0], 0.0, atol=1e-15)
-    np.testing.assert_allclose(xt[1:], np.tile(-phi(A3, T_s) @ ctrl.B @ sigma, (s.size - 1, 1)),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        xt[1:], np.tile(-phi(A3, T_s) @ ctrl.B @ sigma, (s.size - 1, 1)), atol=1e-12
+    )
     want = np.linalg.solve(ctrl.B, scipy.linalg.expm(A3 * T_s) @ ctrl.B @ sigma)
     np.testing.assert_allclose(est[1:], np.tile(want, (s.size - 1, 1)), rtol=1e-8, atol=1e-10)
     if steps_per_sample > 1:  # held between samples
@@ -70,8 +85,9 @@ def test_transmission_zeros_of_a_known_system():
 
 def test_dynamic_compensator_matches_its_transfer_function():
     # G_2(s) = F(s) H_m^-1(s) H_um(s) with F = K D (I + omega_0 K D)^-1, on a frequency grid
-    ctrl = L1StateFeedback(A_m=A3, B_m=B3, C=C3, K=30.0, T_s=1e-3, omega_0=1.5,
-                           omega_range=(1.0, 2.0))
+    ctrl = L1StateFeedback(
+        A_m=A3, B_m=B3, C=C3, K=30.0, T_s=1e-3, omega_0=1.5, omega_range=(1.0, 2.0)
+    )
     assert np.all(ctrl.zeros.real < 0)
     w = np.logspace(-2, 3, 25)
     Hm = StateSpace(A3, B3, C3).frequency_response(w)
@@ -83,8 +99,9 @@ def test_dynamic_compensator_matches_its_transfer_function():
 
 
 def test_filter_check_on_grid_and_its_refusals():
-    chk = check_filter_requirements(10.0, StateSpace([[0.0]], [[1.0]], [[1.0]]), (0.5, 2.0),
-                                    n_grid=11)
+    chk = check_filter_requirements(
+        10.0, StateSpace([[0.0]], [[1.0]], [[1.0]]), (0.5, 2.0), n_grid=11
+    )
     assert chk.satisfied and chk.omegas[0] == 0.5 and chk.omegas[-1] == 2.0
     assert len(chk.omegas) == 11 and chk.max_pole_real == pytest.approx(-5.0)
     # D(s) = (1 - s) / (s (s + 1)): closed loop s^2 + (1 - omega K) s + omega K
@@ -95,8 +112,7 @@ def test_filter_check_on_grid_and_its_refusals():
     with pytest.raises(ValidationError, match="C\\(0\\) = I"):  # no integrator
         check_filter_requirements(10.0, StateSpace([[-1.0]], [[1.0]], [[1.0]]), (1.0, 1.0))
     with pytest.raises(ValidationError, match="strictly proper"):
-        check_filter_requirements(10.0, StateSpace([[0.0]], [[1.0]], [[1.0]], [[1.0]]),
-                                  (1.0, 1.0))
+        check_filter_requirements(10.0, StateSpace([[0.0]], [[1.0]], [[1.0]], [[1.0]]), (1.0, 1.0))
     with pytest.raises(ValidationError, match="stable"):
         L1StateFeedback(A_m=A3, B_m=B3, C=C3, K=[[-1.0]], T_s=1e-3)
 
@@ -106,14 +122,20 @@ def test_projection_law_zero_uncertainty_and_bounded_estimates():
 
     A_m = np.array([[0.0, 1.0], [-25.0, -10.0]])
     b = np.array([0.0, 1.0])
-    ctrl = L1ProjectionStateFeedback(A_m=A_m, b=b, c=[1.0, 0.0], k=60.0, Gamma=1e4,
-                                     theta_bound=ProjectionBound(40.0),
-                                     sigma_bound=ProjectionBound(5.0), omega_range=(0.5, 1.5),
-                                     T_s=1e-4)
+    ctrl = L1ProjectionStateFeedback(
+        A_m=A_m,
+        b=b,
+        c=[1.0, 0.0],
+        k=60.0,
+        Gamma=1e4,
+        theta_bound=ProjectionBound(40.0),
+        sigma_bound=ProjectionBound(5.0),
+        omega_range=(0.5, 1.5),
+        T_s=1e-4,
+    )
     ref = Sinusoid(size=1)
     # plant = predictor model at omega_hat(0) = omega_c = 1: xtilde = 0, estimates unchanged
-    res = simulate(LinearPlant(A_m, b[:, None]), ctrl, ref, t_final=1.0, h=1e-4,
-                   method="exact")
+    res = simulate(LinearPlant(A_m, b[:, None]), ctrl, ref, t_final=1.0, h=1e-4, method="exact")
     np.testing.assert_allclose(res["xhat"], res["x"], atol=1e-12)
     np.testing.assert_allclose(res["theta_hat"], 0.0, atol=1e-9)
     np.testing.assert_allclose(res["omega_hat"], 1.0, atol=1e-12)
@@ -126,6 +148,6 @@ def test_projection_law_zero_uncertainty_and_bounded_estimates():
     assert np.all((res["omega_hat"] >= 0.5 - 1e-6) & (res["omega_hat"] <= 1.5 + 1e-6))
     # Cao and Hovakimyan (2008), Lemma 1: ||xtilde||_inf <= sqrt(theta_m / (lambda_min(P) Gamma))
     # with theta_m = 4 theta_max^2 + 4 sigma_max^2 + (omega_hi - omega_lo)^2
-    theta_m = 4 * 40.0 ** 2 + 4 * 5.0 ** 2 + (1.5 - 0.5) ** 2
+    theta_m = 4 * 40.0**2 + 4 * 5.0**2 + (1.5 - 0.5) ** 2
     bound = np.sqrt(theta_m / (np.linalg.eigvalsh(ctrl.P)[0] * 1e4))
     assert np.linalg.norm(res["xhat"] - res["x"], axis=1).max() <= bound

@@ -16,8 +16,23 @@ from .linearize import equilibrium_input, linearize
 from .margins import Margins, loop_at_a_time_margins, loop_margins, loop_transfer, margins
 from .scenario import LOOPS, ScenarioLoop, scenario_delay_margin, scenario_loop
 
-__all__ = ["DelayCriterion", "DelayMarginResult", "simulated_delay_margin", "tracking_error",
-           "EquivalentLinearController", "controller_state_space", "equivalent_linear",
-           "equilibrium_input", "linearize", "Margins", "loop_at_a_time_margins",
-           "loop_margins", "loop_transfer", "margins", "LOOPS", "ScenarioLoop",
-           "scenario_delay_margin", "scenario_loop"]
+__all__ = [
+    "DelayCriterion",
+    "DelayMarginResult",
+    "simulated_delay_margin",
+    "tracking_error",
+    "EquivalentLinearController",
+    "controller_state_space",
+    "equivalent_linear",
+    "equilibrium_input",
+    "linearize",
+    "Margins",
+    "loop_at_a_time_margins",
+    "loop_margins",
+    "loop_transfer",
+    "margins",
+    "LOOPS",
+    "ScenarioLoop",
+    "scenario_delay_margin",
+    "scenario_loop",
+]

@@ -74,8 +74,13 @@ class DelayCriterion:
         if self.window is not None:
             positive("window", self.window)
         if not isinstance(self.target, str):
-            raise ValidationError(describe("target", "'reference', 'zero', 'undelayed' or a "
-                                           "recorded signal name", self.target))
+            raise ValidationError(
+                describe(
+                    "target",
+                    "'reference', 'zero', 'undelayed' or a recorded signal name",
+                    self.target,
+                )
+            )
         if self.rule not in ("stability", "tracking"):
             raise ValidationError(describe("rule", "'stability' or 'tracking'", self.rule))
 
@@ -87,9 +92,13 @@ class DelayCriterion:
         return e <= self.tolerance or (self.rule == "stability" and e < e_prev)
 
     def describe(self) -> dict:
-        return {"tolerance": self.tolerance, "window_s": self.window, "target": self.target,
-                "outputs": None if self.outputs is None else list(self.outputs),
-                "rule": self.rule}
+        return {
+            "tolerance": self.tolerance,
+            "window_s": self.window,
+            "target": self.target,
+            "outputs": None if self.outputs is None else list(self.outputs),
+            "rule": self.rule,
+        }
 
 
 @dataclass(frozen=True)
@@ -120,15 +129,21 @@ class DelayMarginResult:
 
     def as_dict(self) -> dict:
         up = self.upper if math.isfinite(self.upper) else str(self.upper)
-        return {"margin_s": self.margin, "upper_s": up, "bracketed": self.bracketed,
-                "passes_without_delay": self.passes_without_delay,
-                "evaluations": [[t, bool(p), e if math.isfinite(e) else str(e)]
-                                for t, p, e in self.evaluations],
-                "criterion": None if self.criterion is None else self.criterion.describe()}
+        return {
+            "margin_s": self.margin,
+            "upper_s": up,
+            "bracketed": self.bracketed,
+            "passes_without_delay": self.passes_without_delay,
+            "evaluations": [
+                [t, bool(p), e if math.isfinite(e) else str(e)] for t, p, e in self.evaluations
+            ],
+            "criterion": None if self.criterion is None else self.criterion.describe(),
+        }
 
 
-def tracking_error(res, criterion: DelayCriterion, t_final: float,
-                   undelayed=None) -> tuple[float, float]:
+def tracking_error(
+    res, criterion: DelayCriterion, t_final: float, undelayed=None
+) -> tuple[float, float]:
     """``max |y - target|`` over the window before the final one and over the final one.
 
     ``(inf, inf)`` for a run that diverged.
@@ -143,7 +158,7 @@ def tracking_error(res, criterion: DelayCriterion, t_final: float,
     y = res.signals["y"]
     idx = list(range(y.shape[1])) if criterion.outputs is None else list(criterion.outputs)
     if criterion.target == "reference":
-        tgt = res.signals["r"][:, :len(idx)]
+        tgt = res.signals["r"][:, : len(idx)]
     elif criterion.target == "zero":
         tgt = np.zeros((t.size, len(idx)))
     elif criterion.target == "undelayed":
@@ -151,11 +166,15 @@ def tracking_error(res, criterion: DelayCriterion, t_final: float,
             return inf
         tgt = undelayed.signals["y"][:, idx]
     elif criterion.target in res.signals:
-        tgt = res.signals[criterion.target][:, :len(idx)]
+        tgt = res.signals[criterion.target][:, : len(idx)]
     else:
-        raise ValidationError(describe("criterion.target", "'reference', 'zero', "
-                                       f"'undelayed' or one of {sorted(res.signals)}",
-                                       criterion.target))
+        raise ValidationError(
+            describe(
+                "criterion.target",
+                f"'reference', 'zero', 'undelayed' or one of {sorted(res.signals)}",
+                criterion.target,
+            )
+        )
     err = np.abs(y[:, idx] - tgt)
     if not np.all(np.isfinite(err)) or not keep.any():
         return inf
@@ -163,11 +182,20 @@ def tracking_error(res, criterion: DelayCriterion, t_final: float,
     return (float(err[before].max()) if before.any() else math.inf), e
 
 
-def simulated_delay_margin(case, *, t_final: float, tau_max: float, h: float | None = None,
-                           method: str = "rk4", criterion: DelayCriterion | None = None,
-                           rel_tol: float = 0.01, points: int = 3, record_every: int = 1,
-                           divergence_bound: float = 1e6,
-                           threads: int | None = None) -> DelayMarginResult:
+def simulated_delay_margin(
+    case,
+    *,
+    t_final: float,
+    tau_max: float,
+    h: float | None = None,
+    method: str = "rk4",
+    criterion: DelayCriterion | None = None,
+    rel_tol: float = 0.01,
+    points: int = 3,
+    record_every: int = 1,
+    divergence_bound: float = 1e6,
+    threads: int | None = None,
+) -> DelayMarginResult:
     """Time-delay margin of one closed loop by simulation (module docstring).
 
     Parameters
@@ -201,8 +229,14 @@ def simulated_delay_margin(case, *, t_final: float, tau_max: float, h: float | N
     rel_tol = positive("rel_tol", rel_tol)
     points = positive_int("points", points)
     case = tuple(case)
-    kw = dict(t_final=t_final, h=h, method=method, record_every=record_every,
-              divergence_bound=divergence_bound, threads=threads)
+    kw = dict(
+        t_final=t_final,
+        h=h,
+        method=method,
+        record_every=record_every,
+        divergence_bound=divergence_bound,
+        threads=threads,
+    )
     evaluations: list[tuple[float, bool, float]] = []
     undelayed = None
 

@@ -54,6 +54,7 @@ def _eq_offsets(pc):
 
 # cs: z (m), scratch (m)
 
+
 def eq_init(t, y, ref, pc, cs):
     """``z(0) = y(0)``."""
     m, nr, o_ham, o_g, o_hg, o_bi, o_kw = _eq_offsets(pc)
@@ -131,8 +132,14 @@ class EquivalentLinearController:
         G = np.atleast_2d(np.asarray(self.G, dtype=float))
         if G.ndim != 2 or G.shape[0] != m:
             raise ValidationError(describe("G", f"a matrix with {m} rows", G.shape))
-        for key, val in (("A_m", A_m), ("B_m", B_m), ("W", W), ("k", positive("k", self.k)),
-                         ("G", G), ("T_s", positive("T_s", self.T_s))):
+        for key, val in (
+            ("A_m", A_m),
+            ("B_m", B_m),
+            ("W", W),
+            ("k", positive("k", self.k)),
+            ("G", G),
+            ("T_s", positive("T_s", self.T_s)),
+        ):
             object.__setattr__(self, key, val)
 
     @property
@@ -155,9 +162,14 @@ class EquivalentLinearController:
     def kernels(self) -> dict[str, Kernel]:
         names = ("m", "nr", "o_ham", "o_g", "o_hg", "o_bi", "o_kw")
         sizes = np.array([self.n_outputs, self.n_ref], dtype=np.float64)
-        return controller_kernels(eq_init, eq_sample, eq_control, eq_advance,
-                                  constants=size_constants(_eq_offsets, names, sizes),
-                                  name="equivalent linear controller")
+        return controller_kernels(
+            eq_init,
+            eq_sample,
+            eq_control,
+            eq_advance,
+            constants=size_constants(_eq_offsets, names, sizes),
+            name="equivalent linear controller",
+        )
 
     def sample_steps(self, h: float) -> int:
         return steps_per("T_s", self.T_s, h)
@@ -165,8 +177,14 @@ class EquivalentLinearController:
     def pack(self, h: float) -> np.ndarray:
         self.sample_steps(h)
         m = self.n_outputs
-        parts = [[m, self.n_ref], h * self.A_m, self.G, h * self.G, np.linalg.inv(self.B_m),
-                 self.k * self.W]
+        parts = [
+            [m, self.n_ref],
+            h * self.A_m,
+            self.G,
+            h * self.G,
+            np.linalg.inv(self.B_m),
+            self.k * self.W,
+        ]
         return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
 
     def state_space(self) -> StateSpace:
@@ -186,19 +204,31 @@ def equivalent_linear(controller, *, T_s: float | None = None) -> EquivalentLine
     from ..l1 import L1OutputFeedback
 
     if not isinstance(controller, L1OutputFeedback):
-        raise ParameterTypeError(describe("controller", "an l1coord.l1.L1OutputFeedback",
-                                          type(controller).__name__))
+        raise ParameterTypeError(
+            describe("controller", "an l1coord.l1.L1OutputFeedback", type(controller).__name__)
+        )
     ref = chapter2_filter(controller.k, controller.W).system
     fs = controller.filter.system
-    same = all(a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=0.0)
-               for a, b in ((fs.A, ref.A), (fs.B, ref.B), (fs.C, ref.C), (fs.D, ref.D)))
+    same = all(
+        a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=0.0)
+        for a, b in ((fs.A, ref.A), (fs.B, ref.B), (fs.C, ref.C), (fs.D, ref.D))
+    )
     if not same:
-        raise ValidationError(describe("controller.filter", "the chapter-2 filter "
-                                       "C(s) = -(sI - kW)^-1 kW (no closed form for others)",
-                                       "a custom filter"))
-    return EquivalentLinearController(A_m=controller.A_m, B_m=controller.B_m, W=controller.W,
-                                      k=controller.k, G=controller.feedforward_matrix(),
-                                      T_s=controller.T_s if T_s is None else T_s)
+        raise ValidationError(
+            describe(
+                "controller.filter",
+                "the chapter-2 filter C(s) = -(sI - kW)^-1 kW (no closed form for others)",
+                "a custom filter",
+            )
+        )
+    return EquivalentLinearController(
+        A_m=controller.A_m,
+        B_m=controller.B_m,
+        W=controller.W,
+        k=controller.k,
+        G=controller.feedforward_matrix(),
+        T_s=controller.T_s if T_s is None else T_s,
+    )
 
 
 def controller_state_space(controller) -> StateSpace:
@@ -220,6 +250,10 @@ def controller_state_space(controller) -> StateSpace:
         controller = equivalent_linear(controller)
     if isinstance(controller, EquivalentLinearController):
         return controller.state_space()
-    raise ParameterTypeError(describe("controller", "a NominalController, "
-                                      "L1OutputFeedback, EquivalentLinearController or "
-                                      "StateSpace", type(controller).__name__))
+    raise ParameterTypeError(
+        describe(
+            "controller",
+            "a NominalController, L1OutputFeedback, EquivalentLinearController or StateSpace",
+            type(controller).__name__,
+        )
+    )

@@ -36,8 +36,11 @@ def linearize(plant, x, u, *, t: float = 0.0, step: float = 1e-6) -> StateSpace:
     step = positive("step", step)
     idx = getattr(plant, "output_index", None)
     if idx is None:
-        raise ValidationError(describe("plant", "a plant whose output selects states "
-                                       "(output_index)", type(plant).__name__))
+        raise ValidationError(
+            describe(
+                "plant", "a plant whose output selects states (output_index)", type(plant).__name__
+            )
+        )
     A = np.empty((n, n))
     B = np.empty((n, m))
     for j in range(n):

@@ -70,8 +70,14 @@ class Margins:
     def as_dict(self) -> dict:
         """JSON-ready dictionary (infinities as strings)."""
         out = {}
-        for key in ("delay_margin", "phase_margin", "crossover_frequency", "gain_margin",
-                    "lower_gain_margin", "phase_crossover_frequency"):
+        for key in (
+            "delay_margin",
+            "phase_margin",
+            "crossover_frequency",
+            "gain_margin",
+            "lower_gain_margin",
+            "phase_crossover_frequency",
+        ):
             v = float(getattr(self, key))
             out[key] = v if math.isfinite(v) else str(v)
         out["stable"] = bool(self.stable)
@@ -92,9 +98,13 @@ def loop_transfer(plant, controller) -> StateSpace:
     P = as_state_space(plant)
     K = as_state_space(controller)
     if K.n_inputs != P.n_outputs or K.n_outputs != P.n_inputs:
-        raise ShapeError(describe("controller", f"a {P.n_inputs}x{P.n_outputs} system "
-                                  "(from the plant's outputs to its inputs)",
-                                  f"{K.n_outputs}x{K.n_inputs}"))
+        raise ShapeError(
+            describe(
+                "controller",
+                f"a {P.n_inputs}x{P.n_outputs} system (from the plant's outputs to its inputs)",
+                f"{K.n_outputs}x{K.n_inputs}",
+            )
+        )
     KP = K @ P
     return StateSpace(KP.A, KP.B, -KP.C, -KP.D)
 
@@ -138,6 +148,7 @@ def _loci(L: StateSpace, w: np.ndarray) -> np.ndarray:
 
 def _refine(L, w0, w1, lam0, lam1, fun):
     """Root of ``fun(lambda(w))`` between ``w0`` and ``w1`` on the locus through lam0, lam1."""
+
     def locus(w):
         ev = _eig(L, w)
         s = (math.log(w) - math.log(w0)) / (math.log(w1) - math.log(w0))
@@ -162,8 +173,9 @@ def margins(L, *, n_grid: int = 4000) -> Margins:
     """
     L = as_state_space(L)
     if L.n_inputs != L.n_outputs:
-        raise ShapeError(describe("L", "a square loop transfer matrix",
-                                  f"{L.n_outputs}x{L.n_inputs}"))
+        raise ShapeError(
+            describe("L", "a square loop transfer matrix", f"{L.n_outputs}x{L.n_inputs}")
+        )
     if isinstance(n_grid, bool) or not isinstance(n_grid, int) or n_grid < 10:
         raise ParameterTypeError(describe("n_grid", "an integer >= 10", n_grid))
     stable = _closed_loop_stable(L)
@@ -173,13 +185,11 @@ def margins(L, *, n_grid: int = 4000) -> Margins:
     for j in range(lam.shape[1]):
         mag = np.abs(lam[:, j]) - 1.0
         for i in np.nonzero(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0)[0]:
-            wc, lc = _refine(L, w[i], w[i + 1], lam[i, j], lam[i + 1, j],
-                             lambda z: abs(z) - 1.0)
+            wc, lc = _refine(L, w[i], w[i + 1], lam[i, j], lam[i + 1, j], lambda z: abs(z) - 1.0)
             pm = (math.pi + math.atan2(lc.imag, lc.real)) % (2 * math.pi)
             crossings.append((wc, pm))
         im = lam[:, j].imag
-        for i in np.nonzero((np.sign(im[:-1]) * np.sign(im[1:]) < 0)
-                            & (lam[:-1, j].real < 0))[0]:
+        for i in np.nonzero((np.sign(im[:-1]) * np.sign(im[1:]) < 0) & (lam[:-1, j].real < 0))[0]:
             wp, lp = _refine(L, w[i], w[i + 1], lam[i, j], lam[i + 1, j], lambda z: z.imag)
             if lp.real < 0:
                 phase_x.append((wp, 1.0 / abs(lp)))
@@ -192,11 +202,16 @@ def margins(L, *, n_grid: int = 4000) -> Margins:
     up = [(g, wp) for wp, g in phase_x if g > 1.0]
     down = [g for wp, g in phase_x if g < 1.0]
     gm, wgm = min(up) if up else (math.inf, math.nan)
-    return Margins(delay_margin=tau if stable else 0.0, phase_margin=pm,
-                   crossover_frequency=wc, gain_margin=gm,
-                   lower_gain_margin=max(down) if down else 0.0,
-                   phase_crossover_frequency=wgm, stable=stable,
-                   crossovers=tuple(sorted(crossings)))
+    return Margins(
+        delay_margin=tau if stable else 0.0,
+        phase_margin=pm,
+        crossover_frequency=wc,
+        gain_margin=gm,
+        lower_gain_margin=max(down) if down else 0.0,
+        phase_crossover_frequency=wgm,
+        stable=stable,
+        crossovers=tuple(sorted(crossings)),
+    )
 
 
 def loop_margins(plant, controller, **kw) -> Margins:

@@ -18,8 +18,8 @@ Both use the ``"stability"`` rule of :class:`~l1coord.analysis.DelayCriterion`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from ..errors import UnknownNameError, ValidationError, describe, did_you_mean
 from .delay import DelayCriterion, DelayMarginResult, simulated_delay_margin
@@ -53,39 +53,61 @@ def _sf(values, tracker):
 
 
 LOOPS = {
-    "ch2-mimo": ScenarioLoop(_ch2, DelayCriterion(tolerance=1e-3, target="zero"),
-                             lambda v: v["t_final"], 0.04),
-    "l1-state-feedback": ScenarioLoop(_sf, DelayCriterion(tolerance=0.05, target="undelayed"),
-                                      lambda v: v["t_final"], 0.4,
-                                      ("l1", "nominal", "mrac")),
+    "ch2-mimo": ScenarioLoop(
+        _ch2, DelayCriterion(tolerance=1e-3, target="zero"), lambda v: v["t_final"], 0.04
+    ),
+    "l1-state-feedback": ScenarioLoop(
+        _sf,
+        DelayCriterion(tolerance=0.05, target="undelayed"),
+        lambda v: v["t_final"],
+        0.4,
+        ("l1", "nominal", "mrac"),
+    ),
 }
 
 
 def scenario_loop(spec, tracker: str | None = None):
     """``((plant, controller, reference), h, ScenarioLoop)`` of a scenario's nominal run."""
     if spec.id not in LOOPS:
-        raise UnknownNameError(f"scenario {spec.id!r} has no single-plant loop with a stated "
-                               f"delay criterion; scenarios with one: {', '.join(LOOPS)}")
+        raise UnknownNameError(
+            f"scenario {spec.id!r} has no single-plant loop with a stated "
+            f"delay criterion; scenarios with one: {', '.join(LOOPS)}"
+        )
     loop = LOOPS[spec.id]
     if loop.trackers:
         tracker = loop.trackers[0] if tracker is None else tracker
         if tracker not in loop.trackers:
-            raise ValidationError(describe("tracker", f"one of {list(loop.trackers)}",
-                                           tracker, hint=did_you_mean(tracker, loop.trackers)
-                                           .lstrip("; ") or None))
+            raise ValidationError(
+                describe(
+                    "tracker",
+                    f"one of {list(loop.trackers)}",
+                    tracker,
+                    hint=did_you_mean(tracker, loop.trackers).lstrip("; ") or None,
+                )
+            )
     values = spec.sampled_values(None)
     case, h = loop.build(values, tracker)
     return case, h, loop
 
 
-def scenario_delay_margin(spec, *, tracker: str | None = None,
-                          criterion: DelayCriterion | None = None,
-                          tau_max: float | None = None, rel_tol: float = 0.02,
-                          record_every: int = 10) -> DelayMarginResult:
+def scenario_delay_margin(
+    spec,
+    *,
+    tracker: str | None = None,
+    criterion: DelayCriterion | None = None,
+    tau_max: float | None = None,
+    rel_tol: float = 0.02,
+    record_every: int = 10,
+) -> DelayMarginResult:
     """Time-delay margin of a scenario's loop (module docstring for the criteria)."""
     case, h, loop = scenario_loop(spec, tracker)
     values = spec.sampled_values(None)
-    return simulated_delay_margin(case, t_final=loop.t_final(values), h=h,
-                                  tau_max=loop.tau_max if tau_max is None else tau_max,
-                                  criterion=loop.criterion if criterion is None else criterion,
-                                  rel_tol=rel_tol, record_every=record_every)
+    return simulated_delay_margin(
+        case,
+        t_final=loop.t_final(values),
+        h=h,
+        tau_max=loop.tau_max if tau_max is None else tau_max,
+        criterion=loop.criterion if criterion is None else criterion,
+        rel_tol=rel_tol,
+        record_every=record_every,
+    )

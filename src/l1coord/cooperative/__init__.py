@@ -40,20 +40,42 @@ Nothing is allocated; ``out`` is overwritten.
 
 from .consensus import Consensus, LeaderConsensus, consensus_accel, leader_consensus_accel
 from .flocking import (
-    FixedGraphFlocking, FlockingAlgorithm1, FlockingAlgorithm2, FlockingAlgorithm3,
-    flocking_alpha_accel, flocking_beta_accel, flocking_fixed_accel, flocking_gamma_accel,
+    FixedGraphFlocking,
+    FlockingAlgorithm1,
+    FlockingAlgorithm2,
+    FlockingAlgorithm3,
+    flocking_alpha_accel,
+    flocking_beta_accel,
+    flocking_fixed_accel,
+    flocking_gamma_accel,
 )
 from .formation import Formation, formation_accel
 from .neighbors import (
-    CELL_LIST_CROSSOVER, proximity_auto, proximity_cell_list, proximity_dense,
+    CELL_LIST_CROSSOVER,
+    proximity_auto,
+    proximity_cell_list,
+    proximity_dense,
     proximity_neighbors,
 )
 
 __all__ = [
-    "FlockingAlgorithm1", "FlockingAlgorithm2", "FlockingAlgorithm3", "FixedGraphFlocking",
-    "Consensus", "LeaderConsensus", "Formation",
-    "flocking_alpha_accel", "flocking_gamma_accel", "flocking_beta_accel",
-    "flocking_fixed_accel", "consensus_accel", "leader_consensus_accel", "formation_accel",
-    "CELL_LIST_CROSSOVER", "proximity_neighbors", "proximity_auto", "proximity_cell_list",
+    "FlockingAlgorithm1",
+    "FlockingAlgorithm2",
+    "FlockingAlgorithm3",
+    "FixedGraphFlocking",
+    "Consensus",
+    "LeaderConsensus",
+    "Formation",
+    "flocking_alpha_accel",
+    "flocking_gamma_accel",
+    "flocking_beta_accel",
+    "flocking_fixed_accel",
+    "consensus_accel",
+    "leader_consensus_accel",
+    "formation_accel",
+    "CELL_LIST_CROSSOVER",
+    "proximity_neighbors",
+    "proximity_auto",
+    "proximity_cell_list",
     "proximity_dense",
 ]

@@ -33,21 +33,36 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import register_jitable
 
-from .._validate import as_array, positive, positive_int, steps_per
 from .._budget import check_recording, check_steps
+from .._validate import as_array, positive, positive_int, steps_per
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from .consensus import consensus_accel, leader_consensus_accel
 from .flocking import (
-    check_states, flocking_alpha_accel, flocking_beta_accel, flocking_fixed_accel,
-    flocking_gamma_accel, flocking_symmetric_accel,
+    check_states,
+    flocking_alpha_accel,
+    flocking_beta_accel,
+    flocking_fixed_accel,
+    flocking_gamma_accel,
+    flocking_symmetric_accel,
 )
 from .formation import formation_accel
 from .neighbors import cell_list_work_size, proximity_auto
 
-__all__ = ["accel_dispatch", "ideal_accel", "ideal_advance", "integrate", "compiled_integrator",
-           "IdealRun", "simulate_ideal", "EULER", "RK4", "STATUS_OK", "STATUS_COLLISION",
-           "STATUS_NONFINITE"]
+__all__ = [
+    "accel_dispatch",
+    "ideal_accel",
+    "ideal_advance",
+    "integrate",
+    "compiled_integrator",
+    "IdealRun",
+    "simulate_ideal",
+    "EULER",
+    "RK4",
+    "STATUS_OK",
+    "STATUS_COLLISION",
+    "STATUS_NONFINITE",
+]
 
 EULER, RK4 = 0, 1
 STATUS_OK, STATUS_COLLISION, STATUS_NONFINITE = 0, 1, 2
@@ -84,8 +99,7 @@ def _leader_at(leader0, t0, t, buf):
 
 
 @register_jitable
-def _evaluate(law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0,
-              lead, out):
+def _evaluate(law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0, lead, out):
     if radius > 0.0:
         nnz = proximity_auto(q, radius, work, indptr, indices, weights)
         if nnz > indices.shape[0]:
@@ -95,16 +109,37 @@ def _evaluate(law_id, t, q, p, prm, radius, work, indptr, indices, weights, lead
     _leader_at(leader0, t0, t, lead)
     if radius > 0.0 and law_id <= 2:
         # the disk graph just computed is symmetric with unit weights: each pair once
-        status = flocking_symmetric_accel(law_id, t, q, p, prm, indptr, indices, weights, lead,
-                                          out)
+        status = flocking_symmetric_accel(law_id, t, q, p, prm, indptr, indices, weights, lead, out)
     else:
         status = accel_dispatch(law_id, t, q, p, prm, indptr, indices, weights, lead, out)
     return status, indices, weights
 
 
 @register_jitable
-def ideal_advance(law_id, prm, radius, work, indptr, indices, weights, q, p, leader0, t0, t, h,
-                  method, lead, a1, a2, a3, a4, qs, ps, vs):
+def ideal_advance(
+    law_id,
+    prm,
+    radius,
+    work,
+    indptr,
+    indices,
+    weights,
+    q,
+    p,
+    leader0,
+    t0,
+    t,
+    h,
+    method,
+    lead,
+    a1,
+    a2,
+    a3,
+    a4,
+    qs,
+    ps,
+    vs,
+):
     """Advance ``(q, p)`` in place over one step ``h`` from ``t``.
 
     ``a1`` must hold the accelerations at ``(t, q, p)`` (from :func:`ideal_accel`);
@@ -123,8 +158,22 @@ def ideal_advance(law_id, prm, radius, work, indptr, indices, weights, q, p, lea
             for k in range(dim):
                 qs[i, k] = q[i, k] + 0.5 * h * p[i, k]
                 ps[i, k] = p[i, k] + 0.5 * h * a1[i, k]
-        st, indices, weights = _evaluate(law_id, t + 0.5 * h, qs, ps, prm, radius, work,
-                                         indptr, indices, weights, leader0, t0, lead, a2)
+        st, indices, weights = _evaluate(
+            law_id,
+            t + 0.5 * h,
+            qs,
+            ps,
+            prm,
+            radius,
+            work,
+            indptr,
+            indices,
+            weights,
+            leader0,
+            t0,
+            lead,
+            a2,
+        )
         if st >= 0:
             return st, indices, weights
         for i in range(n):
@@ -132,8 +181,22 @@ def ideal_advance(law_id, prm, radius, work, indptr, indices, weights, q, p, lea
                 vs[i, k] = ps[i, k]  # v2
                 qs[i, k] = q[i, k] + 0.5 * h * ps[i, k]
                 ps[i, k] = p[i, k] + 0.5 * h * a2[i, k]
-        st, indices, weights = _evaluate(law_id, t + 0.5 * h, qs, ps, prm, radius, work,
-                                         indptr, indices, weights, leader0, t0, lead, a3)
+        st, indices, weights = _evaluate(
+            law_id,
+            t + 0.5 * h,
+            qs,
+            ps,
+            prm,
+            radius,
+            work,
+            indptr,
+            indices,
+            weights,
+            leader0,
+            t0,
+            lead,
+            a3,
+        )
         if st >= 0:
             return st, indices, weights
         for i in range(n):
@@ -142,8 +205,22 @@ def ideal_advance(law_id, prm, radius, work, indptr, indices, weights, q, p, lea
                 vs[i, k] = p[i, k] + 2.0 * vs[i, k] + 2.0 * ps[i, k]
                 qs[i, k] = q[i, k] + h * ps[i, k]
                 ps[i, k] = p[i, k] + h * a3[i, k]
-        st, indices, weights = _evaluate(law_id, t + h, qs, ps, prm, radius, work,
-                                         indptr, indices, weights, leader0, t0, lead, a4)
+        st, indices, weights = _evaluate(
+            law_id,
+            t + h,
+            qs,
+            ps,
+            prm,
+            radius,
+            work,
+            indptr,
+            indices,
+            weights,
+            leader0,
+            t0,
+            lead,
+            a4,
+        )
         if st >= 0:
             return st, indices, weights
         for i in range(n):
@@ -154,21 +231,40 @@ def ideal_advance(law_id, prm, radius, work, indptr, indices, weights, q, p, lea
 
 
 @register_jitable
-def ideal_accel(law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0,
-                lead, out):
+def ideal_accel(
+    law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0, lead, out
+):
     """Accelerations ``u^c(t, q, p)`` of the ideal network into ``out``.
 
     For a proximity law the neighbour graph is recomputed from ``q``; the leader
     is evaluated exactly at ``t``.  Returns ``(status, indices, weights)`` as
     :func:`ideal_advance`.
     """
-    return _evaluate(law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0,
-                     lead, out)
+    return _evaluate(
+        law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0, lead, out
+    )
 
 
 @register_jitable
-def integrate(law_id, prm, radius, indptr, indices, weights, q, p, leader0, t0, h, n_steps,
-              method, record_every, q_rec, p_rec, info):
+def integrate(
+    law_id,
+    prm,
+    radius,
+    indptr,
+    indices,
+    weights,
+    q,
+    p,
+    leader0,
+    t0,
+    h,
+    n_steps,
+    method,
+    record_every,
+    q_rec,
+    p_rec,
+    info,
+):
     """Integrate an ideal network in place.
 
     Parameters
@@ -213,14 +309,36 @@ def integrate(law_id, prm, radius, indptr, indices, weights, q, p, leader0, t0, 
     done = 0
     for step in range(n_steps):
         t = t0 + step * h
-        st, indices, weights = _evaluate(law_id, t, q, p, prm, radius, work, indptr, indices,
-                                         weights, leader0, t0, lead, a1)
+        st, indices, weights = _evaluate(
+            law_id, t, q, p, prm, radius, work, indptr, indices, weights, leader0, t0, lead, a1
+        )
         if st >= 0:
             status, agent = STATUS_COLLISION, st
             break
-        st, indices, weights = ideal_advance(law_id, prm, radius, work, indptr, indices,
-                                             weights, q, p, leader0, t0, t, h, method, lead,
-                                             a1, a2, a3, a4, qs, ps, vs)
+        st, indices, weights = ideal_advance(
+            law_id,
+            prm,
+            radius,
+            work,
+            indptr,
+            indices,
+            weights,
+            q,
+            p,
+            leader0,
+            t0,
+            t,
+            h,
+            method,
+            lead,
+            a1,
+            a2,
+            a3,
+            a4,
+            qs,
+            ps,
+            vs,
+        )
         if st >= 0:
             status, agent = STATUS_COLLISION, st
             break
@@ -238,8 +356,22 @@ def integrate(law_id, prm, radius, indptr, indices, weights, q, p, leader0, t0, 
             p_rec[rec, :, :] = p
             rec += 1
     if status == STATUS_OK:
-        st, indices, weights = _evaluate(law_id, t0 + done * h, q, p, prm, radius, work, indptr,
-                                         indices, weights, leader0, t0, lead, a1)
+        st, indices, weights = _evaluate(
+            law_id,
+            t0 + done * h,
+            q,
+            p,
+            prm,
+            radius,
+            work,
+            indptr,
+            indices,
+            weights,
+            leader0,
+            t0,
+            lead,
+            a1,
+        )
         if st >= 0:
             status, agent = STATUS_COLLISION, st
     info[0] = status
@@ -271,8 +403,11 @@ def compiled_integrator():
     if "integrate" not in _JIT:
         from ..sim.codegen import Kernel, compile_loop
 
-        module = compile_loop(_TEMPLATE, {"integrate": Kernel(
-            func=integrate, role="ideal-network integrator")}, name="ideal")
+        module = compile_loop(
+            _TEMPLATE,
+            {"integrate": Kernel(func=integrate, role="ideal-network integrator")},
+            name="ideal",
+        )
         _JIT["integrate"] = module.run
     return _JIT["integrate"]
 
@@ -321,13 +456,29 @@ def _leader_array(leader, dim: int) -> np.ndarray:
         return out.ravel()
     if arr.shape == (3 * dim,):
         return arr.copy()
-    raise ShapeError(describe("leader", f"shape (2, {dim}), (3, {dim}) or ({3 * dim},): "
-                              "position, velocity[, acceleration]", f"shape {arr.shape}"))
+    raise ShapeError(
+        describe(
+            "leader",
+            f"shape (2, {dim}), (3, {dim}) or ({3 * dim},): position, velocity[, acceleration]",
+            f"shape {arr.shape}",
+        )
+    )
 
 
-def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=None,
-                   method: str = "rk4", record_every: int = 1, compiled: bool = True,
-                   max_memory: int | str | None = None) -> IdealRun:
+def simulate_ideal(
+    law,
+    q0,
+    p0,
+    *,
+    topology,
+    t_final: float,
+    h: float,
+    leader=None,
+    method: str = "rk4",
+    record_every: int = 1,
+    compiled: bool = True,
+    max_memory: int | str | None = None,
+) -> IdealRun:
     """Simulate an ideal network ``q' = p``, ``p' = u(t, q, p)`` under ``law``.
 
     Parameters
@@ -356,8 +507,9 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
         available memory; see :mod:`l1coord._budget`).
     """
     if not hasattr(law, "law_id") or not hasattr(law, "pack"):
-        raise ParameterTypeError(describe("law", "a cooperative law of l1coord.cooperative",
-                                          type(law).__name__))
+        raise ParameterTypeError(
+            describe("law", "a cooperative law of l1coord.cooperative", type(law).__name__)
+        )
     law.validate(q0, p0, topology)
     q, p = check_states(q0, p0)
     q, p = np.array(q, order="C"), np.array(p, order="C")
@@ -367,8 +519,12 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
     n_steps = steps_per("t_final", t_final, h)
     record_every = positive_int("record_every", record_every)
     # q and p recorded per segment, then joined (twice the trajectory), and the leader
-    check_recording(n_steps // record_every + 1, 1 + 4 * n * dim + 3 * dim,
-                    max_memory=max_memory, what="the ideal-network run")
+    check_recording(
+        n_steps // record_every + 1,
+        1 + 4 * n * dim + 3 * dim,
+        max_memory=max_memory,
+        what="the ideal-network run",
+    )
     methods = {"rk4": RK4, "euler": EULER}
     if method not in methods:
         raise ValidationError(describe("method", "'rk4' or 'euler'", method))
@@ -385,8 +541,9 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
             ratio = tk / h
             k = int(round(ratio))
             if abs(ratio - k) > 1e-9 * max(1.0, ratio):
-                raise ValidationError(describe("topology.times", f"multiples of h = {h!r}",
-                                               topology.times.tolist()))
+                raise ValidationError(
+                    describe("topology.times", f"multiples of h = {h!r}", topology.times.tolist())
+                )
             starts.append(k)
         segments = []
         for idx, s in enumerate(starts):
@@ -395,17 +552,27 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
             if e > s:
                 segments.append((s, e, topology.graphs[idx]))
     elif isinstance(topology, ProximityTopology):
-        raise ParameterTypeError(describe("topology", "a FixedTopology or SwitchingTopology",
-                                          "ProximityTopology"))
+        raise ParameterTypeError(
+            describe("topology", "a FixedTopology or SwitchingTopology", "ProximityTopology")
+        )
     else:
-        raise ParameterTypeError(describe("topology", "a FixedTopology, ProximityTopology or "
-                                          "SwitchingTopology", type(topology).__name__))
+        raise ParameterTypeError(
+            describe(
+                "topology",
+                "a FixedTopology, ProximityTopology or SwitchingTopology",
+                type(topology).__name__,
+            )
+        )
     if len(segments) > 1:
         for s, e, _ in segments:
             if (e - s) % record_every:
-                raise ValidationError(describe(
-                    "record_every", "a divisor of every segment's step count of the schedule",
-                    record_every))
+                raise ValidationError(
+                    describe(
+                        "record_every",
+                        "a divisor of every segment's step count of the schedule",
+                        record_every,
+                    )
+                )
 
     fn = _integrator(compiled)
     qs_all, ps_all = [q.copy()], [p.copy()]
@@ -428,8 +595,25 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
         n_rec = seg_steps // record_every + 1
         q_rec = np.zeros((n_rec, n, dim))
         p_rec = np.zeros((n_rec, n, dim))
-        fn(law.law_id, prm, radius, indptr, indices, weights, q, p, lead_t0, t0, h, seg_steps,
-           methods[method], record_every, q_rec, p_rec, info)
+        fn(
+            law.law_id,
+            prm,
+            radius,
+            indptr,
+            indices,
+            weights,
+            q,
+            p,
+            lead_t0,
+            t0,
+            h,
+            seg_steps,
+            methods[method],
+            record_every,
+            q_rec,
+            p_rec,
+            info,
+        )
         rows = int(info[3])
         qs_all.append(q_rec[1:rows])
         ps_all.append(p_rec[1:rows])
@@ -441,8 +625,15 @@ def simulate_ideal(law, q0, p0, *, topology, t_final: float, h: float, leader=No
     ps = np.concatenate([x.reshape(-1, n, dim) for x in ps_all])
     t = np.arange(qs.shape[0]) * (record_every * h)
     lead_rec = np.stack([_leader_at_py(lead0, tk, dim) for tk in t])
-    return IdealRun(t=t, q=qs, p=ps, leader=lead_rec, status=_STATUS_NAMES[status],
-                    time=done_total * h, agent=agent)
+    return IdealRun(
+        t=t,
+        q=qs,
+        p=ps,
+        leader=lead_rec,
+        status=_STATUS_NAMES[status],
+        time=done_total * h,
+        agent=agent,
+    )
 
 
 def _leader_at_py(leader0: np.ndarray, t: float, dim: int) -> np.ndarray:

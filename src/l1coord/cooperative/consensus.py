@@ -74,7 +74,8 @@ def leader_consensus_accel(t, q, p, prm, indptr, indices, weights, leader, out):
         b = prm[2 + i]
         for k in range(dim):
             out[i, k] += leader[2 * dim + k] - b * (
-                (q[i, k] - leader[k]) + gamma * (p[i, k] - leader[dim + k]))
+                (q[i, k] - leader[k]) + gamma * (p[i, k] - leader[dim + k])
+            )
     return -1
 
 
@@ -82,15 +83,21 @@ def _check_graphs(topology, n: int):
     graphs = fixed_graphs(topology, n)
     for g in graphs:
         if not g.has_spanning_tree():
-            raise ValidationError(describe(
-                "topology", "a graph with a directed spanning tree (connected, if undirected)",
-                "a disconnected graph", hint="consensus cannot be reached otherwise"))
+            raise ValidationError(
+                describe(
+                    "topology",
+                    "a graph with a directed spanning tree (connected, if undirected)",
+                    "a disconnected graph",
+                    hint="consensus cannot be reached otherwise",
+                )
+            )
     return graphs
 
 
 @dataclass(frozen=True)
 class Consensus:
-    """Second-order consensus ``u_i = -sum_j a_ij ((q_i - q_j) + gamma (p_i - p_j))`` (dissertation ch. 7).
+    """Second-order consensus ``u_i = -sum_j a_ij ((q_i - q_j) + gamma (p_i - p_j))`` (dissertation
+    ch. 7).
 
     Parameters
     ----------
@@ -126,7 +133,8 @@ class Consensus:
         _check_graphs(topology, q0.shape[0])
 
     def modal_rates(self, laplacian_eigenvalues) -> np.ndarray:
-        """Decay rates ``-max Re(s)`` of ``s^2 + gamma lambda_k s + lambda_k = 0`` for each nonzero ``lambda_k``."""
+        """Decay rates ``-max Re(s)`` of ``s^2 + gamma lambda_k s + lambda_k = 0`` for each nonzero
+        ``lambda_k``."""
         lam = np.asarray(laplacian_eigenvalues, dtype=complex)
         lam = lam[np.abs(lam) > 1e-12]
         disc = np.sqrt((self.gamma * lam) ** 2 - 4.0 * lam)
@@ -138,7 +146,8 @@ class Consensus:
 class LeaderConsensus:
     """Consensus with a virtual leader ``(q_0, p_0, a_0)`` (dissertation ch. 7, ``ch7-leader``).
 
-    ``u_i = a_0 - sum_j a_ij ((q_i - q_j) + gamma (p_i - p_j)) - b_i ((q_i - q_0) + gamma (p_i - p_0))``.
+    ``u_i = a_0 - sum_j a_ij ((q_i - q_j) + gamma (p_i - p_j)) - b_i
+    ((q_i - q_0) + gamma (p_i - p_0))``.
 
     Parameters
     ----------
@@ -162,8 +171,9 @@ class LeaderConsensus:
         if np.any(b < 0):
             raise ValidationError(describe("b", "non-negative pinning gains", b.tolist()))
         if not np.any(b > 0):
-            raise ValidationError(describe("b", "at least one informed agent (some b_i > 0)",
-                                           b.tolist()))
+            raise ValidationError(
+                describe("b", "at least one informed agent (some b_i > 0)", b.tolist())
+            )
         object.__setattr__(self, "b", b)
 
     @property
@@ -176,7 +186,8 @@ class LeaderConsensus:
         return np.concatenate([[self.gamma, float(self.n)], self.b])
 
     def validate(self, q0, p0, topology) -> None:
-        """Check states, sizes, and that the leader's information reaches every agent in every graph."""
+        """Check states, sizes, and that the leader's information reaches every agent in every
+        graph."""
         q0, _ = check_states(q0, p0)
         if q0.shape[0] != self.n:
             raise ShapeError(describe("q0", f"{self.n} agents (as b)", f"shape {q0.shape}"))
@@ -184,7 +195,10 @@ class LeaderConsensus:
         for g in fixed_graphs(topology, self.n):
             reached = g.reachable_from(informed)
             if not reached.all():
-                raise ValidationError(describe(
-                    "topology", "every agent reached by the leader's information "
-                    "(through informed agents)",
-                    f"agents {np.flatnonzero(~reached).tolist()} unreached"))
+                raise ValidationError(
+                    describe(
+                        "topology",
+                        "every agent reached by the leader's information (through informed agents)",
+                        f"agents {np.flatnonzero(~reached).tolist()} unreached",
+                    )
+                )

@@ -56,9 +56,26 @@ from .._validate import as_array, as_vector, positive
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from ..potentials import (
-    N_FLOCKING_PARAMS, P_A, P_B, P_C, P_C1, P_C2, P_D_ALPHA, P_D_BETA_SIGMA, P_EPS, P_H_ALPHA,
-    P_H_BETA, P_R_ALPHA, P_R_BETA, FlockingParams, _cos_quarter, bump_s, phi_beta_s, phi_s,
-    sigma_factor_r2, sigma_norm_r2,
+    N_FLOCKING_PARAMS,
+    P_A,
+    P_B,
+    P_C,
+    P_C1,
+    P_C2,
+    P_D_ALPHA,
+    P_D_BETA_SIGMA,
+    P_EPS,
+    P_H_ALPHA,
+    P_H_BETA,
+    P_R_ALPHA,
+    P_R_BETA,
+    FlockingParams,
+    _cos_quarter,
+    bump_s,
+    phi_beta_s,
+    phi_s,
+    sigma_factor_r2,
+    sigma_norm_r2,
 )
 
 __all__ = [
@@ -101,8 +118,16 @@ def _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb):
 @register_jitable
 def _alpha_constants(prm):
     h = prm[P_H_ALPHA]
-    return (prm[P_EPS], prm[P_A] + prm[P_B], prm[P_A] - prm[P_B], prm[P_C], h,
-            prm[P_D_ALPHA], 1.0 / prm[P_R_ALPHA], 0.5 * math.pi / (1.0 - h))
+    return (
+        prm[P_EPS],
+        prm[P_A] + prm[P_B],
+        prm[P_A] - prm[P_B],
+        prm[P_C],
+        h,
+        prm[P_D_ALPHA],
+        1.0 / prm[P_R_ALPHA],
+        0.5 * math.pi / (1.0 - h),
+    )
 
 
 @register_jitable
@@ -206,13 +231,13 @@ def _gamma_terms(q, p, leader, c1, c2, bounded, out):
                 r2 += dq * dq
             scale = 1.0 / math.sqrt(1.0 + r2)
         for k in range(dim):
-            out[i, k] += (-c1 * scale * (q[i, k] - leader[k])
-                          - c2 * (p[i, k] - leader[dim + k]))
+            out[i, k] += -c1 * scale * (q[i, k] - leader[k]) - c2 * (p[i, k] - leader[dim + k])
 
 
 @register_jitable
 def flocking_alpha_accel(t, q, p, prm, indptr, indices, weights, leader, out):
-    """Olfati-Saber Algorithm 1 (eq. (23)); ``prm`` = :meth:`~l1coord.potentials.FlockingParams.pack`.
+    """Olfati-Saber Algorithm 1 (eq. (23)); ``prm`` =
+    :meth:`~l1coord.potentials.FlockingParams.pack`.
 
     Returns -1 or a colliding agent.
     """
@@ -370,14 +395,16 @@ def flocking_fixed_accel(t, q, p, prm, indptr, indices, weights, leader, out):
 # laws
 # ------------------------------------------------------------------------------------
 def check_states(q0, p0) -> tuple[np.ndarray, np.ndarray]:
-    """Validate initial positions and velocities: finite, shape ``(N, dim)``, ``dim`` 2 or 3, same shape.
+    """Validate initial positions and velocities: finite, shape ``(N, dim)``, ``dim`` 2 or 3, same
+    shape.
 
     Shared by every law of :mod:`l1coord.cooperative`.
     """
     q0 = as_array("q0", q0, ndim=2)
     if q0.shape[0] < 1 or q0.shape[1] not in (2, 3):
-        raise ShapeError(describe("q0", "positions of shape (N, dim), N >= 1, dim 2 or 3",
-                                  f"shape {q0.shape}"))
+        raise ShapeError(
+            describe("q0", "positions of shape (N, dim), N >= 1, dim 2 or 3", f"shape {q0.shape}")
+        )
     p0 = as_array("p0", p0, shape=q0.shape)
     return q0, p0
 
@@ -390,12 +417,18 @@ def _check_params(params) -> FlockingParams:
 
 def _proximity_ok(topology, radius: float) -> None:
     if not isinstance(topology, ProximityTopology):
-        raise ParameterTypeError(describe(
-            "topology", f"a ProximityTopology (radius r = {radius!r})",
-            type(topology).__name__, hint="Algorithms 1-3 use the proximity graph of radius r"))
+        raise ParameterTypeError(
+            describe(
+                "topology",
+                f"a ProximityTopology (radius r = {radius!r})",
+                type(topology).__name__,
+                hint="Algorithms 1-3 use the proximity graph of radius r",
+            )
+        )
     if not math.isclose(topology.radius, radius, rel_tol=1e-12):
-        raise ValidationError(describe("topology.radius", f"the flocking range r = {radius!r}",
-                                       topology.radius))
+        raise ValidationError(
+            describe("topology.radius", f"the flocking range r = {radius!r}", topology.radius)
+        )
 
 
 class AbstractProximityFlocking:
@@ -420,14 +453,16 @@ class AbstractProximityFlocking:
         return self.params.pack()
 
     def validate(self, q0, p0, topology) -> None:
-        """Check initial states ``(N, dim)`` and that ``topology`` is the proximity graph of radius ``r``."""
+        """Check initial states ``(N, dim)`` and that ``topology`` is the proximity graph of radius
+        ``r``."""
         check_states(q0, p0)
         _proximity_ok(topology, self.params.r)
 
 
 @dataclass(frozen=True)
 class FlockingAlgorithm1(AbstractProximityFlocking):
-    """Olfati-Saber Algorithm 1 (eq. (23); dissertation ch. 6), on the proximity graph of radius ``r``.
+    """Olfati-Saber Algorithm 1 (eq. (23); dissertation ch. 6), on the proximity graph of radius
+    ``r``.
 
     Parameters
     ----------
@@ -507,24 +542,38 @@ class FlockingAlgorithm3:
         _check_params(self.params)
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         centres = _points("sphere_centres", self.sphere_centres, None)
-        radii = (np.zeros(0) if self.sphere_radii is None
-                 else as_vector("sphere_radii", self.sphere_radii))
+        radii = (
+            np.zeros(0)
+            if self.sphere_radii is None
+            else as_vector("sphere_radii", self.sphere_radii)
+        )
         if radii.shape[0] != centres.shape[0]:
-            raise ShapeError(describe("sphere_radii", f"{centres.shape[0]} radii (one per centre)",
-                                      radii.shape[0]))
+            raise ShapeError(
+                describe(
+                    "sphere_radii", f"{centres.shape[0]} radii (one per centre)", radii.shape[0]
+                )
+            )
         if np.any(radii <= 0):
             raise ValidationError(describe("sphere_radii", "positive radii", radii.tolist()))
         points = _points("wall_points", self.wall_points, None)
         normals = _points("wall_normals", self.wall_normals, None)
         if normals.shape != points.shape:
-            raise ShapeError(describe("wall_normals", f"shape {points.shape} (as wall_points)",
-                                      f"shape {normals.shape}"))
+            raise ShapeError(
+                describe(
+                    "wall_normals",
+                    f"shape {points.shape} (as wall_points)",
+                    f"shape {normals.shape}",
+                )
+            )
         norms = np.linalg.norm(normals, axis=1) if normals.size else np.zeros(0)
         if np.any(norms <= 0):
             raise ValidationError(describe("wall_normals", "nonzero normals", normals.tolist()))
         if centres.shape[0] and points.shape[0] and centres.shape[1] != points.shape[1]:
-            raise ShapeError(describe("wall_points", f"dimension {centres.shape[1]} (as the spheres)",
-                                      points.shape[1]))
+            raise ShapeError(
+                describe(
+                    "wall_points", f"dimension {centres.shape[1]} (as the spheres)", points.shape[1]
+                )
+            )
         set_("sphere_centres", centres)
         set_("sphere_radii", radii)
         set_("wall_points", points)
@@ -532,8 +581,9 @@ class FlockingAlgorithm3:
         for name in ("c1_alpha", "c2_alpha", "c1_beta", "c2_beta"):
             set_(name, positive(name, getattr(self, name)))
         if not isinstance(self.bounded_navigation, bool):
-            raise ParameterTypeError(describe("bounded_navigation", "a bool",
-                                              self.bounded_navigation))
+            raise ParameterTypeError(
+                describe("bounded_navigation", "a bool", self.bounded_navigation)
+            )
 
     @property
     def proximity_radius(self) -> float:
@@ -553,43 +603,67 @@ class FlockingAlgorithm3:
         n_spheres, n_walls, dim``, then per sphere ``centre (dim), radius``, then per
         wall ``point (dim), normal (dim)``."""
         dim = self.obstacle_dim or 0
-        head = [self.c1_alpha, self.c2_alpha, self.c1_beta, self.c2_beta,
-                float(self.bounded_navigation), self.sphere_radii.shape[0],
-                self.wall_points.shape[0], dim]
-        sph = np.hstack([self.sphere_centres, self.sphere_radii[:, None]]).ravel() \
-            if self.sphere_radii.size else np.zeros(0)
-        wal = np.hstack([self.wall_points, self.wall_normals]).ravel() \
-            if self.wall_points.size else np.zeros(0)
+        head = [
+            self.c1_alpha,
+            self.c2_alpha,
+            self.c1_beta,
+            self.c2_beta,
+            float(self.bounded_navigation),
+            self.sphere_radii.shape[0],
+            self.wall_points.shape[0],
+            dim,
+        ]
+        sph = (
+            np.hstack([self.sphere_centres, self.sphere_radii[:, None]]).ravel()
+            if self.sphere_radii.size
+            else np.zeros(0)
+        )
+        wal = (
+            np.hstack([self.wall_points, self.wall_normals]).ravel()
+            if self.wall_points.size
+            else np.zeros(0)
+        )
         return np.concatenate([self.params.pack(), np.array(head, float), sph, wal])
 
     def validate(self, q0, p0, topology) -> None:
-        """Check states, the proximity graph, the obstacles' dimension and that no agent starts on or inside an obstacle."""
+        """Check states, the proximity graph, the obstacles' dimension and that no agent starts on
+        or inside an obstacle."""
         q0, _ = check_states(q0, p0)
         _proximity_ok(topology, self.params.r)
         dim = self.obstacle_dim
         if dim is not None and dim != q0.shape[1]:
-            raise ShapeError(describe("q0", f"positions in {dim}-D (as the obstacles)",
-                                      f"shape {q0.shape}"))
+            raise ShapeError(
+                describe("q0", f"positions in {dim}-D (as the obstacles)", f"shape {q0.shape}")
+            )
         for k in range(self.sphere_radii.shape[0]):
             dist = np.linalg.norm(q0 - self.sphere_centres[k], axis=1)
             bad = np.flatnonzero(dist <= self.sphere_radii[k])
             if bad.size:
-                raise ValidationError(describe(
-                    "q0", f"every agent outside obstacle {k} (ball of radius "
-                    f"{self.sphere_radii[k]!r} at {self.sphere_centres[k].tolist()})",
-                    f"agent {int(bad[0])} at {q0[bad[0]].tolist()}"))
+                raise ValidationError(
+                    describe(
+                        "q0",
+                        f"every agent outside obstacle {k} (ball of radius "
+                        f"{self.sphere_radii[k]!r} at {self.sphere_centres[k].tolist()})",
+                        f"agent {int(bad[0])} at {q0[bad[0]].tolist()}",
+                    )
+                )
         for k in range(self.wall_points.shape[0]):
             s = (q0 - self.wall_points[k]) @ self.wall_normals[k]
             bad = np.flatnonzero(s <= 0)
             if bad.size:
-                raise ValidationError(describe(
-                    "q0", f"every agent on the free side of wall {k}",
-                    f"agent {int(bad[0])} at {q0[bad[0]].tolist()}"))
+                raise ValidationError(
+                    describe(
+                        "q0",
+                        f"every agent on the free side of wall {k}",
+                        f"agent {int(bad[0])} at {q0[bad[0]].tolist()}",
+                    )
+                )
 
 
 @dataclass(frozen=True)
 class FixedGraphFlocking:
-    """Flocking on a fixed, connected graph without the ``rho_h`` cutoff (our ``ch6-flocking-fixed`` choice).
+    """Flocking on a fixed, connected graph without the ``rho_h`` cutoff (our ``ch6-flocking-fixed``
+    choice).
 
     ``u_i = sum_j w_ij [phi(||q_j - q_i||_sigma - d_alpha) n_ij + (p_j - p_i)]``,
     the negative gradient of ``sum_edges w_ij psi(||q_j - q_i||_sigma)`` with
@@ -626,14 +700,20 @@ class FixedGraphFlocking:
         return np.concatenate([self.params.pack(), [1.0 if self.navigation else 0.0]])
 
     def validate(self, q0, p0, topology) -> None:
-        """Check states and that the fixed (or every scheduled) graph is connected and undirected."""
+        """Check states and that the fixed (or every scheduled) graph is connected and
+        undirected."""
         q0, _ = check_states(q0, p0)
         graphs = fixed_graphs(topology, q0.shape[0])
         for g in graphs:
             if g.is_directed or not g.is_connected():
-                raise ValidationError(describe(
-                    "topology", "a connected undirected graph (the fixed-graph flocking "
-                    "potential needs symmetric edges)", "a directed or disconnected graph"))
+                raise ValidationError(
+                    describe(
+                        "topology",
+                        "a connected undirected graph (the fixed-graph flocking "
+                        "potential needs symmetric edges)",
+                        "a directed or disconnected graph",
+                    )
+                )
 
 
 def fixed_graphs(topology, n: int) -> tuple:
@@ -643,9 +723,11 @@ def fixed_graphs(topology, n: int) -> tuple:
     elif isinstance(topology, SwitchingTopology):
         graphs = topology.graphs
     else:
-        raise ParameterTypeError(describe("topology", "a FixedTopology or SwitchingTopology",
-                                          type(topology).__name__))
+        raise ParameterTypeError(
+            describe("topology", "a FixedTopology or SwitchingTopology", type(topology).__name__)
+        )
     if graphs[0].n != n:
-        raise ShapeError(describe("topology", f"a graph on {n} agents (as q0)",
-                                  f"{graphs[0].n} agents"))
+        raise ShapeError(
+            describe("topology", f"a graph on {n} agents (as q0)", f"{graphs[0].n} agents")
+        )
     return graphs

@@ -13,7 +13,8 @@ the avoidance potential is infinite there, and the run must stop).
 Potential (dissertation ch. 8), desired shape ``c_i``, ``delta_ij = c_i - c_j``::
 
     V = sum_(ij in E_f) k_f/2 ||q_i - q_j - delta_ij||^2       (displacement based)
-      or sum_(ij in E_f) k_f/4 (||q_i - q_j||^2 - d_ij^2)^2    (distance based, d_ij = ||c_i - c_j||)
+      or sum_(ij in E_f) k_f/4 (||q_i - q_j||^2 - d_ij^2)^2    (distance based,
+                                                                d_ij = ||c_i - c_j||)
       + k_c sum_(i<j) V_col(||q_i - q_j||),   V_col(s) = (min(0, (s^2 - R^2)/(s^2 - r_s^2)))^2
 
 Law (sums over unordered edges give, per agent, sums over its neighbours)::
@@ -77,8 +78,9 @@ def formation_accel(t, q, p, prm, indptr, indices, weights, leader, out):
             else:
                 for k in range(dim):
                     delta = prm[_HEADER + i * dim + k] - prm[_HEADER + j * dim + k]
-                    out[i, k] -= (k_f * w * (q[i, k] - q[j, k] - delta)
-                                  + k_v * w * (p[i, k] - p[j, k]))
+                    out[i, k] -= k_f * w * (q[i, k] - q[j, k] - delta) + k_v * w * (
+                        p[i, k] - p[j, k]
+                    )
         for j in range(n):
             if j == i:
                 continue
@@ -146,8 +148,11 @@ class Formation:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         c = as_array("shape", self.shape, ndim=2)
         if c.shape[0] < 2 or c.shape[1] not in (2, 3):
-            raise ShapeError(describe("shape", "desired positions (N, dim), N >= 2, dim 2 or 3",
-                                      f"shape {c.shape}"))
+            raise ShapeError(
+                describe(
+                    "shape", "desired positions (N, dim), N >= 2, dim 2 or 3", f"shape {c.shape}"
+                )
+            )
         set_("shape", c)
         set_("k_f", positive("k_f", self.k_f))
         set_("k_c", positive("k_c", self.k_c))
@@ -161,15 +166,21 @@ class Formation:
         r_s = positive("safety_radius", self.safety_radius)
         big_r = positive("detection_radius", self.detection_radius)
         if not r_s < big_r:
-            raise ValidationError(describe("detection_radius",
-                                           f"R > safety_radius = {r_s!r}", big_r))
+            raise ValidationError(
+                describe("detection_radius", f"R > safety_radius = {r_s!r}", big_r)
+            )
         diff = c[:, None, :] - c[None, :, :]
-        dist = np.sqrt((diff ** 2).sum(-1))
+        dist = np.sqrt((diff**2).sum(-1))
         dmin = float(dist[~np.eye(c.shape[0], dtype=bool)].min())
         if not big_r < dmin:
-            raise ValidationError(describe(
-                "detection_radius", f"R below the smallest desired distance {dmin!r}", big_r,
-                hint="otherwise the desired shape is not an equilibrium of the potential"))
+            raise ValidationError(
+                describe(
+                    "detection_radius",
+                    f"R below the smallest desired distance {dmin!r}",
+                    big_r,
+                    hint="otherwise the desired shape is not an equilibrium of the potential",
+                )
+            )
         set_("safety_radius", r_s)
         set_("detection_radius", big_r)
         if not isinstance(self.distance_based, bool):
@@ -183,25 +194,44 @@ class Formation:
     def pack(self) -> np.ndarray:
         """``[k_f, k_v, k_d, k_c, R, r_s, distance_based, N, dim]`` then the shape, row-major."""
         n, dim = self.shape.shape
-        head = [self.k_f, self.k_v, self.k_d, self.k_c, self.detection_radius,
-                self.safety_radius, float(self.distance_based), float(n), float(dim)]
+        head = [
+            self.k_f,
+            self.k_v,
+            self.k_d,
+            self.k_c,
+            self.detection_radius,
+            self.safety_radius,
+            float(self.distance_based),
+            float(n),
+            float(dim),
+        ]
         return np.concatenate([np.array(head, float), self.shape.ravel()])
 
     def validate(self, q0, p0, topology) -> None:
-        """Check states against the shape, a connected undirected formation graph, and no pair within ``r_s``."""
+        """Check states against the shape, a connected undirected formation graph, and no pair
+        within ``r_s``."""
         q0, _ = check_states(q0, p0)
         if q0.shape != self.shape.shape:
-            raise ShapeError(describe("q0", f"shape {self.shape.shape} (as the formation)",
-                                      f"shape {q0.shape}"))
+            raise ShapeError(
+                describe("q0", f"shape {self.shape.shape} (as the formation)", f"shape {q0.shape}")
+            )
         for g in fixed_graphs(topology, self.n):
             if g.is_directed or not g.is_connected():
-                raise ValidationError(describe(
-                    "topology", "a connected undirected formation graph",
-                    "a directed or disconnected graph"))
+                raise ValidationError(
+                    describe(
+                        "topology",
+                        "a connected undirected formation graph",
+                        "a directed or disconnected graph",
+                    )
+                )
         diff = q0[:, None, :] - q0[None, :, :]
-        dist = np.sqrt((diff ** 2).sum(-1)) + np.diag(np.full(self.n, np.inf))
+        dist = np.sqrt((diff**2).sum(-1)) + np.diag(np.full(self.n, np.inf))
         i, j = np.unravel_index(np.argmin(dist), dist.shape)
         if dist[i, j] <= self.safety_radius:
-            raise ValidationError(describe(
-                "q0", f"every pair farther apart than safety_radius = {self.safety_radius!r}",
-                f"agents {int(i)} and {int(j)} at distance {float(dist[i, j])!r}"))
+            raise ValidationError(
+                describe(
+                    "q0",
+                    f"every pair farther apart than safety_radius = {self.safety_radius!r}",
+                    f"agents {int(i)} and {int(j)} at distance {float(dist[i, j])!r}",
+                )
+            )

@@ -270,7 +270,8 @@ def proximity_hashed(q, radius, work, indptr, indices, weights):
 
 @register_jitable
 def proximity_grid(q, radius, work, indptr, indices, weights):
-    """Disk-graph CSR by a dense-grid cell list; :func:`proximity_hashed` when the grid is too large.
+    """Disk-graph CSR by a dense-grid cell list; :func:`proximity_hashed` when the grid is too
+    large.
 
     Cells of side ``radius`` (times ``1 + 1e-9``, so a pair closer than
     ``radius`` is never more than one cell apart after rounding) cover the
@@ -458,7 +459,8 @@ def proximity_cell_list(q, radius, work, indptr, indices, weights):
 
 @register_jitable
 def proximity_auto(q, radius, work, indptr, indices, weights):
-    """:func:`proximity_dense` below :data:`CELL_LIST_CROSSOVER` agents, else :func:`proximity_cell_list`."""
+    """:func:`proximity_dense` below :data:`CELL_LIST_CROSSOVER` agents, else
+    :func:`proximity_cell_list`."""
     if q.shape[0] < CELL_LIST_CROSSOVER:
         return proximity_dense(q, radius, indptr, indices, weights)
     return proximity_cell_list(q, radius, work, indptr, indices, weights)
@@ -490,8 +492,13 @@ def proximity_dense_c(q, radius, indptr, indices, weights):
     return proximity_dense(q, radius, indptr, indices, weights)
 """
 
-_KERNEL_NAMES = ("proximity_auto", "proximity_cell_list", "proximity_grid", "proximity_hashed",
-                 "proximity_dense")
+_KERNEL_NAMES = (
+    "proximity_auto",
+    "proximity_cell_list",
+    "proximity_grid",
+    "proximity_hashed",
+    "proximity_dense",
+)
 
 _COMPILED: dict = {}
 
@@ -505,14 +512,18 @@ def _compiled(name: str):
     if not _COMPILED:
         from ..sim.codegen import Kernel, compile_loop
 
-        module = compile_loop(_WRAPPERS, {k: Kernel(func=globals()[k], role="neighbour search")
-                                          for k in _KERNEL_NAMES}, name="neighbors")
+        module = compile_loop(
+            _WRAPPERS,
+            {k: Kernel(func=globals()[k], role="neighbour search") for k in _KERNEL_NAMES},
+            name="neighbors",
+        )
         _COMPILED.update({k: getattr(module, k + "_c") for k in _KERNEL_NAMES})
     return _COMPILED[name]
 
 
-def proximity_neighbors(q, radius: float, method: str = "auto",
-                        compiled: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def proximity_neighbors(
+    q, radius: float, method: str = "auto", compiled: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Disk-graph CSR ``(indptr, indices, weights)`` of positions ``q`` (convenience wrapper).
 
     Parameters
@@ -529,14 +540,19 @@ def proximity_neighbors(q, radius: float, method: str = "auto",
     """
     q = np.ascontiguousarray(as_array("q", q, ndim=2))
     if not 1 <= q.shape[1] <= 3:
-        raise ValidationError(describe("q", "positions of shape (n, dim), dim in 1..3",
-                                       f"shape {q.shape}"))
+        raise ValidationError(
+            describe("q", "positions of shape (n, dim), dim in 1..3", f"shape {q.shape}")
+        )
     radius = positive("radius", radius)
-    names = {"auto": "proximity_auto", "cell": "proximity_cell_list", "grid": "proximity_grid",
-             "hashed": "proximity_hashed", "dense": "proximity_dense"}
+    names = {
+        "auto": "proximity_auto",
+        "cell": "proximity_cell_list",
+        "grid": "proximity_grid",
+        "hashed": "proximity_hashed",
+        "dense": "proximity_dense",
+    }
     if method not in names:
-        raise ValidationError(describe("method", "one of " + ", ".join(map(repr, names)),
-                                       method))
+        raise ValidationError(describe("method", "one of " + ", ".join(map(repr, names)), method))
     n, dim = q.shape
     fn = _compiled(names[method]) if compiled else globals()[names[method]]
     work = np.zeros(cell_list_work_size(n, dim), dtype=np.int64)
@@ -554,8 +570,13 @@ def proximity_neighbors(q, radius: float, method: str = "auto",
         cap = int(nnz)
 
 
-def measure_crossover(sizes=(16, 32, 48, 64, 96, 128, 192, 256), repeats: int = 200,
-                      spacing: float = 5.5, radius: float = 8.4, seed: int = 0) -> dict:
+def measure_crossover(
+    sizes=(16, 32, 48, 64, 96, 128, 192, 256),
+    repeats: int = 200,
+    spacing: float = 5.5,
+    radius: float = 8.4,
+    seed: int = 0,
+) -> dict:
     """Time both compiled paths; the measurement behind :data:`CELL_LIST_CROSSOVER`.
 
     Agents sit on a 2-D square lattice of the given spacing with uniform jitter

@@ -1,8 +1,21 @@
 """The chapter-5 coordination framework: ideal network plus one tracker per real agent."""
 
 from .core import Framework, FrameworkResult, simulate_framework
-from .trackers import (L1Tracker, MRACTracker, MRACVelocityController, NominalTracker,
-                       NominalVelocityController)
+from .trackers import (
+    L1Tracker,
+    MRACTracker,
+    MRACVelocityController,
+    NominalTracker,
+    NominalVelocityController,
+)
 
-__all__ = ["Framework", "FrameworkResult", "simulate_framework", "L1Tracker", "NominalTracker",
-           "NominalVelocityController", "MRACTracker", "MRACVelocityController"]
+__all__ = [
+    "Framework",
+    "FrameworkResult",
+    "simulate_framework",
+    "L1Tracker",
+    "NominalTracker",
+    "NominalVelocityController",
+    "MRACTracker",
+    "MRACVelocityController",
+]

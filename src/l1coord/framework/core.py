@@ -24,17 +24,28 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import (as_array, finite_float, positive, positive_int, progress_callback,
-                         steps_per)
+from .._budget import check_recording, check_steps
+from .._validate import as_array, positive, positive_int, progress_callback, steps_per
 from ..cooperative._ideal_step import EULER, RK4, _leader_array, _leader_at_py
 from ..cooperative.flocking import check_states
-from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
-                      ValidationError, describe)
+from ..errors import (
+    CompilationError,
+    ParameterTypeError,
+    ShapeError,
+    SimulationError,
+    ValidationError,
+    describe,
+)
 from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from ..models.agents import AbstractAgent
-from .._budget import check_recording, check_steps
-from ..sim.codegen import (Kernel, compile_loop, numba_reason, runtime_error, trial_call,
-                           user_kernels)
+from ..sim.codegen import (
+    Kernel,
+    compile_loop,
+    numba_reason,
+    runtime_error,
+    trial_call,
+    user_kernels,
+)
 from ..sim.engine import chunks
 from ..sim.result import versions
 from .template import dispatch_source, network_loop_source
@@ -80,28 +91,35 @@ class Framework:
     def __post_init__(self):
         agents = tuple(self.agents)
         if not agents or not all(isinstance(a, AbstractAgent) for a in agents):
-            raise ParameterTypeError(describe("agents", "a non-empty sequence of l1coord agent "
-                                              "models", self.agents))
+            raise ParameterTypeError(
+                describe("agents", "a non-empty sequence of l1coord agent models", self.agents)
+            )
         q, p = check_states(self.q0, self.p0)
         n, dim = q.shape
         if len(agents) != n:
-            raise ShapeError(describe("agents", f"{n} agents (one per ideal agent)",
-                                      len(agents)))
+            raise ShapeError(describe("agents", f"{n} agents (one per ideal agent)", len(agents)))
         if any(a.dim != dim for a in agents):
-            raise ShapeError(describe("agents", f"agents moving in R^{dim}",
-                                      sorted({a.dim for a in agents})))
+            raise ShapeError(
+                describe("agents", f"agents moving in R^{dim}", sorted({a.dim for a in agents}))
+            )
         if not hasattr(self.law, "law_id"):
-            raise ParameterTypeError(describe("law", "a cooperative law of l1coord.cooperative",
-                                              type(self.law).__name__))
+            raise ParameterTypeError(
+                describe("law", "a cooperative law of l1coord.cooperative", type(self.law).__name__)
+            )
         self.law.validate(q, p, self.topology)
         if not hasattr(self.tracker, "controller_for"):
-            raise ParameterTypeError(describe("tracker", "a tracker design (L1Tracker, "
-                                              "NominalTracker, MRACTracker)", self.tracker))
+            raise ParameterTypeError(
+                describe(
+                    "tracker",
+                    "a tracker design (L1Tracker, NominalTracker, MRACTracker)",
+                    self.tracker,
+                )
+            )
         nx = max(a.n_states for a in agents)
         if self.x0 is None:
             x0 = np.zeros((n, nx))
             x0[:, :dim] = q
-            x0[:, dim:2 * dim] = p
+            x0[:, dim : 2 * dim] = p
         else:
             x0 = as_array("x0", self.x0, shape=(n, None))
             if x0.shape[1] != nx:
@@ -156,7 +174,7 @@ class FrameworkResult:
 
     @property
     def v(self) -> np.ndarray:
-        return self.x[..., self.dim: 2 * self.dim]
+        return self.x[..., self.dim : 2 * self.dim]
 
     @property
     def ok(self) -> bool:
@@ -174,24 +192,45 @@ class FrameworkResult:
         axis = ["x", "y", "z"][:d]
         data = {
             "q": (("time", "agent", "axis"), self.q, {"units": "m", "long_name": "real position"}),
-            "v": (("time", "agent", "axis"), self.v, {"units": "m/s",
-                                                       "long_name": "real velocity"}),
-            "q_ideal": (("time", "agent", "axis"), self.q_ideal,
-                        {"units": "m", "long_name": "ideal position"}),
-            "p_ideal": (("time", "agent", "axis"), self.p_ideal,
-                        {"units": "m/s", "long_name": "ideal velocity"}),
+            "v": (
+                ("time", "agent", "axis"),
+                self.v,
+                {"units": "m/s", "long_name": "real velocity"},
+            ),
+            "q_ideal": (
+                ("time", "agent", "axis"),
+                self.q_ideal,
+                {"units": "m", "long_name": "ideal position"},
+            ),
+            "p_ideal": (
+                ("time", "agent", "axis"),
+                self.p_ideal,
+                {"units": "m/s", "long_name": "ideal velocity"},
+            ),
             "u": (("time", "agent", "axis"), self.u, {"units": "1", "long_name": "control"}),
-            "x": (("time", "agent", "state"), self.x, {"units": "1",
-                                                        "long_name": "real agent state"}),
-            "y_star": (("time", "agent", "axis"), self.y_star,
-                       {"units": "m/s", "long_name": "tracking reference y*"}),
+            "x": (
+                ("time", "agent", "state"),
+                self.x,
+                {"units": "1", "long_name": "real agent state"},
+            ),
+            "y_star": (
+                ("time", "agent", "axis"),
+                self.y_star,
+                {"units": "m/s", "long_name": "tracking reference y*"},
+            ),
             "q_leader": (("time", "axis"), self.leader[:, :d], {"units": "m"}),
-            "p_leader": (("time", "axis"), self.leader[:, d:2 * d], {"units": "m/s"}),
+            "p_leader": (("time", "axis"), self.leader[:, d : 2 * d], {"units": "m/s"}),
         }
         for name, arr in self.signals.items():
             data[name] = (("time", "agent") + tuple(self.dims[name]), arr, {"units": "1"})
-        ds = xr.Dataset(data, coords={"time": ("time", self.time, {"units": "s"}),
-                                      "axis": axis, "agent": np.arange(self.x.shape[1])})
+        ds = xr.Dataset(
+            data,
+            coords={
+                "time": ("time", self.time, {"units": "s"}),
+                "axis": axis,
+                "agent": np.arange(self.x.shape[1]),
+            },
+        )
         ds.attrs.update({"status": self.status, "message": self.message})
         return ds
 
@@ -200,8 +239,9 @@ def _segments(law, topology, n_steps: int, h: float):
     """``(start, stop, csr or None)`` pieces of the horizon with one graph each."""
     if law.proximity_radius is not None:
         if not isinstance(topology, ProximityTopology):
-            raise ParameterTypeError(describe("topology", "a ProximityTopology for this law",
-                                              type(topology).__name__))
+            raise ParameterTypeError(
+                describe("topology", "a ProximityTopology for this law", type(topology).__name__)
+            )
         return [(0, n_steps, None)]
     if isinstance(topology, FixedTopology):
         return [(0, n_steps, topology.csr())]
@@ -216,8 +256,13 @@ def _segments(law, topology, n_steps: int, h: float):
             if e > s:
                 out.append((s, e, topology.graphs[idx].csr()))
         return out
-    raise ParameterTypeError(describe("topology", "a FixedTopology, ProximityTopology or "
-                                      "SwitchingTopology", type(topology).__name__))
+    raise ParameterTypeError(
+        describe(
+            "topology",
+            "a FixedTopology, ProximityTopology or SwitchingTopology",
+            type(topology).__name__,
+        )
+    )
 
 
 def _loop(agents, controller, delay: bool = False):
@@ -226,8 +271,11 @@ def _loop(agents, controller, delay: bool = False):
     kind_of = []
     for a in agents:
         kern = a.derivative_kernel()
-        key = (getattr(kern.func, "__module__", ""), getattr(kern.func, "__qualname__", ""),
-               id(kern.func))
+        key = (
+            getattr(kern.func, "__module__", ""),
+            getattr(kern.func, "__qualname__", ""),
+            id(kern.func),
+        )
         if key not in kinds:
             kinds.append(key)
             kernels[f"agent_f{len(kinds) - 1}"] = kern
@@ -248,15 +296,29 @@ def _trial_agents(agents, X, PP) -> None:
             continue
         seen.add(id(kern.func))
         n = a.n_states
-        trial_call(kern, (0.0, X[i].copy(), np.zeros(a.dim), PP[i].copy()), np.zeros(n),
-                   out_name=f"dx (n_states = {n})", must_fill=True)
+        trial_call(
+            kern,
+            (0.0, X[i].copy(), np.zeros(a.dim), PP[i].copy()),
+            np.zeros(n),
+            out_name=f"dx (n_states = {n})",
+            must_fill=True,
+        )
 
 
-def simulate_framework(framework: Framework, *, t_final: float, h: float,
-                       ideal_method: str = "rk4", ideal_every: int = 1, record_every: int = 1,
-                       divergence_bound: float = 1e6, throw: bool = True,
-                       progress=None, input_delay: float | None = None,
-                       max_memory: int | str | None = None) -> FrameworkResult:
+def simulate_framework(
+    framework: Framework,
+    *,
+    t_final: float,
+    h: float,
+    ideal_method: str = "rk4",
+    ideal_every: int = 1,
+    record_every: int = 1,
+    divergence_bound: float = 1e6,
+    throw: bool = True,
+    progress=None,
+    input_delay: float | None = None,
+    max_memory: int | str | None = None,
+) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
 
     Parameters
@@ -298,8 +360,9 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     record_every = positive_int("record_every", record_every)
     ideal_every = positive_int("ideal_every", ideal_every)
     if n_steps % ideal_every:
-        raise ValidationError(describe("ideal_every", f"a divisor of the {n_steps} steps of the "
-                                       "horizon", ideal_every))
+        raise ValidationError(
+            describe("ideal_every", f"a divisor of the {n_steps} steps of the horizon", ideal_every)
+        )
     divergence_bound = positive("divergence_bound", divergence_bound)
     progress = progress_callback("progress", progress)
     methods = {"rk4": RK4, "euler": EULER}
@@ -315,12 +378,22 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     n_sample = 1 if T_s is None else steps_per("T_s", float(T_s), h)
     for c in controllers:
         if c.n_ref != 2 * d or c.n_inputs != d:
-            raise ShapeError(describe("tracker", f"controllers with {d} inputs and a {2 * d}-"
-                                      "element trajectory reference", (c.n_inputs, c.n_ref)))
+            raise ShapeError(
+                describe(
+                    "tracker",
+                    f"controllers with {d} inputs and a {2 * d}-element trajectory reference",
+                    (c.n_inputs, c.n_ref),
+                )
+            )
     segments = _segments(fw.law, fw.topology, n_steps, h)
     if any(s % ideal_every for s, _, _ in segments):
-        raise ValidationError(describe("ideal_every", "a step H = ideal_every * h dividing "
-                                       "every switching time of the topology", ideal_every))
+        raise ValidationError(
+            describe(
+                "ideal_every",
+                "a step H = ideal_every * h dividing every switching time of the topology",
+                ideal_every,
+            )
+        )
 
     from ..sim.engine import _input_delays
     from ..sim.templates import delay_steps
@@ -328,8 +401,12 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     taus = _input_delays(input_delay, 1)
     nx = fw.x0.shape[1]
     n_rec = n_steps // record_every + 1
-    check_recording(n_rec, 1 + n * (4 * d + nx + 2 * d + c0.n_state) + 3 * d,
-                    max_memory=max_memory, what="the framework run")
+    check_recording(
+        n_rec,
+        1 + n * (4 * d + nx + 2 * d + c0.n_state) + 3 * d,
+        max_memory=max_memory,
+        what="the framework run",
+    )
     t0 = _time.perf_counter()
     module, kind, kernels = _loop(fw.agents, c0, delay=taus is not None)
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
@@ -350,11 +427,16 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
     MR[0], MR[1] = Q, P
     lead = np.zeros(3 * d)
     prm = np.ascontiguousarray(fw.law.pack(), dtype=float)
-    rec = dict(T_r=np.full(n_rec, np.nan), Q_r=np.full((n_rec, n, d), np.nan),
-               P_r=np.full((n_rec, n, d), np.nan), X_r=np.full((n_rec, n, nx), np.nan),
-               U_r=np.full((n_rec, n, d), np.nan), REF_r=np.full((n_rec, n, 2 * d), np.nan),
-               CS_r=np.full((n_rec, n, c0.n_state), np.nan),
-               L_r=np.full((n_rec, 3 * d), np.nan))
+    rec = dict(
+        T_r=np.full(n_rec, np.nan),
+        Q_r=np.full((n_rec, n, d), np.nan),
+        P_r=np.full((n_rec, n, d), np.nan),
+        X_r=np.full((n_rec, n, nx), np.nan),
+        U_r=np.full((n_rec, n, d), np.nan),
+        REF_r=np.full((n_rec, n, 2 * d), np.nan),
+        CS_r=np.full((n_rec, n, c0.n_state), np.nan),
+        L_r=np.full((n_rec, 3 * d), np.nan),
+    )
     info = np.zeros(3, dtype=np.int64)
     _trial_agents(fw.agents, X, PP)
     extra = ()
@@ -367,28 +449,70 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
 
     def graph_arrays(csr):
         if csr is None:
-            return (float(fw.law.proximity_radius), np.zeros(n + 1, np.int64),
-                    np.zeros(16 * n, np.int64), np.zeros(16 * n))
+            return (
+                float(fw.law.proximity_radius),
+                np.zeros(n + 1, np.int64),
+                np.zeros(16 * n, np.int64),
+                np.zeros(16 * n),
+            )
         indptr, indices, weights = csr
         if indices.size == 0:
             indices, weights = np.zeros(1, np.int64), np.zeros(1)
-        return 0.0, np.ascontiguousarray(indptr), np.ascontiguousarray(indices), \
-            np.ascontiguousarray(weights, dtype=float)
+        return (
+            0.0,
+            np.ascontiguousarray(indptr),
+            np.ascontiguousarray(indices),
+            np.ascontiguousarray(weights, dtype=float),
+        )
 
     try:
         module.initialise(X, Y, REF, PC, CS, Q, P, KQ)
         radius, indptr, indices, weights = graph_arrays(segments[0][2])
-        module.run_chunk(0, 0, n_steps, h, n_sample, record_every, divergence_bound,
-                         methods[ideal_method], ideal_every, fw.law.law_id, prm, radius, work,
-                         indptr, indices, weights, fw.leader.copy(), 0.0, Q, P, kind, X, PP,
-                         CS, PC, KQ, Y, U, REF, lead, UC, S, MR, *rec.values(), info,
-                         *extra)
+        module.run_chunk(
+            0,
+            0,
+            n_steps,
+            h,
+            n_sample,
+            record_every,
+            divergence_bound,
+            methods[ideal_method],
+            ideal_every,
+            fw.law.law_id,
+            prm,
+            radius,
+            work,
+            indptr,
+            indices,
+            weights,
+            fw.leader.copy(),
+            0.0,
+            Q,
+            P,
+            kind,
+            X,
+            PP,
+            CS,
+            PC,
+            KQ,
+            Y,
+            U,
+            REF,
+            lead,
+            UC,
+            S,
+            MR,
+            *rec.values(),
+            info,
+            *extra,
+        )
     except CompilationError:
         raise
     except Exception as exc:
         if type(exc).__module__.startswith("numba"):
-            raise CompilationError(f"the framework loop could not be built: "
-                                   f"{numba_reason(exc)}") from None
+            raise CompilationError(
+                f"the framework loop could not be built: {numba_reason(exc)}"
+            ) from None
         raise runtime_error(kernels, exc, "at t = 0") from exc
     compile_s = _time.perf_counter() - t0
 
@@ -401,14 +525,50 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         stop = e + 1 if si == len(segments) - 1 else e
         for k0, k1 in chunks(stop - s, first=max(1, 20_000 // n)):
             try:
-                code = module.run_chunk(s + k0, s + k1, n_steps, h, n_sample, record_every,
-                                        divergence_bound, methods[ideal_method], ideal_every,
-                                        fw.law.law_id, prm, radius, work, indptr, indices,
-                                        weights, lead0, s * h, Q, P, kind, X, PP, CS, PC, KQ, Y,
-                                        U, REF, lead, UC, S, MR, *rec.values(), info, *extra)
+                code = module.run_chunk(
+                    s + k0,
+                    s + k1,
+                    n_steps,
+                    h,
+                    n_sample,
+                    record_every,
+                    divergence_bound,
+                    methods[ideal_method],
+                    ideal_every,
+                    fw.law.law_id,
+                    prm,
+                    radius,
+                    work,
+                    indptr,
+                    indices,
+                    weights,
+                    lead0,
+                    s * h,
+                    Q,
+                    P,
+                    kind,
+                    X,
+                    PP,
+                    CS,
+                    PC,
+                    KQ,
+                    Y,
+                    U,
+                    REF,
+                    lead,
+                    UC,
+                    S,
+                    MR,
+                    *rec.values(),
+                    info,
+                    *extra,
+                )
             except Exception as exc:
-                raise runtime_error(kernels, exc, f"between t = {(s + k0) * h:.6g} and "
-                                    f"{min(s + k1, n_steps) * h:.6g} s") from exc
+                raise runtime_error(
+                    kernels,
+                    exc,
+                    f"between t = {(s + k0) * h:.6g} and {min(s + k1, n_steps) * h:.6g} s",
+                ) from exc
             if code != 0:
                 break
             if progress is not None:
@@ -424,28 +584,48 @@ def simulate_framework(framework: Framework, *, t_final: float, h: float,
         t_fail = k_fail * h
         if code == 1:
             status = "diverged"
-            message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): agent "
-                       f"{agent}, state x[{state}] = {float(X[agent, state]):.6g} exceeds the "
-                       f"bound {divergence_bound:g}")
+            message = (
+                f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): agent "
+                f"{agent}, state x[{state}] = {float(X[agent, state]):.6g} exceeds the "
+                f"bound {divergence_bound:g}"
+            )
         else:
             status = "collision"
             message = f"ideal agents collided at t = {t_fail:.6g} s (step {k_fail}): agent {agent}"
         keep = (k_fail - 1) // record_every + 1 if code == 1 else k_fail // record_every + 1
         if throw:
-            raise SimulationError(message, time=t_fail, agent=agent,
-                                  index=state if code == 1 else None)
+            raise SimulationError(
+                message, time=t_fail, agent=agent, index=state if code == 1 else None
+            )
     r = {k: v[:keep] for k, v in rec.items()}
     signals, dims = {}, {}
     for name, (a, b, dim_name) in c0.state_layout().items():
         signals[name] = r["CS_r"][:, :, a:b]
         dims[name] = (dim_name if dim_name not in ("output", "input") else "axis",)
-    attrs = {"h": h, "T_s": T_s, "K_q": fw.K_q, "tracker": getattr(fw.tracker, "name", ""),
-             "ideal_method": ideal_method, "ideal_every": ideal_every,
-             "record_every": record_every,
-             **({} if taus is None else {"input_delay": taus[0]}),
-             "versions": versions(), "timing": {"compile_s": compile_s,
-                                                "simulate_s": simulate_s}}
-    return FrameworkResult(time=r["T_r"], q_ideal=r["Q_r"], p_ideal=r["P_r"], x=r["X_r"],
-                           u=r["U_r"], y_star=r["REF_r"][:, :, :d],
-                           y_star_dot=r["REF_r"][:, :, d:], leader=r["L_r"], signals=signals,
-                           dims=dims, status=status, message=message, attrs=attrs)
+    attrs = {
+        "h": h,
+        "T_s": T_s,
+        "K_q": fw.K_q,
+        "tracker": getattr(fw.tracker, "name", ""),
+        "ideal_method": ideal_method,
+        "ideal_every": ideal_every,
+        "record_every": record_every,
+        **({} if taus is None else {"input_delay": taus[0]}),
+        "versions": versions(),
+        "timing": {"compile_s": compile_s, "simulate_s": simulate_s},
+    }
+    return FrameworkResult(
+        time=r["T_r"],
+        q_ideal=r["Q_r"],
+        p_ideal=r["P_r"],
+        x=r["X_r"],
+        u=r["U_r"],
+        y_star=r["REF_r"][:, :, :d],
+        y_star_dot=r["REF_r"][:, :, d:],
+        leader=r["L_r"],
+        signals=signals,
+        dims=dims,
+        status=status,
+        message=message,
+        attrs=attrs,
+    )

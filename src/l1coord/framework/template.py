@@ -220,8 +220,9 @@ _DELAY = """        nb = UB.shape[0]
 """
 
 
-_ADVANCE = ("        for i in range(n):\n"
-            "            ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])\n")
+_ADVANCE = (
+    "        for i in range(n):\n            ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])\n"
+)
 
 
 def network_loop_source(delay: bool = False) -> str:
@@ -229,11 +230,16 @@ def network_loop_source(delay: bool = False) -> str:
     if not delay:
         return NETWORK_LOOP
     src = NETWORK_LOOP
-    for a, b in (("CS_r, L_r, info):", "CS_r, L_r, info, UB, dly):"),
-                 ("    xt = np.zeros(nx)\n", "    xt = np.zeros(nx)\n    UD = np.zeros((n, d))\n"
-                  "    nd = int(dly[0])\n    fr = dly[1]\n"),
-                 (_ADVANCE, _ADVANCE + _DELAY),
-                 ("            u = U[i]\n", "            u = UD[i]\n")):
+    for a, b in (
+        ("CS_r, L_r, info):", "CS_r, L_r, info, UB, dly):"),
+        (
+            "    xt = np.zeros(nx)\n",
+            "    xt = np.zeros(nx)\n    UD = np.zeros((n, d))\n"
+            "    nd = int(dly[0])\n    fr = dly[1]\n",
+        ),
+        (_ADVANCE, _ADVANCE + _DELAY),
+        ("            u = U[i]\n", "            u = UD[i]\n"),
+    ):
         if src.count(a) != 1:
             raise RuntimeError(f"framework loop template: cannot place the delay line at {a!r}")
         src = src.replace(a, b)

@@ -32,8 +32,15 @@ from ..l1 import L1OutputFeedback
 from ..models.agents import AbstractAgent
 from ..sim.codegen import Kernel, controller_kernels
 
-__all__ = ["L1Tracker", "NominalTracker", "NominalVelocityController", "MRACTracker",
-           "MRACVelocityController", "tracker_names", "N_REGRESSORS"]
+__all__ = [
+    "L1Tracker",
+    "NominalTracker",
+    "NominalVelocityController",
+    "MRACTracker",
+    "MRACVelocityController",
+    "tracker_names",
+    "N_REGRESSORS",
+]
 
 
 def _agent(agent) -> AbstractAgent:
@@ -69,8 +76,9 @@ class L1Tracker:
     def __post_init__(self):
         for key in ("a_m", "w"):
             if finite_float(key, getattr(self, key)) >= 0:
-                raise ValidationError(describe(key, "a negative number (Hurwitz)",
-                                               getattr(self, key)))
+                raise ValidationError(
+                    describe(key, "a negative number (Hurwitz)", getattr(self, key))
+                )
         positive("k", self.k)
         positive("T_s", self.T_s)
 
@@ -78,8 +86,14 @@ class L1Tracker:
         agent = _agent(agent)
         d = agent.dim
         _, B_nom = agent.nominal_model()
-        return L1OutputFeedback(A_m=self.a_m * np.eye(d), B_m=B_nom, W=self.w * np.eye(d),
-                                k=self.k, T_s=self.T_s, reference_input="trajectory")
+        return L1OutputFeedback(
+            A_m=self.a_m * np.eye(d),
+            B_m=B_nom,
+            W=self.w * np.eye(d),
+            k=self.k,
+            T_s=self.T_s,
+            reference_input="trajectory",
+        )
 
 
 def nominal_init(t, y, ref, pc, cs):
@@ -157,12 +171,19 @@ class NominalVelocityController:
         return {"y_star": (0, d, "axis"), "v_dot_target": (d, 2 * d, "axis")}
 
     def kernels(self) -> dict[str, Kernel]:
-        return controller_kernels(nominal_init, nominal_sample, nominal_control,
-                                  nominal_advance, name="nominal tracker")
+        return controller_kernels(
+            nominal_init, nominal_sample, nominal_control, nominal_advance, name="nominal tracker"
+        )
 
     def pack(self, h: float) -> np.ndarray:
-        return np.concatenate([[self.n_inputs], self.A_m.ravel(), self.A_nom.ravel(),
-                               np.linalg.inv(self.B_nom).ravel()])
+        return np.concatenate(
+            [
+                [self.n_inputs],
+                self.A_m.ravel(),
+                self.A_nom.ravel(),
+                np.linalg.inv(self.B_nom).ravel(),
+            ]
+        )
 
 
 @dataclass(frozen=True)
@@ -180,8 +201,7 @@ class NominalTracker:
     def controller_for(self, agent) -> NominalVelocityController:
         agent = _agent(agent)
         A_nom, B_nom = agent.nominal_model()
-        return NominalVelocityController(A_m=self.a_m * np.eye(agent.dim), A_nom=A_nom,
-                                         B_nom=B_nom)
+        return NominalVelocityController(A_m=self.a_m * np.eye(agent.dim), A_nom=A_nom, B_nom=B_nom)
 
 
 #: Size of the MRAC regressor per axis: ``phi = (v |v|, sin(q) cos(v), 1, v)``.
@@ -207,7 +227,8 @@ def mrac_sample(t, y, ref, pc, cs):
 def mrac_control(t, y, ref, pc, cs, u):
     """``u_k = k_x v_k + k_r rbar_k - theta_k^T phi_k``, ``rbar = (y*' - a_m y*) / b_nom``.
 
-    ``pc = (d, a_m, b_nom, gamma_x, gamma_r, k_x0, gamma_theta, e^(a_m h), (e^(a_m h) - 1)/a_m, h)``;
+    ``pc = (d, a_m, b_nom, gamma_x, gamma_r, k_x0, gamma_theta, e^(a_m h),
+    (e^(a_m h) - 1)/a_m, h)``;
     ``cs = (v_m, k_x, k_r, theta (d x 4), u_ad)``.
     """
     d = int(pc[0])
@@ -219,8 +240,7 @@ def mrac_control(t, y, ref, pc, cs, u):
         q = y[d + k]
         rbar = (ref[d + k] - a_m * ref[k]) / b
         o = o_th + 4 * k
-        ad = (cs[o] * v * abs(v) + cs[o + 1] * math.sin(q) * math.cos(v) + cs[o + 2]
-              + cs[o + 3] * v)
+        ad = cs[o] * v * abs(v) + cs[o + 1] * math.sin(q) * math.cos(v) + cs[o + 2] + cs[o + 3] * v
         u[k] = cs[d + k] * v + cs[2 * d + k] * rbar - ad
         cs[o_th + 4 * d + k] = -ad
 
@@ -289,19 +309,34 @@ class MRACVelocityController:
 
     def state_layout(self):
         d = self.dim
-        return {"v_model": (0, d, "axis"), "k_x": (d, 2 * d, "axis"),
-                "k_r": (2 * d, 3 * d, "axis"),
-                "u_ad": (3 * d + N_REGRESSORS * d, 4 * d + N_REGRESSORS * d, "axis")}
+        return {
+            "v_model": (0, d, "axis"),
+            "k_x": (d, 2 * d, "axis"),
+            "k_r": (2 * d, 3 * d, "axis"),
+            "u_ad": (3 * d + N_REGRESSORS * d, 4 * d + N_REGRESSORS * d, "axis"),
+        }
 
     def kernels(self) -> dict[str, Kernel]:
-        return controller_kernels(mrac_init, mrac_sample, mrac_control, mrac_advance,
-                                  name="MRAC tracker")
+        return controller_kernels(
+            mrac_init, mrac_sample, mrac_control, mrac_advance, name="MRAC tracker"
+        )
 
     def pack(self, h: float) -> np.ndarray:
         ead = math.exp(self.a_m * h)
-        return np.array([self.dim, self.a_m, self.b_nom, self.gamma, self.gamma,
-                         (self.a_m - self.a_nom) / self.b_nom, self.gamma, ead,
-                         (ead - 1.0) / self.a_m, h])
+        return np.array(
+            [
+                self.dim,
+                self.a_m,
+                self.b_nom,
+                self.gamma,
+                self.gamma,
+                (self.a_m - self.a_nom) / self.b_nom,
+                self.gamma,
+                ead,
+                (ead - 1.0) / self.a_m,
+                h,
+            ]
+        )
 
 
 @dataclass(frozen=True)
@@ -333,12 +368,21 @@ class MRACTracker:
     def controller_for(self, agent) -> MRACVelocityController:
         agent = _agent(agent)
         if not agent.affine:
-            raise ValidationError(describe("agent", "an agent affine in u (MRAC needs a "
-                                           "regressor form)", type(agent).__name__))
+            raise ValidationError(
+                describe(
+                    "agent",
+                    "an agent affine in u (MRAC needs a regressor form)",
+                    type(agent).__name__,
+                )
+            )
         A_nom, B_nom = agent.nominal_model()
-        return MRACVelocityController(a_m=self.a_m, b_nom=float(B_nom[0, 0]),
-                                      a_nom=float(A_nom[0, 0]), gamma=self.gamma,
-                                      dim=agent.dim)
+        return MRACVelocityController(
+            a_m=self.a_m,
+            b_nom=float(B_nom[0, 0]),
+            a_nom=float(A_nom[0, 0]),
+            gamma=self.gamma,
+            dim=agent.dim,
+        )
 
 
 def tracker_names() -> tuple[str, ...]:

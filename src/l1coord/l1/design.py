@@ -25,8 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import (as_array, as_square, as_vector, check_hurwitz, check_nonsingular,
-                         finite_float, positive, positive_int)
+from .._validate import (
+    as_array,
+    as_square,
+    as_vector,
+    check_hurwitz,
+    check_nonsingular,
+    finite_float,
+    positive,
+    positive_int,
+)
 from ..errors import L1CoordError, ParameterTypeError, ShapeError, ValidationError, describe
 from ..lti import StateSpace
 from .norm import l1_norm, to_stable_state_space
@@ -46,6 +54,7 @@ _NORM_RTOL = 1e-7
 
 
 # --------------------------------------------------------------------------- L1 condition
+
 
 @dataclass(frozen=True)
 class L1StabilityCheck:
@@ -78,9 +87,11 @@ class L1StabilityCheck:
 
     def __str__(self) -> str:
         verdict = "satisfied" if self.satisfied else "NOT satisfied"
-        return (f"L1 stability condition {verdict}: lambda = ||G||_L1 L = "
-                f"{self.g_norm:.6g} * {self.lipschitz:.6g} = {self.lambda_:.6g} "
-                f"({'<' if self.satisfied else '>='} 1)")
+        return (
+            f"L1 stability condition {verdict}: lambda = ||G||_L1 L = "
+            f"{self.g_norm:.6g} * {self.lipschitz:.6g} = {self.lambda_:.6g} "
+            f"({'<' if self.satisfied else '>='} 1)"
+        )
 
 
 def first_order_filter(bandwidth: float) -> StateSpace:
@@ -93,15 +104,22 @@ def _check_filter(name: str, system) -> StateSpace:
     """A stable, strictly proper SISO filter with ``C(0) = 1``."""
     ss = to_stable_state_space(system, name=name)
     if (ss.n_inputs, ss.n_outputs) != (1, 1):
-        raise ShapeError(describe(name, "a SISO filter (1 input, 1 output)",
-                                  f"{ss.n_inputs} inputs, {ss.n_outputs} outputs"))
+        raise ShapeError(
+            describe(
+                name,
+                "a SISO filter (1 input, 1 output)",
+                f"{ss.n_inputs} inputs, {ss.n_outputs} outputs",
+            )
+        )
     if ss.D[0, 0] != 0.0:
-        raise ValidationError(describe(name, "a strictly proper filter (zero feed-through)",
-                                       f"D = {ss.D[0, 0]!r}"))
+        raise ValidationError(
+            describe(name, "a strictly proper filter (zero feed-through)", f"D = {ss.D[0, 0]!r}")
+        )
     dc = float(ss.dc_gain()[0, 0]) if ss.n_states else 0.0
     if abs(dc - 1.0) > 1e-8:
-        raise ValidationError(describe(name, "a filter with unit DC gain C(0) = 1",
-                                       f"C(0) = {dc!r}"))
+        raise ValidationError(
+            describe(name, "a filter with unit DC gain C(0) = 1", f"C(0) = {dc!r}")
+        )
     return ss
 
 
@@ -226,10 +244,16 @@ def _bandwidth_range(value) -> tuple[float, float]:
     return lo, hi
 
 
-def min_filter_bandwidth(A_m, b, L: float, *,
-                         filter_factory: Callable[[float], object] | None = None,
-                         bandwidth_range: tuple[float, float] = (0.1, 1e4),
-                         rtol: float = 1e-3, n_scan: int = 25) -> BandwidthSearch:
+def min_filter_bandwidth(
+    A_m,
+    b,
+    L: float,
+    *,
+    filter_factory: Callable[[float], object] | None = None,
+    bandwidth_range: tuple[float, float] = (0.1, 1e4),
+    rtol: float = 1e-3,
+    n_scan: int = 25,
+) -> BandwidthSearch:
     """Smallest filter bandwidth ``k`` with ``lambda(k) = ||G_k||_L1 L < 1``.
 
     ``G_k(s) = (sI - A_m)^-1 b (1 - C_k(s))`` with ``C_k = filter_factory(k)``
@@ -279,8 +303,11 @@ def min_filter_bandwidth(A_m, b, L: float, *,
     elif callable(filter_factory):
         factory = filter_factory
     else:
-        raise ParameterTypeError(describe("filter_factory", "a callable k -> filter or None",
-                                          type(filter_factory).__name__))
+        raise ParameterTypeError(
+            describe(
+                "filter_factory", "a callable k -> filter or None", type(filter_factory).__name__
+            )
+        )
 
     def lam(k: float) -> float:
         try:
@@ -288,8 +315,13 @@ def min_filter_bandwidth(A_m, b, L: float, *,
         except L1CoordError:
             raise
         except Exception as exc:  # a user factory failing on a bandwidth
-            raise ValidationError(describe("filter_factory", "a callable that builds a filter "
-                                           f"for bandwidth {k!r}", repr(exc))) from exc
+            raise ValidationError(
+                describe(
+                    "filter_factory",
+                    f"a callable that builds a filter for bandwidth {k!r}",
+                    repr(exc),
+                )
+            ) from exc
         return _lambda(plant, _check_filter("filter_factory", filt), L).lambda_
 
     ks = np.geomspace(lo, hi, n_scan)
@@ -303,16 +335,28 @@ def min_filter_bandwidth(A_m, b, L: float, *,
     scanned = slice(0, n_scan if first is None else first + 1)
     if first is None:
         return BandwidthSearch(
-            False, None, None, None, ks, lams,
+            False,
+            None,
+            None,
+            None,
+            ks,
+            lams,
             f"no filter bandwidth in [{lo:.6g}, {hi:.6g}] meets the L1 stability condition "
             f"||G||_L1 L < 1 for L = {L:.6g}: the smallest lambda on the scan is "
             f"{lams.min():.6g} at k = {ks[np.argmin(lams)]:.6g} (reduce L, change A_m or the "
-            "filter, or widen the range)")
+            "filter, or widen the range)",
+        )
     if first == 0:
         return BandwidthSearch(
-            True, float(ks[0]), float(lams[0]), None, ks[scanned], lams[scanned],
+            True,
+            float(ks[0]),
+            float(lams[0]),
+            None,
+            ks[scanned],
+            lams[scanned],
             f"the L1 stability condition holds already at the lower end of the range, "
-            f"k = {ks[0]:.6g} (lambda = {lams[0]:.6g}); a smaller bandwidth may satisfy it too")
+            f"k = {ks[0]:.6g} (lambda = {lams[0]:.6g}); a smaller bandwidth may satisfy it too",
+        )
     k_lo, k_hi, lam_hi = float(ks[first - 1]), float(ks[first]), float(lams[first])
     while k_hi / k_lo > 1.0 + rtol:
         k_mid = math.sqrt(k_lo * k_hi)
@@ -322,12 +366,19 @@ def min_filter_bandwidth(A_m, b, L: float, *,
         else:
             k_lo = k_mid
     return BandwidthSearch(
-        True, k_hi, lam_hi, k_lo, ks[scanned], lams[scanned],
+        True,
+        k_hi,
+        lam_hi,
+        k_lo,
+        ks[scanned],
+        lams[scanned],
         f"smallest filter bandwidth meeting ||G||_L1 L < 1 (L = {L:.6g}): k = {k_hi:.6g} "
-        f"(lambda = {lam_hi:.6g}; lambda >= 1 at k = {k_lo:.6g})")
+        f"(lambda = {lam_hi:.6g}; lambda >= 1 at k = {k_lo:.6g})",
+    )
 
 
 # --------------------------------------------------------------------- input sign condition
+
 
 @dataclass(frozen=True, eq=False)
 class InputConditionCheck:
@@ -369,13 +420,19 @@ class InputConditionCheck:
             arr = np.array(getattr(self, name), dtype=np.float64)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        if self.failing_x.shape[0] != self.failing_u.shape[0] or \
-                self.failing_x.shape[0] != self.failing_eigenvalues.shape[0]:
-            raise ShapeError(describe("failing_x", "as many rows as failing_u and "
-                                      "failing_eigenvalues", self.failing_x.shape))
+        if (
+            self.failing_x.shape[0] != self.failing_u.shape[0]
+            or self.failing_x.shape[0] != self.failing_eigenvalues.shape[0]
+        ):
+            raise ShapeError(
+                describe(
+                    "failing_x",
+                    "as many rows as failing_u and failing_eigenvalues",
+                    self.failing_x.shape,
+                )
+            )
         if bool(self.holds) != (self.failing_x.shape[0] == 0):
-            raise ValidationError(describe("holds", "True exactly when no point fails",
-                                           self.holds))
+            raise ValidationError(describe("holds", "True exactly when no point fails", self.holds))
         object.__setattr__(self, "holds", bool(self.holds))
 
     @property
@@ -386,30 +443,46 @@ class InputConditionCheck:
         def fmt(arr: np.ndarray) -> str:
             return np.array2string(arr, precision=4, separator=", ")
 
-        head = ("input sign condition (symmetric part of -(df/du) B_m^-1 W positive definite) "
-                f"at t = {self.t:g}: ")
-        head += (f"holds at all {self.n_points} grid points" if self.holds else
-                 f"FAILS at {self.n_failing} of {self.n_points} grid points")
-        lines = [head, f"  minimum eigenvalue {self.min_eigenvalue:.6g} at x = "
-                       f"{fmt(self.worst_x)}, u = {fmt(self.worst_u)}"]
+        head = (
+            "input sign condition (symmetric part of -(df/du) B_m^-1 W positive definite) "
+            f"at t = {self.t:g}: "
+        )
+        head += (
+            f"holds at all {self.n_points} grid points"
+            if self.holds
+            else f"FAILS at {self.n_failing} of {self.n_points} grid points"
+        )
+        lines = [
+            head,
+            f"  minimum eigenvalue {self.min_eigenvalue:.6g} at x = "
+            f"{fmt(self.worst_x)}, u = {fmt(self.worst_u)}",
+        ]
         if not self.holds:
-            spans = [f"x{i + 1} in [{lo:.4g}, {hi:.4g}]" for i, (lo, hi) in
-                     enumerate(zip(self.failing_x.min(0), self.failing_x.max(0)))]
-            spans += [f"u{i + 1} in [{lo:.4g}, {hi:.4g}]" for i, (lo, hi) in
-                      enumerate(zip(self.failing_u.min(0), self.failing_u.max(0)))]
+            spans = [
+                f"x{i + 1} in [{lo:.4g}, {hi:.4g}]"
+                for i, (lo, hi) in enumerate(zip(self.failing_x.min(0), self.failing_x.max(0)))
+            ]
+            spans += [
+                f"u{i + 1} in [{lo:.4g}, {hi:.4g}]"
+                for i, (lo, hi) in enumerate(zip(self.failing_u.min(0), self.failing_u.max(0)))
+            ]
             lines.append("  failing points lie within " + ", ".join(spans))
             order = np.argsort(self.failing_eigenvalues)[:5]
             lines.append(f"  {order.size} worst failing points (eigenvalue: x, u):")
-            lines += [f"    {self.failing_eigenvalues[k]:.4g}: {fmt(self.failing_x[k])}, "
-                      f"{fmt(self.failing_u[k])}" for k in order]
+            lines += [
+                f"    {self.failing_eigenvalues[k]:.4g}: {fmt(self.failing_x[k])}, "
+                f"{fmt(self.failing_u[k])}"
+                for k in order
+            ]
         return "\n".join(lines)
 
 
 def _box(name: str, value, n: int) -> np.ndarray:
     box = as_array(name, value, ndim=2) if np.ndim(value) == 2 else None
     if box is None or box.shape != (n, 2):
-        raise ShapeError(describe(name, f"{n} (low, high) pairs, shape ({n}, 2)",
-                                  f"shape {np.shape(value)}"))
+        raise ShapeError(
+            describe(name, f"{n} (low, high) pairs, shape ({n}, 2)", f"shape {np.shape(value)}")
+        )
     if np.any(box[:, 0] > box[:, 1]):
         raise ValidationError(describe(name, "low <= high in every row", box.tolist()))
     return box
@@ -420,58 +493,94 @@ def _grid_counts(n_grid, size: int) -> list[int]:
         counts = [positive_int("n_grid", n_grid)] * size
     elif isinstance(n_grid, (Sequence, np.ndarray)) and not isinstance(n_grid, str):
         if len(n_grid) != size:
-            raise ShapeError(describe("n_grid", f"an int or {size} ints (states, then inputs)",
-                                      n_grid))
+            raise ShapeError(
+                describe("n_grid", f"an int or {size} ints (states, then inputs)", n_grid)
+            )
         counts = [positive_int("n_grid", c) for c in n_grid]
     else:
-        raise ParameterTypeError(describe("n_grid", "a positive int or a sequence of them",
-                                          n_grid))
+        raise ParameterTypeError(describe("n_grid", "a positive int or a sequence of them", n_grid))
     return counts
 
 
 def _plant_attrs(plant):
     if hasattr(plant, "derivative_kernel"):  # an l1coord plant (AbstractPlant)
+
         def kernel(t, x, u, p, dx):
             dx[:] = plant.derivative(t, x, u)
 
         n, m = int(plant.n_states), int(plant.n_inputs)
         out_idx = plant.output_index
         if out_idx is None:
-            raise ValidationError(describe("plant", "a plant whose output is a selection of "
-                                           "states (output_index)", type(plant).__name__))
-        return (kernel, np.asarray(plant.params, dtype=float).copy(),
-                np.array(out_idx, dtype=np.int64), n, m)
-    missing = [a for a in ("derivative", "params", "output_index", "n_states", "n_inputs")
-               if not hasattr(plant, a)]
+            raise ValidationError(
+                describe(
+                    "plant",
+                    "a plant whose output is a selection of states (output_index)",
+                    type(plant).__name__,
+                )
+            )
+        return (
+            kernel,
+            np.asarray(plant.params, dtype=float).copy(),
+            np.array(out_idx, dtype=np.int64),
+            n,
+            m,
+        )
+    missing = [
+        a
+        for a in ("derivative", "params", "output_index", "n_states", "n_inputs")
+        if not hasattr(plant, a)
+    ]
     if missing:
-        raise ParameterTypeError(describe(
-            "plant", "an object with attributes derivative, params, output_index, n_states, "
-            "n_inputs", type(plant).__name__, hint=f"missing {missing}"))
+        raise ParameterTypeError(
+            describe(
+                "plant",
+                "an object with attributes derivative, params, output_index, n_states, n_inputs",
+                type(plant).__name__,
+                hint=f"missing {missing}",
+            )
+        )
     if not callable(plant.derivative):
-        raise ParameterTypeError(describe("plant.derivative", "a callable f(t, x, u, p, dx)",
-                                          type(plant.derivative).__name__))
+        raise ParameterTypeError(
+            describe(
+                "plant.derivative", "a callable f(t, x, u, p, dx)", type(plant.derivative).__name__
+            )
+        )
     n = positive_int("plant.n_states", plant.n_states)
     m = positive_int("plant.n_inputs", plant.n_inputs)
-    params = np.ascontiguousarray(as_array("plant.params", np.atleast_1d(plant.params),
-                                           ndim=1)).copy()
+    params = np.ascontiguousarray(
+        as_array("plant.params", np.atleast_1d(plant.params), ndim=1)
+    ).copy()
     try:
         out_idx = tuple(int(i) for i in plant.output_index)
     except (TypeError, ValueError):
-        raise ParameterTypeError(describe("plant.output_index", "a tuple of ints",
-                                          plant.output_index)) from None
+        raise ParameterTypeError(
+            describe("plant.output_index", "a tuple of ints", plant.output_index)
+        ) from None
     if any(not 0 <= i < n for i in out_idx) or len(set(out_idx)) != len(out_idx):
-        raise ValidationError(describe("plant.output_index",
-                                       f"distinct state indices in [0, {n})", out_idx))
+        raise ValidationError(
+            describe("plant.output_index", f"distinct state indices in [0, {n})", out_idx)
+        )
     if len(out_idx) != m:
-        raise ShapeError(describe("plant.output_index",
-                                  f"{m} outputs (as many as inputs, y and u in R^m)", out_idx))
+        raise ShapeError(
+            describe(
+                "plant.output_index", f"{m} outputs (as many as inputs, y and u in R^m)", out_idx
+            )
+        )
     return plant.derivative, params, np.array(out_idx, dtype=np.int64), n, m
 
 
-def check_input_condition(plant, B_m, W, *, x_box, u_box, t: float = 0.0,
-                          n_grid: int | Sequence[int] = 5,
-                          fd_step: float | None = None,
-                          max_points: int = 1_000_000) -> InputConditionCheck:
+def check_input_condition(
+    plant,
+    B_m,
+    W,
+    *,
+    x_box,
+    u_box,
+    t: float = 0.0,
+    n_grid: int | Sequence[int] = 5,
+    fd_step: float | None = None,
+    max_points: int = 1_000_000,
+) -> InputConditionCheck:
     """Chapter-2 input sign condition on an operating box (Assumption 2.2.1, corrected sign).
 
     The condition the analysis of chapter 2 needs (with the sign of (2.3.7) and
@@ -545,13 +654,18 @@ def check_input_condition(plant, B_m, W, *, x_box, u_box, t: float = 0.0,
             axes.append(np.linspace(low, high, c))
     total = math.prod(a.size for a in axes)
     if total > max_points:
-        raise ValidationError(describe("n_grid", f"a grid of at most max_points={max_points} "
-                                       "points", f"{total} points from counts {counts}",
-                                       hint="use fewer points per component, or one point "
-                                            "for components that do not matter"))
+        raise ValidationError(
+            describe(
+                "n_grid",
+                f"a grid of at most max_points={max_points} points",
+                f"{total} points from counts {counts}",
+                hint="use fewer points per component, or one point "
+                "for components that do not matter",
+            )
+        )
     points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n + m)
 
-    right = np.linalg.solve(B_m, W)          # B_m^-1 W
+    right = np.linalg.solve(B_m, W)  # B_m^-1 W
     dx_plus = np.empty(n)
     dx_minus = np.empty(n)
     x = np.empty(n)
@@ -569,15 +683,25 @@ def check_input_condition(plant, B_m, W, *, x_box, u_box, t: float = 0.0,
             deriv(t, x, u, params, dx_minus)
             jac[:, j] = (dx_plus[out_idx] - dx_minus[out_idx]) / (2.0 * delta)
         if not np.all(np.isfinite(jac)):
-            raise ValidationError(describe(
-                "plant", "a derivative that is finite on the box",
-                f"non-finite df/du at x = {point[:n].tolist()}, u = {point[n:].tolist()}"))
+            raise ValidationError(
+                describe(
+                    "plant",
+                    "a derivative that is finite on the box",
+                    f"non-finite df/du at x = {point[:n].tolist()}, u = {point[n:].tolist()}",
+                )
+            )
         M = -jac @ right
         min_eigs[idx] = np.linalg.eigvalsh(0.5 * (M + M.T))[0]
     worst = int(np.argmin(min_eigs))
     fail = min_eigs <= 0.0
     return InputConditionCheck(
-        holds=not bool(fail.any()), min_eigenvalue=float(min_eigs[worst]),
-        worst_x=points[worst, :n], worst_u=points[worst, n:],
-        failing_x=points[fail, :n], failing_u=points[fail, n:],
-        failing_eigenvalues=min_eigs[fail], n_points=int(points.shape[0]), t=t)
+        holds=not bool(fail.any()),
+        min_eigenvalue=float(min_eigs[worst]),
+        worst_x=points[worst, :n],
+        worst_u=points[worst, n:],
+        failing_x=points[fail, :n],
+        failing_u=points[fail, n:],
+        failing_eigenvalues=min_eigs[fail],
+        n_points=int(points.shape[0]),
+        t=t,
+    )

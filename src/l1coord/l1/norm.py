@@ -106,12 +106,16 @@ def to_stable_state_space(system, *, name: str = "system") -> StateSpace:
     poles = ss.poles()
     if np.any(poles.real >= 0):
         bad = poles[poles.real >= 0]
-        raise ValidationError(describe(
-            name, "a stable system (every pole with negative real part)",
-            f"poles {np.round(poles, 8).tolist()}",
-            hint=f"unstable or marginal poles {np.round(bad, 8).tolist()}; the L1 norm is "
-                 "infinite (poles of the given realisation are checked, so cancel unstable "
-                 "pole-zero pairs first)"))
+        raise ValidationError(
+            describe(
+                name,
+                "a stable system (every pole with negative real part)",
+                f"poles {np.round(poles, 8).tolist()}",
+                hint=f"unstable or marginal poles {np.round(bad, 8).tolist()}; the L1 norm is "
+                "infinite (poles of the given realisation are checked, so cancel unstable "
+                "pole-zero pairs first)",
+            )
+        )
     return ss
 
 
@@ -155,8 +159,9 @@ class _Entry:
         return float(v[0]), float(v[1]), float(v[2]), float(self.rows[0] @ (gam @ self.x))
 
 
-def _hermite_guess(lo: float, hi: float, f_lo: float, f_hi: float, d_lo: float,
-                   d_hi: float) -> float:
+def _hermite_guess(
+    lo: float, hi: float, f_lo: float, f_hi: float, d_lo: float, d_hi: float
+) -> float:
     """Zero in ``(lo, hi)`` of the cubic Hermite interpolant of the end values and slopes."""
     w = hi - lo
     a0, a1 = f_lo, d_lo * w
@@ -175,8 +180,16 @@ def _hermite_guess(lo: float, hi: float, f_lo: float, f_hi: float, d_lo: float,
     return lo + tau * w
 
 
-def _root(entry: _Entry, order: int, lo: float, hi: float, f_lo: float, f_hi: float,
-          h: float, guess: float | None = None) -> tuple[float, tuple[float, float, float, float]]:
+def _root(
+    entry: _Entry,
+    order: int,
+    lo: float,
+    hi: float,
+    f_lo: float,
+    f_hi: float,
+    h: float,
+    guess: float | None = None,
+) -> tuple[float, tuple[float, float, float, float]]:
     """Zero of ``g`` (``order=0``) or ``g'`` (``order=1``) in ``[lo, hi]``.
 
     Safeguarded Newton iteration on the exact function (bisection whenever a Newton
@@ -211,8 +224,16 @@ def _root(entry: _Entry, order: int, lo: float, hi: float, f_lo: float, f_hi: fl
     return s, vals
 
 
-def _abs_integral_with_events(entry: _Entry, h: float, g0: float, g1: float, dg0: float,
-                              dg1: float, total: float, sign_change: bool) -> float:
+def _abs_integral_with_events(
+    entry: _Entry,
+    h: float,
+    g0: float,
+    g1: float,
+    dg0: float,
+    dg1: float,
+    total: float,
+    sign_change: bool,
+) -> float:
     """``integral_0^h |g|`` over one step that holds a zero (``sign_change``) or an extremum."""
     if sign_change:
         guess = _hermite_guess(0.0, h, g0, g1, dg0, dg1)
@@ -223,10 +244,12 @@ def _abs_integral_with_events(entry: _Entry, h: float, g0: float, g1: float, dg0
     side = g0 + g1
     if side == 0.0 or g_ext * side >= 0.0:
         return abs(total)
-    _, (_, _, _, i1) = _root(entry, 0, 0.0, s_ext, g0, g_ext, h,
-                             _hermite_guess(0.0, s_ext, g0, g_ext, dg0, dg_ext))
-    _, (_, _, _, i2) = _root(entry, 0, s_ext, h, g_ext, g1, h,
-                             _hermite_guess(s_ext, h, g_ext, g1, dg_ext, dg1))
+    _, (_, _, _, i1) = _root(
+        entry, 0, 0.0, s_ext, g0, g_ext, h, _hermite_guess(0.0, s_ext, g0, g_ext, dg0, dg_ext)
+    )
+    _, (_, _, _, i2) = _root(
+        entry, 0, s_ext, h, g_ext, g1, h, _hermite_guess(s_ext, h, g_ext, g1, dg_ext, dg1)
+    )
     return abs(i1) + abs(i2 - i1) + abs(total - i2)
 
 
@@ -309,8 +332,9 @@ def l1_norm_details(system, *, rtol: float = 1e-6, max_steps: int = 1_000_000) -
     integ = np.zeros((p, m))
     if n == 0 or not np.any(B) or not np.any(C):
         rows = feed.sum(axis=1)
-        return L1NormDetails(float(rows.max()) if p else 0.0, rows, integ, feed,
-                             np.zeros((p, m)), 0.0, 0, rtol)
+        return L1NormDetails(
+            float(rows.max()) if p else 0.0, rows, integ, feed, np.zeros((p, m)), 0.0, 0, rtol
+        )
 
     poles = ss.poles()
     sigma = -poles.real
@@ -323,11 +347,15 @@ def l1_norm_details(system, *, rtol: float = 1e-6, max_steps: int = 1_000_000) -
     omega_end = float(mags[sigma * horizon_est < _FADE].max(initial=0.0)) or float(mags.min())
     est = horizon_est * _STEPS_PER_RADIAN * omega_end
     if est > max_steps:
-        raise ValidationError(describe(
-            "system", f"a system whose impulse response needs at most max_steps={max_steps} "
-            "exact steps", f"about {est:.3g} steps (slowest decay rate {sigma_min:.3g}, "
-            f"frequency {omega_end:.3g} rad/s)",
-            hint="raise max_steps or loosen rtol"))
+        raise ValidationError(
+            describe(
+                "system",
+                f"a system whose impulse response needs at most max_steps={max_steps} exact steps",
+                f"about {est:.3g} steps (slowest decay rate {sigma_min:.3g}, "
+                f"frequency {omega_end:.3g} rad/s)",
+                hint="raise max_steps or loosen rtol",
+            )
+        )
 
     CA = C @ A
     deriv_rows = np.stack([C, CA, CA @ A], axis=1)  # (p, 3, n): c_i, c_i A, c_i A^2
@@ -359,8 +387,15 @@ def l1_norm_details(system, *, rtol: float = 1e-6, max_steps: int = 1_000_000) -
             for i, j in zip(*np.nonzero(events)):
                 entry = _Entry(A, deriv_rows[i], X[:, j])
                 integ[i, j] += _abs_integral_with_events(
-                    entry, h, float(g0[i, j]), float(g1[i, j]), float(dg0[i, j]),
-                    float(dg1[i, j]), float(total[i, j]), bool(change[i, j]))
+                    entry,
+                    h,
+                    float(g0[i, j]),
+                    float(g1[i, j]),
+                    float(dg0[i, j]),
+                    float(dg1[i, j]),
+                    float(total[i, j]),
+                    bool(change[i, j]),
+                )
         else:
             integ += np.abs(total)
         X, g0, dg0 = X1, g1, dg1
@@ -372,10 +407,16 @@ def l1_norm_details(system, *, rtol: float = 1e-6, max_steps: int = 1_000_000) -
             if tail.sum(axis=1).max() <= 0.5 * rtol * rows.max():
                 break
         if steps >= max_steps:
-            raise ValidationError(describe(
-                "system", f"a system whose impulse response needs at most max_steps={max_steps} "
-                "exact steps", f"tail bound {tail.sum(axis=1).max():.3g} still above the "
-                f"tolerance at t={t:.6g}", hint="raise max_steps or loosen rtol"))
+            raise ValidationError(
+                describe(
+                    "system",
+                    f"a system whose impulse response needs at most max_steps={max_steps} "
+                    "exact steps",
+                    f"tail bound {tail.sum(axis=1).max():.3g} still above the "
+                    f"tolerance at t={t:.6g}",
+                    hint="raise max_steps or loosen rtol",
+                )
+            )
     rows = integ.sum(axis=1) + feed.sum(axis=1)
     return L1NormDetails(float(rows.max()), rows, integ, feed, tail, t, steps, rtol)
 

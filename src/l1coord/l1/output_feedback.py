@@ -74,6 +74,7 @@ def _offsets(pc):
 # trajectory input): the kernels then skip the entries that are zero by structure, so
 # that the compiled loop does the work of the scalar channels only.
 
+
 def of_init(t, y, ref, pc, cs):
     """``yhat(0) = y(0)``, ``sigma_hat = 0``, filter at rest, ``y_des(0) = y(0)``."""
     m = int(pc[0])
@@ -224,8 +225,9 @@ class L1OutputFeedback:
 
     def __post_init__(self):
         if self.reference_input not in ("r", "trajectory"):
-            raise ValidationError(describe("reference_input", "'r' or 'trajectory'",
-                                           self.reference_input))
+            raise ValidationError(
+                describe("reference_input", "'r' or 'trajectory'", self.reference_input)
+            )
         A_m = as_square("A_m", self.A_m)
         m = A_m.shape[0]
         check_hurwitz("A_m", A_m)
@@ -240,8 +242,15 @@ class L1OutputFeedback:
         if filt.size != m:
             raise ShapeError(describe("filter", f"{m} channels", filt.size))
         k_g = -A_m if self.k_g is None else as_square("k_g", self.k_g, m)
-        for key, val in (("A_m", A_m), ("B_m", B_m), ("W", W), ("k", k), ("T_s", T_s),
-                         ("k_g", k_g), ("filter", filt)):
+        for key, val in (
+            ("A_m", A_m),
+            ("B_m", B_m),
+            ("W", W),
+            ("k", k),
+            ("T_s", T_s),
+            ("k_g", k_g),
+            ("filter", filt),
+        ):
             object.__setattr__(self, key, val)
 
     # -- sizes -------------------------------------------------------------------------
@@ -283,13 +292,33 @@ class L1OutputFeedback:
     # -- compiled form -----------------------------------------------------------------
     def kernels(self) -> dict[str, Kernel]:
         """The kernels, specialised to this controller's sizes (``m``, filter order)."""
-        names = ("m", "nf", "nr", "dg", "o_ad", "o_ph", "o_ks", "o_fa", "o_fb", "o_fc", "o_fd", "o_bm",
-                 "o_bi", "o_kg")
-        sizes = np.array([self.n_outputs, self.filter.n_states, self.n_ref, self._diagonal()],
-                         dtype=np.float64)
-        return controller_kernels(of_init, of_sample, of_control, of_advance,
-                                  constants=size_constants(_offsets, names, sizes),
-                                  name="L1 output feedback")
+        names = (
+            "m",
+            "nf",
+            "nr",
+            "dg",
+            "o_ad",
+            "o_ph",
+            "o_ks",
+            "o_fa",
+            "o_fb",
+            "o_fc",
+            "o_fd",
+            "o_bm",
+            "o_bi",
+            "o_kg",
+        )
+        sizes = np.array(
+            [self.n_outputs, self.filter.n_states, self.n_ref, self._diagonal()], dtype=np.float64
+        )
+        return controller_kernels(
+            of_init,
+            of_sample,
+            of_control,
+            of_advance,
+            constants=size_constants(_offsets, names, sizes),
+            name="L1 output feedback",
+        )
 
     def sample_steps(self, h: float) -> int:
         """``T_s / h``, refusing a ``T_s`` that is not an integer multiple of ``h``."""
@@ -303,8 +332,19 @@ class L1OutputFeedback:
         Ks = self.adaptation_gain()
         Fa, Fb = self.filter.discretize(h)
         fs = self.filter.system
-        parts = [[m, self.filter.n_states, self.n_ref, self._diagonal()], Ad, Ph, Ks, Fa, Fb,
-                 fs.C, fs.D, self.B_m, np.linalg.inv(self.B_m), self.feedforward_matrix()]
+        parts = [
+            [m, self.filter.n_states, self.n_ref, self._diagonal()],
+            Ad,
+            Ph,
+            Ks,
+            Fa,
+            Fb,
+            fs.C,
+            fs.D,
+            self.B_m,
+            np.linalg.inv(self.B_m),
+            self.feedforward_matrix(),
+        ]
         return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
 
     def _diagonal(self) -> int:

@@ -44,8 +44,12 @@ def phi_inverse(A, T: float, *, rcond: float = 1e-13) -> np.ndarray:
     P = phi(A, T)
     sv = np.linalg.svd(P, compute_uv=False)
     if sv[-1] <= rcond * max(sv[0], float(T)):
-        raise ValidationError(describe(
-            "A", f"a matrix with Phi(T={T!r}) invertible",
-            f"Phi with singular values {sv.tolist()}",
-            hint="A has an eigenvalue 2*pi*j*k/T; change T"))
+        raise ValidationError(
+            describe(
+                "A",
+                f"a matrix with Phi(T={T!r}) invertible",
+                f"Phi with singular values {sv.tolist()}",
+                hint="A has an eigenvalue 2*pi*j*k/T; change T",
+            )
+        )
     return np.linalg.inv(P)

@@ -162,8 +162,9 @@ def project(theta: np.ndarray, y: np.ndarray, prm: np.ndarray, out: np.ndarray) 
             out[k] = y[k]
 
 
-def projection_law_rate(theta_hat: np.ndarray, x: np.ndarray, xtilde: np.ndarray,
-                        prm: np.ndarray, out: np.ndarray) -> None:
+def projection_law_rate(
+    theta_hat: np.ndarray, x: np.ndarray, xtilde: np.ndarray, prm: np.ndarray, out: np.ndarray
+) -> None:
     """Kernel: ``out = theta_hat' = Gamma Proj(theta_hat, -x xtilde^T P b)``.
 
     The adaptive law of Cao and Hovakimyan (2008): for the plant
@@ -259,12 +260,16 @@ class ProjectionLaw:
             raise ValidationError(describe("Q", "a symmetric matrix", Q.tolist()))
         eig_q = np.linalg.eigvalsh(Q)
         if eig_q[0] <= 0:
-            raise ValidationError(describe("Q", "a positive definite matrix",
-                                           f"eigenvalues {np.round(eig_q, 8).tolist()}"))
+            raise ValidationError(
+                describe(
+                    "Q", "a positive definite matrix", f"eigenvalues {np.round(eig_q, 8).tolist()}"
+                )
+            )
         gamma = positive("Gamma", self.Gamma)
         if not isinstance(self.bound, ProjectionBound):
-            raise ParameterTypeError(describe("bound", "a ProjectionBound",
-                                              type(self.bound).__name__))
+            raise ParameterTypeError(
+                describe("bound", "a ProjectionBound", type(self.bound).__name__)
+            )
         P = scipy.linalg.solve_continuous_lyapunov(A_m.T, -Q)
         P = 0.5 * (P + P.T)
         P.setflags(write=False)
@@ -280,8 +285,9 @@ class ProjectionLaw:
 
     def pack(self) -> np.ndarray:
         """Kernel parameters ``[Gamma, theta_max, epsilon, (P b)...]`` (float64)."""
-        return np.concatenate([[self.Gamma, self.bound.theta_max, self.bound.epsilon],
-                               self.P @ self.b]).astype(np.float64)
+        return np.concatenate(
+            [[self.Gamma, self.bound.theta_max, self.bound.epsilon], self.P @ self.b]
+        ).astype(np.float64)
 
     def rate(self, theta_hat, x, xtilde) -> np.ndarray:
         """``theta_hat'`` for given arrays (convenience wrapper of :func:`projection_law_rate`).

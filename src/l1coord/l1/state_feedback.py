@@ -42,17 +42,31 @@ import scipy.linalg
 import scipy.signal
 from numba import njit
 
-from .._validate import (as_array, as_square, as_vector, check_hurwitz, check_nonsingular,
-                         positive, positive_int, steps_per)
+from .._validate import (
+    as_array,
+    as_square,
+    as_vector,
+    check_hurwitz,
+    check_nonsingular,
+    positive,
+    positive_int,
+    steps_per,
+)
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..lti import StateSpace, as_state_space, zoh_matrices
 from ..sim.codegen import Kernel, controller_kernels, size_constants
 from .phi import phi_inverse
 from .projection import ProjectionBound, project
 
-__all__ = ["FilterCheck", "L1StateFeedback", "L1ProjectionStateFeedback",
-           "check_filter_requirements", "transmission_zeros", "unmatched_basis",
-           "UNMATCHED_OPTIONS"]
+__all__ = [
+    "FilterCheck",
+    "L1StateFeedback",
+    "L1ProjectionStateFeedback",
+    "check_filter_requirements",
+    "transmission_zeros",
+    "unmatched_basis",
+    "UNMATCHED_OPTIONS",
+]
 
 #: Options of the unmatched compensation ``H_m^-1(s) H_um(s) sigma2_hat``.
 UNMATCHED_OPTIONS = ("dynamic", "dc", "none")
@@ -61,6 +75,7 @@ _POLY_RTOL = 1e-9
 
 
 # --------------------------------------------------------------------------- helpers
+
 
 def unmatched_basis(B_m) -> np.ndarray:
     """Orthonormal basis ``B_um`` of the null space of ``B_m^T`` (``B_m^T B_um = 0``).
@@ -88,8 +103,7 @@ def transmission_zeros(A, B, C, D=None) -> np.ndarray:
     B = as_array("B", np.reshape(B, (n, -1)), ndim=2)
     C = as_array("C", np.reshape(C, (-1, n)), ndim=2)
     if B.shape[1] != C.shape[0]:
-        raise ShapeError(describe("C", f"{B.shape[1]} rows (a square system)",
-                                  f"shape {C.shape}"))
+        raise ShapeError(describe("C", f"{B.shape[1]} rows (a square system)", f"shape {C.shape}"))
     p = B.shape[1]
     D = np.zeros((p, p)) if D is None else as_array("D", np.atleast_2d(D), shape=(p, p))
     M = np.block([[A, B], [C, D]])
@@ -126,10 +140,12 @@ class FilterCheck:
         return self.max_pole_real < 0.0 and self.max_dc_error <= 1e-8
 
     def __str__(self) -> str:
-        return (f"C(s) = omega K D(s)(I + omega K D(s))^-1 on {len(self.omegas)} gains in "
-                f"[{self.omegas[0]:g}, {self.omegas[-1]:g}]: max pole real part "
-                f"{self.max_pole_real:.6g} (at omega = {self.worst_omega:g}), max |C(0) - I| "
-                f"{self.max_dc_error:.3g}")
+        return (
+            f"C(s) = omega K D(s)(I + omega K D(s))^-1 on {len(self.omegas)} gains in "
+            f"[{self.omegas[0]:g}, {self.omegas[-1]:g}]: max pole real part "
+            f"{self.max_pole_real:.6g} (at omega = {self.worst_omega:g}), max |C(0) - I| "
+            f"{self.max_dc_error:.3g}"
+        )
 
 
 def _integrator(m: int) -> StateSpace:
@@ -180,8 +196,9 @@ def check_filter_requirements(K, D, omega_range, *, n_grid: int = 101) -> Filter
     if D.n_outputs != m:
         raise ShapeError(describe("D", "a square m x m system", f"{D.n_outputs}x{m}"))
     if np.any(D.D != 0):
-        raise ValidationError(describe("D", "a strictly proper D(s) (zero feed-through)",
-                                       f"D = {D.D.tolist()}"))
+        raise ValidationError(
+            describe("D", "a strictly proper D(s) (zero feed-through)", f"D = {D.D.tolist()}")
+        )
     n_grid = positive_int("n_grid", n_grid)
     omegas = np.linspace(lo, hi, max(n_grid, 2)) if hi > lo else np.array([lo])
     worst, w_worst, dc_err = -np.inf, lo, 0.0
@@ -194,14 +211,23 @@ def check_filter_requirements(K, D, omega_range, *, n_grid: int = 101) -> Filter
             dc_err = max(dc_err, float(np.max(np.abs(cw.dc_gain() - np.eye(m)))))
     chk = FilterCheck(tuple(float(w) for w in omegas), worst, w_worst, dc_err)
     if worst >= 0:
-        raise ValidationError(describe(
-            "K", "a filter C(s) = omega K D(s)(I + omega K D(s))^-1 stable for every omega "
-            f"in [{lo:g}, {hi:g}]", f"a pole with real part {worst:.6g} at omega = {w_worst:g}",
-            hint="change K or D(s), or narrow omega_range"))
+        raise ValidationError(
+            describe(
+                "K",
+                "a filter C(s) = omega K D(s)(I + omega K D(s))^-1 stable for every omega "
+                f"in [{lo:g}, {hi:g}]",
+                f"a pole with real part {worst:.6g} at omega = {w_worst:g}",
+                hint="change K or D(s), or narrow omega_range",
+            )
+        )
     if dc_err > 1e-8:
-        raise ValidationError(describe(
-            "D", "C(0) = I (D(s) with an integrator on every channel, e.g. D(s) = I/s)",
-            f"max |C(0) - I| = {dc_err:.3g}"))
+        raise ValidationError(
+            describe(
+                "D",
+                "C(0) = I (D(s) with an integrator on every channel, e.g. D(s) = I/s)",
+                f"max |C(0) - I| = {dc_err:.3g}",
+            )
+        )
     return chk
 
 
@@ -210,8 +236,7 @@ def _gain(name: str, value, m: int) -> np.ndarray:
         try:
             return positive(name, float(value)) * np.eye(m)
         except TypeError:
-            raise ParameterTypeError(describe(name, "a number or an m x m matrix",
-                                              value)) from None
+            raise ParameterTypeError(describe(name, "a number or an m x m matrix", value)) from None
     return as_square(name, value, m)
 
 
@@ -219,20 +244,21 @@ def _omega_range(value) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in value)
     except (TypeError, ValueError):
-        raise ParameterTypeError(describe("omega_range", "a pair (lo, hi) of numbers",
-                                          value)) from None
+        raise ParameterTypeError(
+            describe("omega_range", "a pair (lo, hi) of numbers", value)
+        ) from None
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
-        raise ValidationError(describe("omega_range", "0 < lo <= hi (finite, known sign)",
-                                       value))
+        raise ValidationError(describe("omega_range", "0 < lo <= hi (finite, known sign)", value))
     return lo, hi
 
 
 # ---- polynomial transfer matrices (for H_m^-1 H_um) ----------------------------------
 
+
 def _trim(p: np.ndarray, scale: float) -> np.ndarray:
     p = np.atleast_1d(np.asarray(p, dtype=float))
     nz = np.flatnonzero(np.abs(p) > _POLY_RTOL * scale)
-    return p[nz[0]:] if nz.size else np.zeros(1)
+    return p[nz[0] :] if nz.size else np.zeros(1)
 
 
 def _tf_columns(A, B, C) -> tuple[list[list[np.ndarray]], np.ndarray]:
@@ -257,7 +283,7 @@ def _pdet(M: list[list[np.ndarray]]) -> np.ndarray:
         return M[0][0]
     out = np.zeros(1)
     for j in range(m):
-        minor = [row[:j] + row[j + 1:] for row in M[1:]]
+        minor = [row[:j] + row[j + 1 :] for row in M[1:]]
         term = np.polymul(M[0][j], _pdet(minor))
         out = np.polyadd(out, term if j % 2 == 0 else -term)
     return out
@@ -270,7 +296,7 @@ def _padj(M: list[list[np.ndarray]]) -> list[list[np.ndarray]]:
     adj = [[None] * m for _ in range(m)]
     for i in range(m):
         for j in range(m):
-            minor = [row[:j] + row[j + 1:] for k, row in enumerate(M) if k != i]
+            minor = [row[:j] + row[j + 1 :] for k, row in enumerate(M) if k != i]
             c = _pdet(minor)
             adj[j][i] = c if (i + j) % 2 == 0 else -c
     return adj
@@ -296,8 +322,13 @@ def _unmatched_compensator(A_m, B_m, B_um, C, filt: StateSpace) -> StateSpace:
     Nm = [[_trim(p, scale) for p in row] for row in Nm]
     det = _trim(_pdet(Nm), max(float(np.abs(_pdet(Nm)).max()), 1e-300))
     if np.all(det == 0):
-        raise ValidationError(describe("C", "H_m(s) = C (sI - A_m)^-1 B_m invertible "
-                                       "(not identically singular)", "det H_m(s) = 0"))
+        raise ValidationError(
+            describe(
+                "C",
+                "H_m(s) = C (sI - A_m)^-1 B_m invertible (not identically singular)",
+                "det H_m(s) = 0",
+            )
+        )
     adj = _padj(Nm)
     den = np.polymul(phi, det)
     blocks = []
@@ -315,18 +346,28 @@ def _unmatched_compensator(A_m, B_m, B_um, C, filt: StateSpace) -> StateSpace:
         rows = [_trim(r, sc) for r in rows]
         deg = max(r.size - 1 for r in rows)
         if deg > den.size - 1:
-            raise ValidationError(describe(
-                "unmatched", "a proper K D(s) H_m^-1(s) H_um(s) for unmatched='dynamic'",
-                f"numerator degree {deg} > denominator degree {den.size - 1}",
-                hint="give D(s) a higher relative degree, or use unmatched='dc' or 'none'"))
+            raise ValidationError(
+                describe(
+                    "unmatched",
+                    "a proper K D(s) H_m^-1(s) H_um(s) for unmatched='dynamic'",
+                    f"numerator degree {deg} > denominator degree {den.size - 1}",
+                    hint="give D(s) a higher relative degree, or use unmatched='dc' or 'none'",
+                )
+            )
         num = np.zeros((m, den.size))
         for i, r in enumerate(rows):
-            num[i, den.size - r.size:] = r
+            num[i, den.size - r.size :] = r
         with warnings.catch_warnings():  # leading zeros are expected, see _trim
             warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
             a, b, c, d = scipy.signal.tf2ss(num, den)
-        blocks.append((np.atleast_2d(a), np.reshape(b, (-1, 1)), np.reshape(c, (m, -1)),
-                       np.reshape(d, (m, 1))))
+        blocks.append(
+            (
+                np.atleast_2d(a),
+                np.reshape(b, (-1, 1)),
+                np.reshape(c, (m, -1)),
+                np.reshape(d, (m, 1)),
+            )
+        )
     A = scipy.linalg.block_diag(*[b[0] for b in blocks])
     B = scipy.linalg.block_diag(*[b[1] for b in blocks])
     Cc = np.hstack([b[2] for b in blocks])
@@ -337,6 +378,7 @@ def _unmatched_compensator(A_m, B_m, B_um, C, filt: StateSpace) -> StateSpace:
 # --------------------------------------------------------------------------- kernels
 # Controller state cs: xhat (n), sigma1 (m), sigma2 (q), xi (nD), zeta (n2), x_des (n),
 # y_des (m), then scratch (2 n + nD + n2).
+
 
 @njit
 def _sf_offsets(pc):
@@ -359,18 +401,75 @@ def _sf_offsets(pc):
     o_zb = o_za + n2 * n2
     o_zc = o_zb + n2 * q
     o_zd = o_zc + m * n2
-    return (n, m, q, nd, n2, o_ad, o_pm, o_pu, o_ks, o_cu, o_fa, o_fb, o_g0, o_kg, o_c,
-            o_za, o_zb, o_zc, o_zd)
+    return (
+        n,
+        m,
+        q,
+        nd,
+        n2,
+        o_ad,
+        o_pm,
+        o_pu,
+        o_ks,
+        o_cu,
+        o_fa,
+        o_fb,
+        o_g0,
+        o_kg,
+        o_c,
+        o_za,
+        o_zb,
+        o_zc,
+        o_zd,
+    )
 
 
-_SF_NAMES = ("n", "m", "q", "nd", "n2", "o_ad", "o_pm", "o_pu", "o_ks", "o_cu", "o_fa",
-             "o_fb", "o_g0", "o_kg", "o_c", "o_za", "o_zb", "o_zc", "o_zd")
+_SF_NAMES = (
+    "n",
+    "m",
+    "q",
+    "nd",
+    "n2",
+    "o_ad",
+    "o_pm",
+    "o_pu",
+    "o_ks",
+    "o_cu",
+    "o_fa",
+    "o_fb",
+    "o_g0",
+    "o_kg",
+    "o_c",
+    "o_za",
+    "o_zb",
+    "o_zc",
+    "o_zd",
+)
 
 
 def sf_init(t, y, ref, pc, cs):
     """``xhat(0) = x(0)``, estimates and filters at rest, ``x_des(0) = x(0)``."""
-    (n, m, q, nd, n2, o_ad, o_pm, o_pu, o_ks, o_cu, o_fa, o_fb, o_g0, o_kg, o_c,
-     o_za, o_zb, o_zc, o_zd) = _sf_offsets(pc)
+    (
+        n,
+        m,
+        q,
+        nd,
+        n2,
+        o_ad,
+        o_pm,
+        o_pu,
+        o_ks,
+        o_cu,
+        o_fa,
+        o_fb,
+        o_g0,
+        o_kg,
+        o_c,
+        o_za,
+        o_zb,
+        o_zc,
+        o_zd,
+    ) = _sf_offsets(pc)
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     d = n + m + q + nd + n2
@@ -381,8 +480,27 @@ def sf_init(t, y, ref, pc, cs):
 
 def sf_sample(t, y, ref, pc, cs):
     """Law: ``[sigma1; sigma2] = -B^-1 Phi(T_s)^-1 e^(A_m T_s) (xhat - x)``."""
-    (n, m, q, nd, n2, o_ad, o_pm, o_pu, o_ks, o_cu, o_fa, o_fb, o_g0, o_kg, o_c,
-     o_za, o_zb, o_zc, o_zd) = _sf_offsets(pc)
+    (
+        n,
+        m,
+        q,
+        nd,
+        n2,
+        o_ad,
+        o_pm,
+        o_pu,
+        o_ks,
+        o_cu,
+        o_fa,
+        o_fb,
+        o_g0,
+        o_kg,
+        o_c,
+        o_za,
+        o_zb,
+        o_zc,
+        o_zd,
+    ) = _sf_offsets(pc)
     w = 2 * n + 2 * m + q + nd + n2
     for i in range(n):
         cs[w + i] = cs[i] - y[i]
@@ -395,8 +513,27 @@ def sf_sample(t, y, ref, pc, cs):
 
 def sf_control(t, y, ref, pc, cs, u):
     """``u = -K C_D xi - (C_2 zeta + D_2 sigma2)``; also ``y_des = C x_des``."""
-    (n, m, q, nd, n2, o_ad, o_pm, o_pu, o_ks, o_cu, o_fa, o_fb, o_g0, o_kg, o_c,
-     o_za, o_zb, o_zc, o_zd) = _sf_offsets(pc)
+    (
+        n,
+        m,
+        q,
+        nd,
+        n2,
+        o_ad,
+        o_pm,
+        o_pu,
+        o_ks,
+        o_cu,
+        o_fa,
+        o_fb,
+        o_g0,
+        o_kg,
+        o_c,
+        o_za,
+        o_zb,
+        o_zc,
+        o_zd,
+    ) = _sf_offsets(pc)
     e = n + m + q
     z = e + nd
     d = z + n2
@@ -417,8 +554,27 @@ def sf_control(t, y, ref, pc, cs, u):
 
 def sf_advance(t, y, ref, u, pc, cs):
     """Exact step over ``h`` of predictor, filter, compensator and desired system."""
-    (n, m, q, nd, n2, o_ad, o_pm, o_pu, o_ks, o_cu, o_fa, o_fb, o_g0, o_kg, o_c,
-     o_za, o_zb, o_zc, o_zd) = _sf_offsets(pc)
+    (
+        n,
+        m,
+        q,
+        nd,
+        n2,
+        o_ad,
+        o_pm,
+        o_pu,
+        o_ks,
+        o_cu,
+        o_fa,
+        o_fb,
+        o_g0,
+        o_kg,
+        o_c,
+        o_za,
+        o_zb,
+        o_zc,
+        o_zd,
+    ) = _sf_offsets(pc)
     w0 = pc[5]
     e = n + m + q
     z = e + nd
@@ -555,67 +711,96 @@ class L1StateFeedback:
         A_m = as_square("A_m", self.A_m)
         n = A_m.shape[0]
         check_hurwitz("A_m", A_m)
-        B_m = as_array("B_m", np.reshape(self.B_m, (n, -1)) if np.size(self.B_m) % n == 0
-                       else self.B_m, ndim=2)
+        B_m = as_array(
+            "B_m", np.reshape(self.B_m, (n, -1)) if np.size(self.B_m) % n == 0 else self.B_m, ndim=2
+        )
         if B_m.shape[0] != n or B_m.shape[1] > n:
-            raise ShapeError(describe("B_m", f"shape ({n}, m) with m <= {n}",
-                                      f"shape {B_m.shape}"))
+            raise ShapeError(describe("B_m", f"shape ({n}, m) with m <= {n}", f"shape {B_m.shape}"))
         m = B_m.shape[1]
         if np.linalg.matrix_rank(B_m) < m:
             raise ValidationError(describe("B_m", "full column rank", B_m.tolist()))
-        C = as_array("C", np.reshape(self.C, (-1, n)) if np.size(self.C) % n == 0 else self.C,
-                     shape=(m, n))
+        C = as_array(
+            "C", np.reshape(self.C, (-1, n)) if np.size(self.C) % n == 0 else self.C, shape=(m, n)
+        )
         K = _gain("K", self.K, m)
         T_s = positive("T_s", self.T_s)
         w0 = positive("omega_0", self.omega_0)
         rng = (w0, w0) if self.omega_range is None else _omega_range(self.omega_range)
         if not rng[0] <= w0 <= rng[1]:
-            raise ValidationError(describe("omega_0", f"a value in omega_range {list(rng)}",
-                                           w0))
+            raise ValidationError(describe("omega_0", f"a value in omega_range {list(rng)}", w0))
         if self.unmatched not in UNMATCHED_OPTIONS:
-            raise ValidationError(describe("unmatched", f"one of {list(UNMATCHED_OPTIONS)}",
-                                           self.unmatched))
+            raise ValidationError(
+                describe("unmatched", f"one of {list(UNMATCHED_OPTIONS)}", self.unmatched)
+            )
         if self.B_um is None:
             B_um = unmatched_basis(B_m)
             B_um.setflags(write=False)
         else:
-            B_um = as_array("B_um", np.reshape(self.B_um, (n, -1)) if np.size(self.B_um)
-                            else np.zeros((n, 0)), shape=(n, n - m))
+            B_um = as_array(
+                "B_um",
+                np.reshape(self.B_um, (n, -1)) if np.size(self.B_um) else np.zeros((n, 0)),
+                shape=(n, n - m),
+            )
             orth = np.abs(B_m.T @ B_um).max() if B_um.size else 0.0
             if orth > 1e-10 * max(1.0, np.abs(B_m).max() * np.abs(B_um).max()):
-                raise ValidationError(describe("B_um", "B_m^T B_um = 0",
-                                               f"max |B_m^T B_um| = {orth:.3g}"))
+                raise ValidationError(
+                    describe("B_um", "B_m^T B_um = 0", f"max |B_m^T B_um| = {orth:.3g}")
+                )
         B = np.hstack([B_m, B_um])
         check_nonsingular("B", B)
         H0 = C @ np.linalg.solve(A_m, B_m)
         try:
             check_nonsingular("C", H0)
         except ValidationError:
-            raise ValidationError(describe("C", "C A_m^-1 B_m nonsingular (K_g = -(C A_m^-1 "
-                                           "B_m)^-1 exists)", H0.tolist())) from None
+            raise ValidationError(
+                describe(
+                    "C", "C A_m^-1 B_m nonsingular (K_g = -(C A_m^-1 B_m)^-1 exists)", H0.tolist()
+                )
+            ) from None
         K_g = -np.linalg.inv(H0)
         Dsys = _integrator(m) if self.D is None else as_state_space(self.D, name="D")
         if (Dsys.n_inputs, Dsys.n_outputs) != (m, m):
-            raise ShapeError(describe("D", f"a {m}x{m} system",
-                                      f"{Dsys.n_outputs}x{Dsys.n_inputs}"))
+            raise ShapeError(
+                describe("D", f"a {m}x{m} system", f"{Dsys.n_outputs}x{Dsys.n_inputs}")
+            )
         chk = check_filter_requirements(K, Dsys, rng, n_grid=self.n_grid)
         zeros = transmission_zeros(A_m, B_m, C)
         comp = None
         if self.unmatched == "dynamic" and n > m:
             if np.any(zeros.real >= 0):
-                raise ValidationError(describe(
-                    "C", "H_m(s) = C (sI - A_m)^-1 B_m minimum-phase for unmatched='dynamic'",
-                    f"transmission zeros {np.round(zeros, 6).tolist()}",
-                    hint="use unmatched='dc' or 'none'"))
+                raise ValidationError(
+                    describe(
+                        "C",
+                        "H_m(s) = C (sI - A_m)^-1 B_m minimum-phase for unmatched='dynamic'",
+                        f"transmission zeros {np.round(zeros, 6).tolist()}",
+                        hint="use unmatched='dc' or 'none'",
+                    )
+                )
             comp = _unmatched_compensator(A_m, B_m, B_um, C, self._filter(K, Dsys, w0))
             if comp.n_states and not comp.is_stable():
-                raise ValidationError(describe(
-                    "C", "a stable unmatched compensator (H_m minimum-phase)",
-                    f"poles {np.round(comp.poles(), 6).tolist()}"))
-        for key, val in (("A_m", A_m), ("B_m", B_m), ("C", C), ("K", K), ("T_s", T_s),
-                         ("omega_0", w0), ("omega_range", rng), ("B_um", B_um), ("D", Dsys),
-                         ("K_g", K_g), ("B", B), ("filter_check", chk), ("compensator", comp),
-                         ("zeros", zeros)):
+                raise ValidationError(
+                    describe(
+                        "C",
+                        "a stable unmatched compensator (H_m minimum-phase)",
+                        f"poles {np.round(comp.poles(), 6).tolist()}",
+                    )
+                )
+        for key, val in (
+            ("A_m", A_m),
+            ("B_m", B_m),
+            ("C", C),
+            ("K", K),
+            ("T_s", T_s),
+            ("omega_0", w0),
+            ("omega_range", rng),
+            ("B_um", B_um),
+            ("D", Dsys),
+            ("K_g", K_g),
+            ("B", B),
+            ("filter_check", chk),
+            ("compensator", comp),
+            ("zeros", zeros),
+        ):
             object.__setattr__(self, key, val)
 
     @staticmethod
@@ -666,10 +851,10 @@ class L1StateFeedback:
     # -- compiled form -----------------------------------------------------------------
     def kernels(self) -> dict[str, Kernel]:
         """The kernels, specialised to this controller's sizes."""
-        consts = size_constants(_sf_offsets, _SF_NAMES,
-                                np.array(self._sizes, dtype=np.float64))
-        return controller_kernels(sf_init, sf_sample, sf_control, sf_advance, constants=consts,
-                                  name="L1 state feedback")
+        consts = size_constants(_sf_offsets, _SF_NAMES, np.array(self._sizes, dtype=np.float64))
+        return controller_kernels(
+            sf_init, sf_sample, sf_control, sf_advance, constants=consts, name="L1 state feedback"
+        )
 
     def sample_steps(self, h: float) -> int:
         """``T_s / h``, refusing a ``T_s`` that is not an integer multiple of ``h``."""
@@ -695,10 +880,24 @@ class L1StateFeedback:
             Za, Zb = zoh_matrices(self.compensator.A, self.compensator.B, h)
             Zc, Zd = -self.compensator.C, -self.compensator.D
         else:
-            Za, Zb, Zc, Zd = np.zeros((0, 0)), np.zeros((0, q)), np.zeros((m, 0)), \
-                np.zeros((m, q))
-        parts = [[n, m, q, nd, n2, self.omega_0], Ad, Ph[:, :m], Ph[:, m:],
-                 self.adaptation_gain(), -F.C, Fa, Fb, G0, self.K_g, self.C, Za, Zb, Zc, Zd]
+            Za, Zb, Zc, Zd = np.zeros((0, 0)), np.zeros((0, q)), np.zeros((m, 0)), np.zeros((m, q))
+        parts = [
+            [n, m, q, nd, n2, self.omega_0],
+            Ad,
+            Ph[:, :m],
+            Ph[:, m:],
+            self.adaptation_gain(),
+            -F.C,
+            Fa,
+            Fb,
+            G0,
+            self.K_g,
+            self.C,
+            Za,
+            Zb,
+            Zc,
+            Zd,
+        ]
         return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
 
 
@@ -796,17 +995,21 @@ def pj_advance(t, y, ref, u, pc, cs):
     #               omega' = G Proj(omega - omega_c, -u s)
     for i in range(n):
         cs[w + 2 * n + nd + i] = -y[i] * s
-    _project_nb(cs[n:2 * n], cs[w + 2 * n + nd:w + 3 * n + nd], pc[6:8],
-                cs[w + 2 * n + nd:w + 3 * n + nd])
+    _project_nb(
+        cs[n : 2 * n],
+        cs[w + 2 * n + nd : w + 3 * n + nd],
+        pc[6:8],
+        cs[w + 2 * n + nd : w + 3 * n + nd],
+    )
     for i in range(n):
         cs[n + i] += h * gam * cs[w + 2 * n + nd + i]
     o = w + 3 * n + nd
     cs[o] = -s
-    _project_nb(cs[2 * n:2 * n + 1], cs[o:o + 1], pc[8:10], cs[o:o + 1])
+    _project_nb(cs[2 * n : 2 * n + 1], cs[o : o + 1], pc[8:10], cs[o : o + 1])
     cs[2 * n] += h * gam * cs[o]
     cs[o + 1] = cs[2 * n + 1] - w_c
     cs[o] = -u[0] * s
-    _project_nb(cs[o + 1:o + 2], cs[o:o + 1], pc[10:12], cs[o:o + 1])
+    _project_nb(cs[o + 1 : o + 2], cs[o : o + 1], pc[10:12], cs[o : o + 1])
     cs[2 * n + 1] += h * gam * cs[o]
     for i in range(n):
         cs[i] = cs[w + i]
@@ -895,16 +1098,16 @@ class L1ProjectionStateFeedback:
         gam = positive("Gamma", self.Gamma)
         for name in ("theta_bound", "sigma_bound"):
             if not isinstance(getattr(self, name), ProjectionBound):
-                raise ParameterTypeError(describe(name, "a ProjectionBound",
-                                                  type(getattr(self, name)).__name__))
+                raise ParameterTypeError(
+                    describe(name, "a ProjectionBound", type(getattr(self, name)).__name__)
+                )
         lo, hi = _omega_range(self.omega_range)
         if not lo < hi:
             raise ValidationError(describe("omega_range", "lo < hi", self.omega_range))
         positive("omega_epsilon", self.omega_epsilon)
         Q = np.eye(n) if self.Q is None else as_square("Q", self.Q, n)
         if not np.allclose(Q, Q.T) or np.linalg.eigvalsh(0.5 * (Q + Q.T))[0] <= 0:
-            raise ValidationError(describe("Q", "a symmetric positive definite matrix",
-                                           Q.tolist()))
+            raise ValidationError(describe("Q", "a symmetric positive definite matrix", Q.tolist()))
         Dsys = _integrator(1) if self.D is None else as_state_space(self.D, name="D")
         check_filter_requirements(np.array([[k]]), Dsys, (lo, hi), n_grid=self.n_grid)
         dc = float(c @ np.linalg.solve(A_m, b))
@@ -913,9 +1116,19 @@ class L1ProjectionStateFeedback:
         P = scipy.linalg.solve_continuous_lyapunov(A_m.T, -Q)
         P = 0.5 * (P + P.T)
         T_s = positive("T_s", self.T_s)
-        for key, val in (("A_m", A_m), ("b", b), ("c", c), ("k", k), ("Gamma", gam),
-                         ("omega_range", (lo, hi)), ("Q", Q), ("D", Dsys), ("T_s", T_s),
-                         ("P", P), ("k_g", -1.0 / dc)):
+        for key, val in (
+            ("A_m", A_m),
+            ("b", b),
+            ("c", c),
+            ("k", k),
+            ("Gamma", gam),
+            ("omega_range", (lo, hi)),
+            ("Q", Q),
+            ("D", Dsys),
+            ("T_s", T_s),
+            ("P", P),
+            ("k_g", -1.0 / dc),
+        ):
             object.__setattr__(self, key, val)
 
     n_inputs = 1
@@ -933,17 +1146,24 @@ class L1ProjectionStateFeedback:
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
         n, nd = self.A_m.shape[0], self.D.n_states
         d = 2 * n + 2 + nd
-        return {"xhat": (0, n, "state"), "theta_hat": (n, 2 * n, "state"),
-                "sigma_hat": (2 * n, 2 * n + 1, "input"),
-                "omega_hat": (2 * n + 1, 2 * n + 2, "input"),
-                "x_des": (d, d + n, "state"), "y_des": (d + n, d + n + 1, "reference")}
+        return {
+            "xhat": (0, n, "state"),
+            "theta_hat": (n, 2 * n, "state"),
+            "sigma_hat": (2 * n, 2 * n + 1, "input"),
+            "omega_hat": (2 * n + 1, 2 * n + 2, "input"),
+            "x_des": (d, d + n, "state"),
+            "y_des": (d + n, d + n + 1, "reference"),
+        }
 
     def kernels(self) -> dict[str, Kernel]:
         header = np.array([self.A_m.shape[0], self.D.n_states], dtype=np.float64)
         consts = size_constants(_pj_offsets, _PJ_NAMES, header)
-        return {**controller_kernels(pj_init, pj_sample, pj_control, pj_advance,
-                                     constants=consts, name="projection L1"),
-                "_project_nb": Kernel(project, role="projection operator")}
+        return {
+            **controller_kernels(
+                pj_init, pj_sample, pj_control, pj_advance, constants=consts, name="projection L1"
+            ),
+            "_project_nb": Kernel(project, role="projection operator"),
+        }
 
     def sample_steps(self, h: float) -> int:
         return steps_per("T_s", self.T_s, h)
@@ -956,9 +1176,19 @@ class L1ProjectionStateFeedback:
         Ad, Pb = zoh_matrices(self.A_m, self.b[:, None], h)
         Dd = self.D
         Fa, Fb = zoh_matrices(Dd.A - w_c * self.k * Dd.B @ Dd.C, Dd.B, h)
-        head = [n, Dd.n_states, w_c, h, self.Gamma, self.k_g,
-                self.theta_bound.theta_max, self.theta_bound.epsilon,
-                self.sigma_bound.theta_max, self.sigma_bound.epsilon,
-                0.5 * (hi - lo), self.omega_epsilon]
+        head = [
+            n,
+            Dd.n_states,
+            w_c,
+            h,
+            self.Gamma,
+            self.k_g,
+            self.theta_bound.theta_max,
+            self.theta_bound.epsilon,
+            self.sigma_bound.theta_max,
+            self.sigma_bound.epsilon,
+            0.5 * (hi - lo),
+            self.omega_epsilon,
+        ]
         parts = [head, Ad, Pb[:, 0], self.P @ self.b, Fa, Fb[:, 0], -self.k * Dd.C[0], self.c]
         return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)

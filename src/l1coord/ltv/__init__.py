@@ -16,14 +16,26 @@ reference simulation (:mod:`l1coord.ltv.simulate`), and the documented examples
 """
 
 from . import engine, examples
-from .canonical import (CanonicalData, DesiredPolynomial, LTVDesign, block_companion,
-                        controllability_indices, frozen_time_gain)
-from .engine import (LTVController, LTVEnginePlant, build_controller,
-                     closed_loop_coefficients)
+from .canonical import (
+    CanonicalData,
+    DesiredPolynomial,
+    LTVDesign,
+    block_companion,
+    controllability_indices,
+    frozen_time_gain,
+)
+from .engine import LTVController, LTVEnginePlant, build_controller, closed_loop_coefficients
 from .estimator import DisturbanceEstimator, estimator_advance, estimator_sample
 from .plant import LTVPlant, NumericalDifferentiation, SymbolicDerivatives
-from .simulate import (GainTable, ReferenceResult, frozen_time_table, simulate_reference,
-                       table_control, table_row, tabulate)
+from .simulate import (
+    GainTable,
+    ReferenceResult,
+    frozen_time_table,
+    simulate_reference,
+    table_control,
+    table_row,
+    tabulate,
+)
 from .tracking import TrackingBound, TrackingDesign, reference_values
 
 __all__ = [

@@ -82,20 +82,31 @@ class DesiredPolynomial:
     def __post_init__(self):
         c = as_vector("coefficients", self.coefficients)
         if c.size < 2:
-            raise ValidationError(describe("coefficients", "a polynomial of degree >= 1",
-                                           c.tolist()))
+            raise ValidationError(
+                describe("coefficients", "a polynomial of degree >= 1", c.tolist())
+            )
         if c[0] != 1.0:
-            raise ValidationError(describe("coefficients", "a monic polynomial (leading 1)",
-                                           c.tolist(), hint="divide by the leading coefficient"))
+            raise ValidationError(
+                describe(
+                    "coefficients",
+                    "a monic polynomial (leading 1)",
+                    c.tolist(),
+                    hint="divide by the leading coefficient",
+                )
+            )
         roots = np.roots(c)
         if np.any(roots.real >= 0):
-            raise ValidationError(describe(
-                "coefficients", "a Hurwitz polynomial (every root with negative real part)",
-                f"roots {np.round(roots, 6).tolist()}"))
+            raise ValidationError(
+                describe(
+                    "coefficients",
+                    "a Hurwitz polynomial (every root with negative real part)",
+                    f"roots {np.round(roots, 6).tolist()}",
+                )
+            )
         object.__setattr__(self, "coefficients", c)
 
     @classmethod
-    def from_roots(cls, roots) -> "DesiredPolynomial":
+    def from_roots(cls, roots) -> DesiredPolynomial:
         """Polynomial with the given roots (complex roots in conjugate pairs)."""
         r = np.atleast_1d(np.asarray(roots, dtype=complex))
         if r.ndim != 1 or r.size < 1 or not np.all(np.isfinite(r)):
@@ -103,8 +114,7 @@ class DesiredPolynomial:
         c = np.poly(r)
         scale = max(1.0, float(np.abs(c).max()))
         if np.any(np.abs(c.imag) > 1e-9 * scale):
-            raise ValidationError(describe("roots", "complex roots in conjugate pairs",
-                                           r.tolist()))
+            raise ValidationError(describe("roots", "complex roots in conjugate pairs", r.tolist()))
         return cls(c.real.copy())
 
     @property
@@ -132,11 +142,17 @@ class DesiredPolynomial:
 def _as_polynomials(polynomials) -> tuple[DesiredPolynomial, ...]:
     if isinstance(polynomials, DesiredPolynomial):
         return (polynomials,)
-    if isinstance(polynomials, Sequence) and polynomials and all(
-            isinstance(p, DesiredPolynomial) for p in polynomials):
+    if (
+        isinstance(polynomials, Sequence)
+        and polynomials
+        and all(isinstance(p, DesiredPolynomial) for p in polynomials)
+    ):
         return tuple(polynomials)
-    raise ParameterTypeError(describe(
-        "polynomials", "a DesiredPolynomial or a sequence of them (one per input)", polynomials))
+    raise ParameterTypeError(
+        describe(
+            "polynomials", "a DesiredPolynomial or a sequence of them (one per input)", polynomials
+        )
+    )
 
 
 def block_companion(polynomials) -> np.ndarray:
@@ -156,15 +172,16 @@ def _check_grid(horizon, check_points) -> tuple[tuple[float, float], int, np.nda
     return (t0, t1), npts, np.linspace(t0, t1, npts)
 
 
-def _controllability_vectors(plant: LTVPlant, times: np.ndarray, count: int,
-                             order: int = 0) -> list[list[np.ndarray]]:
+def _controllability_vectors(
+    plant: LTVPlant, times: np.ndarray, count: int, order: int = 0
+) -> list[list[np.ndarray]]:
     """Jets ``q[l][b-1]`` (order ``order``) of ``q_(l,b)``, ``b = 1..count``."""
     top = order + count - 1
     Bj = plant.derivatives("B", times, top)
     Aj = plant.derivatives("A", times, max(top - 1, 0))
     out = []
     for l in range(plant.n_inputs):
-        q = Bj[:, :, :, l:l + 1]
+        q = Bj[:, :, :, l : l + 1]
         col = [q]
         for _ in range(count - 1):
             o = q.shape[0] - 2
@@ -224,18 +241,26 @@ def controllability_indices(plant: LTVPlant, times, *, rtol: float = 1e-8) -> tu
         if sum(mu) < n:
             full = np.column_stack([at[l][b] for b in range(n) for l in range(m)])
             sv = np.linalg.svd(full, compute_uv=False)
-            raise ValidationError(describe(
-                "plant", "a plant controllable at every time of the horizon",
-                f"only {sum(mu)} of {n} independent controllability vectors at "
-                f"t={float(t)!r} (smallest singular value of the controllability vectors "
-                f"{sv[n - 1]:.3e})"))
+            raise ValidationError(
+                describe(
+                    "plant",
+                    "a plant controllable at every time of the horizon",
+                    f"only {sum(mu)} of {n} independent controllability vectors at "
+                    f"t={float(t)!r} (smallest singular value of the controllability vectors "
+                    f"{sv[n - 1]:.3e})",
+                )
+            )
         if first is None:
             first = (t, mu)
         elif mu != first[1]:
-            raise ValidationError(describe(
-                "plant", "controllability indices fixed over the horizon (the MIMO construction "
-                "assumes it)",
-                f"indices {first[1]} at t={float(first[0])!r} but {mu} at t={float(t)!r}"))
+            raise ValidationError(
+                describe(
+                    "plant",
+                    "controllability indices fixed over the horizon (the MIMO construction "
+                    "assumes it)",
+                    f"indices {first[1]} at t={float(first[0])!r} but {mu} at t={float(t)!r}",
+                )
+            )
     return first[1]
 
 
@@ -319,13 +344,19 @@ class LTVDesign:
         object.__setattr__(self, "rtol", rtol)
         m = self.plant.n_inputs
         if len(polys) != m:
-            raise ShapeError(describe("polynomials", f"{m} desired polynomial(s), one per input",
-                                      f"{len(polys)}"))
+            raise ShapeError(
+                describe(
+                    "polynomials", f"{m} desired polynomial(s), one per input", f"{len(polys)}"
+                )
+            )
         mu = controllability_indices(self.plant, grid, rtol=rtol)
         degs = tuple(p.degree for p in polys)
         if degs != mu:
-            raise ShapeError(describe(
-                "polynomials", f"degrees {mu} (the controllability indices)", f"degrees {degs}"))
+            raise ShapeError(
+                describe(
+                    "polynomials", f"degrees {mu} (the controllability indices)", f"degrees {degs}"
+                )
+            )
         object.__setattr__(self, "indices", mu)
         Q = self._Q_jet(grid, 0)[0]
         sv = np.linalg.svd(Q, compute_uv=False)
@@ -334,17 +365,25 @@ class LTVDesign:
         object.__setattr__(self, "min_singular_value", float(sv[i, -1]))
         object.__setattr__(self, "min_singular_time", float(grid[i]))
         if ratio[i] <= rtol:
-            raise ValidationError(describe(
-                "plant", "a uniformly nonsingular controllability matrix Q(t) on the horizon",
-                f"smallest singular value {sv[i, -1]:.3e} (relative {ratio[i]:.3e}) at "
-                f"t={float(grid[i])!r}"))
+            raise ValidationError(
+                describe(
+                    "plant",
+                    "a uniformly nonsingular controllability matrix Q(t) on the horizon",
+                    f"smallest singular value {sv[i, -1]:.3e} (relative {ratio[i]:.3e}) at "
+                    f"t={float(grid[i])!r}",
+                )
+            )
         data = self.evaluate(grid)
         gsv = np.linalg.svd(data.Gamma, compute_uv=False)
         j = int(np.argmin(gsv[:, -1] / gsv[:, 0]))
         if gsv[j, -1] <= rtol * gsv[j, 0]:
-            raise ValidationError(describe(
-                "plant", "a nonsingular input matrix Gamma(t) of the canonical form",
-                f"smallest singular value {gsv[j, -1]:.3e} at t={float(grid[j])!r}"))
+            raise ValidationError(
+                describe(
+                    "plant",
+                    "a nonsingular input matrix Gamma(t) of the canonical form",
+                    f"smallest singular value {gsv[j, -1]:.3e} at t={float(grid[j])!r}",
+                )
+            )
 
     # ------------------------------------------------------------------ properties
     @property
@@ -393,16 +432,20 @@ class LTVDesign:
         bad = sv[:, -1] <= self.rtol * sv[:, 0]
         if np.any(bad):
             i = int(np.argmax(bad))
-            raise ValidationError(describe(
-                "times", "times where Q(t) is nonsingular",
-                f"smallest singular value {sv[i, -1]:.3e} at t={float(times[i])!r}"))
+            raise ValidationError(
+                describe(
+                    "times",
+                    "times where Q(t) is nonsingular",
+                    f"smallest singular value {sv[i, -1]:.3e} at t={float(times[i])!r}",
+                )
+            )
         Yj = jet_inv(Qj)
         Aj = self.plant.derivatives("A", times, q)
         Bj = self.plant.derivatives("B", times, 0)
         sigma = np.cumsum(mu)
         tj: list[list[np.ndarray]] = []  # tj[j][k-1]: jet of t_(j,k), k = 1..mu_j+1
         for j in range(m):
-            t1 = Yj[:, :, sigma[j] - 1: sigma[j], :]
+            t1 = Yj[:, :, sigma[j] - 1 : sigma[j], :]
             rows = [t1]
             for _ in range(mu[j]):
                 cur = rows[-1]
@@ -429,19 +472,27 @@ class LTVDesign:
         start = 0
         for j in range(m):
             p = self.polynomials[j].p
-            R[:, j] = (tj[j][mu[j]][0] + sum(p[i] * tj[j][i][0]
-                                             for i in range(mu[j])))[:, 0]
+            R[:, j] = (tj[j][mu[j]][0] + sum(p[i] * tj[j][i][0] for i in range(mu[j])))[:, 0]
             for a in range(mu[j]):
-                row = wcoef(j, mu[j] + 1, a) + sum(p[i] * wcoef(j, i + 1, a)
-                                                   for i in range(mu[j]))
+                row = wcoef(j, mu[j] + 1, a) + sum(p[i] * wcoef(j, i + 1, a) for i in range(mu[j]))
                 L[a, :, j] = row[:, 0]
                 for k in range(1, mu[j] + 1):
                     W[a, :, start + k - 1] = wcoef(j, k, a)[:, 0]
             start += mu[j]
         K = Gi @ R
         G = Gi[None] @ L
-        return CanonicalData(times=times, T=T, T_dot=T_dot, T_inv=np.linalg.inv(T),
-                             Gamma=Gamma, K=K, G=G, W=W, A=Aj[0], B=Bj[0])
+        return CanonicalData(
+            times=times,
+            T=T,
+            T_dot=T_dot,
+            T_inv=np.linalg.inv(T),
+            Gamma=Gamma,
+            K=K,
+            G=G,
+            W=W,
+            A=Aj[0],
+            B=Bj[0],
+        )
 
     def gain(self, times) -> np.ndarray:
         """``K(t)`` on ``times``: ``(nt, m, n)``; the control is ``u = -K(t) x``."""
@@ -468,8 +519,11 @@ class LTVDesign:
         data = self.evaluate(times)
         x = np.asarray(states, dtype=np.float64)
         if x.shape != (data.times.size, self.n_states):
-            raise ShapeError(describe("states", f"shape ({data.times.size}, {self.n_states})",
-                                      f"shape {x.shape}"))
+            raise ShapeError(
+                describe(
+                    "states", f"shape ({data.times.size}, {self.n_states})", f"shape {x.shape}"
+                )
+            )
         xi = np.einsum("tij,tj->ti", data.T, x)
         if disturbance and self.plant.d is not None:
             dd = self.disturbance_derivatives(data.times)
@@ -519,8 +573,7 @@ def frozen_time_gain(plant: LTVPlant, polynomials, times) -> np.ndarray:
     B = plant.values("B", times)
     n, m = plant.n_states, plant.n_inputs
     if sum(p.degree for p in polys) != n:
-        raise ShapeError(describe("polynomials", f"total degree {n}",
-                                  sum(p.degree for p in polys)))
+        raise ShapeError(describe("polynomials", f"total degree {n}", sum(p.degree for p in polys)))
     K = np.empty((times.size, m, n))
     for i in range(times.size):
         if m == 1:

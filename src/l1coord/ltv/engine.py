@@ -56,7 +56,7 @@ from numba import njit
 from sympy.printing.pycode import pycode
 
 from .._validate import as_vector, positive, steps_per
-from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
+from ..errors import ParameterTypeError, ValidationError, describe
 from ..models.base import AbstractPlant
 from ..sim.codegen import Kernel, controller_kernels
 from .canonical import LTVDesign
@@ -65,9 +65,19 @@ from .plant import LTVPlant, SymbolicDerivatives
 from .simulate import GainTable, frozen_time_table, table_control, table_row, tabulate
 from .tracking import TrackingDesign
 
-__all__ = ["LTVEnginePlant", "ltv_hermite_derivative", "LTVController", "build_controller",
-           "VARIANTS", "foh_matrices", "ltv_init", "ltv_sample", "ltv_control", "ltv_advance",
-           "closed_loop_coefficients"]
+__all__ = [
+    "LTVEnginePlant",
+    "ltv_hermite_derivative",
+    "LTVController",
+    "build_controller",
+    "VARIANTS",
+    "foh_matrices",
+    "ltv_init",
+    "ltv_sample",
+    "ltv_control",
+    "ltv_advance",
+    "closed_loop_coefficients",
+]
 
 VARIANTS = ("cancel", "no_cancellation", "estimate", "frozen", "track")
 
@@ -112,8 +122,7 @@ def _sympy_source(sym: SymbolicDerivatives) -> tuple[str, np.ndarray]:
             entries.append(_lift(d[i], values))
             where.append((i, "s"))
     subs, reduced = sympy.cse(entries, symbols=sympy.numbered_symbols("w"), optimizations=None)
-    lines = ["def ltv_sympy_derivative(t, x, u, p, dx):",
-             "    s = p[0]"]
+    lines = ["def ltv_sympy_derivative(t, x, u, p, dx):", "    s = p[0]"]
     lines += [f"    c{k} = p[{k + 1}]" for k in range(len(values))]
     lines += [f"    {name} = {pycode(val)}" for name, val in subs]
     terms: list[list[str]] = [[] for _ in range(n)]
@@ -166,8 +175,12 @@ def ltv_hermite_derivative(t, x, u, p, dx):
             else:
                 idx = n * n + n * m + k
                 factor = s
-            val = (h00 * p[a + idx] + h10 * p[a + half + idx] + h01 * p[b + idx]
-                   + h11 * p[b + half + idx])
+            val = (
+                h00 * p[a + idx]
+                + h10 * p[a + half + idx]
+                + h01 * p[b + idx]
+                + h11 * p[b + half + idx]
+            )
             acc += val * factor
         dx[k] = acc
 
@@ -222,9 +235,13 @@ class LTVEnginePlant(AbstractPlant):
             object.__setattr__(self, "params", np.concatenate([[s], consts]))
             return
         if not isinstance(self.grid, (tuple, list)) or len(self.grid) != 3:
-            raise ParameterTypeError(describe(
-                "grid", "a tabulation grid (t0, t1, dt) for a plant given by callables",
-                self.grid))
+            raise ParameterTypeError(
+                describe(
+                    "grid",
+                    "a tabulation grid (t0, t1, dt) for a plant given by callables",
+                    self.grid,
+                )
+            )
         t0, t1 = float(self.grid[0]), float(self.grid[1])
         dt = positive("grid[2]", self.grid[2])
         if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
@@ -238,8 +255,13 @@ class LTVEnginePlant(AbstractPlant):
                 continue
             D = self.plant.derivatives(name, times, 1)
             parts.append(D.reshape(2, nt, -1))
-        rows = np.concatenate([np.concatenate([p[0] for p in parts], axis=1),
-                               np.concatenate([p[1] for p in parts], axis=1)], axis=1)
+        rows = np.concatenate(
+            [
+                np.concatenate([p[0] for p in parts], axis=1),
+                np.concatenate([p[1] for p in parts], axis=1),
+            ],
+            axis=1,
+        )
         head = [s, n, self.plant.n_inputs, nt, t0, dt]
         object.__setattr__(self, "params", np.concatenate([head, rows.ravel()]))
 
@@ -266,8 +288,9 @@ class LTVEnginePlant(AbstractPlant):
         namespace = {"math": math}
         exec(compile(self.source, "<ltv_sympy_derivative>", "exec"), namespace)
         dx = np.zeros(self.n_states)
-        namespace["ltv_sympy_derivative"](float(t), np.asarray(x, dtype=float),
-                                          np.asarray(u, dtype=float), self.params, dx)
+        namespace["ltv_sympy_derivative"](
+            float(t), np.asarray(x, dtype=float), np.asarray(u, dtype=float), self.params, dx
+        )
         return dx
 
     def derivative_kernel(self) -> Kernel:
@@ -308,8 +331,8 @@ def _complete(t, y, pc, cs):
     if cs[o_pend] == 0.0:
         return
     cs[o_pend] = 0.0
-    ptab = pc[int(pc[5]):int(pc[6])]
-    pe = pc[int(pc[6]):int(pc[7])]
+    ptab = pc[int(pc[5]) : int(pc[6])]
+    pe = pc[int(pc[6]) : int(pc[7])]
     og = int(pc[7])
     h = pc[8]
     row = cs[o_row:o_scr]
@@ -344,7 +367,7 @@ def ltv_sample(t, y, ref, pc, cs):
     """At ``t = i T_s``: complete the predictor step, then the piecewise-constant law."""
     if pc[4] != 0.0:
         _complete(t, y, pc, cs)
-        _est_sample(y, pc[int(pc[6]):int(pc[7])], cs)
+        _est_sample(y, pc[int(pc[6]) : int(pc[7])], cs)
 
 
 def ltv_control(t, y, ref, pc, cs, u):
@@ -352,9 +375,9 @@ def ltv_control(t, y, ref, pc, cs, u):
     n, m, N, o_gain, o_u, o_pend, o_row, o_scr = _layout(pc)
     if pc[4] != 0.0:
         _complete(t, y, pc, cs)
-    dest = cs[2 * n:2 * n + n * N].reshape((n, N)).T
+    dest = cs[2 * n : 2 * n + n * N].reshape((n, N)).T
     row = cs[o_row:o_scr]
-    _table_control(t, y, ref, dest, pc[int(pc[5]):int(pc[6])], row, u)
+    _table_control(t, y, ref, dest, pc[int(pc[5]) : int(pc[6])], row, u)
     for k in range(m * n):
         cs[o_gain + k] = row[k]
 
@@ -364,15 +387,15 @@ def ltv_advance(t, y, ref, u, pc, cs):
     if pc[4] == 0.0:
         return
     n, m, N, o_gain, o_u, o_pend, o_row, o_scr = _layout(pc)
-    pe = pc[int(pc[6]):int(pc[7])]
+    pe = pc[int(pc[6]) : int(pc[7])]
     og = int(pc[7])
     h = pc[8]
     row = cs[o_row:o_scr]  # the table row at t, left by ltv_control at this step
     oA = m * n + m * m + m + int(pc[2]) * m * n
     oB = oA + n * n
     oAs = 5 + 3 * n * n
-    model = cs[o_scr:o_scr + n]
-    gk = cs[o_scr + n:o_scr + 2 * n]
+    model = cs[o_scr : o_scr + n]
+    gk = cs[o_scr + n : o_scr + 2 * n]
     for i in range(n):
         f = 0.0
         g = 0.0
@@ -383,7 +406,7 @@ def ltv_advance(t, y, ref, u, pc, cs):
             f += row[oB + i * m + j] * u[j]
         model[i] = f
         gk[i] = f + g
-    _est_advance(y, model, pe, cs, cs[o_scr + 2 * n:o_scr + 4 * n + N])
+    _est_advance(y, model, pe, cs, cs[o_scr + 2 * n : o_scr + 4 * n + N])
     for i in range(n):
         acc = 0.0
         for j in range(n):
@@ -404,10 +427,10 @@ def foh_matrices(A_s: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.
     n = A_s.shape[0]
     M = np.zeros((3 * n, 3 * n))
     M[:n, :n] = A_s
-    M[:n, n:2 * n] = np.eye(n)
-    M[n:2 * n, 2 * n:] = np.eye(n)
+    M[:n, n : 2 * n] = np.eye(n)
+    M[n : 2 * n, 2 * n :] = np.eye(n)
     E = scipy.linalg.expm(M * h)
-    return E[:n, :n], E[:n, n:2 * n], E[:n, 2 * n:]
+    return E[:n, :n], E[:n, n : 2 * n], E[:n, 2 * n :]
 
 
 @dataclass(frozen=True, eq=False)
@@ -448,22 +471,30 @@ class LTVController:
         nt, n, m, q = self.table.shape
         est = self.estimator
         if (self.table.mode == "estimate") != (est is not None):
-            raise ValidationError(describe("estimator", "an estimator exactly when the table "
-                                           "mode is 'estimate'", est))
+            raise ValidationError(
+                describe("estimator", "an estimator exactly when the table mode is 'estimate'", est)
+            )
         if est is not None:
             if not isinstance(est, DisturbanceEstimator) or est.n_states != n:
-                raise ParameterTypeError(describe("estimator",
-                                                  f"a DisturbanceEstimator for n={n}", est))
+                raise ParameterTypeError(
+                    describe("estimator", f"a DisturbanceEstimator for n={n}", est)
+                )
             if est.filter_order < q:
-                raise ValidationError(describe("estimator.filter_order", f"at least {q}",
-                                               est.filter_order))
+                raise ValidationError(
+                    describe("estimator.filter_order", f"at least {q}", est.filter_order)
+                )
             if self.T_s is not None and abs(positive("T_s", self.T_s) - est.T_s) > 1e-12:
-                raise ValidationError(describe("T_s", f"the estimator's T_s = {est.T_s}",
-                                               self.T_s))
+                raise ValidationError(describe("T_s", f"the estimator's T_s = {est.T_s}", self.T_s))
             object.__setattr__(self, "T_s", est.T_s)
         elif self.T_s is None:
-            raise ValidationError(describe("T_s", "a sample period (no estimator given)", None,
-                                           hint="e.g. the integration step h"))
+            raise ValidationError(
+                describe(
+                    "T_s",
+                    "a sample period (no estimator given)",
+                    None,
+                    hint="e.g. the integration step h",
+                )
+            )
         else:
             object.__setattr__(self, "T_s", positive("T_s", self.T_s))
 
@@ -495,14 +526,18 @@ class LTVController:
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
         """Recorded controller signals: name -> (start, stop, dimension)."""
         n, m, N = self.n_states, self.n_inputs, self.filter_order
-        return {"xhat": (0, n, "state"), "d_hat": (n, 2 * n, "state"),
-                "d_filtered": (2 * n, 2 * n + n * N, "filter_state"),
-                "gain": (2 * n + n * N, 2 * n + n * N + m * n, "gain_entry")}
+        return {
+            "xhat": (0, n, "state"),
+            "d_hat": (n, 2 * n, "state"),
+            "d_filtered": (2 * n, 2 * n + n * N, "filter_state"),
+            "gain": (2 * n + n * N, 2 * n + n * N + m * n, "gain_entry"),
+        }
 
     def kernels(self) -> dict[str, Kernel]:
         """The four kernels (one compiled form for every variant and size)."""
-        return controller_kernels(ltv_init, ltv_sample, ltv_control, ltv_advance,
-                                  name="LTV controller")
+        return controller_kernels(
+            ltv_init, ltv_sample, ltv_control, ltv_advance, name="LTV controller"
+        )
 
     def pack(self, h: float) -> np.ndarray:
         """``[header, table, estimator, Gamma_1(h)]`` for the integration step ``h``.
@@ -525,14 +560,30 @@ class LTVController:
         o_t = _H
         o_e = o_t + tab.size
         o_g = o_e + est.size
-        head = [n, m, q, self.filter_order, float(self.estimator is not None), o_t, o_e, o_g,
-                h, self.table.row_length()]
+        head = [
+            n,
+            m,
+            q,
+            self.filter_order,
+            float(self.estimator is not None),
+            o_t,
+            o_e,
+            o_g,
+            h,
+            self.table.row_length(),
+        ]
         return np.concatenate([np.asarray(head, dtype=np.float64), tab, est, gamma1])
 
 
-def build_controller(design: LTVDesign, variant: str, times, *, T_s: float | None = None,
-                     tracking: TrackingDesign | None = None,
-                     estimator: DisturbanceEstimator | None = None) -> LTVController:
+def build_controller(
+    design: LTVDesign,
+    variant: str,
+    times,
+    *,
+    T_s: float | None = None,
+    tracking: TrackingDesign | None = None,
+    estimator: DisturbanceEstimator | None = None,
+) -> LTVController:
     """The controller of one variant, tabulated on ``times``.
 
     Parameters
@@ -557,8 +608,7 @@ def build_controller(design: LTVDesign, variant: str, times, *, T_s: float | Non
     if variant not in VARIANTS:
         raise ValidationError(describe("variant", f"one of {VARIANTS}", variant))
     if variant == "estimate" and estimator is None:
-        raise ValidationError(describe("estimator", "a DisturbanceEstimator for 'estimate'",
-                                       None))
+        raise ValidationError(describe("estimator", "a DisturbanceEstimator for 'estimate'", None))
     if variant == "track" and tracking is None:
         raise ValidationError(describe("tracking", "a TrackingDesign for 'track'", None))
     has_d = design.plant.d is not None
@@ -573,9 +623,12 @@ def build_controller(design: LTVDesign, variant: str, times, *, T_s: float | Non
         table = tabulate(design, times, disturbance="cancel")
     else:
         table = tabulate(design, times, disturbance="ignore")
-    return LTVController(table=table, T_s=T_s,
-                         estimator=estimator if variant == "estimate" else None,
-                         variant=variant)
+    return LTVController(
+        table=table,
+        T_s=T_s,
+        estimator=estimator if variant == "estimate" else None,
+        variant=variant,
+    )
 
 
 def closed_loop_coefficients(design: LTVDesign, times, gains) -> np.ndarray:
@@ -604,5 +657,3 @@ def closed_loop_coefficients(design: LTVDesign, times, gains) -> np.ndarray:
     Acl = data.A - data.B @ K
     M = (data.T @ Acl + data.T_dot) @ data.T_inv
     return -M[:, -1, :]
-
-

@@ -30,8 +30,14 @@ from math import comb
 
 import numpy as np
 
-from .._validate import as_square, check_hurwitz, check_nonsingular, positive, positive_int, \
-    steps_per
+from .._validate import (
+    as_square,
+    check_hurwitz,
+    check_nonsingular,
+    positive,
+    positive_int,
+    steps_per,
+)
 from ..lti import zoh_matrices
 
 __all__ = ["DisturbanceEstimator", "estimator_sample", "estimator_advance"]
@@ -73,8 +79,9 @@ class DisturbanceEstimator:
         check_hurwitz("A_s", A_s)
         object.__setattr__(self, "A_s", A_s)
         object.__setattr__(self, "T_s", positive("T_s", self.T_s))
-        object.__setattr__(self, "filter_bandwidth",
-                           positive("filter_bandwidth", self.filter_bandwidth))
+        object.__setattr__(
+            self, "filter_bandwidth", positive("filter_bandwidth", self.filter_bandwidth)
+        )
         object.__setattr__(self, "filter_order", positive_int("filter_order", self.filter_order))
         object.__setattr__(self, "n_states", A_s.shape[0])
         check_nonsingular("Phi_s(T_s)", self.phi())
@@ -104,7 +111,7 @@ class DisturbanceEstimator:
         Af[:-1, 1:] = np.eye(N - 1)
         Af[-1] = [-comb(N, k) * w ** (N - k) for k in range(N)]
         bf = np.zeros(N)
-        bf[-1] = w ** N
+        bf[-1] = w**N
         return Af, bf
 
     def state_layout(self) -> dict[str, tuple[slice, tuple[int, ...]]]:
@@ -113,16 +120,25 @@ class DisturbanceEstimator:
         ``xhat`` (n,), ``d_hat`` (n,), ``eta`` (n, N) with ``eta[i, k] = d_f_i^(k)``.
         """
         n, N = self.n_states, self.filter_order
-        return {"xhat": (slice(0, n), (n,)), "d_hat": (slice(n, 2 * n), (n,)),
-                "eta": (slice(2 * n, 2 * n + n * N), (n, N))}
+        return {
+            "xhat": (slice(0, n), (n,)),
+            "d_hat": (slice(n, 2 * n), (n,)),
+            "eta": (slice(2 * n, 2 * n + n * N), (n, N)),
+        }
 
     def param_layout(self, h: float) -> dict[str, tuple[slice, tuple[int, ...]]]:
         """Layout of :meth:`pack`: name -> (slice, shape)."""
         n, N = self.n_states, self.filter_order
         o = _HEADER
         out = {"header": (slice(0, _HEADER), (_HEADER,))}
-        for name, shape in (("adaptation", (n, n)), ("exp_As_h", (n, n)), ("phi_h", (n, n)),
-                            ("A_s", (n, n)), ("filter_Ad", (N, N)), ("filter_Bd", (N,))):
+        for name, shape in (
+            ("adaptation", (n, n)),
+            ("exp_As_h", (n, n)),
+            ("phi_h", (n, n)),
+            ("A_s", (n, n)),
+            ("filter_Ad", (N, N)),
+            ("filter_Bd", (N,)),
+        ):
             size = int(np.prod(shape))
             out[name] = (slice(o, o + size), shape)
             o += size
@@ -146,9 +162,15 @@ class DisturbanceEstimator:
         E_h, Phi_h = zoh_matrices(self.A_s, np.eye(n), h)
         Af, bf = self.filter_matrices()
         Fd, Fb = zoh_matrices(Af, bf[:, None], h)
-        parts = [np.array([n, N, steps, self.T_s, h], dtype=np.float64),
-                 self.adaptation_matrix().ravel(), E_h.ravel(), Phi_h.ravel(),
-                 self.A_s.ravel(), Fd.ravel(), Fb.ravel()]
+        parts = [
+            np.array([n, N, steps, self.T_s, h], dtype=np.float64),
+            self.adaptation_matrix().ravel(),
+            E_h.ravel(),
+            Phi_h.ravel(),
+            self.A_s.ravel(),
+            Fd.ravel(),
+            Fb.ravel(),
+        ]
         return np.concatenate(parts)
 
 
@@ -163,8 +185,9 @@ def estimator_sample(x: np.ndarray, pe: np.ndarray, cs: np.ndarray) -> None:
         cs[n + i] = acc
 
 
-def estimator_advance(x: np.ndarray, model: np.ndarray, pe: np.ndarray, cs: np.ndarray,
-                      scratch: np.ndarray) -> None:
+def estimator_advance(
+    x: np.ndarray, model: np.ndarray, pe: np.ndarray, cs: np.ndarray, scratch: np.ndarray
+) -> None:
     """Kernel: advance predictor and filter over one step ``h`` with held inputs (writes ``cs``).
 
     ``model`` is ``A(t) x + B(t) u`` at the start of the step.  The predictor is stepped

@@ -64,8 +64,11 @@ class LTVExample:
         if not isinstance(self.plant, LTVPlant):
             raise ParameterTypeError(describe("plant", "an LTVPlant", self.plant))
         n = self.plant.n_states
-        object.__setattr__(self, "output", as_array("output", np.atleast_2d(self.output),
-                                                    shape=(self.plant.n_inputs, n)))
+        object.__setattr__(
+            self,
+            "output",
+            as_array("output", np.atleast_2d(self.output), shape=(self.plant.n_inputs, n)),
+        )
         object.__setattr__(self, "x0", as_vector("x0", self.x0, n))
         object.__setattr__(self, "A_s", as_array("A_s", self.A_s, shape=(n, n)))
         object.__setattr__(self, "T_s", positive("T_s", self.T_s))
@@ -73,15 +76,21 @@ class LTVExample:
 
     def design(self, *, check_points: int = 201) -> LTVDesign:
         """The :class:`~l1coord.ltv.canonical.LTVDesign` of this example over its horizon."""
-        return LTVDesign(self.plant, self.polynomials, horizon=self.horizon,
-                         check_points=check_points)
+        return LTVDesign(
+            self.plant, self.polynomials, horizon=self.horizon, check_points=check_points
+        )
 
-    def estimator(self, *, T_s: float | None = None, filter_bandwidth: float = 20.0
-                  ) -> DisturbanceEstimator:
+    def estimator(
+        self, *, T_s: float | None = None, filter_bandwidth: float = 20.0
+    ) -> DisturbanceEstimator:
         """Default estimator: ``A_s``, ``T_s``, filter of order ``max index`` (= n for SISO)."""
         order = max(p.degree for p in self.polynomials)
-        return DisturbanceEstimator(self.A_s, self.T_s if T_s is None else T_s,
-                                    filter_bandwidth=filter_bandwidth, filter_order=order)
+        return DisturbanceEstimator(
+            self.A_s,
+            self.T_s if T_s is None else T_s,
+            filter_bandwidth=filter_bandwidth,
+            filter_order=order,
+        )
 
 
 def _rate(omega, amplitude):
@@ -96,8 +105,13 @@ def _scale(value):
     return sympy.nsimplify(finite_float("disturbance_scale", value), rational=True)
 
 
-def two_state(omega: float = 1.0, amplitude: float = 0.5, *,
-              disturbance: bool = True, disturbance_scale: float = 1.0) -> LTVExample:
+def two_state(
+    omega: float = 1.0,
+    amplitude: float = 0.5,
+    *,
+    disturbance: bool = True,
+    disturbance_scale: float = 1.0,
+) -> LTVExample:
     r"""Two states, one input (our choice).
 
     ``A(t) = [[-0.5 + 0.3 sin wt, 1 + 0.4 cos wt], [a(t), 0.2 cos wt]]``, ``a(t) = 1 + a1 sin wt``,
@@ -108,21 +122,37 @@ def two_state(omega: float = 1.0, amplitude: float = 0.5, *,
     """
     w, a1 = _rate(omega, amplitude)
     s, c = sympy.sin(w * _t), sympy.cos(w * _t)
-    A = [[-sympy.Rational(1, 2) + sympy.Rational(3, 10) * s, 1 + sympy.Rational(2, 5) * c],
-         [1 + a1 * s, sympy.Rational(1, 5) * c]]
+    A = [
+        [-sympy.Rational(1, 2) + sympy.Rational(3, 10) * s, 1 + sympy.Rational(2, 5) * c],
+        [1 + a1 * s, sympy.Rational(1, 5) * c],
+    ]
     B = [0, 1 + sympy.Rational(1, 5) * s]
     k = _scale(disturbance_scale)
-    d = [k * sympy.Rational(1, 10) * sympy.sin(2 * _t),
-         k * (sympy.Rational(1, 2) + sympy.Rational(3, 10) * sympy.cos(sympy.Rational(3, 2) * _t))]
+    d = [
+        k * sympy.Rational(1, 10) * sympy.sin(2 * _t),
+        k * (sympy.Rational(1, 2) + sympy.Rational(3, 10) * sympy.cos(sympy.Rational(3, 2) * _t)),
+    ]
     plant = LTVPlant.from_sympy(A, B, d if disturbance else None, t=_t)
-    return LTVExample("two_state", plant, (DesiredPolynomial.from_roots([-2.0, -3.0]),),
-                      output=[[1.0, 0.0]], x0=[1.0, -0.5], horizon=(0.0, 10.0),
-                      A_s=-10.0 * np.eye(2), T_s=0.01,
-                      description="2-state LTV plant with sinusoidal coefficients (our choice)")
+    return LTVExample(
+        "two_state",
+        plant,
+        (DesiredPolynomial.from_roots([-2.0, -3.0]),),
+        output=[[1.0, 0.0]],
+        x0=[1.0, -0.5],
+        horizon=(0.0, 10.0),
+        A_s=-10.0 * np.eye(2),
+        T_s=0.01,
+        description="2-state LTV plant with sinusoidal coefficients (our choice)",
+    )
 
 
-def three_state(omega: float = 1.0, amplitude: float = 0.5, *,
-                disturbance: bool = True, disturbance_scale: float = 1.0) -> LTVExample:
+def three_state(
+    omega: float = 1.0,
+    amplitude: float = 0.5,
+    *,
+    disturbance: bool = True,
+    disturbance_scale: float = 1.0,
+) -> LTVExample:
     r"""Three states, one input (our choice).
 
     ``A(t) = [[-0.5 + 0.2 sin wt, 1 + 0.3 sin wt, 0], [0, -0.3 cos wt, 1],
@@ -133,21 +163,31 @@ def three_state(omega: float = 1.0, amplitude: float = 0.5, *,
     w, a1 = _rate(omega, amplitude)
     s, c = sympy.sin(w * _t), sympy.cos(w * _t)
     r = sympy.Rational
-    A = [[-r(1, 2) + r(1, 5) * s, 1 + r(3, 10) * s, 0],
-         [0, -r(3, 10) * c, 1],
-         [1 + a1 * s, -1 + r(1, 5) * c, r(1, 2) * c]]
+    A = [
+        [-r(1, 2) + r(1, 5) * s, 1 + r(3, 10) * s, 0],
+        [0, -r(3, 10) * c, 1],
+        [1 + a1 * s, -1 + r(1, 5) * c, r(1, 2) * c],
+    ]
     B = [0, 0, 1 + r(1, 5) * c]
     k = _scale(disturbance_scale)
     d = [k * r(1, 10) * sympy.sin(2 * _t), 0, k * (r(2, 5) + r(3, 10) * sympy.cos(r(3, 2) * _t))]
     plant = LTVPlant.from_sympy(A, B, d if disturbance else None, t=_t)
-    return LTVExample("three_state", plant, (DesiredPolynomial.from_roots([-2.0, -3.0, -4.0]),),
-                      output=[[1.0, 0.0, 0.0]], x0=[1.0, -0.5, 0.5], horizon=(0.0, 10.0),
-                      A_s=-10.0 * np.eye(3), T_s=0.01,
-                      description="3-state LTV plant with sinusoidal coefficients (our choice)")
+    return LTVExample(
+        "three_state",
+        plant,
+        (DesiredPolynomial.from_roots([-2.0, -3.0, -4.0]),),
+        output=[[1.0, 0.0, 0.0]],
+        x0=[1.0, -0.5, 0.5],
+        horizon=(0.0, 10.0),
+        A_s=-10.0 * np.eye(3),
+        T_s=0.01,
+        description="3-state LTV plant with sinusoidal coefficients (our choice)",
+    )
 
 
-def two_input(omega: float = 1.0, amplitude: float = 0.5, *,
-              disturbance: bool = True) -> LTVExample:
+def two_input(
+    omega: float = 1.0, amplitude: float = 0.5, *, disturbance: bool = True
+) -> LTVExample:
     r"""Three states, two inputs, controllability indices ``(2, 1)`` (our choice).
 
     ``A(t) = [[0, 1 + 0.3 sin wt, 0], [a(t), -0.2 cos wt, 0.5], [0.3 sin wt, 0, -0.5]]``,
@@ -163,9 +203,17 @@ def two_input(omega: float = 1.0, amplitude: float = 0.5, *,
     d = [0, r(3, 10) * sympy.sin(_t), r(1, 5) * sympy.cos(2 * _t)]
     plant = LTVPlant.from_sympy(A, B, d if disturbance else None, t=_t)
     polys = (DesiredPolynomial.from_roots([-2.0, -3.0]), DesiredPolynomial.from_roots([-4.0]))
-    return LTVExample("two_input", plant, polys, output=[[1.0, 0, 0], [0, 0, 1.0]],
-                      x0=[1.0, -0.5, 0.5], horizon=(0.0, 10.0), A_s=-10.0 * np.eye(3),
-                      T_s=0.01, description="3-state, 2-input LTV plant (our choice)")
+    return LTVExample(
+        "two_input",
+        plant,
+        polys,
+        output=[[1.0, 0, 0], [0, 0, 1.0]],
+        x0=[1.0, -0.5, 0.5],
+        horizon=(0.0, 10.0),
+        A_s=-10.0 * np.eye(3),
+        T_s=0.01,
+        description="3-state, 2-input LTV plant (our choice)",
+    )
 
 
 def markus_yamabe() -> LTVExample:
@@ -182,10 +230,16 @@ def markus_yamabe() -> LTVExample:
     """
     s, c = sympy.sin(_t), sympy.cos(_t)
     r = sympy.Rational
-    A = [[-1 + r(3, 2) * c ** 2, 1 - r(3, 2) * s * c],
-         [-1 - r(3, 2) * s * c, -1 + r(3, 2) * s ** 2]]
+    A = [[-1 + r(3, 2) * c**2, 1 - r(3, 2) * s * c], [-1 - r(3, 2) * s * c, -1 + r(3, 2) * s**2]]
     plant = LTVPlant.from_sympy(A, [0, 1], None, t=_t)
-    return LTVExample("markus_yamabe", plant, (DesiredPolynomial([1.0, 0.5, 0.5]),),
-                      output=[[1.0, 0.0]], x0=[1.0, 0.0], horizon=(0.0, 10.0),
-                      A_s=-10.0 * np.eye(2), T_s=0.01,
-                      description="frozen-time stable at every t, time-varying unstable")
+    return LTVExample(
+        "markus_yamabe",
+        plant,
+        (DesiredPolynomial([1.0, 0.5, 0.5]),),
+        output=[[1.0, 0.0]],
+        x0=[1.0, 0.0],
+        horizon=(0.0, 10.0),
+        A_s=-10.0 * np.eye(2),
+        T_s=0.01,
+        description="frozen-time stable at every t, time-varying unstable",
+    )

@@ -36,8 +36,19 @@ MatrixFunction = Callable[[float], object]
 
 #: SymPy functions refused on the symbolic path: they are not differentiable everywhere.
 NON_SMOOTH_FUNCTIONS: tuple[type, ...] = (
-    sympy.Abs, sympy.Heaviside, sympy.Piecewise, sympy.sign, sympy.floor, sympy.ceiling,
-    sympy.frac, sympy.Min, sympy.Max, sympy.DiracDelta, sympy.re, sympy.im, sympy.arg,
+    sympy.Abs,
+    sympy.Heaviside,
+    sympy.Piecewise,
+    sympy.sign,
+    sympy.floor,
+    sympy.ceiling,
+    sympy.frac,
+    sympy.Min,
+    sympy.Max,
+    sympy.DiracDelta,
+    sympy.re,
+    sympy.im,
+    sympy.arg,
     sympy.Mod,
 )
 
@@ -117,11 +128,12 @@ class NumericalDifferentiation:
         """Rounding-error factor of derivative ``order``: error ~ ``eps * max|f| * factor``."""
         if self.method == "central":
             w = _central_weights(self.half_width(order), order)[order]
-            return float(np.abs(w).sum() / self.step ** order)
-        return float(math.factorial(order) / self.step ** order)
+            return float(np.abs(w).sum() / self.step**order)
+        return float(math.factorial(order) / self.step**order)
 
-    def derivatives(self, name: str, func: MatrixFunction, shape: tuple[int, ...],
-                    times: np.ndarray, order: int) -> np.ndarray:
+    def derivatives(
+        self, name: str, func: MatrixFunction, shape: tuple[int, ...], times: np.ndarray, order: int
+    ) -> np.ndarray:
         """Derivatives ``0..order`` of ``func`` on ``times``: array ``(order + 1, nt, *shape)``."""
         h = self.step
         if self.method == "central":
@@ -136,9 +148,14 @@ class NumericalDifferentiation:
             scale = h ** -np.arange(order + 1, dtype=float)
             return out * scale.reshape((-1,) + (1,) * (out.ndim - 1))
         if self.points <= order:
-            raise ValidationError(describe(
-                "points", f"more than the highest derivative order ({order})", self.points,
-                hint="use at least 2*order + 8 points"))
+            raise ValidationError(
+                describe(
+                    "points",
+                    f"more than the highest derivative order ({order})",
+                    self.points,
+                    hint="use at least 2*order + 8 points",
+                )
+            )
         roots = np.exp(2j * np.pi * np.arange(self.points) / self.points)
         vals = np.empty((times.size, self.points, *shape), complex)
         for i, t in enumerate(times):
@@ -147,7 +164,7 @@ class NumericalDifferentiation:
         ks = np.arange(order + 1)
         kernel = roots[None, :] ** (-ks[:, None]) / self.points
         out = np.einsum("kj,nj...->kn...", kernel, vals).real
-        scale = np.array([math.factorial(k) / h ** k for k in ks])
+        scale = np.array([math.factorial(k) / h**k for k in ks])
         return out * scale.reshape((-1,) + (1,) * (out.ndim - 1))
 
 
@@ -156,14 +173,22 @@ def _call(name: str, func: MatrixFunction, t, shape: tuple[int, ...]) -> np.ndar
         val = func(t)
     except TypeError as exc:
         if isinstance(t, complex):
-            raise ParameterTypeError(describe(
-                name, "a callable that accepts complex t (for method='cauchy')", func,
-                hint=f"{exc}; write it with NumPy functions or use method='central'")) from None
+            raise ParameterTypeError(
+                describe(
+                    name,
+                    "a callable that accepts complex t (for method='cauchy')",
+                    func,
+                    hint=f"{exc}; write it with NumPy functions or use method='central'",
+                )
+            ) from None
         raise
     arr = np.asarray(val, dtype=complex if isinstance(t, complex) else np.float64)
     if arr.size != math.prod(shape):
-        raise ShapeError(describe(name, f"a value of shape {shape} at every t",
-                                  f"shape {arr.shape} at t={float(t)!r}"))
+        raise ShapeError(
+            describe(
+                name, f"a value of shape {shape} at every t", f"shape {arr.shape} at t={float(t)!r}"
+            )
+        )
     return arr.reshape(shape)
 
 
@@ -171,25 +196,38 @@ def _as_sympy_matrix(name: str, value, t: sympy.Symbol, *, column: bool) -> symp
     try:
         mat = sympy.Matrix(value) if not isinstance(value, sympy.MatrixBase) else value
     except (TypeError, ValueError, sympy.SympifyError):
-        raise ParameterTypeError(describe(name, "a SymPy matrix (or nested list) of "
-                                          "expressions in t", value)) from None
+        raise ParameterTypeError(
+            describe(name, "a SymPy matrix (or nested list) of expressions in t", value)
+        ) from None
     mat = sympy.Matrix(mat)
     if column and mat.shape[0] == 1 and mat.shape[1] > 1:
         mat = mat.T
     extra = mat.free_symbols - {t}
     if extra:
-        raise ValidationError(describe(name, f"expressions in {t} only",
-                                       f"free symbols {sorted(map(str, extra))}"))
+        raise ValidationError(
+            describe(name, f"expressions in {t} only", f"free symbols {sorted(map(str, extra))}")
+        )
     for entry in mat:
         for f in sympy.preorder_traversal(entry):
             if isinstance(f, NON_SMOOTH_FUNCTIONS):
-                raise ValidationError(describe(
-                    name, "smooth (infinitely differentiable) expressions", str(f),
-                    hint=f"{type(f).__name__} is not differentiable everywhere; the canonical "
-                         "transformation needs up to 2n-1 derivatives"))
+                raise ValidationError(
+                    describe(
+                        name,
+                        "smooth (infinitely differentiable) expressions",
+                        str(f),
+                        hint=f"{type(f).__name__} is not differentiable everywhere; the canonical "
+                        "transformation needs up to 2n-1 derivatives",
+                    )
+                )
             if isinstance(f, sympy.core.function.AppliedUndef):
-                raise ValidationError(describe(name, "explicit expressions in t", str(f),
-                                               hint="undefined functions cannot be evaluated"))
+                raise ValidationError(
+                    describe(
+                        name,
+                        "explicit expressions in t",
+                        str(f),
+                        hint="undefined functions cannot be evaluated",
+                    )
+                )
     return mat
 
 
@@ -297,14 +335,23 @@ class LTVPlant:
         if not callable(self.A) or not callable(self.B):
             raise ParameterTypeError(describe("A, B", "callables of time", (self.A, self.B)))
         if self.differentiation is None:
-            raise ValidationError(describe(
-                "differentiation", "a stated NumericalDifferentiation (method and step)", None,
-                hint="e.g. NumericalDifferentiation('cauchy', step=0.5, points=32), or build "
-                     "the plant with LTVPlant.from_sympy for exact derivatives"))
+            raise ValidationError(
+                describe(
+                    "differentiation",
+                    "a stated NumericalDifferentiation (method and step)",
+                    None,
+                    hint="e.g. NumericalDifferentiation('cauchy', step=0.5, points=32), or build "
+                    "the plant with LTVPlant.from_sympy for exact derivatives",
+                )
+            )
         if not isinstance(self.differentiation, (NumericalDifferentiation, SymbolicDerivatives)):
-            raise ParameterTypeError(describe(
-                "differentiation", "a NumericalDifferentiation or SymbolicDerivatives",
-                self.differentiation))
+            raise ParameterTypeError(
+                describe(
+                    "differentiation",
+                    "a NumericalDifferentiation or SymbolicDerivatives",
+                    self.differentiation,
+                )
+            )
         A0 = np.atleast_2d(np.asarray(self.A(0.0), dtype=np.float64))
         n = A0.shape[0]
         if A0.shape != (n, n):
@@ -313,21 +360,21 @@ class LTVPlant:
         if B0.ndim == 1 or (n == 1 and B0.ndim == 0):
             B0 = B0.reshape(n, -1) if B0.size % max(n, 1) == 0 else B0
         if B0.ndim != 2 or B0.shape[0] != n or B0.shape[1] < 1:
-            raise ShapeError(describe("B", f"an ({n}, m) matrix B(t) (as A)",
-                                      f"shape {np.shape(B0)}"))
+            raise ShapeError(
+                describe("B", f"an ({n}, m) matrix B(t) (as A)", f"shape {np.shape(B0)}")
+            )
         if B0.shape[1] > n:
             raise ShapeError(describe("B", f"at most {n} columns", f"shape {B0.shape}"))
         if self.d is not None:
             d0 = np.asarray(self.d(0.0), dtype=np.float64)
             if d0.size != n:
-                raise ShapeError(describe("d", f"a vector of length {n} d(t)",
-                                          f"shape {d0.shape}"))
+                raise ShapeError(describe("d", f"a vector of length {n} d(t)", f"shape {d0.shape}"))
         object.__setattr__(self, "n_states", n)
         object.__setattr__(self, "n_inputs", int(B0.shape[1]))
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def from_sympy(cls, A, B, d=None, *, t: sympy.Symbol) -> "LTVPlant":
+    def from_sympy(cls, A, B, d=None, *, t: sympy.Symbol) -> LTVPlant:
         """Plant from SymPy expressions in ``t``; derivatives are taken exactly.
 
         Parameters
@@ -351,15 +398,24 @@ class LTVPlant:
 
             def fd(time, _f=fd_mat):
                 return np.asarray(_f(time)).reshape(-1)
+
         # no dtype forced: the callables also accept complex t (method='cauchy')
-        return cls(A=lambda time, _f=fA: np.asarray(_f(time)),
-                   B=lambda time, _f=fB: np.asarray(_f(time)),
-                   d=fd, differentiation=sym)
+        return cls(
+            A=lambda time, _f=fA: np.asarray(_f(time)),
+            B=lambda time, _f=fB: np.asarray(_f(time)),
+            d=fd,
+            differentiation=sym,
+        )
 
     @classmethod
-    def from_callables(cls, A: MatrixFunction, B: MatrixFunction,
-                       d: MatrixFunction | None = None, *,
-                       differentiation: NumericalDifferentiation) -> "LTVPlant":
+    def from_callables(
+        cls,
+        A: MatrixFunction,
+        B: MatrixFunction,
+        d: MatrixFunction | None = None,
+        *,
+        differentiation: NumericalDifferentiation,
+    ) -> LTVPlant:
         """Plant from callables of a scalar time, with a stated numerical differentiation."""
         return cls(A=A, B=B, d=d, differentiation=differentiation)
 
@@ -399,13 +455,18 @@ class LTVPlant:
             if self.symbolic:
                 out = self.differentiation.evaluate(name, times, int(order))
             else:
-                out = self.differentiation.derivatives(name, getattr(self, name), shape, times,
-                                                       int(order))
+                out = self.differentiation.derivatives(
+                    name, getattr(self, name), shape, times, int(order)
+                )
         if not np.all(np.isfinite(out)):
             k, i = np.argwhere(~np.isfinite(out).reshape(order + 1, times.size, -1).all(-1))[0]
-            raise ValidationError(describe(
-                name, f"data differentiable {order} times with finite derivatives",
-                f"a non-finite derivative of order {k} at t={float(times[i])!r}"))
+            raise ValidationError(
+                describe(
+                    name,
+                    f"data differentiable {order} times with finite derivatives",
+                    f"a non-finite derivative of order {k} at t={float(times[i])!r}",
+                )
+            )
         return out
 
     def values(self, name: Literal["A", "B", "d"], times) -> np.ndarray:

@@ -33,8 +33,15 @@ from .estimator import DisturbanceEstimator
 from .plant import LTVPlant
 from .tracking import TrackingDesign, reference_values
 
-__all__ = ["GainTable", "tabulate", "frozen_time_table", "table_row", "table_control",
-           "ReferenceResult", "simulate_reference"]
+__all__ = [
+    "GainTable",
+    "tabulate",
+    "frozen_time_table",
+    "table_row",
+    "table_control",
+    "ReferenceResult",
+    "simulate_reference",
+]
 
 _MODES = ("cancel", "ignore", "estimate")
 _HEADER = 7  # nt, n, m, q, t0, dt, mode
@@ -74,15 +81,21 @@ class GainTable:
             raise ValidationError(describe("times", "at least 2 grid times", times.size))
         dt = np.diff(times)
         if np.any(dt <= 0) or np.ptp(dt) > 1e-9 * dt.mean() * max(1.0, times.size):
-            raise ValidationError(describe("times", "a uniform increasing grid",
-                                           "non-uniform spacing"))
+            raise ValidationError(
+                describe("times", "a uniform increasing grid", "non-uniform spacing")
+            )
         if self.mode not in _MODES:
             raise ValidationError(describe("mode", f"one of {_MODES}", self.mode))
         nt = times.size
         K = as_array("K", self.K, ndim=3)
         m, n = K.shape[1:]
-        checks = {"K": (nt, m, n), "F": (nt, m, m), "u_d": (nt, m), "A": (nt, n, n),
-                  "B": (nt, n, m)}
+        checks = {
+            "K": (nt, m, n),
+            "F": (nt, m, m),
+            "u_d": (nt, m),
+            "A": (nt, n, n),
+            "B": (nt, n, m),
+        }
         object.__setattr__(self, "times", times)
         for name, shape in checks.items():
             object.__setattr__(self, name, as_array(name, getattr(self, name), shape=shape))
@@ -100,8 +113,14 @@ class GainTable:
         """Offsets of the quantities in one packed row: name -> (offset, shape)."""
         _, n, m, q = self.shape
         out, o = {}, 0
-        for name, shape in (("K", (m, n)), ("F", (m, m)), ("u_d", (m,)), ("G", (q, m, n)),
-                            ("A", (n, n)), ("B", (n, m))):
+        for name, shape in (
+            ("K", (m, n)),
+            ("F", (m, m)),
+            ("u_d", (m,)),
+            ("G", (q, m, n)),
+            ("A", (n, n)),
+            ("B", (n, m)),
+        ):
             out[name] = (o, shape)
             o += int(np.prod(shape))
         return out
@@ -113,16 +132,25 @@ class GainTable:
     def pack(self) -> np.ndarray:
         """Flat float64 array: header ``[nt, n, m, q, t0, dt, mode]`` then ``nt`` rows."""
         nt, n, m, q = self.shape
-        rows = np.concatenate([self.K.reshape(nt, -1), self.F.reshape(nt, -1), self.u_d,
-                               np.moveaxis(self.G, 0, 1).reshape(nt, -1),
-                               self.A.reshape(nt, -1), self.B.reshape(nt, -1)], axis=1)
+        rows = np.concatenate(
+            [
+                self.K.reshape(nt, -1),
+                self.F.reshape(nt, -1),
+                self.u_d,
+                np.moveaxis(self.G, 0, 1).reshape(nt, -1),
+                self.A.reshape(nt, -1),
+                self.B.reshape(nt, -1),
+            ],
+            axis=1,
+        )
         dt = (self.times[-1] - self.times[0]) / (nt - 1)
         head = np.array([nt, n, m, q, self.times[0], dt, _MODES.index(self.mode)], float)
         return np.concatenate([head, rows.ravel()])
 
 
-def tabulate(design: LTVDesign, times, *, disturbance: str = "cancel",
-             tracking: TrackingDesign | None = None) -> GainTable:
+def tabulate(
+    design: LTVDesign, times, *, disturbance: str = "cancel", tracking: TrackingDesign | None = None
+) -> GainTable:
     """Tabulate the closed loop of ``design`` on a uniform grid.
 
     Parameters
@@ -141,8 +169,11 @@ def tabulate(design: LTVDesign, times, *, disturbance: str = "cancel",
     if disturbance not in _MODES:
         raise ValidationError(describe("disturbance", f"one of {_MODES}", disturbance))
     if disturbance == "cancel" and design.plant.d is None:
-        raise ValidationError(describe("disturbance", "'ignore' or 'estimate' for a plant "
-                                       "without a known d", disturbance))
+        raise ValidationError(
+            describe(
+                "disturbance", "'ignore' or 'estimate' for a plant without a known d", disturbance
+            )
+        )
     times = as_vector("times", times)
     data = design.evaluate(times)
     nt, m = times.size, design.n_inputs
@@ -150,16 +181,16 @@ def tabulate(design: LTVDesign, times, *, disturbance: str = "cancel",
     G = data.G
     if tracking is not None:
         if not isinstance(tracking, TrackingDesign) or tracking.design is not design:
-            raise ParameterTypeError(describe("tracking", "a TrackingDesign of this design",
-                                              tracking))
+            raise ParameterTypeError(
+                describe("tracking", "a TrackingDesign of this design", tracking)
+            )
         _, F, G = tracking.gains(times)
     if disturbance == "ignore" or (tracking is not None and not tracking.cancel_disturbance):
         G = np.zeros_like(G)
     u_d = np.zeros((nt, m))
     if disturbance == "cancel":
         u_d = -np.einsum("atij,atj->ti", G, design.disturbance_derivatives(times))
-    return GainTable(times=times, K=data.K, F=F, u_d=u_d, G=G, A=data.A, B=data.B,
-                     mode=disturbance)
+    return GainTable(times=times, K=data.K, F=F, u_d=u_d, G=G, A=data.A, B=data.B, mode=disturbance)
 
 
 def frozen_time_table(plant: LTVPlant, polynomials, times) -> GainTable:
@@ -172,9 +203,16 @@ def frozen_time_table(plant: LTVPlant, polynomials, times) -> GainTable:
     times = as_vector("times", times)
     K = frozen_time_gain(plant, polynomials, times)
     nt, m, n = K.shape
-    return GainTable(times=times, K=K, F=np.zeros((nt, m, m)), u_d=np.zeros((nt, m)),
-                     G=np.zeros((1, nt, m, n)), A=plant.values("A", times),
-                     B=plant.values("B", times), mode="ignore")
+    return GainTable(
+        times=times,
+        K=K,
+        F=np.zeros((nt, m, m)),
+        u_d=np.zeros((nt, m)),
+        G=np.zeros((1, nt, m, n)),
+        A=plant.values("A", times),
+        B=plant.values("B", times),
+        mode="ignore",
+    )
 
 
 @njit
@@ -202,8 +240,15 @@ def table_row(t: float, p: np.ndarray, out: np.ndarray) -> None:
         out[k] = (1.0 - f) * p[a + k] + f * p[b + k]
 
 
-def table_control(t: float, x: np.ndarray, r: np.ndarray, dest: np.ndarray, p: np.ndarray,
-                  row: np.ndarray, u: np.ndarray) -> None:
+def table_control(
+    t: float,
+    x: np.ndarray,
+    r: np.ndarray,
+    dest: np.ndarray,
+    p: np.ndarray,
+    row: np.ndarray,
+    u: np.ndarray,
+) -> None:
     """Kernel: ``u = -K x + F r + u_d - sum_a G_a dest[a]`` from a packed table.
 
     ``dest`` is ``(q, n)`` (filtered disturbance derivatives; ignored unless the table's mode
@@ -253,10 +298,19 @@ class ReferenceResult:
     d_filtered: np.ndarray | None = None
 
 
-def simulate_reference(plant: LTVPlant, table: GainTable, x0, t_span, *, t_eval=None,
-                       reference=None, estimator: DisturbanceEstimator | None = None,
-                       rtol: float = 1e-10, atol: float = 1e-12,
-                       method: str = "DOP853") -> ReferenceResult:
+def simulate_reference(
+    plant: LTVPlant,
+    table: GainTable,
+    x0,
+    t_span,
+    *,
+    t_eval=None,
+    reference=None,
+    estimator: DisturbanceEstimator | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    method: str = "DOP853",
+) -> ReferenceResult:
     """Closed-loop reference simulation with :func:`scipy.integrate.solve_ivp`.
 
     Plant ``x' = A(t) x + B(t) u + d(t)`` from the plant's callables (``d`` omitted when the
@@ -291,33 +345,51 @@ def simulate_reference(plant: LTVPlant, table: GainTable, x0, t_span, *, t_eval=
         raise ParameterTypeError(describe("table", "a GainTable", table))
     nt, n, m, q = table.shape
     if n != plant.n_states or m != plant.n_inputs:
-        raise ShapeError(describe("table", f"a table for n={plant.n_states}, m={plant.n_inputs}",
-                                  f"n={n}, m={m}"))
+        raise ShapeError(
+            describe(
+                "table", f"a table for n={plant.n_states}, m={plant.n_inputs}", f"n={n}, m={m}"
+            )
+        )
     x0 = as_vector("x0", x0, n)
     t0, t1 = float(t_span[0]), float(t_span[1])
     if not (table.times[0] <= t0 < t1 <= table.times[-1] + 1e-12):
-        raise ValidationError(describe("t_span", f"inside the table [{table.times[0]}, "
-                                       f"{table.times[-1]}]", t_span))
+        raise ValidationError(
+            describe("t_span", f"inside the table [{table.times[0]}, {table.times[-1]}]", t_span)
+        )
     positive("rtol", rtol)
     positive("atol", atol)
     if (table.mode == "estimate") != (estimator is not None):
-        raise ValidationError(describe("estimator", "an estimator exactly when the table mode "
-                                       "is 'estimate'", estimator))
+        raise ValidationError(
+            describe(
+                "estimator", "an estimator exactly when the table mode is 'estimate'", estimator
+            )
+        )
     if estimator is not None:
         if not isinstance(estimator, DisturbanceEstimator) or estimator.n_states != n:
-            raise ParameterTypeError(describe("estimator", f"a DisturbanceEstimator for n={n}",
-                                              estimator))
+            raise ParameterTypeError(
+                describe("estimator", f"a DisturbanceEstimator for n={n}", estimator)
+            )
         if estimator.filter_order < q:
-            raise ValidationError(describe(
-                "estimator.filter_order", f"at least {q} (derivatives up to order {q - 1} are "
-                "needed by the cancellation)", estimator.filter_order))
+            raise ValidationError(
+                describe(
+                    "estimator.filter_order",
+                    f"at least {q} (derivatives up to order {q - 1} are "
+                    "needed by the cancellation)",
+                    estimator.filter_order,
+                )
+            )
     if t_eval is None:
         t_eval = table.times[(table.times >= t0) & (table.times <= t1)]
     t_eval = as_vector("t_eval", t_eval)
-    ref = (lambda tt: np.zeros(m)) if reference is None else \
-        (lambda tt: reference_values(reference, np.array([tt]), m)[0])
-    spl = {name: scipy.interpolate.CubicSpline(table.times, getattr(table, name), axis=0)
-           for name in ("K", "F", "u_d")}
+    ref = (
+        (lambda tt: np.zeros(m))
+        if reference is None
+        else (lambda tt: reference_values(reference, np.array([tt]), m)[0])
+    )
+    spl = {
+        name: scipy.interpolate.CubicSpline(table.times, getattr(table, name), axis=0)
+        for name in ("K", "F", "u_d")
+    }
     spl["G"] = scipy.interpolate.CubicSpline(table.times, table.G, axis=1)
     has_d = plant.d is not None
 
@@ -336,14 +408,18 @@ def simulate_reference(plant: LTVPlant, table: GainTable, x0, t_span, *, t_eval=
         return dx, A @ x + B @ u
 
     def fail(sol, tt):
-        raise SimulationError(f"reference simulation failed near t={float(tt)!r}: {sol.message}",
-                              time=float(tt))
+        raise SimulationError(
+            f"reference simulation failed near t={float(tt)!r}: {sol.message}", time=float(tt)
+        )
 
     if estimator is None:
+
         def rhs(tt, x):
             return plant_rhs(tt, x, control(tt, x, None))[0]
-        sol = scipy.integrate.solve_ivp(rhs, (t0, t1), x0, method=method, t_eval=t_eval,
-                                        rtol=rtol, atol=atol)
+
+        sol = scipy.integrate.solve_ivp(
+            rhs, (t0, t1), x0, method=method, t_eval=t_eval, rtol=rtol, atol=atol
+        )
         if sol.status != 0 or not np.all(np.isfinite(sol.y)):
             fail(sol, sol.t[-1] if sol.t.size else t0)
         X = sol.y.T
@@ -356,7 +432,7 @@ def simulate_reference(plant: LTVPlant, table: GainTable, x0, t_span, *, t_eval=
     A_s = estimator.A_s
 
     def rhs_est(tt, s, d_hat):
-        x, xh, eta = s[:n], s[n:2 * n], s[2 * n:].reshape(n, N)
+        x, xh, eta = s[:n], s[n : 2 * n], s[2 * n :].reshape(n, N)
         u = control(tt, x, eta.T)
         dx, model = plant_rhs(tt, x, u)
         dxh = model + d_hat + A_s @ (xh - x)
@@ -370,12 +446,13 @@ def simulate_reference(plant: LTVPlant, table: GainTable, x0, t_span, *, t_eval=
     state = np.concatenate([x0, x0, np.zeros(n * N)])
     out_t, out_s, out_dh = [], [], []
     for a, b in zip(edges[:-1], edges[1:]):
-        d_hat = adapt @ (state[n:2 * n] - state[:n])
+        d_hat = adapt @ (state[n : 2 * n] - state[:n])
         last = b == edges[-1]
         sel = t_eval[(t_eval >= a) & ((t_eval < b) | (last & (t_eval <= b)))]
         seg = np.unique(np.concatenate([sel, [b]]))
-        sol = scipy.integrate.solve_ivp(rhs_est, (a, b), state, method=method, rtol=rtol,
-                                        atol=atol, t_eval=seg, args=(d_hat,))
+        sol = scipy.integrate.solve_ivp(
+            rhs_est, (a, b), state, method=method, rtol=rtol, atol=atol, t_eval=seg, args=(d_hat,)
+        )
         if sol.status != 0 or not np.all(np.isfinite(sol.y)):
             fail(sol, a)
         keep = np.isin(sol.t, sel)
@@ -387,7 +464,6 @@ def simulate_reference(plant: LTVPlant, table: GainTable, x0, t_span, *, t_eval=
     T_ = np.concatenate(out_t)
     S = np.concatenate(out_s)
     DH = np.concatenate(out_dh)
-    X, XH, ETA = S[:, :n], S[:, n:2 * n], S[:, 2 * n:].reshape(-1, n, N)
+    X, XH, ETA = S[:, :n], S[:, n : 2 * n], S[:, 2 * n :].reshape(-1, n, N)
     U = np.array([control(tt, x, eta.T) for tt, x, eta in zip(T_, X, ETA)]).reshape(-1, m)
     return ReferenceResult(t=T_, x=X, u=U, xhat=XH, d_hat=DH, d_filtered=ETA)
-

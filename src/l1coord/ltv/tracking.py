@@ -57,13 +57,15 @@ def reference_values(reference, times: np.ndarray, m: int) -> np.ndarray:
         elif val.ndim == 1 and val.size == m:
             val = np.broadcast_to(val, (times.size, m))
         if val.shape != (times.size, m):
-            raise ShapeError(describe("reference", f"values of shape ({times.size}, {m})",
-                                      f"shape {val.shape}"))
+            raise ShapeError(
+                describe("reference", f"values of shape ({times.size}, {m})", f"shape {val.shape}")
+            )
         return np.array(val, dtype=np.float64)
     val = np.atleast_1d(np.asarray(reference, dtype=np.float64))
     if val.shape != (m,):
-        raise ShapeError(describe("reference", f"a constant of length {m} or a callable",
-                                  reference))
+        raise ShapeError(
+            describe("reference", f"a constant of length {m} or a callable", reference)
+        )
     return np.broadcast_to(val, (times.size, m)).copy()
 
 
@@ -92,8 +94,10 @@ class TrackingBound:
     def envelope(self, times, initial_error: float) -> np.ndarray:
         """The bound on ``|y - r|`` at ``times`` (measured from ``times[0]``)."""
         t = np.asarray(times, dtype=np.float64)
-        return self.output_gain * (self.c * np.exp(-self.decay * (t - t[0])) * initial_error
-                                   + self.c * self.rate / self.decay)
+        return self.output_gain * (
+            self.c * np.exp(-self.decay * (t - t[0])) * initial_error
+            + self.c * self.rate / self.decay
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,22 +131,28 @@ class TrackingDesign:
         C = as_array("output", np.atleast_2d(self.output), shape=(m, n))
         object.__setattr__(self, "output", C)
         if not isinstance(self.cancel_disturbance, bool):
-            raise ParameterTypeError(describe("cancel_disturbance", "a bool",
-                                              self.cancel_disturbance))
+            raise ParameterTypeError(
+                describe("cancel_disturbance", "a bool", self.cancel_disturbance)
+            )
         t0, t1 = self.design.horizon
         grid = np.linspace(t0, t1, self.design.check_points)
         data = self.design.evaluate(grid)
         H = self._dc_gain(data)
         sv = np.linalg.svd(H, compute_uv=False)
         # scale of H: ||C T^-1|| ||C_b^-1 E|| (a relative test on H alone fails for m = 1)
-        scale = (np.linalg.norm(C @ data.T_inv, ord=2, axis=(-2, -1))
-                 * np.linalg.norm(self._M(), ord=2))
+        scale = np.linalg.norm(C @ data.T_inv, ord=2, axis=(-2, -1)) * np.linalg.norm(
+            self._M(), ord=2
+        )
         rel = sv[:, -1] / scale
         i = int(np.argmin(rel))
         if rel[i] <= 1e-9:
-            raise ValidationError(describe(
-                "output", "an output whose frozen-time DC gain H(t) = -C T^-1 C_b^-1 E is "
-                "nonsingular", f"smallest singular value {sv[i, -1]:.3e} at t={float(grid[i])!r}"))
+            raise ValidationError(
+                describe(
+                    "output",
+                    "an output whose frozen-time DC gain H(t) = -C T^-1 C_b^-1 E is nonsingular",
+                    f"smallest singular value {sv[i, -1]:.3e} at t={float(grid[i])!r}",
+                )
+            )
 
     def _M(self) -> np.ndarray:
         Cb = self.design.closed_loop_matrix()
@@ -214,9 +224,13 @@ class TrackingDesign:
             assumes the disturbance is cancelled).
         """
         if not self.cancel_disturbance and self.design.plant.d is not None:
-            raise ValidationError(describe(
-                "cancel_disturbance", "True for the error bound (it assumes d is cancelled)",
-                self.cancel_disturbance))
+            raise ValidationError(
+                describe(
+                    "cancel_disturbance",
+                    "True for the error bound (it assumes d is cancelled)",
+                    self.cancel_disturbance,
+                )
+            )
         h = positive("step", step)
         times = np.atleast_1d(np.asarray(times, dtype=np.float64))
         vs = [self.reference_input(times + k * h, reference) for k in (-2, -1, 1, 2)]
@@ -229,6 +243,10 @@ class TrackingDesign:
         ev = np.linalg.eigvalsh((P + P.T) / 2)
         c = float(np.sqrt(ev[-1] / ev[0]))
         decay = float(1.0 / (2.0 * ev[-1]))
-        return TrackingBound(output_gain=out_gain, c=c, decay=decay, rate=rate,
-                             asymptotic=out_gain * c * rate / decay)
-
+        return TrackingBound(
+            output_gain=out_gain,
+            c=c,
+            decay=decay,
+            rate=rate,
+            asymptotic=out_gain * c * rate / decay,
+        )

@@ -40,8 +40,9 @@ def _states(name: str, x) -> tuple[np.ndarray, bool]:
         return arr[None], True
     if arr.ndim == 3:
         return arr, False
-    raise ShapeError(describe(name, "a snapshot (N, dim) or a trajectory (T, N, dim)",
-                              f"shape {arr.shape}"))
+    raise ShapeError(
+        describe(name, "a snapshot (N, dim) or a trajectory (T, N, dim)", f"shape {arr.shape}")
+    )
 
 
 def _out(values, single: bool):
@@ -100,8 +101,9 @@ def deviation_energy(q, d: float, r: float) -> float | np.ndarray:
     return _out(out, single)
 
 
-def relative_connectivity(q=None, *, r: float | None = None,
-                          topology: FixedTopology | None = None) -> float | np.ndarray:
+def relative_connectivity(
+    q=None, *, r: float | None = None, topology: FixedTopology | None = None
+) -> float | np.ndarray:
     """Relative connectivity ``C = rank(L)/(N - 1)`` (Olfati-Saber 2006, section VIII).
 
     ``C = 1`` exactly when the graph is connected.  Either positions ``q`` with
@@ -111,8 +113,9 @@ def relative_connectivity(q=None, *, r: float | None = None,
     """
     if topology is not None:
         if q is not None or r is not None:
-            raise ValidationError(describe("topology", "either q and r, or a topology alone",
-                                           "both"))
+            raise ValidationError(
+                describe("topology", "either q and r, or a topology alone", "both")
+            )
         if topology.n < 2:
             raise ValidationError(describe("topology", "at least 2 agents", topology.n))
         return float(np.linalg.matrix_rank(topology.laplacian()) / (topology.n - 1))
@@ -126,16 +129,20 @@ def relative_connectivity(q=None, *, r: float | None = None,
     out = []
     for qt in q:
         pr = _pairs_strict(qt, r)
-        A = scipy.sparse.coo_matrix((np.ones(len(pr)), (pr[:, 0], pr[:, 1])) if pr.size else
-                                    (np.zeros(0), (np.zeros(0, int), np.zeros(0, int))),
-                                    shape=(n, n))
+        A = scipy.sparse.coo_matrix(
+            (np.ones(len(pr)), (pr[:, 0], pr[:, 1]))
+            if pr.size
+            else (np.zeros(0), (np.zeros(0, int), np.zeros(0, int))),
+            shape=(n, n),
+        )
         ncomp, _ = scipy.sparse.csgraph.connected_components(A, directed=False)
         out.append((n - ncomp) / (n - 1))
     return _out(out, single)
 
 
 def cohesion_radius(q) -> float | np.ndarray:
-    """Cohesion radius ``max_i ||q_i - q_bar||`` (Olfati-Saber 2006, Definition 1: cohesive flock)."""
+    """Cohesion radius ``max_i ||q_i - q_bar||`` (Olfati-Saber 2006, Definition 1: cohesive
+    flock)."""
     q, single = _states("q", q)
     dev = q - q.mean(axis=1, keepdims=True)
     return _out(np.sqrt(np.einsum("tik,tik->ti", dev, dev)).max(axis=1), single)
@@ -165,7 +172,8 @@ def consensus_disagreement(x) -> float | np.ndarray:
 
 
 def formation_error(q, shape) -> float | np.ndarray:
-    """Formation error ``sqrt((1/N) sum_i ||(q_i - q_bar) - (c_i - c_bar)||^2)`` (dissertation ch. 8).
+    """Formation error ``sqrt((1/N) sum_i ||(q_i - q_bar) - (c_i - c_bar)||^2)`` (dissertation
+    ch. 8).
 
     Zero exactly when ``q_i - q_j = c_i - c_j`` for all pairs (the displacement
     formation up to a translation).
@@ -192,20 +200,26 @@ def leader_tracking_error(x, x_leader, mode: str = "max") -> float | np.ndarray:
     lead = as_array("x_leader", x_leader)
     lead = lead[None] if lead.ndim == 1 else lead
     if lead.shape != (x.shape[0], x.shape[2]):
-        raise ShapeError(describe("x_leader", f"shape ({x.shape[2]},) or "
-                                  f"({x.shape[0]}, {x.shape[2]})", f"shape {lead.shape}"))
+        raise ShapeError(
+            describe(
+                "x_leader",
+                f"shape ({x.shape[2]},) or ({x.shape[0]}, {x.shape[2]})",
+                f"shape {lead.shape}",
+            )
+        )
     if mode == "centroid":
         return _out(np.linalg.norm(x.mean(axis=1) - lead, axis=1), single)
     dist = np.linalg.norm(x - lead[:, None, :], axis=2)
     if mode == "max":
         return _out(dist.max(axis=1), single)
     if mode == "rms":
-        return _out(np.sqrt((dist ** 2).mean(axis=1)), single)
+        return _out(np.sqrt((dist**2).mean(axis=1)), single)
     raise ValidationError(describe("mode", "'max', 'rms' or 'centroid'", mode))
 
 
-def hamiltonian(q, p, params: FlockingParams | None = None, *,
-                topology: FixedTopology | None = None) -> float | np.ndarray:
+def hamiltonian(
+    q, p, params: FlockingParams | None = None, *, topology: FixedTopology | None = None
+) -> float | np.ndarray:
     """Hamiltonian ``H = sum_(i<j) psi_alpha(||q_j - q_i||_sigma) + 1/2 sum_i ||p_i||^2``.
 
     Olfati-Saber (2006), eq. (26) (with ``V(q) = 1/2 sum_i sum_(j != i) psi_alpha``,

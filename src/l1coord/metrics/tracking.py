@@ -10,8 +10,15 @@ import numpy as np
 
 from ..errors import ShapeError, ValidationError, describe
 
-__all__ = ["max_abs_error", "error_after", "peak_abs", "control_effort", "control_range",
-           "signal_range", "high_frequency_content"]
+__all__ = [
+    "max_abs_error",
+    "error_after",
+    "peak_abs",
+    "control_effort",
+    "control_range",
+    "signal_range",
+    "high_frequency_content",
+]
 
 
 def _pair(t, a, b=None):
@@ -74,7 +81,7 @@ control_range = signal_range
 def control_effort(t, u) -> np.ndarray:
     """Per-channel energy ``integral |u_i|^2 dt`` (trapezoidal rule on the record)."""
     t, u, _ = _pair(t, u)
-    return np.trapezoid(u ** 2, t, axis=0)
+    return np.trapezoid(u**2, t, axis=0)
 
 
 def high_frequency_content(t, u, *, cutoff: float) -> np.ndarray:

@@ -30,9 +30,17 @@ from ..errors import ParameterTypeError, ValidationError, describe
 from ..sim.codegen import Kernel
 from .base import AbstractPlant
 
-__all__ = ["AbstractAgent", "NonAffineAgent", "VaryingGainAgent", "InternalDynamicsAgent",
-           "UserAgent", "heterogeneous", "nonaffine_agent_f", "varying_gain_agent_f",
-           "internal_agent_f"]
+__all__ = [
+    "AbstractAgent",
+    "NonAffineAgent",
+    "VaryingGainAgent",
+    "InternalDynamicsAgent",
+    "UserAgent",
+    "heterogeneous",
+    "nonaffine_agent_f",
+    "varying_gain_agent_f",
+    "internal_agent_f",
+]
 
 
 class AbstractAgent(AbstractPlant):
@@ -102,8 +110,13 @@ def nonaffine_agent_f(t, x, u, p, dx):
         z = x[2 * d + k]
         uk = u[k]
         dx[k] = v
-        dx[d + k] = (-p[1] * math.tanh(0.5 * v) + (p[2] + math.cos(v * uk)) * uk + p[3]
-                     + p[4] * math.sin(q) + p[5] * math.tanh(z))
+        dx[d + k] = (
+            -p[1] * math.tanh(0.5 * v)
+            + (p[2] + math.cos(v * uk)) * uk
+            + p[3]
+            + p[4] * math.sin(q)
+            + p[5] * math.tanh(z)
+        )
         dx[2 * d + k] = (-2.0 + math.sin(v * z)) * z + math.tanh(v * uk)
 
 
@@ -208,8 +221,9 @@ class VaryingGainAgent(AbstractAgent):
         object.__setattr__(self, "g0", positive("g0", self.g0))
         g1 = finite_float("g1", self.g1)
         if not 0 <= g1 < 1:
-            raise ValidationError(describe("g1", "a gain variation in [0, 1) (the gain keeps "
-                                           "its sign)", self.g1))
+            raise ValidationError(
+                describe("g1", "a gain variation in [0, 1) (the gain keeps its sign)", self.g1)
+            )
         object.__setattr__(self, "g1", g1)
         for key in ("omega", "phase", "drag", "d0", "d1"):
             object.__setattr__(self, key, finite_float(key, getattr(self, key)))
@@ -218,8 +232,10 @@ class VaryingGainAgent(AbstractAgent):
 
     @property
     def params(self) -> np.ndarray:
-        return np.array([self.dim, self.g0, self.g1, self.omega, self.phase, self.drag,
-                         self.d0, self.d1], dtype=float)
+        return np.array(
+            [self.dim, self.g0, self.g1, self.omega, self.phase, self.drag, self.d0, self.d1],
+            dtype=float,
+        )
 
     def derivative_kernel(self) -> Kernel:
         return Kernel(varying_gain_agent_f, role="agent dynamics")
@@ -252,8 +268,7 @@ class InternalDynamicsAgent(AbstractAgent):
         object.__setattr__(self, "b", positive("b", self.b))
         object.__setattr__(self, "lam", positive("lam", self.lam))
         if abs(self.c) >= 1:
-            raise ValidationError(describe("c", "|c| < 1 (the input gain keeps its sign)",
-                                           self.c))
+            raise ValidationError(describe("c", "|c| < 1 (the input gain keeps its sign)", self.c))
 
     @property
     def n_internal(self) -> int:
@@ -300,33 +315,38 @@ class UserAgent(AbstractAgent):
         if not callable(self.f):
             raise ParameterTypeError(describe("f", "a function f(t, x, u, p[, dx])", self.f))
         object.__setattr__(self, "dim", _dim(self.dim))
-        if isinstance(self.n_internal, bool) \
-                or not isinstance(self.n_internal, numbers.Integral) or self.n_internal < 0:
-            raise ValidationError(describe("n_internal", "a non-negative integer",
-                                           self.n_internal))
+        if (
+            isinstance(self.n_internal, bool)
+            or not isinstance(self.n_internal, numbers.Integral)
+            or self.n_internal < 0
+        ):
+            raise ValidationError(describe("n_internal", "a non-negative integer", self.n_internal))
         object.__setattr__(self, "n_internal", int(self.n_internal))
         object.__setattr__(self, "params", as_vector("params", self.params))
         if self.nominal is None:
             raise ValidationError(describe("nominal", "the nominal model (A_nom, B_nom)", None))
         A, B = (np.asarray(m, dtype=float) for m in self.nominal)
         if A.shape != (self.dim, self.dim) or B.shape != (self.dim, self.dim):
-            raise ValidationError(describe("nominal", f"two {self.dim}x{self.dim} matrices",
-                                           (A.shape, B.shape)))
+            raise ValidationError(
+                describe("nominal", f"two {self.dim}x{self.dim} matrices", (A.shape, B.shape))
+            )
         object.__setattr__(self, "nominal", (A, B))
 
     def derivative_kernel(self) -> Kernel:
         from .base import _arity
 
         ar = _arity(self.f, "f")
-        return Kernel(self.f, returns=4 if ar == 4 else None, role="agent function",
-                      size=self.n_states)
+        return Kernel(
+            self.f, returns=4 if ar == 4 else None, role="agent function", size=self.n_states
+        )
 
     def nominal_model(self):
         return self.nominal
 
 
-def heterogeneous(model: AbstractAgent, n: int, *, seed: int, spread: float = 0.2
-                  ) -> list[AbstractAgent]:
+def heterogeneous(
+    model: AbstractAgent, n: int, *, seed: int, spread: float = 0.2
+) -> list[AbstractAgent]:
     """``n`` agents of ``model``'s kind with every float parameter scaled by an
     independent factor drawn uniformly from ``[1 - spread, 1 + spread]``.
 
@@ -341,19 +361,24 @@ def heterogeneous(model: AbstractAgent, n: int, *, seed: int, spread: float = 0.
     if not 0 <= spread < 1:
         raise ValidationError(describe("spread", "a value in [0, 1)", spread))
     rng = np.random.default_rng(np.random.SeedSequence(int(seed)))
-    keys = [f.name for f in fields(model)
-            if f.name not in ("dim", "name", "phase") and isinstance(getattr(model, f.name), float)]
+    keys = [
+        f.name
+        for f in fields(model)
+        if f.name not in ("dim", "name", "phase") and isinstance(getattr(model, f.name), float)
+    ]
     out = []
     for _ in range(n):
         for _attempt in range(100):
             factors = rng.uniform(1 - spread, 1 + spread, size=len(keys))
             try:
-                out.append(replace(model, **{k: getattr(model, k) * f
-                                             for k, f in zip(keys, factors)}))
+                out.append(
+                    replace(model, **{k: getattr(model, k) * f for k, f in zip(keys, factors)})
+                )
                 break
             except ValidationError:
                 continue
         else:  # pragma: no cover - only for spreads that break the model's constraints
-            raise ValidationError(describe("spread", "a spread the model's constraints allow",
-                                           spread))
+            raise ValidationError(
+                describe("spread", "a spread the model's constraints allow", spread)
+            )
     return out

@@ -46,8 +46,13 @@ class AbstractPlant(abc.ABC):
 
     def exact_step_params(self, h: float) -> np.ndarray:
         """Parameter vector of :meth:`exact_step_kernel` for the step ``h``."""
-        raise ValidationError(describe("method", "'rk4' or 'euler' for this plant "
-                                       f"({type(self).__name__} has no exact stepper)", "exact"))
+        raise ValidationError(
+            describe(
+                "method",
+                f"'rk4' or 'euler' for this plant ({type(self).__name__} has no exact stepper)",
+                "exact",
+            )
+        )
 
     def derivative(self, t: float, x, u) -> np.ndarray:
         """Evaluate ``f`` in plain Python (for checks and plots)."""
@@ -73,8 +78,9 @@ def _arity(func: Callable, name: str) -> int:
         sig = inspect.signature(getattr(func, "py_func", func))
     except (TypeError, ValueError):
         raise ParameterTypeError(describe(name, "a Python function", func)) from None
-    params = [q for q in sig.parameters.values()
-              if q.kind in (q.POSITIONAL_ONLY, q.POSITIONAL_OR_KEYWORD)]
+    params = [
+        q for q in sig.parameters.values() if q.kind in (q.POSITIONAL_ONLY, q.POSITIONAL_OR_KEYWORD)
+    ]
     if any(q.kind in (q.VAR_POSITIONAL, q.VAR_KEYWORD) for q in sig.parameters.values()):
         raise ParameterTypeError(describe(name, "a function with explicit arguments", sig))
     return len(params)
@@ -124,32 +130,39 @@ class Plant(AbstractPlant):
             raise ParameterTypeError(describe("f", "a function f(t, x, u, p[, dx])", self.f))
         ar = _arity(self.f, "f")
         if ar not in (4, 5):
-            raise ParameterTypeError(describe("f", "a function of (t, x, u, p) or "
-                                              "(t, x, u, p, dx)", f"{ar} arguments"))
+            raise ParameterTypeError(
+                describe("f", "a function of (t, x, u, p) or (t, x, u, p, dx)", f"{ar} arguments")
+            )
         object.__setattr__(self, "params", as_vector("params", self.params))
         x0 = np.zeros(n) if self.x0 is None else self.x0
         object.__setattr__(self, "x0", as_vector("x0", x0, n))
         if callable(self.output):
             ga = _arity(self.output, "output")
             if ga not in (3, 4):
-                raise ParameterTypeError(describe("output", "g(t, x, p) or g(t, x, p, y)",
-                                                  f"{ga} arguments"))
+                raise ParameterTypeError(
+                    describe("output", "g(t, x, p) or g(t, x, p, y)", f"{ga} arguments")
+                )
             if self.n_outputs is None:
-                raise ValidationError(describe("n_outputs", "the size of y when output is a "
-                                               "function", None))
+                raise ValidationError(
+                    describe("n_outputs", "the size of y when output is a function", None)
+                )
             object.__setattr__(self, "n_outputs", positive_int("n_outputs", self.n_outputs))
         else:
             try:
                 idx = tuple(int(i) for i in self.output)
             except TypeError:
-                raise ParameterTypeError(describe("output", "a tuple of state indices or a "
-                                                  "function", self.output)) from None
+                raise ParameterTypeError(
+                    describe("output", "a tuple of state indices or a function", self.output)
+                ) from None
             if not idx or any(i < 0 or i >= n for i in idx):
                 raise ShapeError(describe("output", f"indices in 0..{n - 1}", self.output))
             object.__setattr__(self, "output", idx)
             if self.n_outputs is not None and self.n_outputs != len(idx):
-                raise ShapeError(describe("n_outputs", f"{len(idx)} (the number of output "
-                                          "indices)", self.n_outputs))
+                raise ShapeError(
+                    describe(
+                        "n_outputs", f"{len(idx)} (the number of output indices)", self.n_outputs
+                    )
+                )
             object.__setattr__(self, "n_outputs", len(idx))
 
     @property
@@ -158,12 +171,14 @@ class Plant(AbstractPlant):
 
     def derivative_kernel(self) -> Kernel:
         ar = _arity(self.f, "f")
-        return Kernel(self.f, returns=4 if ar == 4 else None, role="plant function",
-                      size=self.n_states)
+        return Kernel(
+            self.f, returns=4 if ar == 4 else None, role="plant function", size=self.n_states
+        )
 
     def output_kernel(self) -> Kernel:
         if not callable(self.output):
             return AbstractPlant.output_kernel(self)
         ar = _arity(self.output, "output")
-        return Kernel(self.output, returns=3 if ar == 3 else None, role="output function",
-                      size=self.n_outputs)
+        return Kernel(
+            self.output, returns=3 if ar == 3 else None, role="output function", size=self.n_outputs
+        )

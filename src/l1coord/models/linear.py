@@ -74,20 +74,25 @@ class LinearPlant(AbstractPlant):
         n = A.shape[0]
         if A.shape != (n, n):
             raise ShapeError(describe("A", "a square matrix", f"shape {A.shape}"))
-        B = as_array("B", np.reshape(self.B, (n, -1)) if np.size(self.B) % n == 0 else self.B,
-                     ndim=2)
+        B = as_array(
+            "B", np.reshape(self.B, (n, -1)) if np.size(self.B) % n == 0 else self.B, ndim=2
+        )
         if B.shape[0] != n:
             raise ShapeError(describe("B", f"{n} rows", f"shape {B.shape}"))
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "B", B)
         object.__setattr__(self, "c", as_vector("c", np.zeros(n) if self.c is None else self.c, n))
-        idx = tuple(range(n)) if self.output_index is None else tuple(int(i) for i in
-                                                                      self.output_index)
+        idx = (
+            tuple(range(n))
+            if self.output_index is None
+            else tuple(int(i) for i in self.output_index)
+        )
         if not idx or any(i < 0 or i >= n for i in idx):
             raise ShapeError(describe("output_index", f"indices in 0..{n - 1}", idx))
         object.__setattr__(self, "output_index", idx)
-        object.__setattr__(self, "x0", as_vector("x0", np.zeros(n) if self.x0 is None
-                                                 else self.x0, n))
+        object.__setattr__(
+            self, "x0", as_vector("x0", np.zeros(n) if self.x0 is None else self.x0, n)
+        )
 
     @property
     def n_states(self) -> int:

@@ -20,8 +20,12 @@ def plot_ch2(ds, figures_dir) -> list[pathlib.Path]:
         ax = axes[0, i]
         ax.plot(t, ds["y"].values[:, i], label=f"y{i + 1}")
         ax.plot(t, ds["r"].values[:, i], "--", label="reference signal")
-        ax.set(xlabel="time (s)", ylabel="response", title=f"Response of system output y{i + 1}",
-               ylim=(-1.5, 1.5))
+        ax.set(
+            xlabel="time (s)",
+            ylabel="response",
+            title=f"Response of system output y{i + 1}",
+            ylim=(-1.5, 1.5),
+        )
         ax.legend(loc="upper right")
     paths.append(save_figure(fig, figures_dir / "fig_2_4_1_outputs.png"))
 
@@ -29,8 +33,12 @@ def plot_ch2(ds, figures_dir) -> list[pathlib.Path]:
     ax = axes[0, 0]
     ax.plot(t, ds["x"].values[:, 2], label="x3")
     ax.plot(t, ds["x"].values[:, 3], "--", label="x4")
-    ax.set(xlabel="time (s)", ylabel="response", title="Response of system states x3, x4",
-           ylim=(-1.5, 1.5))
+    ax.set(
+        xlabel="time (s)",
+        ylabel="response",
+        title="Response of system states x3, x4",
+        ylim=(-1.5, 1.5),
+    )
     ax.legend(loc="upper right")
     paths.append(save_figure(fig, figures_dir / "fig_2_4_2_internal_states.png"))
 
@@ -38,8 +46,7 @@ def plot_ch2(ds, figures_dir) -> list[pathlib.Path]:
     ax = axes[0, 0]
     ax.plot(t, ds["u"].values[:, 0], label="u1")
     ax.plot(t, ds["u"].values[:, 1], "--", label="u2")
-    ax.set(xlabel="time (s)", ylabel="control signal", title="Control signal input",
-           ylim=(-10, 25))
+    ax.set(xlabel="time (s)", ylabel="control signal", title="Control signal input", ylim=(-10, 25))
     ax.legend(loc="upper right")
     paths.append(save_figure(fig, figures_dir / "fig_2_4_3_controls.png"))
     return paths

@@ -53,8 +53,11 @@ def plot_ch3_stabilize(ds, figures_dir) -> list[pathlib.Path]:
         x = ds["counterexample_x"].sel(counterexample_case=c).values
         ax.semilogy(t, np.linalg.norm(x, axis=1), style, label=c)
     ax.semilogy(t, np.exp(0.5 * t), "k:", lw=0.8, label="e^(t/2)")
-    ax.set(xlabel="time (s)", ylabel="|x|",
-           title="Markus-Yamabe plant: frozen-time placement vs LTV assignment")
+    ax.set(
+        xlabel="time (s)",
+        ylabel="|x|",
+        title="Markus-Yamabe plant: frozen-time placement vs LTV assignment",
+    )
     ax.legend(loc="upper left")
     paths.append(save_figure(fig, figures_dir / "ch3_stabilize_counterexample.png"))
     return paths
@@ -81,16 +84,18 @@ def plot_ch3_track(ds, figures_dir) -> list[pathlib.Path]:
     fig, axes = new_figure()
     ax = axes[0, 0]
     ax.plot(rates, err, "o-", label="max |y - r| after the transient")
-    ax.set(xlabel="rate of variation omega (rad/s)", ylabel="tracking error",
-           title="Tracking error grows with the rate of variation")
+    ax.set(
+        xlabel="rate of variation omega (rad/s)",
+        ylabel="tracking error",
+        title="Tracking error grows with the rate of variation",
+    )
     ax.legend(loc="upper left")
     paths.append(save_figure(fig, figures_dir / "ch3_track_error_vs_rate.png"))
 
     fig, axes = new_figure()
     ax = axes[0, 0]
     for i, w in enumerate(rates):
-        ax.semilogy(t, np.abs(ds["tracking_error_sweep"].values[i]) + 1e-16,
-                    label=f"omega = {w:g}")
+        ax.semilogy(t, np.abs(ds["tracking_error_sweep"].values[i]) + 1e-16, label=f"omega = {w:g}")
     ax.set(xlabel="time (s)", ylabel="|y - r|", title="Tracking error for each rate")
     ax.legend(loc="upper right", fontsize="small")
     paths.append(save_figure(fig, figures_dir / "ch3_track_error_sweep.png"))
@@ -125,10 +130,12 @@ def plot_ch3_estimate(ds, figures_dir) -> list[pathlib.Path]:
     fig, axes = new_figure()
     ax = axes[0, 0]
     for c, style in zip([str(c) for c in ds["case"].values], _STYLES):
-        ax.semilogy(t, np.linalg.norm(ds["xi"].sel(case=c).values, axis=1) + 1e-16, style,
-                    label=c)
-    ax.set(xlabel="time (s)", ylabel="|xi|",
-           title="Canonical state: estimated, known and no cancellation")
+        ax.semilogy(t, np.linalg.norm(ds["xi"].sel(case=c).values, axis=1) + 1e-16, style, label=c)
+    ax.set(
+        xlabel="time (s)",
+        ylabel="|xi|",
+        title="Canonical state: estimated, known and no cancellation",
+    )
     ax.legend(loc="upper right")
     paths.append(save_figure(fig, figures_dir / "ch3_estimate_states.png"))
     return paths

@@ -14,8 +14,9 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, width: float = 6.4, height: fl
     """A matplotlib figure that does not touch any GUI backend."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width * ncols if ncols > 1 else width, height * nrows),
-                 layout="constrained")
+    fig = Figure(
+        figsize=(width * ncols if ncols > 1 else width, height * nrows), layout="constrained"
+    )
     axes = fig.subplots(nrows, ncols, squeeze=False)
     return fig, axes
 

@@ -23,44 +23,78 @@ def plot_delay_margin(ds, figures_dir) -> list[pathlib.Path]:
     def ref_lines(ax, nominal, equivalent=None):
         ax.axhline(nominal * ms, ls="--", color="k", lw=1, label="nominal controller")
         if equivalent is not None:
-            ax.axhline(equivalent * ms, ls=":", color="C3", lw=1.2,
-                       label="T_s -> 0 linear controller (analytic)")
+            ax.axhline(
+                equivalent * ms,
+                ls=":",
+                color="C3",
+                lw=1.2,
+                label="T_s -> 0 linear controller (analytic)",
+            )
 
     ax = axes[0, 0]
-    ax.semilogx(1.0 / ds["ch2_T_s"].values, ds["ch2_l1_margin_T_s"].values * ms, "o-",
-                label=f"L1, k = {a['ch2_k_held']:g}")
+    ax.semilogx(
+        1.0 / ds["ch2_T_s"].values,
+        ds["ch2_l1_margin_T_s"].values * ms,
+        "o-",
+        label=f"L1, k = {a['ch2_k_held']:g}",
+    )
     ref_lines(ax, a["ch2_nominal_margin_s"], a["ch2_equivalent_k_held_s"])
     ax.set(title="chapter 2: L1 over T_s", xlabel="1 / T_s (1/s)", ylabel="delay margin (ms)")
     ax = axes[0, 1]
-    ax.semilogx(ds["ch2_k"].values, ds["ch2_l1_margin_k"].values * ms, "o-",
-                label=f"L1, T_s = {a['ch2_T_s_held']:g} s")
-    ax.semilogx(ds["ch2_k"].values, ds["ch2_equivalent_margin_k"].values * ms, "s:",
-                color="C3", label="T_s -> 0 linear controller (analytic)")
+    ax.semilogx(
+        ds["ch2_k"].values,
+        ds["ch2_l1_margin_k"].values * ms,
+        "o-",
+        label=f"L1, T_s = {a['ch2_T_s_held']:g} s",
+    )
+    ax.semilogx(
+        ds["ch2_k"].values,
+        ds["ch2_equivalent_margin_k"].values * ms,
+        "s:",
+        color="C3",
+        label="T_s -> 0 linear controller (analytic)",
+    )
     ref_lines(ax, a["ch2_nominal_margin_s"])
     ax.set(title="chapter 2: L1 over filter gain k", xlabel="k", ylabel="delay margin (ms)")
     ax = axes[0, 2]
-    ax.text(0.5, 0.5, "MRAC is not defined for the\nnon-affine chapter-2 plant",
-            ha="center", va="center", transform=ax.transAxes)
+    ax.text(
+        0.5,
+        0.5,
+        "MRAC is not defined for the\nnon-affine chapter-2 plant",
+        ha="center",
+        va="center",
+        transform=ax.transAxes,
+    )
     ax.set(title="chapter 2: MRAC", xticks=[], yticks=[])
 
     ax = axes[1, 0]
-    ax.semilogx(1.0 / ds["sf_T_s"].values, ds["sf_l1_margin_T_s"].values * ms, "o-",
-                label="state-feedback L1")
+    ax.semilogx(
+        1.0 / ds["sf_T_s"].values,
+        ds["sf_l1_margin_T_s"].values * ms,
+        "o-",
+        label="state-feedback L1",
+    )
     ref_lines(ax, a["sf_nominal_margin_s"])
-    ax.set(title="state feedback: L1 over T_s", xlabel="1 / T_s (1/s)",
-           ylabel="delay margin (ms)")
+    ax.set(title="state feedback: L1 over T_s", xlabel="1 / T_s (1/s)", ylabel="delay margin (ms)")
     ax = axes[1, 1]
-    ax.semilogx(ds["sf_K"].values, ds["sf_l1_margin_K"].values * ms, "o-",
-                label=f"state-feedback L1, T_s = {a['sf_T_s_held']:g} s")
+    ax.semilogx(
+        ds["sf_K"].values,
+        ds["sf_l1_margin_K"].values * ms,
+        "o-",
+        label=f"state-feedback L1, T_s = {a['sf_T_s_held']:g} s",
+    )
     ref_lines(ax, a["sf_nominal_margin_s"])
-    ax.set(title="state feedback: L1 over filter gain K", xlabel="K",
-           ylabel="delay margin (ms)")
+    ax.set(title="state feedback: L1 over filter gain K", xlabel="K", ylabel="delay margin (ms)")
     ax = axes[1, 2]
-    ax.semilogx(ds["sf_gamma"].values, ds["sf_mrac_margin_gamma"].values * ms, "o-",
-                color="C2", label="MRAC")
+    ax.semilogx(
+        ds["sf_gamma"].values,
+        ds["sf_mrac_margin_gamma"].values * ms,
+        "o-",
+        color="C2",
+        label="MRAC",
+    )
     ref_lines(ax, a["sf_nominal_margin_s"])
-    ax.set(title="state feedback: MRAC over Gamma", xlabel="Gamma",
-           ylabel="delay margin (ms)")
+    ax.set(title="state feedback: MRAC over Gamma", xlabel="Gamma", ylabel="delay margin (ms)")
     from matplotlib.ticker import NullFormatter
 
     for ax, coord in ((axes[0, 1], "ch2_k"), (axes[1, 1], "sf_K")):

@@ -27,8 +27,13 @@ from ..errors import ValidationError, describe
 from .common import new_figure, save_figure
 from .network import animate_network
 
-__all__ = ["plot_real_and_ideal", "plot_tracking_errors", "plot_coordination", "plot_controls",
-           "plot_framework_outcome"]
+__all__ = [
+    "plot_real_and_ideal",
+    "plot_tracking_errors",
+    "plot_coordination",
+    "plot_controls",
+    "plot_framework_outcome",
+]
 
 _COLORS = {"ideal": "0.2", "l1": "#1f77b4", "nominal": "#d62728", "mrac": "#2ca02c"}
 
@@ -39,8 +44,9 @@ def _by_tracker(name: str, mapping: Mapping[str, np.ndarray]) -> dict:
     return {k: np.asarray(v, dtype=float) for k, v in mapping.items()}
 
 
-def plot_real_and_ideal(path: str | os.PathLike, q: Mapping[str, np.ndarray], q_ideal, *,
-                        leader=None, title: str = "") -> pathlib.Path:
+def plot_real_and_ideal(
+    path: str | os.PathLike, q: Mapping[str, np.ndarray], q_ideal, *, leader=None, title: str = ""
+) -> pathlib.Path:
     """Paths in the plane: real agents (solid) over their ideal agents (dashed grey).
 
     Parameters
@@ -74,8 +80,9 @@ def plot_real_and_ideal(path: str | os.PathLike, q: Mapping[str, np.ndarray], q_
     return save_figure(fig, path)
 
 
-def plot_tracking_errors(path: str | os.PathLike, t, err: Mapping[str, np.ndarray], *,
-                         title: str = "") -> pathlib.Path:
+def plot_tracking_errors(
+    path: str | os.PathLike, t, err: Mapping[str, np.ndarray], *, title: str = ""
+) -> pathlib.Path:
     """``||q_i - q_i^id||`` against time, one line per agent and one panel per tracker.
 
     ``err`` maps a tracker to a ``(T, N)`` array.
@@ -94,8 +101,14 @@ def plot_tracking_errors(path: str | os.PathLike, t, err: Mapping[str, np.ndarra
     return save_figure(fig, path)
 
 
-def plot_coordination(path: str | os.PathLike, t, series: Mapping[str, Mapping[str, np.ndarray]],
-                      *, log: tuple[str, ...] = (), title: str = "") -> pathlib.Path:
+def plot_coordination(
+    path: str | os.PathLike,
+    t,
+    series: Mapping[str, Mapping[str, np.ndarray]],
+    *,
+    log: tuple[str, ...] = (),
+    title: str = "",
+) -> pathlib.Path:
     """Coordination metrics against time: every tracker against the ideal network (dashed).
 
     ``series`` maps a metric name to a mapping ``{"ideal": (T,), tracker: (T,), ...}``;
@@ -108,8 +121,12 @@ def plot_coordination(path: str | os.PathLike, t, series: Mapping[str, Mapping[s
     for ax, (metric, by) in zip(axes[:, 0], series.items()):
         for name, vals in by.items():
             v = np.asarray(vals, float)
-            style = dict(color=_COLORS.get(name, None), lw=1.6 if name == "ideal" else 1.0,
-                         ls="--" if name == "ideal" else "-", label=name)
+            style = dict(
+                color=_COLORS.get(name, None),
+                lw=1.6 if name == "ideal" else 1.0,
+                ls="--" if name == "ideal" else "-",
+                label=name,
+            )
             if metric in log:
                 ax.semilogy(t, np.maximum(v, 1e-12), **style)
             else:
@@ -122,15 +139,15 @@ def plot_coordination(path: str | os.PathLike, t, series: Mapping[str, Mapping[s
     return save_figure(fig, path)
 
 
-def plot_controls(path: str | os.PathLike, t, u: Mapping[str, np.ndarray], *,
-                  title: str = "") -> pathlib.Path:
+def plot_controls(
+    path: str | os.PathLike, t, u: Mapping[str, np.ndarray], *, title: str = ""
+) -> pathlib.Path:
     """``||u_i(t)||`` per agent, one panel per tracker; ``u`` maps a tracker to ``(T, N, dim)``."""
     t = as_array("t", t, ndim=1)
     u = _by_tracker("u", u)
     fig, axes = new_figure(len(u), 1, height=2.1)
     for ax, (name, uu) in zip(axes[:, 0], u.items()):
-        ax.plot(t, np.linalg.norm(uu, axis=-1), color=_COLORS.get(name, "C0"), lw=0.6,
-                alpha=0.7)
+        ax.plot(t, np.linalg.norm(uu, axis=-1), color=_COLORS.get(name, "C0"), lw=0.6, alpha=0.7)
         ax.set_ylabel(f"{name}\n||u_i||", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
@@ -155,26 +172,50 @@ def plot_framework_outcome(outcome, figures_dir) -> list[pathlib.Path]:
     leader = ds["q_leader"].values[ok] if "q_leader" in ds else None
     title = outcome.spec.id
     paths = [
-        plot_real_and_ideal(out / "trajectories.png", {k: sel[k]["q"].values for k in names},
-                            sel[names[0]]["q_ideal"].values, leader=leader, title=title),
-        plot_tracking_errors(out / "tracking_error.png",
-                             t, {k: sel[k]["tracking_error"].values for k in names}, title=title),
-        plot_coordination(out / "coordination.png", t,
-                          {m: {k: np.asarray(v)[ok] for k, v in by.items()}
-                           for m, by in ex["series"].items()},
-                          log=tuple(ex.get("log", ())), title=title),
-        plot_controls(out / "controls.png", t, {k: sel[k]["u"].values for k in names},
-                      title=title),
+        plot_real_and_ideal(
+            out / "trajectories.png",
+            {k: sel[k]["q"].values for k in names},
+            sel[names[0]]["q_ideal"].values,
+            leader=leader,
+            title=title,
+        ),
+        plot_tracking_errors(
+            out / "tracking_error.png",
+            t,
+            {k: sel[k]["tracking_error"].values for k in names},
+            title=title,
+        ),
+        plot_coordination(
+            out / "coordination.png",
+            t,
+            {m: {k: np.asarray(v)[ok] for k, v in by.items()} for m, by in ex["series"].items()},
+            log=tuple(ex.get("log", ())),
+            title=title,
+        ),
+        plot_controls(out / "controls.png", t, {k: sel[k]["u"].values for k in names}, title=title),
     ]
     values = ex["values"]
     who = values["animation_tracker"] if values["animation_tracker"] in names else "l1"
     q = sel[who]["q"].values
     good = np.all(np.isfinite(q), axis=(1, 2))
-    edges = {"adjacency": ex["adjacency"]} if ex.get("adjacency") is not None else \
-        {"radius": ex["radius"]} if ex.get("radius") is not None else {}
-    paths.append(animate_network(
-        out / "animation.gif", t[good], q[good], ghosts=sel[who]["q_ideal"].values[good],
-        leader=None if leader is None else leader[good], frames=values["animation_frames"],
-        fps=values["animation_fps"],
-        title=f"{title} ({who}; ideal faded)", **edges))
+    edges = (
+        {"adjacency": ex["adjacency"]}
+        if ex.get("adjacency") is not None
+        else {"radius": ex["radius"]}
+        if ex.get("radius") is not None
+        else {}
+    )
+    paths.append(
+        animate_network(
+            out / "animation.gif",
+            t[good],
+            q[good],
+            ghosts=sel[who]["q_ideal"].values[good],
+            leader=None if leader is None else leader[good],
+            frames=values["animation_frames"],
+            fps=values["animation_fps"],
+            title=f"{title} ({who}; ideal faded)",
+            **edges,
+        )
+    )
     return paths

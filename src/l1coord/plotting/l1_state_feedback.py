@@ -44,13 +44,13 @@ def plot_l1_state_feedback(ds, figures_dir) -> list[pathlib.Path]:
     paths.append(save_figure(fig, figures_dir / "fig_controls.png"))
 
     fig, axes = new_figure(2, 2, width=5.0, height=3.0)
-    for j, (kind, coord, label) in enumerate((("l1", "sweep_T_s", "T_s"),
-                                               ("mrac", "sweep_gamma", "Gamma"))):
+    for j, (kind, coord, label) in enumerate(
+        (("l1", "sweep_T_s", "T_s"), ("mrac", "sweep_gamma", "Gamma"))
+    ):
         for k, val in enumerate(ds[coord].values):
             err = ds[f"sweep_{kind}_error"].values[k]
             axes[0, j].semilogy(t, np.abs(err) + 1e-12, lw=0.8, label=f"{label} = {val:g}")
-            axes[1, j].plot(t, ds[f"sweep_{kind}_u"].values[k], lw=0.8,
-                            label=f"{label} = {val:g}")
+            axes[1, j].plot(t, ds[f"sweep_{kind}_u"].values[k], lw=0.8, label=f"{label} = {val:g}")
         axes[0, j].set(title=f"{kind}: |y - y_des|", ylabel="error")
         axes[1, j].set(title=f"{kind}: control u", xlabel="time (s)", ylabel="u")
         axes[0, j].legend(loc="upper right", fontsize="small")

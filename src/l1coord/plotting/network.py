@@ -32,8 +32,14 @@ from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..sim.result import atomic_write
 from .common import new_figure, save_figure
 
-__all__ = ["Obstacles", "animate_network", "plot_trajectories", "plot_metrics",
-           "adjacency_edges", "proximity_edges"]
+__all__ = [
+    "Obstacles",
+    "animate_network",
+    "plot_trajectories",
+    "plot_metrics",
+    "adjacency_edges",
+    "proximity_edges",
+]
 
 _AGENT = "#1f77b4"
 _GHOST = "#9ecae1"
@@ -62,26 +68,34 @@ class Obstacles:
     def __post_init__(self):
         def pts(name):
             v = getattr(self, name)
-            arr = np.zeros((0, 2)) if v is None or np.size(v) == 0 else \
-                as_array(name, np.atleast_2d(v), ndim=2)
+            arr = (
+                np.zeros((0, 2))
+                if v is None or np.size(v) == 0
+                else as_array(name, np.atleast_2d(v), ndim=2)
+            )
             object.__setattr__(self, name, arr)
             return arr
 
         c = pts("sphere_centres")
-        r = np.zeros(0) if self.sphere_radii is None else \
-            as_array("sphere_radii", self.sphere_radii).reshape(-1)
+        r = (
+            np.zeros(0)
+            if self.sphere_radii is None
+            else as_array("sphere_radii", self.sphere_radii).reshape(-1)
+        )
         if r.shape[0] != c.shape[0]:
-            raise ShapeError(describe("sphere_radii", f"{c.shape[0]} radii (one per centre)",
-                                      r.shape[0]))
+            raise ShapeError(
+                describe("sphere_radii", f"{c.shape[0]} radii (one per centre)", r.shape[0])
+            )
         object.__setattr__(self, "sphere_radii", r)
         w = pts("wall_points")
         a = pts("wall_normals")
         if a.shape != w.shape:
-            raise ShapeError(describe("wall_normals", f"shape {w.shape} (as wall_points)",
-                                      f"shape {a.shape}"))
+            raise ShapeError(
+                describe("wall_normals", f"shape {w.shape} (as wall_points)", f"shape {a.shape}")
+            )
 
     @classmethod
-    def from_law(cls, law) -> "Obstacles":
+    def from_law(cls, law) -> Obstacles:
         """The obstacles of a :class:`~l1coord.cooperative.FlockingAlgorithm3`."""
         return cls(law.sphere_centres, law.sphere_radii, law.wall_points, law.wall_normals)
 
@@ -114,15 +128,17 @@ def proximity_edges(radius: float) -> Callable[[np.ndarray], np.ndarray]:
 def _edges_fn(adjacency, radius, edges_fn):
     given = [x is not None for x in (adjacency, radius, edges_fn)]
     if sum(given) > 1:
-        raise ValidationError(describe("adjacency/radius/edges_fn", "at most one of them",
-                                       "several"))
+        raise ValidationError(
+            describe("adjacency/radius/edges_fn", "at most one of them", "several")
+        )
     if adjacency is not None:
         return adjacency_edges(adjacency)
     if radius is not None:
         return proximity_edges(radius)
     if edges_fn is not None and not callable(edges_fn):
-        raise ParameterTypeError(describe("edges_fn", "a function positions -> (E, 2) pairs",
-                                          type(edges_fn).__name__))
+        raise ParameterTypeError(
+            describe("edges_fn", "a function positions -> (E, 2) pairs", type(edges_fn).__name__)
+        )
     return edges_fn
 
 
@@ -138,8 +154,13 @@ def _draw_obstacles(ax, obstacles: Obstacles | None, span: float) -> None:
         pts = np.array([y[:2] - span * t, y[:2] + span * t])
         ax.plot(pts[:, 0], pts[:, 1], color=_OBSTACLE, lw=3)
         back = pts - 0.03 * span * a[:2]
-        ax.fill(np.r_[pts[:, 0], back[::-1, 0]], np.r_[pts[:, 1], back[::-1, 1]],
-                color=_OBSTACLE, alpha=0.3, lw=0)
+        ax.fill(
+            np.r_[pts[:, 0], back[::-1, 0]],
+            np.r_[pts[:, 1], back[::-1, 1]],
+            color=_OBSTACLE,
+            alpha=0.3,
+            lw=0,
+        )
 
 
 def _segments(q2: np.ndarray, pairs: np.ndarray) -> np.ndarray:
@@ -165,10 +186,17 @@ def _check_traj(name: str, q, t=None) -> np.ndarray:
     return q
 
 
-def plot_trajectories(path: str | os.PathLike, q, *, leader=None,
-                      obstacles: Obstacles | None = None, adjacency=None,
-                      radius: float | None = None, edges_fn=None,
-                      title: str = "") -> pathlib.Path:
+def plot_trajectories(
+    path: str | os.PathLike,
+    q,
+    *,
+    leader=None,
+    obstacles: Obstacles | None = None,
+    adjacency=None,
+    radius: float | None = None,
+    edges_fn=None,
+    title: str = "",
+) -> pathlib.Path:
     """Paths of the agents in the ``(x, y)`` plane, written as PNG.
 
     Parameters
@@ -195,8 +223,9 @@ def plot_trajectories(path: str | os.PathLike, q, *, leader=None,
     if fn is not None:
         from matplotlib.collections import LineCollection
 
-        ax.add_collection(LineCollection(_segments(q[-1, :, :2], fn(q[-1])), colors="0.3",
-                                         linewidths=0.6))
+        ax.add_collection(
+            LineCollection(_segments(q[-1, :, :2], fn(q[-1])), colors="0.3", linewidths=0.6)
+        )
     ax.plot(q[0, :, 0], q[0, :, 1], "o", mfc="none", mec=_AGENT, ms=4, label="start")
     ax.plot(q[-1, :, 0], q[-1, :, 1], "o", color=_AGENT, ms=4, label="end")
     if lead is not None:
@@ -212,8 +241,14 @@ def plot_trajectories(path: str | os.PathLike, q, *, leader=None,
     return save_figure(fig, path)
 
 
-def plot_metrics(path: str | os.PathLike, t, series: Mapping[str, np.ndarray], *,
-                 log: Sequence[str] = (), title: str = "") -> pathlib.Path:
+def plot_metrics(
+    path: str | os.PathLike,
+    t,
+    series: Mapping[str, np.ndarray],
+    *,
+    log: Sequence[str] = (),
+    title: str = "",
+) -> pathlib.Path:
     """Metrics against time, one panel per entry of ``series``, written as PNG.
 
     Parameters
@@ -244,11 +279,23 @@ def plot_metrics(path: str | os.PathLike, t, series: Mapping[str, np.ndarray], *
     return save_figure(fig, path)
 
 
-def animate_network(path: str | os.PathLike, t, q, *, adjacency=None, radius: float | None = None,
-                    edges_fn: Callable[[np.ndarray], np.ndarray] | None = None, leader=None,
-                    obstacles: Obstacles | None = None, ghosts=None, frames: int = 100,
-                    fps: float = 10.0, title: str = "", dpi: int = 80,
-                    size: float = 5.0) -> pathlib.Path:
+def animate_network(
+    path: str | os.PathLike,
+    t,
+    q,
+    *,
+    adjacency=None,
+    radius: float | None = None,
+    edges_fn: Callable[[np.ndarray], np.ndarray] | None = None,
+    leader=None,
+    obstacles: Obstacles | None = None,
+    ghosts=None,
+    frames: int = 100,
+    fps: float = 10.0,
+    title: str = "",
+    dpi: int = 80,
+    size: float = 5.0,
+) -> pathlib.Path:
     """GIF of a network: agents, graph edges, obstacles, leader, and faded ghosts.
 
     ``frames`` recorded times, evenly spaced over ``t``, are drawn (all of them if
@@ -297,8 +344,7 @@ def animate_network(path: str | os.PathLike, t, q, *, adjacency=None, radius: fl
     frames = positive_int("frames", frames)
     fps = positive("fps", fps)
     fn = _edges_fn(adjacency, radius, edges_fn)
-    idx = np.unique(np.round(np.linspace(0, t.shape[0] - 1, min(frames, t.shape[0])))
-                    .astype(int))
+    idx = np.unique(np.round(np.linspace(0, t.shape[0] - 1, min(frames, t.shape[0]))).astype(int))
 
     fig, axes = new_figure(width=size, height=size)
     ax = axes[0, 0]

@@ -6,17 +6,31 @@ order; nothing registers itself by walking folders.
 
 from .ch2 import CH2_MIMO
 from .ch3 import CH3_ESTIMATE, CH3_STABILIZE, CH3_TRACK
-from .l1_state_feedback import L1_STATE_FEEDBACK
-from .delay_margin import L1_DELAY_MARGIN
-from .ideal import (CONSENSUS_IDEAL, FLOCKING_IDEAL, FLOCKING_OBSTACLES, FORMATION_IDEAL,
-                    LEADER_IDEAL)
 from .ch4 import CH4_TWO_AGENT
 from .ch6 import CH6_FIXED, CH6_SWITCHING
 from .ch7 import CH7_CONSENSUS, CH7_LEADER
 from .ch8 import CH8_FORMATION
+from .delay_margin import L1_DELAY_MARGIN
+from .ideal import (
+    CONSENSUS_IDEAL,
+    FLOCKING_IDEAL,
+    FLOCKING_OBSTACLES,
+    FORMATION_IDEAL,
+    LEADER_IDEAL,
+)
+from .l1_state_feedback import L1_STATE_FEEDBACK
 from .outputs import write_outputs
-from .spec import (Param, ScenarioOutcome, ScenarioSpec, UncertainParameter, get, ids, make,
-                   register, run)
+from .spec import (
+    Param,
+    ScenarioOutcome,
+    ScenarioSpec,
+    UncertainParameter,
+    get,
+    ids,
+    make,
+    register,
+    run,
+)
 
 register(CH2_MIMO)
 register(CH3_STABILIZE)
@@ -36,5 +50,15 @@ register(CH7_CONSENSUS)
 register(CH7_LEADER)
 register(CH8_FORMATION)
 
-__all__ = ["Param", "ScenarioOutcome", "ScenarioSpec", "UncertainParameter", "get", "ids",
-           "make", "register", "run", "write_outputs"]
+__all__ = [
+    "Param",
+    "ScenarioOutcome",
+    "ScenarioSpec",
+    "UncertainParameter",
+    "get",
+    "ids",
+    "make",
+    "register",
+    "run",
+    "write_outputs",
+]

@@ -36,9 +36,20 @@ from ..cooperative import LeaderConsensus
 from ..graphs import FixedTopology
 from ..metrics import leader_tracking_error
 from ..plotting.framework import plot_framework_outcome
-from .framework_scenarios import (OUTPUTS, TRACKER_NOTE, UNCERTAIN_GROUP, NetworkSetup, check,
-                                  deviation_checks, failed_checks, group_params, make_agents,
-                                  run_trackers, tracker_params, tracking_checks)
+from .framework_scenarios import (
+    OUTPUTS,
+    TRACKER_NOTE,
+    UNCERTAIN_GROUP,
+    NetworkSetup,
+    check,
+    deviation_checks,
+    failed_checks,
+    group_params,
+    make_agents,
+    run_trackers,
+    tracker_params,
+    tracking_checks,
+)
 from .spec import Param, ScenarioOutcome, ScenarioSpec
 
 __all__ = ["CH4_TWO_AGENT"]
@@ -55,26 +66,38 @@ def run_two_agent(spec: ScenarioSpec, seed: int | None, *, progress=None) -> Sce
     values = spec.sampled_values(seed)
     delta = np.array([values["delta_x"], values["delta_y"]])
     offsets = np.array([[0.0, 0.0], delta])
-    y0 = np.array([[values["agent1_x"], values["agent1_y"]],
-                   [values["agent2_x"], values["agent2_y"]]])
-    leader = np.array([[values["r0_x"], values["r0_y"]], [values["vr_x"], values["vr_y"]],
-                       [0.0, 0.0]])
+    y0 = np.array(
+        [[values["agent1_x"], values["agent1_y"]], [values["agent2_x"], values["agent2_y"]]]
+    )
+    leader = np.array(
+        [[values["r0_x"], values["r0_y"]], [values["vr_x"], values["vr_y"]], [0.0, 0.0]]
+    )
     graph = FixedTopology(np.array([[0.0, 0.0], [1.0, 0.0]]))  # agent 2 listens to agent 1
     law = LeaderConsensus(gamma=values["gamma"], b=np.array([values["b1"], 0.0]))
 
     def series(t, q, v, lq, lp):
-        return {"leader_tracking_error": np.linalg.norm(q[:, 0] - lq, axis=-1),
-                "offset_error": np.linalg.norm(q[:, 1] - q[:, 0] - delta, axis=-1),
-                "velocity_error_to_leader": leader_tracking_error(v, lp, mode="max")}
+        return {
+            "leader_tracking_error": np.linalg.norm(q[:, 0] - lq, axis=-1),
+            "offset_error": np.linalg.norm(q[:, 1] - q[:, 0] - delta, axis=-1),
+            "velocity_error_to_leader": leader_tracking_error(v, lp, mode="max"),
+        }
 
-    setup = NetworkSetup(law=law, topology=graph,
-                         agents=tuple(make_agents(values, "nonaffine", 2, seed)),
-                         q0=y0 - offsets, p0=np.zeros((2, 2)), leader=leader, series=series,
-                         offsets=offsets, adjacency=graph.adjacency,
-                         attrs={"law": "leader-following consensus in slot coordinates",
-                                "delta": delta.tolist(),
-                                "position_frame": "physical y_i = slot coordinate + c_i, "
-                                                  "c = (0, delta)"})
+    setup = NetworkSetup(
+        law=law,
+        topology=graph,
+        agents=tuple(make_agents(values, "nonaffine", 2, seed)),
+        q0=y0 - offsets,
+        p0=np.zeros((2, 2)),
+        leader=leader,
+        series=series,
+        offsets=offsets,
+        adjacency=graph.adjacency,
+        attrs={
+            "law": "leader-following consensus in slot coordinates",
+            "delta": delta.tolist(),
+            "position_frame": "physical y_i = slot coordinate + c_i, c = (0, delta)",
+        },
+    )
     out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("leader_tracking_error", "offset_error", "velocity_error_to_leader")
     return out
@@ -87,14 +110,22 @@ def checks_two_agent(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
         return bad
     ideal = outcome.metrics["coordination"]["ideal"]
     return [
-        check("ideal pair: ||y_1 - r|| below 1 % of its maximum over the run, at the end",
-              ideal["leader_tracking_error"],
-              ideal["leader_tracking_error"] < 0.01 * ideal["leader_tracking_error_max"]),
-        check("ideal pair: ||y_2 - y_1 - delta|| below 1 % of its maximum over the run, at the end",
-              ideal["offset_error"], ideal["offset_error"] < 0.01 * ideal["offset_error_max"]),
+        check(
+            "ideal pair: ||y_1 - r|| below 1 % of its maximum over the run, at the end",
+            ideal["leader_tracking_error"],
+            ideal["leader_tracking_error"] < 0.01 * ideal["leader_tracking_error_max"],
+        ),
+        check(
+            "ideal pair: ||y_2 - y_1 - delta|| below 1 % of its maximum over the run, at the end",
+            ideal["offset_error"],
+            ideal["offset_error"] < 0.01 * ideal["offset_error_max"],
+        ),
         *tracking_checks(outcome, l1_bound=0.02),
-        *deviation_checks(outcome, {"leader_tracking_error": TWO_TOL, "offset_error": TWO_TOL},
-                          {"offset_error": TWO_DEGRADE}),
+        *deviation_checks(
+            outcome,
+            {"leader_tracking_error": TWO_TOL, "offset_error": TWO_TOL},
+            {"offset_error": TWO_DEGRADE},
+        ),
     ]
 
 
@@ -106,14 +137,18 @@ CH4_TWO_AGENT = ScenarioSpec(
     title="Cooperative adaptive control of a two-agent system (chapter-5 framework)",
     chapter="4.4",
     figures=(),
-    equations=("4.3 (cooperative adaptive control law, our reading)", "2.3.1-2.3.4",
-               "5 (framework)"),
+    equations=(
+        "4.3 (cooperative adaptive control law, our reading)",
+        "2.3.1-2.3.4",
+        "5 (framework)",
+    ),
     reproduces="agent 1 tracks r(t) and agent 2 keeps y_2 = y_1 + delta, exchanging only "
-               "ideal outputs; under L1 both real agents stay on their ideal agents, under the "
-               "nominal baseline they keep steady errors",
+    "ideal outputs; under L1 both real agents stay on their ideal agents, under the "
+    "nominal baseline they keep steady errors",
     params={
-        "delta_x": Param(-3.0, "float", "desired offset delta of agent 2 from agent 1, x [m]",
-                         our_choice=True),
+        "delta_x": Param(
+            -3.0, "float", "desired offset delta of agent 2 from agent 1, x [m]", our_choice=True
+        ),
         "delta_y": Param(2.0, "float", "desired offset delta, y [m]", our_choice=True),
         "agent1_x": Param(2.0, "float", "agent 1 initial position x [m]", our_choice=True),
         "agent1_y": Param(-2.0, "float", "agent 1 initial position y [m]", our_choice=True),
@@ -125,8 +160,9 @@ CH4_TWO_AGENT = ScenarioSpec(
         "vr_y": Param(0.5, "float", "reference velocity r', y [m/s]", our_choice=True),
         "gamma": Param(1.5, "float", "velocity gain gamma of the ideal law", our_choice=True),
         "b1": Param(1.0, "float", "agent 1's gain on the reference", our_choice=True),
-        "agent_seed": Param(5, "int", "seed of the heterogeneous agent draw for seed=None",
-                            our_choice=True),
+        "agent_seed": Param(
+            5, "int", "seed of the heterogeneous agent draw for seed=None", our_choice=True
+        ),
         **_GROUP,
         **tracker_params(t_final=20.0),
     },
@@ -135,9 +171,11 @@ CH4_TWO_AGENT = ScenarioSpec(
     outputs=OUTPUTS,
     uncertain=UNCERTAIN_GROUP,
     checks=checks_two_agent,
-    notes=(TRACKER_NOTE,
-           "Objective and ideal law are our choice (a reconstruction of chapter 4): "
-           "leader-following consensus in slot coordinates xi_i = y_i - c_i, c = (0, delta).",
-           "MRAC is skipped: agent 1 (NonAffineAgent) is not affine in u."),
+    notes=(
+        TRACKER_NOTE,
+        "Objective and ideal law are our choice (a reconstruction of chapter 4): "
+        "leader-following consensus in slot coordinates xi_i = y_i - c_i, c = (0, delta).",
+        "MRAC is skipped: agent 1 (NonAffineAgent) is not affine in u.",
+    ),
     quick={"t_final": 12.0, "T_s": 1e-3, "animation_frames": 8},
 )

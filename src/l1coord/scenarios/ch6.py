@@ -1,4 +1,5 @@
-"""Scenarios ``ch6-flocking-fixed`` and ``ch6-flocking-switching``: chapter 6 on the chapter-5 framework.
+"""Scenarios ``ch6-flocking-fixed`` and ``ch6-flocking-switching``: chapter 6 on the chapter-5
+framework.
 
 Ideal agents flock with Olfati-Saber's (2006) potentials (standard parameters
 ``eps = 0.1, a = b = 5, h = 0.2, d = 7, r = 1.2 d``):
@@ -26,14 +27,32 @@ import numpy as np
 from ..cooperative import FixedGraphFlocking, FlockingAlgorithm2
 from ..errors import ValidationError, describe
 from ..graphs import FixedTopology, ProximityTopology
-from ..metrics import (cohesion_radius, deviation_energy, leader_tracking_error, min_distance,
-                       relative_connectivity, velocity_mismatch)
+from ..metrics import (
+    cohesion_radius,
+    deviation_energy,
+    leader_tracking_error,
+    min_distance,
+    relative_connectivity,
+    velocity_mismatch,
+)
 from ..plotting.framework import plot_framework_outcome
 from ..potentials import FlockingParams
-from .framework_scenarios import (OUTPUTS, TRACKER_NOTE, UNCERTAIN_GROUP, NetworkSetup, check,
-                                  deviation_checks, edge_deviation_energy, failed_checks,
-                                  group_params, initial_rng, make_agents, run_trackers,
-                                  tracker_params, tracking_checks)
+from .framework_scenarios import (
+    OUTPUTS,
+    TRACKER_NOTE,
+    UNCERTAIN_GROUP,
+    NetworkSetup,
+    check,
+    deviation_checks,
+    edge_deviation_energy,
+    failed_checks,
+    group_params,
+    initial_rng,
+    make_agents,
+    run_trackers,
+    tracker_params,
+    tracking_checks,
+)
 from .spec import Param, ScenarioOutcome, ScenarioSpec
 
 __all__ = ["CH6_FIXED", "CH6_SWITCHING", "grid_positions"]
@@ -63,9 +82,14 @@ def _disk_graph(q0: np.ndarray, r: float) -> FixedTopology:
     A = ((dist < r) & ~np.eye(q0.shape[0], dtype=bool)).astype(float)
     g = FixedTopology(A)
     if not g.is_connected():
-        raise ValidationError(describe("spacing", f"initial positions whose disk graph of "
-                                       f"radius r = {r:g} is connected", "a disconnected graph",
-                                       hint="reduce spacing or jitter"))
+        raise ValidationError(
+            describe(
+                "spacing",
+                f"initial positions whose disk graph of radius r = {r:g} is connected",
+                "a disconnected graph",
+                hint="reduce spacing or jitter",
+            )
+        )
     return g
 
 
@@ -85,18 +109,30 @@ def run_fixed(spec: ScenarioSpec, seed: int | None, *, progress=None) -> Scenari
     edges = g.edges()
 
     def series(t, q, v, lq, lp):
-        return {"velocity_mismatch": velocity_mismatch(v),
-                "deviation_energy": edge_deviation_energy(q, edges, prm.d),
-                "max_edge_length_error": _max_edge_error(q, edges, prm.d),
-                "relative_connectivity": relative_connectivity(q, r=prm.r),
-                "cohesion_radius": cohesion_radius(q),
-                "min_distance": min_distance(q)}
+        return {
+            "velocity_mismatch": velocity_mismatch(v),
+            "deviation_energy": edge_deviation_energy(q, edges, prm.d),
+            "max_edge_length_error": _max_edge_error(q, edges, prm.d),
+            "relative_connectivity": relative_connectivity(q, r=prm.r),
+            "cohesion_radius": cohesion_radius(q),
+            "min_distance": min_distance(q),
+        }
 
-    setup = NetworkSetup(law=FixedGraphFlocking(prm), topology=g,
-                         agents=tuple(make_agents(values, "nonaffine", n, seed)), q0=q0, p0=p0,
-                         series=series, adjacency=g.adjacency,
-                         attrs={"law": "fixed-graph flocking (no cutoff on fixed edges)",
-                                "d": prm.d, "r": prm.r, "n_edges": int(edges.shape[0])})
+    setup = NetworkSetup(
+        law=FixedGraphFlocking(prm),
+        topology=g,
+        agents=tuple(make_agents(values, "nonaffine", n, seed)),
+        q0=q0,
+        p0=p0,
+        series=series,
+        adjacency=g.adjacency,
+        attrs={
+            "law": "fixed-graph flocking (no cutoff on fixed edges)",
+            "d": prm.d,
+            "r": prm.r,
+            "n_edges": int(edges.shape[0]),
+        },
+    )
     out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("velocity_mismatch", "deviation_energy", "max_edge_length_error")
     out.metrics["initial_velocity_mismatch"] = float(velocity_mismatch(p0))
@@ -132,13 +168,21 @@ def checks_fixed(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
     ideal = m["coordination"]["ideal"]
     k0 = m["initial_velocity_mismatch"]
     return [
-        check("ideal network: velocity mismatch below 1 % of its initial value",
-              ideal["velocity_mismatch"], ideal["velocity_mismatch"] < 0.01 * k0),
+        check(
+            "ideal network: velocity mismatch below 1 % of its initial value",
+            ideal["velocity_mismatch"],
+            ideal["velocity_mismatch"] < 0.01 * k0,
+        ),
         *tracking_checks(outcome, l1_bound=0.05),
-        *deviation_checks(outcome, {"velocity_mismatch": FLOCK_K_TOL,
-                                    "deviation_energy": FLOCK_E_TOL,
-                                    "max_edge_length_error": FLOCK_Q_TOL},
-                          {"max_edge_length_error": FLOCK_EDGE_DEGRADE}),
+        *deviation_checks(
+            outcome,
+            {
+                "velocity_mismatch": FLOCK_K_TOL,
+                "deviation_energy": FLOCK_E_TOL,
+                "max_edge_length_error": FLOCK_Q_TOL,
+            },
+            {"max_edge_length_error": FLOCK_EDGE_DEGRADE},
+        ),
     ]
 
 
@@ -148,22 +192,41 @@ def run_switching(spec: ScenarioSpec, seed: int | None, *, progress=None) -> Sce
     values = spec.sampled_values(seed)
     n, q0, p0 = _initial(values, seed)
     prm = FlockingParams(c1=values["c1"])
-    leader = np.array([[values["leader_x"], values["leader_y"]],
-                       [values["leader_vx"], values["leader_vy"]], [0.0, 0.0]])
+    leader = np.array(
+        [
+            [values["leader_x"], values["leader_y"]],
+            [values["leader_vx"], values["leader_vy"]],
+            [0.0, 0.0],
+        ]
+    )
 
     def series(t, q, v, lq, lp):
-        return {"velocity_mismatch": velocity_mismatch(v),
-                "deviation_energy": deviation_energy(q, prm.d, prm.r),
-                "relative_connectivity": relative_connectivity(q, r=prm.r),
-                "cohesion_radius": cohesion_radius(q),
-                "min_distance": min_distance(q),
-                "leader_tracking_error": leader_tracking_error(q, lq, mode="centroid")}
+        return {
+            "velocity_mismatch": velocity_mismatch(v),
+            "deviation_energy": deviation_energy(q, prm.d, prm.r),
+            "relative_connectivity": relative_connectivity(q, r=prm.r),
+            "cohesion_radius": cohesion_radius(q),
+            "min_distance": min_distance(q),
+            "leader_tracking_error": leader_tracking_error(q, lq, mode="centroid"),
+        }
 
-    setup = NetworkSetup(law=FlockingAlgorithm2(prm), topology=ProximityTopology(prm.r),
-                         agents=tuple(make_agents(values, "affine", n, seed)), q0=q0, p0=p0,
-                         leader=leader, series=series, radius=prm.r,
-                         attrs={"law": "Olfati-Saber Algorithm 2 (proximity graph)",
-                                "d": prm.d, "r": prm.r, "c1": prm.c1, "c2": prm.c2})
+    setup = NetworkSetup(
+        law=FlockingAlgorithm2(prm),
+        topology=ProximityTopology(prm.r),
+        agents=tuple(make_agents(values, "affine", n, seed)),
+        q0=q0,
+        p0=p0,
+        leader=leader,
+        series=series,
+        radius=prm.r,
+        attrs={
+            "law": "Olfati-Saber Algorithm 2 (proximity graph)",
+            "d": prm.d,
+            "r": prm.r,
+            "c1": prm.c1,
+            "c2": prm.c2,
+        },
+    )
     out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("velocity_mismatch", "deviation_energy", "leader_tracking_error")
     out.metrics["initial_velocity_mismatch"] = float(velocity_mismatch(p0))
@@ -181,86 +244,123 @@ def checks_switching(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
     d = FlockingParams().d
     l1 = m["coordination"]["l1"]
     return [
-        check("ideal network: velocity mismatch below 1 % of its initial value",
-              ideal["velocity_mismatch"], ideal["velocity_mismatch"] < 0.01 * k0),
-        check("ideal network: minimum distance over the run above d/4",
-              ideal["min_distance_over_run"], ideal["min_distance_over_run"] > 0.25 * d),
-        check("L1: real proximity graph as connected as the ideal one at the end",
-              l1["relative_connectivity"],
-              l1["relative_connectivity"] >= ideal["relative_connectivity"]),
+        check(
+            "ideal network: velocity mismatch below 1 % of its initial value",
+            ideal["velocity_mismatch"],
+            ideal["velocity_mismatch"] < 0.01 * k0,
+        ),
+        check(
+            "ideal network: minimum distance over the run above d/4",
+            ideal["min_distance_over_run"],
+            ideal["min_distance_over_run"] > 0.25 * d,
+        ),
+        check(
+            "L1: real proximity graph as connected as the ideal one at the end",
+            l1["relative_connectivity"],
+            l1["relative_connectivity"] >= ideal["relative_connectivity"],
+        ),
         *tracking_checks(outcome, l1_bound=0.05),
-        *deviation_checks(outcome, {"velocity_mismatch": FLOCK_K_TOL,
-                                    "min_distance": FLOCK_Q_TOL,
-                                    "cohesion_radius": FLOCK_Q_TOL},
-                          {"min_distance": FLOCK_Q_DEGRADE}),
+        *deviation_checks(
+            outcome,
+            {
+                "velocity_mismatch": FLOCK_K_TOL,
+                "min_distance": FLOCK_Q_TOL,
+                "cohesion_radius": FLOCK_Q_TOL,
+            },
+            {"min_distance": FLOCK_Q_DEGRADE},
+        ),
     ]
 
 
 _FLOCK = {
     "n_agents": Param(20, "int", "number of agents", our_choice=True),
     "spacing": Param(5.0, "float", "initial grid spacing [m]", our_choice=True),
-    "jitter": Param(1.0, "float", "initial positions: grid + uniform(-jitter, jitter) [m]",
-                    our_choice=True),
-    "speed": Param(1.0, "float", "initial velocities uniform(-speed, speed) per axis [m/s]",
-                   our_choice=True),
+    "jitter": Param(
+        1.0, "float", "initial positions: grid + uniform(-jitter, jitter) [m]", our_choice=True
+    ),
+    "speed": Param(
+        1.0, "float", "initial velocities uniform(-speed, speed) per axis [m/s]", our_choice=True
+    ),
 }
 
-_NOTES = (TRACKER_NOTE,
-          "Olfati-Saber (2006) standard parameters eps = 0.1, a = b = 5, h_alpha = 0.2, d = 7, "
-          "r = 1.2 d; sigma-norm images d_alpha = ||d||_sigma, r_alpha = ||r||_sigma.",
-          "Coordination metrics are evaluated on the real agents of each tracker and on the "
-          "ideal network (the reference); metrics.json gives their final values and the "
-          "deviations |real - ideal|.")
+_NOTES = (
+    TRACKER_NOTE,
+    "Olfati-Saber (2006) standard parameters eps = 0.1, a = b = 5, h_alpha = 0.2, d = 7, "
+    "r = 1.2 d; sigma-norm images d_alpha = ||d||_sigma, r_alpha = ||r||_sigma.",
+    "Coordination metrics are evaluated on the real agents of each tracker and on the "
+    "ideal network (the reference); metrics.json gives their final values and the "
+    "deviations |real - ideal|.",
+)
 
 CH6_FIXED = ScenarioSpec(
     id="ch6-flocking-fixed",
     title="Flocking of uncertain non-affine agents under a fixed graph (chapter-5 framework)",
     chapter="6.2",
     figures=(),
-    equations=("6 (flocking under a fixed graph)", "Olfati-Saber (2006) eqs. (8), (10), (23)",
-               "5 (framework)"),
+    equations=(
+        "6 (flocking under a fixed graph)",
+        "Olfati-Saber (2006) eqs. (8), (10), (23)",
+        "5 (framework)",
+    ),
     reproduces="on fixed neighbour sets the ideal agents align their velocities; under L1 the "
-               "uncertain non-affine agents fly with them, under the nominal baseline they keep "
-               "velocity errors (MRAC is not defined for non-affine agents)",
-    params={**_FLOCK,
-            "spacing": Param(7.0, "float", "initial grid spacing [m] (= d: the grid edges are "
-                             "the fixed neighbour sets, diagonals 9.9 > r stay out)",
-                             our_choice=True),
-            "jitter": Param(0.5, "float", "initial positions: grid + uniform(-jitter, jitter) "
-                            "[m]", our_choice=True),
-            **group_params("nonaffine"), **tracker_params(t_final=20.0)},
+    "uncertain non-affine agents fly with them, under the nominal baseline they keep "
+    "velocity errors (MRAC is not defined for non-affine agents)",
+    params={
+        **_FLOCK,
+        "spacing": Param(
+            7.0,
+            "float",
+            "initial grid spacing [m] (= d: the grid edges are "
+            "the fixed neighbour sets, diagonals 9.9 > r stay out)",
+            our_choice=True,
+        ),
+        "jitter": Param(
+            0.5, "float", "initial positions: grid + uniform(-jitter, jitter) [m]", our_choice=True
+        ),
+        **group_params("nonaffine"),
+        **tracker_params(t_final=20.0),
+    },
     runner=run_fixed,
     plotter=plot_framework_outcome,
     outputs=OUTPUTS,
     uncertain=UNCERTAIN_GROUP,
     checks=checks_fixed,
-    notes=_NOTES + ("Fixed neighbour sets: the disk graph of radius r of the initial "
-                    "positions (our choice), kept for the whole run; edge potential without "
-                    "the rho_h cutoff of Olfati-Saber (2006), which would drop a pair that "
-                    "drifts past r (our choice). Deviation energy is taken over the fixed "
-                    "edges.",
-                    "MRAC is skipped: NonAffineAgent is not affine in u."),
+    notes=_NOTES
+    + (
+        "Fixed neighbour sets: the disk graph of radius r of the initial "
+        "positions (our choice), kept for the whole run; edge potential without "
+        "the rho_h cutoff of Olfati-Saber (2006), which would drop a pair that "
+        "drifts past r (our choice). Deviation energy is taken over the fixed "
+        "edges.",
+        "MRAC is skipped: NonAffineAgent is not affine in u.",
+    ),
     quick={"n_agents": 8, "t_final": 10.0, "T_s": 1e-3, "animation_frames": 8},
 )
 
 CH6_SWITCHING = ScenarioSpec(
     id="ch6-flocking-switching",
     title="Flocking of uncertain agents under a time-varying proximity graph with a virtual "
-          "leader (chapter-5 framework)",
+    "leader (chapter-5 framework)",
     chapter="6.3",
     figures=(),
-    equations=("6 (flocking under a time-varying graph)",
-               "Olfati-Saber (2006) eqs. (8), (10), (24)", "5 (framework)"),
+    equations=(
+        "6 (flocking under a time-varying graph)",
+        "Olfati-Saber (2006) eqs. (8), (10), (24)",
+        "5 (framework)",
+    ),
     reproduces="with neighbours recomputed as agents move, the ideal agents form a flock that "
-               "follows the virtual leader; L1 keeps the uncertain agents with their ideal "
-               "agents, the nominal baseline and MRAC are compared",
-    params={**_FLOCK,
-            "c1": Param(0.1, "float", "navigational gain c1 (c2 = 2 sqrt(c1))", our_choice=True),
-            "leader_x": Param(0.0, "float", "leader initial position x [m]", our_choice=True),
-            "leader_y": Param(0.0, "float", "leader initial position y [m]", our_choice=True),
-            "leader_vx": Param(1.0, "float", "leader velocity x [m/s]", our_choice=True),
-            "leader_vy": Param(0.0, "float", "leader velocity y [m/s]", our_choice=True),
-            **group_params("affine"), **tracker_params(t_final=30.0)},
+    "follows the virtual leader; L1 keeps the uncertain agents with their ideal "
+    "agents, the nominal baseline and MRAC are compared",
+    params={
+        **_FLOCK,
+        "c1": Param(0.1, "float", "navigational gain c1 (c2 = 2 sqrt(c1))", our_choice=True),
+        "leader_x": Param(0.0, "float", "leader initial position x [m]", our_choice=True),
+        "leader_y": Param(0.0, "float", "leader initial position y [m]", our_choice=True),
+        "leader_vx": Param(1.0, "float", "leader velocity x [m/s]", our_choice=True),
+        "leader_vy": Param(0.0, "float", "leader velocity y [m/s]", our_choice=True),
+        **group_params("affine"),
+        **tracker_params(t_final=30.0),
+    },
     runner=run_switching,
     plotter=plot_framework_outcome,
     outputs=OUTPUTS,

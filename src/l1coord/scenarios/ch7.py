@@ -23,18 +23,39 @@ from ..errors import ValidationError, describe
 from ..graphs import cycle, random_connected
 from ..metrics import consensus_disagreement, leader_tracking_error
 from ..plotting.framework import plot_framework_outcome
-from .framework_scenarios import (OUTPUTS, TRACKER_NOTE, UNCERTAIN_GROUP, NetworkSetup, check,
-                                  deviation_checks, failed_checks, group_params, initial_rng,
-                                  make_agents, run_trackers, tracker_params, tracking_checks)
+from .framework_scenarios import (
+    OUTPUTS,
+    TRACKER_NOTE,
+    UNCERTAIN_GROUP,
+    NetworkSetup,
+    check,
+    deviation_checks,
+    failed_checks,
+    group_params,
+    initial_rng,
+    make_agents,
+    run_trackers,
+    tracker_params,
+    tracking_checks,
+)
 from .spec import Param, ScenarioOutcome, ScenarioSpec
 
 __all__ = ["CH7_CONSENSUS", "CH7_LEADER"]
 
 _GRAPH = {
-    "graph": Param("random", "str", "communication graph (undirected)",
-                   choices=("random", "cycle"), our_choice=True),
-    "edge_probability": Param(0.25, "float", "random graph: extra-edge probability (a random "
-                              "spanning tree keeps it connected)", our_choice=True),
+    "graph": Param(
+        "random",
+        "str",
+        "communication graph (undirected)",
+        choices=("random", "cycle"),
+        our_choice=True,
+    ),
+    "edge_probability": Param(
+        0.25,
+        "float",
+        "random graph: extra-edge probability (a random spanning tree keeps it connected)",
+        our_choice=True,
+    ),
     "graph_seed": Param(7, "int", "random graph: seed of its SeedSequence", our_choice=True),
 }
 
@@ -51,8 +72,9 @@ def _graph(values: dict, n: int):
         raise ValidationError(describe("n_agents", "at least 3 agents", n))
     if values["graph"] == "cycle":
         return cycle(n)
-    return random_connected(n, values["edge_probability"],
-                            np.random.SeedSequence(values["graph_seed"]))
+    return random_connected(
+        n, values["edge_probability"], np.random.SeedSequence(values["graph_seed"])
+    )
 
 
 def _initial(values: dict, seed, n: int):
@@ -72,23 +94,35 @@ def run_consensus(spec: ScenarioSpec, seed: int | None, *, progress=None) -> Sce
 
     def series(t, q, v, lq, lp):
         target = mq + t[:, None] * mp
-        return {"position_disagreement": consensus_disagreement(q),
-                "velocity_disagreement": consensus_disagreement(v),
-                "distance_to_moving_average": leader_tracking_error(q, target, mode="max")}
+        return {
+            "position_disagreement": consensus_disagreement(q),
+            "velocity_disagreement": consensus_disagreement(v),
+            "distance_to_moving_average": leader_tracking_error(q, target, mode="max"),
+        }
 
-    setup = NetworkSetup(law=Consensus(gamma=values["gamma"]), topology=g,
-                         agents=tuple(make_agents(values, "affine", n, seed)), q0=q0, p0=p0,
-                         series=series, adjacency=g.adjacency,
-                         attrs={"law": "second-order consensus", "gamma": values["gamma"]})
+    setup = NetworkSetup(
+        law=Consensus(gamma=values["gamma"]),
+        topology=g,
+        agents=tuple(make_agents(values, "affine", n, seed)),
+        q0=q0,
+        p0=p0,
+        series=series,
+        adjacency=g.adjacency,
+        attrs={"law": "second-order consensus", "gamma": values["gamma"]},
+    )
     out = run_trackers(spec, seed, values, setup, progress=progress)
-    out.extra["log"] = ("position_disagreement", "velocity_disagreement",
-                        "distance_to_moving_average")
+    out.extra["log"] = (
+        "position_disagreement",
+        "velocity_disagreement",
+        "distance_to_moving_average",
+    )
     out.metrics["initial_position_disagreement"] = float(consensus_disagreement(q0))
     return out
 
 
 def checks_consensus(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
-    """Ideal consensus reached; L1 keeps the real group's disagreement at the ideal's; nominal does not."""
+    """Ideal consensus reached; L1 keeps the real group's disagreement at the ideal's; nominal does
+    not."""
     bad = failed_checks(outcome)
     if bad:
         return bad
@@ -96,15 +130,23 @@ def checks_consensus(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
     ideal = m["coordination"]["ideal"]
     d0 = m["initial_position_disagreement"]
     return [
-        check("ideal network: position disagreement below 2 % of its initial value",
-              ideal["position_disagreement"], ideal["position_disagreement"] < 0.02 * d0),
-        check("ideal network: every agent within 2 % of the initial disagreement of "
-              "mean q(0) + t mean p(0)", ideal["distance_to_moving_average"],
-              ideal["distance_to_moving_average"] < 0.02 * d0),
+        check(
+            "ideal network: position disagreement below 2 % of its initial value",
+            ideal["position_disagreement"],
+            ideal["position_disagreement"] < 0.02 * d0,
+        ),
+        check(
+            "ideal network: every agent within 2 % of the initial disagreement of "
+            "mean q(0) + t mean p(0)",
+            ideal["distance_to_moving_average"],
+            ideal["distance_to_moving_average"] < 0.02 * d0,
+        ),
         *tracking_checks(outcome, l1_bound=0.02),
-        *deviation_checks(outcome, {"position_disagreement": COORD_TOL,
-                                    "distance_to_moving_average": 2 * COORD_TOL},
-                          {"position_disagreement": COORD_DEGRADE}),
+        *deviation_checks(
+            outcome,
+            {"position_disagreement": COORD_TOL, "distance_to_moving_average": 2 * COORD_TOL},
+            {"position_disagreement": COORD_DEGRADE},
+        ),
     ]
 
 
@@ -119,24 +161,41 @@ def run_leader(spec: ScenarioSpec, seed: int | None, *, progress=None) -> Scenar
         raise ValidationError(describe("n_informed", f"between 1 and n_agents = {n}", k))
     b = np.zeros(n)
     b[:k] = values["pinning_gain"]
-    leader = np.array([[values["leader_x"], values["leader_y"]],
-                       [values["leader_vx"], values["leader_vy"]], [0.0, 0.0]])
+    leader = np.array(
+        [
+            [values["leader_x"], values["leader_y"]],
+            [values["leader_vx"], values["leader_vy"]],
+            [0.0, 0.0],
+        ]
+    )
 
     def series(t, q, v, lq, lp):
-        return {"leader_tracking_error": leader_tracking_error(q, lq, mode="max"),
-                "leader_velocity_error": leader_tracking_error(v, lp, mode="max"),
-                "position_disagreement": consensus_disagreement(q)}
+        return {
+            "leader_tracking_error": leader_tracking_error(q, lq, mode="max"),
+            "leader_velocity_error": leader_tracking_error(v, lp, mode="max"),
+            "position_disagreement": consensus_disagreement(q),
+        }
 
-    setup = NetworkSetup(law=LeaderConsensus(gamma=values["gamma"], b=b), topology=g,
-                         agents=tuple(make_agents(values, "affine", n, seed)), q0=q0, p0=p0,
-                         leader=leader, series=series, adjacency=g.adjacency,
-                         attrs={"law": "consensus with a virtual leader",
-                                "gamma": values["gamma"], "informed_agents": list(range(k))})
+    setup = NetworkSetup(
+        law=LeaderConsensus(gamma=values["gamma"], b=b),
+        topology=g,
+        agents=tuple(make_agents(values, "affine", n, seed)),
+        q0=q0,
+        p0=p0,
+        leader=leader,
+        series=series,
+        adjacency=g.adjacency,
+        attrs={
+            "law": "consensus with a virtual leader",
+            "gamma": values["gamma"],
+            "informed_agents": list(range(k)),
+        },
+    )
     out = run_trackers(spec, seed, values, setup, progress=progress)
-    out.extra["log"] = ("leader_tracking_error", "leader_velocity_error",
-                        "position_disagreement")
+    out.extra["log"] = ("leader_tracking_error", "leader_velocity_error", "position_disagreement")
     out.metrics["initial_leader_tracking_error"] = float(
-        leader_tracking_error(q0, leader[0], mode="max"))
+        leader_tracking_error(q0, leader[0], mode="max")
+    )
     return out
 
 
@@ -149,29 +208,39 @@ def checks_leader(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
     ideal = m["coordination"]["ideal"]
     e0 = m["initial_leader_tracking_error"]
     return [
-        check("ideal network: max_i ||q_i - q_0|| below 5 % of its initial value",
-              ideal["leader_tracking_error"], ideal["leader_tracking_error"] < 0.05 * e0),
+        check(
+            "ideal network: max_i ||q_i - q_0|| below 5 % of its initial value",
+            ideal["leader_tracking_error"],
+            ideal["leader_tracking_error"] < 0.05 * e0,
+        ),
         *tracking_checks(outcome, l1_bound=0.02),
-        *deviation_checks(outcome, {"leader_tracking_error": 2 * COORD_TOL},
-                          {"leader_tracking_error": COORD_DEGRADE}),
+        *deviation_checks(
+            outcome,
+            {"leader_tracking_error": 2 * COORD_TOL},
+            {"leader_tracking_error": COORD_DEGRADE},
+        ),
     ]
 
 
 _COMMON = {
     "n_agents": Param(20, "int", "number of agents", our_choice=True),
     "gamma": Param(1.0, "float", "velocity gain gamma of the consensus law", our_choice=True),
-    "position_spread": Param(5.0, "float", "initial positions normal(0, spread^2) per axis [m]",
-                             our_choice=True),
-    "speed": Param(1.0, "float", "initial velocities normal(0, speed^2) per axis [m/s]",
-                   our_choice=True),
+    "position_spread": Param(
+        5.0, "float", "initial positions normal(0, spread^2) per axis [m]", our_choice=True
+    ),
+    "speed": Param(
+        1.0, "float", "initial velocities normal(0, speed^2) per axis [m/s]", our_choice=True
+    ),
     **_GRAPH,
     **group_params("affine"),
 }
 
-_NOTES = (TRACKER_NOTE,
-          "Coordination metrics are evaluated on the real agents of each tracker and on the "
-          "ideal network (the reference); metrics.json gives their final values and the "
-          "deviations |real - ideal|.")
+_NOTES = (
+    TRACKER_NOTE,
+    "Coordination metrics are evaluated on the real agents of each tracker and on the "
+    "ideal network (the reference); metrics.json gives their final values and the "
+    "deviations |real - ideal|.",
+)
 
 CH7_CONSENSUS = ScenarioSpec(
     id="ch7-consensus",
@@ -180,7 +249,7 @@ CH7_CONSENSUS = ScenarioSpec(
     figures=(),
     equations=("7 (normal consensus)", "5 (framework)"),
     reproduces="the ideal agents reach mean q(0) + t mean p(0); under L1 the uncertain agents "
-               "stay with them, under the nominal baseline each keeps a steady offset",
+    "stay with them, under the nominal baseline each keeps a steady offset",
     params={**_COMMON, **tracker_params(t_final=15.0)},
     runner=run_consensus,
     plotter=plot_framework_outcome,
@@ -188,8 +257,13 @@ CH7_CONSENSUS = ScenarioSpec(
     uncertain=UNCERTAIN_GROUP,
     checks=checks_consensus,
     notes=_NOTES,
-    quick={"n_agents": 8, "t_final": 12.0, "T_s": 1e-3, "animation_frames": 8,
-           "edge_probability": 0.4},
+    quick={
+        "n_agents": 8,
+        "t_final": 12.0,
+        "T_s": 1e-3,
+        "animation_frames": 8,
+        "edge_probability": 0.4,
+    },
 )
 
 CH7_LEADER = ScenarioSpec(
@@ -199,22 +273,31 @@ CH7_LEADER = ScenarioSpec(
     figures=(),
     equations=("7 (consensus with a virtual leader)", "5 (framework)"),
     reproduces="the ideal agents reach the virtual leader's position and velocity although "
-               "only n_informed of them know it; L1 keeps the uncertain agents there",
-    params={**_COMMON,
-            "n_informed": Param(3, "int", "agents 0..n_informed-1 know the leader (b_i > 0)",
-                                our_choice=True),
-            "pinning_gain": Param(1.0, "float", "b_i of the informed agents", our_choice=True),
-            "leader_x": Param(0.0, "float", "leader initial position x [m]", our_choice=True),
-            "leader_y": Param(0.0, "float", "leader initial position y [m]", our_choice=True),
-            "leader_vx": Param(1.0, "float", "leader velocity x [m/s]", our_choice=True),
-            "leader_vy": Param(0.5, "float", "leader velocity y [m/s]", our_choice=True),
-            **tracker_params(t_final=20.0)},
+    "only n_informed of them know it; L1 keeps the uncertain agents there",
+    params={
+        **_COMMON,
+        "n_informed": Param(
+            3, "int", "agents 0..n_informed-1 know the leader (b_i > 0)", our_choice=True
+        ),
+        "pinning_gain": Param(1.0, "float", "b_i of the informed agents", our_choice=True),
+        "leader_x": Param(0.0, "float", "leader initial position x [m]", our_choice=True),
+        "leader_y": Param(0.0, "float", "leader initial position y [m]", our_choice=True),
+        "leader_vx": Param(1.0, "float", "leader velocity x [m/s]", our_choice=True),
+        "leader_vy": Param(0.5, "float", "leader velocity y [m/s]", our_choice=True),
+        **tracker_params(t_final=20.0),
+    },
     runner=run_leader,
     plotter=plot_framework_outcome,
     outputs=OUTPUTS,
     uncertain=UNCERTAIN_GROUP,
     checks=checks_leader,
     notes=_NOTES,
-    quick={"n_agents": 8, "t_final": 20.0, "T_s": 1e-3, "animation_frames": 8,
-           "edge_probability": 0.4, "n_informed": 2},
+    quick={
+        "n_agents": 8,
+        "t_final": 20.0,
+        "T_s": 1e-3,
+        "animation_frames": 8,
+        "edge_probability": 0.4,
+        "n_informed": 2,
+    },
 )

@@ -1,4 +1,5 @@
-"""Scenario ``ch8-formation``: formation control with collision avoidance on the chapter-5 framework.
+"""Scenario ``ch8-formation``: formation control with collision avoidance on the chapter-5
+framework.
 
 Ideal agents run the formation law of dissertation chapter 8
 (:class:`~l1coord.cooperative.Formation`)::
@@ -30,9 +31,21 @@ from ..errors import ValidationError, describe
 from ..graphs import FixedTopology
 from ..metrics import formation_error, leader_tracking_error, min_distance
 from ..plotting.framework import plot_framework_outcome
-from .framework_scenarios import (OUTPUTS, TRACKER_NOTE, UNCERTAIN_GROUP, NetworkSetup, check,
-                                  deviation_checks, failed_checks, group_params, initial_rng,
-                                  make_agents, run_trackers, tracker_params, tracking_checks)
+from .framework_scenarios import (
+    OUTPUTS,
+    TRACKER_NOTE,
+    UNCERTAIN_GROUP,
+    NetworkSetup,
+    check,
+    deviation_checks,
+    failed_checks,
+    group_params,
+    initial_rng,
+    make_agents,
+    run_trackers,
+    tracker_params,
+    tracking_checks,
+)
 from .spec import Param, ScenarioOutcome, ScenarioSpec
 
 __all__ = ["CH8_FORMATION", "polygon_shape", "formation_graph"]
@@ -62,9 +75,15 @@ def run_formation(spec: ScenarioSpec, seed: int | None, *, progress=None) -> Sce
     if n < 3:
         raise ValidationError(describe("n_agents", "at least 3 agents", n))
     c = polygon_shape(n, values["shape_radius"])
-    law = Formation(shape=c, k_f=values["k_f"], k_v=values["k_v"],
-                    detection_radius=values["detection_radius"],
-                    safety_radius=values["safety_radius"], k_c=values["k_c"], k_d=values["k_d"])
+    law = Formation(
+        shape=c,
+        k_f=values["k_f"],
+        k_v=values["k_v"],
+        detection_radius=values["detection_radius"],
+        safety_radius=values["safety_radius"],
+        k_c=values["k_c"],
+        k_d=values["k_d"],
+    )
     g = formation_graph(n)
     rng = initial_rng(seed)
     th = math.radians(values["initial_rotation_deg"])
@@ -74,15 +93,27 @@ def run_formation(spec: ScenarioSpec, seed: int | None, *, progress=None) -> Sce
     leader = np.array([[0.0, 0.0], [values["leader_vx"], values["leader_vy"]], [0.0, 0.0]])
 
     def series(t, q, v, lq, lp):
-        return {"formation_error": formation_error(q, c),
-                "min_distance": min_distance(q),
-                "velocity_error_to_leader": leader_tracking_error(v, lp, mode="max")}
+        return {
+            "formation_error": formation_error(q, c),
+            "min_distance": min_distance(q),
+            "velocity_error_to_leader": leader_tracking_error(v, lp, mode="max"),
+        }
 
-    setup = NetworkSetup(law=law, topology=g, agents=tuple(make_agents(values, "affine", n, seed)),
-                         q0=q0, p0=p0, leader=leader, series=series, adjacency=g.adjacency,
-                         attrs={"law": "formation with collision avoidance",
-                                "safety_radius": law.safety_radius,
-                                "detection_radius": law.detection_radius})
+    setup = NetworkSetup(
+        law=law,
+        topology=g,
+        agents=tuple(make_agents(values, "affine", n, seed)),
+        q0=q0,
+        p0=p0,
+        leader=leader,
+        series=series,
+        adjacency=g.adjacency,
+        attrs={
+            "law": "formation with collision avoidance",
+            "safety_radius": law.safety_radius,
+            "detection_radius": law.detection_radius,
+        },
+    )
     out = run_trackers(spec, seed, values, setup, progress=progress)
     out.extra["log"] = ("formation_error", "velocity_error_to_leader")
     out.metrics["initial_formation_error"] = float(formation_error(q0, c))
@@ -98,7 +129,8 @@ FORM_DEGRADE = 0.02
 
 
 def checks_formation(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
-    """Ideal formation reached without collision; real agents stay clear of ``r_s`` minus their bound."""
+    """Ideal formation reached without collision; real agents stay clear of ``r_s`` minus their
+    bound."""
     bad = failed_checks(outcome)
     if bad:
         return bad
@@ -109,19 +141,30 @@ def checks_formation(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
     l1 = m["coordination"]["l1"]
     eps = m["tracking"]["l1"]["max_tracking_error"]
     return [
-        check("ideal network: formation error below 1 % of its initial value",
-              ideal["formation_error"], ideal["formation_error"] < 0.01 * e0),
-        check("ideal network: minimum distance over the run above r_s",
-              ideal["min_distance_over_run"], ideal["min_distance_over_run"] > r_s),
-        check("ideal network: collision avoidance acted (minimum distance below R)",
-              ideal["min_distance_over_run"],
-              ideal["min_distance_over_run"] < m["detection_radius"]),
-        check("L1: real minimum distance over the run above r_s - 2 max ||q_i - q_i^id||",
-              l1["min_distance_over_run"] - (r_s - 2 * eps),
-              l1["min_distance_over_run"] > r_s - 2 * eps),
+        check(
+            "ideal network: formation error below 1 % of its initial value",
+            ideal["formation_error"],
+            ideal["formation_error"] < 0.01 * e0,
+        ),
+        check(
+            "ideal network: minimum distance over the run above r_s",
+            ideal["min_distance_over_run"],
+            ideal["min_distance_over_run"] > r_s,
+        ),
+        check(
+            "ideal network: collision avoidance acted (minimum distance below R)",
+            ideal["min_distance_over_run"],
+            ideal["min_distance_over_run"] < m["detection_radius"],
+        ),
+        check(
+            "L1: real minimum distance over the run above r_s - 2 max ||q_i - q_i^id||",
+            l1["min_distance_over_run"] - (r_s - 2 * eps),
+            l1["min_distance_over_run"] > r_s - 2 * eps,
+        ),
         *tracking_checks(outcome, l1_bound=0.02),
-        *deviation_checks(outcome, {"formation_error": FORM_TOL},
-                          {"formation_error": FORM_DEGRADE}),
+        *deviation_checks(
+            outcome, {"formation_error": FORM_TOL}, {"formation_error": FORM_DEGRADE}
+        ),
     ]
 
 
@@ -132,26 +175,33 @@ CH8_FORMATION = ScenarioSpec(
     figures=(),
     equations=("8 (formation potential with collision avoidance)", "5 (framework)"),
     reproduces="from the rotated shape the ideal agents reach the polygon formation without "
-               "coming closer than r_s while the avoidance term acts; under L1 the uncertain "
-               "agents stay within their tracking bound of them, under the nominal baseline the "
-               "formation keeps an error",
+    "coming closer than r_s while the avoidance term acts; under L1 the uncertain "
+    "agents stay within their tracking bound of them, under the nominal baseline the "
+    "formation keeps an error",
     params={
         "n_agents": Param(10, "int", "number of agents", our_choice=True),
-        "shape_radius": Param(5.0, "float", "radius of the desired regular polygon [m]",
-                              our_choice=True),
+        "shape_radius": Param(
+            5.0, "float", "radius of the desired regular polygon [m]", our_choice=True
+        ),
         "k_f": Param(1.0, "float", "formation gain k_f", our_choice=True),
         "k_v": Param(1.0, "float", "velocity-agreement gain k_v", our_choice=True),
-        "k_d": Param(1.0, "float", "damping k_d relative to the leader velocity",
-                     our_choice=True),
+        "k_d": Param(1.0, "float", "damping k_d relative to the leader velocity", our_choice=True),
         "k_c": Param(1.0, "float", "collision-avoidance gain k_c", our_choice=True),
-        "detection_radius": Param(2.5, "float", "R: avoidance starts below this distance [m]",
-                                  our_choice=True),
-        "safety_radius": Param(1.0, "float", "r_s: a pair at or below it is a collision [m]",
-                               our_choice=True),
-        "initial_rotation_deg": Param(90.0, "float", "initial positions: the shape rotated "
-                                      "by this angle [deg]", our_choice=True),
-        "jitter": Param(0.3, "float", "initial positions: + uniform(-jitter, jitter) [m]",
-                        our_choice=True),
+        "detection_radius": Param(
+            2.5, "float", "R: avoidance starts below this distance [m]", our_choice=True
+        ),
+        "safety_radius": Param(
+            1.0, "float", "r_s: a pair at or below it is a collision [m]", our_choice=True
+        ),
+        "initial_rotation_deg": Param(
+            90.0,
+            "float",
+            "initial positions: the shape rotated by this angle [deg]",
+            our_choice=True,
+        ),
+        "jitter": Param(
+            0.3, "float", "initial positions: + uniform(-jitter, jitter) [m]", our_choice=True
+        ),
         "leader_vx": Param(0.5, "float", "leader velocity x [m/s]", our_choice=True),
         "leader_vy": Param(0.0, "float", "leader velocity y [m/s]", our_choice=True),
         **group_params("affine"),
@@ -162,11 +212,12 @@ CH8_FORMATION = ScenarioSpec(
     outputs=OUTPUTS,
     uncertain=UNCERTAIN_GROUP,
     checks=checks_formation,
-    notes=(TRACKER_NOTE,
-           "Potentials can stop at local minima: convergence is claimed from the stated "
-           "initial conditions (the shape rotated by 90 degrees plus jitter), not from any.",
-           "The real agents' pairwise distance is at least the ideal one minus the two "
-           "agents' tracking errors, so the guaranteed clearance is r_s - 2 max ||q_i - q_i^id||."),
-    quick={"n_agents": 6, "shape_radius": 3.0, "t_final": 15.0, "T_s": 1e-3,
-           "animation_frames": 8},
+    notes=(
+        TRACKER_NOTE,
+        "Potentials can stop at local minima: convergence is claimed from the stated "
+        "initial conditions (the shape rotated by 90 degrees plus jitter), not from any.",
+        "The real agents' pairwise distance is at least the ideal one minus the two "
+        "agents' tracking errors, so the guaranteed clearance is r_s - 2 max ||q_i - q_i^id||.",
+    ),
+    quick={"n_agents": 6, "shape_radius": 3.0, "t_final": 15.0, "T_s": 1e-3, "animation_frames": 8},
 )

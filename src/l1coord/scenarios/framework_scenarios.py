@@ -43,17 +43,37 @@ from ..metrics import control_effort, peak_abs
 from ..models.agents import InternalDynamicsAgent, NonAffineAgent, VaryingGainAgent, heterogeneous
 from .spec import Param, ScenarioOutcome, ScenarioSpec, UncertainParameter
 
-__all__ = ["DEFAULT_SEED", "NetworkSetup", "tracker_params", "group_params", "make_agents",
-           "initial_rng", "run_trackers", "edge_deviation_energy", "check", "failed_checks",
-           "tracking_checks", "deviation_checks", "OUTPUTS", "UNCERTAIN_GROUP", "TRACKER_NOTE"]
+__all__ = [
+    "DEFAULT_SEED",
+    "NetworkSetup",
+    "tracker_params",
+    "group_params",
+    "make_agents",
+    "initial_rng",
+    "run_trackers",
+    "edge_deviation_energy",
+    "check",
+    "failed_checks",
+    "tracking_checks",
+    "deviation_checks",
+    "OUTPUTS",
+    "UNCERTAIN_GROUP",
+    "TRACKER_NOTE",
+]
 
 #: Root of the default initial conditions (``seed=None``).
 DEFAULT_SEED = 2013
 
 #: Files every framework scenario writes.
-OUTPUTS = ("result.nc", "metrics.json", "figures/trajectories.png",
-           "figures/tracking_error.png", "figures/coordination.png", "figures/controls.png",
-           "figures/animation.gif")
+OUTPUTS = (
+    "result.nc",
+    "metrics.json",
+    "figures/trajectories.png",
+    "figures/tracking_error.png",
+    "figures/coordination.png",
+    "figures/controls.png",
+    "figures/animation.gif",
+)
 
 TRACKER_NOTE = (
     "Trackers: 'l1' is the chapter-2 L1 output feedback with B_m = B_nom of "
@@ -61,11 +81,13 @@ TRACKER_NOTE = (
     "v' = A_nom v + B_nom u with the same A_m (PD feedback on the tracking error through "
     "y* = p_id + K_q (q_id - q)), no adaptation; 'mrac' is Lyapunov MRAC with the regressor "
     "(v|v|, sin(q) cos(v), 1, v) and adaptation gain mrac_gamma, run only when every agent "
-    "is affine in u.")
+    "is affine in u."
+)
 
 
 def initial_rng(seed: int | None) -> np.random.Generator:
-    """Generator of the initial conditions: ``SeedSequence(seed or DEFAULT_SEED, spawn_key=(1,))``."""
+    """Generator of the initial conditions:
+    ``SeedSequence(seed or DEFAULT_SEED, spawn_key=(1,))``."""
     root = DEFAULT_SEED if seed is None else int(seed)
     return np.random.default_rng(np.random.SeedSequence(root, spawn_key=(1,)))
 
@@ -82,26 +104,45 @@ def tracker_params(*, t_final: float, frames: int = 100, fps: float = 10.0) -> d
     return {
         "t_final": Param(t_final, "float", "horizon [s]", our_choice=True),
         "T_s": Param(1e-4, "float", "adaptation period of the L1 tracker [s]", our_choice=True),
-        "h": Param(None, "float", "integration step [s]; T_s by default (T_s must be a "
-                   "multiple of h)", our_choice=True),
-        "a_m": Param(-10.0, "float", "target velocity dynamics A_m = a_m I of every tracker "
-                     "(Hurwitz: a_m < 0)", our_choice=True),
-        "k": Param(100.0, "float", "L1 filter gain k of C(s) = -(sI - kW)^-1 kW",
-                   our_choice=True),
+        "h": Param(
+            None,
+            "float",
+            "integration step [s]; T_s by default (T_s must be a multiple of h)",
+            our_choice=True,
+        ),
+        "a_m": Param(
+            -10.0,
+            "float",
+            "target velocity dynamics A_m = a_m I of every tracker (Hurwitz: a_m < 0)",
+            our_choice=True,
+        ),
+        "k": Param(100.0, "float", "L1 filter gain k of C(s) = -(sI - kW)^-1 kW", our_choice=True),
         "w": Param(-1.0, "float", "L1 filter W = w I (Hurwitz: w < 0)", our_choice=True),
-        "K_q": Param(2.0, "float", "position gain of y* = p_id + K_q (q_id - q) [1/s]",
-                     our_choice=True),
-        "mrac_gamma": Param(10.0, "float", "MRAC adaptation gain (affine groups only)",
-                            our_choice=True),
-        "record_dt": Param(0.01, "float", "recording interval [s] (a multiple of h)",
-                           our_choice=True),
-        "animation_frames": Param(frames, "int", "frames of figures/animation.gif (evenly "
-                                  "spaced recorded times)", our_choice=True),
-        "animation_fps": Param(fps, "float", "frames per second of figures/animation.gif",
-                               our_choice=True),
-        "animation_tracker": Param("l1", "str", "tracker whose real agents the animation "
-                                   "draws over their ideal agents",
-                                   choices=("l1", "nominal", "mrac"), our_choice=True),
+        "K_q": Param(
+            2.0, "float", "position gain of y* = p_id + K_q (q_id - q) [1/s]", our_choice=True
+        ),
+        "mrac_gamma": Param(
+            10.0, "float", "MRAC adaptation gain (affine groups only)", our_choice=True
+        ),
+        "record_dt": Param(
+            0.01, "float", "recording interval [s] (a multiple of h)", our_choice=True
+        ),
+        "animation_frames": Param(
+            frames,
+            "int",
+            "frames of figures/animation.gif (evenly spaced recorded times)",
+            our_choice=True,
+        ),
+        "animation_fps": Param(
+            fps, "float", "frames per second of figures/animation.gif", our_choice=True
+        ),
+        "animation_tracker": Param(
+            "l1",
+            "str",
+            "tracker whose real agents the animation draws over their ideal agents",
+            choices=("l1", "nominal", "mrac"),
+            our_choice=True,
+        ),
     }
 
 
@@ -116,36 +157,62 @@ def group_params(group: str) -> dict:
     ``[1 - spread, 1 + spread]``.
     """
     common = {
-        "agent_seed": Param(5, "int", "seed of the heterogeneous agent draw for seed=None",
-                            our_choice=True),
-        "spread": Param(0.25, "float", "heterogeneity: every agent coefficient scaled by "
-                        "uniform(1 - spread, 1 + spread)", our_choice=True),
-        "internal_coupling": Param(1.0, "float", "InternalDynamicsAgent e: gain of the "
-                                   "unmeasured internal state in v'", our_choice=True),
-        "internal_gain": Param(2.0, "float", "InternalDynamicsAgent b: input gain (the "
-                               "nominal B_nom)", our_choice=True),
+        "agent_seed": Param(
+            5, "int", "seed of the heterogeneous agent draw for seed=None", our_choice=True
+        ),
+        "spread": Param(
+            0.25,
+            "float",
+            "heterogeneity: every agent coefficient scaled by uniform(1 - spread, 1 + spread)",
+            our_choice=True,
+        ),
+        "internal_coupling": Param(
+            1.0,
+            "float",
+            "InternalDynamicsAgent e: gain of the unmeasured internal state in v'",
+            our_choice=True,
+        ),
+        "internal_gain": Param(
+            2.0, "float", "InternalDynamicsAgent b: input gain (the nominal B_nom)", our_choice=True
+        ),
     }
     if group == "affine":
-        common.update({
-            "gain_variation": Param(0.5, "float", "VaryingGainAgent g1: relative amplitude of "
-                                    "the time-varying input gain (nominal model: g0)",
-                                    our_choice=True),
-            "drag": Param(0.3, "float", "VaryingGainAgent quadratic drag c_d", our_choice=True),
-            "disturbance": Param(1.0, "float", "VaryingGainAgent d_0 of d_0 sin(q) cos(v)",
-                                 our_choice=True),
-            "bias": Param(0.5, "float", "VaryingGainAgent constant disturbance d_1",
-                          our_choice=True),
-        })
+        common.update(
+            {
+                "gain_variation": Param(
+                    0.5,
+                    "float",
+                    "VaryingGainAgent g1: relative amplitude of "
+                    "the time-varying input gain (nominal model: g0)",
+                    our_choice=True,
+                ),
+                "drag": Param(0.3, "float", "VaryingGainAgent quadratic drag c_d", our_choice=True),
+                "disturbance": Param(
+                    1.0, "float", "VaryingGainAgent d_0 of d_0 sin(q) cos(v)", our_choice=True
+                ),
+                "bias": Param(
+                    0.5, "float", "VaryingGainAgent constant disturbance d_1", our_choice=True
+                ),
+            }
+        )
     elif group == "nonaffine":
-        common.update({
-            "input_gain": Param(5.0, "float", "NonAffineAgent b of (b + cos(v u)) u (the "
-                                "nominal B_nom)", our_choice=True),
-            "disturbance": Param(1.0, "float", "NonAffineAgent e of e sin(q)", our_choice=True),
-            "bias": Param(0.5, "float", "NonAffineAgent constant disturbance c",
-                          our_choice=True),
-            "internal_gain_nonaffine": Param(0.5, "float", "NonAffineAgent g of g tanh(z)",
-                                             our_choice=True),
-        })
+        common.update(
+            {
+                "input_gain": Param(
+                    5.0,
+                    "float",
+                    "NonAffineAgent b of (b + cos(v u)) u (the nominal B_nom)",
+                    our_choice=True,
+                ),
+                "disturbance": Param(1.0, "float", "NonAffineAgent e of e sin(q)", our_choice=True),
+                "bias": Param(
+                    0.5, "float", "NonAffineAgent constant disturbance c", our_choice=True
+                ),
+                "internal_gain_nonaffine": Param(
+                    0.5, "float", "NonAffineAgent g of g tanh(z)", our_choice=True
+                ),
+            }
+        )
     else:
         raise ValidationError(describe("group", "'affine' or 'nonaffine'", group))
     return common
@@ -154,8 +221,9 @@ def group_params(group: str) -> dict:
 #: Uncertain parameters shared by both groups (Monte Carlo).
 UNCERTAIN_GROUP = (
     UncertainParameter("spread", "uniform", 0.1, 0.4, "heterogeneity of the group (our choice)"),
-    UncertainParameter("disturbance", "uniform", 0.5, 1.5,
-                       "position-dependent disturbance amplitude (our choice)"),
+    UncertainParameter(
+        "disturbance", "uniform", 0.5, 1.5, "position-dependent disturbance amplitude (our choice)"
+    ),
 )
 
 
@@ -163,15 +231,28 @@ def make_agents(values: dict, group: str, n: int, seed: int | None) -> list:
     """The heterogeneous group of ``n`` agents in the plane (see :func:`group_params`)."""
     s = _agent_seed(values, seed)
     spread = values["spread"]
-    other = InternalDynamicsAgent(dim=2, a=1.0, b=values["internal_gain"], c=0.3,
-                                  e=values["internal_coupling"], lam=2.0)
+    other = InternalDynamicsAgent(
+        dim=2, a=1.0, b=values["internal_gain"], c=0.3, e=values["internal_coupling"], lam=2.0
+    )
     if group == "affine":
-        first = VaryingGainAgent(dim=2, g0=1.0, g1=values["gain_variation"], omega=0.5,
-                                 drag=values["drag"], d0=values["disturbance"],
-                                 d1=values["bias"])
+        first = VaryingGainAgent(
+            dim=2,
+            g0=1.0,
+            g1=values["gain_variation"],
+            omega=0.5,
+            drag=values["drag"],
+            d0=values["disturbance"],
+            d1=values["bias"],
+        )
     else:
-        first = NonAffineAgent(dim=2, a=1.0, b=values["input_gain"], c=values["bias"],
-                               e=values["disturbance"], g=values["internal_gain_nonaffine"])
+        first = NonAffineAgent(
+            dim=2,
+            a=1.0,
+            b=values["input_gain"],
+            c=values["bias"],
+            e=values["disturbance"],
+            g=values["internal_gain_nonaffine"],
+        )
     a = heterogeneous(first, n, seed=s, spread=spread)
     b = heterogeneous(other, n, seed=s + 1, spread=spread)
     return [a[i] if i % 2 == 0 else b[i] for i in range(n)]
@@ -225,15 +306,18 @@ def _steps(values: dict) -> tuple[float, float, int]:
     ratio = values["record_dt"] / h
     rec = int(round(ratio))
     if rec < 1 or abs(ratio - rec) > 1e-6 * max(1.0, ratio):
-        raise ValidationError(describe("record_dt", f"a positive multiple of h = {h!r}",
-                                       values["record_dt"]))
+        raise ValidationError(
+            describe("record_dt", f"a positive multiple of h = {h!r}", values["record_dt"])
+        )
     return T_s, h, rec
 
 
 def _trackers(values: dict, agents) -> dict:
     T_s = float(values["T_s"])
-    out = {"l1": L1Tracker(a_m=values["a_m"], k=values["k"], T_s=T_s, w=values["w"]),
-           "nominal": NominalTracker(a_m=values["a_m"])}
+    out = {
+        "l1": L1Tracker(a_m=values["a_m"], k=values["k"], T_s=T_s, w=values["w"]),
+        "nominal": NominalTracker(a_m=values["a_m"]),
+    }
     if all(a.affine for a in agents):
         out["mrac"] = MRACTracker(a_m=values["a_m"], gamma=values["mrac_gamma"])
     return out
@@ -262,13 +346,16 @@ def _summary(series: dict) -> dict:
 
 def _share(progress, index: int, count: int):
     """The callback of run ``index`` of ``count`` equal runs, reporting on the whole."""
+
     def report(done: int, total: int) -> None:
         progress(index * total + done, count * total)
+
     return report
 
 
-def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
-                 setup: NetworkSetup, *, progress=None) -> ScenarioOutcome:
+def run_trackers(
+    spec: ScenarioSpec, seed: int | None, values: dict, setup: NetworkSetup, *, progress=None
+) -> ScenarioOutcome:
     """Run ``setup`` under every tracker and assemble the outcome.
 
     The dataset has dimensions ``(tracker, time, agent, axis)`` with the
@@ -289,12 +376,20 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
     offs = np.zeros((n, 2)) if setup.offsets is None else np.asarray(setup.offsets, float)
     results = {}
     for i, (name, tracker) in enumerate(trackers.items()):
-        fw = Framework(law=setup.law, topology=setup.topology, agents=setup.agents,
-                       tracker=tracker, q0=setup.q0, p0=setup.p0, K_q=values["K_q"],
-                       leader=setup.leader)
+        fw = Framework(
+            law=setup.law,
+            topology=setup.topology,
+            agents=setup.agents,
+            tracker=tracker,
+            q0=setup.q0,
+            p0=setup.p0,
+            K_q=values["K_q"],
+            leader=setup.leader,
+        )
         step = None if progress is None else _share(progress, i, len(trackers))
-        results[name] = simulate_framework(fw, t_final=values["t_final"], h=h,
-                                           record_every=rec, throw=False, progress=step)
+        results[name] = simulate_framework(
+            fw, t_final=values["t_final"], h=h, record_every=rec, throw=False, progress=step
+        )
     n_t = max(r.time.shape[0] for r in results.values())
     time = next(r.time for r in results.values() if r.time.shape[0] == n_t)
     names = list(results)
@@ -308,8 +403,9 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
     pi = stack(lambda r: r.p_ideal)
     u = stack(lambda r: r.u)
     ys = stack(lambda r: r.y_star)
-    sig = stack(lambda r: r.signals["sigma_hat"] if "sigma_hat" in r.signals
-                else np.full(r.u.shape, np.nan))
+    sig = stack(
+        lambda r: r.signals["sigma_hat"] if "sigma_hat" in r.signals else np.full(r.u.shape, np.nan)
+    )
     err = np.linalg.norm(q - qi, axis=-1)
     AX = ("tracker", "time", "agent", "axis")
     data = {
@@ -319,10 +415,16 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
         "p_ideal": (AX, pi, {"units": "m/s", "long_name": "ideal velocity"}),
         "u": (AX, u, {"units": "1", "long_name": "control"}),
         "y_star": (AX, ys, {"units": "m/s", "long_name": "tracking reference y*"}),
-        "sigma_hat": (AX, sig, {"units": "m/s^2", "long_name": "L1 estimate sigma_hat "
-                                "(NaN for trackers without it)"}),
-        "tracking_error": (("tracker", "time", "agent"), err,
-                           {"units": "m", "long_name": "||q_i - q_i^id||"}),
+        "sigma_hat": (
+            AX,
+            sig,
+            {"units": "m/s^2", "long_name": "L1 estimate sigma_hat (NaN for trackers without it)"},
+        ),
+        "tracking_error": (
+            ("tracker", "time", "agent"),
+            err,
+            {"units": "m", "long_name": "||q_i - q_i^id||"},
+        ),
     }
     lq = lp = None
     if setup.leader is not None:
@@ -330,8 +432,7 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
         lq = _pad(ref.leader[:, :2], n_t)
         lp = _pad(ref.leader[:, 2:4], n_t)
         data["q_leader"] = (("time", "axis"), lq, {"units": "m", "long_name": "leader position"})
-        data["p_leader"] = (("time", "axis"), lp, {"units": "m/s",
-                                                   "long_name": "leader velocity"})
+        data["p_leader"] = (("time", "axis"), lp, {"units": "m/s", "long_name": "leader velocity"})
     status, message = "success", ""
     for k in names:
         if results[k].status != "success" and status == "success":
@@ -342,62 +443,103 @@ def run_trackers(spec: ScenarioSpec, seed: int | None, values: dict,
         for name, arr in setup.series(time, q[ti], v[ti], lq, lp).items():
             series[name][k] = arr
     for name, by in series.items():
-        data[f"metric_{name}"] = (("tracker", "time"),
-                                  np.stack([np.asarray(by[k], dtype=float) for k in names]),
-                                  {"long_name": f"{name} of the real agents"})
-        data[f"metric_{name}_ideal"] = (("time",), np.asarray(by["ideal"], dtype=float),
-                                        {"long_name": f"{name} of the ideal network"})
-    ds = xr.Dataset(data, coords={"tracker": names, "time": ("time", time, {"units": "s"}),
-                                  "agent": np.arange(n), "axis": ["x", "y"]})
-    ds.attrs = {"scenario": spec.id, "seed": -1 if seed is None else int(seed),
-                "parameters": json.dumps({k: (list(v) if isinstance(v, tuple) else v)
-                                          for k, v in values.items()}),
-                "status": status, "message": message,
-                "agents": json.dumps([type(a).__name__ for a in setup.agents]),
-                "ideal_reference": "q_ideal and p_ideal are the same under every tracker",
-                **{k: (json.dumps(v) if isinstance(v, (dict, list, tuple)) else v)
-                   for k, v in (setup.attrs or {}).items()}}
+        data[f"metric_{name}"] = (
+            ("tracker", "time"),
+            np.stack([np.asarray(by[k], dtype=float) for k in names]),
+            {"long_name": f"{name} of the real agents"},
+        )
+        data[f"metric_{name}_ideal"] = (
+            ("time",),
+            np.asarray(by["ideal"], dtype=float),
+            {"long_name": f"{name} of the ideal network"},
+        )
+    ds = xr.Dataset(
+        data,
+        coords={
+            "tracker": names,
+            "time": ("time", time, {"units": "s"}),
+            "agent": np.arange(n),
+            "axis": ["x", "y"],
+        },
+    )
+    ds.attrs = {
+        "scenario": spec.id,
+        "seed": -1 if seed is None else int(seed),
+        "parameters": json.dumps(
+            {k: (list(v) if isinstance(v, tuple) else v) for k, v in values.items()}
+        ),
+        "status": status,
+        "message": message,
+        "agents": json.dumps([type(a).__name__ for a in setup.agents]),
+        "ideal_reference": "q_ideal and p_ideal are the same under every tracker",
+        **{
+            k: (json.dumps(v) if isinstance(v, (dict, list, tuple)) else v)
+            for k, v in (setup.attrs or {}).items()
+        },
+    }
 
     coordination = {"ideal": _summary({m: s["ideal"] for m, s in series.items()})}
     tracking, deviation = {}, {}
-    for ti, k in enumerate(names):
+    for k in names:
         coordination[k] = _summary({m: s[k] for m, s in series.items()})
-        deviation[k] = {m: abs(coordination[k][m] - coordination["ideal"][m])
-                        for m in coordination["ideal"]}
+        deviation[k] = {
+            m: abs(coordination[k][m] - coordination["ideal"][m]) for m in coordination["ideal"]
+        }
         r = results[k]
         e = r.tracking_error()
         tracking[k] = {
-            "status": r.status, "message": r.message,
+            "status": r.status,
+            "message": r.message,
             "max_tracking_error": float(np.max(e)) if e.size else float("nan"),
             "final_tracking_error": float(np.max(e[-1])) if e.size else float("nan"),
             "peak_abs_u": float(np.max(peak_abs(r.time, r.u.reshape(r.time.size, -1))))
-            if r.time.size else float("nan"),
+            if r.time.size
+            else float("nan"),
             "control_effort": float(np.sum(control_effort(r.time, r.u.reshape(r.time.size, -1))))
-            if r.time.size > 1 else float("nan"),
+            if r.time.size > 1
+            else float("nan"),
         }
     metrics = {
         "trackers": names,
-        "mrac": ("run: every agent is affine in u" if "mrac" in names else
-                 "skipped: the group has agents that are not affine in u (MRAC needs a "
-                 "regressor form)"),
+        "mrac": (
+            "run: every agent is affine in u"
+            if "mrac" in names
+            else "skipped: the group has agents that are not affine in u (MRAC needs a "
+            "regressor form)"
+        ),
         "tracking": tracking,
         "coordination": coordination,
         "coordination_deviation_from_ideal": deviation,
         "sampled_parameters": {u_.name: values[u_.name] for u_ in spec.uncertain},
         "agent_seed": _agent_seed(values, seed),
     }
-    timing = {"compile_s": sum(r.attrs["timing"]["compile_s"] for r in results.values()),
-              "simulate_s": sum(r.attrs["timing"]["simulate_s"] for r in results.values()),
-              "per_tracker": {k: dict(r.attrs["timing"]) for k, r in results.items()}}
-    extra = {"series": series, "adjacency": setup.adjacency, "radius": setup.radius,
-             "values": values}
-    return ScenarioOutcome(spec=spec, seed=seed, dataset=ds, metrics=metrics, status=status,
-                           message=message, timing=timing, extra=extra)
+    timing = {
+        "compile_s": sum(r.attrs["timing"]["compile_s"] for r in results.values()),
+        "simulate_s": sum(r.attrs["timing"]["simulate_s"] for r in results.values()),
+        "per_tracker": {k: dict(r.attrs["timing"]) for k, r in results.items()},
+    }
+    extra = {
+        "series": series,
+        "adjacency": setup.adjacency,
+        "radius": setup.radius,
+        "values": values,
+    }
+    return ScenarioOutcome(
+        spec=spec,
+        seed=seed,
+        dataset=ds,
+        metrics=metrics,
+        status=status,
+        message=message,
+        timing=timing,
+        extra=extra,
+    )
 
 
 # ---------------------------------------------------------------------------- metrics
 def edge_deviation_energy(q, edges: np.ndarray, d: float) -> np.ndarray:
-    """Deviation energy on a fixed graph, ``E = 1/(|E| + 1) sum_({i,j} in E) (||q_j - q_i|| - d)^2``.
+    """Deviation energy on a fixed graph,
+    ``E = 1/(|E| + 1) sum_({i,j} in E) (||q_j - q_i|| - d)^2``.
 
     The deviation energy of Olfati-Saber (2006), eq. (7), with ``E`` the fixed graph's
     unordered edges instead of the proximity pairs.
@@ -417,28 +559,37 @@ def edge_deviation_energy(q, edges: np.ndarray, d: float) -> np.ndarray:
 # ----------------------------------------------------------------------------- checks
 def check(desc: str, value: float, passed: bool, fmt: str = ".4g") -> tuple[str, str, bool]:
     """One ``(description, measured, passed)`` tuple."""
-    return (desc, format(value, fmt) if isinstance(value, float) and math.isfinite(value)
-            else str(value), bool(passed))
+    return (
+        desc,
+        format(value, fmt) if isinstance(value, float) and math.isfinite(value) else str(value),
+        bool(passed),
+    )
 
 
 def failed_checks(outcome: ScenarioOutcome) -> list | None:
     """The one failing check of a run that did not complete, else ``None``."""
     if outcome.status != "success" or not outcome.metrics:
-        return [("run completes under every tracker", f"{outcome.status}: {outcome.message}",
-                 False)]
+        return [
+            ("run completes under every tracker", f"{outcome.status}: {outcome.message}", False)
+        ]
     return None
 
 
-def tracking_checks(outcome: ScenarioOutcome, *, l1_bound: float,
-                    ratio: float = 3.0) -> list[tuple[str, str, bool]]:
+def tracking_checks(
+    outcome: ScenarioOutcome, *, l1_bound: float, ratio: float = 3.0
+) -> list[tuple[str, str, bool]]:
     """L1 keeps every agent near its ideal agent; the nominal baseline does measurably worse."""
     tr = outcome.metrics["tracking"]
     l1 = tr["l1"]["final_tracking_error"]
     nom = tr["nominal"]["final_tracking_error"]
     out = [
         check(f"L1: final max_i ||q_i - q_i^id|| below {l1_bound} m", l1, l1 < l1_bound),
-        check(f"nominal: final max_i ||q_i - q_i^id|| at least {ratio}x the L1 value",
-              nom / max(l1, 1e-300), nom >= ratio * l1, ".3g"),
+        check(
+            f"nominal: final max_i ||q_i - q_i^id|| at least {ratio}x the L1 value",
+            nom / max(l1, 1e-300),
+            nom >= ratio * l1,
+            ".3g",
+        ),
     ]
     if "mrac" in tr:
         m = tr["mrac"]["final_tracking_error"]
@@ -446,9 +597,11 @@ def tracking_checks(outcome: ScenarioOutcome, *, l1_bound: float,
     return out
 
 
-def deviation_checks(outcome: ScenarioOutcome, tolerances: dict,
-                     degrade: dict) -> list[tuple[str, str, bool]]:
-    """Coordination under L1 within ``tolerances`` of the ideal network's; nominal beyond ``degrade``.
+def deviation_checks(
+    outcome: ScenarioOutcome, tolerances: dict, degrade: dict
+) -> list[tuple[str, str, bool]]:
+    """Coordination under L1 within ``tolerances`` of the ideal network's; nominal beyond
+    ``degrade``.
 
     ``tolerances`` and ``degrade`` map metric names (final values) to absolute
     thresholds.
@@ -456,9 +609,19 @@ def deviation_checks(outcome: ScenarioOutcome, tolerances: dict,
     dev = outcome.metrics["coordination_deviation_from_ideal"]
     out = []
     for name, tol in tolerances.items():
-        out.append(check(f"L1: final {name} within {tol:g} of the ideal network's",
-                         dev["l1"][name], dev["l1"][name] <= tol))
+        out.append(
+            check(
+                f"L1: final {name} within {tol:g} of the ideal network's",
+                dev["l1"][name],
+                dev["l1"][name] <= tol,
+            )
+        )
     for name, thr in degrade.items():
-        out.append(check(f"nominal: final {name} differs from the ideal network's by more "
-                         f"than {thr:g}", dev["nominal"][name], dev["nominal"][name] > thr))
+        out.append(
+            check(
+                f"nominal: final {name} differs from the ideal network's by more than {thr:g}",
+                dev["nominal"][name],
+                dev["nominal"][name] > thr,
+            )
+        )
     return out

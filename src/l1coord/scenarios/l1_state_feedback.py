@@ -75,84 +75,120 @@ def sf_regressor(t, x, p, out):
     out[4] = 1.0
 
 
-PLANT_KEYS = ("a1", "da1", "wa1", "a2", "da2", "wa2", "omega", "domega", "womega", "c_s",
-              "c_q", "d", "w_d", "c_um")
+PLANT_KEYS = (
+    "a1",
+    "da1",
+    "wa1",
+    "a2",
+    "da2",
+    "wa2",
+    "omega",
+    "domega",
+    "womega",
+    "c_s",
+    "c_q",
+    "d",
+    "w_d",
+    "c_um",
+)
 
 PARAMS = {
     "t_final": Param(20.0, "float", "horizon [s]", our_choice=True),
-    "h": Param(1e-4, "float", "integration step [s] (RK4); every T_s must be a multiple",
-               our_choice=True),
+    "h": Param(
+        1e-4, "float", "integration step [s] (RK4); every T_s must be a multiple", our_choice=True
+    ),
     "record_every": Param(10, "int", "keep every n-th step", our_choice=True),
-    "transient": Param(5.0, "float", "metrics 'after the transient' start here [s]",
-                       our_choice=True),
+    "transient": Param(
+        5.0, "float", "metrics 'after the transient' start here [s]", our_choice=True
+    ),
     "T_s": Param(1e-3, "float", "L1 adaptation period [s]", our_choice=True),
     "K": Param(100.0, "float", "L1 filter gain K (D(s) = 1/s)", our_choice=True),
-    "omega_0": Param(1.0, "float", "nominal input gain (L1 predictor and nominal design)",
-                     our_choice=True),
+    "omega_0": Param(
+        1.0, "float", "nominal input gain (L1 predictor and nominal design)", our_choice=True
+    ),
     "omega_lo": Param(0.5, "float", "known lower bound of the input gain", our_choice=True),
     "omega_hi": Param(2.0, "float", "known upper bound of the input gain", our_choice=True),
-    "unmatched": Param("dynamic", "str", "L1 unmatched compensation",
-                       choices=("dynamic", "dc", "none"), our_choice=True),
+    "unmatched": Param(
+        "dynamic",
+        "str",
+        "L1 unmatched compensation",
+        choices=("dynamic", "dc", "none"),
+        our_choice=True,
+    ),
     "gamma": Param(100.0, "float", "MRAC adaptation rate Gamma = Gamma_r", our_choice=True),
-    "sweep_T_s": Param((1e-2, 3e-3, 1e-3), "floats", "L1 adaptation periods of the sweep [s]",
-                       our_choice=True),
-    "sweep_gamma": Param((1e2, 1e3, 1e4), "floats", "MRAC adaptation rates of the sweep",
-                         our_choice=True),
-    "hf_cutoff": Param(20.0, "float", "cutoff of the high-frequency content of u [rad/s]",
-                       our_choice=True),
+    "sweep_T_s": Param(
+        (1e-2, 3e-3, 1e-3), "floats", "L1 adaptation periods of the sweep [s]", our_choice=True
+    ),
+    "sweep_gamma": Param(
+        (1e2, 1e3, 1e4), "floats", "MRAC adaptation rates of the sweep", our_choice=True
+    ),
+    "hf_cutoff": Param(
+        20.0, "float", "cutoff of the high-frequency content of u [rad/s]", our_choice=True
+    ),
     "amplitude": Param(1.0, "float", "reference amplitude", our_choice=True),
     "frequency": Param(1.0, "float", "reference frequency [rad/s]", our_choice=True),
     "nom_a1": Param(1.0, "float", "nominal model: a1", our_choice=True),
     "nom_a2": Param(-0.5, "float", "nominal model: a2", our_choice=True),
     "a1": Param(1.0, "float", "plant: mean stiffness a1", our_choice=True),
     "da1": Param(0.5, "float", "plant: amplitude of the variation of a1", our_choice=True),
-    "wa1": Param(0.6, "float", "plant: frequency of the variation of a1 [rad/s]",
-                 our_choice=True),
-    "a2": Param(-0.5, "float", "plant: mean damping a2 (negative: open-loop unstable)",
-                our_choice=True),
+    "wa1": Param(0.6, "float", "plant: frequency of the variation of a1 [rad/s]", our_choice=True),
+    "a2": Param(
+        -0.5, "float", "plant: mean damping a2 (negative: open-loop unstable)", our_choice=True
+    ),
     "da2": Param(0.3, "float", "plant: amplitude of the variation of a2", our_choice=True),
-    "wa2": Param(0.4, "float", "plant: frequency of the variation of a2 [rad/s]",
-                 our_choice=True),
+    "wa2": Param(0.4, "float", "plant: frequency of the variation of a2 [rad/s]", our_choice=True),
     "omega": Param(1.2, "float", "plant: mean input gain", our_choice=True),
-    "domega": Param(0.2, "float", "plant: amplitude of the input-gain variation",
-                    our_choice=True),
-    "womega": Param(0.3, "float", "plant: frequency of the input-gain variation [rad/s]",
-                    our_choice=True),
+    "domega": Param(0.2, "float", "plant: amplitude of the input-gain variation", our_choice=True),
+    "womega": Param(
+        0.3, "float", "plant: frequency of the input-gain variation [rad/s]", our_choice=True
+    ),
     "c_s": Param(1.0, "float", "plant: matched nonlinearity c_s sin(x1)", our_choice=True),
     "c_q": Param(0.3, "float", "plant: matched nonlinearity c_q x2 |x2|", our_choice=True),
     "d": Param(0.3, "float", "plant: unmatched disturbance amplitude", our_choice=True),
-    "w_d": Param(0.5, "float", "plant: unmatched disturbance frequency [rad/s]",
-                 our_choice=True),
-    "c_um": Param(0.2, "float", "plant: unmatched nonlinearity c_um tanh(x1)",
-                  our_choice=True),
+    "w_d": Param(0.5, "float", "plant: unmatched disturbance frequency [rad/s]", our_choice=True),
+    "c_um": Param(0.2, "float", "plant: unmatched nonlinearity c_um tanh(x1)", our_choice=True),
 }
 
 UNCERTAIN = (
     UncertainParameter("a1", "uniform", 0.5, 1.5, "our choice"),
     UncertainParameter("a2", "uniform", -1.0, 0.0, "our choice"),
-    UncertainParameter("omega", "uniform", 0.8, 1.6, "our choice; with domega inside "
-                       "[omega_lo, omega_hi]"),
+    UncertainParameter(
+        "omega", "uniform", 0.8, 1.6, "our choice; with domega inside [omega_lo, omega_hi]"
+    ),
     UncertainParameter("c_s", "uniform", 0.5, 1.5, "our choice"),
     UncertainParameter("d", "uniform", 0.0, 0.5, "our choice"),
 )
 
 
 def _plant(values: dict) -> Plant:
-    return Plant(f=sf_plant_f, n_states=2, n_inputs=1, output=(0, 1),
-                 params=[values[k] for k in PLANT_KEYS], x0=[0.0, 0.0],
-                 name="l1-state-feedback plant")
+    return Plant(
+        f=sf_plant_f,
+        n_states=2,
+        n_inputs=1,
+        output=(0, 1),
+        params=[values[k] for k in PLANT_KEYS],
+        x0=[0.0, 0.0],
+        name="l1-state-feedback plant",
+    )
 
 
 def _l1(values: dict, T_s: float) -> L1StateFeedback:
-    return L1StateFeedback(A_m=A_M, B_m=B_M, C=C_OUT, K=values["K"], T_s=T_s,
-                           omega_0=values["omega_0"],
-                           omega_range=(values["omega_lo"], values["omega_hi"]),
-                           unmatched=values["unmatched"])
+    return L1StateFeedback(
+        A_m=A_M,
+        B_m=B_M,
+        C=C_OUT,
+        K=values["K"],
+        T_s=T_s,
+        omega_0=values["omega_0"],
+        omega_range=(values["omega_lo"], values["omega_hi"]),
+        unmatched=values["unmatched"],
+    )
 
 
 def _mrac(values: dict, gamma: float) -> MRACController:
-    return MRACController(A_m=A_M, B=B_M, C=C_OUT, phi=sf_regressor, n_phi=5, Gamma=gamma,
-                          T_s=values["h"])
+    return MRACController(
+        A_m=A_M, B=B_M, C=C_OUT, phi=sf_regressor, n_phi=5, Gamma=gamma, T_s=values["h"]
+    )
 
 
 def build_trackers(values: dict) -> dict:
@@ -160,18 +196,25 @@ def build_trackers(values: dict) -> dict:
     A_nom = np.array([[0.0, 1.0], [-values["nom_a1"], -values["nom_a2"]]])
     return {
         "plant": _plant(values),
-        "reference": Sinusoid(size=1, amplitude=values["amplitude"],
-                              frequency=values["frequency"]),
+        "reference": Sinusoid(size=1, amplitude=values["amplitude"], frequency=values["frequency"]),
         "l1": _l1(values, values["T_s"]),
-        "nominal": nominal_state_feedback(A_M, B_M, C_OUT, omega_0=values["omega_0"],
-                                          A_nom=A_nom, T_s=values["h"]),
+        "nominal": nominal_state_feedback(
+            A_M, B_M, C_OUT, omega_0=values["omega_0"], A_nom=A_nom, T_s=values["h"]
+        ),
         "mrac": _mrac(values, values["gamma"]),
     }
 
 
 def _run(parts, ctrl, values):
-    return simulate(parts["plant"], ctrl, parts["reference"], t_final=values["t_final"],
-                    h=values["h"], record_every=values["record_every"], throw=False)
+    return simulate(
+        parts["plant"],
+        ctrl,
+        parts["reference"],
+        t_final=values["t_final"],
+        h=values["h"],
+        record_every=values["record_every"],
+        throw=False,
+    )
 
 
 def _summary(res, values, n_rec) -> dict:
@@ -182,15 +225,17 @@ def _summary(res, values, n_rec) -> dict:
     y = res["x"][:, :1]
     return {
         "status": "success",
-        "max_abs_y_minus_y_des_after_transient":
-            float(max_abs_error(t, y, res["y_des"], after=after)[0]),
-        "max_abs_y_minus_r_after_transient":
-            float(max_abs_error(t, y, res["r"], after=after)[0]),
+        "max_abs_y_minus_y_des_after_transient": float(
+            max_abs_error(t, y, res["y_des"], after=after)[0]
+        ),
+        "max_abs_y_minus_r_after_transient": float(max_abs_error(t, y, res["r"], after=after)[0]),
         "peak_abs_u": float(peak_abs(t, res["u"])[0]),
         "control_effort": float(control_effort(t, res["u"])[0]),
         "high_frequency_content_u": float(
-            high_frequency_content(t[t >= after], res["u"][t >= after],
-                                   cutoff=values["hf_cutoff"])[0]),
+            high_frequency_content(t[t >= after], res["u"][t >= after], cutoff=values["hf_cutoff"])[
+                0
+            ]
+        ),
     }
 
 
@@ -198,7 +243,7 @@ def _pad(a: np.ndarray, n: int) -> np.ndarray:
     if a.shape[0] == n:
         return a
     out = np.full((n,) + a.shape[1:], np.nan)
-    out[:a.shape[0]] = a
+    out[: a.shape[0]] = a
     return out
 
 
@@ -226,42 +271,69 @@ def run_l1_state_feedback(spec: ScenarioSpec, seed: int | None) -> ScenarioOutco
             "y_des": (("tracker", "time", "reference"), stack("y_des"), {"units": "1"}),
             "r": (("time", "reference"), _pad(results["l1"]["r"], n_rec), {"units": "1"}),
             "l1_sigma1_hat": (("time", "input"), _pad(results["l1"]["sigma1_hat"], n_rec)),
-            "l1_sigma2_hat": (("time", "unmatched"),
-                              _pad(results["l1"]["sigma2_hat"], n_rec)),
-            "mrac_theta_hat": (("time", "regressor"),
-                               _pad(results["mrac"]["theta_hat"], n_rec)),
-            "sweep_l1_error": (("sweep_T_s", "time"), np.stack(
-                [_pad(r["x"][:, 0] - r["y_des"][:, 0], n_rec) for r in sweep_l1])),
-            "sweep_l1_u": (("sweep_T_s", "time"),
-                           np.stack([_pad(r["u"][:, 0], n_rec) for r in sweep_l1])),
-            "sweep_mrac_error": (("sweep_gamma", "time"), np.stack(
-                [_pad(r["x"][:, 0] - r["y_des"][:, 0], n_rec) for r in sweep_mr])),
-            "sweep_mrac_u": (("sweep_gamma", "time"),
-                             np.stack([_pad(r["u"][:, 0], n_rec) for r in sweep_mr])),
+            "l1_sigma2_hat": (("time", "unmatched"), _pad(results["l1"]["sigma2_hat"], n_rec)),
+            "mrac_theta_hat": (("time", "regressor"), _pad(results["mrac"]["theta_hat"], n_rec)),
+            "sweep_l1_error": (
+                ("sweep_T_s", "time"),
+                np.stack([_pad(r["x"][:, 0] - r["y_des"][:, 0], n_rec) for r in sweep_l1]),
+            ),
+            "sweep_l1_u": (
+                ("sweep_T_s", "time"),
+                np.stack([_pad(r["u"][:, 0], n_rec) for r in sweep_l1]),
+            ),
+            "sweep_mrac_error": (
+                ("sweep_gamma", "time"),
+                np.stack([_pad(r["x"][:, 0] - r["y_des"][:, 0], n_rec) for r in sweep_mr]),
+            ),
+            "sweep_mrac_u": (
+                ("sweep_gamma", "time"),
+                np.stack([_pad(r["u"][:, 0], n_rec) for r in sweep_mr]),
+            ),
         },
-        coords={"tracker": list(TRACKERS), "time": ("time", t, {"units": "s"}),
-                "sweep_T_s": list(values["sweep_T_s"]),
-                "sweep_gamma": list(values["sweep_gamma"])})
+        coords={
+            "tracker": list(TRACKERS),
+            "time": ("time", t, {"units": "s"}),
+            "sweep_T_s": list(values["sweep_T_s"]),
+            "sweep_gamma": list(values["sweep_gamma"]),
+        },
+    )
     msgs = "; ".join(f"{k}: {r.message}" for k, r in results.items() if r.message)
-    ds.attrs = {"scenario": spec.id, "seed": -1 if seed is None else int(seed),
-                "parameters": json.dumps(spec.describe()["parameters"]),
-                "status": "success" if ok else "diverged", "message": msgs}
+    ds.attrs = {
+        "scenario": spec.id,
+        "seed": -1 if seed is None else int(seed),
+        "parameters": json.dumps(spec.describe()["parameters"]),
+        "status": "success" if ok else "diverged",
+        "message": msgs,
+    }
     metrics = {k: _summary(results[k], values, n_rec) for k in TRACKERS}
     metrics["adaptation_sweep"] = {
-        "l1": [dict(T_s=T_s, **_summary(r, values, n_rec))
-               for T_s, r in zip(values["sweep_T_s"], sweep_l1)],
-        "mrac": [dict(Gamma=g, **_summary(r, values, n_rec))
-                 for g, r in zip(values["sweep_gamma"], sweep_mr)],
+        "l1": [
+            dict(T_s=T_s, **_summary(r, values, n_rec))
+            for T_s, r in zip(values["sweep_T_s"], sweep_l1)
+        ],
+        "mrac": [
+            dict(Gamma=g, **_summary(r, values, n_rec))
+            for g, r in zip(values["sweep_gamma"], sweep_mr)
+        ],
     }
     metrics["hf_cutoff_rad_s"] = values["hf_cutoff"]
     metrics["transient_s"] = values["transient"]
     metrics["sampled_parameters"] = {u.name: values[u.name] for u in spec.uncertain}
-    timing = {"compile_s": sum(r.attrs["timing"]["compile_s"] for r in results.values()),
-              "simulate_s": sum(r.attrs["timing"]["simulate_s"]
-                                for r in [*results.values(), *sweep_l1, *sweep_mr])}
-    return ScenarioOutcome(spec=spec, seed=seed, dataset=ds, metrics=metrics,
-                           status="success" if ok else "diverged", message=msgs,
-                           timing=timing)
+    timing = {
+        "compile_s": sum(r.attrs["timing"]["compile_s"] for r in results.values()),
+        "simulate_s": sum(
+            r.attrs["timing"]["simulate_s"] for r in [*results.values(), *sweep_l1, *sweep_mr]
+        ),
+    }
+    return ScenarioOutcome(
+        spec=spec,
+        seed=seed,
+        dataset=ds,
+        metrics=metrics,
+        status="success" if ok else "diverged",
+        message=msgs,
+        timing=timing,
+    )
 
 
 #: Thresholds of :func:`checks_l1_state_feedback` (our choice, stated).
@@ -278,8 +350,7 @@ def checks_l1_state_feedback(outcome: ScenarioOutcome) -> list[tuple[str, str, b
     sw_l1, sw_mr = m["adaptation_sweep"]["l1"], m["adaptation_sweep"]["mrac"]
     ok_sweeps = all(s["status"] == "success" for s in sw_l1 + sw_mr)
     if not ok_sweeps:
-        return [("every sweep run completes", str([s["status"] for s in sw_l1 + sw_mr]),
-                 False)]
+        return [("every sweep run completes", str([s["status"] for s in sw_l1 + sw_mr]), False)]
     l1_err = [s[key] for s in sw_l1]
     l1_hf = [s["high_frequency_content_u"] for s in sw_l1]
     mr_hf = [s["high_frequency_content_u"] for s in sw_mr]
@@ -288,19 +359,31 @@ def checks_l1_state_feedback(outcome: ScenarioOutcome) -> list[tuple[str, str, b
     gorder = np.argsort(outcome.spec["sweep_gamma"])
     mr_sorted = [mr_hf[i] for i in gorder]
     return [
-        (f"L1 tracks the desired system: max |y - y_des| after the transient < {L1_ERROR_MAX}",
-         f"{m['l1'][key]:.4g}", m["l1"][key] < L1_ERROR_MAX),
-        ("L1 tracks better than the nominal controller and MRAC",
-         f"l1 {m['l1'][key]:.3g}, nominal {m['nominal'][key]:.3g}, mrac {m['mrac'][key]:.3g}",
-         m["l1"][key] < min(m["nominal"][key], m["mrac"][key])),
-        ("L1 error decreases monotonically as T_s decreases",
-         ", ".join(f"{v:.3g}" for v in l1_sorted),
-         all(b < a for a, b in zip(l1_sorted, l1_sorted[1:]))),
-        (f"L1 control stays smooth: high-frequency content < {L1_HF_MAX} at every T_s",
-         ", ".join(f"{v:.3g}" for v in l1_hf), max(l1_hf) < L1_HF_MAX),
-        ("MRAC high-frequency content grows with Gamma and exceeds L1's at the largest",
-         ", ".join(f"{v:.3g}" for v in mr_sorted),
-         all(b > a for a, b in zip(mr_sorted, mr_sorted[1:])) and mr_sorted[-1] > max(l1_hf)),
+        (
+            f"L1 tracks the desired system: max |y - y_des| after the transient < {L1_ERROR_MAX}",
+            f"{m['l1'][key]:.4g}",
+            m["l1"][key] < L1_ERROR_MAX,
+        ),
+        (
+            "L1 tracks better than the nominal controller and MRAC",
+            f"l1 {m['l1'][key]:.3g}, nominal {m['nominal'][key]:.3g}, mrac {m['mrac'][key]:.3g}",
+            m["l1"][key] < min(m["nominal"][key], m["mrac"][key]),
+        ),
+        (
+            "L1 error decreases monotonically as T_s decreases",
+            ", ".join(f"{v:.3g}" for v in l1_sorted),
+            all(b < a for a, b in zip(l1_sorted, l1_sorted[1:])),
+        ),
+        (
+            f"L1 control stays smooth: high-frequency content < {L1_HF_MAX} at every T_s",
+            ", ".join(f"{v:.3g}" for v in l1_hf),
+            max(l1_hf) < L1_HF_MAX,
+        ),
+        (
+            "MRAC high-frequency content grows with Gamma and exceeds L1's at the largest",
+            ", ".join(f"{v:.3g}" for v in mr_sorted),
+            all(b > a for a, b in zip(mr_sorted, mr_sorted[1:])) and mr_sorted[-1] > max(l1_hf),
+        ),
     ]
 
 
@@ -313,27 +396,36 @@ L1_STATE_FEEDBACK = ScenarioSpec(
     title="State-feedback L1 with unmatched uncertainty against nominal control and MRAC",
     chapter="toolbox (Xargay, Hovakimyan and Cao, ACC 2010)",
     figures=("outputs", "controls", "adaptation sweep"),
-    equations=("predictor xhat' = A_m xhat + B_m (omega_0 u + sigma1) + B_um sigma2",
-               "[sigma1; sigma2] = -B^-1 Phi(T_s)^-1 e^(A_m T_s) xtilde(i T_s)",
-               "u = -K D(s) (omega_0 u + sigma1 + H_m^-1 H_um sigma2 - K_g r)"),
+    equations=(
+        "predictor xhat' = A_m xhat + B_m (omega_0 u + sigma1) + B_um sigma2",
+        "[sigma1; sigma2] = -B^-1 Phi(T_s)^-1 e^(A_m T_s) xtilde(i T_s)",
+        "u = -K D(s) (omega_0 u + sigma1 + H_m^-1 H_um sigma2 - K_g r)",
+    ),
     reproduces="L1's tracking improves as T_s shrinks while its control stays smooth; MRAC's "
-               "control gains high-frequency content as Gamma grows; the nominal controller "
-               "has no means to reject the uncertainty",
+    "control gains high-frequency content as Gamma grows; the nominal controller "
+    "has no means to reject the uncertainty",
     params=PARAMS,
     runner=run_l1_state_feedback,
     plotter=_plot,
-    outputs=("result.nc", "metrics.json", "figures/fig_outputs.png",
-             "figures/fig_controls.png", "figures/fig_adaptation_sweep.png"),
+    outputs=(
+        "result.nc",
+        "metrics.json",
+        "figures/fig_outputs.png",
+        "figures/fig_controls.png",
+        "figures/fig_adaptation_sweep.png",
+    ),
     uncertain=UNCERTAIN,
     checks=checks_l1_state_feedback,
-    notes=("The plant, the trackers' tuning and every threshold are our choice (the "
-           "literature gives the controllers, not these values).",
-           "MRAC is given the matched part's exact regressor; the unmatched x1 terms and the "
-           "time variation of the parameters are outside its class, as they are outside "
-           "the nominal model. MRAC starts from a zero estimate, as L1 does (both adapt "
-           "everything but A_m); the nominal controller uses the stated nominal model.",
-           "The quick variant keeps the 20 s horizon (only the recording is coarser): the "
-           "growth of MRAC's high-frequency content with Gamma appears after about 10 s."),
+    notes=(
+        "The plant, the trackers' tuning and every threshold are our choice (the "
+        "literature gives the controllers, not these values).",
+        "MRAC is given the matched part's exact regressor; the unmatched x1 terms and the "
+        "time variation of the parameters are outside its class, as they are outside "
+        "the nominal model. MRAC starts from a zero estimate, as L1 does (both adapt "
+        "everything but A_m); the nominal controller uses the stated nominal model.",
+        "The quick variant keeps the 20 s horizon (only the recording is coarser): the "
+        "growth of MRAC's high-frequency content with Gamma appears after about 10 s.",
+    ),
     # The horizon is not shortened: MRAC's high-frequency oscillation under the unmatched
     # disturbance (parameter drift) develops after about 10 s; a run takes under 1 s.
     quick={"record_every": 20},

@@ -46,15 +46,17 @@ def check_output_dir(out_dir) -> pathlib.Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"cannot create the output directory {str(out)!r}: "
-                          f"{exc.strerror or exc}") from None
+        raise OutputError(
+            f"cannot create the output directory {str(out)!r}: {exc.strerror or exc}"
+        ) from None
     if not os.access(out, os.W_OK):
         raise OutputError(f"the output directory {str(out)!r} is not writable")
     return out
 
 
-def write_outputs(outcome: ScenarioOutcome, out_dir, *, figures: bool = True,
-                  extra_metrics: dict | None = None) -> dict[str, pathlib.Path]:
+def write_outputs(
+    outcome: ScenarioOutcome, out_dir, *, figures: bool = True, extra_metrics: dict | None = None
+) -> dict[str, pathlib.Path]:
     """Write ``result.nc``, the figures and ``metrics.json`` under ``out_dir``.
 
     The files are written into a staging directory and moved into place at the

@@ -31,8 +31,18 @@ from .._config import shown
 from .._validate import progress_callback
 from ..errors import ParameterTypeError, UnknownNameError, ValidationError, describe, did_you_mean
 
-__all__ = ["Param", "UncertainParameter", "ScenarioSpec", "ScenarioOutcome", "register",
-           "make", "get", "ids", "run", "parse_value"]
+__all__ = [
+    "Param",
+    "UncertainParameter",
+    "ScenarioSpec",
+    "ScenarioOutcome",
+    "register",
+    "make",
+    "get",
+    "ids",
+    "run",
+    "parse_value",
+]
 
 
 @dataclass(frozen=True)
@@ -108,9 +118,14 @@ def parse_value(name: str, param: Param, value: Any) -> Any:
             return out
         text = str(value)
         if param.choices is not None and text not in param.choices:
-            raise ValidationError(describe(name, f"one of {list(param.choices)}", value,
-                                           hint=did_you_mean(text, param.choices).lstrip("; ")
-                                           or None))
+            raise ValidationError(
+                describe(
+                    name,
+                    f"one of {list(param.choices)}",
+                    value,
+                    hint=did_you_mean(text, param.choices).lstrip("; ") or None,
+                )
+            )
         return text
     except (TypeError, ValueError) as exc:
         if isinstance(exc, ValidationError):
@@ -134,8 +149,9 @@ class UncertainParameter:
 
     def __post_init__(self):
         if self.distribution not in ("uniform", "normal"):
-            raise ValidationError(describe("distribution", "'uniform' or 'normal'",
-                                           self.distribution))
+            raise ValidationError(
+                describe("distribution", "'uniform' or 'normal'", self.distribution)
+            )
         if self.distribution == "uniform" and not self.low <= self.high:
             raise ValidationError(describe("high", f"at least low={self.low}", self.high))
 
@@ -167,7 +183,7 @@ class ScenarioOutcome:
         Scenario-specific objects the figure function needs.
     """
 
-    spec: "ScenarioSpec"
+    spec: ScenarioSpec
     seed: int | None
     dataset: Any
     metrics: dict
@@ -226,7 +242,7 @@ class ScenarioSpec:
     equations: tuple[str, ...]
     reproduces: str
     params: Mapping[str, Param]
-    runner: Callable[["ScenarioSpec", int | None], ScenarioOutcome]
+    runner: Callable[[ScenarioSpec, int | None], ScenarioOutcome]
     plotter: Callable
     outputs: tuple[str, ...] = ("result.nc", "metrics.json")
     uncertain: tuple[UncertainParameter, ...] = ()
@@ -241,21 +257,22 @@ class ScenarioSpec:
         vals = {k: p.default for k, p in self.params.items()}
         for key, val in dict(self.values).items():
             if key not in self.params:
-                raise UnknownNameError(f"scenario {self.id!r} has no parameter {shown(key)}"
-                                       f"{did_you_mean(key, self.params)}; parameters: "
-                                       f"{sorted(self.params)}")
+                raise UnknownNameError(
+                    f"scenario {self.id!r} has no parameter {shown(key)}"
+                    f"{did_you_mean(key, self.params)}; parameters: "
+                    f"{sorted(self.params)}"
+                )
             vals[key] = parse_value(key, self.params[key], val)
         object.__setattr__(self, "values", MappingProxyType(vals))
         for u in self.uncertain:
             if u.name not in self.params:
-                raise ValidationError(describe("uncertain", "names of declared parameters",
-                                               u.name))
+                raise ValidationError(describe("uncertain", "names of declared parameters", u.name))
         for key in self.quick:
             if key not in self.params:
                 raise ValidationError(describe("quick", "names of declared parameters", key))
         object.__setattr__(self, "quick", MappingProxyType(dict(self.quick)))
 
-    def quick_spec(self) -> "ScenarioSpec":
+    def quick_spec(self) -> ScenarioSpec:
         """This spec with its ``quick`` overrides applied (a small, fast run)."""
         return self.replace(**self.quick)
 
@@ -263,10 +280,12 @@ class ScenarioSpec:
         try:
             return self.values[key]
         except KeyError:
-            raise UnknownNameError(f"scenario {self.id!r} has no parameter {shown(key)}"
-                                   f"{did_you_mean(key, self.values)}") from None
+            raise UnknownNameError(
+                f"scenario {self.id!r} has no parameter {shown(key)}"
+                f"{did_you_mean(key, self.values)}"
+            ) from None
 
-    def replace(self, **overrides) -> "ScenarioSpec":
+    def replace(self, **overrides) -> ScenarioSpec:
         """A copy with parameter values overridden (unknown keys are errors)."""
         return dataclasses.replace(self, values={**self.values, **overrides})
 
@@ -285,11 +304,15 @@ class ScenarioSpec:
     def describe(self) -> dict[str, Any]:
         """JSON-ready description: citation, parameter values and which are our choices."""
         return {
-            "id": self.id, "title": self.title, "chapter": self.chapter,
-            "figures": list(self.figures), "equations": list(self.equations),
+            "id": self.id,
+            "title": self.title,
+            "chapter": self.chapter,
+            "figures": list(self.figures),
+            "equations": list(self.equations),
             "reproduces": self.reproduces,
-            "parameters": {k: (list(v) if isinstance(v, tuple) else v)
-                           for k, v in self.values.items()},
+            "parameters": {
+                k: (list(v) if isinstance(v, tuple) else v) for k, v in self.values.items()
+            },
             "our_choice": sorted(k for k, p in self.params.items() if p.our_choice),
             "uncertain": [dataclasses.asdict(u) for u in self.uncertain],
             "notes": list(self.notes),
@@ -304,8 +327,9 @@ def register(spec: ScenarioSpec) -> ScenarioSpec:
     if not isinstance(spec, ScenarioSpec):
         raise ParameterTypeError(describe("spec", "a ScenarioSpec", spec))
     if spec.id in _REGISTRY and _REGISTRY[spec.id] is not spec:
-        raise ValidationError(describe("spec", f"a new scenario id ({spec.id!r} is taken)",
-                                       spec.id))
+        raise ValidationError(
+            describe("spec", f"a new scenario id ({spec.id!r} is taken)", spec.id)
+        )
     _REGISTRY[spec.id] = spec
     return spec
 
@@ -320,9 +344,11 @@ def get(scenario_id: str) -> ScenarioSpec:
     try:
         return _REGISTRY[scenario_id]
     except KeyError:
-        raise UnknownNameError(f"unknown scenario {shown(scenario_id)}"
-                               f"{did_you_mean(scenario_id, _REGISTRY)}; "
-                               f"known: {', '.join(_REGISTRY)}") from None
+        raise UnknownNameError(
+            f"unknown scenario {shown(scenario_id)}"
+            f"{did_you_mean(scenario_id, _REGISTRY)}; "
+            f"known: {', '.join(_REGISTRY)}"
+        ) from None
 
 
 def make(scenario_id: str, **overrides) -> ScenarioSpec:

@@ -68,8 +68,11 @@ def _installed_roots() -> tuple[str, ...]:
 @functools.lru_cache(maxsize=1)
 def _stdlib_roots() -> tuple[str, ...]:
     paths = sysconfig.get_paths()
-    return tuple(os.path.realpath(paths[k]).rstrip(os.sep) + os.sep
-                 for k in ("stdlib", "platstdlib") if paths.get(k))
+    return tuple(
+        os.path.realpath(paths[k]).rstrip(os.sep) + os.sep
+        for k in ("stdlib", "platstdlib")
+        if paths.get(k)
+    )
 
 
 @functools.lru_cache(maxsize=1)
@@ -88,8 +91,10 @@ def _installed_version(modname: str) -> str | None:
     path = getattr(module, "__file__", None) if module is not None else None
     if not path:  # built into the interpreter, or a module made at run time (user code)
         if top in sys.builtin_module_names or (
-                module is not None and getattr(module, "__spec__", None) is not None
-                and getattr(module.__spec__, "origin", None) in ("built-in", "frozen")):
+            module is not None
+            and getattr(module, "__spec__", None) is not None
+            and getattr(module.__spec__, "origin", None) in ("built-in", "frozen")
+        ):
             return f"python=={sys.version}"
         return None
     path = os.path.realpath(path)
@@ -159,8 +164,9 @@ class _Walker:
             return f"tuple:{type(value).__qualname__}:({parts})"
         if isinstance(value, enum.Enum):
             cls = type(value)
-            return f"enum:{cls.__module__}.{cls.__qualname__}.{value.name}:" + \
-                self.value(f"{name}.value", value.value)
+            return f"enum:{cls.__module__}.{cls.__qualname__}.{value.name}:" + self.value(
+                f"{name}.value", value.value
+            )
         if hasattr(value, "py_func") and hasattr(value, "targetoptions"):
             return self.dispatcher(name, value)
         if isinstance(value, types.FunctionType):
@@ -193,7 +199,8 @@ class _Walker:
         raise CompilationError(
             f"{self.owner} reads the global {name!r}, a {type(value).__name__}, whose value "
             "cannot be part of the compiled loop's cache key; pass it in the parameter "
-            "vector p, or make it a number, a tuple, a NumPy array or a numba.njit function")
+            "vector p, or make it a number, a tuple, a NumPy array or a numba.njit function"
+        )
 
     def module(self, name: str, mod: types.ModuleType, attrs: tuple) -> str:
         modname = mod.__name__
@@ -207,8 +214,7 @@ class _Walker:
         head, rest = attrs[0], attrs[1:]
         if not hasattr(mod, head):
             return f"usermod:{modname}.{head}:missing"
-        return f"usermod:{modname}.{head}=" + self.value(f"{name}.{head}", getattr(mod, head),
-                                                         rest)
+        return f"usermod:{modname}.{head}=" + self.value(f"{name}.{head}", getattr(mod, head), rest)
 
     # -- functions -------------------------------------------------------------------
     def dispatcher(self, name: str, disp) -> str:
@@ -223,7 +229,8 @@ class _Walker:
                     f"{self.owner} calls the numba.njit function {name!r}, whose code or "
                     "globals changed after Numba compiled it in this process (Numba freezes "
                     "global values at the first compile); restart Python to use the new "
-                    "values, or pass them in the parameter vector p")
+                    "values, or pass them in the parameter vector p"
+                )
             if seen is None or not compiled:
                 _HELPER_DIGESTS[id(disp)] = (disp, inner)
         return key
@@ -263,9 +270,20 @@ class _Walker:
         return digest
 
     def code(self, h, code: types.CodeType, globs: dict, cells: dict | None = None) -> None:
-        h.update(repr((code.co_argcount, code.co_posonlyargcount, code.co_kwonlyargcount,
-                       code.co_flags, code.co_names, code.co_varnames, code.co_freevars,
-                       code.co_cellvars)).encode())
+        h.update(
+            repr(
+                (
+                    code.co_argcount,
+                    code.co_posonlyargcount,
+                    code.co_kwonlyargcount,
+                    code.co_flags,
+                    code.co_names,
+                    code.co_varnames,
+                    code.co_freevars,
+                    code.co_cellvars,
+                )
+            ).encode()
+        )
         h.update(code.co_code)
         h.update(getattr(code, "co_exceptiontable", b""))
         h.update(_const_repr(code.co_consts).encode())
@@ -280,7 +298,7 @@ class _Walker:
                 h.update(f"cell:{name}:unset".encode())
                 continue
             attrs = []
-            for nxt in instrs[i + 1:]:
+            for nxt in instrs[i + 1 :]:
                 if nxt.opname not in ("LOAD_ATTR", "LOAD_METHOD"):
                     break
                 attrs.append(nxt.argval)

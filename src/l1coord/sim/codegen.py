@@ -43,9 +43,20 @@ import numpy as np
 from ..errors import CompilationError, KernelError, ParameterTypeError, describe
 from ._depkey import dependency_digest, is_library_function
 
-__all__ = ["Kernel", "compile_loop", "cache_dir", "jit_disabled", "controller_kernels",
-           "size_constants", "kernel_name", "user_kernels", "diagnose", "numba_reason",
-           "trial_call", "runtime_error"]
+__all__ = [
+    "Kernel",
+    "compile_loop",
+    "cache_dir",
+    "jit_disabled",
+    "controller_kernels",
+    "size_constants",
+    "kernel_name",
+    "user_kernels",
+    "diagnose",
+    "numba_reason",
+    "trial_call",
+    "runtime_error",
+]
 
 _PKG_ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -105,8 +116,9 @@ class Kernel:
 
     def __post_init__(self):
         if (self.func is None) == (self.source is None):
-            raise ParameterTypeError(describe("Kernel", "exactly one of func and source",
-                                              (self.func, self.source)))
+            raise ParameterTypeError(
+                describe("Kernel", "exactly one of func and source", (self.func, self.source))
+            )
         if self.func is not None and not callable(self.func):
             raise ParameterTypeError(describe(self.role, "a function", self.func))
 
@@ -122,14 +134,26 @@ def size_constants(offsets: Callable, names: tuple[str, ...], header) -> dict[st
     return dict(zip(names, _py_func(offsets)(header)))
 
 
-def controller_kernels(init: Callable, sample: Callable, control: Callable, advance: Callable,
-                       *, constants: dict | None = None, name: str = "controller"
-                       ) -> dict[str, Kernel]:
+def controller_kernels(
+    init: Callable,
+    sample: Callable,
+    control: Callable,
+    advance: Callable,
+    *,
+    constants: dict | None = None,
+    name: str = "controller",
+) -> dict[str, Kernel]:
     """The four kernels of a controller (docs/kernels.md), each specialised to ``constants``."""
-    roles = {"ctrl_init": (init, "init"), "ctrl_sample": (sample, "sample"),
-             "ctrl_control": (control, "control law"), "ctrl_advance": (advance, "advance")}
-    return {alias: Kernel(func, role=f"{name} {role}", constants=constants)
-            for alias, (func, role) in roles.items()}
+    roles = {
+        "ctrl_init": (init, "init"),
+        "ctrl_sample": (sample, "sample"),
+        "ctrl_control": (control, "control law"),
+        "ctrl_advance": (advance, "advance"),
+    }
+    return {
+        alias: Kernel(func, role=f"{name} {role}", constants=constants)
+        for alias, (func, role) in roles.items()
+    }
 
 
 @functools.lru_cache(maxsize=1)
@@ -167,8 +191,11 @@ def kernel_name(kern: Kernel) -> str:
 
 def user_kernels(kernels: Mapping[str, Kernel]) -> dict[str, Kernel]:
     """The kernels of ``kernels`` whose function is not part of l1coord (alias -> kernel)."""
-    return {alias: k for alias, k in kernels.items()
-            if k.func is not None and not is_library_function(_py_func(k.func))}
+    return {
+        alias: k
+        for alias, k in kernels.items()
+        if k.func is not None and not is_library_function(_py_func(k.func))
+    }
 
 
 def _function_source(func: Callable, role: str) -> str:
@@ -177,12 +204,14 @@ def _function_source(func: Callable, role: str) -> str:
     except (OSError, TypeError):
         raise CompilationError(
             f"{role} {getattr(func, '__name__', func)!r}: its source code is not available, "
-            "so it cannot be compiled; define it with 'def' in a file or notebook cell") from None
+            "so it cannot be compiled; define it with 'def' in a file or notebook cell"
+        ) from None
     return src
 
 
-def _specialised_source(func: Callable, new_name: str, constants: Mapping[str, float],
-                        role: str) -> str:
+def _specialised_source(
+    func: Callable, new_name: str, constants: Mapping[str, float], role: str
+) -> str:
     """Copy of ``func`` with the structural ``constants`` assigned as literals."""
     return _specialised_source_cached(func, new_name, tuple(constants.items()), role)
 
@@ -199,15 +228,16 @@ def _assigned_names(stmt: ast.stmt) -> list[str] | None:
 
 
 @functools.lru_cache(maxsize=512)
-def _specialised_source_cached(func: Callable, new_name: str, constants: tuple,
-                               role: str) -> str:
+def _specialised_source_cached(func: Callable, new_name: str, constants: tuple, role: str) -> str:
     constants = dict(constants)
     src = _function_source(func, role)
     tree = ast.parse(src)
     fdef = tree.body[0]
     if not isinstance(fdef, ast.FunctionDef):
-        raise CompilationError(f"{role} {func.__name__!r}: expected a function defined with "
-                               "'def' to specialise to its sizes")
+        raise CompilationError(
+            f"{role} {func.__name__!r}: expected a function defined with "
+            "'def' to specialise to its sizes"
+        )
     fdef.name = new_name
     fdef.decorator_list = []
     body = []
@@ -216,8 +246,13 @@ def _specialised_source_cached(func: Callable, new_name: str, constants: tuple,
         if isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant):
             continue  # docstring
         names = _assigned_names(stmt)
-        if (names and isinstance(stmt.value, ast.Call) and set(names) <= set(constants)
-                and not bound & set(names) and len(set(names)) == len(names)):
+        if (
+            names
+            and isinstance(stmt.value, ast.Call)
+            and set(names) <= set(constants)
+            and not bound & set(names)
+            and len(set(names)) == len(names)
+        ):
             # the statement reading the sizes: the same names, bound to their literals
             for k in names:
                 body.append(ast.parse(f"{k} = {constants[k]!r}").body[0])
@@ -240,9 +275,11 @@ def _registered(key: str):
     try:
         return _REGISTRY[key]
     except KeyError:
-        raise CompilationError(f"the generated loop module refers to {key!r}, which this "
-                               "process has not registered; build loops with "
-                               "l1coord.sim.codegen.compile_loop") from None
+        raise CompilationError(
+            f"the generated loop module refers to {key!r}, which this "
+            "process has not registered; build loops with "
+            "l1coord.sim.codegen.compile_loop"
+        ) from None
 
 
 def _with_globals(copy: types.FunctionType, key: str) -> types.FunctionType:
@@ -288,8 +325,9 @@ from l1coord.sim import codegen as _l1c_codegen
 """
 
 
-def _bindings(kernels: Mapping[str, Kernel], digests: Mapping[str, str] | None = None
-              ) -> tuple[str, list[str], dict[str, object]]:
+def _bindings(
+    kernels: Mapping[str, Kernel], digests: Mapping[str, str] | None = None
+) -> tuple[str, list[str], dict[str, object]]:
     """Lines binding each alias to its compiled kernel, the copied sources, and the
     objects the module reads from the registry (key -> object)."""
     digests = digests or {}
@@ -310,12 +348,15 @@ def _bindings(kernels: Mapping[str, Kernel], digests: Mapping[str, str] | None =
             target = f"_spec_{alias}"
             block = _specialised_source(func, target, kern.constants, kern.role)
             registry[f"globals:{key}"] = _original_globals(func)
-            user_blocks.append(f"{block}\n\n\n{target} = _l1c_codegen._with_globals({target}, "
-                               f"{'globals:' + key!r})")
+            user_blocks.append(
+                f"{block}\n\n\n{target} = _l1c_codegen._with_globals({target}, "
+                f"{'globals:' + key!r})"
+            )
         elif _is_importable(func):
             target = f"_src_{alias}"
-            lines.append(f"{target} = getattr(_import_module({func.__module__!r}), "
-                         f"{func.__name__!r})")
+            lines.append(
+                f"{target} = getattr(_import_module({func.__module__!r}), {func.__name__!r})"
+            )
             lines.append(f"{target} = getattr({target}, 'py_func', {target})")
         else:
             target = f"_user_{alias}"
@@ -326,8 +367,9 @@ def _bindings(kernels: Mapping[str, Kernel], digests: Mapping[str, str] | None =
         else:
             args = ", ".join(f"a{i}" for i in range(kern.returns))
             size = "out.shape[0]" if kern.size is None else str(int(kern.size))
-            msg = (f"{kernel_name(kern)} returned a number of values other than "
-                   + ("the size of its output" if kern.size is None else str(int(kern.size))))
+            msg = f"{kernel_name(kern)} returned a number of values other than " + (
+                "the size of its output" if kern.size is None else str(int(kern.size))
+            )
             lines.append(f"{target}_j = njit({target})")
             lines.append("")
             lines.append("@njit")
@@ -385,13 +427,17 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     for alias in kernels:
         if not alias.isidentifier():
             raise ParameterTypeError(describe("kernels", "identifier aliases", alias))
-    digests = {alias: dependency_digest(kern.func, kernel_name(kern))
-               for alias, kern in kernels.items() if kern.func is not None}
+    digests = {
+        alias: dependency_digest(kern.func, kernel_name(kern))
+        for alias, kern in kernels.items()
+        if kern.func is not None
+    }
     binds, user_blocks, registry = _bindings(kernels, digests)
     # copied user functions come before the aliases that wrap them
     parts = [_IMPORTS, *user_blocks, binds, textwrap.dedent(template)]
-    copies = tuple(f"_spec_{alias}" for alias, k in kernels.items() if k.func is not None
-                   and k.constants)
+    copies = tuple(
+        f"_spec_{alias}" for alias, k in kernels.items() if k.func is not None and k.constants
+    )
     if copies:
         parts.append(f"_l1c_codegen._link(globals(), {copies!r}, {tuple(kernels)!r})\n")
     source = "\n\n".join(parts)
@@ -415,9 +461,11 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     try:
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise CompilationError(f"cannot create the loop cache directory {str(directory)!r}: "
-                               f"{exc.strerror}; set L1COORD_CACHE_DIR to a writable "
-                               "directory") from None
+        raise CompilationError(
+            f"cannot create the loop cache directory {str(directory)!r}: "
+            f"{exc.strerror}; set L1COORD_CACHE_DIR to a writable "
+            "directory"
+        ) from None
     path = directory / f"{modname}.py"
     if not path.exists() or path.read_text() != source:
         _write_text(path, source)
@@ -429,17 +477,30 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     except Exception as exc:
         del sys.modules[modname]
         names = ", ".join(kernel_name(k) for k in user_kernels(kernels).values()) or "kernels"
-        raise CompilationError(f"could not build the compiled loop for {names}: "
-                               f"{type(exc).__name__}: {exc}") from exc
+        raise CompilationError(
+            f"could not build the compiled loop for {names}: {type(exc).__name__}: {exc}"
+        ) from exc
     return module
 
 
 def numba_reason(exc: Exception) -> str:
     """The informative lines of a Numba compilation error, on one line."""
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-    key = [ln for ln in lines if any(w in ln for w in (
-        "Untyped global", "Unknown attribute", "No implementation", "Cannot determine",
-        "Invalid use", "non-precise type"))]
+    key = [
+        ln
+        for ln in lines
+        if any(
+            w in ln
+            for w in (
+                "Untyped global",
+                "Unknown attribute",
+                "No implementation",
+                "Cannot determine",
+                "Invalid use",
+                "non-precise type",
+            )
+        )
+    ]
     return " ".join((key or lines)[:3])
 
 
@@ -457,14 +518,16 @@ def diagnose(kernels: Mapping[str, Kernel], signatures: Mapping[str, tuple]) -> 
         if sig is None:
             continue
         if kern.returns is not None:  # the return form takes all but the output argument
-            sig = tuple(sig)[:kern.returns]
+            sig = tuple(sig)[: kern.returns]
         try:
             numba.njit(func).compile(sig)
         except Exception as exc:  # numba raises many error classes
             detail = numba_reason(exc)
-            return (f"{kernel_name(kern)} could not be compiled by Numba: {detail}. "
-                    "Kernels may use only numbers, NumPy arrays, 'math' and supported NumPy "
-                    "functions, and must not call plain Python functions or objects")
+            return (
+                f"{kernel_name(kern)} could not be compiled by Numba: {detail}. "
+                "Kernels may use only numbers, NumPy arrays, 'math' and supported NumPy "
+                "functions, and must not call plain Python functions or objects"
+            )
     return None
 
 
@@ -472,8 +535,9 @@ def diagnose(kernels: Mapping[str, Kernel], signatures: Mapping[str, tuple]) -> 
 _UNWRITTEN = np.frombuffer(np.uint64(0x7FF8_0000_DEAD_BEEF).tobytes(), dtype=np.float64)[0]
 
 
-def trial_call(kern: Kernel, args: tuple, out: np.ndarray, *, out_name: str,
-               must_fill: bool) -> None:
+def trial_call(
+    kern: Kernel, args: tuple, out: np.ndarray, *, out_name: str, must_fill: bool
+) -> None:
     """Call a user kernel once in plain Python and check the size of its result.
 
     Parameters
@@ -509,32 +573,41 @@ def trial_call(kern: Kernel, args: tuple, out: np.ndarray, *, out_name: str,
             if kern.returns is None:
                 res = func(*args, out)
             else:
-                res = func(*args[:kern.returns])
+                res = func(*args[: kern.returns])
     except IndexError as exc:
-        raise KernelError(f"{who} indexed past the end of an array in a trial call at t = 0 "
-                          f"(its output {out_name} has {out.shape[0]} elements): "
-                          f"IndexError: {exc}") from exc
+        raise KernelError(
+            f"{who} indexed past the end of an array in a trial call at t = 0 "
+            f"(its output {out_name} has {out.shape[0]} elements): "
+            f"IndexError: {exc}"
+        ) from exc
     except Exception as exc:
-        raise KernelError(f"{who} raised {type(exc).__name__} in a trial call at t = 0: "
-                          f"{exc}") from exc
+        raise KernelError(
+            f"{who} raised {type(exc).__name__} in a trial call at t = 0: {exc}"
+        ) from exc
     if kern.returns is not None:
         want = out.shape[0] if kern.size is None else int(kern.size)
         try:
             arr = np.asarray(res, dtype=np.float64)
         except (TypeError, ValueError):
-            raise KernelError(f"{who} must return {want} numbers ({out_name}), "
-                              f"got {type(res).__name__}") from None
+            raise KernelError(
+                f"{who} must return {want} numbers ({out_name}), got {type(res).__name__}"
+            ) from None
         if arr.ndim != 1 or arr.shape[0] != want:
             got = "a scalar" if arr.ndim == 0 else f"an array of shape {arr.shape}"
             raise KernelError(f"{who} must return {want} values ({out_name}), got {got}")
         out[:want] = arr
     elif must_fill:
-        left = [i for i in range(out.shape[0])
-                if out[i:i + 1].view(np.uint64)[0] == _UNWRITTEN.view(np.uint64)]
+        left = [
+            i
+            for i in range(out.shape[0])
+            if out[i : i + 1].view(np.uint64)[0] == _UNWRITTEN.view(np.uint64)
+        ]
         if left:
-            raise KernelError(f"{who} did not write {out_name.split()[0]}"
-                              f"[{', '.join(map(str, left))}] (it must write all "
-                              f"{out.shape[0]} elements of {out_name})")
+            raise KernelError(
+                f"{who} did not write {out_name.split()[0]}"
+                f"[{', '.join(map(str, left))}] (it must write all "
+                f"{out.shape[0]} elements of {out_name})"
+            )
 
 
 def runtime_error(kernels: Mapping[str, Kernel], exc: Exception, where: str) -> KernelError:

@@ -23,12 +23,26 @@ from types import ModuleType
 
 import numpy as np
 
-from .._validate import positive, positive_int, progress_callback, steps_per
-from ..errors import (CompilationError, ParameterTypeError, ShapeError, SimulationError,
-                      ValidationError, describe)
 from .._budget import check_recording, check_steps
-from .codegen import (Kernel, compile_loop, diagnose, jit_disabled, numba_reason, runtime_error,
-                      trial_call, user_kernels)
+from .._validate import positive, positive_int, progress_callback, steps_per
+from ..errors import (
+    CompilationError,
+    ParameterTypeError,
+    ShapeError,
+    SimulationError,
+    ValidationError,
+    describe,
+)
+from .codegen import (
+    Kernel,
+    compile_loop,
+    diagnose,
+    jit_disabled,
+    numba_reason,
+    runtime_error,
+    trial_call,
+    user_kernels,
+)
 from .result import SimulationResult, Status, versions
 from .templates import STEPPERS, delay_steps, single_loop_source
 
@@ -47,21 +61,29 @@ class CompiledLoop:
 
 
 def _loop_kernels(plant, controller, reference, method: str) -> dict[str, Kernel]:
-    kernels = {"plant_f": plant.derivative_kernel(), "plant_g": plant.output_kernel(),
-               "reference": reference.kernel()}
+    kernels = {
+        "plant_f": plant.derivative_kernel(),
+        "plant_g": plant.output_kernel(),
+        "reference": reference.kernel(),
+    }
     kernels.update(controller.kernels())
     if method == "exact":
         ex = plant.exact_step_kernel()
         if ex is None:
-            raise ValidationError(describe("method", f"one of 'rk4', 'euler' (plant "
-                                           f"{type(plant).__name__} has no exact stepper)",
-                                           method))
+            raise ValidationError(
+                describe(
+                    "method",
+                    f"one of 'rk4', 'euler' (plant {type(plant).__name__} has no exact stepper)",
+                    method,
+                )
+            )
         kernels["plant_exact"] = ex
     return kernels
 
 
-def build_loop(plant, controller, reference, *, method: str = "rk4",
-               delay: bool = False) -> CompiledLoop:
+def build_loop(
+    plant, controller, reference, *, method: str = "rk4", delay: bool = False
+) -> CompiledLoop:
     """Generate (or fetch from the cache) the compiled loop of one closed-loop structure.
 
     ``delay=True`` builds the loop with the input delay line.
@@ -72,25 +94,34 @@ def build_loop(plant, controller, reference, *, method: str = "rk4",
     name = f"{type(plant).__name__}_{type(controller).__name__}_{method}".lower()
     if delay:
         name += "_delayed"
-    module = compile_loop(single_loop_source(method, plant.n_states, delay=delay), kernels,
-                          name=name)
+    module = compile_loop(
+        single_loop_source(method, plant.n_states, delay=delay), kernels, name=name
+    )
     return CompiledLoop(module=module, kernels=kernels, method=method)
 
 
 def _check_sizes(plant, controller, reference) -> None:
     for attr in ("n_states", "n_inputs", "n_outputs", "params", "x0"):
         if not hasattr(plant, attr):
-            raise ParameterTypeError(describe("plant", f"a plant with attribute {attr!r}",
-                                              type(plant).__name__))
+            raise ParameterTypeError(
+                describe("plant", f"a plant with attribute {attr!r}", type(plant).__name__)
+            )
     if plant.n_inputs != controller.n_inputs:
-        raise ShapeError(describe("controller", f"{plant.n_inputs} control inputs (as the "
-                                  "plant)", controller.n_inputs))
+        raise ShapeError(
+            describe(
+                "controller", f"{plant.n_inputs} control inputs (as the plant)", controller.n_inputs
+            )
+        )
     if plant.n_outputs != controller.n_outputs:
-        raise ShapeError(describe("controller", f"{plant.n_outputs} measured outputs (as the "
-                                  "plant)", controller.n_outputs))
+        raise ShapeError(
+            describe(
+                "controller",
+                f"{plant.n_outputs} measured outputs (as the plant)",
+                controller.n_outputs,
+            )
+        )
     if reference.size != controller.n_ref:
-        raise ShapeError(describe("reference", f"{controller.n_ref} channels",
-                                  reference.size))
+        raise ShapeError(describe("reference", f"{controller.n_ref} channels", reference.size))
     if not np.all(np.isfinite(plant.x0)):
         raise ValidationError(describe("plant.x0", "finite initial states", plant.x0))
 
@@ -100,11 +131,14 @@ def _f64(a) -> np.ndarray:
 
 
 def _signatures(plant, controller, reference) -> dict:
-    from numba import float64, types
+    from numba import float64
 
     v = float64[::1]
-    return {"plant_f": (float64, v, v, v, v), "plant_g": (float64, v, v, v),
-            "reference": (float64, v, v)}
+    return {
+        "plant_f": (float64, v, v, v, v),
+        "plant_g": (float64, v, v, v),
+        "reference": (float64, v, v),
+    }
 
 
 @dataclass
@@ -130,8 +164,23 @@ class _Workspace:
     dly: np.ndarray | None = None
 
     def run_args(self, r: int | None) -> tuple:
-        arrays = (self.x, self.cs, self.p, self.pc, self.pr, self.y, self.u, self.ref, self.T,
-                  self.X, self.Y, self.U, self.R, self.CS, self.info)
+        arrays = (
+            self.x,
+            self.cs,
+            self.p,
+            self.pc,
+            self.pr,
+            self.y,
+            self.u,
+            self.ref,
+            self.T,
+            self.X,
+            self.Y,
+            self.U,
+            self.R,
+            self.CS,
+            self.info,
+        )
         if self.ubuf is not None:
             arrays += (self.ubuf, self.dly)
         return arrays if r is None else tuple(a[r] for a in arrays)
@@ -140,8 +189,13 @@ class _Workspace:
 def _stack(name: str, rows: list[np.ndarray]) -> np.ndarray:
     sizes = {r.size for r in rows}
     if len(sizes) != 1:
-        raise ShapeError(describe(name, "parameter vectors of one size across the batch "
-                                  "(runs of one loop structure)", sorted(sizes)))
+        raise ShapeError(
+            describe(
+                name,
+                "parameter vectors of one size across the batch (runs of one loop structure)",
+                sorted(sizes),
+            )
+        )
     return np.ascontiguousarray(np.stack(rows), dtype=np.float64)
 
 
@@ -169,10 +223,16 @@ def chunks(n: int, *, first: int = 2000, target: float = CHUNK_SECONDS):
 def _check_size(case, runs: int, n_steps: int, record_every: int, max_memory) -> None:
     """Refuse, before compiling or allocating, records above the memory budget."""
     plant, controller, reference = case
-    per_record = (1 + plant.n_states + plant.n_outputs + plant.n_inputs + reference.size
-                  + controller.n_state)
-    check_recording(n_steps // record_every + 1, per_record, runs=runs, max_memory=max_memory,
-                    what=f"the batch of {runs} runs" if runs > 1 else "the simulation")
+    per_record = (
+        1 + plant.n_states + plant.n_outputs + plant.n_inputs + reference.size + controller.n_state
+    )
+    check_recording(
+        n_steps // record_every + 1,
+        per_record,
+        runs=runs,
+        max_memory=max_memory,
+        what=f"the batch of {runs} runs" if runs > 1 else "the simulation",
+    )
 
 
 def _workspace(cases, h: float, method: str, n_steps: int, record_every: int) -> _Workspace:
@@ -184,16 +244,23 @@ def _workspace(cases, h: float, method: str, n_steps: int, record_every: int) ->
     return _Workspace(
         x=_stack("plant.x0", [_f64(c[0].x0) for c in cases]),
         cs=np.zeros((R_, controller.n_state)),
-        p=_stack("plant.params", [_f64(c[0].exact_step_params(h) if method == "exact"
-                                       else c[0].params) for c in cases]),
+        p=_stack(
+            "plant.params",
+            [_f64(c[0].exact_step_params(h) if method == "exact" else c[0].params) for c in cases],
+        ),
         pc=_stack("controller", [_f64(c[1].pack(h)) for c in cases]),
         pr=_stack("reference", [_f64(c[2].pack()) for c in cases]),
-        y=np.zeros((R_, m_y)), u=np.zeros((R_, m_u)), ref=np.zeros((R_, reference.size)),
-        T=np.full((R_, n_rec), nan), X=np.full((R_, n_rec, n), nan),
-        Y=np.full((R_, n_rec, m_y), nan), U=np.full((R_, n_rec, m_u), nan),
+        y=np.zeros((R_, m_y)),
+        u=np.zeros((R_, m_u)),
+        ref=np.zeros((R_, reference.size)),
+        T=np.full((R_, n_rec), nan),
+        X=np.full((R_, n_rec, n), nan),
+        Y=np.full((R_, n_rec, m_y), nan),
+        U=np.full((R_, n_rec, m_u), nan),
         R=np.full((R_, n_rec, reference.size), nan),
         CS=np.full((R_, n_rec, controller.n_state), nan),
-        info=np.zeros((R_, 3), dtype=np.int64))
+        info=np.zeros((R_, 3), dtype=np.int64),
+    )
 
 
 def _delay_line(ws: _Workspace, taus: list[float], h: float, n_inputs: int) -> None:
@@ -210,15 +277,15 @@ def _input_delays(input_delay, n_runs: int) -> list[float] | None:
         return None
     values = np.atleast_1d(np.asarray(input_delay, dtype=object))
     if values.ndim != 1 or values.size not in (1, n_runs):
-        raise ShapeError(describe("input_delay", f"one delay or {n_runs} (one per case)",
-                                  input_delay))
+        raise ShapeError(
+            describe("input_delay", f"one delay or {n_runs} (one per case)", input_delay)
+        )
     out = []
     for v in values:
         try:
             tau = float(v)
         except (TypeError, ValueError):
-            raise ParameterTypeError(describe("input_delay", "a number of seconds",
-                                              v)) from None
+            raise ParameterTypeError(describe("input_delay", "a number of seconds", v)) from None
         if not (np.isfinite(tau) and tau >= 0.0):
             raise ValidationError(describe("input_delay", "a finite delay >= 0 [s]", v))
         out.append(tau)
@@ -254,15 +321,21 @@ def _trial(loop: CompiledLoop, case, a: tuple, h: float) -> None:
         "plant_g": ((0.0, x.copy(), p.copy()), y, f"y (n_outputs = {y.size})", True),
         "reference": ((0.0, pr.copy()), ref, f"out ({ref.size} reference values)", True),
         "ctrl_init": ((0.0, y, ref, pc.copy()), cs, f"cs ({cs.size} controller states)", False),
-        "ctrl_sample": ((0.0, y, ref, pc.copy()), cs, f"cs ({cs.size} controller states)",
-                        False),
+        "ctrl_sample": ((0.0, y, ref, pc.copy()), cs, f"cs ({cs.size} controller states)", False),
         "ctrl_control": ((0.0, y, ref, pc.copy(), cs), u, f"u (n_inputs = {u.size})", False),
-        "ctrl_advance": ((0.0, y, ref, u, pc.copy()), cs, f"cs ({cs.size} controller states)",
-                         False),
-        "plant_f": ((0.0, x.copy(), u.copy(), p.copy()), np.zeros(n), f"dx (n_states = {n})",
-                    True),
-        "plant_exact": ((0.0, x.copy(), u.copy(), p.copy(), h), np.zeros(n),
-                        f"xnew (n_states = {n})", True),
+        "ctrl_advance": (
+            (0.0, y, ref, u, pc.copy()),
+            cs,
+            f"cs ({cs.size} controller states)",
+            False,
+        ),
+        "plant_f": ((0.0, x.copy(), u.copy(), p.copy()), np.zeros(n), f"dx (n_states = {n})", True),
+        "plant_exact": (
+            (0.0, x.copy(), u.copy(), p.copy(), h),
+            np.zeros(n),
+            f"xnew (n_states = {n})",
+            True,
+        ),
     }
     for alias, (args, out, out_name, fill) in calls.items():
         if alias in users:
@@ -278,8 +351,9 @@ def _warm(loop: CompiledLoop, case, call) -> None:
     except Exception as exc:
         if type(exc).__module__.startswith("numba"):
             why = diagnose(loop.kernels, _signatures(*case))
-            raise CompilationError(why or f"the compiled loop could not be built: "
-                                   f"{numba_reason(exc)}") from None
+            raise CompilationError(
+                why or f"the compiled loop could not be built: {numba_reason(exc)}"
+            ) from None
         raise runtime_error(loop.kernels, exc, "at t = 0") from exc
 
 
@@ -288,13 +362,23 @@ def _guarded(loop: CompiledLoop, call, t_a: float, t_b: float):
     try:
         return call()
     except Exception as exc:
-        raise runtime_error(loop.kernels, exc, f"between t = {t_a:.6g} and {t_b:.6g} s") \
-            from exc
+        raise runtime_error(loop.kernels, exc, f"between t = {t_a:.6g} and {t_b:.6g} s") from exc
 
 
-def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence_bound,
-            status_code: int, timing: dict, throw: bool,
-            input_delay: float | None = None) -> SimulationResult:
+def _result(
+    ws: _Workspace,
+    r: int,
+    case,
+    *,
+    h,
+    method,
+    record_every,
+    divergence_bound,
+    status_code: int,
+    timing: dict,
+    throw: bool,
+    input_delay: float | None = None,
+) -> SimulationResult:
     plant, controller, _ = case
     T, X, Y, U, R, CS = (a[r] for a in (ws.T, ws.X, ws.Y, ws.U, ws.R, ws.CS))
     status, message = Status.SUCCESS, ""
@@ -302,9 +386,11 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
         k_fail, i_fail = int(ws.info[r, 0]), int(ws.info[r, 1])
         t_fail = k_fail * h
         status = Status.DIVERGED
-        message = (f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): plant state "
-                   f"x[{i_fail}] = {float(ws.x[r, i_fail]):.6g} exceeds the bound "
-                   f"{divergence_bound:g}")
+        message = (
+            f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): plant state "
+            f"x[{i_fail}] = {float(ws.x[r, i_fail]):.6g} exceeds the bound "
+            f"{divergence_bound:g}"
+        )
         keep = (k_fail - 1) // record_every + 1
         T, X, Y, U, R, CS = (a[:keep] for a in (T, X, Y, U, R, CS))
         if throw:
@@ -314,20 +400,39 @@ def _result(ws: _Workspace, r: int, case, *, h, method, record_every, divergence
     for name, (a, b, dim) in controller.state_layout().items():
         signals[name] = CS[:, a:b]
         dims[name] = (dim,)
-    attrs = {"h": h, "T_s": float(controller.T_s), "method": method,
-             "record_every": record_every, "plant": getattr(plant, "name", type(plant).__name__),
-             "controller": type(controller).__name__, "jit": not jit_disabled(),
-             "versions": versions(), "timing": dict(timing)}
+    attrs = {
+        "h": h,
+        "T_s": float(controller.T_s),
+        "method": method,
+        "record_every": record_every,
+        "plant": getattr(plant, "name", type(plant).__name__),
+        "controller": type(controller).__name__,
+        "jit": not jit_disabled(),
+        "versions": versions(),
+        "timing": dict(timing),
+    }
     if input_delay is not None:
         attrs["input_delay"] = float(input_delay)
-    return SimulationResult(time=T, signals=signals, dims=dims, status=status,
-                            message=message, attrs=attrs)
+    return SimulationResult(
+        time=T, signals=signals, dims=dims, status=status, message=message, attrs=attrs
+    )
 
 
-def simulate(plant, controller, reference, *, t_final: float, h: float | None = None,
-             method: str = "rk4", record_every: int = 1, divergence_bound: float = 1e6,
-             throw: bool = True, progress=None, input_delay: float | None = None,
-             max_memory: int | str | None = None) -> SimulationResult:
+def simulate(
+    plant,
+    controller,
+    reference,
+    *,
+    t_final: float,
+    h: float | None = None,
+    method: str = "rk4",
+    record_every: int = 1,
+    divergence_bound: float = 1e6,
+    throw: bool = True,
+    progress=None,
+    input_delay: float | None = None,
+    max_memory: int | str | None = None,
+) -> SimulationResult:
     """Simulate one closed loop with fixed steps and periodic adaptation.
 
     Parameters
@@ -377,7 +482,8 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
         ``y_des``, ...); ``attrs["timing"]`` has ``compile_s`` and ``simulate_s``.
     """
     h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
-        plant, controller, reference, t_final, h, record_every, divergence_bound)
+        plant, controller, reference, t_final, h, record_every, divergence_bound
+    )
     progress = progress_callback("progress", progress)
     case = (plant, controller, reference)
     _check_size(case, 1, n_steps, record_every, max_memory)
@@ -391,30 +497,54 @@ def simulate(plant, controller, reference, *, t_final: float, h: float | None = 
     a = ws.run_args(0)
     fixed = (h, n_sample, record_every, divergence_bound)
     _trial(loop, case, a, h)
-    _warm(loop, case, lambda: (mod.initialise(h, *a[:6], a[7]),
-                               mod.run_chunk(0, 0, n_steps, *fixed, *a)))
+    _warm(
+        loop,
+        case,
+        lambda: (mod.initialise(h, *a[:6], a[7]), mod.run_chunk(0, 0, n_steps, *fixed, *a)),
+    )
     compile_s = _time.perf_counter() - t0
 
     t1 = _time.perf_counter()
     status_code = 0
     for k0, k1 in chunks(n_steps + 1):
-        status_code = _guarded(loop, lambda k0=k0, k1=k1: mod.run_chunk(
-            k0, k1, n_steps, *fixed, *a), k0 * h, min(k1, n_steps) * h)
+        status_code = _guarded(
+            loop,
+            lambda k0=k0, k1=k1: mod.run_chunk(k0, k1, n_steps, *fixed, *a),
+            k0 * h,
+            min(k1, n_steps) * h,
+        )
         if status_code != 0:
             break
         if progress is not None:
             progress(min(k1, n_steps), n_steps)
     timing = {"compile_s": compile_s, "simulate_s": _time.perf_counter() - t1}
-    return _result(ws, 0, case, h=h, method=method, record_every=record_every,
-                   divergence_bound=divergence_bound, status_code=status_code, timing=timing,
-                   throw=throw, input_delay=None if taus is None else taus[0])
+    return _result(
+        ws,
+        0,
+        case,
+        h=h,
+        method=method,
+        record_every=record_every,
+        divergence_bound=divergence_bound,
+        status_code=status_code,
+        timing=timing,
+        throw=throw,
+        input_delay=None if taus is None else taus[0],
+    )
 
 
-def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str = "rk4",
-                   record_every: int = 1, divergence_bound: float = 1e6,
-                   threads: int | None = None,
-                   input_delay=None,
-                   max_memory: int | str | None = None) -> list[SimulationResult]:
+def simulate_batch(
+    cases,
+    *,
+    t_final: float,
+    h: float | None = None,
+    method: str = "rk4",
+    record_every: int = 1,
+    divergence_bound: float = 1e6,
+    threads: int | None = None,
+    input_delay=None,
+    max_memory: int | str | None = None,
+) -> list[SimulationResult]:
     """Simulate independent runs of one loop structure in one compiled, parallel loop.
 
     Parameters
@@ -441,11 +571,13 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
     """
     cases = [tuple(c) for c in cases]
     if not cases or any(len(c) != 3 for c in cases):
-        raise ParameterTypeError(describe("cases", "a non-empty sequence of (plant, "
-                                          "controller, reference)", cases))
+        raise ParameterTypeError(
+            describe("cases", "a non-empty sequence of (plant, controller, reference)", cases)
+        )
     first = cases[0]
     h, record_every, divergence_bound, n_sample, n_steps = _validate_run(
-        *first, t_final, h, record_every, divergence_bound)
+        *first, t_final, h, record_every, divergence_bound
+    )
     _check_size(first, len(cases), n_steps, record_every, max_memory)
     taus = _input_delays(input_delay, len(cases))
     delay = taus is not None
@@ -454,13 +586,19 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
     for i, c in enumerate(cases[1:], start=1):
         _check_sizes(*c)
         if float(c[1].T_s) != float(first[1].T_s):
-            raise ValidationError(describe(f"cases[{i}]", f"T_s = {first[1].T_s} (as case 0)",
-                                           c[1].T_s))
+            raise ValidationError(
+                describe(f"cases[{i}]", f"T_s = {first[1].T_s} (as case 0)", c[1].T_s)
+            )
         if build_loop(*c, method=method, delay=delay).module is not loop.module:
-            raise ValidationError(describe(f"cases[{i}]", "the loop structure of case 0 "
-                                           "(same model, controller and reference kinds and "
-                                           "sizes)", f"{type(c[0]).__name__}, "
-                                           f"{type(c[1]).__name__}, {type(c[2]).__name__}"))
+            raise ValidationError(
+                describe(
+                    f"cases[{i}]",
+                    "the loop structure of case 0 "
+                    "(same model, controller and reference kinds and "
+                    "sizes)",
+                    f"{type(c[0]).__name__}, {type(c[1]).__name__}, {type(c[2]).__name__}",
+                )
+            )
     mod = loop.module
     ws = _workspace(cases, h, method, n_steps, record_every)
     if delay:
@@ -475,19 +613,41 @@ def simulate_batch(cases, *, t_final: float, h: float | None = None, method: str
     if threads is not None:
         numba.set_num_threads(positive_int("threads", threads))
     try:
-        _warm(loop, first, lambda: (mod.initialise_batch(h, *a[:6], a[7]),
-                                    mod.run_batch(0, 0, n_steps, *fixed, *a)))
+        _warm(
+            loop,
+            first,
+            lambda: (
+                mod.initialise_batch(h, *a[:6], a[7]),
+                mod.run_batch(0, 0, n_steps, *fixed, *a),
+            ),
+        )
         compile_s = _time.perf_counter() - t0
         t1 = _time.perf_counter()
         for k0, k1 in chunks(n_steps + 1, first=max(16, 2000 // len(cases))):
             # chunks: Ctrl-C is seen between them
-            _guarded(loop, lambda k0=k0, k1=k1: mod.run_batch(k0, k1, n_steps, *fixed, *a),
-                     k0 * h, min(k1, n_steps) * h)
+            _guarded(
+                loop,
+                lambda k0=k0, k1=k1: mod.run_batch(k0, k1, n_steps, *fixed, *a),
+                k0 * h,
+                min(k1, n_steps) * h,
+            )
         simulate_s = _time.perf_counter() - t1
     finally:
         numba.set_num_threads(previous)
     timing = {"compile_s": compile_s, "simulate_s": simulate_s, "batch_size": len(cases)}
-    return [_result(ws, r, c, h=h, method=method, record_every=record_every,
-                    divergence_bound=divergence_bound, status_code=int(ws.info[r, 2]),
-                    timing=timing, throw=False, input_delay=None if taus is None else taus[r])
-            for r, c in enumerate(cases)]
+    return [
+        _result(
+            ws,
+            r,
+            c,
+            h=h,
+            method=method,
+            record_every=record_every,
+            divergence_bound=divergence_bound,
+            status_code=int(ws.info[r, 2]),
+            timing=timing,
+            throw=False,
+            input_delay=None if taus is None else taus[r],
+        )
+        for r, c in enumerate(cases)
+    ]

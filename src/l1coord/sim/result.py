@@ -32,8 +32,12 @@ def versions() -> dict[str, str]:
 
     from .. import __version__
 
-    return {"l1coord": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
-            "numba": numba.__version__}
+    return {
+        "l1coord": __version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "numba": numba.__version__,
+    }
 
 
 def atomic_write(path: str | os.PathLike, writer) -> pathlib.Path:
@@ -96,9 +100,10 @@ class SimulationResult:
         try:
             return self.signals[name]
         except KeyError:
-            raise UnknownNameError(f"no signal {name!r} in this result; available: "
-                                   f"{sorted(self.signals)}{did_you_mean(name, self.signals)}"
-                                   ) from None
+            raise UnknownNameError(
+                f"no signal {name!r} in this result; available: "
+                f"{sorted(self.signals)}{did_you_mean(name, self.signals)}"
+            ) from None
 
     @property
     def ok(self) -> bool:
@@ -113,8 +118,11 @@ class SimulationResult:
         data_vars = {}
         for name, arr in self.signals.items():
             dims = ("time",) + tuple(self.dims.get(name, ()))
-            data_vars[name] = xr.Variable(dims, arr, attrs={
-                "units": units.get(name, "1"), "long_name": long_names.get(name, name)})
+            data_vars[name] = xr.Variable(
+                dims,
+                arr,
+                attrs={"units": units.get(name, "1"), "long_name": long_names.get(name, name)},
+            )
         ds = xr.Dataset(data_vars, coords={"time": ("time", self.time, {"units": "s"})})
         for key, val in self.attrs.items():
             if key in ("units", "long_names"):

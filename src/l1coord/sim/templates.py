@@ -154,15 +154,22 @@ _DELAY_WRITE = """
 def _delayed(src: str) -> str:
     """The loop source with the input delay line (see the module docstring)."""
     src = src.replace("R, CS, info):", "R, CS, info, ubuf, dly):")
-    src = src.replace("T[r], X[r], Y[r], U[r], R[r], CS[r], info[r])",
-                      "T[r], X[r], Y[r], U[r], R[r], CS[r], info[r],\n"
-                      "                           ubuf[r], dly[r])")
-    src = src.replace("    xt = np.empty(nx)\n",
-                      "    xt = np.empty(nx)\n    nu = u.shape[0]\n    ud = np.empty(nu)\n"
-                      "    nd = int(dly[0])\n    fr = dly[1]\n", 1)
-    src = src.replace("        ctrl_advance(t, y, ref, u, pc, cs)\n",
-                      "        ctrl_advance(t, y, ref, u, pc, cs)\n" + _DELAY_WRITE.strip("\n")
-                      + "\n", 1)
+    src = src.replace(
+        "T[r], X[r], Y[r], U[r], R[r], CS[r], info[r])",
+        "T[r], X[r], Y[r], U[r], R[r], CS[r], info[r],\n"
+        "                           ubuf[r], dly[r])",
+    )
+    src = src.replace(
+        "    xt = np.empty(nx)\n",
+        "    xt = np.empty(nx)\n    nu = u.shape[0]\n    ud = np.empty(nu)\n"
+        "    nd = int(dly[0])\n    fr = dly[1]\n",
+        1,
+    )
+    src = src.replace(
+        "        ctrl_advance(t, y, ref, u, pc, cs)\n",
+        "        ctrl_advance(t, y, ref, u, pc, cs)\n" + _DELAY_WRITE.strip("\n") + "\n",
+        1,
+    )
     return src
 
 

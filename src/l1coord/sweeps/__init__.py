@@ -11,18 +11,61 @@ seeds), :mod:`l1coord.sweeps.store` (how metrics become variables, resume),
 :mod:`l1coord.sweeps.study` (Theorem 2.3.3).
 """
 
-from .execute import (EXECUTORS, SchedulerError, SweepIncompleteError, SweepResult, Task, auto_batch_size,
-                      make_tasks, run_sweep, run_task)
-from .spec import NOMINAL_SEED, GridPoint, SweepSpec, load_sweep_config, parse_grid_values, \
-    point_key, sweep_seeds
-from .store import FORMATS, PointFileWarning, PointStore, assemble_dataset, flatten_metrics, \
-    save_dataset
+from .execute import (
+    EXECUTORS,
+    SchedulerError,
+    SweepIncompleteError,
+    SweepResult,
+    Task,
+    auto_batch_size,
+    make_tasks,
+    run_sweep,
+    run_task,
+)
+from .spec import (
+    NOMINAL_SEED,
+    GridPoint,
+    SweepSpec,
+    load_sweep_config,
+    parse_grid_values,
+    point_key,
+    sweep_seeds,
+)
+from .store import (
+    FORMATS,
+    PointFileWarning,
+    PointStore,
+    assemble_dataset,
+    flatten_metrics,
+    save_dataset,
+)
 from .study import TheoremCurve, theorem_233_curves, theorem_233_table, write_studies
 
-__all__ = ["EXECUTORS", "FORMATS", "NOMINAL_SEED", "GridPoint", "PointFileWarning",
-           "PointStore", "SchedulerError",
-           "SweepIncompleteError", "SweepResult", "SweepSpec", "Task", "TheoremCurve",
-           "assemble_dataset", "auto_batch_size", "flatten_metrics", "load_sweep_config",
-           "make_tasks", "parse_grid_values", "point_key", "run_sweep", "run_task",
-           "save_dataset", "sweep_seeds", "theorem_233_curves", "theorem_233_table",
-           "write_studies"]
+__all__ = [
+    "EXECUTORS",
+    "FORMATS",
+    "NOMINAL_SEED",
+    "GridPoint",
+    "PointFileWarning",
+    "PointStore",
+    "SchedulerError",
+    "SweepIncompleteError",
+    "SweepResult",
+    "SweepSpec",
+    "Task",
+    "TheoremCurve",
+    "assemble_dataset",
+    "auto_batch_size",
+    "flatten_metrics",
+    "load_sweep_config",
+    "make_tasks",
+    "parse_grid_values",
+    "point_key",
+    "run_sweep",
+    "run_task",
+    "save_dataset",
+    "sweep_seeds",
+    "theorem_233_curves",
+    "theorem_233_table",
+    "write_studies",
+]

@@ -34,9 +34,15 @@ class WorkerSetup(WorkerPlugin):
 
 def start_local(n_workers: int, env: Mapping[str, str]) -> tuple[LocalCluster, Client]:
     """A local cluster of ``n_workers`` processes with one thread each, on 127.0.0.1."""
-    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None,
-                           silence_logs=logging.ERROR, env=dict(env))
+    cluster = LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+        env=dict(env),
+    )
     try:
         client = Client(cluster)
         client.register_plugin(WorkerSetup(env), name=PLUGIN_NAME)
@@ -59,10 +65,12 @@ def connect(address: str, env: Mapping[str, str]) -> Client:
     try:
         client = Client(address)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise SchedulerError(f"argument 'scheduler': cannot connect to the Dask scheduler at "
-                             f"{address!r} within {timeout} ({type(exc).__name__}: "
-                             f"{' '.join(str(exc).split())[:200]}); start one with "
-                             "'dask scheduler' or check the address") from None
+        raise SchedulerError(
+            f"argument 'scheduler': cannot connect to the Dask scheduler at "
+            f"{address!r} within {timeout} ({type(exc).__name__}: "
+            f"{' '.join(str(exc).split())[:200]}); start one with "
+            "'dask scheduler' or check the address"
+        ) from None
     try:
         client.register_plugin(WorkerSetup(env), name=PLUGIN_NAME)
     except BaseException:
@@ -75,4 +83,3 @@ def n_threads(client: Client) -> int:
     """Total worker threads of the cluster (at least 1)."""
     workers = client.scheduler_info().get("workers", {})
     return max(1, sum(int(w.get("nthreads", 1)) for w in workers.values()))
-

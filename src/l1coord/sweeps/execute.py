@@ -45,16 +45,31 @@ from typing import Any
 
 from .._outdir import locked_output_dir
 from .._validate import progress_callback
-from ..errors import L1CoordError, ParameterTypeError, SimulationError, ValidationError, \
-    describe
+from ..errors import L1CoordError, ParameterTypeError, SimulationError, ValidationError, describe
 from ..sim.result import atomic_write
 from .spec import SweepSpec, point_key
-from .store import (FORMATS, PointStore, assemble_dataset, flatten_metrics, require_format,
-                    save_dataset)
+from .store import (
+    FORMATS,
+    PointStore,
+    assemble_dataset,
+    flatten_metrics,
+    require_format,
+    save_dataset,
+)
 
-__all__ = ["Task", "SweepResult", "SweepIncompleteError", "run_sweep", "make_tasks",
-           "run_task", "auto_batch_size", "SchedulerError", "configure_worker_process", "EXECUTORS",
-           "MAX_AUTO_BATCH"]
+__all__ = [
+    "Task",
+    "SweepResult",
+    "SweepIncompleteError",
+    "run_sweep",
+    "make_tasks",
+    "run_task",
+    "auto_batch_size",
+    "SchedulerError",
+    "configure_worker_process",
+    "EXECUTORS",
+    "MAX_AUTO_BATCH",
+]
 
 EXECUTORS = ("auto", "local", "cluster", "serial")
 #: Largest automatic batch size.
@@ -110,12 +125,18 @@ def configure_worker_process(env: Mapping[str, str]) -> None:
         numba.set_num_threads(1)
 
 
-def _record(key: str, spec, seed, status: str, message: str, metrics: Mapping | None,
-            timing: Mapping | None) -> dict:
-    return {"key": key, "scenario": spec.id, "seed": seed, "status": status,
-            "message": message, "metrics": flatten_metrics(metrics or {}),
-            "timing": {k: float(v) for k, v in (timing or {}).items()
-                       if isinstance(v, (int, float))}}
+def _record(
+    key: str, spec, seed, status: str, message: str, metrics: Mapping | None, timing: Mapping | None
+) -> dict:
+    return {
+        "key": key,
+        "scenario": spec.id,
+        "seed": seed,
+        "status": status,
+        "message": message,
+        "metrics": flatten_metrics(metrics or {}),
+        "timing": {k: float(v) for k, v in (timing or {}).items() if isinstance(v, (int, float))},
+    }
 
 
 def _error_text(exc: BaseException) -> str:
@@ -181,11 +202,10 @@ def run_task(task: Task) -> list[dict]:
         except Exception:  # one bad run spoils a batch: repeat them one by one
             outcomes = None
     records = []
-    for i, (key, overrides, seed) in enumerate(task.runs):
+    for i, (key, _, seed) in enumerate(task.runs):
         if i in errors:
             spec = scenarios.get(task.scenario)
-            records.append(_record(key, spec, seed, "failed", _error_text(errors[i]), None,
-                                   None))
+            records.append(_record(key, spec, seed, "failed", _error_text(errors[i]), None, None))
             continue
         spec = specs[i]
         if outcomes is not None:
@@ -194,11 +214,9 @@ def run_task(task: Task) -> list[dict]:
             try:
                 out = scenarios.run(spec, seed)
             except Exception as exc:
-                records.append(_record(key, spec, seed, "failed", _error_text(exc), None,
-                                       None))
+                records.append(_record(key, spec, seed, "failed", _error_text(exc), None, None))
                 continue
-        records.append(_record(key, spec, seed, out.status, out.message, out.metrics,
-                               out.timing))
+        records.append(_record(key, spec, seed, out.status, out.message, out.metrics, out.timing))
     return records
 
 
@@ -207,12 +225,15 @@ def auto_batch_size(n_runs: int, n_workers: int) -> int:
     return max(1, min(MAX_AUTO_BATCH, math.ceil(n_runs / (4 * max(1, n_workers)))))
 
 
-def make_tasks(sweep: SweepSpec, todo: Sequence[tuple[str, Mapping, int | None]],
-               batch_size: int) -> list[Task]:
+def make_tasks(
+    sweep: SweepSpec, todo: Sequence[tuple[str, Mapping, int | None]], batch_size: int
+) -> list[Task]:
     """Cut the runs still to do into tasks of ``batch_size`` consecutive runs."""
     batch = batch_size > 1
-    return [Task(sweep.scenario, tuple(todo[i:i + batch_size]), batch=batch)
-            for i in range(0, len(todo), batch_size)]
+    return [
+        Task(sweep.scenario, tuple(todo[i : i + batch_size]), batch=batch)
+        for i in range(0, len(todo), batch_size)
+    ]
 
 
 @dataclass(frozen=True)
@@ -262,21 +283,27 @@ def _resolve_executor(executor: str, scheduler: str | None) -> tuple[str, str | 
     if executor not in EXECUTORS:
         raise ValidationError(describe("executor", f"one of {list(EXECUTORS)}", executor))
     if scheduler is not None and not isinstance(scheduler, str):
-        raise ParameterTypeError(describe("scheduler", "an address such as "
-                                          "'tcp://127.0.0.1:8786'", scheduler))
+        raise ParameterTypeError(
+            describe("scheduler", "an address such as 'tcp://127.0.0.1:8786'", scheduler)
+        )
     from_env = os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     if executor == "auto":
         executor = "cluster" if (scheduler or from_env) else "local"
     if executor == "cluster":
         scheduler = scheduler or from_env
         if not scheduler:
-            raise ValidationError(describe("scheduler", "the address of a running Dask "
-                                           "scheduler for executor 'cluster'", scheduler,
-                                           hint="pass --scheduler tcp://HOST:PORT or set "
-                                           "DASK_SCHEDULER_ADDRESS"))
+            raise ValidationError(
+                describe(
+                    "scheduler",
+                    "the address of a running Dask scheduler for executor 'cluster'",
+                    scheduler,
+                    hint="pass --scheduler tcp://HOST:PORT or set DASK_SCHEDULER_ADDRESS",
+                )
+            )
     elif scheduler:
-        raise ValidationError(describe("scheduler", f"no scheduler address with executor "
-                                       f"{executor!r}", scheduler))
+        raise ValidationError(
+            describe("scheduler", f"no scheduler address with executor {executor!r}", scheduler)
+        )
     return executor, scheduler
 
 
@@ -288,10 +315,19 @@ def _positive(name: str, value, allow_none: bool = True) -> int | None:
     return int(value)
 
 
-def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "auto",
-              scheduler: str | None = None, n_workers: int | None = None,
-              batch_size: int | None = None, fmt: str = "netcdf", progress=None,
-              study: bool = True, figures: bool = True) -> SweepResult:
+def run_sweep(
+    sweep: SweepSpec,
+    out_dir: str | os.PathLike,
+    *,
+    executor: str = "auto",
+    scheduler: str | None = None,
+    n_workers: int | None = None,
+    batch_size: int | None = None,
+    fmt: str = "netcdf",
+    progress=None,
+    study: bool = True,
+    figures: bool = True,
+) -> SweepResult:
     """Run (or resume) a sweep and write its Dataset.
 
     Parameters
@@ -344,17 +380,39 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike, *, executor: str = "
     with locked_output_dir(out):  # refuses a second sweep into the same directory
         created = not out.exists()
         try:
-            return _run_locked(sweep, out, t0, executor=executor, scheduler=scheduler,
-                               n_workers=n_workers, batch_size=batch_size, fmt=fmt,
-                               progress=progress, study=study, figures=figures)
+            return _run_locked(
+                sweep,
+                out,
+                t0,
+                executor=executor,
+                scheduler=scheduler,
+                n_workers=n_workers,
+                batch_size=batch_size,
+                fmt=fmt,
+                progress=progress,
+                study=study,
+                figures=figures,
+            )
         except BaseException:
             if created and not any((out / "points").glob("*.json")):
                 shutil.rmtree(out, ignore_errors=True)  # nothing stored: leave nothing
             raise
 
 
-def _run_locked(sweep: SweepSpec, out: pathlib.Path, t0: float, *, executor, scheduler,
-                n_workers, batch_size, fmt, progress, study, figures) -> SweepResult:
+def _run_locked(
+    sweep: SweepSpec,
+    out: pathlib.Path,
+    t0: float,
+    *,
+    executor,
+    scheduler,
+    n_workers,
+    batch_size,
+    fmt,
+    progress,
+    study,
+    figures,
+) -> SweepResult:
     store = PointStore(out)
     from .study import STUDY_FILES
 
@@ -434,10 +492,12 @@ def _run_locked(sweep: SweepSpec, out: pathlib.Path, t0: float, *, executor, sch
             cluster.close()
     missing = n_total - len(records)
     if missing:
-        raise SweepIncompleteError(f"sweep into {str(out)!r}: {missing} of {n_total} runs did "
-                                   f"not finish ({'; '.join(lost) or 'tasks lost'}); the "
-                                   f"{len(records)} finished runs are stored, rerun the same "
-                                   "command to resume")
+        raise SweepIncompleteError(
+            f"sweep into {str(out)!r}: {missing} of {n_total} runs did "
+            f"not finish ({'; '.join(lost) or 'tasks lost'}); the "
+            f"{len(records)} finished runs are stored, rerun the same "
+            "command to resume"
+        )
     ds = assemble_dataset(sweep, records)
     path = save_dataset(ds, out, fmt)
     extra = {}
@@ -445,7 +505,15 @@ def _run_locked(sweep: SweepSpec, out: pathlib.Path, t0: float, *, executor, sch
         from .study import write_studies
 
         extra = write_studies(sweep, ds, out, figures=figures)
-    return SweepResult(dataset=ds, path=path, n_runs=n_total, n_skipped=n_skipped,
-                       n_failed=int(ds.attrs["n_failed"]), executor=executor,
-                       batch_size=size, n_tasks=n_tasks,
-                       elapsed_s=time.perf_counter() - t0, extra_files=extra)
+    return SweepResult(
+        dataset=ds,
+        path=path,
+        n_runs=n_total,
+        n_skipped=n_skipped,
+        n_failed=int(ds.attrs["n_failed"]),
+        executor=executor,
+        batch_size=size,
+        n_tasks=n_tasks,
+        elapsed_s=time.perf_counter() - t0,
+        extra_files=extra,
+    )

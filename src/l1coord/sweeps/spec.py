@@ -30,11 +30,24 @@ from typing import Any
 import numpy as np
 
 from .._config import read_toml, shown, table
-from ..errors import ConfigError, ParameterTypeError, UnknownNameError, ValidationError, \
-    describe, did_you_mean
+from ..errors import (
+    ConfigError,
+    ParameterTypeError,
+    UnknownNameError,
+    ValidationError,
+    describe,
+    did_you_mean,
+)
 
-__all__ = ["SweepSpec", "GridPoint", "sweep_seeds", "point_key", "parse_grid_values",
-           "load_sweep_config", "NOMINAL_SEED"]
+__all__ = [
+    "SweepSpec",
+    "GridPoint",
+    "sweep_seeds",
+    "point_key",
+    "parse_grid_values",
+    "load_sweep_config",
+    "NOMINAL_SEED",
+]
 
 #: Value of the ``seed`` coordinate for the nominal run (``seed=None``).
 NOMINAL_SEED = -1
@@ -59,14 +72,19 @@ def sweep_seeds(n: int, base_seed: int = 0) -> list[int]:
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
         raise ParameterTypeError(describe("seeds", "a non-negative integer", n))
-    if isinstance(base_seed, bool) or not isinstance(base_seed, (int, np.integer)) \
-            or base_seed < 0:
+    if isinstance(base_seed, bool) or not isinstance(base_seed, (int, np.integer)) or base_seed < 0:
         raise ParameterTypeError(describe("base_seed", "a non-negative integer", base_seed))
     children = np.random.SeedSequence(int(base_seed)).spawn(int(n))
     seeds = [int(c.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)) for c in children]
     if len(set(seeds)) != len(seeds):  # 63-bit draws: practically never
-        raise ValidationError(describe("base_seed", "a base seed whose streams give distinct "
-                                       "run seeds", base_seed, hint="choose another base seed"))
+        raise ValidationError(
+            describe(
+                "base_seed",
+                "a base seed whose streams give distinct run seeds",
+                base_seed,
+                hint="choose another base seed",
+            )
+        )
     return seeds
 
 
@@ -93,8 +111,11 @@ def point_key(scenario_id: str, values: Mapping[str, Any], seed: int | None) -> 
     str
         32 hexadecimal digits of a SHA-256.
     """
-    doc = {"scenario": scenario_id, "seed": seed,
-           "values": {k: _canonical(values[k]) for k in sorted(values)}}
+    doc = {
+        "scenario": scenario_id,
+        "seed": seed,
+        "values": {k: _canonical(values[k]) for k in sorted(values)},
+    }
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
@@ -109,8 +130,9 @@ def parse_grid_values(name: str, text: str, kind: str) -> list[str]:
     sep = ";" if kind == "floats" else ","
     items = [v.strip() for v in text.split(sep)]
     if not text.strip() or any(not v for v in items):
-        raise ConfigError(f"argument --grid {name}: expected values separated by {sep!r}, "
-                          f"got {text!r}")
+        raise ConfigError(
+            f"argument --grid {name}: expected values separated by {sep!r}, got {text!r}"
+        )
     return items
 
 
@@ -183,30 +205,39 @@ class SweepSpec:
             raise ParameterTypeError(describe("scenario", "a scenario id (str)", self.scenario))
         base = scenarios.get(self.scenario)
         if not isinstance(self.grid, Mapping):
-            raise ParameterTypeError(describe("grid", "a mapping of parameter name to values",
-                                              self.grid))
+            raise ParameterTypeError(
+                describe("grid", "a mapping of parameter name to values", self.grid)
+            )
         if not isinstance(self.params, Mapping):
-            raise ParameterTypeError(describe("params", "a mapping of parameter name to value",
-                                              self.params))
+            raise ParameterTypeError(
+                describe("params", "a mapping of parameter name to value", self.params)
+            )
         if not isinstance(self.nominal, bool):
             raise ParameterTypeError(describe("nominal", "a bool", self.nominal))
         sweep_seeds(self.seeds, self.base_seed)  # validates both (cheap)
         for key in list(self.grid) + list(self.params):
             if key not in base.params:
-                raise UnknownNameError(f"scenario {base.id!r} has no parameter {shown(key)}"
-                                       f"{did_you_mean(key, base.params)}; parameters: "
-                                       f"{sorted(base.params)}")
+                raise UnknownNameError(
+                    f"scenario {base.id!r} has no parameter {shown(key)}"
+                    f"{did_you_mean(key, base.params)}; parameters: "
+                    f"{sorted(base.params)}"
+                )
         both = sorted(set(self.grid) & set(self.params))
         if both:
-            raise ValidationError(describe("params", "parameters not also on the grid",
-                                           both, hint="give each either as --grid or --set"))
+            raise ValidationError(
+                describe(
+                    "params",
+                    "parameters not also on the grid",
+                    both,
+                    hint="give each either as --grid or --set",
+                )
+            )
         from ..scenarios.spec import parse_value
 
         grid = {}
         for key, vals in self.grid.items():
             if isinstance(vals, (str, bytes)) or not isinstance(vals, Sequence):
-                raise ParameterTypeError(describe(f"grid[{key!r}]", "a sequence of values",
-                                                  vals))
+                raise ParameterTypeError(describe(f"grid[{key!r}]", "a sequence of values", vals))
             parsed = tuple(parse_value(key, base.params[key], v) for v in vals)
             if not parsed:
                 raise ValidationError(describe(f"grid[{key!r}]", "at least one value", vals))
@@ -218,15 +249,23 @@ class SweepSpec:
         if self.n_seeds_effective and self.seed_list()[0] is not None:
             drawn = sorted(set(grid) & uncertain)
             if drawn:
-                raise ValidationError(describe(
-                    "grid", "no parameter that the seeds draw at random", drawn,
-                    hint=f"{', '.join(drawn)} {'is' if len(drawn) == 1 else 'are'} uncertain "
-                    "in this scenario and each seed draws it; sweep it with --nominal "
-                    "or --seeds 0"))
+                raise ValidationError(
+                    describe(
+                        "grid",
+                        "no parameter that the seeds draw at random",
+                        drawn,
+                        hint=f"{', '.join(drawn)} {'is' if len(drawn) == 1 else 'are'} uncertain "
+                        "in this scenario and each seed draws it; sweep it with --nominal "
+                        "or --seeds 0",
+                    )
+                )
         object.__setattr__(self, "grid", MappingProxyType(grid))
         base.replace(**self.params)  # validates the fixed overrides
-        object.__setattr__(self, "params", MappingProxyType(
-            {k: base.replace(**self.params).values[k] for k in self.params}))
+        object.__setattr__(
+            self,
+            "params",
+            MappingProxyType({k: base.replace(**self.params).values[k] for k in self.params}),
+        )
 
     @property
     def nominal_only(self) -> bool:
@@ -246,8 +285,9 @@ class SweepSpec:
 
     def seed_coordinate(self) -> np.ndarray:
         """The ``seed`` coordinate of the result (``-1`` for the nominal run)."""
-        return np.array([NOMINAL_SEED if s is None else s for s in self.seed_list()],
-                        dtype=np.int64)
+        return np.array(
+            [NOMINAL_SEED if s is None else s for s in self.seed_list()], dtype=np.int64
+        )
 
     def axes(self) -> dict[str, list[Any]]:
         """Grid axes: name -> coordinate values (tuples as text)."""
@@ -257,9 +297,12 @@ class SweepSpec:
         """Every grid point, the first axis varying slowest."""
         names = list(self.grid)
         ranges = [range(len(self.grid[k])) for k in names]
-        return [GridPoint(index=idx, values=MappingProxyType(
-                    {k: self.grid[k][i] for k, i in zip(names, idx)}))
-                for idx in itertools.product(*ranges)]
+        return [
+            GridPoint(
+                index=idx, values=MappingProxyType({k: self.grid[k][i] for k, i in zip(names, idx)})
+            )
+            for idx in itertools.product(*ranges)
+        ]
 
     def scenario_spec(self, point: GridPoint):
         """The scenario spec run at ``point`` (fixed overrides, then the grid values)."""
@@ -273,9 +316,14 @@ class SweepSpec:
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready description (stored in the result's attributes)."""
-        return {"scenario": self.scenario, "grid": self.axes(), "seeds": self.seeds,
-                "base_seed": self.base_seed, "nominal": self.nominal_only,
-                "params": {k: _axis_label(v) for k, v in self.params.items()}}
+        return {
+            "scenario": self.scenario,
+            "grid": self.axes(),
+            "seeds": self.seeds,
+            "base_seed": self.base_seed,
+            "nominal": self.nominal_only,
+            "params": {k: _axis_label(v) for k, v in self.params.items()},
+        }
 
 
 def load_sweep_config(path: str | pathlib.Path) -> dict[str, Any]:
@@ -297,21 +345,29 @@ def load_sweep_config(path: str | pathlib.Path) -> dict[str, Any]:
         type (the message names the file and the key).
     """
     data = read_toml(path)
-    known = {"scenario": str, "seeds": int, "base_seed": int, "nominal": bool,
-             "grid": dict, "params": dict}
+    known = {
+        "scenario": str,
+        "seeds": int,
+        "base_seed": int,
+        "nominal": bool,
+        "grid": dict,
+        "params": dict,
+    }
     out: dict[str, Any] = {}
     for key, val in data.items():
         if key not in known:
-            raise ConfigError(f"config file {str(path)!r}: unknown key {shown(key)}"
-                              f"{did_you_mean(key, known)}; known: {', '.join(known)}")
+            raise ConfigError(
+                f"config file {str(path)!r}: unknown key {shown(key)}"
+                f"{did_you_mean(key, known)}; known: {', '.join(known)}"
+            )
         typ = known[key]
         if typ is dict:
             val = table(path, key, val)
         if not isinstance(val, typ) or (typ is int and isinstance(val, bool)):
-            raise ConfigError(f"config file {str(path)!r}: key {key!r}: expected "
-                              f"{typ.__name__}, got {shown(val)}")
+            raise ConfigError(
+                f"config file {str(path)!r}: key {key!r}: expected {typ.__name__}, got {shown(val)}"
+            )
         out[key] = val
     if "grid" in out:
-        out["grid"] = {k: (list(v) if isinstance(v, list) else [v])
-                       for k, v in out["grid"].items()}
+        out["grid"] = {k: (list(v) if isinstance(v, list) else [v]) for k, v in out["grid"].items()}
     return out

@@ -44,8 +44,16 @@ from ..errors import OutputError, ValidationError, describe
 from ..sim.result import atomic_write, versions
 from .spec import SweepSpec, point_key
 
-__all__ = ["flatten_metrics", "PointStore", "PointFileWarning", "check_record",
-           "assemble_dataset", "save_dataset", "require_format", "FORMATS"]
+__all__ = [
+    "flatten_metrics",
+    "PointStore",
+    "PointFileWarning",
+    "check_record",
+    "assemble_dataset",
+    "save_dataset",
+    "require_format",
+    "FORMATS",
+]
 
 #: Result formats and their file names.
 FORMATS = {"netcdf": "sweep.nc", "zarr": "sweep.zarr"}
@@ -138,8 +146,9 @@ class PointStore:
         try:
             self.root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise OutputError(f"cannot create the output directory {str(self.root)!r}: "
-                              f"{exc.strerror or exc}") from None
+            raise OutputError(
+                f"cannot create the output directory {str(self.root)!r}: {exc.strerror or exc}"
+            ) from None
         if not os.access(self.root, os.W_OK):
             raise OutputError(f"the output directory {str(self.root)!r} is not writable")
 
@@ -166,8 +175,11 @@ class PointStore:
             why = f"not valid JSON ({str(exc)[:120]})"
         if why is None:
             return rec
-        warnings.warn(f"sweep point file {str(path)!r}: {why}; the run is recomputed",
-                      PointFileWarning, stacklevel=2)
+        warnings.warn(
+            f"sweep point file {str(path)!r}: {why}; the run is recomputed",
+            PointFileWarning,
+            stacklevel=2,
+        )
         return None
 
     def save(self, record: Mapping[str, Any]) -> pathlib.Path:
@@ -189,10 +201,15 @@ def require_format(fmt: str) -> str:
         try:
             import zarr  # noqa: F401
         except ImportError:
-            raise ValidationError(describe(
-                "format", "an installed writer", "zarr",
-                hint="the zarr package is not installed: pip install zarr, "
-                "or use --format netcdf")) from None
+            raise ValidationError(
+                describe(
+                    "format",
+                    "an installed writer",
+                    "zarr",
+                    hint="the zarr package is not installed: pip install zarr, "
+                    "or use --format netcdf",
+                )
+            ) from None
     return FORMATS[fmt]
 
 
@@ -251,14 +268,20 @@ def assemble_dataset(sweep: SweepSpec, records: Mapping[str, Mapping[str, Any]])
     data_vars["status"] = (dims, status.astype(str))
     data_vars["message"] = (dims, message.astype(str))
     coords: dict[str, Any] = {k: (k, np.asarray(v)) for k, v in axes.items()}
-    coords["seed"] = ("seed", sweep.seed_coordinate(),
-                      {"description": "run seed (-1: nominal plant, seed=None)"})
+    coords["seed"] = (
+        "seed",
+        sweep.seed_coordinate(),
+        {"description": "run seed (-1: nominal plant, seed=None)"},
+    )
     if n_channel:
         coords["channel"] = ("channel", np.arange(n_channel))
-    attrs = {"scenario": sweep.scenario, "sweep": json.dumps(sweep.describe()),
-             "versions": json.dumps(versions()),
-             "n_runs": int(np.prod(shape)),
-             "n_failed": int(np.sum(status != "success"))}
+    attrs = {
+        "scenario": sweep.scenario,
+        "sweep": json.dumps(sweep.describe()),
+        "versions": json.dumps(versions()),
+        "n_runs": int(np.prod(shape)),
+        "n_failed": int(np.sum(status != "success")),
+    }
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 
@@ -286,4 +309,3 @@ def save_dataset(ds, out_dir: str | os.PathLike, fmt: str = "netcdf") -> pathlib
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return path
-

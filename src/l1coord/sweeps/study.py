@@ -28,8 +28,14 @@ import numpy as np
 from ..sim.result import atomic_write
 from .spec import SweepSpec
 
-__all__ = ["TheoremCurve", "theorem_233_curves", "theorem_233_table", "write_studies",
-           "ERROR_METRIC", "STUDY_FILES"]
+__all__ = [
+    "TheoremCurve",
+    "theorem_233_curves",
+    "theorem_233_table",
+    "write_studies",
+    "ERROR_METRIC",
+    "STUDY_FILES",
+]
 
 #: Every file a study may write under the sweep's directory.
 STUDY_FILES = ("theorem_2_3_3.csv", "theorem_2_3_3.txt", "figures/theorem_2_3_3.png")
@@ -87,12 +93,19 @@ def theorem_233_curves(ds) -> list[TheoremCurve]:
             std = np.where(n_ok > 0, np.sqrt(sq / np.maximum(n_ok, 1)), np.nan)
         T_s = np.asarray(ds["T_s"].values, dtype=float)
         good = np.isfinite(mean) & (mean > 0)
-        slope = float(np.polyfit(np.log(T_s[good]), np.log(mean[good]), 1)[0]) \
-            if np.count_nonzero(good) >= 2 else float("nan")
-        label = ", ".join(f"{d}={v:g}" if isinstance(v, float) else f"{d}={v}"
-                          for d, v in fixed.items())
-        curves.append(TheoremCurve(label=label, fixed=fixed, T_s=T_s, error=mean, std=std,
-                                   n_success=n_ok, slope=slope))
+        slope = (
+            float(np.polyfit(np.log(T_s[good]), np.log(mean[good]), 1)[0])
+            if np.count_nonzero(good) >= 2
+            else float("nan")
+        )
+        label = ", ".join(
+            f"{d}={v:g}" if isinstance(v, float) else f"{d}={v}" for d, v in fixed.items()
+        )
+        curves.append(
+            TheoremCurve(
+                label=label, fixed=fixed, T_s=T_s, error=mean, std=std, n_success=n_ok, slope=slope
+            )
+        )
     return curves
 
 
@@ -103,22 +116,23 @@ def theorem_233_table(curves: list[TheoremCurve]) -> tuple[list[str], list[list]
     rows = []
     for c in curves:
         for j, ts in enumerate(c.T_s):
-            rows.append([c.fixed[n] for n in names]
-                        + [float(ts), float(c.error[j]), float(c.std[j]), int(c.n_success[j]),
-                           c.slope])
+            rows.append(
+                [c.fixed[n] for n in names]
+                + [float(ts), float(c.error[j]), float(c.std[j]), int(c.n_success[j]), c.slope]
+            )
     return header, rows
 
 
 def format_table(header: list[str], rows: list[list]) -> str:
     """The table as aligned text."""
-    cells = [header] + [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r]
-                        for r in rows]
+    cells = [header] + [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
     return "\n".join("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in cells)
 
 
-def write_studies(sweep: SweepSpec, ds, out_dir: str | os.PathLike, *,
-                  figures: bool = True) -> dict[str, pathlib.Path]:
+def write_studies(
+    sweep: SweepSpec, ds, out_dir: str | os.PathLike, *, figures: bool = True
+) -> dict[str, pathlib.Path]:
     """Write the built-in studies that apply to ``sweep``; return name -> path.
 
     Today: Theorem 2.3.3 for ``ch2-mimo`` with ``T_s`` on the grid (the
@@ -135,14 +149,19 @@ def write_studies(sweep: SweepSpec, ds, out_dir: str | os.PathLike, *,
     writer.writerow(header)
     writer.writerows(rows)
     text = buf.getvalue()
-    files = {"theorem_2_3_3.csv": atomic_write(out / "theorem_2_3_3.csv",
-                                               lambda tmp: pathlib.Path(tmp).write_text(text))}
+    files = {
+        "theorem_2_3_3.csv": atomic_write(
+            out / "theorem_2_3_3.csv", lambda tmp: pathlib.Path(tmp).write_text(text)
+        )
+    }
     pretty = format_table(header, rows) + "\n"
-    files["theorem_2_3_3.txt"] = atomic_write(out / "theorem_2_3_3.txt",
-                                              lambda tmp: pathlib.Path(tmp).write_text(pretty))
+    files["theorem_2_3_3.txt"] = atomic_write(
+        out / "theorem_2_3_3.txt", lambda tmp: pathlib.Path(tmp).write_text(pretty)
+    )
     if figures:
         from ..plotting.sweeps import plot_theorem_233
 
         files["figures/theorem_2_3_3.png"] = plot_theorem_233(
-            curves, out / "figures" / "theorem_2_3_3.png")
+            curves, out / "figures" / "theorem_2_3_3.png"
+        )
     return files
