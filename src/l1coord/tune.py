@@ -17,10 +17,10 @@ names per scenario are in :data:`OBJECTIVES`), subject to constraints:
   (unmodified) design;
 * ``l1_condition``: the L1 design condition of the scenario holds (for
   ``ch2-mimo`` the chapter-2 input sign condition of
-  :func:`l1coord.l1.design.check_input_condition` on the box :data:`CH2_BOX`; for
+  :func:`l1coord.l1.design.check_input_condition` on the box ``CH2_BOX``; for
   ``l1-state-feedback`` ``lambda = ||G||_L1 L < 1`` of
   :func:`l1coord.l1.design.l1_stability_lambda` with the Lipschitz bound stated
-  in :data:`SF_LIPSCHITZ`).
+  in ``SF_LIPSCHITZ``).
 
 Sampler: Optuna's TPE with these constraints (infeasible trials rank behind
 feasible ones).  Storage: SQLite in the output directory, so rerunning the same

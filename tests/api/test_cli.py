@@ -342,8 +342,11 @@ def test_library_runs_are_silent_and_report_progress_through_the_callback(capfd)
     calls = []
     scenarios.run(spec, progress=lambda done, total: calls.append((done, total)))
     assert capfd.readouterr().err == ""
-    total = calls[-1][1]
-    assert total > 1 and calls == [(k, total) for k in range(1, total + 1)]
+    # steps done out of the run's steps, rising to the total, after each chunk of steps
+    total = round(2.5 / 1e-4)
+    done = [d for d, _ in calls]
+    assert len(calls) > 1 and all(t == total for _, t in calls)
+    assert done == sorted(set(done)) and 0 < done[0] and done[-1] == total
     plant, ctrl, ref = build_ch2(dict(spec.values))
     with pytest.raises(ParameterTypeError, match="progress"):
         simulate(plant, ctrl, ref, t_final=0.01, progress=True)

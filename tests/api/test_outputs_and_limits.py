@@ -301,7 +301,7 @@ def test_concurrent_sweep_into_the_same_directory_is_refused(held):
 
     sweep = SweepSpec(scenario="ch2-mimo", grid={"k": [80.0]}, params=dict(t_final=0.05))
     with pytest.raises(OutputBusyError, match="in use"):
-        run_sweep(sweep, held, executor="serial", progress=False)
+        run_sweep(sweep, held, executor="serial")
 
 
 def test_concurrent_report_into_the_same_directory_is_refused(held, tmp_path, capsys):
@@ -330,7 +330,6 @@ def test_interrupted_sweep_removes_the_old_result_first(tmp_path, monkeypatch):
         SweepSpec(scenario="ch2-mimo", grid={"k": [80.0]}, params=params),
         out,
         executor="serial",
-        progress=False,
         study=False,
     )
     assert (out / "sweep.nc").exists()
@@ -344,7 +343,6 @@ def test_interrupted_sweep_removes_the_old_result_first(tmp_path, monkeypatch):
             SweepSpec(scenario="ch2-mimo", grid={"k": [60.0]}, params=params),
             out,
             executor="serial",
-            progress=False,
             study=False,
         )
     # the old sweep.nc would describe another grid than sweep.json: it must be gone

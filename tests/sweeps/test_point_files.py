@@ -13,7 +13,7 @@ SWEEP = SweepSpec(scenario="ch2-mimo", grid={"k": [80.0]}, params=dict(t_final=0
 @pytest.fixture(scope="module")
 def stored(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
-    res = run_sweep(SWEEP, out, executor="serial", progress=False, study=False)
+    res = run_sweep(SWEEP, out, executor="serial", study=False)
     (point,) = (out / "points").glob("*.json")
     return out, point, point.read_text(), res.dataset
 
@@ -51,7 +51,7 @@ def test_bad_point_file_is_recomputed_with_a_warning(stored, how):
     out, point, good, first = stored
     point.write_text(_corrupt(good, how))
     with pytest.warns(PointFileWarning, match=point.name):
-        res = run_sweep(SWEEP, out, executor="serial", progress=False, study=False)
+        res = run_sweep(SWEEP, out, executor="serial", study=False)
     assert res.n_skipped == 0  # recomputed, not trusted
     for name in first.data_vars:
         np.testing.assert_array_equal(res.dataset[name].values, first[name].values)
@@ -61,5 +61,5 @@ def test_bad_point_file_is_recomputed_with_a_warning(stored, how):
 def test_valid_point_file_is_reused_without_warning(stored):
     out, point, good, _ = stored
     point.write_text(good)
-    res = run_sweep(SWEEP, out, executor="serial", progress=False, study=False)
+    res = run_sweep(SWEEP, out, executor="serial", study=False)
     assert res.n_skipped == 1

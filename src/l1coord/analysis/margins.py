@@ -214,12 +214,12 @@ def margins(L, *, n_grid: int = 4000) -> Margins:
     )
 
 
-def loop_margins(plant, controller, **kw) -> Margins:
+def loop_margins(plant, controller, *, n_grid: int = 4000) -> Margins:
     """:func:`margins` of ``L = -K P`` (the same delay on every input channel)."""
-    return margins(loop_transfer(plant, controller), **kw)
+    return margins(loop_transfer(plant, controller), n_grid=n_grid)
 
 
-def loop_at_a_time_margins(plant, controller, **kw) -> list[Margins]:
+def loop_at_a_time_margins(plant, controller, *, n_grid: int = 4000) -> list[Margins]:
     """Margins of each input channel broken alone, the other channels closed."""
     L = loop_transfer(plant, controller)
     m = L.n_inputs
@@ -234,5 +234,5 @@ def loop_at_a_time_margins(plant, controller, **kw) -> list[Margins]:
         B = L.B @ M @ e
         C = e.T @ (L.C - L.D @ M @ S @ L.C)
         D = e.T @ L.D @ M @ e
-        out.append(margins(StateSpace(A, B, C, D), **kw))
+        out.append(margins(StateSpace(A, B, C, D), n_grid=n_grid))
     return out

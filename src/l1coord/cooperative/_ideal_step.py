@@ -504,7 +504,7 @@ def simulate_ideal(
     max_memory : int or str, optional
         Budget for the recorded trajectory, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
-        available memory; see :mod:`l1coord._budget`).
+        available memory; see ``l1coord._budget``).
     """
     if not hasattr(law, "law_id") or not hasattr(law, "pack"):
         raise ParameterTypeError(

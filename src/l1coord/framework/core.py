@@ -350,7 +350,7 @@ def simulate_framework(
     max_memory : int or str, optional
         Budget for the recorded signals, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
-        available memory; see :mod:`l1coord._budget`).
+        available memory; see ``l1coord._budget``).
     """
     if not isinstance(framework, Framework):
         raise ParameterTypeError(describe("framework", "a Framework", framework))

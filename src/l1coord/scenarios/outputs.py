@@ -2,7 +2,7 @@
 
 A run is written into a fresh staging directory beside the output directory
 and moved into place at the end, ``metrics.json`` last (see
-:func:`l1coord._outdir.staged_write`): a directory whose ``metrics.json``
+``l1coord._outdir.staged_write``): a directory whose ``metrics.json``
 exists holds one complete run, and every ``result.nc`` and figure beside it
 is that run's; its ``status`` says whether the run succeeded.  While a run
 writes, it holds the directory's lock (``.NAME.lock`` beside it), so a second

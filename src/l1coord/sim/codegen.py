@@ -10,7 +10,7 @@ SHA-256 of everything that can change the machine code:
 
 * the template and the generated source,
 * every kernel's code and, transitively, the code and values of the globals it
-  reads (:mod:`l1coord.sim._depkey`): ``numba.njit`` helpers of other modules,
+  reads (``l1coord.sim._depkey``): ``numba.njit`` helpers of other modules,
   module constants, arrays computed at import; installed packages and the
   standard library by their distribution version,
 * all l1coord source files,
@@ -422,7 +422,7 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     ------
     CompilationError
         When a kernel reads a global that cannot be keyed (see
-        :mod:`l1coord.sim._depkey`), or the module cannot be built.
+        ``l1coord.sim._depkey``), or the module cannot be built.
     """
     for alias in kernels:
         if not alias.isidentifier():
@@ -611,8 +611,11 @@ def trial_call(
 
 
 def runtime_error(kernels: Mapping[str, Kernel], exc: Exception, where: str) -> KernelError:
-    """A :class:`KernelError` for ``exc``, raised by compiled code ``where`` (``"between t =
-    0 and 1 s"``), naming the user kernel (or the user kernels that may have raised it)."""
+    """A :class:`l1coord.errors.KernelError` for ``exc``, raised by compiled code ``where``.
+
+    ``where`` reads like ``"between t = 0 and 1 s"``; the error names the user kernel (or
+    the user kernels that may have raised it).
+    """
     users = [kernel_name(k) for k in user_kernels(kernels).values()]
     if len(users) == 1:
         who = users[0]

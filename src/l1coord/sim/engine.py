@@ -473,7 +473,7 @@ def simulate(
     max_memory : int or str, optional
         Budget for the recorded signals, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
-        available memory; see :mod:`l1coord._budget`).
+        available memory; see ``l1coord._budget``).
 
     Returns
     -------
