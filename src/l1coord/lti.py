@@ -466,6 +466,7 @@ def as_state_space(system, *, name: str = "system") -> StateSpace:
     Examples
     --------
     >>> import scipy.signal
+    >>> from l1coord.lti import as_state_space
     >>> round(as_state_space(scipy.signal.lti([2.0], [1.0, 3.0])).dc_gain().item(), 6)
     0.666667
     """
