@@ -465,6 +465,27 @@ def simulate_framework(
             np.ascontiguousarray(weights, dtype=float),
         )
 
+    # the arguments after the graph and leader, the same in every call of the chunk
+    loop_state = (
+        Q,
+        P,
+        kind,
+        X,
+        PP,
+        CS,
+        PC,
+        KQ,
+        Y,
+        U,
+        REF,
+        lead,
+        UC,
+        S,
+        MR,
+        *rec.values(),
+        info,
+        *extra,
+    )
     try:
         module.initialise(X, Y, REF, PC, CS, Q, P, KQ)
         radius, indptr, indices, weights = graph_arrays(segments[0][2])
@@ -487,24 +508,7 @@ def simulate_framework(
             weights,
             fw.leader.copy(),
             0.0,
-            Q,
-            P,
-            kind,
-            X,
-            PP,
-            CS,
-            PC,
-            KQ,
-            Y,
-            U,
-            REF,
-            lead,
-            UC,
-            S,
-            MR,
-            *rec.values(),
-            info,
-            *extra,
+            *loop_state,
         )
     except CompilationError:
         raise
@@ -544,24 +548,7 @@ def simulate_framework(
                     weights,
                     lead0,
                     s * h,
-                    Q,
-                    P,
-                    kind,
-                    X,
-                    PP,
-                    CS,
-                    PC,
-                    KQ,
-                    Y,
-                    U,
-                    REF,
-                    lead,
-                    UC,
-                    S,
-                    MR,
-                    *rec.values(),
-                    info,
-                    *extra,
+                    *loop_state,
                 )
             except Exception as exc:
                 raise runtime_error(
