@@ -7,9 +7,9 @@ Algorithm 1 (standard parameters of :class:`l1coord.potentials.FlockingParams`,
 2-D), *including* the neighbour search (agents within ``r = 8.4``), for three
 implementations run on the same states:
 
-* **ours**: :func:`l1coord.cooperative._ideal_step.integrate` compiled with
+* **ours**: :func:`l1coord.cooperative.simulate_ideal`'s integrator compiled with
   Numba and loaded from the on-disk cache
-  (:func:`~l1coord.cooperative._ideal_step.compiled_integrator`): dense-grid
+  (:func:`~l1coord.cooperative.ideal.compiled_integrator`): dense-grid
   cell list (counting sort by linear cell index, three contiguous range scans
   per agent), CSR neighbours with sorted rows, each unordered pair evaluated
   once; time per step = wall time of a multi-step call divided by its step
@@ -45,7 +45,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from l1coord.cooperative import FlockingAlgorithm1
-from l1coord.cooperative._ideal_step import EULER, compiled_integrator
+from l1coord.cooperative.ideal import EULER, compiled_integrator, network
 from l1coord.cooperative.neighbors import cell_list_work_size
 from l1coord.potentials import FlockingParams, bump, phi_alpha
 
@@ -103,38 +103,17 @@ def step_kdtree(q, p, prm: FlockingParams):
 # -- ours --------------------------------------------------------------------------------
 class Ours:
     def __init__(self):
-        self.fn = compiled_integrator()
         self.law = FlockingAlgorithm1(PARAMS)
-        self.prm = self.law.pack()
+        self.fn = compiled_integrator(self.law)
 
     def run(self, q, p, steps):
         n = q.shape[0]
         q, p = q.copy(), p.copy()
-        indptr = np.zeros(n + 1, np.int64)
-        indices = np.zeros(16 * n, np.int64)
-        weights = np.zeros(16 * n)
         rec_q = np.zeros((2, n, 2))
         rec_p = np.zeros((2, n, 2))
         info = np.zeros(4, np.int64)
-        self.fn(
-            self.law.law_id,
-            self.prm,
-            PARAMS.r,
-            indptr,
-            indices,
-            weights,
-            q,
-            p,
-            np.zeros(6),
-            0.0,
-            H,
-            steps,
-            EULER,
-            steps,
-            rec_q,
-            rec_p,
-            info,
-        )
+        net = network(self.law, n, 2)
+        self.fn(net, q, p, H, steps, EULER, steps, rec_q, rec_p, info)
         if info[0] != 0:
             raise RuntimeError(f"status {info.tolist()}")
         return q, p

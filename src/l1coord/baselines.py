@@ -688,7 +688,13 @@ class MRACController:
         consts = size_constants(_mr_offsets, _MR_NAMES, header)
         return {
             **controller_kernels(
-                mrac_init, mrac_sample, mrac_control, mrac_advance, constants=consts, name="MRAC"
+                mrac_init,
+                mrac_sample,
+                mrac_control,
+                mrac_advance,
+                constants=consts,
+                name="MRAC",
+                uses=("ctrl_phi",),
             ),
             "ctrl_phi": Kernel(self.phi, role="MRAC regressor"),
             "_project_nb": Kernel(project, role="projection operator"),

@@ -28,3 +28,11 @@ def test_user_agents_example_l1_tracks_better_than_nominal():
     # the user's agents differ from the stated nominal model (drag, input non-linearity):
     # the L1 tracker removes most of the deviation the nominal tracker leaves
     assert errors["l1"] < 0.5 * errors["nominal"]
+
+
+def test_user_law_example_aligns_and_tracks():
+    out = _load("user_law").main(6.0)
+    # Cucker-Smale with beta < 1/2 aligns the ideal velocities (Cucker and Smale 2007)
+    assert out["velocity_spread_end"] < 0.2 * out["velocity_spread_start"]
+    # the L1 tracker keeps the real agents (a drag it does not know) near their ideal ones
+    assert out["max_tracking_error"] < 0.1

@@ -70,7 +70,12 @@ def test_doctests_pass(site):
     assert summary, text[-3000:]
     assert int(summary.group(2)) == 0 and int(summary.group(1)) >= 10, text[-3000:]
     # the tutorials' blocks and the docstrings' examples all ran
-    for doc in ("tutorials/own_plant", "tutorials/cluster_sweep", "api/l1coord.l1.norm"):
+    for doc in (
+        "tutorials/own_plant",
+        "tutorials/own_law",
+        "tutorials/cluster_sweep",
+        "api/l1coord.l1.norm",
+    ):
         assert f"Document: {doc}" in text, doc
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from l1coord.cooperative import Consensus, LeaderConsensus
-from l1coord.cooperative._ideal_step import simulate_ideal
+from l1coord.cooperative import simulate_ideal
 from l1coord.graphs import FixedTopology
 
 

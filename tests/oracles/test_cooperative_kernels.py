@@ -21,7 +21,7 @@ from l1coord.cooperative import (
     Formation,
     proximity_neighbors,
 )
-from l1coord.cooperative._ideal_step import simulate_ideal
+from l1coord.cooperative import simulate_ideal
 from l1coord.graphs import FixedTopology, ProximityTopology
 from l1coord.potentials import FlockingParams
 

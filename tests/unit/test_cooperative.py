@@ -23,7 +23,7 @@ from l1coord.cooperative import (
     formation_accel,
     proximity_neighbors,
 )
-from l1coord.cooperative._ideal_step import simulate_ideal
+from l1coord.cooperative import simulate_ideal
 from l1coord.errors import ParameterTypeError, ShapeError, ValidationError
 from l1coord.graphs import (
     FixedTopology,
@@ -145,7 +145,11 @@ def test_cell_list_reports_overflow_and_writes_complete_indptr():
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
-    from l1coord.cooperative.flocking import flocking_symmetric_accel
+    from l1coord.cooperative.flocking import (
+        flocking_alpha_symmetric_accel,
+        flocking_beta_symmetric_accel,
+        flocking_gamma_symmetric_accel,
+    )
 
     rng = np.random.default_rng(40 + dim)
     n = 120
@@ -161,25 +165,25 @@ def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
         wall_normals=[[0.0] * (dim - 1) + [1.0]],
     )
     cases = [
-        (0, flocking_alpha_accel, P.pack()),
-        (1, FlockingAlgorithm2.kernel, P.pack()),
-        (2, flocking_beta_accel, law3.pack()),
+        (flocking_alpha_symmetric_accel, flocking_alpha_accel, P.pack()),
+        (flocking_gamma_symmetric_accel, FlockingAlgorithm2.kernel, P.pack()),
+        (flocking_beta_symmetric_accel, flocking_beta_accel, law3.pack()),
     ]
-    for law_id, kernel, prm in cases:
+    for symmetric, kernel, prm in cases:
         ref, got = np.empty((n, dim)), np.empty((n, dim))
         s_ref = kernel(0.0, q, p, prm, *csr, lead, ref)
-        s_got = flocking_symmetric_accel(law_id, 0.0, q, p, prm, *csr, lead, got)
+        s_got = symmetric(0.0, q, p, prm, *csr, lead, got)
         assert s_ref == s_got == -1
         np.testing.assert_array_equal(got, ref)
     # the sum of the alpha forces vanishes (pairwise antisymmetry): Newton's third law
     out = np.empty((n, dim))
-    flocking_symmetric_accel(0, 0.0, q, p, P.pack(), *csr, lead, out)
+    flocking_alpha_symmetric_accel(0.0, q, p, P.pack(), *csr, lead, out)
     assert np.abs(out.sum(axis=0)).max() < 1e-12 * np.abs(out).sum()
     # a coincident pair is flagged at the smaller index, as by the per-law kernel
     q[50] = q[20]
     csr = proximity_neighbors(q, P.r)
     assert (
-        flocking_symmetric_accel(0, 0.0, q, p, P.pack(), *csr, lead, out)
+        flocking_alpha_symmetric_accel(0.0, q, p, P.pack(), *csr, lead, out)
         == flocking_alpha_accel(0.0, q, p, P.pack(), *csr, lead, out)
         == 20
     )
@@ -190,7 +194,7 @@ def test_compiled_integrator_is_a_cached_generated_module():
     import pathlib
     import sys
 
-    from l1coord.cooperative._ideal_step import compiled_integrator
+    from l1coord.cooperative.ideal import compiled_integrator
     from l1coord.sim.codegen import cache_dir
 
     run = simulate_ideal(
@@ -202,11 +206,16 @@ def test_compiled_integrator_is_a_cached_generated_module():
         h=0.01,
     )
     assert run.status == "ok"
-    fn = compiled_integrator()
+    fn = compiled_integrator(Consensus(1.0))
     modname = fn.py_func.__module__
     assert modname.startswith("l1coord_loop_ideal_")
     src = pathlib.Path(sys.modules[modname].__file__)
     assert src.parent == cache_dir() and "cache=True" in src.read_text()
+    # the module binds the one law it runs, and no other
+    text = src.read_text()
+    assert "'consensus_accel'" in text
+    for other in ("flocking_alpha", "flocking_fixed_accel", "formation_accel", "leader_consensus"):
+        assert other not in text
     numba_dir = pathlib.Path(os.environ["NUMBA_CACHE_DIR"])
     assert any(numba_dir.rglob(f"{modname}.run-*.nbi")), "no Numba cache index written"
 

@@ -12,7 +12,12 @@ with
   assumptions the law needs (connectivity, informed agents, obstacles);
 * ``proximity_radius``: the Euclidean range of the proximity graph the law runs
   on, or ``None`` for laws on a fixed graph or schedule;
-* ``law_id``: the selector used by the ideal-network integrator.
+* ``loop_kernels()``: the kernel the compiled loops bind as ``law_accel``
+  (:mod:`l1coord.cooperative.base`; a law of your own is a
+  :class:`UserLaw`).
+
+Every law is a :class:`CooperativeLaw`; :func:`simulate_ideal` runs one on an
+ideal network alone.
 
 Kernel signature (uniform across laws)
 --------------------------------------
@@ -38,6 +43,7 @@ status     int                     ``-1``, or the first agent found in collision
 Nothing is allocated; ``out`` is overwritten.
 """
 
+from .base import CooperativeLaw, UserLaw
 from .consensus import Consensus, LeaderConsensus, consensus_accel, leader_consensus_accel
 from .flocking import (
     FixedGraphFlocking,
@@ -50,6 +56,7 @@ from .flocking import (
     flocking_gamma_accel,
 )
 from .formation import Formation, formation_accel
+from .ideal import IdealRun, simulate_ideal
 from .neighbors import (
     CELL_LIST_CROSSOVER,
     proximity_auto,
@@ -59,6 +66,10 @@ from .neighbors import (
 )
 
 __all__ = [
+    "CooperativeLaw",
+    "UserLaw",
+    "simulate_ideal",
+    "IdealRun",
     "FlockingAlgorithm1",
     "FlockingAlgorithm2",
     "FlockingAlgorithm3",

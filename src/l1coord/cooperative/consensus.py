@@ -39,6 +39,7 @@ from numba.extending import register_jitable
 
 from .._validate import as_vector, positive
 from ..errors import ShapeError, ValidationError, describe
+from .base import CooperativeLaw, library_law_kernels
 from .flocking import check_states, fixed_graphs
 
 __all__ = ["Consensus", "LeaderConsensus", "consensus_accel", "leader_consensus_accel"]
@@ -95,7 +96,7 @@ def _check_graphs(topology, n: int):
 
 
 @dataclass(frozen=True)
-class Consensus:
+class Consensus(CooperativeLaw):
     """Second-order consensus ``u_i = -sum_j a_ij ((q_i - q_j) + gamma (p_i - p_j))`` (dissertation
     ch. 7).
 
@@ -116,7 +117,6 @@ class Consensus:
     gamma: float = 1.0
 
     kernel: ClassVar = staticmethod(consensus_accel)
-    law_id: ClassVar[int] = 4
     uses_leader: ClassVar[bool] = False
     proximity_radius: ClassVar[None] = None
 
@@ -126,6 +126,10 @@ class Consensus:
     def pack(self) -> np.ndarray:
         """``[gamma]``."""
         return np.array([self.gamma], dtype=np.float64)
+
+    def loop_kernels(self) -> dict:
+        """``law_accel``: :func:`consensus_accel`."""
+        return library_law_kernels(self, consensus_accel)
 
     def validate(self, q0, p0, topology) -> None:
         """Check states ``(N, dim)`` and that the graph has a spanning tree."""
@@ -143,7 +147,7 @@ class Consensus:
 
 
 @dataclass(frozen=True, eq=False)
-class LeaderConsensus:
+class LeaderConsensus(CooperativeLaw):
     """Consensus with a virtual leader ``(q_0, p_0, a_0)`` (dissertation ch. 7, ``ch7-leader``).
 
     ``u_i = a_0 - sum_j a_ij ((q_i - q_j) + gamma (p_i - p_j)) - b_i
@@ -161,7 +165,6 @@ class LeaderConsensus:
     b: np.ndarray
 
     kernel: ClassVar = staticmethod(leader_consensus_accel)
-    law_id: ClassVar[int] = 5
     uses_leader: ClassVar[bool] = True
     proximity_radius: ClassVar[None] = None
 
@@ -184,6 +187,10 @@ class LeaderConsensus:
     def pack(self) -> np.ndarray:
         """``[gamma, N, b_0, ..., b_(N-1)]``."""
         return np.concatenate([[self.gamma, float(self.n)], self.b])
+
+    def loop_kernels(self) -> dict:
+        """``law_accel``: :func:`leader_consensus_accel`."""
+        return library_law_kernels(self, leader_consensus_accel)
 
     def validate(self, q0, p0, topology) -> None:
         """Check states, sizes, and that the leader's information reaches every agent in every

@@ -77,6 +77,7 @@ from ..potentials import (
     sigma_factor_r2,
     sigma_norm_r2,
 )
+from .base import CooperativeLaw, library_law_kernels
 
 __all__ = [
     "FlockingAlgorithm1",
@@ -87,7 +88,9 @@ __all__ = [
     "flocking_gamma_accel",
     "flocking_beta_accel",
     "flocking_fixed_accel",
-    "flocking_symmetric_accel",
+    "flocking_alpha_symmetric_accel",
+    "flocking_gamma_symmetric_accel",
+    "flocking_beta_symmetric_accel",
     "ALG3_HEADER",
 ]
 
@@ -334,8 +337,8 @@ def _beta_gamma_terms(q, p, prm, leader, out, status):
 
 
 @register_jitable
-def flocking_symmetric_accel(law_id, t, q, p, prm, indptr, indices, weights, leader, out):
-    """Algorithms 1-3 (``law_id`` 0, 1, 2) on a symmetric unit-weight CSR, each pair evaluated once.
+def flocking_alpha_symmetric_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """Algorithm 1 on a symmetric unit-weight CSR, each pair evaluated once.
 
     For the disk graph written by :mod:`l1coord.cooperative.neighbors`
     (symmetric, weights 1, rows ascending): the alpha term of pair ``{i, j}``,
@@ -345,15 +348,27 @@ def flocking_symmetric_accel(law_id, t, q, p, prm, indptr, indices, weights, lea
     order as :func:`flocking_alpha_accel`, so the result is the same to the last
     bit (checked in the tests), at about half the cost.  ``weights`` are not
     read.  Returns -1 or the first agent in collision, as the per-law kernels.
+    This is the kernel the compiled loops bind for :class:`FlockingAlgorithm1`.
     """
-    o = N_FLOCKING_PARAMS
-    if law_id == 2:
-        status = _alpha_terms_symmetric(q, p, prm, indptr, indices, out, prm[o], prm[o + 1])
-        return _beta_gamma_terms(q, p, prm, leader, out, status)
+    return _alpha_terms_symmetric(q, p, prm, indptr, indices, out, 1.0, 1.0)
+
+
+@register_jitable
+def flocking_gamma_symmetric_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """Algorithm 2 on a symmetric unit-weight CSR (as :func:`flocking_alpha_symmetric_accel`),
+    equal to :func:`flocking_gamma_accel` to the last bit."""
     status = _alpha_terms_symmetric(q, p, prm, indptr, indices, out, 1.0, 1.0)
-    if law_id == 1:
-        _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], False, out)
+    _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], False, out)
     return status
+
+
+@register_jitable
+def flocking_beta_symmetric_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """Algorithm 3 on a symmetric unit-weight CSR (as :func:`flocking_alpha_symmetric_accel`),
+    equal to :func:`flocking_beta_accel` to the last bit."""
+    o = N_FLOCKING_PARAMS
+    status = _alpha_terms_symmetric(q, p, prm, indptr, indices, out, prm[o], prm[o + 1])
+    return _beta_gamma_terms(q, p, prm, leader, out, status)
 
 
 @register_jitable
@@ -431,11 +446,11 @@ def _proximity_ok(topology, radius: float) -> None:
         )
 
 
-class AbstractProximityFlocking:
+class AbstractProximityFlocking(CooperativeLaw):
     """What Algorithms 1 and 2 share: their ``params`` and the proximity graph of radius ``r``.
 
     Abstract: the concrete laws are :class:`FlockingAlgorithm1` and
-    :class:`FlockingAlgorithm2`, which set ``kernel``, ``law_id`` and ``uses_leader``.
+    :class:`FlockingAlgorithm2`, which set ``kernel``, ``uses_leader`` and ``loop_kernels``.
     """
 
     params: FlockingParams
@@ -472,8 +487,11 @@ class FlockingAlgorithm1(AbstractProximityFlocking):
     params: FlockingParams = FlockingParams()
 
     kernel: ClassVar = staticmethod(flocking_alpha_accel)
-    law_id: ClassVar[int] = 0
     uses_leader: ClassVar[bool] = False
+
+    def loop_kernels(self) -> dict:
+        """``law_accel``: :func:`flocking_alpha_symmetric_accel` (on the disk graph)."""
+        return library_law_kernels(self, flocking_alpha_symmetric_accel)
 
 
 @dataclass(frozen=True)
@@ -487,8 +505,11 @@ class FlockingAlgorithm2(AbstractProximityFlocking):
     params: FlockingParams = FlockingParams()
 
     kernel: ClassVar = staticmethod(flocking_gamma_accel)
-    law_id: ClassVar[int] = 1
     uses_leader: ClassVar[bool] = True
+
+    def loop_kernels(self) -> dict:
+        """``law_accel``: :func:`flocking_gamma_symmetric_accel` (on the disk graph)."""
+        return library_law_kernels(self, flocking_gamma_symmetric_accel)
 
 
 def _points(name: str, value, dim_hint: int | None) -> np.ndarray:
@@ -501,7 +522,7 @@ def _points(name: str, value, dim_hint: int | None) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class FlockingAlgorithm3:
+class FlockingAlgorithm3(CooperativeLaw):
     """Olfati-Saber Algorithm 3 (section VII): flocking with obstacle avoidance.
 
     Parameters
@@ -535,8 +556,11 @@ class FlockingAlgorithm3:
     bounded_navigation: bool = False
 
     kernel: ClassVar = staticmethod(flocking_beta_accel)
-    law_id: ClassVar[int] = 2
     uses_leader: ClassVar[bool] = True
+
+    def loop_kernels(self) -> dict:
+        """``law_accel``: :func:`flocking_beta_symmetric_accel` (on the disk graph)."""
+        return library_law_kernels(self, flocking_beta_symmetric_accel)
 
     def __post_init__(self):
         _check_params(self.params)
@@ -661,7 +685,7 @@ class FlockingAlgorithm3:
 
 
 @dataclass(frozen=True)
-class FixedGraphFlocking:
+class FixedGraphFlocking(CooperativeLaw):
     """Flocking on a fixed, connected graph without the ``rho_h`` cutoff (our ``ch6-flocking-fixed``
     choice).
 
@@ -681,7 +705,10 @@ class FixedGraphFlocking:
     navigation: bool = False
 
     kernel: ClassVar = staticmethod(flocking_fixed_accel)
-    law_id: ClassVar[int] = 3
+
+    def loop_kernels(self) -> dict:
+        """``law_accel``: :func:`flocking_fixed_accel`."""
+        return library_law_kernels(self, flocking_fixed_accel)
 
     def __post_init__(self):
         _check_params(self.params)

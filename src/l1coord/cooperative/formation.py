@@ -40,6 +40,7 @@ from numba.extending import register_jitable
 from .._validate import as_array, finite_float, positive
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..potentials import collision_ds_s
+from .base import CooperativeLaw, library_law_kernels
 from .flocking import check_states, fixed_graphs
 
 __all__ = ["Formation", "formation_accel"]
@@ -102,7 +103,7 @@ def formation_accel(t, q, p, prm, indptr, indices, weights, leader, out):
 
 
 @dataclass(frozen=True, eq=False)
-class Formation:
+class Formation(CooperativeLaw):
     """Formation control with collision avoidance (dissertation ch. 8, ``ch8-formation``).
 
     Parameters
@@ -140,7 +141,6 @@ class Formation:
     distance_based: bool = False
 
     kernel: ClassVar = staticmethod(formation_accel)
-    law_id: ClassVar[int] = 6
     uses_leader: ClassVar[bool] = True
     proximity_radius: ClassVar[None] = None
 
@@ -206,6 +206,10 @@ class Formation:
             float(dim),
         ]
         return np.concatenate([np.array(head, float), self.shape.ravel()])
+
+    def loop_kernels(self) -> dict:
+        """``law_accel``: :func:`formation_accel`."""
+        return library_law_kernels(self, formation_accel)
 
     def validate(self, q0, p0, topology) -> None:
         """Check states against the shape, a connected undirected formation graph, and no pair

@@ -8,7 +8,7 @@ its ideal agent: the tracker receives ``y* = p^id + K_q (q^id - q)`` and
 ``y*' = u^c + K_q (p^id - v)`` (our construction of the L1 adaptive law of section
 5.2.2).  The ideal network never reads
 a real state, so its trajectory is the ideal-only run of the same law
-(``l1coord.cooperative._ideal_step.simulate_ideal``), bit for bit.
+(``l1coord.cooperative.simulate_ideal``), bit for bit.
 
 Everything -- the law, the neighbour search, every agent and every tracker --
 runs in one compiled loop (:mod:`l1coord.framework.template`), cached on disk.
@@ -26,29 +26,23 @@ import numpy as np
 
 from .._budget import check_recording, check_steps
 from .._validate import as_array, positive, positive_int, progress_callback, steps_per
-from ..cooperative._ideal_step import EULER, RK4, _leader_array, _leader_at_py
+from ..cooperative.base import CooperativeLaw, UserLaw
 from ..cooperative.flocking import check_states
+from ..cooperative.ideal import EULER, RK4, Network, _leader_array, _leader_at_py, network
+from ..cooperative.neighbors import proximity_neighbors
 from ..errors import (
-    CompilationError,
     ParameterTypeError,
     ShapeError,
     SimulationError,
     ValidationError,
     describe,
 )
-from ..graphs import FixedTopology, ProximityTopology, SwitchingTopology
 from ..models.agents import AbstractAgent
-from ..sim.codegen import (
-    Kernel,
-    compile_loop,
-    numba_reason,
-    runtime_error,
-    trial_call,
-    user_kernels,
-)
-from ..sim.engine import chunks
+from ..sim.codegen import Kernel, compile_loop, runtime_error, trial_call, user_kernels
+from ..sim.driver import chunks, sample_steps, topology_segments, warm_up
 from ..sim.result import versions
-from .template import dispatch_source, network_loop_source
+from .template import framework_kernels, loop_source
+from .workspace import AgentState, DelayLine, IdealState, Recorder, Steps
 
 __all__ = ["Framework", "FrameworkResult", "simulate_framework"]
 
@@ -102,9 +96,13 @@ class Framework:
             raise ShapeError(
                 describe("agents", f"agents moving in R^{dim}", sorted({a.dim for a in agents}))
             )
-        if not hasattr(self.law, "law_id"):
+        if not isinstance(self.law, CooperativeLaw):
             raise ParameterTypeError(
-                describe("law", "a cooperative law of l1coord.cooperative", type(self.law).__name__)
+                describe(
+                    "law",
+                    "a cooperative law of l1coord.cooperative (or a UserLaw)",
+                    type(self.law).__name__,
+                )
             )
         self.law.validate(q, p, self.topology)
         if not hasattr(self.tracker, "controller_for"):
@@ -235,41 +233,12 @@ class FrameworkResult:
         return ds
 
 
-def _segments(law, topology, n_steps: int, h: float):
-    """``(start, stop, csr or None)`` pieces of the horizon with one graph each."""
-    if law.proximity_radius is not None:
-        if not isinstance(topology, ProximityTopology):
-            raise ParameterTypeError(
-                describe("topology", "a ProximityTopology for this law", type(topology).__name__)
-            )
-        return [(0, n_steps, None)]
-    if isinstance(topology, FixedTopology):
-        return [(0, n_steps, topology.csr())]
-    if isinstance(topology, SwitchingTopology):
-        starts = [0]
-        for tk in topology.times[1:]:
-            starts.append(steps_per("topology.times", float(tk), h) if tk > 0 else 0)
-        out = []
-        for idx, s in enumerate(starts):
-            e = starts[idx + 1] if idx + 1 < len(starts) else n_steps
-            s, e = min(s, n_steps), min(e, n_steps)
-            if e > s:
-                out.append((s, e, topology.graphs[idx].csr()))
-        return out
-    raise ParameterTypeError(
-        describe(
-            "topology",
-            "a FixedTopology, ProximityTopology or SwitchingTopology",
-            type(topology).__name__,
-        )
-    )
-
-
-def _loop(agents, controller, delay: bool = False):
-    kinds = []
-    kernels: dict[str, Kernel] = {}
+def _loop(fw: Framework, controller, delay: bool):
+    """The compiled module of ``fw``'s loop, its kernels, and each agent's kind index."""
+    kinds: list = []
+    derivatives: list[Kernel] = []
     kind_of = []
-    for a in agents:
+    for a in fw.agents:
         kern = a.derivative_kernel()
         key = (
             getattr(kern.func, "__module__", ""),
@@ -278,12 +247,12 @@ def _loop(agents, controller, delay: bool = False):
         )
         if key not in kinds:
             kinds.append(key)
-            kernels[f"agent_f{len(kinds) - 1}"] = kern
+            derivatives.append(kern)
         kind_of.append(kinds.index(key))
-    kernels["agent_f"] = Kernel(source=dispatch_source(len(kinds)), role="agent dispatch")
-    kernels.update(controller.kernels())
+    nx = fw.x0.shape[1]
+    kernels = framework_kernels(derivatives, controller.kernels(), fw.law.loop_kernels(), nx, delay)
     name = f"framework_{type(controller).__name__.lower()}" + ("_delayed" if delay else "")
-    module = compile_loop(network_loop_source(delay), kernels, name=name)
+    module = compile_loop(loop_source(), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels
 
 
@@ -373,9 +342,7 @@ def simulate_framework(
     controllers = [fw.tracker.controller_for(a) for a in fw.agents]
     c0 = controllers[0]
     T_s = getattr(c0, "T_s", None)
-    if T_s is not None:
-        check_steps("T_s", float(T_s), h)
-    n_sample = 1 if T_s is None else steps_per("T_s", float(T_s), h)
+    n_sample = sample_steps(T_s, h)
     for c in controllers:
         if c.n_ref != 2 * d or c.n_inputs != d:
             raise ShapeError(
@@ -385,7 +352,7 @@ def simulate_framework(
                     (c.n_inputs, c.n_ref),
                 )
             )
-    segments = _segments(fw.law, fw.topology, n_steps, h)
+    segments = topology_segments(fw.law, fw.topology, n_steps, h)
     if any(s % ideal_every for s, _, _ in segments):
         raise ValidationError(
             describe(
@@ -408,148 +375,85 @@ def simulate_framework(
         what="the framework run",
     )
     t0 = _time.perf_counter()
-    module, kind, kernels = _loop(fw.agents, c0, delay=taus is not None)
+    module, kind, kernels = _loop(fw, c0, delay=taus is not None)
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
         PP[i, : a.params.size] = a.params
-    PC = np.ascontiguousarray(np.stack([np.asarray(c.pack(h), float) for c in controllers]))
-    CS = np.zeros((n, c0.n_state))
-    X = np.ascontiguousarray(fw.x0, dtype=float).copy()
-    Q = fw.q0.copy()
-    P = fw.p0.copy()
-    KQ = np.full(n, float(fw.K_q))
-    Y = np.zeros((n, 2 * d))
-    U = np.zeros((n, d))
-    REF = np.zeros((n, 2 * d))
-    UC = np.zeros((n, d))
-    S = np.zeros((6, n, d))
-    MR = np.zeros((6, n, d))
-    MR[0], MR[1] = Q, P
-    lead = np.zeros(3 * d)
-    prm = np.ascontiguousarray(fw.law.pack(), dtype=float)
-    rec = dict(
-        T_r=np.full(n_rec, np.nan),
-        Q_r=np.full((n_rec, n, d), np.nan),
-        P_r=np.full((n_rec, n, d), np.nan),
-        X_r=np.full((n_rec, n, nx), np.nan),
-        U_r=np.full((n_rec, n, d), np.nan),
-        REF_r=np.full((n_rec, n, 2 * d), np.nan),
-        CS_r=np.full((n_rec, n, c0.n_state), np.nan),
-        L_r=np.full((n_rec, 3 * d), np.nan),
+    agents = AgentState(
+        X=np.ascontiguousarray(fw.x0, dtype=float).copy(),
+        PP=PP,
+        kind=kind,
+        CS=np.zeros((n, c0.n_state)),
+        PC=np.ascontiguousarray(np.stack([np.asarray(c.pack(h), float) for c in controllers])),
+        KQ=np.full(n, float(fw.K_q)),
+        Y=np.zeros((n, 2 * d)),
+        U=np.zeros((n, d)),
+        REF=np.zeros((n, 2 * d)),
+        W=np.zeros((5, nx)),
+        UD=np.zeros((n, d)),
+    )
+    ideal = IdealState(
+        Q=fw.q0.copy(),
+        P=fw.p0.copy(),
+        UC=np.zeros((n, d)),
+        lead=np.zeros(3 * d),
+        S=np.zeros((6, n, d)),
+        MR=np.zeros((6, n, d)),
+    )
+    ideal.MR[0], ideal.MR[1] = ideal.Q, ideal.P
+    rec = Recorder(
+        T=np.full(n_rec, np.nan),
+        Q=np.full((n_rec, n, d), np.nan),
+        P=np.full((n_rec, n, d), np.nan),
+        X=np.full((n_rec, n, nx), np.nan),
+        U=np.full((n_rec, n, d), np.nan),
+        REF=np.full((n_rec, n, 2 * d), np.nan),
+        CS=np.full((n_rec, n, c0.n_state), np.nan),
+        L=np.full((n_rec, 3 * d), np.nan),
     )
     info = np.zeros(3, dtype=np.int64)
-    _trial_agents(fw.agents, X, PP)
-    extra = ()
-    if taus is not None:
+    _trial_agents(fw.agents, agents.X, PP)
+    if isinstance(fw.law, UserLaw):
+        csr = segments[0][2]
+        fw.law.trial(
+            fw.q0,
+            fw.p0,
+            proximity_neighbors(fw.q0, fw.law.proximity_radius) if csr is None else csr,
+            fw.leader,
+        )
+    if taus is None:
+        line = DelayLine(np.zeros((1, 1, 1)), 0, 0.0)
+    else:
         nd, fr = delay_steps(taus[0], h)
-        extra = (np.zeros((nd + 2, n, d)), np.array([nd, fr], dtype=float))
-    from ..cooperative.neighbors import cell_list_work_size
-
-    work = np.zeros(cell_list_work_size(n, d) if fw.law.proximity_radius else 1, np.int64)
-
-    def graph_arrays(csr):
-        if csr is None:
-            return (
-                float(fw.law.proximity_radius),
-                np.zeros(n + 1, np.int64),
-                np.zeros(16 * n, np.int64),
-                np.zeros(16 * n),
-            )
-        indptr, indices, weights = csr
-        if indices.size == 0:
-            indices, weights = np.zeros(1, np.int64), np.zeros(1)
-        return (
-            0.0,
-            np.ascontiguousarray(indptr),
-            np.ascontiguousarray(indices),
-            np.ascontiguousarray(weights, dtype=float),
-        )
-
-    # the arguments after the graph and leader, the same in every call of the chunk
-    loop_state = (
-        Q,
-        P,
-        kind,
-        X,
-        PP,
-        CS,
-        PC,
-        KQ,
-        Y,
-        U,
-        REF,
-        lead,
-        UC,
-        S,
-        MR,
-        *rec.values(),
-        info,
-        *extra,
+        line = DelayLine(np.zeros((nd + 2, n, d)), int(nd), float(fr))
+    steps = Steps(
+        n_total=n_steps,
+        h=h,
+        n_sample=n_sample,
+        rec_every=record_every,
+        bound=divergence_bound,
+        ideal_method=methods[ideal_method],
+        m_ideal=ideal_every,
     )
-    try:
-        module.initialise(X, Y, REF, PC, CS, Q, P, KQ)
-        radius, indptr, indices, weights = graph_arrays(segments[0][2])
-        module.run_chunk(
-            0,
-            0,
-            n_steps,
-            h,
-            n_sample,
-            record_every,
-            divergence_bound,
-            methods[ideal_method],
-            ideal_every,
-            fw.law.law_id,
-            prm,
-            radius,
-            work,
-            indptr,
-            indices,
-            weights,
-            fw.leader.copy(),
-            0.0,
-            *loop_state,
-        )
-    except CompilationError:
-        raise
-    except Exception as exc:
-        if type(exc).__module__.startswith("numba"):
-            raise CompilationError(
-                f"the framework loop could not be built: {numba_reason(exc)}"
-            ) from None
-        raise runtime_error(kernels, exc, "at t = 0") from exc
+
+    def net_at(s: int, csr) -> Network:
+        return network(fw.law, n, d, csr, _leader_at_py(fw.leader, s * h, d), s * h)
+
+    def warm() -> None:
+        module.initialise(agents, ideal)
+        module.run_chunk(0, 0, steps, net_at(0, segments[0][2]), ideal, agents, rec, line, info)
+
+    warm_up(warm, kernels, what="the framework loop")
     compile_s = _time.perf_counter() - t0
 
     t1 = _time.perf_counter()
     code = 0
-
     for si, (s, e, csr) in enumerate(segments):
-        radius, indptr, indices, weights = graph_arrays(csr)
-        lead0 = _leader_at_py(fw.leader, s * h, d)
+        net = net_at(s, csr)
         stop = e + 1 if si == len(segments) - 1 else e
         for k0, k1 in chunks(stop - s, first=max(1, 20_000 // n)):
             try:
-                code = module.run_chunk(
-                    s + k0,
-                    s + k1,
-                    n_steps,
-                    h,
-                    n_sample,
-                    record_every,
-                    divergence_bound,
-                    methods[ideal_method],
-                    ideal_every,
-                    fw.law.law_id,
-                    prm,
-                    radius,
-                    work,
-                    indptr,
-                    indices,
-                    weights,
-                    lead0,
-                    s * h,
-                    *loop_state,
-                )
+                code = module.run_chunk(s + k0, s + k1, steps, net, ideal, agents, rec, line, info)
             except Exception as exc:
                 raise runtime_error(
                     kernels,
@@ -563,6 +467,7 @@ def simulate_framework(
         if code != 0:
             break
     simulate_s = _time.perf_counter() - t1
+    X = agents.X
 
     status, message = "success", ""
     keep = n_rec
@@ -584,7 +489,7 @@ def simulate_framework(
             raise SimulationError(
                 message, time=t_fail, agent=agent, index=state if code == 1 else None
             )
-    r = {k: v[:keep] for k, v in rec.items()}
+    r = {f"{k}_r": v[:keep] for k, v in rec._asdict().items()}
     signals, dims = {}, {}
     for name, (a, b, dim_name) in c0.state_layout().items():
         signals[name] = r["CS_r"][:, :, a:b]

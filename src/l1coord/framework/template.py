@@ -1,9 +1,13 @@
 """The compiled loop of the chapter-5 framework (see :mod:`l1coord.framework.core`).
 
-Aliases: ``agent_f`` (``f(kind, t, x, u, p, dx)``, dispatching on the model kind),
-``ctrl_init``, ``ctrl_sample``, ``ctrl_control``, ``ctrl_advance`` (the tracker's
-kernels, one parameter and state row per agent), and the ideal network's
-``ideal_accel``/``ideal_advance`` (imported from l1coord.cooperative).
+The loop's module is built from declared parts (:func:`framework_kernels`):
+``agent_step`` (one RK4 step of an agent, dispatching on its model kind, from
+:func:`l1coord.sim.steppers.stepper_source`), ``ctrl_init``, ``ctrl_sample``,
+``ctrl_control``, ``ctrl_advance`` (the tracker's kernels, one parameter and
+state row per agent), ``law_accel`` (the cooperative law, read by the ideal
+network's ``ideal_accel``/``ideal_advance`` of
+:data:`l1coord.cooperative.ideal.STEP_SOURCE`) and ``input_delay``.  The arrays
+travel in the named tuples of :mod:`l1coord.framework.workspace`.
 
 Per step ``k`` (``t = k h``):
 
@@ -16,11 +20,11 @@ Per step ``k`` (``t = k h``):
    Euler, as the ideal-only integrator); 6. advance every agent by RK4 with its
    held control; 7. check every agent's state.
 
-Input delay (``network_loop_source(delay=True)``): ``run_chunk`` takes a ring
-buffer ``UB`` (``n_buf`` rows of every agent's control) and ``dly = (n, a)``, and
-each agent receives the control of the single-plant delay line
-(:mod:`l1coord.sim.templates`): ``(1 - a) u[k - n] + a u[k - n - 1]``, zero before
-``t = 0``; ``a = 0`` copies, so ``tau = 0`` is the undelayed loop bit for bit.
+Input delay (``input_delay`` bound to
+:func:`~l1coord.framework.workspace.ring_input_delay`): each agent receives the
+control of the single-plant delay line (:mod:`l1coord.sim.templates`):
+``(1 - a) u[k - n] + a u[k - n - 1]``, zero before ``t = 0``; ``a = 0`` copies, so
+``tau = 0`` is the undelayed loop bit for bit.
 
 Multirate (``m_ideal > 1``): the ideal network steps by ``H = m_ideal h`` at every
 ``m_ideal``-th step (the same integrator, so its states at those times are the
@@ -31,17 +35,16 @@ interpolation (``O(H^4)``) and ``u^c`` from linear interpolation (``O(H^2)``).
 
 from __future__ import annotations
 
-__all__ = ["NETWORK_LOOP", "network_loop_source"]
+from ..cooperative.ideal import STEP_SOURCE
+from ..sim.codegen import Kernel
+from ..sim.steppers import stepper_source
+from .workspace import no_input_delay, ring_input_delay
+
+__all__ = ["NETWORK_LOOP", "framework_kernels"]
 
 NETWORK_LOOP = '''
-from l1coord.cooperative._ideal_step import _leader_at, ideal_accel, ideal_advance
-
-
 @njit(cache=True)
-def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_ideal,
-              law_id, prm, radius, work, indptr, indices, weights, leader0, t0_leader,
-              Q, P, kind, X, PP, CS, PC, KQ, Y, U, REF, lead, UC, S, MR,
-              T_r, Q_r, P_r, X_r, U_r, REF_r, CS_r, L_r, info):
+def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
     """Advance the framework from step k0 to k1 (exclusive), recording every rec_every-th.
 
     With ``m_ideal > 1`` the ideal network takes one step ``H = m_ideal h`` every
@@ -51,13 +54,26 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
     Returns 0 (ran), 1 (an agent diverged: info = [step, agent, state]) or
     2 (ideal agents collided: info = [step, agent, -1]).
     """
+    n_total = steps.n_total
+    h = steps.h
+    n_sample = steps.n_sample
+    rec_every = steps.rec_every
+    m_ideal = steps.m_ideal
+    Q = ideal.Q
+    P = ideal.P
+    UC = ideal.UC
+    lead = ideal.lead
+    MR = ideal.MR
+    X = agents.X
+    Y = agents.Y
+    U = agents.U
+    REF = agents.REF
+    PC = agents.PC
+    CS = agents.CS
+    KQ = agents.KQ
+    W = agents.W
     n, d = Q.shape
     nx = X.shape[1]
-    d1 = np.zeros(nx)
-    d2 = np.zeros(nx)
-    d3 = np.zeros(nx)
-    d4 = np.zeros(nx)
-    xt = np.zeros(nx)
     c_s = k0 % n_sample
     c_r = k0 % rec_every
     c_i = k0 % m_ideal
@@ -66,8 +82,7 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
     for k in range(k0, min(k1, n_total + 1)):
         t = k * h
         if m_ideal == 1:
-            st, indices, weights = ideal_accel(law_id, t, Q, P, prm, radius, work, indptr,
-                                               indices, weights, leader0, t0_leader, lead, UC)
+            st, net = ideal_accel(net, t, Q, P, lead, UC)
             if st >= 0:
                 info[0] = k
                 info[1] = st
@@ -76,9 +91,7 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
         else:
             if c_i == 0:
                 # one ideal step of H from t: MR = (q, p at t + H; q0, p0, u0 at t; u1 at t + H)
-                st, indices, weights = ideal_accel(law_id, t, MR[0], MR[1], prm, radius, work,
-                                                   indptr, indices, weights, leader0,
-                                                   t0_leader, lead, MR[4])
+                st, net = ideal_accel(net, t, MR[0], MR[1], lead, MR[4])
                 if st >= 0:
                     info[0] = k
                     info[1] = st
@@ -87,16 +100,10 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
                 MR[2, :, :] = MR[0]
                 MR[3, :, :] = MR[1]
                 if k < n_total:
-                    st, indices, weights = ideal_advance(law_id, prm, radius, work, indptr,
-                                                         indices, weights, MR[0], MR[1],
-                                                         leader0, t0_leader, t, big,
-                                                         ideal_method, lead, MR[4], S[0],
-                                                         S[1], S[2], S[3], S[4], S[5])
+                    st, net = ideal_advance(net, MR[0], MR[1], t, big, steps.ideal_method,
+                                            lead, MR[4], ideal.S)
                     if st < 0:
-                        st, indices, weights = ideal_accel(law_id, t + big, MR[0], MR[1], prm,
-                                                           radius, work, indptr, indices,
-                                                           weights, leader0, t0_leader, lead,
-                                                           MR[5])
+                        st, net = ideal_accel(net, t + big, MR[0], MR[1], lead, MR[5])
                     if st >= 0:  # within this ideal step [t, t + H]
                         info[0] = k
                         info[1] = st
@@ -114,7 +121,7 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
                     P[i, a] = (h00 * MR[3, i, a] + h10 * big * MR[4, i, a]
                                + h01 * MR[1, i, a] + h11 * big * MR[5, i, a])
                     UC[i, a] = (1.0 - tau) * MR[4, i, a] + tau * MR[5, i, a]
-            _leader_at(leader0, t0_leader, t, lead)
+            _leader_at(net.leader0, net.t0, t, lead)
             c_i += 1
             if c_i == m_ideal:
                 c_i = 0
@@ -132,14 +139,14 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
         if c_s == n_sample:
             c_s = 0
         if c_r == 0:
-            T_r[j] = t
-            Q_r[j, :, :] = Q
-            P_r[j, :, :] = P
-            X_r[j, :, :] = X
-            U_r[j, :, :] = U
-            REF_r[j, :, :] = REF
-            CS_r[j, :, :] = CS
-            L_r[j, :] = lead
+            rec.T[j] = t
+            rec.Q[j, :, :] = Q
+            rec.P[j, :, :] = P
+            rec.X[j, :, :] = X
+            rec.U[j, :, :] = U
+            rec.REF[j, :, :] = REF
+            rec.CS[j, :, :] = CS
+            rec.L[j, :] = lead
             j += 1
         c_r += 1
         if c_r == rec_every:
@@ -148,11 +155,9 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
             return 0
         for i in range(n):
             ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])
+        UA = input_delay(k, U, line, agents.UD)
         if m_ideal == 1:
-            st, indices, weights = ideal_advance(law_id, prm, radius, work, indptr, indices,
-                                                 weights, Q, P, leader0, t0_leader, t, h,
-                                                 ideal_method, lead, UC, S[0], S[1], S[2],
-                                                 S[3], S[4], S[5])
+            st, net = ideal_advance(net, Q, P, t, h, steps.ideal_method, lead, UC, ideal.S)
             if st >= 0:
                 info[0] = k + 1
                 info[1] = st
@@ -160,28 +165,12 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
                 return 2
         for i in range(n):
             x = X[i]
-            u = U[i]
-            p = PP[i]
-            ki = kind[i]
-            for s in range(nx):  # an agent with fewer states leaves its padding at rest
-                d1[s] = 0.0
-                d2[s] = 0.0
-                d3[s] = 0.0
-                d4[s] = 0.0
-            agent_f(ki, t, x, u, p, d1)
+            for r in range(5):  # an agent with fewer states leaves its padding at rest
+                for s in range(nx):
+                    W[r, s] = 0.0
+            agent_step(agents.kind[i], t, x, UA[i], agents.PP[i], h, W)
             for s in range(nx):
-                xt[s] = x[s] + 0.5 * h * d1[s]
-            agent_f(ki, t + 0.5 * h, xt, u, p, d2)
-            for s in range(nx):
-                xt[s] = x[s] + 0.5 * h * d2[s]
-            agent_f(ki, t + 0.5 * h, xt, u, p, d3)
-            for s in range(nx):
-                xt[s] = x[s] + h * d3[s]
-            agent_f(ki, t + h, xt, u, p, d4)
-            for s in range(nx):
-                x[s] += h / 6.0 * (d1[s] + 2.0 * d2[s] + 2.0 * d3[s] + d4[s])
-            for s in range(nx):
-                if not (abs(x[s]) <= bound):
+                if not (abs(x[s]) <= steps.bound):
                     info[0] = k + 1
                     info[1] = i
                     info[2] = s
@@ -190,70 +179,68 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound, ideal_method, m_id
 
 
 @njit(cache=True)
-def initialise(X, Y, REF, PC, CS, Q, P, KQ):
+def initialise(agents, ideal):
+    Q = ideal.Q
+    P = ideal.P
+    X = agents.X
     n, d = Q.shape
     for i in range(n):
         for a in range(d):
-            Y[i, a] = X[i, d + a]
-            Y[i, d + a] = X[i, a]
-            REF[i, a] = P[i, a] + KQ[i] * (Q[i, a] - X[i, a])
-            REF[i, d + a] = 0.0
-        ctrl_init(0.0, Y[i], REF[i], PC[i], CS[i])
+            agents.Y[i, a] = X[i, d + a]
+            agents.Y[i, d + a] = X[i, a]
+            agents.REF[i, a] = P[i, a] + agents.KQ[i] * (Q[i, a] - X[i, a])
+            agents.REF[i, d + a] = 0.0
+        ctrl_init(0.0, agents.Y[i], agents.REF[i], agents.PC[i], agents.CS[i])
 '''
 
 
-_DELAY = """        nb = UB.shape[0]
-        slot = k % nb
-        kd = k - nd
-        for i in range(n):
-            for a in range(d):
-                UB[slot, i, a] = U[i, a]
-                if kd < 0:
-                    UD[i, a] = 0.0
-                elif fr == 0.0:
-                    UD[i, a] = UB[kd % nb, i, a]
-                elif kd == 0:
-                    UD[i, a] = (1.0 - fr) * UB[0, i, a]
-                else:
-                    UD[i, a] = ((1.0 - fr) * UB[kd % nb, i, a]
-                                + fr * UB[(kd - 1) % nb, i, a])
-"""
-
-
-_ADVANCE = (
-    "        for i in range(n):\n            ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])\n"
-)
-
-
-def network_loop_source(delay: bool = False) -> str:
-    """Source of the framework loop (with the input delay line when ``delay``)."""
-    if not delay:
-        return NETWORK_LOOP
-    src = NETWORK_LOOP
-    for a, b in (
-        ("CS_r, L_r, info):", "CS_r, L_r, info, UB, dly):"),
-        (
-            "    xt = np.zeros(nx)\n",
-            "    xt = np.zeros(nx)\n    UD = np.zeros((n, d))\n"
-            "    nd = int(dly[0])\n    fr = dly[1]\n",
-        ),
-        (_ADVANCE, _ADVANCE + _DELAY),
-        ("            u = U[i]\n", "            u = UD[i]\n"),
-    ):
-        if src.count(a) != 1:
-            raise RuntimeError(f"framework loop template: cannot place the delay line at {a!r}")
-        src = src.replace(a, b)
-    return src
-
-
-def dispatch_source(n_kinds: int) -> str:
-    """Source of ``agent_f(kind, t, x, u, p, dx)`` calling ``agent_f0 .. agent_f{n-1}``."""
-    lines = ["def agent_f(kind, t, x, u, p, dx):"]
+def _dispatch_source(n_kinds: int) -> str:
+    """Source of ``agent_step(kind, t, x, u, p, h, w)`` calling ``agent_step0 .. {n-1}``."""
+    lines = ["def agent_step(kind, t, x, u, p, h, w):"]
     for i in range(n_kinds):
-        kw = "if" if i == 0 else "elif"
         if i == n_kinds - 1 and n_kinds > 1:
             lines.append("    else:")
         else:
-            lines.append(f"    {kw} kind == {i}:")
-        lines.append(f"        agent_f{i}(t, x, u, p, dx)")
+            lines.append(f"    {'if' if i == 0 else 'elif'} kind == {i}:")
+        lines.append(f"        agent_step{i}(t, x, u, p, h, w)")
     return "\n".join(lines) + "\n"
+
+
+def framework_kernels(
+    derivatives: list[Kernel],
+    controller_kernels: dict,
+    law_kernels: dict,
+    n_states: int,
+    delay: bool,
+) -> dict[str, Kernel]:
+    """The declared parts of one framework loop.
+
+    ``derivatives``: one kernel ``f(t, x, u, p, dx)`` per agent kind, bound as
+    ``agent_f0 ..``, each stepped by its RK4 step ``agent_step0 ..`` over the
+    ``n_states`` padded states; the tracker's four kernels; the law's kernels
+    (``law_accel`` among them); and ``input_delay``.
+    """
+    kernels: dict[str, Kernel] = {}
+    for i, kern in enumerate(derivatives):
+        kernels[f"agent_f{i}"] = kern
+        kernels[f"agent_step{i}"] = Kernel(
+            source=stepper_source("rk4", f"agent_step{i}", f"agent_f{i}", n_states),
+            role="agent RK4 step",
+            uses=(f"agent_f{i}",),
+        )
+    kernels["agent_step"] = Kernel(
+        source=_dispatch_source(len(derivatives)),
+        role="agent dispatch",
+        uses=tuple(f"agent_step{i}" for i in range(len(derivatives))),
+    )
+    kernels.update(controller_kernels)
+    kernels.update(law_kernels)
+    kernels["input_delay"] = Kernel(
+        func=ring_input_delay if delay else no_input_delay, role="input delay line"
+    )
+    return kernels
+
+
+def loop_source() -> str:
+    """The framework loop's template: the ideal network's steps, then the loop."""
+    return STEP_SOURCE + NETWORK_LOOP

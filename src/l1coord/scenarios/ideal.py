@@ -2,7 +2,7 @@
 
 Ideal agents are double integrators ``q_i' = p_i``, ``p_i' = u_i`` under one law
 of :mod:`l1coord.cooperative`, integrated by the compiled, disk-cached
-``l1coord.cooperative._ideal_step.simulate_ideal`` (RK4 by default).  They
+``l1coord.cooperative.simulate_ideal`` (RK4 by default).  They
 are the uncertainty-free reference networks of the chapter-5 framework, and
 runnable on their own:
 
@@ -47,7 +47,7 @@ from ..cooperative import (
     Formation,
     LeaderConsensus,
 )
-from ..cooperative._ideal_step import compiled_integrator, simulate_ideal
+from ..cooperative.ideal import compiled_integrator, simulate_ideal
 from ..errors import ValidationError, describe
 from ..graphs import ProximityTopology, complete, cycle, path, random_connected
 from ..metrics.coordination import (

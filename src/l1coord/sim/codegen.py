@@ -105,6 +105,11 @@ class Kernel:
         (at most the size of the output array).  The adapter raises
         :class:`~l1coord.errors.KernelError` on any other length; without
         ``size`` the length must equal the output's.
+    uses : tuple of str
+        Aliases of other kernels of the same loop that this kernel calls by
+        name.  These are the only names a kernel may read that its own module
+        does not define: :func:`compile_loop` refuses a kernel with any other
+        free name, and binds exactly the declared ones in the kernel's copy.
     """
 
     func: Callable | None = None
@@ -113,6 +118,7 @@ class Kernel:
     source: str | None = None
     constants: dict | None = None
     size: int | None = None
+    uses: tuple[str, ...] = ()
 
     def __post_init__(self):
         if (self.func is None) == (self.source is None):
@@ -121,6 +127,10 @@ class Kernel:
             )
         if self.func is not None and not callable(self.func):
             raise ParameterTypeError(describe(self.role, "a function", self.func))
+        uses = tuple(self.uses)
+        if not all(isinstance(u, str) and u.isidentifier() for u in uses):
+            raise ParameterTypeError(describe("uses", "a tuple of kernel aliases", self.uses))
+        object.__setattr__(self, "uses", uses)
 
 
 def size_constants(offsets: Callable, names: tuple[str, ...], header) -> dict[str, int]:
@@ -142,8 +152,10 @@ def controller_kernels(
     *,
     constants: dict | None = None,
     name: str = "controller",
+    uses: tuple[str, ...] = (),
 ) -> dict[str, Kernel]:
-    """The four kernels of a controller (docs/kernels.md), each specialised to ``constants``."""
+    """The four kernels of a controller (docs/kernels.md), each specialised to ``constants``
+    and calling the kernels ``uses`` by alias."""
     roles = {
         "ctrl_init": (init, "init"),
         "ctrl_sample": (sample, "sample"),
@@ -151,7 +163,7 @@ def controller_kernels(
         "ctrl_advance": (advance, "advance"),
     }
     return {
-        alias: Kernel(func, role=f"{name} {role}", constants=constants)
+        alias: Kernel(func, role=f"{name} {role}", constants=constants, uses=uses)
         for alias, (func, role) in roles.items()
     }
 
@@ -292,14 +304,59 @@ def _with_globals(copy: types.FunctionType, key: str) -> types.FunctionType:
     return types.FunctionType(copy.__code__, globs, copy.__name__, copy.__defaults__)
 
 
-def _link(module_globals: dict, copies: tuple[str, ...], aliases: tuple[str, ...]) -> None:
-    """Let the specialised copies ``copies`` of a generated module see its kernel aliases
-    (and its other names, where the original module has none of that name)."""
-    for name in copies:
+def _link(module_globals: dict, copies: Mapping[str, tuple[str, ...]]) -> None:
+    """Bind in each copied kernel ``name`` of a generated module exactly the aliases it
+    declared (``copies``: name -> its ``Kernel.uses``)."""
+    for name, uses in copies.items():
         ns = module_globals[name].__globals__
-        for k, v in module_globals.items():
-            if k in aliases or k not in ns:
-                ns[k] = v
+        for k in uses:
+            ns[k] = module_globals[k]
+
+
+_MODULE_NAMES = frozenset({"math", "np", "njit", "prange", "KernelError"})
+
+
+def _global_reads(code: types.CodeType) -> set[str]:
+    """Names a code object (and the code nested in it) reads as globals."""
+    import dis
+
+    names = {
+        ins.argval
+        for ins in dis.get_instructions(code)
+        if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME")
+    }
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _global_reads(const)
+    return names
+
+
+def _check_free_names(alias: str, kern: Kernel, aliases) -> None:
+    """Refuse a kernel that reads a name neither its module defines nor it declares in ``uses``."""
+    import builtins
+
+    for u in kern.uses:
+        if u not in aliases:
+            raise CompilationError(
+                f"{kernel_name(kern)} declares that it calls the kernel {u!r}, which this "
+                f"loop does not bind (its kernels: {', '.join(sorted(aliases))})"
+            )
+    if kern.source is not None:
+        fdef = ast.parse(textwrap.dedent(kern.source)).body[0]
+        code = compile(ast.Module(body=[fdef], type_ignores=[]), "<kernel>", "exec")
+        code = next(c for c in code.co_consts if isinstance(c, types.CodeType))
+        known = _MODULE_NAMES | set(kern.uses)
+    else:
+        func = _py_func(kern.func)
+        code = func.__code__
+        known = set(_original_globals(func)) | set(kern.uses)
+    free = sorted(n for n in _global_reads(code) - known if not hasattr(builtins, n))
+    if free:
+        raise CompilationError(
+            f"{kernel_name(kern)} reads {', '.join(map(repr, free))}, defined neither in its "
+            "module nor among the kernels it declares in 'uses'; import it in the kernel's "
+            "module, or declare the kernel alias it names"
+        )
 
 
 def _original_globals(func: Callable) -> dict:
@@ -344,9 +401,9 @@ def _bindings(
             continue
         func = _py_func(kern.func)
         key = f"{alias}:{digests.get(alias, '')}"
-        if kern.constants:
+        if kern.constants or kern.uses:
             target = f"_spec_{alias}"
-            block = _specialised_source(func, target, kern.constants, kern.role)
+            block = _specialised_source(func, target, kern.constants or {}, kern.role)
             registry[f"globals:{key}"] = _original_globals(func)
             user_blocks.append(
                 f"{block}\n\n\n{target} = _l1c_codegen._with_globals({target}, "
@@ -427,6 +484,8 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     for alias in kernels:
         if not alias.isidentifier():
             raise ParameterTypeError(describe("kernels", "identifier aliases", alias))
+    for alias, kern in kernels.items():
+        _check_free_names(alias, kern, kernels)
     digests = {
         alias: dependency_digest(kern.func, kernel_name(kern))
         for alias, kern in kernels.items()
@@ -435,11 +494,13 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     binds, user_blocks, registry = _bindings(kernels, digests)
     # copied user functions come before the aliases that wrap them
     parts = [_IMPORTS, *user_blocks, binds, textwrap.dedent(template)]
-    copies = tuple(
-        f"_spec_{alias}" for alias, k in kernels.items() if k.func is not None and k.constants
-    )
+    copies = {
+        f"_spec_{alias}": k.uses
+        for alias, k in kernels.items()
+        if k.func is not None and (k.constants or k.uses)
+    }
     if copies:
-        parts.append(f"_l1c_codegen._link(globals(), {copies!r}, {tuple(kernels)!r})\n")
+        parts.append(f"_l1c_codegen._link(globals(), {copies!r})\n")
     source = "\n\n".join(parts)
 
     import numba
@@ -586,27 +647,30 @@ def trial_call(
         ) from exc
     if kern.returns is not None:
         want = out.shape[0] if kern.size is None else int(kern.size)
+        shape = (want,) + out.shape[1:]
+        what = f"{want} values" if out.ndim == 1 else f"an array of shape {shape}"
         try:
             arr = np.asarray(res, dtype=np.float64)
         except (TypeError, ValueError):
             raise KernelError(
-                f"{who} must return {want} numbers ({out_name}), got {type(res).__name__}"
+                f"{who} must return {what} ({out_name}), got {type(res).__name__}"
             ) from None
-        if arr.ndim != 1 or arr.shape[0] != want:
+        if arr.shape != shape:
             got = "a scalar" if arr.ndim == 0 else f"an array of shape {arr.shape}"
-            raise KernelError(f"{who} must return {want} values ({out_name}), got {got}")
+            raise KernelError(f"{who} must return {what} ({out_name}), got {got}")
         out[:want] = arr
     elif must_fill:
-        left = [
-            i
-            for i in range(out.shape[0])
-            if out[i : i + 1].view(np.uint64)[0] == _UNWRITTEN.view(np.uint64)
-        ]
-        if left:
+        flat = out.reshape(-1).view(np.uint64)
+        left = np.flatnonzero(flat == _UNWRITTEN.view(np.uint64))
+        if left.size:
+            at = [
+                str(int(i)) if out.ndim == 1 else str(tuple(int(v) for v in i))
+                for i in (left if out.ndim == 1 else zip(*np.unravel_index(left, out.shape)))
+            ]
             raise KernelError(
                 f"{who} did not write {out_name.split()[0]}"
-                f"[{', '.join(map(str, left))}] (it must write all "
-                f"{out.shape[0]} elements of {out_name})"
+                f"[{', '.join(at)}] (it must write all "
+                f"{out.size} elements of {out_name})"
             )
 
 

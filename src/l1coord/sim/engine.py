@@ -26,7 +26,6 @@ import numpy as np
 from .._budget import check_recording, check_steps
 from .._validate import positive, positive_int, progress_callback, steps_per
 from ..errors import (
-    CompilationError,
     ParameterTypeError,
     ShapeError,
     SimulationError,
@@ -36,19 +35,18 @@ from ..errors import (
 from .codegen import (
     Kernel,
     compile_loop,
-    diagnose,
     jit_disabled,
-    numba_reason,
     runtime_error,
     trial_call,
     user_kernels,
 )
+from .driver import chunks, warm_up
 from .result import SimulationResult, Status, versions
-from .templates import STEPPERS, delay_steps, single_loop_source
+from .templates import SINGLE_LOOP, STEPPER_NAMES, delay_steps, single_loop_kernels
 
 __all__ = ["simulate", "simulate_batch", "build_loop", "CompiledLoop", "METHODS"]
 
-METHODS = tuple(STEPPERS)
+METHODS = STEPPER_NAMES
 
 
 @dataclass(frozen=True)
@@ -88,15 +86,14 @@ def build_loop(
 
     ``delay=True`` builds the loop with the input delay line.
     """
-    if method not in STEPPERS:
-        raise ValidationError(describe("method", f"one of {list(STEPPERS)}", method))
+    if method not in STEPPER_NAMES:
+        raise ValidationError(describe("method", f"one of {list(STEPPER_NAMES)}", method))
     kernels = _loop_kernels(plant, controller, reference, method)
+    kernels.update(single_loop_kernels(method, plant.n_states, delay))
     name = f"{type(plant).__name__}_{type(controller).__name__}_{method}".lower()
     if delay:
         name += "_delayed"
-    module = compile_loop(
-        single_loop_source(method, plant.n_states, delay=delay), kernels, name=name
-    )
+    module = compile_loop(SINGLE_LOOP, kernels, name=name)
     return CompiledLoop(module=module, kernels=kernels, method=method)
 
 
@@ -181,8 +178,7 @@ class _Workspace:
             self.CS,
             self.info,
         )
-        if self.ubuf is not None:
-            arrays += (self.ubuf, self.dly)
+        arrays += (self.ubuf, self.dly)
         return arrays if r is None else tuple(a[r] for a in arrays)
 
 
@@ -197,27 +193,6 @@ def _stack(name: str, rows: list[np.ndarray]) -> np.ndarray:
             )
         )
     return np.ascontiguousarray(np.stack(rows), dtype=np.float64)
-
-
-#: Target wall time [s] of one compiled call of a chunked loop.
-CHUNK_SECONDS = 0.2
-
-
-def chunks(n: int, *, first: int = 2000, target: float = CHUNK_SECONDS):
-    """Yield ``(k0, k1)`` cutting ``range(n)`` into pieces of about ``target`` seconds each.
-
-    The consumer runs one piece between two ``next`` calls; the piece size
-    adapts to the measured time, so a compiled loop returns to Python (where
-    signals such as Ctrl-C are handled) several times a second.
-    """
-    k, size = 0, max(1, int(first))
-    while k < n:
-        stop = min(n, k + size)
-        t = _time.perf_counter()
-        yield k, stop
-        dt = _time.perf_counter() - t
-        size = max(1, min(4 * size, int(size * target / max(dt, 1e-9))))
-        k = stop
 
 
 def _check_size(case, runs: int, n_steps: int, record_every: int, max_memory) -> None:
@@ -260,6 +235,8 @@ def _workspace(cases, h: float, method: str, n_steps: int, record_every: int) ->
         R=np.full((R_, n_rec, reference.size), nan),
         CS=np.full((R_, n_rec, controller.n_state), nan),
         info=np.zeros((R_, 3), dtype=np.int64),
+        ubuf=np.zeros((R_, 1, 1)),
+        dly=np.zeros((R_, 2)),
     )
 
 
@@ -344,17 +321,7 @@ def _trial(loop: CompiledLoop, case, a: tuple, h: float) -> None:
 
 def _warm(loop: CompiledLoop, case, call) -> None:
     """Compile (or load from the cache) by a zero-step call, turning Numba errors into ours."""
-    try:
-        call()
-    except CompilationError:
-        raise
-    except Exception as exc:
-        if type(exc).__module__.startswith("numba"):
-            why = diagnose(loop.kernels, _signatures(*case))
-            raise CompilationError(
-                why or f"the compiled loop could not be built: {numba_reason(exc)}"
-            ) from None
-        raise runtime_error(loop.kernels, exc, "at t = 0") from exc
+    warm_up(call, loop.kernels, _signatures(*case), what="the compiled loop")
 
 
 def _guarded(loop: CompiledLoop, call, t_a: float, t_b: float):

@@ -16,8 +16,14 @@ from ..errors import OutputError, UnknownNameError, did_you_mean
 __all__ = ["Status", "SimulationResult", "atomic_write", "versions"]
 
 
-class Status(enum.Enum):
-    """Outcome of a run."""
+class Status(enum.StrEnum):
+    """Outcome of a run, one for every loop of l1coord.
+
+    A string enum: ``Status.SUCCESS == "success"``, and it prints and serialises
+    as its value.  Where and when a failed run stopped is in the result's
+    ``message`` (and in the :class:`~l1coord.errors.SimulationError` a run with
+    ``throw=True`` raises).
+    """
 
     SUCCESS = "success"
     DIVERGED = "diverged"

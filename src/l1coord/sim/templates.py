@@ -1,71 +1,54 @@
-"""Loop templates of the compiled engine (see :mod:`l1coord.sim.codegen`).
+"""Loop template of the single-plant engine (see :mod:`l1coord.sim.codegen`).
 
 A template is the source of the functions that run a closed loop; it refers
-to kernels by their aliases.  The plant-stepping code is chosen when the loop
-is generated (``{step}``), so a compiled loop contains only the stepper it uses.
+to kernels by their aliases, and the loop's module is built from declared
+parts (:func:`single_loop_kernels`), never by editing the template's text.
 
 Single-plant loop aliases: ``plant_f`` (``f(t, x, u, p, dx)``), ``plant_g``
 (``g(t, x, p, y)``), ``plant_exact`` (``step(t, x, u, p, h, xnew)``, only for the
 exact stepper), ``reference`` (``r(t, pr, ref)``), ``ctrl_init``,
-``ctrl_sample``, ``ctrl_control``, ``ctrl_advance`` (docs/kernels.md).
+``ctrl_sample``, ``ctrl_control``, ``ctrl_advance`` (docs/kernels.md);
+``plant_step`` (one step of the chosen method,
+:func:`l1coord.sim.steppers.stepper_source`) and ``input_delay``.
 
-Input delay (``single_loop_source(..., delay=True)``): the loop functions take
-two more arguments, a ring buffer ``ubuf`` (``n_buf`` rows of controller outputs,
+Input delay (``input_delay`` bound to :func:`ring_input_delay`): the loop
+functions take a ring buffer ``ubuf`` (``n_buf`` rows of controller outputs,
 ``n_buf >= n + 2``) and ``dly = (n, a)`` for a delay ``tau = (n + a) h`` with
 ``n`` whole steps and ``0 <= a < 1``.  Over step ``k`` the plant receives
 ``(1 - a) u[k - n] + a u[k - n - 1]`` -- the mean over the step of the
 controller's held output delayed by ``tau`` -- and zero for indices before the
 start (the controller is off before ``t = 0``).  With ``a = 0`` the delayed
 value is copied, with no arithmetic, so ``tau = 0`` reproduces the undelayed
-loop bit for bit.
+loop bit for bit.  Without a delay, :func:`no_input_delay` hands the
+controller's output itself to the plant (``ubuf`` and ``dly`` are unused).
 """
 
 from __future__ import annotations
 
-__all__ = ["SINGLE_LOOP", "STEPPERS", "single_loop_source", "delay_steps"]
+from .codegen import Kernel
+from .steppers import STEPPER_NAMES, stepper_source
 
-STEPPERS = {
-    "rk4": """
-        plant_f(t, x, u, p, d1)
-        for i in range(nx):
-            xt[i] = x[i] + 0.5 * h * d1[i]
-        plant_f(t + 0.5 * h, xt, u, p, d2)
-        for i in range(nx):
-            xt[i] = x[i] + 0.5 * h * d2[i]
-        plant_f(t + 0.5 * h, xt, u, p, d3)
-        for i in range(nx):
-            xt[i] = x[i] + h * d3[i]
-        plant_f(t + h, xt, u, p, d4)
-        for i in range(nx):
-            x[i] += h / 6.0 * (d1[i] + 2.0 * d2[i] + 2.0 * d3[i] + d4[i])
-""",
-    "euler": """
-        plant_f(t, x, u, p, d1)
-        for i in range(nx):
-            x[i] += h * d1[i]
-""",
-    "exact": """
-        plant_exact(t, x, u, p, h, xt)
-        for i in range(nx):
-            x[i] = xt[i]
-""",
-}
+__all__ = [
+    "SINGLE_LOOP",
+    "STEPPER_NAMES",
+    "single_loop_kernels",
+    "no_input_delay",
+    "ring_input_delay",
+    "delay_steps",
+]
 
 SINGLE_LOOP = '''
 @njit(cache=True)
 def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound,
-              x, cs, p, pc, pr, y, u, ref, T, X, Y, U, R, CS, info):
+              x, cs, p, pc, pr, y, u, ref, T, X, Y, U, R, CS, info, ubuf, dly):
     """Advance one closed loop from step k0 to k1 (exclusive); record every rec_every-th.
 
     Returns 0 when the steps ran, 1 on divergence (info = [step, state index]).
     Step n_total is only recorded, never advanced.
     """
     nx = x.shape[0]
-    d1 = np.empty(nx)
-    d2 = np.empty(nx)
-    d3 = np.empty(nx)
-    d4 = np.empty(nx)
-    xt = np.empty(nx)
+    w = np.empty((5, nx))
+    ud = np.empty(u.shape[0])
     c_s = k0 % n_sample
     c_r = k0 % rec_every
     j = (k0 + rec_every - 1) // rec_every
@@ -93,7 +76,8 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound,
         if k == n_total:
             return 0
         ctrl_advance(t, y, ref, u, pc, cs)
-{step}
+        ua = input_delay(k, u, ubuf, dly, ud)
+        plant_step(t, x, ua, p, h, w)
         for i in range(nx):
             if not (abs(x[i]) <= bound):
                 info[0] = k + 1
@@ -111,14 +95,14 @@ def initialise(h, x, cs, p, pc, pr, y, ref):
 
 @njit(cache=True, parallel=True)
 def run_batch(k0, k1, n_total, h, n_sample, rec_every, bound,
-              x, cs, p, pc, pr, y, u, ref, T, X, Y, U, R, CS, info):
+              x, cs, p, pc, pr, y, u, ref, T, X, Y, U, R, CS, info, ubuf, dly):
     """Independent runs in parallel: every array has a leading run axis."""
     for r in prange(x.shape[0]):
         if info[r, 2] != 0:
             continue
         status = run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound,
                            x[r], cs[r], p[r], pc[r], pr[r], y[r], u[r], ref[r],
-                           T[r], X[r], Y[r], U[r], R[r], CS[r], info[r])
+                           T[r], X[r], Y[r], U[r], R[r], CS[r], info[r], ubuf[r], dly[r])
         if status != 0:
             info[r, 2] = status
 
@@ -130,47 +114,35 @@ def initialise_batch(h, x, cs, p, pc, pr, y, ref):
 '''
 
 
-_DELAY_WRITE = """
-        nb = ubuf.shape[0]
-        slot = k % nb
+def no_input_delay(k, u, ubuf, dly, ud):
+    """The plant receives the controller's output ``u`` itself."""
+    return u
+
+
+def ring_input_delay(k, u, ubuf, dly, ud):
+    """Store ``u`` of step ``k`` in the ring buffer; write what the plant receives into
+    ``ud`` and return it (module docstring)."""
+    nu = u.shape[0]
+    nd = int(dly[0])
+    fr = dly[1]
+    nb = ubuf.shape[0]
+    slot = k % nb
+    for i in range(nu):
+        ubuf[slot, i] = u[i]
+    kd = k - nd
+    if kd < 0:
         for i in range(nu):
-            ubuf[slot, i] = u[i]
-        kd = k - nd
-        if kd < 0:
-            for i in range(nu):
-                ud[i] = 0.0
-        elif fr == 0.0:
-            for i in range(nu):
-                ud[i] = ubuf[kd % nb, i]
-        elif kd == 0:
-            for i in range(nu):
-                ud[i] = (1.0 - fr) * ubuf[0, i]
-        else:
-            for i in range(nu):
-                ud[i] = (1.0 - fr) * ubuf[kd % nb, i] + fr * ubuf[(kd - 1) % nb, i]
-"""
-
-
-def _delayed(src: str) -> str:
-    """The loop source with the input delay line (see the module docstring)."""
-    src = src.replace("R, CS, info):", "R, CS, info, ubuf, dly):")
-    src = src.replace(
-        "T[r], X[r], Y[r], U[r], R[r], CS[r], info[r])",
-        "T[r], X[r], Y[r], U[r], R[r], CS[r], info[r],\n"
-        "                           ubuf[r], dly[r])",
-    )
-    src = src.replace(
-        "    xt = np.empty(nx)\n",
-        "    xt = np.empty(nx)\n    nu = u.shape[0]\n    ud = np.empty(nu)\n"
-        "    nd = int(dly[0])\n    fr = dly[1]\n",
-        1,
-    )
-    src = src.replace(
-        "        ctrl_advance(t, y, ref, u, pc, cs)\n",
-        "        ctrl_advance(t, y, ref, u, pc, cs)\n" + _DELAY_WRITE.strip("\n") + "\n",
-        1,
-    )
-    return src
+            ud[i] = 0.0
+    elif fr == 0.0:
+        for i in range(nu):
+            ud[i] = ubuf[kd % nb, i]
+    elif kd == 0:
+        for i in range(nu):
+            ud[i] = (1.0 - fr) * ubuf[0, i]
+    else:
+        for i in range(nu):
+            ud[i] = (1.0 - fr) * ubuf[kd % nb, i] + fr * ubuf[(kd - 1) % nb, i]
+    return ud
 
 
 def delay_steps(tau: float, h: float) -> tuple[int, float]:
@@ -187,16 +159,17 @@ def delay_steps(tau: float, h: float) -> tuple[int, float]:
     return n, float(q - n)
 
 
-def single_loop_source(stepper: str, n_states: int, delay: bool = False) -> str:
-    """The single-plant loop with the stepper spliced in and the state size as a constant.
-
-    With ``delay=True`` the plant receives the controller output through the
-    input delay line (module docstring).
-    """
-    step = STEPPERS[stepper]
-    if delay:
-        step = step.replace(", u, p,", ", ud, p,")
-    src = SINGLE_LOOP.replace("{step}", step.strip("\n"))
-    if delay:
-        src = _delayed(src)
-    return src.replace("nx = x.shape[0]", f"nx = {int(n_states)}")
+def single_loop_kernels(method: str, n_states: int, delay: bool) -> dict[str, Kernel]:
+    """The loop's own parts: ``plant_step`` (one step of ``method`` over ``n_states``) and
+    ``input_delay`` (the delay line when ``delay``)."""
+    f = "plant_exact" if method == "exact" else "plant_f"
+    return {
+        "plant_step": Kernel(
+            source=stepper_source(method, "plant_step", f, n_states),
+            role=f"{method} stepper",
+            uses=(f,),
+        ),
+        "input_delay": Kernel(
+            func=ring_input_delay if delay else no_input_delay, role="input delay line"
+        ),
+    }

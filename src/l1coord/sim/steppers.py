@@ -1,0 +1,75 @@
+"""The one source of the fixed-step plant integrators of the compiled loops.
+
+:func:`stepper_source` writes the ``def`` of one step of a method on
+``x' = f(t, x, u, p)`` with ``u`` held, calling the derivative kernel by its
+alias; the loops bind it as a kernel (:class:`~l1coord.sim.codegen.Kernel`
+``source``, with the derivative in ``uses``).  The single-plant loop steps its
+plant with it, and the chapter-5 framework steps each agent with it, so both
+loops integrate with the same arithmetic.
+
+The generated step is ``name(t, x, u, p, h, w)``: ``x`` is advanced in place,
+``w`` is a ``(5, n)`` scratch array (stage derivatives and the stage state).
+"""
+
+from __future__ import annotations
+
+from ..errors import ValidationError, describe
+
+__all__ = ["STEPPER_NAMES", "stepper_source"]
+
+STEPPER_NAMES = ("rk4", "euler", "exact")
+
+_BODIES = {
+    "rk4": """
+    d1 = w[0]
+    d2 = w[1]
+    d3 = w[2]
+    d4 = w[3]
+    xt = w[4]
+    {f}(t, x, u, p, d1)
+    for i in range({n}):
+        xt[i] = x[i] + 0.5 * h * d1[i]
+    {f}(t + 0.5 * h, xt, u, p, d2)
+    for i in range({n}):
+        xt[i] = x[i] + 0.5 * h * d2[i]
+    {f}(t + 0.5 * h, xt, u, p, d3)
+    for i in range({n}):
+        xt[i] = x[i] + h * d3[i]
+    {f}(t + h, xt, u, p, d4)
+    for i in range({n}):
+        x[i] += h / 6.0 * (d1[i] + 2.0 * d2[i] + 2.0 * d3[i] + d4[i])
+""",
+    "euler": """
+    d1 = w[0]
+    {f}(t, x, u, p, d1)
+    for i in range({n}):
+        x[i] += h * d1[i]
+""",
+    "exact": """
+    xt = w[4]
+    {f}(t, x, u, p, h, xt)
+    for i in range({n}):
+        x[i] = xt[i]
+""",
+}
+
+
+def stepper_source(method: str, name: str, f: str, n_states: int) -> str:
+    """Source of ``name(t, x, u, p, h, w)``: one step of ``method`` calling the kernel ``f``.
+
+    Parameters
+    ----------
+    method : {"rk4", "euler", "exact"}
+        Classical RK4 or explicit Euler on ``f(t, x, u, p, dx)``, or an exact
+        discretisation ``f(t, x, u, p, h, xnew)``.
+    name : str
+        Name of the generated function.
+    f : str
+        Alias of the derivative (or exact-step) kernel.
+    n_states : int
+        Size of ``x``, written as a constant so Numba can unroll the loops.
+    """
+    if method not in _BODIES:
+        raise ValidationError(describe("method", f"one of {list(STEPPER_NAMES)}", method))
+    body = _BODIES[method].format(f=f, n=int(n_states))
+    return f"def {name}(t, x, u, p, h, w):{body}"
