@@ -144,8 +144,7 @@ def test_max_memory_on_the_command_line(tmp_path, capsys):
 
 
 def test_ideal_network_and_framework_sized_before_allocation():
-    from l1coord.cooperative import Consensus
-    from l1coord.cooperative import simulate_ideal
+    from l1coord.cooperative import Consensus, simulate_ideal
     from l1coord.framework import Framework, L1Tracker, simulate_framework
     from l1coord.graphs import cycle
     from l1coord.models.agents import NonAffineAgent

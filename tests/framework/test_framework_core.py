@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from l1coord.cooperative import Consensus, FlockingAlgorithm2
-from l1coord.cooperative import simulate_ideal
+from l1coord.cooperative import Consensus, FlockingAlgorithm2, simulate_ideal
 from l1coord.errors import ShapeError, SimulationError, ValidationError
 from l1coord.framework import Framework, L1Tracker, NominalTracker, simulate_framework
 from l1coord.graphs import ProximityTopology, SwitchingTopology, cycle, path

@@ -13,8 +13,7 @@ to shrink as ``h^4``.
 import numpy as np
 import pytest
 
-from l1coord.cooperative import Consensus, LeaderConsensus
-from l1coord.cooperative import simulate_ideal
+from l1coord.cooperative import Consensus, LeaderConsensus, simulate_ideal
 from l1coord.graphs import FixedTopology
 
 

@@ -20,8 +20,8 @@ from l1coord.cooperative import (
     FlockingAlgorithm3,
     Formation,
     proximity_neighbors,
+    simulate_ideal,
 )
-from l1coord.cooperative import simulate_ideal
 from l1coord.graphs import FixedTopology, ProximityTopology
 from l1coord.potentials import FlockingParams
 

@@ -22,8 +22,8 @@ from l1coord.cooperative import (
     flocking_fixed_accel,
     formation_accel,
     proximity_neighbors,
+    simulate_ideal,
 )
-from l1coord.cooperative import simulate_ideal
 from l1coord.errors import ParameterTypeError, ShapeError, ValidationError
 from l1coord.graphs import (
     FixedTopology,
