@@ -71,7 +71,11 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
     PC = agents.PC
     CS = agents.CS
     KQ = agents.KQ
-    W = agents.W
+    d1 = agents.W[0]
+    d2 = agents.W[1]
+    d3 = agents.W[2]
+    d4 = agents.W[3]
+    xt = agents.W[4]
     n, d = Q.shape
     nx = X.shape[1]
     c_s = k0 % n_sample
@@ -165,10 +169,12 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
                 return 2
         for i in range(n):
             x = X[i]
-            for r in range(5):  # an agent with fewer states leaves its padding at rest
-                for s in range(nx):
-                    W[r, s] = 0.0
-            agent_step(agents.kind[i], t, x, UA[i], agents.PP[i], h, W)
+            for s in range(nx):  # an agent with fewer states leaves its padding at rest
+                d1[s] = 0.0
+                d2[s] = 0.0
+                d3[s] = 0.0
+                d4[s] = 0.0
+            agent_step(agents.kind[i], t, x, UA[i], agents.PP[i], h, d1, d2, d3, d4, xt)
             for s in range(nx):
                 if not (abs(x[s]) <= steps.bound):
                     info[0] = k + 1
@@ -195,14 +201,15 @@ def initialise(agents, ideal):
 
 
 def _dispatch_source(n_kinds: int) -> str:
-    """Source of ``agent_step(kind, t, x, u, p, h, w)`` calling ``agent_step0 .. {n-1}``."""
-    lines = ["def agent_step(kind, t, x, u, p, h, w):"]
+    """Source of ``agent_step(kind, t, x, u, p, h, d1, d2, d3, d4, xt)``, calling the step
+    ``agent_step0 .. {n-1}`` of the agent's kind."""
+    lines = ["def agent_step(kind, t, x, u, p, h, d1, d2, d3, d4, xt):"]
     for i in range(n_kinds):
         if i == n_kinds - 1 and n_kinds > 1:
             lines.append("    else:")
         else:
             lines.append(f"    {'if' if i == 0 else 'elif'} kind == {i}:")
-        lines.append(f"        agent_step{i}(t, x, u, p, h, w)")
+        lines.append(f"        agent_step{i}(t, x, u, p, h, d1, d2, d3, d4, xt)")
     return "\n".join(lines) + "\n"
 
 

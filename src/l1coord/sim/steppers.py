@@ -7,8 +7,9 @@ alias; the loops bind it as a kernel (:class:`~l1coord.sim.codegen.Kernel`
 plant with it, and the chapter-5 framework steps each agent with it, so both
 loops integrate with the same arithmetic.
 
-The generated step is ``name(t, x, u, p, h, w)``: ``x`` is advanced in place,
-``w`` is a ``(5, n)`` scratch array (stage derivatives and the stage state).
+The generated step is ``name(t, x, u, p, h, d1, d2, d3, d4, xt)``: ``x`` is
+advanced in place; ``d1 .. d4`` (stage derivatives) and ``xt`` (the stage state)
+are scratch arrays of ``n`` entries (Euler uses ``d1``, the exact step ``xt``).
 """
 
 from __future__ import annotations
@@ -21,11 +22,6 @@ STEPPER_NAMES = ("rk4", "euler", "exact")
 
 _BODIES = {
     "rk4": """
-    d1 = w[0]
-    d2 = w[1]
-    d3 = w[2]
-    d4 = w[3]
-    xt = w[4]
     {f}(t, x, u, p, d1)
     for i in range({n}):
         xt[i] = x[i] + 0.5 * h * d1[i]
@@ -40,13 +36,11 @@ _BODIES = {
         x[i] += h / 6.0 * (d1[i] + 2.0 * d2[i] + 2.0 * d3[i] + d4[i])
 """,
     "euler": """
-    d1 = w[0]
     {f}(t, x, u, p, d1)
     for i in range({n}):
         x[i] += h * d1[i]
 """,
     "exact": """
-    xt = w[4]
     {f}(t, x, u, p, h, xt)
     for i in range({n}):
         x[i] = xt[i]
@@ -55,7 +49,8 @@ _BODIES = {
 
 
 def stepper_source(method: str, name: str, f: str, n_states: int) -> str:
-    """Source of ``name(t, x, u, p, h, w)``: one step of ``method`` calling the kernel ``f``.
+    """Source of ``name(t, x, u, p, h, d1, d2, d3, d4, xt)``: one step of ``method``
+    calling the kernel ``f``.
 
     Parameters
     ----------
@@ -72,4 +67,4 @@ def stepper_source(method: str, name: str, f: str, n_states: int) -> str:
     if method not in _BODIES:
         raise ValidationError(describe("method", f"one of {list(STEPPER_NAMES)}", method))
     body = _BODIES[method].format(f=f, n=int(n_states))
-    return f"def {name}(t, x, u, p, h, w):{body}"
+    return f"def {name}(t, x, u, p, h, d1, d2, d3, d4, xt):{body}"

@@ -47,7 +47,11 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound,
     Step n_total is only recorded, never advanced.
     """
     nx = x.shape[0]
-    w = np.empty((5, nx))
+    d1 = np.empty(nx)
+    d2 = np.empty(nx)
+    d3 = np.empty(nx)
+    d4 = np.empty(nx)
+    xt = np.empty(nx)
     ud = np.empty(u.shape[0])
     c_s = k0 % n_sample
     c_r = k0 % rec_every
@@ -77,7 +81,7 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound,
             return 0
         ctrl_advance(t, y, ref, u, pc, cs)
         ua = input_delay(k, u, ubuf, dly, ud)
-        plant_step(t, x, ua, p, h, w)
+        plant_step(t, x, ua, p, h, d1, d2, d3, d4, xt)
         for i in range(nx):
             if not (abs(x[i]) <= bound):
                 info[0] = k + 1
