@@ -16,12 +16,12 @@ from l1coord.ltv import (
     LTVPlant,
     NumericalDifferentiation,
     TrackingDesign,
+    estimate_identity,
     examples,
     simulate_reference,
 )
 from l1coord.ltv.engine import LTVEnginePlant, build_controller, foh_matrices
 from l1coord.references import Constant
-from l1coord.scenarios.ch3 import estimate_identity
 from l1coord.sim import simulate
 
 T_FINAL = 3.0

@@ -9,7 +9,8 @@ It provides the plant ``x' = A(t) x + B(t) u + d(t)`` (:class:`LTVPlant`, exact 
 stated numerical derivatives), the time-varying Frobenius transformation, Ackermann-type gain
 and disturbance cancellation (:class:`LTVDesign`), practical tracking for slowly varying
 systems (:class:`TrackingDesign`, our choice), the adaptive disturbance estimator
-(:class:`DisturbanceEstimator`), tables and kernels for compiled simulation and a SciPy
+(:class:`DisturbanceEstimator`, with the exact identity its estimate obeys and its error
+bound), tables and kernels for compiled simulation and a SciPy
 reference simulation (:mod:`l1coord.ltv.simulate`), and the documented examples
 (:mod:`l1coord.ltv.examples`), and the plant and controller for the compiled engine
 (:mod:`l1coord.ltv.engine`).
@@ -25,7 +26,13 @@ from .canonical import (
     frozen_time_gain,
 )
 from .engine import LTVController, LTVEnginePlant, build_controller, closed_loop_coefficients
-from .estimator import DisturbanceEstimator, estimator_advance, estimator_sample
+from .estimator import (
+    DisturbanceEstimator,
+    estimate_error_bound,
+    estimate_identity,
+    estimator_advance,
+    estimator_sample,
+)
 from .plant import LTVPlant, NumericalDifferentiation, SymbolicDerivatives
 from .simulate import (
     GainTable,
@@ -54,6 +61,8 @@ __all__ = [
     "DisturbanceEstimator",
     "estimator_sample",
     "estimator_advance",
+    "estimate_identity",
+    "estimate_error_bound",
     "GainTable",
     "tabulate",
     "frozen_time_table",

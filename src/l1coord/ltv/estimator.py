@@ -25,10 +25,13 @@ about ``N/omega_f``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from math import comb
 
 import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike
 
 from .._validate import (
     as_square,
@@ -40,7 +43,13 @@ from .._validate import (
 )
 from ..lti import zoh_matrices
 
-__all__ = ["DisturbanceEstimator", "estimator_sample", "estimator_advance"]
+__all__ = [
+    "DisturbanceEstimator",
+    "estimator_sample",
+    "estimator_advance",
+    "estimate_identity",
+    "estimate_error_bound",
+]
 
 _HEADER = 5  # n, N, steps per sample, T_s, h
 
@@ -225,3 +234,82 @@ def estimator_advance(
             scratch[k] = acc
         for k in range(N):
             cs[off + k] = scratch[k]
+
+
+def estimate_identity(
+    estimator: DisturbanceEstimator,
+    disturbance: Callable[[float], ArrayLike],
+    times: ArrayLike,
+    *,
+    nodes: int = 16,
+) -> np.ndarray:
+    r"""The exact estimate at sample times ``t = (i+1) T_s`` for a perfect predictor.
+
+    ``d_hat = Phi_s(T_s)^-1 e^(A_s T_s) integral_0^T_s e^(A_s (T_s - s)) d(t - T_s + s) ds``
+    (module docstring), by Gauss-Legendre quadrature.
+
+    Parameters
+    ----------
+    estimator : DisturbanceEstimator
+    disturbance : callable
+        ``d(t)`` -> ``(n,)``.
+    times : (k,) array_like
+        Sample times ``>= T_s``.
+    nodes : int
+        Gauss-Legendre nodes of the quadrature.
+
+    Returns
+    -------
+    (k, n) ndarray
+        The estimate at each sample time.
+    """
+    Ts, A_s = estimator.T_s, estimator.A_s
+    E = scipy.linalg.expm(A_s * Ts)
+    W = np.linalg.solve(estimator.phi(), E)
+    xg, wg = np.polynomial.legendre.leggauss(nodes)
+    s = 0.5 * Ts * (xg + 1.0)
+    w = 0.5 * Ts * wg
+    kern = [wi * scipy.linalg.expm(A_s * (Ts - si)) for si, wi in zip(s, w)]
+    out = []
+    for t in np.atleast_1d(times):
+        acc = sum(
+            kk @ np.asarray(disturbance(t - Ts + si), dtype=float).reshape(-1)
+            for kk, si in zip(kern, s)
+        )
+        out.append(W @ acc)
+    return np.array(out)
+
+
+def estimate_error_bound(estimator: DisturbanceEstimator, d_sup: float, d_dot_sup: float) -> float:
+    r"""Bound on ``|d_hat(t) - d(t)|`` after the first sample (perfect predictor).
+
+    From the identity of :func:`estimate_identity`, for ``t`` in ``[(i+1) T_s, (i+2) T_s)``:
+    ``d_hat - d(t) = (e^(A_s T_s) - I) d(t)
+    + W integral_0^T_s e^(A_s (T_s - s)) (d(i T_s + s) - d(t)) ds``
+    with ``W = Phi_s^-1 e^(A_s T_s)`` and ``|d(i T_s + s) - d(t)| <= 2 T_s sup|d'|``, so
+
+    ``|d_hat - d| <= ||e^(A_s T_s) - I|| sup|d|
+    + 2 T_s ||W|| (integral_0^T_s ||e^(A_s s)|| ds) sup|d'|``.
+
+    Parameters
+    ----------
+    estimator : DisturbanceEstimator
+    d_sup, d_dot_sup : float
+        Bounds on ``|d|`` and ``|d'|`` over the horizon.
+
+    Returns
+    -------
+    float
+    """
+    Ts, A_s = estimator.T_s, estimator.A_s
+    E = scipy.linalg.expm(A_s * Ts)
+    W = np.linalg.solve(estimator.phi(), E)
+    xg, wg = np.polynomial.legendre.leggauss(16)
+    s = 0.5 * Ts * (xg + 1.0)
+    integral = float(
+        sum(0.5 * Ts * wi * np.linalg.norm(scipy.linalg.expm(A_s * si), 2) for si, wi in zip(s, wg))
+    )
+    return float(
+        np.linalg.norm(E - np.eye(A_s.shape[0]), 2) * d_sup
+        + 2.0 * Ts * np.linalg.norm(W, 2) * integral * d_dot_sup
+    )

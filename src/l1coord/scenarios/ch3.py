@@ -25,11 +25,11 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import scipy.linalg
 import xarray as xr
 
 from ..ltv import DisturbanceEstimator, TrackingDesign, examples
 from ..ltv.engine import LTVEnginePlant, build_controller, closed_loop_coefficients
+from ..ltv.estimator import estimate_error_bound, estimate_identity
 from ..plotting.ch3 import plot_ch3_estimate, plot_ch3_stabilize, plot_ch3_track
 from ..references import Constant
 from ..sim import simulate
@@ -40,8 +40,6 @@ __all__ = [
     "CH3_TRACK",
     "CH3_ESTIMATE",
     "decay_rate",
-    "estimate_identity",
-    "estimate_error_bound",
 ]
 
 EXAMPLE_NOTE = (
@@ -588,61 +586,6 @@ EST_PARAMS = {
 }
 EST_CASES = ("estimate", "known", "no_estimator")
 _EST_VARIANT = {"estimate": "estimate", "known": "cancel", "no_estimator": "no_cancellation"}
-
-
-def estimate_identity(estimator, disturbance, times, *, nodes: int = 16) -> np.ndarray:
-    r"""The exact estimate at sample times ``t = (i+1) T_s`` for a perfect predictor.
-
-    ``d_hat = Phi_s(T_s)^-1 e^(A_s T_s) integral_0^T_s e^(A_s (T_s - s)) d(t - T_s + s) ds``
-    (module docstring of :mod:`l1coord.ltv.estimator`), by Gauss-Legendre quadrature.
-
-    Parameters
-    ----------
-    estimator : DisturbanceEstimator
-    disturbance : callable
-        ``d(t)`` -> ``(n,)``.
-    times : (k,) sample times ``>= T_s``
-    """
-    Ts, A_s = estimator.T_s, estimator.A_s
-    E = scipy.linalg.expm(A_s * Ts)
-    W = np.linalg.solve(estimator.phi(), E)
-    xg, wg = np.polynomial.legendre.leggauss(nodes)
-    s = 0.5 * Ts * (xg + 1.0)
-    w = 0.5 * Ts * wg
-    kern = [wi * scipy.linalg.expm(A_s * (Ts - si)) for si, wi in zip(s, w)]
-    out = []
-    for t in np.atleast_1d(times):
-        acc = sum(
-            kk @ np.asarray(disturbance(t - Ts + si), dtype=float).reshape(-1)
-            for kk, si in zip(kern, s)
-        )
-        out.append(W @ acc)
-    return np.array(out)
-
-
-def estimate_error_bound(estimator, d_sup: float, d_dot_sup: float) -> float:
-    r"""Bound on ``|d_hat(t) - d(t)|`` after the first sample (perfect predictor).
-
-    From the identity of :func:`estimate_identity`, for ``t`` in ``[(i+1) T_s, (i+2) T_s)``:
-    ``d_hat - d(t) = (e^(A_s T_s) - I) d(t)
-    + W integral_0^T_s e^(A_s (T_s - s)) (d(i T_s + s) - d(t)) ds``
-    with ``W = Phi_s^-1 e^(A_s T_s)`` and ``|d(i T_s + s) - d(t)| <= 2 T_s sup|d'|``, so
-
-    ``|d_hat - d| <= ||e^(A_s T_s) - I|| sup|d|
-    + 2 T_s ||W|| (integral_0^T_s ||e^(A_s s)|| ds) sup|d'|``.
-    """
-    Ts, A_s = estimator.T_s, estimator.A_s
-    E = scipy.linalg.expm(A_s * Ts)
-    W = np.linalg.solve(estimator.phi(), E)
-    xg, wg = np.polynomial.legendre.leggauss(16)
-    s = 0.5 * Ts * (xg + 1.0)
-    integral = float(
-        sum(0.5 * Ts * wi * np.linalg.norm(scipy.linalg.expm(A_s * si), 2) for si, wi in zip(s, wg))
-    )
-    return float(
-        np.linalg.norm(E - np.eye(A_s.shape[0]), 2) * d_sup
-        + 2.0 * Ts * np.linalg.norm(W, 2) * integral * d_dot_sup
-    )
 
 
 def run_estimate(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome:
