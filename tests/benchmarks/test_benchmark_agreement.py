@@ -27,7 +27,13 @@ def _load(name):
 
 def test_every_benchmark_exposes_an_agreement_check():
     names = sorted(p.stem for p in BENCH.glob("*.py"))
-    assert names == ["ch2_speed", "flocking_scale", "framework_speed", "sweep_throughput"]
+    assert names == [
+        "ch2_speed",
+        "flocking_scale",
+        "framework_speed",
+        "neighbor_crossover",
+        "sweep_throughput",
+    ]
     for name in names:
         assert callable(_load(name).agreement), name
 
@@ -46,6 +52,20 @@ def test_flocking_step_agrees_with_ckdtree_and_dense(n):
     bench = _load("flocking_scale")
     diff = bench.agreement(n)
     assert diff <= bench.TOLERANCE
+
+
+def test_neighbor_crossover_paths_return_the_same_graph():
+    bench = _load("neighbor_crossover")
+    sizes = (16, 40, 96)
+    check = bench.agreement(sizes)
+    assert sorted(check) == list(sizes)
+    rng = np.random.default_rng(0)  # the lattices agreement() draws, in the same order
+    for n in sizes:
+        q = bench.lattice(n, 5.5, rng)
+        dist = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=-1)
+        pairs = int(np.count_nonzero(dist < 8.4)) - n  # ordered pairs, no self-loops
+        assert check[n] == (pairs, True), (n, check[n], pairs)
+        assert pairs >= 4 * n  # the flocking density, not an almost empty graph
 
 
 def test_framework_numpy_and_fused_loops_agree_with_simulate_framework():
