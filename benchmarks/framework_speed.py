@@ -61,8 +61,8 @@ from l1coord.potentials import (
     FlockingParams,
     _cos_quarter,
 )
-from l1coord.scenarios.ch6 import grid_positions
 from l1coord.scenarios.framework_scenarios import _trackers, initial_rng, make_agents
+from l1coord.scenarios.network import grid_positions
 
 
 def build(n: int):

@@ -22,7 +22,7 @@ import pytest
 from l1coord import scenarios
 from l1coord.cli import main
 from l1coord.metrics import consensus_disagreement, deviation_energy, formation_error, min_distance
-from l1coord.scenarios.ch8 import polygon_shape
+from l1coord.scenarios.network import polygon_shape
 
 IDS = (
     "ch4-two-agent",

@@ -9,6 +9,8 @@ output-feedback controller: ``W = -I``, ``k = 80``, ``A_m = -100 I``,
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +22,9 @@ from ..plotting.ch2 import plot_ch2
 from ..references import Sinusoid
 from ..sim import simulate, simulate_batch
 from .spec import Param, ScenarioOutcome, ScenarioSpec, UncertainParameter
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["CH2_MIMO", "build_ch2"]
 
@@ -102,7 +107,7 @@ UNCERTAIN = (
 )
 
 
-def build_ch2(values: dict):
+def build_ch2(values: dict) -> tuple[Ch2MimoPlant, L1OutputFeedback, Sinusoid]:
     """Plant, controller and reference of ``ch2-mimo`` from parameter values."""
     m = 2
     A_m = values["a_m"] * np.eye(m)
@@ -134,7 +139,7 @@ def build_ch2(values: dict):
     return plant, ctrl, ref
 
 
-def metrics_ch2(t, ds, transient: float) -> dict:
+def metrics_ch2(t: np.ndarray, ds: xr.Dataset, transient: float) -> dict:
     """Scalar summaries of figures 2.4.1-2.4.3."""
     y, r, yd, u, x = (ds[v].values for v in ("y", "r", "y_des", "u", "x"))
     after = transient if t[-1] > transient else None
@@ -181,7 +186,9 @@ def _outcome(spec: ScenarioSpec, seed: int | None, values: dict, res) -> Scenari
     )
 
 
-def run_ch2(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
+def run_ch2(
+    spec: ScenarioSpec, seed: int | None, *, progress: Callable[[int, int], None] | None = None
+) -> ScenarioOutcome:
     """Run ``ch2-mimo``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     plant, ctrl, ref = build_ch2(values)
@@ -200,7 +207,11 @@ def run_ch2(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioO
 
 
 def run_ch2_batch(
-    spec: ScenarioSpec, seeds, *, threads: int | None = None, specs=None
+    spec: ScenarioSpec,
+    seeds: Sequence[int | None],
+    *,
+    threads: int | None = None,
+    specs: Sequence[ScenarioSpec] | None = None,
 ) -> list[ScenarioOutcome]:
     """Runs of one spec for several seeds in one parallel compiled loop.
 

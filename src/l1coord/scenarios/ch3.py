@@ -26,6 +26,7 @@ import json
 
 import numpy as np
 import xarray as xr
+from numpy.typing import ArrayLike
 
 from ..ltv import DisturbanceEstimator, TrackingDesign, examples
 from ..ltv.engine import LTVEnginePlant, build_controller, closed_loop_coefficients
@@ -119,7 +120,7 @@ def _pad(arr: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def decay_rate(t, values, window) -> float:
+def decay_rate(t: ArrayLike, values: ArrayLike, window: tuple[float, float]) -> float:
     r"""Least-squares slope of ``log|v(t)|`` over ``window = (t1, t2)`` (NaN if too short).
 
     ``|v| ~ c e^(-lambda t)`` gives ``-lambda``; a growing signal gives a positive slope.

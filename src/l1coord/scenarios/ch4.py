@@ -30,6 +30,8 @@ MRAC is skipped: agent 1 is not affine in ``u``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..cooperative import LeaderConsensus
@@ -61,7 +63,9 @@ TWO_TOL = 0.01
 TWO_DEGRADE = 0.02
 
 
-def run_two_agent(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
+def run_two_agent(
+    spec: ScenarioSpec, seed: int | None, *, progress: Callable[[int, int], None] | None = None
+) -> ScenarioOutcome:
     """Run ``ch4-two-agent``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     delta = np.array([values["delta_x"], values["delta_y"]])

@@ -20,7 +20,7 @@ L1, nominal and MRAC.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -38,6 +38,7 @@ from ..metrics import (
 from ..plotting.framework import plot_framework_outcome
 from ..potentials import FlockingParams
 from .framework_scenarios import (
+    METRICS_NOTE,
     OUTPUTS,
     TRACKER_NOTE,
     UNCERTAIN_GROUP,
@@ -47,30 +48,19 @@ from .framework_scenarios import (
     edge_deviation_energy,
     failed_checks,
     group_params,
-    initial_rng,
     make_agents,
     run_trackers,
     tracker_params,
     tracking_checks,
 )
+from .network import grid_positions, initial_rng, leader_state, n_agents
 from .spec import Param, ScenarioOutcome, ScenarioSpec
 
-__all__ = ["CH6_FIXED", "CH6_SWITCHING", "grid_positions"]
-
-
-def grid_positions(n: int, spacing: float, jitter: float, rng: np.random.Generator) -> np.ndarray:
-    """``n`` points of a square grid of ``spacing``, centred, plus ``uniform(-jitter, jitter)``."""
-    cols = int(math.ceil(math.sqrt(n)))
-    g = np.stack(np.meshgrid(np.arange(cols), np.arange(int(math.ceil(n / cols)))), -1)
-    g = g.reshape(-1, 2)[:n].astype(float) * spacing
-    g -= g.mean(axis=0)
-    return g + rng.uniform(-jitter, jitter, g.shape)
+__all__ = ["CH6_FIXED", "CH6_SWITCHING"]
 
 
 def _initial(values: dict, seed):
-    n = int(values["n_agents"])
-    if n < 2:
-        raise ValidationError(describe("n_agents", "at least 2 agents", n))
+    n = n_agents(values, 2)
     rng = initial_rng(seed)
     q0 = grid_positions(n, values["spacing"], values["jitter"], rng)
     p0 = rng.uniform(-values["speed"], values["speed"], q0.shape)
@@ -100,7 +90,9 @@ def _max_edge_error(q: np.ndarray, edges: np.ndarray, d: float) -> np.ndarray:
     return np.abs(dist - d).max(axis=1)
 
 
-def run_fixed(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
+def run_fixed(
+    spec: ScenarioSpec, seed: int | None, *, progress: Callable[[int, int], None] | None = None
+) -> ScenarioOutcome:
     """Run ``ch6-flocking-fixed``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     n, q0, p0 = _initial(values, seed)
@@ -187,18 +179,14 @@ def checks_fixed(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
 
 
 # ------------------------------------------------------------------------ switching
-def run_switching(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
+def run_switching(
+    spec: ScenarioSpec, seed: int | None, *, progress: Callable[[int, int], None] | None = None
+) -> ScenarioOutcome:
     """Run ``ch6-flocking-switching``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
     n, q0, p0 = _initial(values, seed)
     prm = FlockingParams(c1=values["c1"])
-    leader = np.array(
-        [
-            [values["leader_x"], values["leader_y"]],
-            [values["leader_vx"], values["leader_vy"]],
-            [0.0, 0.0],
-        ]
-    )
+    leader = leader_state(values)
 
     def series(t, q, v, lq, lp):
         return {
@@ -287,9 +275,7 @@ _NOTES = (
     TRACKER_NOTE,
     "Olfati-Saber (2006) standard parameters eps = 0.1, a = b = 5, h_alpha = 0.2, d = 7, "
     "r = 1.2 d; sigma-norm images d_alpha = ||d||_sigma, r_alpha = ||r||_sigma.",
-    "Coordination metrics are evaluated on the real agents of each tracker and on the "
-    "ideal network (the reference); metrics.json gives their final values and the "
-    "deviations |real - ideal|.",
+    METRICS_NOTE,
 )
 
 CH6_FIXED = ScenarioSpec(

@@ -16,14 +16,16 @@ agent reaches ``(q_0(t), p_0(t))``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..cooperative import Consensus, LeaderConsensus
 from ..errors import ValidationError, describe
-from ..graphs import cycle, random_connected
 from ..metrics import consensus_disagreement, leader_tracking_error
 from ..plotting.framework import plot_framework_outcome
 from .framework_scenarios import (
+    METRICS_NOTE,
     OUTPUTS,
     TRACKER_NOTE,
     UNCERTAIN_GROUP,
@@ -32,32 +34,17 @@ from .framework_scenarios import (
     deviation_checks,
     failed_checks,
     group_params,
-    initial_rng,
     make_agents,
     run_trackers,
     tracker_params,
     tracking_checks,
 )
+from .network import fixed_graph, graph_params, initial_rng, leader_state, n_agents
 from .spec import Param, ScenarioOutcome, ScenarioSpec
 
 __all__ = ["CH7_CONSENSUS", "CH7_LEADER"]
 
-_GRAPH = {
-    "graph": Param(
-        "random",
-        "str",
-        "communication graph (undirected)",
-        choices=("random", "cycle"),
-        our_choice=True,
-    ),
-    "edge_probability": Param(
-        0.25,
-        "float",
-        "random graph: extra-edge probability (a random spanning tree keeps it connected)",
-        our_choice=True,
-    ),
-    "graph_seed": Param(7, "int", "random graph: seed of its SeedSequence", our_choice=True),
-}
+_GRAPH = graph_params(("random", "cycle"), 0.25)
 
 #: Thresholds of the checks [m]: L1 within COORD_TOL of the ideal network's
 #: final disagreement; the nominal baseline beyond COORD_DEGRADE (the nominal
@@ -67,16 +54,6 @@ COORD_TOL = 0.01
 COORD_DEGRADE = 0.02
 
 
-def _graph(values: dict, n: int):
-    if n < 3:
-        raise ValidationError(describe("n_agents", "at least 3 agents", n))
-    if values["graph"] == "cycle":
-        return cycle(n)
-    return random_connected(
-        n, values["edge_probability"], np.random.SeedSequence(values["graph_seed"])
-    )
-
-
 def _initial(values: dict, seed, n: int):
     rng = initial_rng(seed)
     q0 = rng.normal(scale=values["position_spread"], size=(n, 2))
@@ -84,11 +61,13 @@ def _initial(values: dict, seed, n: int):
     return q0, p0
 
 
-def run_consensus(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
+def run_consensus(
+    spec: ScenarioSpec, seed: int | None, *, progress: Callable[[int, int], None] | None = None
+) -> ScenarioOutcome:
     """Run ``ch7-consensus``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
-    n = int(values["n_agents"])
-    g = _graph(values, n)
+    n = n_agents(values, 3)
+    g = fixed_graph(values, n)
     q0, p0 = _initial(values, seed, n)
     mq, mp = q0.mean(axis=0), p0.mean(axis=0)
 
@@ -150,24 +129,20 @@ def checks_consensus(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
     ]
 
 
-def run_leader(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
+def run_leader(
+    spec: ScenarioSpec, seed: int | None, *, progress: Callable[[int, int], None] | None = None
+) -> ScenarioOutcome:
     """Run ``ch7-leader``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
-    n = int(values["n_agents"])
-    g = _graph(values, n)
+    n = n_agents(values, 3)
+    g = fixed_graph(values, n)
     q0, p0 = _initial(values, seed, n)
     k = int(values["n_informed"])
     if not 1 <= k <= n:
         raise ValidationError(describe("n_informed", f"between 1 and n_agents = {n}", k))
     b = np.zeros(n)
     b[:k] = values["pinning_gain"]
-    leader = np.array(
-        [
-            [values["leader_x"], values["leader_y"]],
-            [values["leader_vx"], values["leader_vy"]],
-            [0.0, 0.0],
-        ]
-    )
+    leader = leader_state(values)
 
     def series(t, q, v, lq, lp):
         return {
@@ -237,9 +212,7 @@ _COMMON = {
 
 _NOTES = (
     TRACKER_NOTE,
-    "Coordination metrics are evaluated on the real agents of each tracker and on the "
-    "ideal network (the reference); metrics.json gives their final values and the "
-    "deviations |real - ideal|.",
+    METRICS_NOTE,
 )
 
 CH7_CONSENSUS = ScenarioSpec(

@@ -23,11 +23,10 @@ that.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
-from ..cooperative import Formation
-from ..errors import ValidationError, describe
 from ..graphs import FixedTopology
 from ..metrics import formation_error, leader_tracking_error, min_distance
 from ..plotting.framework import plot_framework_outcome
@@ -40,21 +39,15 @@ from .framework_scenarios import (
     deviation_checks,
     failed_checks,
     group_params,
-    initial_rng,
     make_agents,
     run_trackers,
     tracker_params,
     tracking_checks,
 )
+from .network import formation_law, initial_rng, n_agents, polygon_shape
 from .spec import Param, ScenarioOutcome, ScenarioSpec
 
-__all__ = ["CH8_FORMATION", "polygon_shape", "formation_graph"]
-
-
-def polygon_shape(n: int, radius: float) -> np.ndarray:
-    """Desired positions ``c_i = radius (cos(2 pi i/n), sin(2 pi i/n))``."""
-    ang = 2 * np.pi * np.arange(n) / n
-    return radius * np.column_stack([np.cos(ang), np.sin(ang)])
+__all__ = ["CH8_FORMATION", "formation_graph"]
 
 
 def formation_graph(n: int) -> FixedTopology:
@@ -68,22 +61,14 @@ def formation_graph(n: int) -> FixedTopology:
     return FixedTopology(A)
 
 
-def run_formation(spec: ScenarioSpec, seed: int | None, *, progress=None) -> ScenarioOutcome:
+def run_formation(
+    spec: ScenarioSpec, seed: int | None, *, progress: Callable[[int, int], None] | None = None
+) -> ScenarioOutcome:
     """Run ``ch8-formation``: a pure function of ``(spec, seed)``."""
     values = spec.sampled_values(seed)
-    n = int(values["n_agents"])
-    if n < 3:
-        raise ValidationError(describe("n_agents", "at least 3 agents", n))
+    n = n_agents(values, 3)
     c = polygon_shape(n, values["shape_radius"])
-    law = Formation(
-        shape=c,
-        k_f=values["k_f"],
-        k_v=values["k_v"],
-        detection_radius=values["detection_radius"],
-        safety_radius=values["safety_radius"],
-        k_c=values["k_c"],
-        k_d=values["k_d"],
-    )
+    law = formation_law(c, values)
     g = formation_graph(n)
     rng = initial_rng(seed)
     th = math.radians(values["initial_rotation_deg"])

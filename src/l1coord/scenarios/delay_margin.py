@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -51,6 +52,9 @@ from .ch2 import build_ch2
 from .l1_state_feedback import PARAMS as SF_PARAMS
 from .l1_state_feedback import _l1, _mrac, build_trackers
 from .spec import Param, ScenarioOutcome, ScenarioSpec
+
+if TYPE_CHECKING:
+    from ..baselines import NominalController
 
 __all__ = ["L1_DELAY_MARGIN", "ch2_nominal", "run_delay_margin", "checks_delay_margin"]
 
@@ -116,7 +120,7 @@ def _ch2_values(values: dict, **over) -> dict:
     return v
 
 
-def ch2_nominal(T_s: float):
+def ch2_nominal(T_s: float) -> NominalController:
     """The nominal controller of the section-2.4 plant (:mod:`l1coord.baselines`):
     ``A_nom = diag(-1/2, 0)``, ``B_nom = diag(6, 0.3)``, ``d_nom = (0.1, 0)``, ``A_m = -100 I``."""
     return nominal_output_feedback(

@@ -31,16 +31,17 @@ spawn_key=(1,))``; the same seed gives bit-identical runs.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ValidationError, describe
 from ..framework import Framework, L1Tracker, MRACTracker, NominalTracker, simulate_framework
 from ..metrics import control_effort, peak_abs
 from ..models.agents import InternalDynamicsAgent, NonAffineAgent, VaryingGainAgent, heterogeneous
+from .network import DEFAULT_SEED, animation_params, check, initial_rng
 from .spec import Param, ScenarioOutcome, ScenarioSpec, UncertainParameter
 
 __all__ = [
@@ -59,10 +60,8 @@ __all__ = [
     "OUTPUTS",
     "UNCERTAIN_GROUP",
     "TRACKER_NOTE",
+    "METRICS_NOTE",
 ]
-
-#: Root of the default initial conditions (``seed=None``).
-DEFAULT_SEED = 2013
 
 #: Files every framework scenario writes.
 OUTPUTS = (
@@ -85,11 +84,11 @@ TRACKER_NOTE = (
 )
 
 
-def initial_rng(seed: int | None) -> np.random.Generator:
-    """Generator of the initial conditions:
-    ``SeedSequence(seed or DEFAULT_SEED, spawn_key=(1,))``."""
-    root = DEFAULT_SEED if seed is None else int(seed)
-    return np.random.default_rng(np.random.SeedSequence(root, spawn_key=(1,)))
+METRICS_NOTE = (
+    "Coordination metrics are evaluated on the real agents of each tracker and on the "
+    "ideal network (the reference); metrics.json gives their final values and the "
+    "deviations |real - ideal|."
+)
 
 
 def _agent_seed(values: dict, seed: int | None) -> int:
@@ -127,15 +126,7 @@ def tracker_params(*, t_final: float, frames: int = 100, fps: float = 10.0) -> d
         "record_dt": Param(
             0.01, "float", "recording interval [s] (a multiple of h)", our_choice=True
         ),
-        "animation_frames": Param(
-            frames,
-            "int",
-            "frames of figures/animation.gif (evenly spaced recorded times)",
-            our_choice=True,
-        ),
-        "animation_fps": Param(
-            fps, "float", "frames per second of figures/animation.gif", our_choice=True
-        ),
+        **animation_params(frames, fps),
         "animation_tracker": Param(
             "l1",
             "str",
@@ -354,7 +345,12 @@ def _share(progress, index: int, count: int):
 
 
 def run_trackers(
-    spec: ScenarioSpec, seed: int | None, values: dict, setup: NetworkSetup, *, progress=None
+    spec: ScenarioSpec,
+    seed: int | None,
+    values: dict,
+    setup: NetworkSetup,
+    *,
+    progress: Callable[[int, int], None] | None = None,
 ) -> ScenarioOutcome:
     """Run ``setup`` under every tracker and assemble the outcome.
 
@@ -537,7 +533,7 @@ def run_trackers(
 
 
 # ---------------------------------------------------------------------------- metrics
-def edge_deviation_energy(q, edges: np.ndarray, d: float) -> np.ndarray:
+def edge_deviation_energy(q: ArrayLike, edges: np.ndarray, d: float) -> np.ndarray:
     """Deviation energy on a fixed graph,
     ``E = 1/(|E| + 1) sum_({i,j} in E) (||q_j - q_i|| - d)^2``.
 
@@ -557,15 +553,6 @@ def edge_deviation_energy(q, edges: np.ndarray, d: float) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- checks
-def check(desc: str, value: float, passed: bool, fmt: str = ".4g") -> tuple[str, str, bool]:
-    """One ``(description, measured, passed)`` tuple."""
-    return (
-        desc,
-        format(value, fmt) if isinstance(value, float) and math.isfinite(value) else str(value),
-        bool(passed),
-    )
-
-
 def failed_checks(outcome: ScenarioOutcome) -> list | None:
     """The one failing check of a run that did not complete, else ``None``."""
     if outcome.status != "success" or not outcome.metrics:

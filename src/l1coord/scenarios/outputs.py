@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from .spec import ScenarioOutcome
 __all__ = ["write_outputs", "check_output_dir", "locked_output_dir", "to_jsonable"]
 
 
-def to_jsonable(obj):
+def to_jsonable(obj: Any) -> Any:
     """Convert NumPy scalars and arrays (recursively) for ``json.dump``."""
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
@@ -40,7 +41,7 @@ def to_jsonable(obj):
     return obj
 
 
-def check_output_dir(out_dir) -> pathlib.Path:
+def check_output_dir(out_dir: str | os.PathLike) -> pathlib.Path:
     """Create ``out_dir`` if needed and refuse one that cannot be written."""
     out = pathlib.Path(out_dir)
     try:
@@ -55,7 +56,11 @@ def check_output_dir(out_dir) -> pathlib.Path:
 
 
 def write_outputs(
-    outcome: ScenarioOutcome, out_dir, *, figures: bool = True, extra_metrics: dict | None = None
+    outcome: ScenarioOutcome,
+    out_dir: str | os.PathLike,
+    *,
+    figures: bool = True,
+    extra_metrics: dict | None = None,
 ) -> dict[str, pathlib.Path]:
     """Write ``result.nc``, the figures and ``metrics.json`` under ``out_dir``.
 

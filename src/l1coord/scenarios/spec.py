@@ -285,7 +285,7 @@ class ScenarioSpec:
                 f"{did_you_mean(key, self.values)}"
             ) from None
 
-    def replace(self, **overrides) -> ScenarioSpec:
+    def replace(self, **overrides: Any) -> ScenarioSpec:
         """A copy with parameter values overridden (unknown keys are errors)."""
         return dataclasses.replace(self, values={**self.values, **overrides})
 
@@ -351,7 +351,7 @@ def get(scenario_id: str) -> ScenarioSpec:
         ) from None
 
 
-def make(scenario_id: str, **overrides) -> ScenarioSpec:
+def make(scenario_id: str, **overrides: Any) -> ScenarioSpec:
     """The spec ``scenario_id`` with parameters overridden; unknown keys are errors."""
     return get(scenario_id).replace(**overrides)
 
@@ -365,7 +365,12 @@ def _takes_progress(runner) -> bool:
     return p is not None and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
 
 
-def run(spec: ScenarioSpec, seed: int | None = None, *, progress=None) -> ScenarioOutcome:
+def run(
+    spec: ScenarioSpec,
+    seed: int | None = None,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+) -> ScenarioOutcome:
     """Run a scenario: a pure function of ``(spec, seed)``.
 
     Parameters
