@@ -79,7 +79,7 @@ def available_memory() -> int | None:
         return None
 
 
-def parse_size(name: str, value) -> int:
+def parse_size(name: str, value: float | str) -> int:
     """Bytes from an integer or a size such as ``"512M"``, ``"8G"``, ``"1.5GiB"``, ``"2e9"``."""
     if isinstance(value, bool):
         raise ParameterTypeError(describe(name, "a size in bytes or a text such as '8G'", value))
@@ -107,7 +107,7 @@ def format_size(nbytes: float) -> str:
     return f"{nbytes:.3g} EiB"  # pragma: no cover
 
 
-def memory_budget(max_memory=None) -> tuple[int | None, str]:
+def memory_budget(max_memory: int | str | None = None) -> tuple[int | None, str]:
     """The budget in bytes (``None``: unknown, no limit) and where it comes from."""
     if max_memory is not None:
         return parse_size("max_memory", max_memory), "max_memory"
@@ -120,7 +120,7 @@ def memory_budget(max_memory=None) -> tuple[int | None, str]:
     return int(DEFAULT_SHARE * avail), f"{DEFAULT_SHARE:.0%} of the available memory"
 
 
-def check_steps(name: str, period, h: float) -> None:
+def check_steps(name: str, period: float, h: float) -> None:
     """Refuse ``period / h`` steps when it is not finite or above :data:`MAX_STEPS`.
 
     Called before the step count is computed, so that absurd horizons or steps
@@ -143,7 +143,12 @@ def check_steps(name: str, period, h: float) -> None:
 
 
 def check_recording(
-    n_records: int, floats_per_record: int, *, runs: int = 1, max_memory=None, what: str = "the run"
+    n_records: int,
+    floats_per_record: int,
+    *,
+    runs: int = 1,
+    max_memory: int | str | None = None,
+    what: str = "the run",
 ) -> int:
     """Refuse a recording of ``runs * n_records * floats_per_record`` doubles above the budget.
 

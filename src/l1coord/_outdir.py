@@ -119,7 +119,7 @@ def _unlink(p: pathlib.Path) -> None:
 
 
 @contextlib.contextmanager
-def locked_output_dir(out_dir) -> Iterator[pathlib.Path]:
+def locked_output_dir(out_dir: str | os.PathLike) -> Iterator[pathlib.Path]:
     """Hold the output directory's lock for a run; clean up leftovers first.
 
     The directory itself is not created here (the run's writer creates it),
@@ -180,7 +180,7 @@ def _remove_empty(dirs: Iterable[pathlib.Path]) -> None:
 
 
 def staged_write(
-    out_dir,
+    out_dir: str | os.PathLike,
     write: Callable[[pathlib.Path], None],
     *,
     owned: Iterable[str] = (),

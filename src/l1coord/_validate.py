@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import ParameterTypeError, ShapeError, ValidationError, describe
 
@@ -52,7 +55,12 @@ def _ragged_detail(name: str, value, path: str = "") -> str | None:
 
 
 def as_array(
-    name: str, value, *, ndim: int | None = None, shape: tuple | None = None, finite: bool = True
+    name: str,
+    value: ArrayLike,
+    *,
+    ndim: int | None = None,
+    shape: tuple | None = None,
+    finite: bool = True,
 ) -> np.ndarray:
     """Convert to a C-contiguous float64 array, checking dimensions, shape and finiteness.
 
@@ -110,7 +118,7 @@ def as_array(
     return arr
 
 
-def as_square(name: str, value, n: int | None = None) -> np.ndarray:
+def as_square(name: str, value: ArrayLike, n: int | None = None) -> np.ndarray:
     """A square float64 matrix; a scalar becomes a 1x1 matrix."""
     arr = as_array(name, value)
     if arr.ndim < 2:
@@ -125,7 +133,7 @@ def as_square(name: str, value, n: int | None = None) -> np.ndarray:
     return arr
 
 
-def as_vector(name: str, value, n: int | None = None) -> np.ndarray:
+def as_vector(name: str, value: ArrayLike, n: int | None = None) -> np.ndarray:
     """A float64 vector; a scalar becomes a vector of length 1."""
     arr = as_array(name, value)
     if arr.ndim == 0:
@@ -159,7 +167,7 @@ def check_nonsingular(name: str, mat: np.ndarray, *, rcond: float = 1e-12) -> No
         )
 
 
-def finite_float(name: str, value) -> float:
+def finite_float(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterTypeError(describe(name, "a real number", value))
     out = float(value)
@@ -168,14 +176,14 @@ def finite_float(name: str, value) -> float:
     return out
 
 
-def positive(name: str, value) -> float:
+def positive(name: str, value: Any) -> float:
     out = finite_float(name, value)
     if out <= 0:
         raise ValidationError(describe(name, "a positive number", value))
     return out
 
 
-def positive_int(name: str, value) -> int:
+def positive_int(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ParameterTypeError(describe(name, "a positive integer", value))
     if value <= 0:
@@ -199,7 +207,7 @@ def steps_per(name: str, period: float, h: float, *, rtol: float = 1e-9) -> int:
     return n
 
 
-def progress_callback(name: str, value):
+def progress_callback(name: str, value: Any) -> Callable[[int, int], None] | None:
     """``None`` or a callable ``progress(done, total)``; anything else is refused.
 
     Library functions report progress only through such a callback (``done`` of

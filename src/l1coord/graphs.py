@@ -41,15 +41,21 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
+from numpy.typing import ArrayLike
 
 from ._optional import require
 from ._validate import as_array, as_vector, positive, positive_int
 from .errors import ParameterTypeError, ShapeError, ValidationError, describe
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 __all__ = [
     "FixedTopology",
@@ -177,7 +183,7 @@ class FixedTopology:
         )
         return ncomp == 1
 
-    def reachable_from(self, sources) -> np.ndarray:
+    def reachable_from(self, sources: int | ArrayLike) -> np.ndarray:
         """Boolean mask of agents reached by information starting at ``sources``.
 
         Information flows from ``j`` to ``i`` when ``a_ij > 0``; ``sources`` are
@@ -263,11 +269,22 @@ class FixedTopology:
 
     # -- networkx ------------------------------------------------------------------
     @classmethod
-    def from_networkx(cls, graph, weight: str | None = "weight", nodelist=None) -> FixedTopology:
+    def from_networkx(
+        cls,
+        graph: nx.Graph,
+        weight: str | None = "weight",
+        nodelist: Sequence[Hashable] | None = None,
+    ) -> FixedTopology:
         """The topology of a networkx graph; see :func:`from_networkx`."""
         return from_networkx(graph, weight=weight, nodelist=nodelist)
 
-    def to_networkx(self, *, directed: bool | None = None, weight: str = "weight", nodelist=None):
+    def to_networkx(
+        self,
+        *,
+        directed: bool | None = None,
+        weight: str = "weight",
+        nodelist: Sequence[Hashable] | None = None,
+    ) -> nx.Graph:
         """This graph as a networkx graph; see :func:`to_networkx`."""
         return to_networkx(self, directed=directed, weight=weight, nodelist=nodelist)
 
@@ -386,7 +403,9 @@ def _is_networkx(obj) -> bool:
     return any(k.__module__.split(".")[0] == "networkx" for k in type(obj).__mro__)
 
 
-def from_networkx(graph, weight: str | None = "weight", nodelist=None) -> FixedTopology:
+def from_networkx(
+    graph: nx.Graph, weight: str | None = "weight", nodelist: Sequence[Hashable] | None = None
+) -> FixedTopology:
     """Convert a networkx graph, edge ``j -> i`` meaning *information flows from j to i*.
 
     For a ``DiGraph`` an edge ``(j, i)`` (from ``j`` to ``i``) gives ``a_ij = w``:
@@ -437,14 +456,14 @@ def from_networkx(graph, weight: str | None = "weight", nodelist=None) -> FixedT
 
 
 def to_networkx(
-    topology,
+    topology: Topology,
     *,
     directed: bool | None = None,
     weight: str = "weight",
-    nodelist=None,
+    nodelist: Sequence[Hashable] | None = None,
     t: float = 0.0,
-    q=None,
-):
+    q: ArrayLike | None = None,
+) -> nx.Graph:
     """Convert a topology to a networkx graph, ``a_ij > 0`` giving the edge ``j -> i``.
 
     The inverse of :func:`from_networkx`: agent ``i`` listening to agent ``j`` with

@@ -27,14 +27,19 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
+from numpy.typing import ArrayLike
 
 from ._optional import require
 from ._validate import as_array
 from .errors import L1CoordError, ParameterTypeError, ShapeError, ValidationError, describe
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["StateSpace", "TransferFunction", "as_state_space", "zoh_matrices"]
 
@@ -137,7 +142,7 @@ class StateSpace:
         """Exact ZOH matrices ``(Ad, Bd)`` over a step ``h`` (see :func:`zoh_matrices`)."""
         return zoh_matrices(self.A, self.B, h)
 
-    def frequency_response(self, omega) -> np.ndarray:
+    def frequency_response(self, omega: ArrayLike) -> np.ndarray:
         """``G(j omega)`` with shape ``(len(omega), p, m)``."""
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
         eye = np.eye(self.n_states)
@@ -151,7 +156,7 @@ class StateSpace:
         """This system as a continuous-time ``scipy.signal.StateSpace`` (copies of A, B, C, D)."""
         return scipy.signal.StateSpace(self.A.copy(), self.B.copy(), self.C.copy(), self.D.copy())
 
-    def to_control(self):
+    def to_control(self) -> control.StateSpace:
         """This system as a continuous-time python-control ``StateSpace`` (``dt = 0``).
 
         Raises
@@ -163,7 +168,7 @@ class StateSpace:
         return control.ss(self.A.copy(), self.B.copy(), self.C.copy(), self.D.copy(), dt=0)
 
     @classmethod
-    def from_scipy(cls, system) -> StateSpace:
+    def from_scipy(cls, system: scipy.signal.lti) -> StateSpace:
         """Convert a continuous-time ``scipy.signal.lti`` object (any of its three forms).
 
         Raises
@@ -181,7 +186,7 @@ class StateSpace:
         return as_state_space(system)
 
     @classmethod
-    def from_control(cls, system) -> StateSpace:
+    def from_control(cls, system: control.StateSpace | control.TransferFunction) -> StateSpace:
         """Convert a continuous-time python-control ``StateSpace`` or ``TransferFunction``.
 
         SISO and MIMO; a MIMO transfer function is realised entry by entry (see
@@ -279,7 +284,7 @@ class TransferFunction:
         """This transfer function as a continuous-time ``scipy.signal.TransferFunction``."""
         return scipy.signal.TransferFunction(self.num.copy(), self.den.copy())
 
-    def to_control(self):
+    def to_control(self) -> control.TransferFunction:
         """This transfer function as a continuous-time python-control ``TransferFunction``.
 
         Raises
@@ -438,7 +443,7 @@ def _from_tf_matrix(system, name: str) -> StateSpace:
     return StateSpace(A, B, C, D)
 
 
-def as_state_space(system, *, name: str = "system") -> StateSpace:
+def as_state_space(system: Any, *, name: str = "system") -> StateSpace:
     """Convert any accepted LTI description to :class:`StateSpace` (the one conversion point).
 
     Parameters

@@ -49,7 +49,9 @@ import os
 import pathlib
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -63,6 +65,9 @@ from .errors import (
     describe,
     did_you_mean,
 )
+
+if TYPE_CHECKING:
+    from .scenarios.spec import ScenarioSpec
 
 __all__ = [
     "ParamRange",
@@ -129,7 +134,7 @@ class Constraint:
         return f"delay_margin>={'default' if self.bound is None else f'{self.bound:g}'}"
 
 
-def parse_param(text: str, spec) -> ParamRange:
+def parse_param(text: str, spec: ScenarioSpec) -> ParamRange:
     """``"k=20:640:log"`` -> :class:`ParamRange` (checked against ``spec``'s parameters)."""
     name, sep, rng = str(text).partition("=")
     name = name.strip()
@@ -165,7 +170,7 @@ def parse_param(text: str, spec) -> ParamRange:
     return ParamRange(name, low, high, log, kind == "int")
 
 
-def parse_constraint(text: str, spec) -> Constraint:
+def parse_constraint(text: str, spec: ScenarioSpec) -> Constraint:
     """``"delay_margin>=0.02"``, ``"delay_margin>=default"`` or ``"l1_condition"``."""
     from .analysis import LOOPS
 
@@ -216,7 +221,7 @@ def _snap_T_s(values: dict, T_s: float) -> float:
     return n * h
 
 
-def design_values(spec, params: dict) -> dict:
+def design_values(spec: ScenarioSpec, params: dict) -> dict:
     """Overrides of one trial, ``T_s`` snapped to the step grid (module docstring)."""
     out = dict(params)
     if "T_s" in out:
@@ -330,7 +335,7 @@ def _violations(ev: dict, constraints, default_margin) -> list[float]:
 def tune(
     scenario_id: str,
     params: list[str],
-    out_dir,
+    out_dir: str | os.PathLike,
     *,
     n_trials: int = 60,
     seeds: int = 4,
@@ -343,7 +348,7 @@ def tune(
     scheduler: str | None = None,
     n_workers: int | None = None,
     sampler_seed: int = 0,
-    progress=None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> TuneResult:
     """Run (or resume) a tuning study; see the module docstring.
 

@@ -90,7 +90,14 @@ def test_distributions_carry_license_version_and_changelog(dist):
         names = whl.namelist()
         meta = whl.read(f"l1coord-{version}.dist-info/METADATA").decode()
         license_text = whl.read(f"l1coord-{version}.dist-info/licenses/LICENSE").decode()
-    assert "l1coord/py.typed" in names
+    assert "l1coord/py.typed" in names  # PEP 561: the package ships its type hints
+    # every package of the source tree is in the wheel (subpackages included)
+    packages = {
+        str(d.relative_to(ROOT / "src")).replace(os.sep, "/")
+        for d in (ROOT / "src" / "l1coord").rglob("*")
+        if (d / "__init__.py").is_file() and "__pycache__" not in d.parts
+    } | {"l1coord"}
+    assert {f"{pkg}/__init__.py" for pkg in packages} <= set(names), sorted(packages)
     assert re.search(r"^License-Expression: BSD-3-Clause$", meta, re.M)
     assert re.search(r"^License-File: LICENSE$", meta, re.M)
     assert re.search(rf"^Version: {re.escape(version)}$", meta, re.M)
@@ -108,6 +115,7 @@ def test_distributions_carry_license_version_and_changelog(dist):
         "README.md",
         "pyproject.toml",
         "src/l1coord/__init__.py",
+        "src/l1coord/py.typed",
     } <= members
     changelog = (ROOT / "CHANGELOG.md").read_text()
     assert f"## {version}" in changelog

@@ -33,12 +33,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._validate import positive, positive_int
 from ..errors import ValidationError, describe
 from ..sim import simulate_batch
+
+if TYPE_CHECKING:
+    from ..models.base import AbstractPlant
+    from ..references import AbstractReference
+    from ..sim.result import SimulationResult
 
 __all__ = ["DelayCriterion", "DelayMarginResult", "tracking_error", "simulated_delay_margin"]
 
@@ -142,7 +148,10 @@ class DelayMarginResult:
 
 
 def tracking_error(
-    res, criterion: DelayCriterion, t_final: float, undelayed=None
+    res: SimulationResult,
+    criterion: DelayCriterion,
+    t_final: float,
+    undelayed: SimulationResult | None = None,
 ) -> tuple[float, float]:
     """``max |y - target|`` over the window before the final one and over the final one.
 
@@ -183,7 +192,7 @@ def tracking_error(
 
 
 def simulated_delay_margin(
-    case,
+    case: tuple[AbstractPlant, Any, AbstractReference],
     *,
     t_final: float,
     tau_max: float,

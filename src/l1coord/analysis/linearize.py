@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import as_vector, positive
 from ..errors import ValidationError, describe
 from ..lti import StateSpace
 
+if TYPE_CHECKING:
+    from ..models.base import AbstractPlant
+
 __all__ = ["linearize", "equilibrium_input"]
 
 
-def linearize(plant, x, u, *, t: float = 0.0, step: float = 1e-6) -> StateSpace:
+def linearize(
+    plant: AbstractPlant, x: ArrayLike, u: ArrayLike, *, t: float = 0.0, step: float = 1e-6
+) -> StateSpace:
     """``(A, B, C)`` of ``x' = f(t, x, u)`` at ``(x, u)`` by central differences.
 
     Parameters
@@ -58,7 +66,9 @@ def linearize(plant, x, u, *, t: float = 0.0, step: float = 1e-6) -> StateSpace:
     return StateSpace(A, B, C)
 
 
-def equilibrium_input(plant, controller, x, *, t: float = 0.0):
+def equilibrium_input(
+    plant: AbstractPlant, controller: Any, x: ArrayLike, *, t: float = 0.0
+) -> tuple[np.ndarray, float]:
     """The control a static-gain controller gives at ``x`` with the reference at zero,
     and the residual ``|f(t, x, u)|`` (zero at an equilibrium of the closed loop).
 

@@ -23,12 +23,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.optimize
 
 from ..errors import ParameterTypeError, ShapeError, describe
 from ..lti import StateSpace, as_state_space
+
+if TYPE_CHECKING:
+    from ..models.base import AbstractPlant
 
 __all__ = ["Margins", "loop_transfer", "margins", "loop_margins", "loop_at_a_time_margins"]
 
@@ -85,7 +89,7 @@ class Margins:
         return out
 
 
-def loop_transfer(plant, controller) -> StateSpace:
+def loop_transfer(plant: AbstractPlant, controller: Any) -> StateSpace:
     """``L(s) = -K(s) P(s)`` as a state-space system (plant states first).
 
     Parameters
@@ -159,7 +163,7 @@ def _refine(L, w0, w1, lam0, lam1, fun):
     return wr, locus(wr)
 
 
-def margins(L, *, n_grid: int = 4000) -> Margins:
+def margins(L: StateSpace, *, n_grid: int = 4000) -> Margins:
     """Margins of the loop transfer matrix ``L(s)`` (negative feedback, uniform delay).
 
     Parameters
@@ -214,12 +218,14 @@ def margins(L, *, n_grid: int = 4000) -> Margins:
     )
 
 
-def loop_margins(plant, controller, *, n_grid: int = 4000) -> Margins:
+def loop_margins(plant: AbstractPlant, controller: Any, *, n_grid: int = 4000) -> Margins:
     """:func:`margins` of ``L = -K P`` (the same delay on every input channel)."""
     return margins(loop_transfer(plant, controller), n_grid=n_grid)
 
 
-def loop_at_a_time_margins(plant, controller, *, n_grid: int = 4000) -> list[Margins]:
+def loop_at_a_time_margins(
+    plant: AbstractPlant, controller: Any, *, n_grid: int = 4000
+) -> list[Margins]:
     """Margins of each input channel broken alone, the other channels closed."""
     L = loop_transfer(plant, controller)
     m = L.n_inputs

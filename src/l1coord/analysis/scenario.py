@@ -20,9 +20,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from ..errors import UnknownNameError, ValidationError, describe, did_you_mean
 from .delay import DelayCriterion, DelayMarginResult, simulated_delay_margin
+
+if TYPE_CHECKING:
+    from ..models.base import AbstractPlant
+    from ..references import AbstractReference
+    from ..scenarios.spec import ScenarioSpec
 
 __all__ = ["ScenarioLoop", "LOOPS", "scenario_loop", "scenario_delay_margin"]
 
@@ -66,7 +72,9 @@ LOOPS = {
 }
 
 
-def scenario_loop(spec, tracker: str | None = None):
+def scenario_loop(
+    spec: ScenarioSpec, tracker: str | None = None
+) -> tuple[tuple[AbstractPlant, Any, AbstractReference], float, ScenarioLoop]:
     """``((plant, controller, reference), h, ScenarioLoop)`` of a scenario's nominal run."""
     if spec.id not in LOOPS:
         raise UnknownNameError(
@@ -91,7 +99,7 @@ def scenario_loop(spec, tracker: str | None = None):
 
 
 def scenario_delay_margin(
-    spec,
+    spec: ScenarioSpec,
     *,
     tracker: str | None = None,
     criterion: DelayCriterion | None = None,

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 from .._validate import as_array, positive
@@ -61,7 +62,7 @@ def _pairs_strict(q: np.ndarray, r: float) -> np.ndarray:
     return pairs[d < r]
 
 
-def velocity_mismatch(p) -> float | np.ndarray:
+def velocity_mismatch(p: ArrayLike) -> float | np.ndarray:
     """Velocity mismatch ``K = (1/N) sum_i ||p_i - p_bar||^2``, ``p_bar = (1/N) sum_i p_i``.
 
     Twice the kinetic energy of the motion relative to the centre of mass, per
@@ -73,7 +74,7 @@ def velocity_mismatch(p) -> float | np.ndarray:
     return _out(np.einsum("tik,tik->t", dev, dev) / p.shape[1], single)
 
 
-def deviation_energy(q, d: float, r: float) -> float | np.ndarray:
+def deviation_energy(q: ArrayLike, d: float, r: float) -> float | np.ndarray:
     """Deviation energy ``E(q) = 1/(|E(q)| + 1) sum_({i,j} in E(q)) (||q_j - q_i|| - d)^2``.
 
     Olfati-Saber (2006), eq. (7): a measure of how far the proximity graph is
@@ -102,7 +103,7 @@ def deviation_energy(q, d: float, r: float) -> float | np.ndarray:
 
 
 def relative_connectivity(
-    q=None, *, r: float | None = None, topology: FixedTopology | None = None
+    q: ArrayLike | None = None, *, r: float | None = None, topology: FixedTopology | None = None
 ) -> float | np.ndarray:
     """Relative connectivity ``C = rank(L)/(N - 1)`` (Olfati-Saber 2006, section VIII).
 
@@ -140,7 +141,7 @@ def relative_connectivity(
     return _out(out, single)
 
 
-def cohesion_radius(q) -> float | np.ndarray:
+def cohesion_radius(q: ArrayLike) -> float | np.ndarray:
     """Cohesion radius ``max_i ||q_i - q_bar||`` (Olfati-Saber 2006, Definition 1: cohesive
     flock)."""
     q, single = _states("q", q)
@@ -148,7 +149,7 @@ def cohesion_radius(q) -> float | np.ndarray:
     return _out(np.sqrt(np.einsum("tik,tik->ti", dev, dev)).max(axis=1), single)
 
 
-def min_distance(q) -> float | np.ndarray:
+def min_distance(q: ArrayLike) -> float | np.ndarray:
     """Minimum inter-agent distance ``min_(i != j) ||q_i - q_j||`` (collision check, ch. 8).
 
     Nearest-neighbour query of a k-d tree, ``O(N log N)`` per snapshot.
@@ -160,7 +161,7 @@ def min_distance(q) -> float | np.ndarray:
     return _out(out, single)
 
 
-def consensus_disagreement(x) -> float | np.ndarray:
+def consensus_disagreement(x: ArrayLike) -> float | np.ndarray:
     """Disagreement ``sqrt((1/N) sum_i ||x_i - x_bar||^2)``: RMS distance to the agreement subspace.
 
     ``x - x_bar`` is the disagreement vector of Olfati-Saber, Fax & Murray (2007),
@@ -171,7 +172,7 @@ def consensus_disagreement(x) -> float | np.ndarray:
     return _out(np.sqrt(np.einsum("tik,tik->t", dev, dev) / x.shape[1]), single)
 
 
-def formation_error(q, shape) -> float | np.ndarray:
+def formation_error(q: ArrayLike, shape: ArrayLike) -> float | np.ndarray:
     """Formation error ``sqrt((1/N) sum_i ||(q_i - q_bar) - (c_i - c_bar)||^2)`` (dissertation
     ch. 8).
 
@@ -184,7 +185,9 @@ def formation_error(q, shape) -> float | np.ndarray:
     return _out(np.sqrt(np.einsum("tik,tik->t", e, e) / q.shape[1]), single)
 
 
-def leader_tracking_error(x, x_leader, mode: str = "max") -> float | np.ndarray:
+def leader_tracking_error(
+    x: ArrayLike, x_leader: ArrayLike, mode: str = "max"
+) -> float | np.ndarray:
     """Distance of the agents to the virtual leader (dissertation ch. 6-7).
 
     ``mode="max"``: ``max_i ||x_i - x_0||`` (consensus with a leader, ch. 7);
@@ -218,7 +221,11 @@ def leader_tracking_error(x, x_leader, mode: str = "max") -> float | np.ndarray:
 
 
 def hamiltonian(
-    q, p, params: FlockingParams | None = None, *, topology: FixedTopology | None = None
+    q: ArrayLike,
+    p: ArrayLike,
+    params: FlockingParams | None = None,
+    *,
+    topology: FixedTopology | None = None,
 ) -> float | np.ndarray:
     """Hamiltonian ``H = sum_(i<j) psi_alpha(||q_j - q_i||_sigma) + 1/2 sum_i ||p_i||^2``.
 

@@ -7,6 +7,7 @@ All functions take a time vector ``t`` of shape ``(n,)``, in increasing order
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ShapeError, ValidationError, describe
 
@@ -45,7 +46,9 @@ def _window(t, after) -> slice:
     return slice(start, t.size)
 
 
-def max_abs_error(t, y, y_ref, *, after: float | None = None) -> np.ndarray:
+def max_abs_error(
+    t: ArrayLike, y: ArrayLike, y_ref: ArrayLike, *, after: float | None = None
+) -> np.ndarray:
     """Per-channel ``max_{t >= after} |y_i(t) - y_ref_i(t)|`` (the L-infinity tracking error).
 
     With ``after=None`` the whole record counts.  This is the quantity bounded
@@ -57,18 +60,20 @@ def max_abs_error(t, y, y_ref, *, after: float | None = None) -> np.ndarray:
     return err.max(axis=0)
 
 
-def error_after(t, y, y_ref, *, after: float) -> float:
+def error_after(t: ArrayLike, y: ArrayLike, y_ref: ArrayLike, *, after: float) -> float:
     """``max_i max_{t >= after} |y_i - y_ref_i|``: the worst channel of :func:`max_abs_error`."""
     return float(np.max(max_abs_error(t, y, y_ref, after=after)))
 
 
-def peak_abs(t, u, *, after: float | None = None) -> np.ndarray:
+def peak_abs(t: ArrayLike, u: ArrayLike, *, after: float | None = None) -> np.ndarray:
     """Per-channel peak ``max_t |u_i(t)|``."""
     t, u, _ = _pair(t, u)
     return np.abs(u[_window(t, after)]).max(axis=0)
 
 
-def signal_range(t, x, *, after: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def signal_range(
+    t: ArrayLike, x: ArrayLike, *, after: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-channel ``(min_t x_i, max_t x_i)``."""
     t, x, _ = _pair(t, x)
     sel = x[_window(t, after)]
@@ -78,13 +83,13 @@ def signal_range(t, x, *, after: float | None = None) -> tuple[np.ndarray, np.nd
 control_range = signal_range
 
 
-def control_effort(t, u) -> np.ndarray:
+def control_effort(t: ArrayLike, u: ArrayLike) -> np.ndarray:
     """Per-channel energy ``integral |u_i|^2 dt`` (trapezoidal rule on the record)."""
     t, u, _ = _pair(t, u)
     return np.trapezoid(u**2, t, axis=0)
 
 
-def high_frequency_content(t, u, *, cutoff: float) -> np.ndarray:
+def high_frequency_content(t: ArrayLike, u: ArrayLike, *, cutoff: float) -> np.ndarray:
     """Fraction of each channel's signal energy above ``cutoff`` [rad/s].
 
     ``sum_{|w_k| > cutoff} |U_k|^2 / sum_k |U_k|^2`` with ``U`` the discrete

@@ -24,6 +24,7 @@ import numbers
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import as_vector, finite_float, positive, positive_int
 from ..errors import ParameterTypeError, ValidationError, describe
@@ -79,7 +80,9 @@ class AbstractAgent(AbstractPlant):
     def nominal_model(self) -> tuple[np.ndarray, np.ndarray]:
         """``(A_nom, B_nom)`` of the stated nominal velocity model ``v' = A_nom v + B_nom u``."""
 
-    def initial_state(self, q0, v0, z0=None) -> np.ndarray:
+    def initial_state(
+        self, q0: ArrayLike, v0: ArrayLike, z0: ArrayLike | None = None
+    ) -> np.ndarray:
         """``x(0) = (q0, v0, z0)``; ``z0`` zero by default."""
         q0 = as_vector("q0", q0, self.dim)
         v0 = as_vector("v0", v0, self.dim)
@@ -191,7 +194,7 @@ class NonAffineAgent(AbstractAgent):
     def derivative_kernel(self) -> Kernel:
         return Kernel(nonaffine_agent_f, role="agent dynamics")
 
-    def nominal_model(self):
+    def nominal_model(self) -> tuple[np.ndarray, np.ndarray]:
         eye = np.eye(self.dim)
         return -0.25 * self.a * eye, self.b * eye
 
@@ -240,7 +243,7 @@ class VaryingGainAgent(AbstractAgent):
     def derivative_kernel(self) -> Kernel:
         return Kernel(varying_gain_agent_f, role="agent dynamics")
 
-    def nominal_model(self):
+    def nominal_model(self) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros((self.dim, self.dim)), self.g0 * np.eye(self.dim)
 
 
@@ -281,7 +284,7 @@ class InternalDynamicsAgent(AbstractAgent):
     def derivative_kernel(self) -> Kernel:
         return Kernel(internal_agent_f, role="agent dynamics")
 
-    def nominal_model(self):
+    def nominal_model(self) -> tuple[np.ndarray, np.ndarray]:
         eye = np.eye(self.dim)
         return -self.a * eye, self.b * eye
 
@@ -340,7 +343,7 @@ class UserAgent(AbstractAgent):
             self.f, returns=4 if ar == 4 else None, role="agent function", size=self.n_states
         )
 
-    def nominal_model(self):
+    def nominal_model(self) -> tuple[np.ndarray, np.ndarray]:
         return self.nominal
 
 

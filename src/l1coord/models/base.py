@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import as_vector, positive_int
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
@@ -54,7 +55,7 @@ class AbstractPlant(abc.ABC):
             )
         )
 
-    def derivative(self, t: float, x, u) -> np.ndarray:
+    def derivative(self, t: float, x: ArrayLike, u: ArrayLike) -> np.ndarray:
         """Evaluate ``f`` in plain Python (for checks and plots)."""
         kern = self.derivative_kernel()
         func = getattr(kern.func, "py_func", kern.func)

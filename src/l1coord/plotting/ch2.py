@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
+from typing import TYPE_CHECKING
 
 from .common import new_figure, save_figure
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["plot_ch2"]
 
 
-def plot_ch2(ds, figures_dir) -> list[pathlib.Path]:
+def plot_ch2(ds: xr.Dataset, figures_dir: str | os.PathLike) -> list[pathlib.Path]:
     """Figures 2.4.1-2.4.3 from a ``ch2-mimo`` dataset (variables ``y, r, x, u``)."""
     figures_dir = pathlib.Path(figures_dir)
     t = ds["time"].values

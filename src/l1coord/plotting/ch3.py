@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .common import new_figure, save_figure
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["plot_ch3_stabilize", "plot_ch3_track", "plot_ch3_estimate"]
 
 _STYLES = ("-", "--", ":", "-.")
 
 
-def plot_ch3_stabilize(ds, figures_dir) -> list[pathlib.Path]:
+def plot_ch3_stabilize(ds: xr.Dataset, figures_dir: str | os.PathLike) -> list[pathlib.Path]:
     """States per case; transformed closed-loop coefficients vs desired; counterexample norms."""
     figures_dir = pathlib.Path(figures_dir)
     t = ds["time"].values
@@ -63,7 +68,7 @@ def plot_ch3_stabilize(ds, figures_dir) -> list[pathlib.Path]:
     return paths
 
 
-def plot_ch3_track(ds, figures_dir) -> list[pathlib.Path]:
+def plot_ch3_track(ds: xr.Dataset, figures_dir: str | os.PathLike) -> list[pathlib.Path]:
     """Outputs vs reference; max tracking error vs rate; tracking error over time per rate."""
     figures_dir = pathlib.Path(figures_dir)
     t = ds["time"].values
@@ -102,7 +107,7 @@ def plot_ch3_track(ds, figures_dir) -> list[pathlib.Path]:
     return paths
 
 
-def plot_ch3_estimate(ds, figures_dir) -> list[pathlib.Path]:
+def plot_ch3_estimate(ds: xr.Dataset, figures_dir: str | os.PathLike) -> list[pathlib.Path]:
     """Estimate vs disturbance; estimation error; canonical-state norm per case."""
     figures_dir = pathlib.Path(figures_dir)
     t = ds["time"].values

@@ -4,13 +4,21 @@ from __future__ import annotations
 
 import os
 import pathlib
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..sim.result import atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["save_figure", "new_figure"]
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, *, width: float = 6.4, height: float = 3.6):
+def new_figure(
+    nrows: int = 1, ncols: int = 1, *, width: float = 6.4, height: float = 3.6
+) -> tuple[Figure, np.ndarray]:
     """A matplotlib figure that does not touch any GUI backend."""
     from matplotlib.figure import Figure
 
@@ -21,6 +29,6 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, width: float = 6.4, height: fl
     return fig, axes
 
 
-def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> pathlib.Path:
+def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: int = 110) -> pathlib.Path:
     """Save ``fig`` as PNG atomically."""
     return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))

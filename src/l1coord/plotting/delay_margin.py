@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
+from typing import TYPE_CHECKING
 
 from .common import new_figure, save_figure
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["plot_delay_margin"]
 
 
-def plot_delay_margin(ds, figures_dir) -> list[pathlib.Path]:
+def plot_delay_margin(ds: xr.Dataset, figures_dir: str | os.PathLike) -> list[pathlib.Path]:
     """``fig_delay_margin.png``: one row per plant, one column per swept parameter.
 
     Markers: simulated margins; dashed line: the nominal controller's simulated

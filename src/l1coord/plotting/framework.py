@@ -19,13 +19,18 @@ from __future__ import annotations
 import os
 import pathlib
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import as_array
 from ..errors import ValidationError, describe
 from .common import new_figure, save_figure
 from .network import animate_network
+
+if TYPE_CHECKING:
+    from ..scenarios.spec import ScenarioOutcome
 
 __all__ = [
     "plot_real_and_ideal",
@@ -45,7 +50,12 @@ def _by_tracker(name: str, mapping: Mapping[str, np.ndarray]) -> dict:
 
 
 def plot_real_and_ideal(
-    path: str | os.PathLike, q: Mapping[str, np.ndarray], q_ideal, *, leader=None, title: str = ""
+    path: str | os.PathLike,
+    q: Mapping[str, np.ndarray],
+    q_ideal: ArrayLike,
+    *,
+    leader: ArrayLike | None = None,
+    title: str = "",
 ) -> pathlib.Path:
     """Paths in the plane: real agents (solid) over their ideal agents (dashed grey).
 
@@ -81,7 +91,7 @@ def plot_real_and_ideal(
 
 
 def plot_tracking_errors(
-    path: str | os.PathLike, t, err: Mapping[str, np.ndarray], *, title: str = ""
+    path: str | os.PathLike, t: ArrayLike, err: Mapping[str, np.ndarray], *, title: str = ""
 ) -> pathlib.Path:
     """``||q_i - q_i^id||`` against time, one line per agent and one panel per tracker.
 
@@ -103,7 +113,7 @@ def plot_tracking_errors(
 
 def plot_coordination(
     path: str | os.PathLike,
-    t,
+    t: ArrayLike,
     series: Mapping[str, Mapping[str, np.ndarray]],
     *,
     log: tuple[str, ...] = (),
@@ -140,7 +150,7 @@ def plot_coordination(
 
 
 def plot_controls(
-    path: str | os.PathLike, t, u: Mapping[str, np.ndarray], *, title: str = ""
+    path: str | os.PathLike, t: ArrayLike, u: Mapping[str, np.ndarray], *, title: str = ""
 ) -> pathlib.Path:
     """``||u_i(t)||`` per agent, one panel per tracker; ``u`` maps a tracker to ``(T, N, dim)``."""
     t = as_array("t", t, ndim=1)
@@ -155,7 +165,9 @@ def plot_controls(
     return save_figure(fig, path)
 
 
-def plot_framework_outcome(outcome, figures_dir) -> list[pathlib.Path]:
+def plot_framework_outcome(
+    outcome: ScenarioOutcome, figures_dir: str | os.PathLike
+) -> list[pathlib.Path]:
     """The figures and the animation of a framework scenario outcome.
 
     Uses ``outcome.dataset`` (dimensions ``(tracker, time, agent, axis)``) and

@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import os
 import pathlib
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .common import new_figure, save_figure
 
+if TYPE_CHECKING:
+    import xarray as xr
+
 __all__ = ["plot_l1_state_feedback"]
 
 
-def plot_l1_state_feedback(ds, figures_dir) -> list[pathlib.Path]:
+def plot_l1_state_feedback(ds: xr.Dataset, figures_dir: str | os.PathLike) -> list[pathlib.Path]:
     """Three figures from an ``l1-state-feedback`` dataset.
 
     * ``fig_outputs.png``: ``y = x_1`` of each tracker against ``y_des`` and ``r``;

@@ -24,13 +24,18 @@ import os
 import pathlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import as_array, positive, positive_int
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..sim.result import atomic_write
 from .common import new_figure, save_figure
+
+if TYPE_CHECKING:
+    from ..cooperative import FlockingAlgorithm3
 
 __all__ = [
     "Obstacles",
@@ -95,12 +100,12 @@ class Obstacles:
             )
 
     @classmethod
-    def from_law(cls, law) -> Obstacles:
+    def from_law(cls, law: FlockingAlgorithm3) -> Obstacles:
         """The obstacles of a :class:`~l1coord.cooperative.FlockingAlgorithm3`."""
         return cls(law.sphere_centres, law.sphere_radii, law.wall_points, law.wall_normals)
 
 
-def adjacency_edges(adjacency) -> Callable[[np.ndarray], np.ndarray]:
+def adjacency_edges(adjacency: ArrayLike) -> Callable[[np.ndarray], np.ndarray]:
     """``edges_fn`` of a fixed graph: the unordered pairs with ``a_ij > 0`` or ``a_ji > 0``."""
     A = np.asarray(adjacency, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
@@ -188,13 +193,13 @@ def _check_traj(name: str, q, t=None) -> np.ndarray:
 
 def plot_trajectories(
     path: str | os.PathLike,
-    q,
+    q: ArrayLike,
     *,
-    leader=None,
+    leader: ArrayLike | None = None,
     obstacles: Obstacles | None = None,
-    adjacency=None,
+    adjacency: ArrayLike | None = None,
     radius: float | None = None,
-    edges_fn=None,
+    edges_fn: Callable[[np.ndarray], np.ndarray] | None = None,
     title: str = "",
 ) -> pathlib.Path:
     """Paths of the agents in the ``(x, y)`` plane, written as PNG.
@@ -243,7 +248,7 @@ def plot_trajectories(
 
 def plot_metrics(
     path: str | os.PathLike,
-    t,
+    t: ArrayLike,
     series: Mapping[str, np.ndarray],
     *,
     log: Sequence[str] = (),
@@ -281,15 +286,15 @@ def plot_metrics(
 
 def animate_network(
     path: str | os.PathLike,
-    t,
-    q,
+    t: ArrayLike,
+    q: ArrayLike,
     *,
-    adjacency=None,
+    adjacency: ArrayLike | None = None,
     radius: float | None = None,
     edges_fn: Callable[[np.ndarray], np.ndarray] | None = None,
-    leader=None,
+    leader: ArrayLike | None = None,
     obstacles: Obstacles | None = None,
-    ghosts=None,
+    ghosts: ArrayLike | None = None,
     frames: int = 100,
     fps: float = 10.0,
     title: str = "",

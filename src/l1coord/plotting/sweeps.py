@@ -4,15 +4,20 @@ from __future__ import annotations
 
 import os
 import pathlib
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .common import new_figure, save_figure
 
+if TYPE_CHECKING:
+    from ..sweeps.study import TheoremCurve
+
 __all__ = ["plot_theorem_233"]
 
 
-def plot_theorem_233(curves, path: str | os.PathLike) -> pathlib.Path:
+def plot_theorem_233(curves: Sequence[TheoremCurve], path: str | os.PathLike) -> pathlib.Path:
     """Log-log plot of the mean worst-channel ``max |y - y_des|`` after the transient.
 
     Parameters

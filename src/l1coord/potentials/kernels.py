@@ -44,14 +44,14 @@ _PANEL = 0.5  # widest quadrature panel, in units of z
 
 
 @register_jitable
-def sigma_norm_r2(r2, eps):
+def sigma_norm_r2(r2: float, eps: float) -> float:
     """``||z||_sigma`` from ``r2 = ||z||^2``: ``r2 / (sqrt(1 + eps r2) + 1)`` (Olfati-Saber
     eq. (8))."""
     return r2 / (math.sqrt(1.0 + eps * r2) + 1.0)
 
 
 @register_jitable
-def sigma_factor_r2(r2, eps):
+def sigma_factor_r2(r2: float, eps: float) -> float:
     """``1/sqrt(1 + eps r2)``: ``grad ||z||_sigma = z * sigma_factor_r2(||z||^2, eps)``."""
     return 1.0 / math.sqrt(1.0 + eps * r2)
 
@@ -87,7 +87,7 @@ def _cos_quarter(theta):
 
 
 @register_jitable
-def bump_s(z, h):
+def bump_s(z: float, h: float) -> float:
     """Bump ``rho_h(z)`` (Olfati-Saber eq. (10)); 1 for ``z < h`` (including ``z < 0``).
 
     Evaluated as ``cos^2(pi (z - h) / (2 (1 - h)))`` (equal to
@@ -103,7 +103,7 @@ def bump_s(z, h):
 
 
 @register_jitable
-def bump_derivative_s(z, h):
+def bump_derivative_s(z: float, h: float) -> float:
     """``d rho_h / dz``: ``-pi/(2 (1-h)) sin(pi (z - h)/(1 - h))`` on ``[h, 1]``, else 0."""
     if z < h or z > 1.0:
         return 0.0
@@ -111,13 +111,13 @@ def bump_derivative_s(z, h):
 
 
 @register_jitable
-def sigma1_s(z):
+def sigma1_s(z: float) -> float:
     """``sigma_1(z) = z / sqrt(1 + z^2)``."""
     return z / math.sqrt(1.0 + z * z)
 
 
 @register_jitable
-def phi_s(z, a, b, c):
+def phi_s(z: float, a: float, b: float, c: float) -> float:
     """Uneven sigmoid ``phi(z) = ((a+b) sigma_1(z + c) + (a - b))/2`` (Olfati-Saber eq. (15))."""
     return 0.5 * ((a + b) * sigma1_s(z + c) + (a - b))
 
@@ -129,7 +129,9 @@ def _phi_primitive_s(x, a, b, c):
 
 
 @register_jitable
-def phi_alpha_s(z, r_alpha, d_alpha, h, a, b, c):
+def phi_alpha_s(
+    z: float, r_alpha: float, d_alpha: float, h: float, a: float, b: float, c: float
+) -> float:
     """Action function ``phi_alpha(z) = rho_h(z/r_alpha) phi(z - d_alpha)`` (eq. (16))."""
     return bump_s(z / r_alpha, h) * phi_s(z - d_alpha, a, b, c)
 
@@ -158,7 +160,9 @@ def _g_alpha_s(z, r_alpha, d_alpha, h, a, b, c):
 
 
 @register_jitable
-def psi_alpha_s(z, r_alpha, d_alpha, h, a, b, c):
+def psi_alpha_s(
+    z: float, r_alpha: float, d_alpha: float, h: float, a: float, b: float, c: float
+) -> float:
     """Pair potential ``psi_alpha(z) = integral_(d_alpha)^z phi_alpha(s) ds`` (eq. (16)).
 
     Closed form on ``[0, h r_alpha]``, Gauss-Legendre on the bump interval,
@@ -170,13 +174,13 @@ def psi_alpha_s(z, r_alpha, d_alpha, h, a, b, c):
 
 
 @register_jitable
-def psi_fixed_s(z, d_alpha, a, b, c):
+def psi_fixed_s(z: float, d_alpha: float, a: float, b: float, c: float) -> float:
     """Pair potential without cutoff, ``integral_(d_alpha)^z phi(s - d_alpha) ds`` (closed form)."""
     return _phi_primitive_s(z - d_alpha, a, b, c) - _phi_primitive_s(0.0, a, b, c)
 
 
 @register_jitable
-def phi_beta_s(z, d_beta, h):
+def phi_beta_s(z: float, d_beta: float, h: float) -> float:
     """Obstacle action ``phi_beta(z) = rho_h(z/d_beta) (sigma_1(z - d_beta) - 1)`` (eq. (56))."""
     return bump_s(z / d_beta, h) * (sigma1_s(z - d_beta) - 1.0)
 
@@ -205,7 +209,7 @@ def _g_beta_s(z, d_beta, h):
 
 
 @register_jitable
-def psi_beta_s(z, d_beta, h):
+def psi_beta_s(z: float, d_beta: float, h: float) -> float:
     """Obstacle potential ``psi_beta(z) = integral_(d_beta)^z phi_beta(s) ds``; 0 for
     ``z >= d_beta``."""
     if z >= d_beta:
@@ -214,7 +218,7 @@ def psi_beta_s(z, d_beta, h):
 
 
 @register_jitable
-def collision_s(s, R, r_s):
+def collision_s(s: float, R: float, r_s: float) -> float:
     """``V_col(s) = (min(0, (s^2 - R^2)/(s^2 - r_s^2)))^2``; ``+inf`` for ``s <= r_s``
     (collision)."""
     if s <= r_s:
@@ -226,7 +230,7 @@ def collision_s(s, R, r_s):
 
 
 @register_jitable
-def collision_ds_s(s, R, r_s):
+def collision_ds_s(s: float, R: float, r_s: float) -> float:
     """``dV_col/ds = 4 s (s^2 - R^2)(R^2 - r_s^2)/(s^2 - r_s^2)^3``; ``-inf`` for ``s <= r_s``."""
     if s <= r_s:
         return -math.inf

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
+from typing import Any
 
 from distributed import Client, LocalCluster
 from distributed.diagnostics.plugin import WorkerPlugin
@@ -26,7 +27,7 @@ class WorkerSetup(WorkerPlugin):
     def __init__(self, env: Mapping[str, str]):
         self.env = dict(env)
 
-    def setup(self, worker) -> None:
+    def setup(self, worker: Any) -> None:
         from .execute import configure_worker_process
 
         configure_worker_process(self.env)

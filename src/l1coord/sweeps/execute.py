@@ -324,7 +324,7 @@ def run_sweep(
     n_workers: int | None = None,
     batch_size: int | None = None,
     fmt: str = "netcdf",
-    progress=None,
+    progress: Callable[[int, int], None] | None = None,
     study: bool = True,
     figures: bool = True,
 ) -> SweepResult:

@@ -25,7 +25,7 @@ import pathlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -38,6 +38,9 @@ from ..errors import (
     describe,
     did_you_mean,
 )
+
+if TYPE_CHECKING:
+    from ..scenarios.spec import ScenarioSpec
 
 __all__ = [
     "SweepSpec",
@@ -304,7 +307,7 @@ class SweepSpec:
             for idx in itertools.product(*ranges)
         ]
 
-    def scenario_spec(self, point: GridPoint):
+    def scenario_spec(self, point: GridPoint) -> ScenarioSpec:
         """The scenario spec run at ``point`` (fixed overrides, then the grid values)."""
         from .. import scenarios
 

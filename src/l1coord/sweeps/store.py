@@ -36,13 +36,16 @@ import shutil
 import tempfile
 import warnings
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import OutputError, ValidationError, describe
 from ..sim.result import atomic_write, versions
 from .spec import SweepSpec, point_key
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = [
     "flatten_metrics",
@@ -213,7 +216,7 @@ def require_format(fmt: str) -> str:
     return FORMATS[fmt]
 
 
-def assemble_dataset(sweep: SweepSpec, records: Mapping[str, Mapping[str, Any]]):
+def assemble_dataset(sweep: SweepSpec, records: Mapping[str, Mapping[str, Any]]) -> xr.Dataset:
     """The sweep's Dataset from its stored records.
 
     Parameters
@@ -285,7 +288,7 @@ def assemble_dataset(sweep: SweepSpec, records: Mapping[str, Mapping[str, Any]])
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 
-def save_dataset(ds, out_dir: str | os.PathLike, fmt: str = "netcdf") -> pathlib.Path:
+def save_dataset(ds: xr.Dataset, out_dir: str | os.PathLike, fmt: str = "netcdf") -> pathlib.Path:
     """Write the Dataset atomically as ``DIR/sweep.nc`` (netCDF) or ``DIR/sweep.zarr``.
 
     The Zarr store (a directory) is written to a temporary directory and

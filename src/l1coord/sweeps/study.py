@@ -22,11 +22,15 @@ import itertools
 import os
 import pathlib
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..sim.result import atomic_write
 from .spec import SweepSpec
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = [
     "TheoremCurve",
@@ -74,7 +78,7 @@ class TheoremCurve:
     slope: float
 
 
-def theorem_233_curves(ds) -> list[TheoremCurve]:
+def theorem_233_curves(ds: xr.Dataset) -> list[TheoremCurve]:
     """The curves of the Theorem 2.3.3 study from a ``ch2-mimo`` sweep Dataset over ``T_s``."""
     err = ds[ERROR_METRIC]
     if "channel" in err.dims:
@@ -131,7 +135,7 @@ def format_table(header: list[str], rows: list[list]) -> str:
 
 
 def write_studies(
-    sweep: SweepSpec, ds, out_dir: str | os.PathLike, *, figures: bool = True
+    sweep: SweepSpec, ds: xr.Dataset, out_dir: str | os.PathLike, *, figures: bool = True
 ) -> dict[str, pathlib.Path]:
     """Write the built-in studies that apply to ``sweep``; return name -> path.
 
