@@ -8,7 +8,7 @@ on a connected undirected graph::
 
 and a heterogeneous group of affine uncertain agents (time-varying input gain
 with drag and disturbances, and unmeasured internal dynamics; see
-:func:`~l1coord.scenarios.framework_scenarios.make_agents`) tracks them under the
+:func:`~l1coord.scenarios.framework_params.make_agents`) tracks them under the
 L1, nominal and MRAC trackers.  On a connected undirected graph every ideal agent
 reaches ``mean q(0) + t mean p(0)`` and ``mean p(0)``; with the leader, every
 agent reaches ``(q_0(t), p_0(t))``.
