@@ -36,7 +36,6 @@ receive scratch values.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from numba.extending import register_jitable
@@ -54,14 +53,13 @@ __all__ = [
     "proximity_dense",
     "proximity_auto",
     "proximity_neighbors",
-    "measure_crossover",
 ]
 
 CELL_LIST_CROSSOVER = 36
 """Group size from which :func:`proximity_auto` uses the cell list instead of the dense loop.
 
 Measured on the development machine (2 shared cores, numba 0.68) with
-:func:`measure_crossover` after the dense-grid cell list replaced the hashed
+``benchmarks/neighbor_crossover.py`` after the dense-grid cell list replaced the hashed
 one: 2-D jittered square lattice of spacing 5.5 at radius 8.4 (7-9 neighbours
 per agent, the flocking density), best of 300 calls.  Per-call times, dense /
 cell list in microseconds: N=16: 0.8/1.3, N=24: 1.4/1.9, N=32: 2.3/2.5,
@@ -568,41 +566,3 @@ def proximity_neighbors(
         if nnz <= cap:
             return indptr, indices[:nnz].copy(), weights[:nnz].copy()
         cap = int(nnz)
-
-
-def measure_crossover(
-    sizes=(16, 32, 48, 64, 96, 128, 192, 256),
-    repeats: int = 200,
-    spacing: float = 5.5,
-    radius: float = 8.4,
-    seed: int = 0,
-) -> dict:
-    """Time both compiled paths; the measurement behind :data:`CELL_LIST_CROSSOVER`.
-
-    Agents sit on a 2-D square lattice of the given spacing with uniform jitter
-    of +-0.1 spacing.  Returns ``{n: (dense_seconds, cell_seconds)}``, each the
-    best of ``repeats`` calls.
-    """
-    rng = np.random.default_rng(seed)
-    dense, cell = _compiled("proximity_dense"), _compiled("proximity_cell_list")
-    out = {}
-    for n in sizes:
-        side = int(math.ceil(math.sqrt(n)))
-        g = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)[:n]
-        q = np.ascontiguousarray(spacing * (g + rng.uniform(-0.1, 0.1, g.shape)))
-        indptr = np.zeros(n + 1, np.int64)
-        indices = np.zeros(16 * n, np.int64)
-        weights = np.zeros(16 * n)
-        work = np.zeros(cell_list_work_size(n, 2), np.int64)
-        best_d = best_c = math.inf
-        dense(q, radius, indptr, indices, weights)
-        cell(q, radius, work, indptr, indices, weights)
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            dense(q, radius, indptr, indices, weights)
-            t1 = time.perf_counter()
-            cell(q, radius, work, indptr, indices, weights)
-            t2 = time.perf_counter()
-            best_d, best_c = min(best_d, t1 - t0), min(best_c, t2 - t1)
-        out[n] = (best_d, best_c)
-    return out
