@@ -88,3 +88,50 @@ def test_script_plant_edits_compile_fresh(tmp_path):
         cwd=tmp_path,
     )
     assert float(proc.stdout.split()[0]) == outs[1]
+
+
+LOADER = """
+import importlib.util, sys
+spec = importlib.util.spec_from_file_location("plant_not_in_sys_modules", sys.argv[1])
+mod = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(mod)  # a module object that sys.modules does not hold
+from l1coord.l1 import L1OutputFeedback
+from l1coord.models import Plant
+from l1coord.references import Sinusoid
+from l1coord.sim import simulate
+plant = Plant(f=mod.f, n_states=2, n_inputs=1, output=(0,), params=[1.0])
+ctrl = L1OutputFeedback(A_m=[[-20.0]], B_m=[[1.0]], W=[[-1.0]], k=60.0, T_s=1e-3)
+res = simulate(plant, ctrl, Sinusoid(size=1, amplitude=0.5, frequency=2.0), t_final=0.1)
+print(repr(float(res["x"][-1, 0])))
+"""
+
+PLANT_MODULE = """
+import numpy as np
+
+def f(t, x, u, p):
+    return np.concatenate((-p[0] * x[:1] + u, np.tanh(x[1:]) - x[1:]))
+"""
+
+
+def test_plant_of_a_module_outside_sys_modules_loads_from_the_cache(tmp_path):
+    """A plant from a module loaded by importlib (not in sys.modules), run in a second
+    process, loads the first one's machine code from the cache (it once failed there with
+    "No module named '<dynamic>'")."""
+    env = dict(os.environ)
+    src = os.path.join(os.path.dirname(__file__), os.pardir, os.pardir, "src")
+    env["PYTHONPATH"] = os.path.abspath(src) + os.pathsep + env.get("PYTHONPATH", "")
+    (tmp_path / "plantmod.py").write_text(PLANT_MODULE)
+    (tmp_path / "run.py").write_text(LOADER)
+    outs = []
+    for _ in range(2):
+        proc = subprocess.run(
+            [sys.executable, str(tmp_path / "run.py"), str(tmp_path / "plantmod.py")],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=300,
+            cwd=tmp_path,
+        )
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        outs.append(float(proc.stdout.split()[0]))
+    assert outs[0] == outs[1]

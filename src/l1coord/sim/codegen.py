@@ -294,14 +294,34 @@ def _registered(key: str):
         ) from None
 
 
-def _with_globals(copy: types.FunctionType, key: str) -> types.FunctionType:
+def _with_globals(copy: types.FunctionType, key: str, module: str) -> types.FunctionType:
     """``copy`` (a specialised copy of a function) reading a copy of the original's globals.
 
     :func:`_link` adds the generated module's names (the kernel aliases) when the
-    module has run; Numba reads the globals when it compiles, after that.
+    module has run; Numba reads the globals when it compiles, after that.  The
+    copy's globals carry the generated ``module``'s name: Numba's on-disk cache
+    names a compiled function's environment by its module, which must be
+    importable in the process that loads the cache.
     """
     globs = dict(_registered(key))
+    globs["__name__"] = module
     return types.FunctionType(copy.__code__, globs, copy.__name__, copy.__defaults__)
+
+
+def _rebound(key: str, module: str) -> types.FunctionType:
+    """The registered user function ``key``, its globals copied under the generated
+    ``module``'s name (see :func:`_with_globals`): a function of a module that is not in
+    ``sys.modules`` (loaded by ``importlib`` from a file) would otherwise compile into
+    machine code that a new process cannot load from the cache."""
+    func = _registered(key)
+    globs = dict(func.__globals__)
+    globs["__name__"] = module
+    out = types.FunctionType(
+        func.__code__, globs, func.__name__, func.__defaults__, func.__closure__
+    )
+    out.__kwdefaults__ = func.__kwdefaults__
+    out.__qualname__ = func.__qualname__
+    return out
 
 
 def _link(module_globals: dict, copies: Mapping[str, tuple[str, ...]]) -> None:
@@ -407,7 +427,7 @@ def _bindings(
             registry[f"globals:{key}"] = _original_globals(func)
             user_blocks.append(
                 f"{block}\n\n\n{target} = _l1c_codegen._with_globals({target}, "
-                f"{'globals:' + key!r})"
+                f"{'globals:' + key!r}, __name__)"
             )
         elif _is_importable(func):
             target = f"_src_{alias}"
@@ -418,7 +438,7 @@ def _bindings(
         else:
             target = f"_user_{alias}"
             registry[f"func:{key}"] = func
-            lines.append(f"{target} = _l1c_codegen._registered({'func:' + key!r})")
+            lines.append(f"{target} = _l1c_codegen._rebound({'func:' + key!r}, __name__)")
         if kern.returns is None:
             lines.append(f"{alias} = njit({target}, inline='always')")
         else:
