@@ -64,7 +64,7 @@ def test_user_consensus_equals_the_built_in_law(accel):
     kw = dict(topology=cycle(6), t_final=2.0, h=0.01, record_every=10)
     ref = simulate_ideal(Consensus(gamma=1.5), q0, p0, **kw)
     got = simulate_ideal(UserLaw(accel, params=[1.5]), q0, p0, **kw)
-    assert got.status == ref.status == "ok"
+    assert got.status == ref.status == "success"
     np.testing.assert_allclose(got.q, ref.q, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(got.p, ref.p, rtol=1e-12, atol=1e-12)
     plain = simulate_ideal(UserLaw(accel, params=[1.5]), q0, p0, compiled=False, **kw)
@@ -84,7 +84,7 @@ def test_cucker_smale_conserves_momentum_and_aligns():
     assert np.all(np.diff(spread) <= 1e-12)  # the velocity spread never grows
 
 
-def test_user_law_inside_the_framework_is_the_ideal_run():
+def test_user_law_inside_the_framework_is_the_ideal_run(tmp_path):
     # the framework's ideal network reads only ideal states: with a user law it is the
     # ideal-only run of the same law, bit for bit, and the trackers follow it
     q0, p0 = _states(5, 3)
@@ -105,6 +105,22 @@ def test_user_law_inside_the_framework_is_the_ideal_run():
     np.testing.assert_array_equal(res.q_ideal, ideal.q)
     np.testing.assert_array_equal(res.p_ideal, ideal.p)
     assert res.ok
+    # both are the one result type, saved with named dimensions
+    import xarray as xr
+
+    from l1coord.sim import SimulationResult
+
+    assert isinstance(res, SimulationResult) and isinstance(ideal, SimulationResult)
+    # the same grid of record times (k h against j (10 h): equal up to rounding)
+    np.testing.assert_allclose(ideal.time, res.time, rtol=0, atol=1e-12)
+    with xr.open_dataset(res.save(tmp_path / "fw.nc")) as ds:
+        assert ds["q"].dims == ds["q_ideal"].dims == ("time", "agent", "axis")
+        assert ds["x"].dims == ("time", "agent", "state")
+        assert ds["q_leader"].dims == ("time", "axis") and ds.attrs["status"] == "success"
+        assert list(ds["axis"].values) == ["x", "y"] and ds["q"].attrs["units"] == "m"
+        np.testing.assert_array_equal(ds["q_ideal"].values, ideal.q)
+    with xr.open_dataset(ideal.save(tmp_path / "ideal.nc")) as ds:
+        np.testing.assert_array_equal(ds["p"].values, res.p_ideal)
     # a double integrator under its exact nominal model lags its ideal agent only through
     # the first-order reference model (a_m = -10): errors of order max|u^c| / 10^2
     assert res.tracking_error().max() < 0.05

@@ -79,14 +79,14 @@ def test_consensus_equals_modal_closed_form(gamma):
             h=h,
             record_every=round(0.5 / h),
         )
-        np.testing.assert_allclose(run.t, np.arange(13) * 0.5, rtol=0, atol=1e-12)
-        q_ex, p_ex = modal_solution(L, gamma, q0, p0, run.t)
+        np.testing.assert_allclose(run.time, np.arange(13) * 0.5, rtol=0, atol=1e-12)
+        q_ex, p_ex = modal_solution(L, gamma, q0, p0, run.time)
         errs.append(max(np.abs(run.q - q_ex).max(), np.abs(run.p - p_ex).max()))
     # RK4: global error O(h^4); halving h divides it by about 16
     assert errs[1] < 2e-9
     assert 8.0 < errs[0] / errs[1] < 24.0
     # the oracle is sharp: the same graph with gamma 1 % larger is far outside that error
-    q_off, _ = modal_solution(L, 1.01 * gamma, q0, p0, run.t)
+    q_off, _ = modal_solution(L, 1.01 * gamma, q0, p0, run.time)
     assert np.abs(q_off - q_ex).max() > 1e3 * errs[1]
 
 
@@ -112,7 +112,7 @@ def test_leader_consensus_equals_modal_closed_form_of_the_errors():
         leader=leader,
         record_every=200,
     )
-    t = run.t
+    t = run.time
     ql = leader[0] + leader[1] * t[:, None] + 0.5 * leader[2] * t[:, None] ** 2
     pl = leader[1] + leader[2] * t[:, None]
     np.testing.assert_allclose(run.leader[:, :2], ql, rtol=0, atol=1e-12)
@@ -147,13 +147,13 @@ def test_switching_consensus_equals_the_chained_modal_solutions():
     bounds = times[1:] + [T]
     for k, A in enumerate(adj):
         L = np.diag(A.sum(1)) - A
-        inside = (run.t >= times[k] - 1e-9) & (run.t < bounds[k] - 1e-9)
+        inside = (run.time >= times[k] - 1e-9) & (run.time < bounds[k] - 1e-9)
         if k == len(adj) - 1:
-            inside |= np.isclose(run.t, T)
-        q_ex[inside] = modal_solution(L, gamma, q, p, run.t[inside] - times[k])[0]
+            inside |= np.isclose(run.time, T)
+        q_ex[inside] = modal_solution(L, gamma, q, p, run.time[inside] - times[k])[0]
         qe, pe = modal_solution(L, gamma, q, p, np.array([bounds[k] - times[k]]))
         q, p = qe[0], pe[0]
     np.testing.assert_allclose(run.q, q_ex, rtol=0, atol=2e-9)
     # each switch matters: holding the first graph throughout is far off
     L0 = np.diag(adj[0].sum(1)) - adj[0]
-    assert np.abs(modal_solution(L0, gamma, q0, p0, run.t)[0] - q_ex).max() > 1e-2
+    assert np.abs(modal_solution(L0, gamma, q0, p0, run.time)[0] - q_ex).max() > 1e-2

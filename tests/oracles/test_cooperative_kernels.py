@@ -126,6 +126,7 @@ def _compiled(law, q, p, topology, leader):
         h=1.0,
         method="euler",
         leader=leader.reshape(3, q.shape[1]),
+        throw=False,  # the step of h = 1 may end inside an obstacle: only its u is read
     )
     assert run.p.shape[0] == 2
     return run.p[1] - p

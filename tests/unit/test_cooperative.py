@@ -24,7 +24,7 @@ from l1coord.cooperative import (
     proximity_neighbors,
     simulate_ideal,
 )
-from l1coord.errors import ParameterTypeError, ShapeError, ValidationError
+from l1coord.errors import ParameterTypeError, ShapeError, SimulationError, ValidationError
 from l1coord.graphs import (
     FixedTopology,
     ProximityTopology,
@@ -205,7 +205,7 @@ def test_compiled_integrator_is_a_cached_generated_module():
         t_final=0.1,
         h=0.01,
     )
-    assert run.status == "ok"
+    assert run.status == "success"
     fn = compiled_integrator(Consensus(1.0))
     modname = fn.py_func.__module__
     assert modname.startswith("l1coord_loop_ideal_")
@@ -237,7 +237,7 @@ def test_algorithm1_conserves_mean_velocity_and_hamiltonian_decreases():
     run = simulate_ideal(
         FlockingAlgorithm1(P), q0, p0, topology=PROX, t_final=10.0, h=0.01, record_every=10
     )
-    assert run.status == "ok"
+    assert run.status == "success"
     drift = np.abs(run.p.mean(axis=1) - p0.mean(axis=0)).max()
     assert drift < 1e-12
     H = hamiltonian(run.q, run.p, P)
@@ -260,7 +260,7 @@ def test_fifty_agent_algorithm2_flock():
         leader=leader,
         record_every=500,
     )
-    assert run.status == "ok"
+    assert run.status == "success"
     q, p = run.q[-1], run.p[-1]
     assert relative_connectivity(q, r=P.r) == 1.0
     assert velocity_mismatch(run.p[0]) > 1.0
@@ -348,7 +348,7 @@ def test_algorithm3_avoids_sphere_on_the_way_to_the_leader():
         leader=[[60.0, 0.0], [0.0, 0.0]],
         record_every=20,
     )
-    assert run.status == "ok"
+    assert run.status == "success"
     gap = np.linalg.norm(run.q - [30.0, 1.0], axis=2).min() - 4.0
     assert gap > 0.5
     assert np.linalg.norm(run.q[-1].mean(axis=0) - [60.0, 0.0]) < 5.0  # passed the obstacle
@@ -368,7 +368,7 @@ def test_consensus_reaches_moving_average():
     np.testing.assert_allclose(run.p[-1], np.broadcast_to(p0.mean(axis=0), (12, 2)), atol=1e-6)
     # the average is exact at every recorded time
     np.testing.assert_allclose(
-        run.q.mean(axis=1), q0.mean(0) + run.t[:, None] * p0.mean(0), atol=1e-10
+        run.q.mean(axis=1), q0.mean(0) + run.time[:, None] * p0.mean(0), atol=1e-10
     )
 
 
@@ -391,10 +391,10 @@ def test_consensus_cycle50_decays_at_slowest_mode_rate():
     period = 2 * math.pi / abs(roots.imag.max())
     # envelope: maxima over windows of one oscillation period, from t = 150 s
     t0, env_t, env = 150.0, [], []
-    while t0 + period <= run.t[-1]:
-        m = (run.t >= t0) & (run.t < t0 + period)
+    while t0 + period <= run.time[-1]:
+        m = (run.time >= t0) & (run.time < t0 + period)
         k = np.argmax(dis[m])
-        env_t.append(run.t[m][k])
+        env_t.append(run.time[m][k])
         env.append(dis[m][k])
         t0 += period
     measured = -np.polyfit(env_t, np.log(env), 1)[0]
@@ -442,7 +442,7 @@ def test_consensus_on_schedule_switches_graphs():
         Consensus(1.0), q0, p0, topology=path(5), t_final=5.0, h=0.01, record_every=50
     )
     np.testing.assert_allclose(run.q[:11], one.q, rtol=0, atol=1e-14)
-    assert run.t.size == 4000 // 50 + 1 and consensus_disagreement(run.q[-1]) < 1e-6
+    assert run.time.size == 4000 // 50 + 1 and consensus_disagreement(run.q[-1]) < 1e-6
     np.testing.assert_allclose(run.p[-1].mean(0), p0.mean(0), atol=1e-12)
 
 
@@ -461,7 +461,7 @@ def test_formation_converges_from_perturbed_shape():
         law, q0, rng.normal(size=c.shape), topology=cycle(6), t_final=40.0, h=0.01, record_every=100
     )
     err = formation_error(run.q, c)
-    assert run.status == "ok" and err[0] > 0.3 and err[-1] < 1e-6
+    assert run.status == "success" and err[0] > 0.3 and err[-1] < 1e-6
 
 
 def test_distance_formation_converges_on_rigid_graph():
@@ -509,7 +509,7 @@ def test_bounded_energy_never_breaks_safety_radius(seed, speed):
     # energy is non-increasing, and k_c V_col(s) <= E, so every pair stays beyond s_min
     s_min = brentq(lambda s: law.k_c * pt.collision_s(s, 2.0, 0.5) - E0, 0.5 + 1e-12, 2.0)
     run = simulate_ideal(law, q0, p0, topology=g, t_final=6.0, h=0.002, record_every=5)
-    assert run.status == "ok"
+    assert run.status == "success"
     dmin = min_distance(run.q).min()
     assert dmin > law.safety_radius and dmin >= s_min * (1 - 1e-6)
 
@@ -525,10 +525,14 @@ def test_collision_flagged_at_and_below_safety_radius():
         if expect < 0:
             assert out[0, 0] < -1e3  # huge repulsion just outside r_s
     # a fast head-on run with a coarse step ends in a reported collision, not silently
-    run = simulate_ideal(
-        law, [[0.0, 0.0], [2.5, 0.0]], [[30.0, 0.0], [-30.0, 0.0]], topology=g, t_final=1.0, h=0.05
-    )
-    assert run.status == "collision" and run.agent in (0, 1) and run.time < 1.0
+    q0, p0 = [[0.0, 0.0], [2.5, 0.0]], [[30.0, 0.0], [-30.0, 0.0]]
+    kw = dict(topology=g, t_final=1.0, h=0.05)
+    run = simulate_ideal(law, q0, p0, throw=False, **kw)
+    assert run.status == "collision" and run.agent in (0, 1) and run.t_end < 1.0
+    assert f"t = {run.t_end:.6g} s" in run.message and f"agent {run.agent}" in run.message
+    with pytest.raises(SimulationError, match="ideal agents collided") as info:
+        simulate_ideal(law, q0, p0, **kw)
+    assert info.value.time == run.t_end and info.value.agent == run.agent
     # coincident flocking agents are flagged too
     q = np.array([[0.0, 0.0], [0.0, 0.0], [3.0, 0.0]])
     assert (
@@ -576,7 +580,7 @@ def test_compiled_and_plain_python_agree(case):
     kw = dict(topology=top, t_final=0.5, h=0.01, leader=[[3.0, 1.0], [0.5, 0.2]])
     a = simulate_ideal(law, q0, p0, compiled=True, **kw)
     b_ = simulate_ideal(law, q0, p0, compiled=False, **kw)
-    assert a.status == b_.status == "ok"
+    assert a.status == b_.status == "success"
     np.testing.assert_allclose(a.q, b_.q, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(a.p, b_.p, rtol=1e-12, atol=1e-12)
     assert np.abs(a.p[-1] - p0).max() > 1e-3  # the law acted

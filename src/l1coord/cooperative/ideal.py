@@ -39,8 +39,9 @@ from numba.extending import register_jitable
 
 from .._budget import check_recording, check_steps
 from .._validate import as_array, positive, positive_int, steps_per
-from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
+from ..errors import ParameterTypeError, ShapeError, SimulationError, ValidationError, describe
 from ..sim.driver import topology_segments
+from ..sim.result import SimulationResult, Status, versions
 from .base import CooperativeLaw, UserLaw
 from .flocking import check_states
 from .neighbors import cell_list_work_size, proximity_auto, proximity_neighbors
@@ -349,33 +350,43 @@ def python_steps(law) -> dict:
 
 
 @dataclass(frozen=True, eq=False)
-class IdealRun:
-    """Result of :func:`simulate_ideal`.
+class IdealRun(SimulationResult):
+    """Result of :func:`simulate_ideal`: a :class:`~l1coord.sim.SimulationResult` with the
+    ideal network's signals.
 
-    Attributes
-    ----------
-    t : (T,) ndarray
-    q, p : (T, N, dim) ndarray
-    leader : (T, 3 dim) ndarray
-        ``[q_r, p_r, a_r]`` at the recorded times.
-    status : str
-        ``"ok"``, ``"collision"`` or ``"non-finite"``.
-    time : float
-        Time reached (the time of the event when it stopped early).
-    agent : int
-        Agent of the event, or -1.
+    Signals (time first): ``q``, ``p`` (T, N, dim); the leader ``q_leader``,
+    ``p_leader``, ``a_leader`` (T, dim).  ``status`` is ``success``,
+    ``collision`` or ``diverged`` (a non-finite state), and ``message`` says
+    where and when; :attr:`agent` is the agent of the event (or -1) and
+    :attr:`t_end` the time reached.
     """
 
-    t: np.ndarray
-    q: np.ndarray
-    p: np.ndarray
-    leader: np.ndarray
-    status: str
-    time: float
-    agent: int
+    q = property(lambda self: self.signals["q"], doc="Positions (T, N, dim).")
+    p = property(lambda self: self.signals["p"], doc="Velocities (T, N, dim).")
+
+    @property
+    def leader(self) -> np.ndarray:
+        """``[q_r, p_r, a_r]`` at the recorded times, (T, 3 dim)."""
+        return np.concatenate(
+            [self.signals[k] for k in ("q_leader", "p_leader", "a_leader")], axis=1
+        )
+
+    @property
+    def agent(self) -> int:
+        """Agent of the collision or non-finite state, or -1."""
+        return int(self.attrs["agent"])
+
+    @property
+    def t_end(self) -> float:
+        """Time reached [s] (the time of the event when the run stopped early)."""
+        return float(self.attrs["t_end"])
 
 
-_STATUS_NAMES = {STATUS_OK: "ok", STATUS_COLLISION: "collision", STATUS_NONFINITE: "non-finite"}
+_STATUS = {
+    STATUS_OK: Status.SUCCESS,
+    STATUS_COLLISION: Status.COLLISION,
+    STATUS_NONFINITE: Status.DIVERGED,
+}
 
 
 def _leader_array(leader, dim: int) -> np.ndarray:
@@ -409,6 +420,7 @@ def simulate_ideal(
     method: str = "rk4",
     record_every: int = 1,
     compiled: bool = True,
+    throw: bool = True,
     max_memory: int | str | None = None,
 ) -> IdealRun:
     """Simulate an ideal network ``q' = p``, ``p' = u(t, q, p)`` under ``law``.
@@ -433,6 +445,10 @@ def simulate_ideal(
         Recording stride (every step by default).
     compiled : bool
         Use the ``numba.njit`` integrator (default) or the same code as plain Python.
+    throw : bool
+        Raise a :class:`~l1coord.errors.SimulationError` on a collision or a
+        non-finite state (default), or return the run up to the event with its
+        status and message.
     max_memory : int or str, optional
         Budget for the recorded trajectory, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
@@ -502,14 +518,38 @@ def simulate_ideal(
     ps = np.concatenate([x.reshape(-1, n, dim) for x in ps_all])
     t = np.arange(qs.shape[0]) * (record_every * h)
     lead_rec = np.stack([_leader_at_py(lead0, tk, dim) for tk in t])
+    t_end = done_total * h
+    message = ""
+    if status == STATUS_COLLISION:
+        message = f"ideal agents collided at t = {t_end:.6g} s (step {done_total}): agent {agent}"
+    elif status == STATUS_NONFINITE:
+        message = (
+            f"the ideal network reached a non-finite state at t = {t_end:.6g} s "
+            f"(step {done_total}): agent {agent}"
+        )
+    if message and throw:
+        raise SimulationError(message, time=t_end, agent=agent)
+    signals = {
+        "q": qs,
+        "p": ps,
+        "q_leader": lead_rec[:, :dim],
+        "p_leader": lead_rec[:, dim : 2 * dim],
+        "a_leader": lead_rec[:, 2 * dim :],
+    }
+    dims = {"q": ("agent", "axis"), "p": ("agent", "axis")}
+    dims.update({k: ("axis",) for k in ("q_leader", "p_leader", "a_leader")})
+    attrs = {
+        "h": h,
+        "method": method,
+        "record_every": record_every,
+        "agent": agent,
+        "t_end": t_end,
+        "units": {"q": "m", "p": "m/s", "q_leader": "m", "p_leader": "m/s", "a_leader": "m/s^2"},
+        "coords": {"axis": ["x", "y", "z"][:dim], "agent": list(range(n))},
+        "versions": versions(),
+    }
     return IdealRun(
-        t=t,
-        q=qs,
-        p=ps,
-        leader=lead_rec,
-        status=_STATUS_NAMES[status],
-        time=done_total * h,
-        agent=agent,
+        time=t, signals=signals, dims=dims, status=_STATUS[status], message=message, attrs=attrs
     )
 
 

@@ -19,7 +19,7 @@ packet loss would be added.
 from __future__ import annotations
 
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,7 +40,7 @@ from ..errors import (
 from ..models.agents import AbstractAgent
 from ..sim.codegen import Kernel, compile_loop, runtime_error, trial_call, user_kernels
 from ..sim.driver import chunks, sample_steps, topology_segments, warm_up
-from ..sim.result import versions
+from ..sim.result import SimulationResult, Status, versions
 from .template import framework_kernels, loop_source
 from .workspace import AgentState, DelayLine, IdealState, Recorder, Steps
 
@@ -139,98 +139,57 @@ class Framework:
 
 
 @dataclass(frozen=True, eq=False)
-class FrameworkResult:
-    """Recorded trajectory of a framework run.
+class FrameworkResult(SimulationResult):
+    """Recorded trajectory of a framework run: a
+    :class:`~l1coord.sim.SimulationResult` with the framework's signals.
 
-    Arrays have time first, then agent, then axis or state: ``q_ideal``,
-    ``p_ideal`` (T, N, dim); ``x`` (T, N, n_states) with ``q = x[..., :dim]``,
+    Signals, time first, then agent, then axis or state: ``q_ideal``, ``p_ideal``
+    (T, N, dim); ``x`` (T, N, n_states) with its parts ``q = x[..., :dim]`` and
     ``v = x[..., dim:2 dim]``; ``u`` (T, N, dim); ``y_star``, ``y_star_dot``
-    (T, N, dim); the tracker's signals in ``signals``; ``leader`` (T, 3 dim).
+    (T, N, dim); the leader ``q_leader``, ``p_leader``, ``a_leader`` (T, dim); and
+    the tracker's signals (``sigma_hat``, ...).  Each is also an attribute
+    (``res.q_ideal``); :meth:`to_xarray` and :meth:`save` give the dataset with
+    dimensions ``(time, agent, axis)`` (and ``state``).
     """
-
-    time: np.ndarray
-    q_ideal: np.ndarray
-    p_ideal: np.ndarray
-    x: np.ndarray
-    u: np.ndarray
-    y_star: np.ndarray
-    y_star_dot: np.ndarray
-    leader: np.ndarray
-    signals: dict
-    dims: dict
-    status: str = "success"
-    message: str = ""
-    attrs: dict = field(default_factory=dict)
 
     @property
     def dim(self) -> int:
-        return self.q_ideal.shape[2]
+        return self.signals["q_ideal"].shape[2]
+
+    q_ideal = property(lambda self: self.signals["q_ideal"], doc="Ideal positions (T, N, dim).")
+    p_ideal = property(lambda self: self.signals["p_ideal"], doc="Ideal velocities (T, N, dim).")
+    x = property(lambda self: self.signals["x"], doc="Real states (T, N, n_states).")
+    u = property(lambda self: self.signals["u"], doc="Trackers' controls (T, N, dim).")
+    q = property(lambda self: self.signals["q"], doc="Real positions (T, N, dim).")
+    v = property(lambda self: self.signals["v"], doc="Real velocities (T, N, dim).")
+    y_star = property(lambda self: self.signals["y_star"], doc="Tracking reference y*.")
+    y_star_dot = property(lambda self: self.signals["y_star_dot"], doc="Its derivative.")
 
     @property
-    def q(self) -> np.ndarray:
-        return self.x[..., : self.dim]
-
-    @property
-    def v(self) -> np.ndarray:
-        return self.x[..., self.dim : 2 * self.dim]
-
-    @property
-    def ok(self) -> bool:
-        return self.status == "success"
+    def leader(self) -> np.ndarray:
+        """``[q_r, p_r, a_r]`` at the recorded times, (T, 3 dim)."""
+        return np.concatenate(
+            [self.signals[k] for k in ("q_leader", "p_leader", "a_leader")], axis=1
+        )
 
     def tracking_error(self) -> np.ndarray:
         """``||q_i - q_i^id||`` per time and agent, shape (T, N)."""
         return np.linalg.norm(self.q - self.q_ideal, axis=-1)
 
-    def to_xarray(self):
-        """Dataset with dimensions ``(time, agent, axis)`` (and ``state``)."""
-        import xarray as xr
 
-        d = self.dim
-        axis = ["x", "y", "z"][:d]
-        data = {
-            "q": (("time", "agent", "axis"), self.q, {"units": "m", "long_name": "real position"}),
-            "v": (
-                ("time", "agent", "axis"),
-                self.v,
-                {"units": "m/s", "long_name": "real velocity"},
-            ),
-            "q_ideal": (
-                ("time", "agent", "axis"),
-                self.q_ideal,
-                {"units": "m", "long_name": "ideal position"},
-            ),
-            "p_ideal": (
-                ("time", "agent", "axis"),
-                self.p_ideal,
-                {"units": "m/s", "long_name": "ideal velocity"},
-            ),
-            "u": (("time", "agent", "axis"), self.u, {"units": "1", "long_name": "control"}),
-            "x": (
-                ("time", "agent", "state"),
-                self.x,
-                {"units": "1", "long_name": "real agent state"},
-            ),
-            "y_star": (
-                ("time", "agent", "axis"),
-                self.y_star,
-                {"units": "m/s", "long_name": "tracking reference y*"},
-            ),
-            "q_leader": (("time", "axis"), self.leader[:, :d], {"units": "m"}),
-            "p_leader": (("time", "axis"), self.leader[:, d : 2 * d], {"units": "m/s"}),
-        }
-        for name, arr in self.signals.items():
-            data[name] = (("time", "agent") + tuple(self.dims[name]), arr, {"units": "1"})
-        ds = xr.Dataset(
-            data,
-            coords={
-                "time": ("time", self.time, {"units": "s"}),
-                "axis": axis,
-                "agent": np.arange(self.x.shape[1]),
-            },
-        )
-        ds.attrs.update({"status": self.status, "message": self.message})
-        return ds
+_FRAMEWORK_UNITS = {
+    "q": ("m", "real position"),
+    "v": ("m/s", "real velocity"),
+    "q_ideal": ("m", "ideal position"),
+    "p_ideal": ("m/s", "ideal velocity"),
+    "u": ("1", "control"),
+    "x": ("1", "real agent state"),
+    "y_star": ("m/s", "tracking reference y*"),
+    "y_star_dot": ("m/s^2", "derivative of the tracking reference"),
+    "q_leader": ("m", "leader position"),
+    "p_leader": ("m/s", "leader velocity"),
+    "a_leader": ("m/s^2", "leader acceleration"),
+}
 
 
 def _loop(fw: Framework, controller, delay: bool):
@@ -469,31 +428,47 @@ def simulate_framework(
     simulate_s = _time.perf_counter() - t1
     X = agents.X
 
-    status, message = "success", ""
+    status, message = Status.SUCCESS, ""
     keep = n_rec
     if code != 0:
         k_fail, agent, state = (int(v) for v in info)
         t_fail = k_fail * h
         if code == 1:
-            status = "diverged"
+            status = Status.DIVERGED
             message = (
                 f"simulation diverged at t = {t_fail:.6g} s (step {k_fail}): agent "
                 f"{agent}, state x[{state}] = {float(X[agent, state]):.6g} exceeds the "
                 f"bound {divergence_bound:g}"
             )
         else:
-            status = "collision"
+            status = Status.COLLISION
             message = f"ideal agents collided at t = {t_fail:.6g} s (step {k_fail}): agent {agent}"
         keep = (k_fail - 1) // record_every + 1 if code == 1 else k_fail // record_every + 1
         if throw:
             raise SimulationError(
                 message, time=t_fail, agent=agent, index=state if code == 1 else None
             )
-    r = {f"{k}_r": v[:keep] for k, v in rec._asdict().items()}
-    signals, dims = {}, {}
+    r = {k: v[:keep] for k, v in rec._asdict().items()}
+    signals = {
+        "q_ideal": r["Q"],
+        "p_ideal": r["P"],
+        "x": r["X"],
+        "q": r["X"][..., :d],
+        "v": r["X"][..., d : 2 * d],
+        "u": r["U"],
+        "y_star": r["REF"][:, :, :d],
+        "y_star_dot": r["REF"][:, :, d:],
+        "q_leader": r["L"][:, :d],
+        "p_leader": r["L"][:, d : 2 * d],
+        "a_leader": r["L"][:, 2 * d :],
+    }
+    dims = {k: ("agent", "axis") for k in signals}
+    dims["x"] = ("agent", "state")
+    for k in ("q_leader", "p_leader", "a_leader"):
+        dims[k] = ("axis",)
     for name, (a, b, dim_name) in c0.state_layout().items():
-        signals[name] = r["CS_r"][:, :, a:b]
-        dims[name] = (dim_name if dim_name not in ("output", "input") else "axis",)
+        signals[name] = r["CS"][:, :, a:b]
+        dims[name] = ("agent", dim_name if dim_name not in ("output", "input") else "axis")
     attrs = {
         "h": h,
         "T_s": T_s,
@@ -503,21 +478,12 @@ def simulate_framework(
         "ideal_every": ideal_every,
         "record_every": record_every,
         **({} if taus is None else {"input_delay": taus[0]}),
+        "units": {k: u for k, (u, _) in _FRAMEWORK_UNITS.items()},
+        "long_names": {k: ln for k, (_, ln) in _FRAMEWORK_UNITS.items()},
+        "coords": {"axis": ["x", "y", "z"][:d], "agent": list(range(n))},
         "versions": versions(),
         "timing": {"compile_s": compile_s, "simulate_s": simulate_s},
     }
     return FrameworkResult(
-        time=r["T_r"],
-        q_ideal=r["Q_r"],
-        p_ideal=r["P_r"],
-        x=r["X_r"],
-        u=r["U_r"],
-        y_star=r["REF_r"][:, :, :d],
-        y_star_dot=r["REF_r"][:, :, d:],
-        leader=r["L_r"],
-        signals=signals,
-        dims=dims,
-        status=status,
-        message=message,
-        attrs=attrs,
+        time=r["T"], signals=signals, dims=dims, status=status, message=message, attrs=attrs
     )

@@ -44,7 +44,7 @@ def run_consensus_ideal(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome
     p0 = rng.normal(scale=values["speed"], size=(n, 2))
     law = Consensus(gamma=values["gamma"])
     run, timing = simulate_network(law, q0, p0, g, values, None)
-    target_q = q0.mean(axis=0) + run.t[:, None] * p0.mean(axis=0)
+    target_q = q0.mean(axis=0) + run.time[:, None] * p0.mean(axis=0)
     series = {
         "position_disagreement": consensus_disagreement(run.q),
         "velocity_disagreement": consensus_disagreement(run.p),
@@ -53,7 +53,7 @@ def run_consensus_ideal(spec: ScenarioSpec, seed: int | None) -> ScenarioOutcome
     }
     finals = final_values(series)
     finals["average_drift_over_run"] = float(series["average_drift"].max())
-    finals["position_scale"] = float(np.abs(q0).max() + run.t[-1] * np.abs(p0).max())
+    finals["position_scale"] = float(np.abs(q0).max() + run.time[-1] * np.abs(p0).max())
     lam = np.linalg.eigvalsh(g.laplacian())
     finals["slowest_modal_rate"] = float(law.modal_rates(lam).min())
     return build_outcome(

@@ -92,10 +92,17 @@ def simulate_network(
     """
     kw = dict(topology=topology, leader=leader, method=values["method"], h=values["h"])
     t0 = time.perf_counter()
-    simulate_ideal(law, q0, p0, t_final=values["h"], **kw)  # compile or load from the cache
+    # compile or load from the cache; a collision is the scenario's status, not an error
+    simulate_ideal(law, q0, p0, t_final=values["h"], throw=False, **kw)
     t1 = time.perf_counter()
     run = simulate_ideal(
-        law, q0, p0, t_final=values["t_final"], record_every=values["record_every"], **kw
+        law,
+        q0,
+        p0,
+        t_final=values["t_final"],
+        record_every=values["record_every"],
+        throw=False,
+        **kw,
     )
     t2 = time.perf_counter()
     return run, {"compile_s": t1 - t0, "simulate_s": t2 - t1}
@@ -103,7 +110,7 @@ def simulate_network(
 
 def run_status(run: IdealRun) -> tuple[str, str]:
     """Scenario status and message of an ideal run (``success``, ``collision``, ``diverged``)."""
-    if run.status == "ok":
+    if run.status == "success":
         return "success", ""
     kind = "collision" if run.status == "collision" else "diverged"
     what = (
@@ -111,7 +118,7 @@ def run_status(run: IdealRun) -> tuple[str, str]:
         if kind == "collision"
         else "reached a non-finite state"
     )
-    return kind, f"agent {run.agent} {what} at t = {run.time:.6g} s"
+    return kind, f"agent {run.agent} {what} at t = {run.t_end:.6g} s"
 
 
 def build_outcome(
@@ -140,7 +147,7 @@ def build_outcome(
     """
     n, dim = run.q.shape[1:]
     coords = {
-        "time": ("time", run.t, {"units": "s"}),
+        "time": ("time", run.time, {"units": "s"}),
         "agent": np.arange(n),
         "axis": list(_AXES[:dim]),
     }
@@ -191,7 +198,7 @@ def build_outcome(
         "initial": {k: float(np.asarray(v)[0]) for k, v in series.items()},
         "final": finals,
         "sampled_parameters": {u.name: values[u.name] for u in spec.uncertain},
-        "time_reached_s": run.time,
+        "time_reached_s": run.t_end,
     }
     return ScenarioOutcome(
         spec=spec,

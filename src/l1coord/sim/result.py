@@ -93,6 +93,12 @@ class SimulationResult:
         Empty on success; otherwise where and when the run failed.
     attrs : dict
         Metadata: step, adaptation period, stepper, units, spec, seed, versions, timing.
+        ``attrs["units"]`` and ``attrs["long_names"]`` (name -> text) and
+        ``attrs["coords"]`` (dimension -> labels) shape :meth:`to_xarray`.
+
+    This is the one result type of l1coord's loops: the framework's
+    :class:`~l1coord.framework.FrameworkResult` and the ideal network's
+    :class:`~l1coord.cooperative.IdealRun` are this class with named accessors.
     """
 
     time: np.ndarray
@@ -129,9 +135,12 @@ class SimulationResult:
                 arr,
                 attrs={"units": units.get(name, "1"), "long_name": long_names.get(name, name)},
             )
-        ds = xr.Dataset(data_vars, coords={"time": ("time", self.time, {"units": "s"})})
+        coords = {"time": ("time", self.time, {"units": "s"})}
+        for dim, labels in self.attrs.get("coords", {}).items():
+            coords[dim] = (dim, list(labels))
+        ds = xr.Dataset(data_vars, coords=coords)
         for key, val in self.attrs.items():
-            if key in ("units", "long_names"):
+            if key in ("units", "long_names", "coords"):
                 continue
             if isinstance(val, (bool, np.bool_)):
                 ds.attrs[key] = int(val)  # netCDF has no boolean attributes
