@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import _thread
 import argparse
+import gc
 import json
 import os
 import pathlib
@@ -801,9 +802,35 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command ``argv`` (default ``sys.argv[1:]``) and return its exit status.
 
     Run as the command (``argv=None``), an interrupted process exits at once
-    after its cleanup (status 130 for SIGINT, 143 for SIGTERM).
+    after its cleanup (status 130 for SIGINT, 143 for SIGTERM), and a finished
+    one exits without the interpreter's final traversals of its whole heap by
+    the garbage collector.
     """
     command = argv is None
+    try:
+        return _main(argv, command)
+    finally:
+        if command:
+            _freeze_heap()
+
+
+def _freeze_heap() -> None:
+    """Move every live object out of reach of the cyclic garbage collector.
+
+    Called when the command has finished and the process is about to exit.  The
+    interpreter runs full collections while it shuts down; with Numba, LLVM,
+    SciPy, SymPy and xarray loaded the heap holds millions of long-lived objects,
+    and traversing them took one to several seconds after the last output line.
+    The command's files are written and closed by now; atexit handlers still
+    run and objects freed by reference counting are still finalized, only
+    reference cycles left at exit are not collected (which the interpreter
+    does not promise to do at exit anyway).
+    """
+    gc.disable()
+    gc.freeze()
+
+
+def _main(argv: list[str] | None, command: bool) -> int:
     with _Signals() as signals:
         env_before = os.environ.get(ENV_MAX_MEMORY)
         try:

@@ -1,5 +1,6 @@
 """The l1coord command: list, run, outputs and one-line errors."""
 
+import gc
 import json
 import os
 import subprocess
@@ -136,6 +137,51 @@ def test_console_script_runs_in_a_subprocess(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("l1coord: error: unknown scenario 'nope'")
+
+
+_EXIT_PROBE = """
+import atexit, gc, json, sys, threading
+
+def probe():  # registered first, so it runs after the command's own exit handlers
+    others = [t.name for t in threading.enumerate()
+              if t is not threading.main_thread() and not t.daemon]
+    print(json.dumps({"frozen": gc.get_freeze_count(), "gc_enabled": gc.isenabled(),
+                      "threads": others}), file=sys.stderr)
+
+atexit.register(probe)
+from l1coord.cli import main
+sys.argv = ["l1coord", "list"]
+sys.exit(main())
+"""
+
+
+def test_the_command_leaves_no_heap_for_the_exit_collections():
+    """The console command freezes its heap on the way out, and leaves no thread behind.
+
+    At shutdown the interpreter runs full garbage collections over every live
+    object; with the compiler and the scientific stack loaded those traversals
+    cost seconds per process.  The finished command moves its heap out of the
+    collector's reach and leaves no non-daemon thread for the exit to join.
+    """
+    proc = subprocess.run(
+        [sys.executable, "-c", _EXIT_PROBE],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ),
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "ch2-mimo" in proc.stdout
+    state = json.loads(proc.stderr.strip().splitlines()[-1])
+    assert state["frozen"] > 10_000 and not state["gc_enabled"], state
+    assert state["threads"] == [], state
+
+
+def test_main_called_as_a_function_leaves_the_collector_alone(capsys):
+    frozen = gc.get_freeze_count()
+    assert main(["list"]) == 0
+    assert gc.isenabled() and gc.get_freeze_count() == frozen
+    assert "ch2-mimo" in capsys.readouterr().out
 
 
 # ------------------------------------------------------------ summary, --json, --quiet, progress
