@@ -2,10 +2,16 @@
 
 Numba reads NUMBA_CACHE_DIR when it is first imported, so this runs before any
 l1coord import.  Subprocesses started by tests inherit the same variables.
+
+The cache of quick scenario runs (``L1COORD_RUN_CACHE``, shared by the docs build
+and ``l1coord reproduce --quick``) is a fresh directory per test session: every
+quick scenario runs once per session, never reused from an earlier one.
 """
 
 import os
 import pathlib
+
+import pytest
 
 _ROOT = pathlib.Path(__file__).resolve().parent.parent
 _CACHE = pathlib.Path(os.environ.get("L1COORD_TEST_CACHE", _ROOT / ".numba_cache"))
@@ -22,3 +28,15 @@ from hypothesis import settings  # noqa: E402
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _session_run_cache(tmp_path_factory):
+    """Point the quick-run cache at a directory of this session (subprocesses inherit it)."""
+    before = os.environ.get("L1COORD_RUN_CACHE")
+    os.environ["L1COORD_RUN_CACHE"] = str(tmp_path_factory.mktemp("scenario-runs"))
+    yield
+    if before is None:
+        os.environ.pop("L1COORD_RUN_CACHE", None)
+    else:
+        os.environ["L1COORD_RUN_CACHE"] = before

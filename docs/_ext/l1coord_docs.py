@@ -9,13 +9,15 @@ generated, never edited by hand):
   is documented once, in the module that defines it (else the shallowest that
   exports it); the other modules give the name a short entry linking there.
 * ``scenarios/``: one page per registered scenario (:func:`l1coord.scenarios.ids`).
-  Each scenario's ``quick`` variant is run once into a cache directory
-  (``L1COORD_DOCS_RUNS``, default ``docs/_build/scenario-runs``), and its page shows
+  Each scenario's ``quick`` variant comes from the run cache that
+  ``l1coord reproduce --quick`` also uses (``L1COORD_RUN_CACHE``, default
+  ``~/.cache/l1coord/runs``; see ``l1coord._runcache``), and its page shows
   the citation, the parameters (our own choices marked), the expected properties
   with their measured values, the metrics and the figures of that run.  A run is
   reused while the code of :mod:`l1coord` (its sources without docstrings and
-  comments) and the quick spec are unchanged; missing runs go to one worker
-  process per core (``L1COORD_DOCS_JOBS`` to change).
+  comments), the versions of the libraries it uses and the quick spec are
+  unchanged; missing runs go to one worker process per core
+  (``L1COORD_DOCS_JOBS`` to change).
 
 A run that fails, or an expected property that does not hold, is reported as a
 Sphinx warning, so a build with ``-W`` fails on it.
@@ -23,12 +25,9 @@ Sphinx warning, so a build with ``-W`` fails on it.
 
 from __future__ import annotations
 
-import ast
 import functools
-import hashlib
 import importlib
 import inspect
-import json
 import os
 import pathlib
 import pkgutil
@@ -333,90 +332,31 @@ def chapter_page(sid: str, chapter: str) -> str | None:
     return None
 
 
-def _code_only(source: str) -> str:
-    """The module's syntax tree without docstrings (and, being a tree, without comments)."""
-    tree = ast.parse(source)
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if (
-            isinstance(body, list)
-            and body
-            and isinstance(body[0], ast.Expr)
-            and isinstance(body[0].value, ast.Constant)
-            and isinstance(body[0].value.value, str)
-        ):
-            node.body = body[1:] or [ast.Pass()]
-    return ast.dump(tree)
+def stored_runs(ids, root: pathlib.Path) -> set[str]:
+    """The scenarios whose quick run is in the cache under ``root`` now."""
+    from l1coord import _runcache
+
+    return {
+        sid for sid in ids if (root / sid / _runcache.run_key(sid) / _runcache.MARKER).is_file()
+    }
 
 
-def source_hash() -> str:
-    """Hash of the code of :mod:`l1coord`: editing a docstring or a comment keeps it."""
-    import l1coord
-
-    digest = hashlib.sha256()
-    root = pathlib.Path(l1coord.__file__).parent
-    for path in sorted(root.rglob("*.py")):
-        digest.update(str(path.relative_to(root)).encode())
-        digest.update(_code_only(path.read_text()).encode())
-    return digest.hexdigest()
-
-
-def run_key(sid: str, src_key: str) -> str:
-    """Cache key of the quick run of ``sid``: the code's hash and the quick spec."""
-    from l1coord import scenarios
-
-    spec = scenarios.get(sid).quick_spec()
-    text = src_key + json.dumps(spec.describe(), sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def cached_run(sid: str, runs: pathlib.Path, key: str) -> dict | None:
-    """The stored quick run of ``sid`` if its key matches, else None."""
-    cache = runs / sid / "docs-run.json"
-    if cache.is_file():
-        doc = json.loads(cache.read_text())
-        if doc.get("key") == key:
-            return doc
-    return None
-
-
-def fresh_run(sid: str, runs: pathlib.Path, key: str) -> dict:
-    """Run the quick variant of ``sid`` into ``runs/sid`` and store its summary."""
+def fresh_run(sid: str, root: pathlib.Path) -> dict:
+    """Run the quick variant of ``sid`` into the cache (in a worker process)."""
     from l1coord import reproduce
 
-    if (runs / sid).exists():
-        shutil.rmtree(runs / sid)
-    t0 = time.perf_counter()
-    rep = reproduce._run_one(sid, runs, True)
-    doc = {
-        "key": key,
-        "status": rep.status,
-        "message": rep.message,
-        "error": rep.error,
-        "metrics": rep.metrics,
-        "spec": rep.spec,
-        "seconds": time.perf_counter() - t0,
-        "checks": [[c.description, c.measured, c.passed] for c in rep.checks],
-        "files": [str(pathlib.Path(f).relative_to(runs / sid)) for f in rep.files],
-    }
-    (runs / sid).mkdir(parents=True, exist_ok=True)
-    (runs / sid / "docs-run.json").write_text(json.dumps(doc, default=str))
-    return doc
+    with reproduce._quick_entry(sid, root) as (doc, _run_dir, _cached):
+        return doc
 
 
-def run_all(ids, runs: pathlib.Path, src_key: str) -> dict[str, dict]:
-    """Every scenario's quick run: from the cache, or run now.
+def run_all(ids, root: pathlib.Path) -> set[str]:
+    """Run the quick variants missing from the cache; the ids run by this build.
 
     Missing runs go to ``L1COORD_DOCS_JOBS`` worker processes (default: one per core),
-    each run in its own process state; ``L1COORD_DOCS_JOBS=1`` runs them here.
+    each run in its own process state; ``L1COORD_DOCS_JOBS=1`` leaves them to
+    :func:`scenario_docs`, which runs them here.
     """
-    keys = {sid: run_key(sid, src_key) for sid in ids}
-    docs = {}
-    for sid in ids:
-        doc = cached_run(sid, runs, keys[sid])
-        if doc is not None:
-            docs[sid] = {**doc, "cached": True}
-    missing = [sid for sid in ids if sid not in docs]
+    missing = [sid for sid in ids if sid not in stored_runs(ids, root)]
     jobs = int(os.environ.get("L1COORD_DOCS_JOBS", os.cpu_count() or 1))
     if len(missing) > 1 and jobs > 1:
         import multiprocessing
@@ -425,13 +365,8 @@ def run_all(ids, runs: pathlib.Path, src_key: str) -> dict[str, dict]:
         with ProcessPoolExecutor(
             max_workers=min(jobs, len(missing)), mp_context=multiprocessing.get_context("spawn")
         ) as pool:
-            done = pool.map(fresh_run, missing, [runs] * len(missing), [keys[s] for s in missing])
-            for sid, doc in zip(missing, done):
-                docs[sid] = {**doc, "cached": False}
-    else:
-        for sid in missing:
-            docs[sid] = {**fresh_run(sid, runs, keys[sid]), "cached": False}
-    return docs
+            list(pool.map(fresh_run, missing, [root] * len(missing)))
+    return set(missing)
 
 
 def metrics_section(metrics: dict) -> str:
@@ -458,7 +393,7 @@ def metrics_section(metrics: dict) -> str:
     return "\n".join(parts) or "The run's metrics are all series (see ``metrics.json``).\n"
 
 
-def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, runs: pathlib.Path) -> str:
+def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, run_dir) -> str:
     from l1coord import scenarios
 
     full = scenarios.get(sid)
@@ -476,7 +411,7 @@ def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, runs: pathlib.Path)
         parts.append(f"The model, the controller and our choices: :doc:`../{page}`.\n")
     parts.append(
         f"Run it: ``l1coord run {sid} --out DIR`` (full horizon); this page shows "
-        "its quick variant, run when the documentation was built.\n"
+        "its quick variant, run with the code the documentation was built from.\n"
     )
     for note in full.notes:
         parts.append(".. note::\n\n   " + esc(note) + "\n")
@@ -510,7 +445,8 @@ def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, runs: pathlib.Path)
 
     parts.append(heading("Quick run", "-"))
     state = "reused from the cache" if doc["cached"] else "run for this build"
-    parts.append(f"Status ``{doc['status']}`` ({state}; {doc['seconds']:.1f} s when run).\n")
+    ran = f", {doc['ran']}" if doc.get("ran") else ""
+    parts.append(f"Status ``{doc['status']}`` ({state}; {doc['seconds']:.1f} s when run{ran}).\n")
     if doc["message"]:
         parts.append(esc(doc["message"]) + "\n")
     if doc["checks"]:
@@ -521,12 +457,14 @@ def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, runs: pathlib.Path)
     parts.append(metrics_section(doc["metrics"]))
 
     images = [f for f in doc["files"] if f.endswith((".png", ".gif", ".svg"))]
+    if run_dir is None:
+        images = []
     if images:
         parts.append(heading("Figures", "~"))
     dest = figdir / sid
     dest.mkdir(parents=True, exist_ok=True)
     for rel in images:
-        src = runs / sid / rel
+        src = run_dir / rel
         target = dest / pathlib.Path(rel).name
         if not target.is_file() or target.read_bytes() != src.read_bytes():
             shutil.copyfile(src, target)
@@ -538,28 +476,31 @@ def scenario_page(sid: str, doc: dict, figdir: pathlib.Path, runs: pathlib.Path)
     return "\n".join(parts)
 
 
-def write_scenarios(srcdir: pathlib.Path, runs: pathlib.Path) -> list[str]:
-    from l1coord import scenarios
+def write_scenarios(srcdir: pathlib.Path, root: pathlib.Path) -> list[str]:
+    from l1coord import reproduce, scenarios
 
     out = srcdir / "scenarios"
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    docs = run_all(scenarios.ids(), runs, source_hash())
-    elapsed = time.perf_counter() - t0
+    ran = run_all(scenarios.ids(), root)
     total = 0.0
     rows = []
     for sid in scenarios.ids():
-        doc = docs[sid]
-        if not doc["cached"]:
-            total += doc["seconds"]
-            logger.info(f"l1coord: ran {sid} (quick) in {doc['seconds']:.1f} s")
-        if doc["status"] != "success":
-            logger.warning(f"scenario {sid}: the quick run ended {doc['status']}: {doc['message']}")
-        for desc, measured, ok in doc["checks"]:
-            if not ok:
-                logger.warning(f"scenario {sid}: expected property fails: {desc} ({measured})")
-        write_if_changed(out / f"{sid}.rst", scenario_page(sid, doc, figdir, runs))
+        # the entry's lock is held while the page copies the run's figures
+        with reproduce._quick_entry(sid, root) as (doc, run_dir, _cached):
+            doc = {**doc, "cached": sid not in ran}
+            if not doc["cached"]:
+                total += doc["seconds"]
+                logger.info(f"l1coord: ran {sid} (quick) in {doc['seconds']:.1f} s")
+            if doc["status"] != "success":
+                logger.warning(
+                    f"scenario {sid}: the quick run ended {doc['status']}: {doc['message']}"
+                )
+            for desc, measured, ok in doc["checks"]:
+                if not ok:
+                    logger.warning(f"scenario {sid}: expected property fails: {desc} ({measured})")
+            write_if_changed(out / f"{sid}.rst", scenario_page(sid, doc, figdir, run_dir))
         spec = scenarios.get(sid)
         rows.append([f":doc:`{sid}`", esc(spec.chapter), esc(spec.title)])
     keep = {f"{sid}.rst" for sid in scenarios.ids()} | {"index.rst"}
@@ -570,14 +511,15 @@ def write_scenarios(srcdir: pathlib.Path, runs: pathlib.Path) -> list[str]:
     index = (
         heading("Scenarios")
         + "\nEvery registered scenario (``l1coord list``), in the registry's order.  Each "
-        "page shows the quick variant (``l1coord reproduce --quick``) run when this "
-        "documentation was built: its expected properties with the measured values, "
-        "its metrics and its figures.\n\n"
+        "page shows the quick variant (``l1coord reproduce --quick``) run with the code "
+        "this documentation was built from: its expected properties with the measured "
+        "values, its metrics and its figures.\n\n"
         + list_table(["id", "chapter", "what it runs"], rows, "25 15 60")
         + f"\n.. toctree::\n   :hidden:\n\n{toc}\n"
     )
     write_if_changed(out / "index.rst", index)
     if total:
+        elapsed = time.perf_counter() - t0
         logger.info(
             f"l1coord: scenario runs took {total:.1f} s of run time, {elapsed:.1f} s wall time"
         )
@@ -585,12 +527,12 @@ def write_scenarios(srcdir: pathlib.Path, runs: pathlib.Path) -> list[str]:
 
 
 def generate(app) -> None:
+    from l1coord import _runcache
+
     srcdir = pathlib.Path(app.srcdir)
-    default_runs = srcdir / "_build" / "scenario-runs"
-    runs = pathlib.Path(os.environ.get("L1COORD_DOCS_RUNS", default_runs)).resolve()
-    runs.mkdir(parents=True, exist_ok=True)
+    root = _runcache.cache_root().resolve()
     write_api(srcdir)
-    write_scenarios(srcdir, runs)
+    write_scenarios(srcdir, root)
 
 
 def setup(app):

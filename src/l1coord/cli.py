@@ -500,7 +500,9 @@ def _cmd_reproduce(args) -> int:
     out = pathlib.Path(args.out or "report")
     bar = _progress(args, "reproduce", "scenario")
     try:
-        report = reproduce(out, quick=args.quick, only=args.only, progress=bar)
+        report = reproduce(
+            out, quick=args.quick, only=args.only, progress=bar, cache=not args.no_cache
+        )
     finally:
         if bar is not None:
             bar.close()
@@ -651,6 +653,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--only",
         metavar="PATTERN",
         help="scenario ids matching a glob (ch6-*) or containing a substring",
+    )
+    p_rep.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="with --quick: run every scenario again instead of reusing the runs cached in "
+        "$L1COORD_RUN_CACHE (default ~/.cache/l1coord/runs)",
     )
     _output_flags(p_rep, "no progress bar or summary")
     _max_memory_flag(p_rep)

@@ -13,6 +13,14 @@ reproduces the axis of figure 2.4.3), library versions and the run date.
 A scenario that raises is recorded as a failed check ("runs"), never hidden;
 the report's ``passed`` is False when any check fails, and the command then
 exits non-zero.
+
+Quick runs are kept in a cache shared with the documentation build
+(``$L1COORD_RUN_CACHE``, default ``~/.cache/l1coord/runs``): a quick run is
+reused while the scenario's quick parameters, the code of :mod:`l1coord` and the
+versions of the libraries it uses are unchanged, and copied into
+``DIR/<scenario>/``; the report marks reused runs.  ``cache=False``
+(``l1coord reproduce --quick --no-cache``) runs every scenario again; removing
+the directory clears the cache.
 """
 
 from __future__ import annotations
@@ -21,14 +29,17 @@ import base64
 import datetime as _dt
 import fnmatch
 import html
+import os
 import pathlib
+import shutil
 import time
 import traceback
 from dataclasses import dataclass, field
 
-from . import scenarios
+from . import _runcache, scenarios
+from ._outdir import staged_write
 from ._validate import progress_callback
-from .errors import OutputError, UnknownNameError
+from .errors import OutputError, ParameterTypeError, UnknownNameError, describe
 from .scenarios.outputs import check_output_dir, locked_output_dir
 from .sim.result import atomic_write, versions
 
@@ -60,6 +71,7 @@ class ScenarioReport:
     files: tuple
     seconds: float
     error: str = ""
+    cached: bool = False
 
 
 @dataclass(frozen=True)
@@ -95,14 +107,27 @@ def select_ids(only: str | None) -> list[str]:
     return chosen
 
 
-def _run_one(sid: str, out_dir: pathlib.Path, quick: bool) -> ScenarioReport:
+def _run_one(sid: str, out_dir: pathlib.Path, quick: bool, cache=None) -> ScenarioReport:
+    """Run ``sid`` (its quick variant if ``quick``) and write its outputs under ``out_dir/sid``.
+
+    With ``quick`` and a ``cache`` root (a path, or True for the default), the
+    run comes from the shared run cache (see :mod:`l1coord._runcache`).
+    """
+    if quick and cache is not None and cache is not False and _runcache.cacheable(sid):
+        root = None if cache is True else pathlib.Path(cache)
+        with _quick_entry(sid, root) as (doc, run_dir, cached):
+            return _copy_run(doc, run_dir, out_dir / sid, cached)
     spec = scenarios.get(sid)
     if quick:
         spec = spec.quick_spec()
+    return _execute(sid, spec, out_dir / sid)
+
+
+def _execute(sid: str, spec, dest: pathlib.Path) -> ScenarioReport:
     t0 = time.perf_counter()
     try:
         outcome = scenarios.run(spec, None)
-        paths = scenarios.write_outputs(outcome, out_dir / sid)
+        paths = scenarios.write_outputs(outcome, dest)
         raw = spec.checks(outcome) if spec.checks is not None else []
         checks = tuple(Check(sid, str(d), str(m), bool(ok)) for d, m, ok in raw)
         if outcome.status != "success":
@@ -134,8 +159,72 @@ def _run_one(sid: str, out_dir: pathlib.Path, quick: bool) -> ScenarioReport:
         )
 
 
+def _quick_entry(sid: str, root=None):
+    """The cached quick run of ``sid`` (run now if missing), see ``_runcache.quick_entry``.
+
+    Yields ``(summary, run_dir, cached)`` with the entry's lock held: the
+    summary holds the fields of :class:`ScenarioReport` (``files`` relative to
+    ``run_dir``, ``checks`` as ``[description, measured, passed]``); ``run_dir``
+    is None for a run that raised (never stored).
+    """
+    from .scenarios.outputs import to_jsonable
+
+    def produce(run_dir: pathlib.Path) -> tuple[dict, bool]:
+        rep = _execute(sid, scenarios.get(sid).quick_spec(), run_dir)
+        doc = {
+            "status": rep.status,
+            "message": rep.message,
+            "error": rep.error,
+            "metrics": to_jsonable(rep.metrics),
+            "spec": to_jsonable(rep.spec),
+            "seconds": rep.seconds,
+            "ran": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "checks": [[c.description, c.measured, c.passed] for c in rep.checks],
+            "files": sorted(str(pathlib.Path(f).relative_to(run_dir)) for f in rep.files),
+        }
+        return doc, not rep.error
+
+    return _runcache.quick_entry(sid, produce, root)
+
+
+def _copy_run(doc: dict, run_dir, dest: pathlib.Path, cached: bool) -> ScenarioReport:
+    """The report of a cached run, its outputs copied into ``dest`` (staged)."""
+    sid = doc["scenario"]
+    files: tuple = ()
+    if run_dir is not None:
+        names = {p.name for p in run_dir.iterdir()}
+
+        def write(stage: pathlib.Path) -> None:
+            for name in sorted(names):
+                src = run_dir / name
+                if src.is_dir():
+                    shutil.copytree(src, stage / name)
+                else:
+                    shutil.copy2(src, stage / name)
+
+        staged_write(dest, write, owned=names | {"result.nc", "metrics.json", "figures"})
+        files = tuple(sorted(str(dest / rel) for rel in doc["files"]))
+    return ScenarioReport(
+        scenario=sid,
+        spec=doc["spec"],
+        status=doc["status"],
+        message=doc["message"],
+        metrics=doc["metrics"],
+        checks=tuple(Check(sid, d, m, bool(ok)) for d, m, ok in doc["checks"]),
+        files=files,
+        seconds=float(doc["seconds"]),
+        error=doc["error"],
+        cached=cached,
+    )
+
+
 def reproduce(
-    out_dir, *, quick: bool = False, only: str | None = None, progress=None
+    out_dir,
+    *,
+    quick: bool = False,
+    only: str | None = None,
+    progress=None,
+    cache: bool | str | os.PathLike = True,
 ) -> ReproduceReport:
     """Run the selected scenarios, write their outputs and ``index.html`` under ``out_dir``.
 
@@ -154,8 +243,14 @@ def reproduce(
     progress : callable, optional
         Called as ``progress(done, total)`` after each scenario.  ``None``
         (default): silent.
+    cache : bool or path
+        With ``quick``: reuse and store the quick runs in the run cache
+        (``True``: ``$L1COORD_RUN_CACHE`` or ``~/.cache/l1coord/runs``; a path:
+        that directory; ``False``: run every scenario again, store nothing).
     """
     progress = progress_callback("progress", progress)
+    if not isinstance(cache, (bool, str, os.PathLike)):
+        raise ParameterTypeError(describe("cache", "a bool or a directory path", cache))
     ids = select_ids(only)
     with locked_output_dir(out_dir):
         out = check_output_dir(out_dir)
@@ -167,14 +262,14 @@ def reproduce(
             raise OutputError(
                 f"cannot replace {str(out / 'index.html')!r}: {exc.strerror or exc}"
             ) from None
-        return _reproduce(out, ids, quick, progress)
+        return _reproduce(out, ids, quick, progress, cache)
 
 
-def _reproduce(out: pathlib.Path, ids: list[str], quick: bool, progress) -> ReproduceReport:
+def _reproduce(out: pathlib.Path, ids: list[str], quick: bool, progress, cache) -> ReproduceReport:
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     reports = []
     for i, sid in enumerate(ids):
-        reports.append(_run_one(sid, out, quick))
+        reports.append(_run_one(sid, out, quick, cache))
         if progress is not None:
             progress(i + 1, len(ids))
     report = ReproduceReport(
@@ -327,7 +422,8 @@ def render_html(report: ReproduceReport) -> str:
             f"<section id='{html.escape(rep.scenario)}'><h2>{html.escape(rep.scenario)}: "
             f"{html.escape(spec.get('title', ''))}</h2><p>{cite}</p>"
             f"<p>Reproduces: {html.escape(spec.get('reproduces', ''))}</p>"
-            f"<p>Status: {status} ({rep.seconds:.1f} s)</p>{spec_notes}"
+            f"<p>Status: {status} ({rep.seconds:.1f} s"
+            f"{', reused from the run cache' if rep.cached else ''})</p>{spec_notes}"
             f"<h3>Parameters</h3>{_params(spec)}<h3>Metrics</h3>{_metrics_table(rep.metrics)}"
             f"<h3>Figures</h3>{_figures(rep)}</section>"
         )

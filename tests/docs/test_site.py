@@ -1,7 +1,8 @@
 """The documentation site: built with warnings as errors, doctests run, checked in Chromium.
 
-The build runs the quick variant of every registered scenario (cached under
-``docs/_build/scenario-runs``, see ``docs/_ext/l1coord_docs.py``).  The built
+The build runs the quick variant of every registered scenario (into the run cache
+that ``l1coord reproduce --quick`` shares, a directory of the test session, see
+``tests/conftest.py`` and ``docs/_ext/l1coord_docs.py``).  The built
 HTML is served on 127.0.0.1 and every page is loaded in headless Chromium:
 no console errors, every image decodes, every internal link resolves.
 """

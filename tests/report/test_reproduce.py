@@ -100,8 +100,8 @@ def test_report_page_in_headless_chromium(report_dir):
 def test_a_failed_check_fails_the_command_and_shows_on_the_page(tmp_path, monkeypatch, capsys):
     real = rp._run_one
 
-    def failing(sid, out_dir, quick):
-        rep = real(sid, out_dir, quick)
+    def failing(sid, out_dir, quick, cache=None):
+        rep = real(sid, out_dir, quick, cache)
         bad = rp.Check(sid, "an expected property that does not hold", "measured 1 > 0", False)
         return rp.ScenarioReport(**{**rep.__dict__, "checks": rep.checks + (bad,)})
 
