@@ -40,3 +40,24 @@ def _session_run_cache(tmp_path_factory):
         os.environ.pop("L1COORD_RUN_CACHE", None)
     else:
         os.environ["L1COORD_RUN_CACHE"] = before
+
+
+_QUICK_OUTCOMES: dict = {}
+
+
+@pytest.fixture(scope="session")
+def quick_outcome():
+    """``quick_outcome(sid, seed=None)``: the quick variant's outcome, run once per session.
+
+    For tests that only read an outcome (checks, metrics, datasets, written files):
+    the conformance test's first run of a scenario is the one the scenario's own
+    regression tests assert on.  Never modify the returned outcome.
+    """
+    from l1coord import scenarios
+
+    def get(sid: str, seed=None):
+        if (sid, seed) not in _QUICK_OUTCOMES:
+            _QUICK_OUTCOMES[sid, seed] = scenarios.run(scenarios.get(sid).quick_spec(), seed)
+        return _QUICK_OUTCOMES[sid, seed]
+
+    return get

@@ -22,11 +22,11 @@ def test_spec_is_complete(sid):
 
 
 @pytest.mark.parametrize("sid", IDS)
-def test_runs_small_deterministically_and_writes_outputs(sid, tmp_path):
+def test_runs_small_deterministically_and_writes_outputs(sid, tmp_path, quick_outcome):
     spec = scenarios.get(sid).quick_spec()
     seed = 5 if spec.uncertain else None
-    a = scenarios.run(spec, seed)
-    b = scenarios.run(spec, seed)
+    a = quick_outcome(sid, seed)  # the session's run, which regression tests also read
+    b = scenarios.run(spec, seed)  # an independent second run
     assert a.status == "success", a.message
     for name in a.dataset.data_vars:
         np.testing.assert_array_equal(a.dataset[name].values, b.dataset[name].values, err_msg=name)

@@ -6,9 +6,9 @@ import numpy as np
 from l1coord import scenarios
 
 
-def test_quick_delay_margin_study(tmp_path):
+def test_quick_delay_margin_study(tmp_path, quick_outcome):
     spec = scenarios.get("l1-delay-margin").quick_spec()
-    out = scenarios.run(spec)
+    out = quick_outcome("l1-delay-margin")  # the session's quick run (shared, read only)
     assert out.status == "success", out.message
     for desc, measured, ok in spec.checks(out):
         assert ok, f"{desc}: {measured}"

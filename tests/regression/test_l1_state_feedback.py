@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from l1coord import scenarios
 from l1coord.errors import ValidationError
 from l1coord.l1 import L1StateFeedback
 from l1coord.models import LinearPlant
@@ -18,8 +17,8 @@ KEY = "max_abs_y_minus_y_des_after_transient"
 
 
 @pytest.fixture(scope="module")
-def outcome():
-    return scenarios.run(scenarios.make("l1-state-feedback").quick_spec())
+def outcome(quick_outcome):
+    return quick_outcome("l1-state-feedback")  # the session's quick run (shared, read only)
 
 
 def test_error_bound_shrinks_as_T_s_shrinks(outcome):
