@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import _thread
 import argparse
+import gc
 import json
 import os
 import pathlib
@@ -499,7 +500,9 @@ def _cmd_reproduce(args) -> int:
     out = pathlib.Path(args.out or "report")
     bar = _progress(args, "reproduce", "scenario")
     try:
-        report = reproduce(out, quick=args.quick, only=args.only, progress=bar)
+        report = reproduce(
+            out, quick=args.quick, only=args.only, progress=bar, cache=not args.no_cache
+        )
     finally:
         if bar is not None:
             bar.close()
@@ -651,6 +654,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PATTERN",
         help="scenario ids matching a glob (ch6-*) or containing a substring",
     )
+    p_rep.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="with --quick: run every scenario again instead of reusing the runs cached in "
+        "$L1COORD_RUN_CACHE (default ~/.cache/l1coord/runs)",
+    )
     _output_flags(p_rep, "no progress bar or summary")
     _max_memory_flag(p_rep)
     p_rep.set_defaults(func=_cmd_reproduce)
@@ -801,9 +810,35 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command ``argv`` (default ``sys.argv[1:]``) and return its exit status.
 
     Run as the command (``argv=None``), an interrupted process exits at once
-    after its cleanup (status 130 for SIGINT, 143 for SIGTERM).
+    after its cleanup (status 130 for SIGINT, 143 for SIGTERM), and a finished
+    one exits without the interpreter's final traversals of its whole heap by
+    the garbage collector.
     """
     command = argv is None
+    try:
+        return _main(argv, command)
+    finally:
+        if command:
+            _freeze_heap()
+
+
+def _freeze_heap() -> None:
+    """Move every live object out of reach of the cyclic garbage collector.
+
+    Called when the command has finished and the process is about to exit.  The
+    interpreter runs full collections while it shuts down; with Numba, LLVM,
+    SciPy, SymPy and xarray loaded the heap holds millions of long-lived objects,
+    and traversing them took one to several seconds after the last output line.
+    The command's files are written and closed by now; atexit handlers still
+    run and objects freed by reference counting are still finalized, only
+    reference cycles left at exit are not collected (which the interpreter
+    does not promise to do at exit anyway).
+    """
+    gc.disable()
+    gc.freeze()
+
+
+def _main(argv: list[str] | None, command: bool) -> int:
     with _Signals() as signals:
         env_before = os.environ.get(ENV_MAX_MEMORY)
         try:
