@@ -38,7 +38,7 @@ def test_output_feedback_signals_follow_the_equations(steps_per_sample):
     W = np.array([[-1.0, 0.3], [0.2, -1.5]])
     k = 20.0
     ctrl = L1OutputFeedback(A_m=A_m, B_m=B_m, W=W, k=k, T_s=T_s)
-    assert ctrl.pack(h)[3] == 0.0  # the general (non-diagonal) path of the kernels
+    assert ctrl.layout().sizes["dg"] == 0  # the general (non-diagonal) path of the kernels
     plant = LinearPlant(
         A_m + np.array([[0.5, -0.4], [0.3, 0.6]]), 1.4 * B_m, c=[0.4, -0.7], x0=[0.2, -0.1]
     )

@@ -54,7 +54,7 @@ def test_constant_sigma_identity(name, steps_per_sample):
 @pytest.mark.parametrize("reference_input", ["r", "trajectory"])
 def test_diagonal_structure_skips_only_structural_zeros(reference_input):
     """The kernels' diagonal path (dg = 1) equals the full matrix path on a diagonal design."""
-    from l1coord.l1.output_feedback import of_advance, of_control, of_init, of_sample
+    from l1coord.l1.output_feedback import LAYOUT, of_advance, of_control, of_init, of_sample
 
     ctrl = L1OutputFeedback(
         A_m=np.diag([-100.0, -40.0]),
@@ -64,21 +64,24 @@ def test_diagonal_structure_skips_only_structural_zeros(reference_input):
         T_s=1e-4,
         reference_input=reference_input,
     )
-    pc_diag = ctrl.pack(1e-4)
-    assert pc_diag[3] == 1.0
-    pc_full = pc_diag.copy()
-    pc_full[3] = 0.0
+    pc = ctrl.pack(1e-4)
+    diag = ctrl.layout()
+    assert diag.sizes["dg"] == 1
+    general = LAYOUT.bind(**{**diag.sizes, "dg": 0})
     outs = []
-    for pc in (pc_diag, pc_full):
+    for lay in (diag, general):
+        init, sample, control, advance = (
+            lay.specialised(f) for f in (of_init, of_sample, of_control, of_advance)
+        )
         rng = np.random.default_rng(0)
         cs = np.zeros(ctrl.n_state)
         y, u = rng.normal(size=2), np.zeros(2)
-        of_init(0.0, y, np.zeros(ctrl.n_ref), pc, cs)
+        init(0.0, y, np.zeros(ctrl.n_ref), pc, cs)
         for _ in range(5):
             y, ref = rng.normal(size=2), rng.normal(size=ctrl.n_ref)
-            of_sample(0.0, y, ref, pc, cs)
-            of_control(0.0, y, ref, pc, cs, u)
-            of_advance(0.0, y, ref, u, pc, cs)
+            sample(0.0, y, ref, pc, cs)
+            control(0.0, y, ref, pc, cs, u)
+            advance(0.0, y, ref, u, pc, cs)
         outs.append((cs[: 4 * 2 + 2].copy(), u.copy()))
     np.testing.assert_array_equal(outs[0][0], outs[1][0])
     np.testing.assert_array_equal(outs[0][1], outs[1][1])
@@ -86,4 +89,4 @@ def test_diagonal_structure_skips_only_structural_zeros(reference_input):
     full = L1OutputFeedback(
         A_m=[[-3.0, 1.0], [0.0, -4.0]], B_m=np.eye(2), W=-np.eye(2), k=10.0, T_s=1e-3
     )
-    assert full.pack(1e-3)[3] == 0.0
+    assert full.layout().sizes["dg"] == 0

@@ -38,74 +38,78 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-from numba import njit
 
 from .._validate import as_square, check_hurwitz, check_nonsingular, positive, steps_per
 from ..errors import ShapeError, ValidationError, describe
 from ..filters import LowPassFilter, chapter2_filter
 from ..lti import zoh_matrices
-from ..sim.codegen import Kernel, controller_kernels, size_constants
+from ..sim.codegen import Kernel
+from ..sim.layout import BoundLayout, Layout, layout_constants
 from .phi import phi_inverse
 
-__all__ = ["L1OutputFeedback", "of_init", "of_sample", "of_control", "of_advance"]
+__all__ = ["L1OutputFeedback", "LAYOUT", "of_init", "of_sample", "of_control", "of_advance"]
 
 
-@njit
-def _offsets(pc):
-    m = int(pc[0])
-    nf = int(pc[1])
-    nr = int(pc[2])
-    dg = int(pc[3])
-    o_ad = 4
-    o_ph = o_ad + m * m
-    o_ks = o_ph + m * m
-    o_fa = o_ks + m * m
-    o_fb = o_fa + nf * nf
-    o_fc = o_fb + nf * m
-    o_fd = o_fc + m * nf
-    o_bm = o_fd + m * m
-    o_bi = o_bm + m * m
-    o_kg = o_bi + m * m
-    return m, nf, nr, dg, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg
-
-
-# Controller state cs: yhat (m), sigma_hat (m), eta (nf), y_des (m), u_ad (m), scratch.
-# dg = 1 marks a design whose every matrix is diagonal (block-diagonal [-A_m, I] for the
-# trajectory input): the kernels then skip the entries that are zero by structure, so
-# that the compiled loop does the work of the scalar channels only.
+#: Parameters and state of the controller.  ``dg = 1`` marks a design whose every matrix is
+#: diagonal (block-diagonal ``[-A_m, I]`` for the trajectory input): the kernels then skip
+#: the entries that are zero by structure, so that the compiled loop does the work of the
+#: scalar channels only.
+LAYOUT = Layout(
+    name="L1 output feedback",
+    sizes=("m", "nf", "nr", "dg"),
+    params=(
+        ("ad", ("m", "m")),  # e^(A_m h)
+        ("ph", ("m", "m")),  # Gamma(h) = A_m^-1 (e^(A_m h) - I)
+        ("ks", ("m", "m")),  # -Phi(T_s)^-1 e^(A_m T_s)
+        ("fa", ("nf", "nf")),  # filter, discretised
+        ("fb", ("nf", "m")),
+        ("fc", ("m", "nf")),
+        ("fd", ("m", "m")),
+        ("bm", ("m", "m")),  # B_m
+        ("bi", ("m", "m")),  # B_m^-1
+        ("kg", ("m", "nr")),  # feed-forward matrix G, k_g r = G ref
+    ),
+    state=(
+        ("yhat", "m", "output"),
+        ("sigma_hat", "m", "output"),
+        ("eta", "nf", "filter_state"),
+        ("y_des", "m", "output"),
+        ("u_ad", "m", "input"),
+        ("work", "max(4 * m, nf)"),
+    ),
+)
 
 
 def of_init(t, y, ref, pc, cs):
     """``yhat(0) = y(0)``, ``sigma_hat = 0``, filter at rest, ``y_des(0) = y(0)``."""
-    m = int(pc[0])
-    nf = int(pc[1])
+    m, s_yhat, s_y_des = layout_constants()
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     for i in range(m):
-        cs[i] = y[i]
-        cs[2 * m + nf + i] = y[i]
+        cs[s_yhat + i] = y[i]
+        cs[s_y_des + i] = y[i]
 
 
 def of_sample(t, y, ref, pc, cs):
     """Adaptive law (2.3.2): ``sigma_hat = -Phi(T_s)^-1 e^(A_m T_s) (yhat - y)``."""
-    m, nf, nr, dg, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
-    w = 4 * m + nf
+    m, dg, o_ks, s_yhat, s_sigma_hat, s_work = layout_constants()
+    w = s_work
     for i in range(m):
-        cs[w + i] = cs[i] - y[i]
+        cs[w + i] = cs[s_yhat + i] - y[i]
     for i in range(m):
         s = 0.0
         for j in range(m):
             if dg == 1 and j != i:
                 continue
             s += pc[o_ks + i * m + j] * cs[w + j]
-        cs[m + i] = s
+        cs[s_sigma_hat + i] = s
 
 
 def of_control(t, y, ref, pc, cs, u):
     """Control (2.3.3)-(2.3.4): ``u = B_m^-1 (k_g r - nu)``, ``nu = C(s) sigma_hat``."""
-    m, nf, nr, dg, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
-    e = 2 * m
-    w = 4 * m + nf
+    m, nf, nr, dg, o_fc, o_fd, o_bi, o_kg, s_sigma_hat, s_eta, s_u_ad, s_work = layout_constants()
+    e = s_eta
+    w = s_work
     for i in range(m):
         nu = 0.0
         for j in range(nf):
@@ -115,7 +119,7 @@ def of_control(t, y, ref, pc, cs, u):
         for j in range(m):
             if dg == 1 and j != i:
                 continue
-            nu += pc[o_fd + i * m + j] * cs[m + j]
+            nu += pc[o_fd + i * m + j] * cs[s_sigma_hat + j]
         ff = 0.0
         for j in range(nr):
             if dg == 1 and j % m != i:
@@ -132,18 +136,34 @@ def of_control(t, y, ref, pc, cs, u):
             s += pc[o_bi + i * m + j] * cs[w + m + j]
             a -= pc[o_bi + i * m + j] * cs[w + j]
         u[i] = s
-        cs[3 * m + nf + i] = a
+        cs[s_u_ad + i] = a
 
 
 def of_advance(t, y, ref, u, pc, cs):
     """Exact step over ``h`` of predictor, filter and desired system, inputs held."""
-    m, nf, nr, dg, o_ad, o_ph, o_ks, o_fa, o_fb, o_fc, o_fd, o_bm, o_bi, o_kg = _offsets(pc)
-    e = 2 * m
-    d = 2 * m + nf
-    w = 4 * m + nf
+    (
+        m,
+        nf,
+        nr,
+        dg,
+        o_ad,
+        o_ph,
+        o_fa,
+        o_fb,
+        o_bm,
+        o_kg,
+        s_yhat,
+        s_sigma_hat,
+        s_eta,
+        s_y_des,
+        s_work,
+    ) = layout_constants()
+    e = s_eta
+    d = s_y_des
+    w = s_work
     # predictor input B_m u + sigma_hat, and desired-system input k_g r
     for i in range(m):
-        s = cs[m + i]
+        s = cs[s_sigma_hat + i]
         g = 0.0
         for j in range(m):
             if dg == 1 and j != i:
@@ -161,12 +181,12 @@ def of_advance(t, y, ref, u, pc, cs):
         for j in range(m):
             if dg == 1 and j != i:
                 continue
-            a += pc[o_ad + i * m + j] * cs[j] + pc[o_ph + i * m + j] * cs[w + j]
+            a += pc[o_ad + i * m + j] * cs[s_yhat + j] + pc[o_ph + i * m + j] * cs[w + j]
             b += pc[o_ad + i * m + j] * cs[d + j] + pc[o_ph + i * m + j] * cs[w + m + j]
         cs[w + 2 * m + i] = a
         cs[w + 3 * m + i] = b
     for i in range(m):
-        cs[i] = cs[w + 2 * m + i]
+        cs[s_yhat + i] = cs[w + 2 * m + i]
         cs[d + i] = cs[w + 3 * m + i]
     # filter state
     for i in range(nf):
@@ -178,7 +198,7 @@ def of_advance(t, y, ref, u, pc, cs):
         for j in range(m):
             if dg == 1 and j != i:
                 continue
-            s += pc[o_fb + i * m + j] * cs[m + j]
+            s += pc[o_fb + i * m + j] * cs[s_sigma_hat + j]
         cs[w + i] = s
     for i in range(nf):
         cs[e + i] = cs[w + i]
@@ -273,52 +293,24 @@ class L1OutputFeedback:
             return self.k_g
         return np.hstack([-self.A_m, np.eye(self.n_outputs)])
 
+    def layout(self) -> BoundLayout:
+        """The parameter and state layout of this design (:data:`LAYOUT`, bound to its sizes)."""
+        return LAYOUT.bind(
+            m=self.n_outputs, nf=self.filter.n_states, nr=self.n_ref, dg=self._diagonal()
+        )
+
     @property
     def n_state(self) -> int:
-        m, nf = self.n_outputs, self.filter.n_states
-        return 4 * m + nf + max(4 * m, nf)  # signals, then scratch
+        return self.layout().n_state
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
         """Recorded controller signals: name -> (start, stop, dimension)."""
-        m, nf = self.n_outputs, self.filter.n_states
-        return {
-            "yhat": (0, m, "output"),
-            "sigma_hat": (m, 2 * m, "output"),
-            "eta": (2 * m, 2 * m + nf, "filter_state"),
-            "y_des": (2 * m + nf, 3 * m + nf, "output"),
-            "u_ad": (3 * m + nf, 4 * m + nf, "input"),
-        }
+        return self.layout().state_layout()
 
     # -- compiled form -----------------------------------------------------------------
     def kernels(self) -> dict[str, Kernel]:
         """The kernels, specialised to this controller's sizes (``m``, filter order)."""
-        names = (
-            "m",
-            "nf",
-            "nr",
-            "dg",
-            "o_ad",
-            "o_ph",
-            "o_ks",
-            "o_fa",
-            "o_fb",
-            "o_fc",
-            "o_fd",
-            "o_bm",
-            "o_bi",
-            "o_kg",
-        )
-        sizes = np.array(
-            [self.n_outputs, self.filter.n_states, self.n_ref, self._diagonal()], dtype=np.float64
-        )
-        return controller_kernels(
-            of_init,
-            of_sample,
-            of_control,
-            of_advance,
-            constants=size_constants(_offsets, names, sizes),
-            name="L1 output feedback",
-        )
+        return self.layout().kernels(of_init, of_sample, of_control, of_advance)
 
     def sample_steps(self, h: float) -> int:
         """``T_s / h``, refusing a ``T_s`` that is not an integer multiple of ``h``."""
@@ -332,20 +324,18 @@ class L1OutputFeedback:
         Ks = self.adaptation_gain()
         Fa, Fb = self.filter.discretize(h)
         fs = self.filter.system
-        parts = [
-            [m, self.filter.n_states, self.n_ref, self._diagonal()],
-            Ad,
-            Ph,
-            Ks,
-            Fa,
-            Fb,
-            fs.C,
-            fs.D,
-            self.B_m,
-            np.linalg.inv(self.B_m),
-            self.feedforward_matrix(),
-        ]
-        return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
+        return self.layout().pack(
+            ad=Ad,
+            ph=Ph,
+            ks=Ks,
+            fa=Fa,
+            fb=Fb,
+            fc=fs.C,
+            fd=fs.D,
+            bm=self.B_m,
+            bi=np.linalg.inv(self.B_m),
+            kg=self.feedforward_matrix(),
+        )
 
     def _diagonal(self) -> int:
         """1 when every matrix of the design is diagonal (structure the kernels exploit)."""
