@@ -54,7 +54,8 @@ from .._validate import (
 )
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..lti import StateSpace, as_state_space, zoh_matrices
-from ..sim.codegen import Kernel, controller_kernels, size_constants
+from ..sim.codegen import Kernel
+from ..sim.layout import BoundLayout, Layout, layout_constants
 from .phi import phi_inverse
 from .projection import ProjectionBound, project
 
@@ -376,167 +377,72 @@ def _unmatched_compensator(A_m, B_m, B_um, C, filt: StateSpace) -> StateSpace:
 
 
 # --------------------------------------------------------------------------- kernels
-# Controller state cs: xhat (n), sigma1 (m), sigma2 (q), xi (nD), zeta (n2), x_des (n),
-# y_des (m), then scratch (2 n + nD + n2).
 
-
-@njit
-def _sf_offsets(pc):
-    n = int(pc[0])
-    m = int(pc[1])
-    q = int(pc[2])
-    nd = int(pc[3])
-    n2 = int(pc[4])
-    o_ad = 6
-    o_pm = o_ad + n * n
-    o_pu = o_pm + n * m
-    o_ks = o_pu + n * q
-    o_cu = o_ks + n * n
-    o_fa = o_cu + m * nd
-    o_fb = o_fa + nd * nd
-    o_g0 = o_fb + nd * m
-    o_kg = o_g0 + m * q
-    o_c = o_kg + m * m
-    o_za = o_c + m * n
-    o_zb = o_za + n2 * n2
-    o_zc = o_zb + n2 * q
-    o_zd = o_zc + m * n2
-    return (
-        n,
-        m,
-        q,
-        nd,
-        n2,
-        o_ad,
-        o_pm,
-        o_pu,
-        o_ks,
-        o_cu,
-        o_fa,
-        o_fb,
-        o_g0,
-        o_kg,
-        o_c,
-        o_za,
-        o_zb,
-        o_zc,
-        o_zd,
-    )
-
-
-_SF_NAMES = (
-    "n",
-    "m",
-    "q",
-    "nd",
-    "n2",
-    "o_ad",
-    "o_pm",
-    "o_pu",
-    "o_ks",
-    "o_cu",
-    "o_fa",
-    "o_fb",
-    "o_g0",
-    "o_kg",
-    "o_c",
-    "o_za",
-    "o_zb",
-    "o_zc",
-    "o_zd",
+#: Parameters and state of :class:`L1StateFeedback`.  ``sigma1_hat`` and ``sigma2_hat``
+#: are adjacent: together they are ``[sigma1; sigma2]`` (``n = m + q`` values).
+LAYOUT = Layout(
+    name="L1 state feedback",
+    sizes=("n", "m", "q", "nd", "n2"),
+    params=(
+        ("w0", ()),  # omega_0
+        ("ad", ("n", "n")),  # e^(A_m h)
+        ("pm", ("n", "m")),  # Gamma(h) B_m
+        ("pu", ("n", "q")),  # Gamma(h) B_um
+        ("ks", ("n", "n")),  # adaptation gain
+        ("cu", ("m", "nd")),  # -C_F
+        ("fa", ("nd", "nd")),  # filter, discretised
+        ("fb", ("nd", "m")),
+        ("g0", ("m", "q")),  # H_m(0)^-1 H_um(0) (or zero)
+        ("kg", ("m", "m")),  # K_g
+        ("c", ("m", "n")),  # C
+        ("za", ("n2", "n2")),  # unmatched compensator, discretised
+        ("zb", ("n2", "q")),
+        ("zc", ("m", "n2")),
+        ("zd", ("m", "q")),
+    ),
+    state=(
+        ("xhat", "n", "state"),
+        ("sigma1_hat", "m", "input"),
+        ("sigma2_hat", "q", "unmatched"),
+        ("xi", "nd"),
+        ("zeta", "n2"),
+        ("x_des", "n", "state"),
+        ("y_des", "m", "reference"),
+        ("work", "2 * n + nd + n2"),
+    ),
 )
 
 
 def sf_init(t, y, ref, pc, cs):
     """``xhat(0) = x(0)``, estimates and filters at rest, ``x_des(0) = x(0)``."""
-    (
-        n,
-        m,
-        q,
-        nd,
-        n2,
-        o_ad,
-        o_pm,
-        o_pu,
-        o_ks,
-        o_cu,
-        o_fa,
-        o_fb,
-        o_g0,
-        o_kg,
-        o_c,
-        o_za,
-        o_zb,
-        o_zc,
-        o_zd,
-    ) = _sf_offsets(pc)
+    n, s_xhat, s_x_des = layout_constants()
     for i in range(cs.shape[0]):
         cs[i] = 0.0
-    d = n + m + q + nd + n2
     for i in range(n):
-        cs[i] = y[i]
-        cs[d + i] = y[i]
+        cs[s_xhat + i] = y[i]
+        cs[s_x_des + i] = y[i]
 
 
 def sf_sample(t, y, ref, pc, cs):
     """Law: ``[sigma1; sigma2] = -B^-1 Phi(T_s)^-1 e^(A_m T_s) (xhat - x)``."""
-    (
-        n,
-        m,
-        q,
-        nd,
-        n2,
-        o_ad,
-        o_pm,
-        o_pu,
-        o_ks,
-        o_cu,
-        o_fa,
-        o_fb,
-        o_g0,
-        o_kg,
-        o_c,
-        o_za,
-        o_zb,
-        o_zc,
-        o_zd,
-    ) = _sf_offsets(pc)
-    w = 2 * n + 2 * m + q + nd + n2
+    n, o_ks, s_xhat, s_sigma1_hat, s_work = layout_constants()
+    w = s_work
     for i in range(n):
-        cs[w + i] = cs[i] - y[i]
-    for i in range(n):
+        cs[w + i] = cs[s_xhat + i] - y[i]
+    for i in range(n):  # [sigma1; sigma2]: n values from sigma1_hat on
         s = 0.0
         for j in range(n):
             s += pc[o_ks + i * n + j] * cs[w + j]
-        cs[n + i] = s
+        cs[s_sigma1_hat + i] = s
 
 
 def sf_control(t, y, ref, pc, cs, u):
     """``u = -K C_D xi - (C_2 zeta + D_2 sigma2)``; also ``y_des = C x_des``."""
-    (
-        n,
-        m,
-        q,
-        nd,
-        n2,
-        o_ad,
-        o_pm,
-        o_pu,
-        o_ks,
-        o_cu,
-        o_fa,
-        o_fb,
-        o_g0,
-        o_kg,
-        o_c,
-        o_za,
-        o_zb,
-        o_zc,
-        o_zd,
-    ) = _sf_offsets(pc)
-    e = n + m + q
-    z = e + nd
-    d = z + n2
+    n, m, q, nd, n2, o_cu, o_c, o_zc, o_zd = layout_constants()
+    s_sigma2_hat, s_xi, s_zeta, s_x_des, s_y_des = layout_constants()
+    e = s_xi
+    z = s_zeta
+    d = s_x_des
     for i in range(m):
         s = 0.0
         for j in range(nd):
@@ -544,61 +450,45 @@ def sf_control(t, y, ref, pc, cs, u):
         for j in range(n2):
             s += pc[o_zc + i * n2 + j] * cs[z + j]
         for j in range(q):
-            s += pc[o_zd + i * q + j] * cs[n + m + j]
+            s += pc[o_zd + i * q + j] * cs[s_sigma2_hat + j]
         u[i] = s
         c = 0.0
         for j in range(n):
             c += pc[o_c + i * n + j] * cs[d + j]
-        cs[d + n + i] = c
+        cs[s_y_des + i] = c
 
 
 def sf_advance(t, y, ref, u, pc, cs):
     """Exact step over ``h`` of predictor, filter, compensator and desired system."""
-    (
-        n,
-        m,
-        q,
-        nd,
-        n2,
-        o_ad,
-        o_pm,
-        o_pu,
-        o_ks,
-        o_cu,
-        o_fa,
-        o_fb,
-        o_g0,
-        o_kg,
-        o_c,
-        o_za,
-        o_zb,
-        o_zc,
-        o_zd,
-    ) = _sf_offsets(pc)
-    w0 = pc[5]
-    e = n + m + q
-    z = e + nd
-    d = z + n2
-    w = d + n + m
+    n, m, q, nd, n2, o_w0, o_ad, o_pm, o_pu, o_fa, o_fb, o_g0, o_kg, o_za, o_zb = layout_constants()
+    s_xhat, s_sigma1_hat, s_sigma2_hat, s_xi, s_zeta, s_x_des, s_work = layout_constants()
+    w0 = pc[o_w0]
+    x = s_xhat
+    s1 = s_sigma1_hat
+    s2 = s_sigma2_hat
+    e = s_xi
+    z = s_zeta
+    d = s_x_des
+    w = s_work
     # predictor and desired system: x+ = Ad x + Phm (omega0 u + sigma1) + Phu sigma2
     for i in range(n):
         a = 0.0
         b = 0.0
         for j in range(n):
-            a += pc[o_ad + i * n + j] * cs[j]
+            a += pc[o_ad + i * n + j] * cs[x + j]
             b += pc[o_ad + i * n + j] * cs[d + j]
         for j in range(m):
-            a += pc[o_pm + i * m + j] * (w0 * u[j] + cs[n + j])
+            a += pc[o_pm + i * m + j] * (w0 * u[j] + cs[s1 + j])
             g = 0.0
             for k in range(m):
                 g += pc[o_kg + j * m + k] * ref[k]
             b += pc[o_pm + i * m + j] * g
         for j in range(q):
-            a += pc[o_pu + i * q + j] * cs[n + m + j]
+            a += pc[o_pu + i * q + j] * cs[s2 + j]
         cs[w + i] = a
         cs[w + n + i] = b
     for i in range(n):
-        cs[i] = cs[w + i]
+        cs[x + i] = cs[w + i]
         cs[d + i] = cs[w + n + i]
     # filter: xi+ = Fa xi + Fb (sigma1 + G0 sigma2 - K_g r)
     for i in range(nd):
@@ -606,9 +496,9 @@ def sf_advance(t, y, ref, u, pc, cs):
         for j in range(nd):
             s += pc[o_fa + i * nd + j] * cs[e + j]
         for j in range(m):
-            v = cs[n + j]
+            v = cs[s1 + j]
             for k in range(q):
-                v += pc[o_g0 + j * q + k] * cs[n + m + k]
+                v += pc[o_g0 + j * q + k] * cs[s2 + k]
             for k in range(m):
                 v -= pc[o_kg + j * m + k] * ref[k]
             s += pc[o_fb + i * m + j] * v
@@ -621,7 +511,7 @@ def sf_advance(t, y, ref, u, pc, cs):
         for j in range(n2):
             s += pc[o_za + i * n2 + j] * cs[z + j]
         for j in range(q):
-            s += pc[o_zb + i * q + j] * cs[n + m + j]
+            s += pc[o_zb + i * q + j] * cs[s2 + j]
         cs[w + i] = s
     for i in range(n2):
         cs[z + i] = cs[w + i]
@@ -821,27 +711,24 @@ class L1StateFeedback:
 
     n_ref = n_inputs
 
-    @property
-    def _sizes(self) -> tuple[int, int, int, int, int]:
+    def layout(self) -> BoundLayout:
+        """The parameter and state layout of this design (:data:`LAYOUT`, bound to its sizes)."""
         n, m = self.B_m.shape
-        n2 = 0 if self.compensator is None else self.compensator.n_states
-        return n, m, n - m, self.D.n_states, n2
+        return LAYOUT.bind(
+            n=n,
+            m=m,
+            q=n - m,
+            nd=self.D.n_states,
+            n2=0 if self.compensator is None else self.compensator.n_states,
+        )
 
     @property
     def n_state(self) -> int:
-        n, m, q, nd, n2 = self._sizes
-        return 2 * n + 2 * m + q + nd + n2 + 2 * n + nd + n2
+        return self.layout().n_state
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
         """Recorded controller signals: name -> (start, stop, dimension)."""
-        n, m, q, nd, n2 = self._sizes
-        d = n + m + q + nd + n2
-        out = {"xhat": (0, n, "state"), "sigma1_hat": (n, n + m, "input")}
-        if q:
-            out["sigma2_hat"] = (n + m, n + m + q, "unmatched")
-        out["x_des"] = (d, d + n, "state")
-        out["y_des"] = (d + n, d + n + m, "reference")
-        return out
+        return self.layout().state_layout()
 
     def filter_system(self, omega: float | None = None) -> StateSpace:
         """``C(s) = omega K D (I + omega K D)^-1`` (at ``omega_0`` by default)."""
@@ -851,10 +738,7 @@ class L1StateFeedback:
     # -- compiled form -----------------------------------------------------------------
     def kernels(self) -> dict[str, Kernel]:
         """The kernels, specialised to this controller's sizes."""
-        consts = size_constants(_sf_offsets, _SF_NAMES, np.array(self._sizes, dtype=np.float64))
-        return controller_kernels(
-            sf_init, sf_sample, sf_control, sf_advance, constants=consts, name="L1 state feedback"
-        )
+        return self.layout().kernels(sf_init, sf_sample, sf_control, sf_advance)
 
     def sample_steps(self, h: float) -> int:
         """``T_s / h``, refusing a ``T_s`` that is not an integer multiple of ``h``."""
@@ -868,7 +752,8 @@ class L1StateFeedback:
     def pack(self, h: float) -> np.ndarray:
         """Parameter vector of the kernels for the integration step ``h``."""
         self.sample_steps(h)
-        n, m, q, nd, n2 = self._sizes
+        lay = self.layout()
+        m, q = lay.sizes["m"], lay.sizes["q"]
         Ad, Ph = zoh_matrices(self.A_m, self.B, h)
         F = self._filter(self.K, self.D, self.omega_0)
         Fa, Fb = zoh_matrices(F.A, F.B, h)
@@ -881,60 +766,71 @@ class L1StateFeedback:
             Zc, Zd = -self.compensator.C, -self.compensator.D
         else:
             Za, Zb, Zc, Zd = np.zeros((0, 0)), np.zeros((0, q)), np.zeros((m, 0)), np.zeros((m, q))
-        parts = [
-            [n, m, q, nd, n2, self.omega_0],
-            Ad,
-            Ph[:, :m],
-            Ph[:, m:],
-            self.adaptation_gain(),
-            -F.C,
-            Fa,
-            Fb,
-            G0,
-            self.K_g,
-            self.C,
-            Za,
-            Zb,
-            Zc,
-            Zd,
-        ]
-        return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
+        return lay.pack(
+            w0=self.omega_0,
+            ad=Ad,
+            pm=Ph[:, :m],
+            pu=Ph[:, m:],
+            ks=self.adaptation_gain(),
+            cu=-F.C,
+            fa=Fa,
+            fb=Fb,
+            g0=G0,
+            kg=self.K_g,
+            c=self.C,
+            za=Za,
+            zb=Zb,
+            zc=Zc,
+            zd=Zd,
+        )
 
 
 # --------------------------------------------------------------------------- projection law
-# cs: xhat (n), theta (n), sigma (1), omega (1), xi (nD), x_des (n), y_des (1),
-#     scratch (2 n + nD + 2)
 
 _project_nb = njit(project)
 
-
-@njit
-def _pj_offsets(pc):
-    n = int(pc[0])
-    nd = int(pc[1])
-    o_ad = 12
-    o_pb = o_ad + n * n
-    o_pbv = o_pb + n
-    o_fa = o_pbv + n
-    o_fb = o_fa + nd * nd
-    o_cu = o_fb + nd
-    o_c = o_cu + nd
-    return n, nd, o_ad, o_pb, o_pbv, o_fa, o_fb, o_cu, o_c
-
-
-_PJ_NAMES = ("n", "nd", "o_ad", "o_pb", "o_pbv", "o_fa", "o_fb", "o_cu", "o_c")
+#: Parameters and state of :class:`L1ProjectionStateFeedback`.
+PROJECTION_LAYOUT = Layout(
+    name="projection L1",
+    sizes=("n", "nd"),
+    params=(
+        ("w_c", ()),  # centre of omega_range
+        ("h", ()),
+        ("gamma", ()),
+        ("k_g", ()),
+        ("theta_bound", 2),  # [theta_max, epsilon] of each projection
+        ("sigma_bound", 2),
+        ("omega_bound", 2),
+        ("ad", ("n", "n")),  # e^(A_m h)
+        ("pb", "n"),  # Gamma(h) b
+        ("pbv", "n"),  # P b
+        ("fa", ("nd", "nd")),  # filter closed at omega_c, discretised
+        ("fb", "nd"),
+        ("cu", "nd"),  # -k C_D
+        ("c", "n"),
+    ),
+    state=(
+        ("xhat", "n", "state"),
+        ("theta_hat", "n", "state"),
+        ("sigma_hat", 1, "input"),
+        ("omega_hat", 1, "input"),
+        ("xi", "nd"),
+        ("x_des", "n", "state"),
+        ("y_des", 1, "reference"),
+        ("work", "3 * n + nd + 2"),
+    ),
+)
 
 
 def pj_init(t, y, ref, pc, cs):
     """``xhat(0) = x(0)``, ``theta_hat = 0``, ``sigma_hat = 0``, ``omega_hat = omega_c``."""
-    n, nd, o_ad, o_pb, o_pbv, o_fa, o_fb, o_cu, o_c = _pj_offsets(pc)
+    n, o_w_c, s_xhat, s_omega_hat, s_x_des = layout_constants()
     for i in range(cs.shape[0]):
         cs[i] = 0.0
-    d = 2 * n + 2 + nd
     for i in range(n):
-        cs[i] = y[i]
-        cs[d + i] = y[i]
-    cs[2 * n + 1] = pc[2]
+        cs[s_xhat + i] = y[i]
+        cs[s_x_des + i] = y[i]
+    cs[s_omega_hat] = pc[o_w_c]
 
 
 def pj_sample(t, y, ref, pc, cs):
@@ -944,42 +840,46 @@ def pj_sample(t, y, ref, pc, cs):
 
 def pj_control(t, y, ref, pc, cs, u):
     """``u = -k C_D xi`` (filter output), ``y_des = c^T x_des``."""
-    n, nd, o_ad, o_pb, o_pbv, o_fa, o_fb, o_cu, o_c = _pj_offsets(pc)
-    e = 2 * n + 2
-    d = e + nd
+    n, nd, o_cu, o_c, s_xi, s_x_des, s_y_des = layout_constants()
     s = 0.0
     for j in range(nd):
-        s += pc[o_cu + j] * cs[e + j]
+        s += pc[o_cu + j] * cs[s_xi + j]
     u[0] = s
     c = 0.0
     for j in range(n):
-        c += pc[o_c + j] * cs[d + j]
-    cs[d + n] = c
+        c += pc[o_c + j] * cs[s_x_des + j]
+    cs[s_y_des] = c
 
 
 def pj_advance(t, y, ref, u, pc, cs):
     """Euler step of the laws, exact ZOH step of predictor, filter and desired system."""
-    n, nd, o_ad, o_pb, o_pbv, o_fa, o_fb, o_cu, o_c = _pj_offsets(pc)
-    h = pc[3]
-    gam = pc[4]
-    k_g = pc[5]
-    w_c = pc[2]
-    e = 2 * n + 2
-    d = e + nd
-    w = d + n + 1
+    n, nd, o_w_c, o_h, o_gamma, o_k_g, o_ad, o_pb, o_pbv, o_fa, o_fb = layout_constants()
+    o_theta_bound, o_sigma_bound, o_omega_bound = layout_constants()
+    s_xhat, s_theta_hat, s_sigma_hat, s_omega_hat, s_xi, s_x_des, s_work = layout_constants()
+    h = pc[o_h]
+    gam = pc[o_gamma]
+    k_g = pc[o_k_g]
+    w_c = pc[o_w_c]
+    x = s_xhat
+    th = s_theta_hat
+    sg = s_sigma_hat
+    om = s_omega_hat
+    e = s_xi
+    d = s_x_des
+    w = s_work
     # xtilde^T P b and the held predictor input eta = omega u + theta^T x + sigma
     s = 0.0
     for i in range(n):
-        s += (cs[i] - y[i]) * pc[o_pbv + i]
-    eta = cs[2 * n + 1] * u[0] + cs[2 * n]
+        s += (cs[x + i] - y[i]) * pc[o_pbv + i]
+    eta = cs[om] * u[0] + cs[sg]
     for i in range(n):
-        eta += cs[n + i] * y[i]
+        eta += cs[th + i] * y[i]
     # predictor and desired system (exact, inputs held)
     for i in range(n):
         a = pc[o_pb + i] * eta
         b = pc[o_pb + i] * k_g * ref[0]
         for j in range(n):
-            a += pc[o_ad + i * n + j] * cs[j]
+            a += pc[o_ad + i * n + j] * cs[x + j]
             b += pc[o_ad + i * n + j] * cs[d + j]
         cs[w + i] = a
         cs[w + n + i] = b
@@ -996,23 +896,27 @@ def pj_advance(t, y, ref, u, pc, cs):
     for i in range(n):
         cs[w + 2 * n + nd + i] = -y[i] * s
     _project_nb(
-        cs[n : 2 * n],
+        cs[th : th + n],
         cs[w + 2 * n + nd : w + 3 * n + nd],
-        pc[6:8],
+        pc[o_theta_bound : o_theta_bound + 2],
         cs[w + 2 * n + nd : w + 3 * n + nd],
     )
     for i in range(n):
-        cs[n + i] += h * gam * cs[w + 2 * n + nd + i]
+        cs[th + i] += h * gam * cs[w + 2 * n + nd + i]
     o = w + 3 * n + nd
     cs[o] = -s
-    _project_nb(cs[2 * n : 2 * n + 1], cs[o : o + 1], pc[8:10], cs[o : o + 1])
-    cs[2 * n] += h * gam * cs[o]
-    cs[o + 1] = cs[2 * n + 1] - w_c
+    _project_nb(
+        cs[sg : sg + 1], cs[o : o + 1], pc[o_sigma_bound : o_sigma_bound + 2], cs[o : o + 1]
+    )
+    cs[sg] += h * gam * cs[o]
+    cs[o + 1] = cs[om] - w_c
     cs[o] = -u[0] * s
-    _project_nb(cs[o + 1 : o + 2], cs[o : o + 1], pc[10:12], cs[o : o + 1])
-    cs[2 * n + 1] += h * gam * cs[o]
+    _project_nb(
+        cs[o + 1 : o + 2], cs[o : o + 1], pc[o_omega_bound : o_omega_bound + 2], cs[o : o + 1]
+    )
+    cs[om] += h * gam * cs[o]
     for i in range(n):
-        cs[i] = cs[w + i]
+        cs[x + i] = cs[w + i]
         cs[d + i] = cs[w + n + i]
     for i in range(nd):
         cs[e + i] = cs[w + 2 * n + i]
@@ -1138,30 +1042,20 @@ class L1ProjectionStateFeedback:
     def n_outputs(self) -> int:
         return self.A_m.shape[0]
 
+    def layout(self) -> BoundLayout:
+        """The parameter and state layout (:data:`PROJECTION_LAYOUT`, bound to its sizes)."""
+        return PROJECTION_LAYOUT.bind(n=self.A_m.shape[0], nd=self.D.n_states)
+
     @property
     def n_state(self) -> int:
-        n, nd = self.A_m.shape[0], self.D.n_states
-        return 2 * n + 2 + nd + n + 1 + 3 * n + nd + 2
+        return self.layout().n_state
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        n, nd = self.A_m.shape[0], self.D.n_states
-        d = 2 * n + 2 + nd
-        return {
-            "xhat": (0, n, "state"),
-            "theta_hat": (n, 2 * n, "state"),
-            "sigma_hat": (2 * n, 2 * n + 1, "input"),
-            "omega_hat": (2 * n + 1, 2 * n + 2, "input"),
-            "x_des": (d, d + n, "state"),
-            "y_des": (d + n, d + n + 1, "reference"),
-        }
+        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
-        header = np.array([self.A_m.shape[0], self.D.n_states], dtype=np.float64)
-        consts = size_constants(_pj_offsets, _PJ_NAMES, header)
         return {
-            **controller_kernels(
-                pj_init, pj_sample, pj_control, pj_advance, constants=consts, name="projection L1"
-            ),
+            **self.layout().kernels(pj_init, pj_sample, pj_control, pj_advance),
             "_project_nb": Kernel(project, role="projection operator"),
         }
 
@@ -1170,25 +1064,24 @@ class L1ProjectionStateFeedback:
 
     def pack(self, h: float) -> np.ndarray:
         self.sample_steps(h)
-        n = self.A_m.shape[0]
         lo, hi = self.omega_range
         w_c = 0.5 * (lo + hi)
         Ad, Pb = zoh_matrices(self.A_m, self.b[:, None], h)
         Dd = self.D
         Fa, Fb = zoh_matrices(Dd.A - w_c * self.k * Dd.B @ Dd.C, Dd.B, h)
-        head = [
-            n,
-            Dd.n_states,
-            w_c,
-            h,
-            self.Gamma,
-            self.k_g,
-            self.theta_bound.theta_max,
-            self.theta_bound.epsilon,
-            self.sigma_bound.theta_max,
-            self.sigma_bound.epsilon,
-            0.5 * (hi - lo),
-            self.omega_epsilon,
-        ]
-        parts = [head, Ad, Pb[:, 0], self.P @ self.b, Fa, Fb[:, 0], -self.k * Dd.C[0], self.c]
-        return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
+        return self.layout().pack(
+            w_c=w_c,
+            h=h,
+            gamma=self.Gamma,
+            k_g=self.k_g,
+            theta_bound=[self.theta_bound.theta_max, self.theta_bound.epsilon],
+            sigma_bound=[self.sigma_bound.theta_max, self.sigma_bound.epsilon],
+            omega_bound=[0.5 * (hi - lo), self.omega_epsilon],
+            ad=Ad,
+            pb=Pb[:, 0],
+            pbv=self.P @ self.b,
+            fa=Fa,
+            fb=Fb[:, 0],
+            cu=-self.k * Dd.C[0],
+            c=self.c,
+        )
