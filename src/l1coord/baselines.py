@@ -44,11 +44,14 @@ from .errors import ParameterTypeError, ShapeError, ValidationError, describe
 from .filters import LowPassFilter
 from .l1.projection import ProjectionBound, project
 from .lti import zoh_matrices
-from .sim.codegen import Kernel, controller_kernels, size_constants
+from .sim.codegen import Kernel
+from .sim.layout import BoundLayout, Layout, layout_constants
 
 __all__ = [
     "NominalController",
     "MRACController",
+    "NOMINAL_LAYOUT",
+    "MRAC_LAYOUT",
     "nominal_state_feedback",
     "nominal_output_feedback",
 ]
@@ -63,55 +66,39 @@ def _matrix(name, value, rows, cols=None):
 
 
 # --------------------------------------------------------------------------- nominal
-# cs: eta (nf), y_des (p), z_des (nz), scratch (p + nf)
 
-
-@njit
-def _nom_offsets(pc):
-    p = int(pc[0])
-    m = int(pc[1])
-    nr = int(pc[2])
-    nf = int(pc[3])
-    nz = int(pc[4])
-    o_kx = 5
-    o_u0 = o_kx + m * p
-    o_kr = o_u0 + m
-    o_fc = o_kr + m * nr
-    o_fd = o_fc + nr * nf
-    o_fa = o_fd + nr * nr
-    o_fb = o_fa + nf * nf
-    o_ad = o_fb + nf * nr
-    o_pg = o_ad + p * p
-    o_cz = o_pg + p * nr
-    return p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz
-
-
-_NOM_NAMES = (
-    "p",
-    "m",
-    "nr",
-    "nf",
-    "nz",
-    "o_kx",
-    "o_u0",
-    "o_kr",
-    "o_fc",
-    "o_fd",
-    "o_fa",
-    "o_fb",
-    "o_ad",
-    "o_pg",
-    "o_cz",
+#: Parameters and state of :class:`NominalController`.
+NOMINAL_LAYOUT = Layout(
+    name="nominal controller",
+    sizes=("p", "m", "nr", "nf", "nz"),
+    params=(
+        ("kx", ("m", "p")),  # K_x
+        ("u0", "m"),  # u_0
+        ("kr", ("m", "nr")),  # K_r
+        ("fc", ("nr", "nf")),  # prefilter, discretised
+        ("fd", ("nr", "nr")),
+        ("fa", ("nf", "nf")),
+        ("fb", ("nf", "nr")),
+        ("ad", ("p", "p")),  # desired system, discretised
+        ("pg", ("p", "nr")),
+        ("cz", ("nz", "p")),  # performance output
+    ),
+    state=(
+        ("eta", "nf"),
+        ("x_des", "p", "state"),
+        ("y_des", "nz", "reference"),
+        ("work", "max(nr, p + nf)"),
+    ),
 )
 
 
 def nom_init(t, y, ref, pc, cs):
     """Prefilter at rest, ``y_des(0) = y(0)``."""
-    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = _nom_offsets(pc)
+    p, s_x_des = layout_constants()
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     for i in range(p):
-        cs[nf + i] = y[i]
+        cs[s_x_des + i] = y[i]
 
 
 def nom_sample(t, y, ref, pc, cs):
@@ -121,12 +108,14 @@ def nom_sample(t, y, ref, pc, cs):
 
 def nom_control(t, y, ref, pc, cs, u):
     """``u = K_x y + u_0 + K_r r_f``, ``r_f = C_f eta + D_f r``; ``z_des = C_z y_des``."""
-    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = _nom_offsets(pc)
-    w = nf + p + nz
+    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_cz, s_eta, s_x_des, s_y_des, s_work = (
+        layout_constants()
+    )
+    w = s_work
     for i in range(nr):
         s = 0.0
         for j in range(nf):
-            s += pc[o_fc + i * nf + j] * cs[j]
+            s += pc[o_fc + i * nf + j] * cs[s_eta + j]
         for j in range(nr):
             s += pc[o_fd + i * nr + j] * ref[j]
         cs[w + i] = s
@@ -140,32 +129,32 @@ def nom_control(t, y, ref, pc, cs, u):
     for i in range(nz):
         s = 0.0
         for j in range(p):
-            s += pc[o_cz + i * p + j] * cs[nf + j]
-        cs[nf + p + i] = s
+            s += pc[o_cz + i * p + j] * cs[s_x_des + j]
+        cs[s_y_des + i] = s
 
 
 def nom_advance(t, y, ref, u, pc, cs):
     """Exact step of the prefilter and the desired system, ``r`` held."""
-    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_fa, o_fb, o_ad, o_pg, o_cz = _nom_offsets(pc)
-    w = nf + p + nz
+    p, nr, nf, o_fa, o_fb, o_ad, o_pg, s_eta, s_x_des, s_work = layout_constants()
+    w = s_work
     for i in range(nf):
         s = 0.0
         for j in range(nf):
-            s += pc[o_fa + i * nf + j] * cs[j]
+            s += pc[o_fa + i * nf + j] * cs[s_eta + j]
         for j in range(nr):
             s += pc[o_fb + i * nr + j] * ref[j]
         cs[w + i] = s
     for i in range(p):
         s = 0.0
         for j in range(p):
-            s += pc[o_ad + i * p + j] * cs[nf + j]
+            s += pc[o_ad + i * p + j] * cs[s_x_des + j]
         for j in range(nr):
             s += pc[o_pg + i * nr + j] * ref[j]
         cs[w + nf + i] = s
     for i in range(nf):
-        cs[i] = cs[w + i]
+        cs[s_eta + i] = cs[w + i]
     for i in range(p):
-        cs[nf + i] = cs[w + nf + i]
+        cs[s_x_des + i] = cs[w + nf + i]
 
 
 @dataclass(frozen=True, eq=False)
@@ -283,40 +272,36 @@ class NominalController:
     def n_ref(self) -> int:
         return self.G_r.shape[1]
 
-    @property
-    def _sizes(self):
-        nf = 0 if self.prefilter is None else self.prefilter.n_states
-        nz = 0 if self.C_out is None else self.C_out.shape[0]
-        return self.n_outputs, self.n_inputs, self.n_ref, nf, nz
+    def layout(self) -> BoundLayout:
+        """The parameter and state layout of this design (:data:`NOMINAL_LAYOUT`)."""
+        return NOMINAL_LAYOUT.bind(
+            p=self.n_outputs,
+            m=self.n_inputs,
+            nr=self.n_ref,
+            nf=0 if self.prefilter is None else self.prefilter.n_states,
+            nz=0 if self.C_out is None else self.C_out.shape[0],
+        )
 
     @property
     def n_state(self) -> int:
-        p, m, nr, nf, nz = self._sizes
-        return nf + p + nz + max(nr, p + nf)
+        return self.layout().n_state
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        p, m, nr, nf, nz = self._sizes
-        if self.C_out is None:
-            return {"y_des": (nf, nf + p, "output")}
-        return {"x_des": (nf, nf + p, "state"), "y_des": (nf + p, nf + p + nz, "reference")}
+        rec = self.layout().state_layout()
+        if self.C_out is None:  # the desired state is the desired output
+            return {"y_des": (*rec["x_des"][:2], "output")}
+        return rec
 
     def kernels(self) -> dict[str, Kernel]:
-        consts = size_constants(_nom_offsets, _NOM_NAMES, np.array(self._sizes, dtype=np.float64))
-        return controller_kernels(
-            nom_init,
-            nom_sample,
-            nom_control,
-            nom_advance,
-            constants=consts,
-            name="nominal controller",
-        )
+        return self.layout().kernels(nom_init, nom_sample, nom_control, nom_advance)
 
     def sample_steps(self, h: float) -> int:
         return steps_per("T_s", self.T_s, h)
 
     def pack(self, h: float) -> np.ndarray:
         self.sample_steps(h)
-        p, m, nr, nf, nz = self._sizes
+        lay = self.layout()
+        p, nr, nf = (lay.sizes[k] for k in ("p", "nr", "nf"))
         if self.prefilter is None:
             Fc, Fd, Fa, Fb = np.zeros((nr, 0)), np.eye(nr), np.zeros((0, 0)), np.zeros((0, nr))
         else:
@@ -325,8 +310,9 @@ class NominalController:
             Fc, Fd = fs.C, fs.D
         Ad, Pg = zoh_matrices(self.A_m, self.G_r, h)
         Cz = np.zeros((0, p)) if self.C_out is None else self.C_out
-        parts = [[p, m, nr, nf, nz], self.K_x, self.u_0, self.K_r, Fc, Fd, Fa, Fb, Ad, Pg, Cz]
-        return np.concatenate([np.ravel(a) for a in parts]).astype(np.float64)
+        return lay.pack(
+            kx=self.K_x, u0=self.u_0, kr=self.K_r, fc=Fc, fd=Fd, fa=Fa, fb=Fb, ad=Ad, pg=Pg, cz=Cz
+        )
 
 
 def nominal_state_feedback(
@@ -385,52 +371,47 @@ def nominal_output_feedback(
 _project_nb = njit(project)
 
 
-@njit
-def _mr_offsets(pc):
-    n = int(pc[0])
-    m = int(pc[1])
-    nr = int(pc[2])
-    nphi = int(pc[3])
-    npp = int(pc[4])
-    proj = int(pc[5])
-    o_ad = 11
-    o_pg = o_ad + n * n
-    o_pb = o_pg + n * nr
-    o_c = o_pb + m * n
-    o_pp = o_c + m * n
-    o_kr = o_pp + npp
-    o_th = o_kr + m * nr
-    return n, m, nr, nphi, npp, proj, o_ad, o_pg, o_pb, o_c, o_pp, o_kr, o_th
-
-
-_MR_NAMES = (
-    "n",
-    "m",
-    "nr",
-    "nphi",
-    "npp",
-    "proj",
-    "o_ad",
-    "o_pg",
-    "o_pb",
-    "o_c",
-    "o_pp",
-    "o_kr",
-    "o_th",
+#: Parameters and state of :class:`MRACController`.
+MRAC_LAYOUT = Layout(
+    name="MRAC",
+    sizes=("n", "m", "nr", "nphi", "npp", "proj"),
+    params=(
+        ("h", ()),
+        ("gamma", ()),
+        ("gamma_r", ()),
+        ("bound", 2),  # projection bound [theta_max, epsilon] (unused without projection)
+        ("ad", ("n", "n")),  # reference model, discretised
+        ("pg", ("n", "nr")),
+        ("pb", ("m", "n")),  # (P B)^T
+        ("c", ("m", "n")),
+        ("pp", "npp"),  # parameters of phi
+        ("kr", ("m", "nr")),  # K_r_hat(0)^T
+        ("th", ("m", "nphi")),  # Theta_hat(0)^T
+    ),
+    state=(
+        ("x_des", "n", "state"),
+        ("K_r_hat", "m * nr", "gain"),
+        ("theta_hat", "m * nphi", "regressor"),
+        ("y_des", "m", "reference"),
+        ("e", "n"),
+        ("s", "m"),
+        ("phi", "nphi"),
+        ("work", "n + nphi"),
+    ),
 )
 
 
 def mrac_init(t, y, ref, pc, cs):
     """``x_ref(0) = x(0)``, ``K_r_hat(0)``, ``Theta_hat(0)`` from the parameters."""
-    n, m, nr, nphi, npp, proj, o_ad, o_pg, o_pb, o_c, o_pp, o_kr, o_th = _mr_offsets(pc)
+    n, m, nr, nphi, o_kr, o_th, s_x_des, s_K_r_hat, s_theta_hat = layout_constants()
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     for i in range(n):
-        cs[i] = y[i]
+        cs[s_x_des + i] = y[i]
     for i in range(m * nr):
-        cs[n + i] = pc[o_kr + i]
+        cs[s_K_r_hat + i] = pc[o_kr + i]
     for i in range(m * nphi):
-        cs[n + m * nr + i] = pc[o_th + i]
+        cs[s_theta_hat + i] = pc[o_th + i]
 
 
 def mrac_sample(t, y, ref, pc, cs):
@@ -440,11 +421,13 @@ def mrac_sample(t, y, ref, pc, cs):
 
 def mrac_control(t, y, ref, pc, cs, u):
     """``u = K_r_hat^T r - Theta_hat^T phi(t, x)``; ``y_des = C x_ref``."""
-    n, m, nr, nphi, npp, proj, o_ad, o_pg, o_pb, o_c, o_pp, o_kr, o_th = _mr_offsets(pc)
-    ok = n
-    ot = ok + m * nr
-    oy = ot + m * nphi
-    of = oy + m + n + m
+    n, m, nr, nphi, npp, o_c, o_pp, s_x_des, s_K_r_hat, s_theta_hat, s_y_des, s_phi = (
+        layout_constants()
+    )
+    ok = s_K_r_hat
+    ot = s_theta_hat
+    oy = s_y_des
+    of = s_phi
     # ctrl_phi: the regressor kernel, bound beside this one in the generated loop module
     ctrl_phi(t, y, pc[o_pp : o_pp + npp], cs[of : of + nphi])  # noqa: F821
     for j in range(m):
@@ -456,27 +439,30 @@ def mrac_control(t, y, ref, pc, cs, u):
         u[j] = s
         c = 0.0
         for i in range(n):
-            c += pc[o_c + j * n + i] * cs[i]
+            c += pc[o_c + j * n + i] * cs[s_x_des + i]
         cs[oy + j] = c
 
 
 def mrac_advance(t, y, ref, u, pc, cs):
     """Euler step of the laws from the step's start; exact step of the reference model."""
-    n, m, nr, nphi, npp, proj, o_ad, o_pg, o_pb, o_c, o_pp, o_kr, o_th = _mr_offsets(pc)
-    h = pc[6]
-    gam = pc[7]
-    gam_r = pc[8]
-    ok = n
-    ot = ok + m * nr
-    oy = ot + m * nphi
-    oe = oy + m
-    os_ = oe + n
-    of = os_ + m
-    ow = of + nphi
+    n, m, nr, nphi, npp, proj, o_h, o_gamma, o_gamma_r, o_bound, o_ad, o_pg, o_pb, o_pp = (
+        layout_constants()
+    )
+    s_x_des, s_K_r_hat, s_theta_hat, s_e, s_s, s_phi, s_work = layout_constants()
+    h = pc[o_h]
+    gam = pc[o_gamma]
+    gam_r = pc[o_gamma_r]
+    x = s_x_des
+    ok = s_K_r_hat
+    ot = s_theta_hat
+    oe = s_e
+    os_ = s_s
+    of = s_phi
+    ow = s_work
     # ctrl_phi: the regressor kernel, bound beside this one in the generated loop module
     ctrl_phi(t, y, pc[o_pp : o_pp + npp], cs[of : of + nphi])  # noqa: F821
     for i in range(n):
-        cs[oe + i] = y[i] - cs[i]
+        cs[oe + i] = y[i] - cs[x + i]
     for j in range(m):
         s = 0.0
         for i in range(n):
@@ -494,7 +480,7 @@ def mrac_advance(t, y, ref, u, pc, cs):
             _project_nb(
                 cs[ot + j * nphi : ot + (j + 1) * nphi],
                 cs[ow + n : ow + n + nphi],
-                pc[9:11],
+                pc[o_bound : o_bound + 2],
                 cs[ow + n : ow + n + nphi],
             )
         for a in range(nphi):
@@ -503,12 +489,12 @@ def mrac_advance(t, y, ref, u, pc, cs):
     for i in range(n):
         s = 0.0
         for j in range(n):
-            s += pc[o_ad + i * n + j] * cs[j]
+            s += pc[o_ad + i * n + j] * cs[x + j]
         for j in range(nr):
             s += pc[o_pg + i * nr + j] * ref[j]
         cs[ow + i] = s
     for i in range(n):
-        cs[i] = cs[ow + i]
+        cs[x + i] = cs[ow + i]
 
 
 def _phi_arity(func: Callable) -> int:
@@ -664,32 +650,28 @@ class MRACController:
 
     n_ref = n_inputs
 
+    def layout(self) -> BoundLayout:
+        """The parameter and state layout of this design (:data:`MRAC_LAYOUT`)."""
+        m = self.n_inputs
+        return MRAC_LAYOUT.bind(
+            n=self.n_outputs,
+            m=m,
+            nr=m,
+            nphi=self.n_phi,
+            npp=self.phi_params.size,
+            proj=0 if self.projection is None else 1,
+        )
+
     @property
     def n_state(self) -> int:
-        n, m, N = self.n_outputs, self.n_inputs, self.n_phi
-        return n + m * m + m * N + m + n + m + N + n + N
+        return self.layout().n_state
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        n, m, N = self.n_outputs, self.n_inputs, self.n_phi
-        ot = n + m * m
-        return {
-            "x_des": (0, n, "state"),
-            "K_r_hat": (n, ot, "gain"),
-            "theta_hat": (ot, ot + m * N, "regressor"),
-            "y_des": (ot + m * N, ot + m * N + m, "reference"),
-        }
+        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
-        n, m = self.n_outputs, self.n_inputs
-        header = np.array(
-            [n, m, m, self.n_phi, self.phi_params.size, 0 if self.projection is None else 1],
-            dtype=np.float64,
-        )
-        consts = size_constants(_mr_offsets, _MR_NAMES, header)
         return {
-            **controller_kernels(
-                mrac_init, mrac_sample, mrac_control, mrac_advance, constants=consts, name="MRAC"
-            ),
+            **self.layout().kernels(mrac_init, mrac_sample, mrac_control, mrac_advance),
             "ctrl_phi": Kernel(self.phi, role="MRAC regressor"),
             "_project_nb": Kernel(project, role="projection operator"),
         }
@@ -699,31 +681,20 @@ class MRACController:
 
     def pack(self, h: float) -> np.ndarray:
         self.sample_steps(h)
-        n, m = self.n_outputs, self.n_inputs
         Ad, Pg = zoh_matrices(self.A_m, self.B @ self.K_g, h)
-        pr = [0.0, 0.0] if self.projection is None else list(self.projection.pack())
-        head = [
-            n,
-            m,
-            m,
-            self.n_phi,
-            self.phi_params.size,
-            0 if self.projection is None else 1,
-            h,
-            self.Gamma,
-            self.Gamma_r,
-        ] + pr
-        parts = [
-            head,
-            Ad,
-            Pg,
-            (self.P @ self.B).T,
-            self.C,
-            self.phi_params,
-            self.K_g.T,
-            self.theta_0.T,
-        ]
-        return np.concatenate([np.ravel(a) for a in parts]).astype(np.float64)
+        return self.layout().pack(
+            h=h,
+            gamma=self.Gamma,
+            gamma_r=self.Gamma_r,
+            bound=np.zeros(2) if self.projection is None else self.projection.pack(),
+            ad=Ad,
+            pg=Pg,
+            pb=(self.P @ self.B).T,
+            c=self.C,
+            pp=self.phi_params,
+            kr=self.K_g.T,
+            th=self.theta_0.T,
+        )
 
     def lyapunov_function(self, e, theta_tilde, kr_tilde, Lambda) -> np.ndarray:
         """``V = e^T P e + tr(Th~^T Gamma^-1 Th~ Lambda) + tr(Kr~^T Gamma_r^-1 Kr~ Lambda)``.
