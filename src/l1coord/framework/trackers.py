@@ -30,7 +30,8 @@ from .._validate import as_square, check_hurwitz, finite_float, positive
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..l1 import L1OutputFeedback
 from ..models.agents import AbstractAgent
-from ..sim.codegen import Kernel, controller_kernels
+from ..sim.codegen import Kernel
+from ..sim.layout import BoundLayout, Layout, layout_constants
 
 __all__ = [
     "L1Tracker",
@@ -96,11 +97,20 @@ class L1Tracker:
         )
 
 
+#: Parameters and state of :class:`NominalVelocityController`.
+NOMINAL_TRACKER_LAYOUT = Layout(
+    name="nominal tracker",
+    sizes=("d",),
+    params=(("am", ("d", "d")), ("anom", ("d", "d")), ("bi", ("d", "d"))),
+    state=(("y_star", "d", "axis"), ("v_dot_target", "d", "axis")),
+)
+
+
 def nominal_init(t, y, ref, pc, cs):
     """No internal state; ``cs`` keeps ``y*`` for the record."""
-    d = int(pc[0])
+    d, s_y_star = layout_constants()
     for i in range(d):
-        cs[i] = ref[i]
+        cs[s_y_star + i] = ref[i]
 
 
 def nominal_sample(t, y, ref, pc, cs):
@@ -109,21 +119,18 @@ def nominal_sample(t, y, ref, pc, cs):
 
 
 def nominal_control(t, y, ref, pc, cs, u):
-    """``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``; ``pc = (d, A_m, A_nom, B_nom^-1)``."""
-    d = int(pc[0])
-    oa = 1
-    on = oa + d * d
-    ob = on + d * d
+    """``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``."""
+    d, o_am, o_anom, o_bi, s_y_star, s_v_dot_target = layout_constants()
     for i in range(d):
         s = ref[d + i]
         for j in range(d):
-            s += pc[oa + i * d + j] * (y[j] - ref[j]) - pc[on + i * d + j] * y[j]
-        cs[d + i] = s
-        cs[i] = ref[i]
+            s += pc[o_am + i * d + j] * (y[j] - ref[j]) - pc[o_anom + i * d + j] * y[j]
+        cs[s_v_dot_target + i] = s
+        cs[s_y_star + i] = ref[i]
     for i in range(d):
         acc = 0.0
         for j in range(d):
-            acc += pc[ob + i * d + j] * cs[d + j]
+            acc += pc[o_bi + i * d + j] * cs[s_v_dot_target + j]
         u[i] = acc
 
 
@@ -162,28 +169,22 @@ class NominalVelocityController:
     def n_ref(self) -> int:
         return 2 * self.n_inputs
 
+    def layout(self) -> BoundLayout:
+        """The parameter and state layout (:data:`NOMINAL_TRACKER_LAYOUT`)."""
+        return NOMINAL_TRACKER_LAYOUT.bind(d=self.n_inputs)
+
     @property
     def n_state(self) -> int:
-        return 2 * self.n_inputs
+        return self.layout().n_state
 
     def state_layout(self):
-        d = self.n_inputs
-        return {"y_star": (0, d, "axis"), "v_dot_target": (d, 2 * d, "axis")}
+        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
-        return controller_kernels(
-            nominal_init, nominal_sample, nominal_control, nominal_advance, name="nominal tracker"
-        )
+        return self.layout().kernels(nominal_init, nominal_sample, nominal_control, nominal_advance)
 
     def pack(self, h: float) -> np.ndarray:
-        return np.concatenate(
-            [
-                [self.n_inputs],
-                self.A_m.ravel(),
-                self.A_nom.ravel(),
-                np.linalg.inv(self.B_nom).ravel(),
-            ]
-        )
+        return self.layout().pack(am=self.A_m, anom=self.A_nom, bi=np.linalg.inv(self.B_nom))
 
 
 @dataclass(frozen=True)
@@ -208,15 +209,40 @@ class NominalTracker:
 N_REGRESSORS = 4
 
 
+#: Parameters and state of :class:`MRACVelocityController`.
+MRAC_TRACKER_LAYOUT = Layout(
+    name="MRAC tracker",
+    sizes=("d", "nphi"),
+    params=(
+        ("a_m", ()),
+        ("b", ()),  # b_nom
+        ("gx", ()),  # gamma_x
+        ("gr", ()),  # gamma_r
+        ("kx0", ()),  # k_x(0) = (a_m - a_nom) / b_nom
+        ("gt", ()),  # gamma_theta
+        ("ead", ()),  # e^(a_m h)
+        ("phd", ()),  # (e^(a_m h) - 1) / a_m
+        ("h", ()),
+    ),
+    state=(
+        ("v_model", "d", "axis"),
+        ("k_x", "d", "axis"),
+        ("k_r", "d", "axis"),
+        ("theta", "d * nphi"),
+        ("u_ad", "d", "axis"),
+    ),
+)
+
+
 def mrac_init(t, y, ref, pc, cs):
-    """``v_m(0) = v(0)``, ``k_x = k_x0``, ``k_r = 1``, ``theta = 0``; ``pc`` below."""
-    d = int(pc[0])
+    """``v_m(0) = v(0)``, ``k_x = k_x0``, ``k_r = 1``, ``theta = 0``."""
+    d, o_kx0, s_v_model, s_k_x, s_k_r = layout_constants()
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     for k in range(d):
-        cs[k] = y[k]
-        cs[d + k] = pc[5]
-        cs[2 * d + k] = 1.0
+        cs[s_v_model + k] = y[k]
+        cs[s_k_x + k] = pc[o_kx0]
+        cs[s_k_r + k] = 1.0
 
 
 def mrac_sample(t, y, ref, pc, cs):
@@ -225,53 +251,50 @@ def mrac_sample(t, y, ref, pc, cs):
 
 
 def mrac_control(t, y, ref, pc, cs, u):
-    """``u_k = k_x v_k + k_r rbar_k - theta_k^T phi_k``, ``rbar = (y*' - a_m y*) / b_nom``.
-
-    ``pc = (d, a_m, b_nom, gamma_x, gamma_r, k_x0, gamma_theta, e^(a_m h),
-    (e^(a_m h) - 1)/a_m, h)``;
-    ``cs = (v_m, k_x, k_r, theta (d x 4), u_ad)``.
-    """
-    d = int(pc[0])
-    a_m = pc[1]
-    b = pc[2]
-    o_th = 3 * d
+    """``u_k = k_x v_k + k_r rbar_k - theta_k^T phi_k``, ``rbar = (y*' - a_m y*) / b_nom``."""
+    d, nphi, o_a_m, o_b, s_k_x, s_k_r, s_theta, s_u_ad = layout_constants()
+    a_m = pc[o_a_m]
+    b = pc[o_b]
+    o_th = s_theta
     for k in range(d):
         v = y[k]
         q = y[d + k]
         rbar = (ref[d + k] - a_m * ref[k]) / b
-        o = o_th + 4 * k
+        o = o_th + nphi * k
         ad = cs[o] * v * abs(v) + cs[o + 1] * math.sin(q) * math.cos(v) + cs[o + 2] + cs[o + 3] * v
-        u[k] = cs[d + k] * v + cs[2 * d + k] * rbar - ad
-        cs[o_th + 4 * d + k] = -ad
+        u[k] = cs[s_k_x + k] * v + cs[s_k_r + k] * rbar - ad
+        cs[s_u_ad + k] = -ad
 
 
 def mrac_advance(t, y, ref, u, pc, cs):
     """Reference model ``v_m' = a_m v_m + y*' - a_m y*`` stepped exactly; the laws
     ``k_x' = -gamma_x v e``, ``k_r' = -gamma_r rbar e``, ``theta' = gamma_theta phi e``
     (``e = v - v_m``, sign of the input gain known positive) by one Euler step."""
-    d = int(pc[0])
-    a_m = pc[1]
-    b = pc[2]
-    gx = pc[3]
-    gr = pc[4]
-    gt = pc[6]
-    ead = pc[7]
-    phd = pc[8]
-    h = pc[9]
-    o_th = 3 * d
+    d, nphi, o_a_m, o_b, o_gx, o_gr, o_gt, o_ead, o_phd, o_h = layout_constants()
+    s_v_model, s_k_x, s_k_r, s_theta = layout_constants()
+    a_m = pc[o_a_m]
+    b = pc[o_b]
+    gx = pc[o_gx]
+    gr = pc[o_gr]
+    gt = pc[o_gt]
+    ead = pc[o_ead]
+    phd = pc[o_phd]
+    h = pc[o_h]
+    vm = s_v_model
+    o_th = s_theta
     for k in range(d):
         v = y[k]
         q = y[d + k]
-        e = v - cs[k]
+        e = v - cs[vm + k]
         rbar = (ref[d + k] - a_m * ref[k]) / b
-        cs[d + k] -= h * gx * v * e
-        cs[2 * d + k] -= h * gr * rbar * e
-        o = o_th + 4 * k
+        cs[s_k_x + k] -= h * gx * v * e
+        cs[s_k_r + k] -= h * gr * rbar * e
+        o = o_th + nphi * k
         cs[o] += h * gt * v * abs(v) * e
         cs[o + 1] += h * gt * math.sin(q) * math.cos(v) * e
         cs[o + 2] += h * gt * e
         cs[o + 3] += h * gt * v * e
-        cs[k] = ead * cs[k] + phd * (ref[d + k] - a_m * ref[k])
+        cs[vm + k] = ead * cs[vm + k] + phd * (ref[d + k] - a_m * ref[k])
 
 
 @dataclass(frozen=True, eq=False)
@@ -303,39 +326,32 @@ class MRACVelocityController:
     def n_ref(self) -> int:
         return 2 * self.dim
 
+    def layout(self) -> BoundLayout:
+        """The parameter and state layout (:data:`MRAC_TRACKER_LAYOUT`)."""
+        return MRAC_TRACKER_LAYOUT.bind(d=self.dim, nphi=N_REGRESSORS)
+
     @property
     def n_state(self) -> int:
-        return 3 * self.dim + N_REGRESSORS * self.dim + self.dim
+        return self.layout().n_state
 
     def state_layout(self):
-        d = self.dim
-        return {
-            "v_model": (0, d, "axis"),
-            "k_x": (d, 2 * d, "axis"),
-            "k_r": (2 * d, 3 * d, "axis"),
-            "u_ad": (3 * d + N_REGRESSORS * d, 4 * d + N_REGRESSORS * d, "axis"),
-        }
+        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
-        return controller_kernels(
-            mrac_init, mrac_sample, mrac_control, mrac_advance, name="MRAC tracker"
-        )
+        return self.layout().kernels(mrac_init, mrac_sample, mrac_control, mrac_advance)
 
     def pack(self, h: float) -> np.ndarray:
         ead = math.exp(self.a_m * h)
-        return np.array(
-            [
-                self.dim,
-                self.a_m,
-                self.b_nom,
-                self.gamma,
-                self.gamma,
-                (self.a_m - self.a_nom) / self.b_nom,
-                self.gamma,
-                ead,
-                (ead - 1.0) / self.a_m,
-                h,
-            ]
+        return self.layout().pack(
+            a_m=self.a_m,
+            b=self.b_nom,
+            gx=self.gamma,
+            gr=self.gamma,
+            kx0=(self.a_m - self.a_nom) / self.b_nom,
+            gt=self.gamma,
+            ead=ead,
+            phd=(ead - 1.0) / self.a_m,
+            h=h,
         )
 
 
