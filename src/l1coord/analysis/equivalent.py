@@ -29,39 +29,39 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .._validate import as_square, check_hurwitz, check_nonsingular, positive, steps_per
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..filters import chapter2_filter
 from ..lti import StateSpace
-from ..sim.codegen import Kernel, controller_kernels, size_constants
+from ..sim.codegen import Kernel
+from ..sim.layout import BoundLayout, Layout, layout_constants
 
-__all__ = ["EquivalentLinearController", "equivalent_linear", "controller_state_space"]
-
-
-@njit
-def _eq_offsets(pc):
-    m = int(pc[0])
-    nr = int(pc[1])
-    o_ham = 2
-    o_g = o_ham + m * m
-    o_hg = o_g + m * nr
-    o_bi = o_hg + m * nr
-    o_kw = o_bi + m * m
-    return m, nr, o_ham, o_g, o_hg, o_bi, o_kw
+__all__ = ["EquivalentLinearController", "LAYOUT", "equivalent_linear", "controller_state_space"]
 
 
-# cs: z (m), scratch (m)
+#: Parameters and state of the controller.
+LAYOUT = Layout(
+    name="equivalent linear controller",
+    sizes=("m", "nr"),
+    params=(
+        ("ham", ("m", "m")),  # h A_m
+        ("g", ("m", "nr")),  # G
+        ("hg", ("m", "nr")),  # h G
+        ("bi", ("m", "m")),  # B_m^-1
+        ("kw", ("m", "m")),  # k W
+    ),
+    state=(("z", "m", "output"), ("work", "m")),
+)
 
 
 def eq_init(t, y, ref, pc, cs):
     """``z(0) = y(0)``."""
-    m, nr, o_ham, o_g, o_hg, o_bi, o_kw = _eq_offsets(pc)
+    m, s_z = layout_constants()
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     for i in range(m):
-        cs[i] = y[i]
+        cs[s_z + i] = y[i]
 
 
 def eq_sample(t, y, ref, pc, cs):
@@ -71,31 +71,31 @@ def eq_sample(t, y, ref, pc, cs):
 
 def eq_control(t, y, ref, pc, cs, u):
     """``u = B_m^-1 (G ref + kW (y - z))``."""
-    m, nr, o_ham, o_g, o_hg, o_bi, o_kw = _eq_offsets(pc)
+    m, nr, o_g, o_bi, o_kw, s_z, s_work = layout_constants()
     for i in range(m):
         s = 0.0
         for j in range(nr):
             s += pc[o_g + i * nr + j] * ref[j]
         for j in range(m):
-            s += pc[o_kw + i * m + j] * (y[j] - cs[j])
-        cs[m + i] = s
+            s += pc[o_kw + i * m + j] * (y[j] - cs[s_z + j])
+        cs[s_work + i] = s
     for i in range(m):
         s = 0.0
         for j in range(m):
-            s += pc[o_bi + i * m + j] * cs[m + j]
+            s += pc[o_bi + i * m + j] * cs[s_work + j]
         u[i] = s
 
 
 def eq_advance(t, y, ref, u, pc, cs):
     """``z += h (G ref + A_m y)``: exact over the step with ``y`` and ``ref`` held."""
-    m, nr, o_ham, o_g, o_hg, o_bi, o_kw = _eq_offsets(pc)
+    m, nr, o_ham, o_hg, s_z = layout_constants()
     for i in range(m):
         s = 0.0
         for j in range(nr):
             s += pc[o_hg + i * nr + j] * ref[j]
         for j in range(m):
             s += pc[o_ham + i * m + j] * y[j]
-        cs[i] += s
+        cs[s_z + i] += s
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,40 +152,32 @@ class EquivalentLinearController:
     def n_ref(self) -> int:
         return self.G.shape[1]
 
+    def layout(self) -> BoundLayout:
+        """The parameter and state layout of this design (:data:`LAYOUT`, bound to its sizes)."""
+        return LAYOUT.bind(m=self.n_outputs, nr=self.n_ref)
+
     @property
     def n_state(self) -> int:
-        return 2 * self.n_outputs  # z, then scratch
+        return self.layout().n_state
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        return {"z": (0, self.n_outputs, "output")}
+        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
-        names = ("m", "nr", "o_ham", "o_g", "o_hg", "o_bi", "o_kw")
-        sizes = np.array([self.n_outputs, self.n_ref], dtype=np.float64)
-        return controller_kernels(
-            eq_init,
-            eq_sample,
-            eq_control,
-            eq_advance,
-            constants=size_constants(_eq_offsets, names, sizes),
-            name="equivalent linear controller",
-        )
+        return self.layout().kernels(eq_init, eq_sample, eq_control, eq_advance)
 
     def sample_steps(self, h: float) -> int:
         return steps_per("T_s", self.T_s, h)
 
     def pack(self, h: float) -> np.ndarray:
         self.sample_steps(h)
-        m = self.n_outputs
-        parts = [
-            [m, self.n_ref],
-            h * self.A_m,
-            self.G,
-            h * self.G,
-            np.linalg.inv(self.B_m),
-            self.k * self.W,
-        ]
-        return np.concatenate([np.ravel(p) for p in parts]).astype(np.float64)
+        return self.layout().pack(
+            ham=h * self.A_m,
+            g=self.G,
+            hg=h * self.G,
+            bi=np.linalg.inv(self.B_m),
+            kw=self.k * self.W,
+        )
 
     def state_space(self) -> StateSpace:
         """Linear model from ``y`` to ``u`` (reference off): states ``z``."""
