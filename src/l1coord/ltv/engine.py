@@ -58,7 +58,8 @@ from sympy.printing.pycode import pycode
 from .._validate import as_vector, positive, steps_per
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..models.base import AbstractPlant
-from ..sim.codegen import Kernel, controller_kernels
+from ..sim.codegen import Kernel
+from ..sim.layout import BoundLayout, Layout, layout_constants
 from .canonical import LTVDesign
 from .estimator import DisturbanceEstimator, estimator_advance, estimator_sample
 from .plant import LTVPlant, SymbolicDerivatives
@@ -305,39 +306,39 @@ _table_control = njit(table_control)
 _est_sample = njit(estimator_sample)
 _est_advance = njit(estimator_advance)
 
-# pc header: n, m, q, N, has_estimator, o_table, o_est, o_gamma1, h, row_length
-_H = 10
-# cs layout: xhat (n) | d_hat (n) | eta (n N) | gain (m n) | u_prev (m) | pending (1)
-#            | row (row_length) | model (n) | g_k (n) | scratch (2 n + N)
+#: Parameters and state of :class:`LTVController`.  ``est = 1`` with an estimator; the
+#: gain table comes last (its own layout: :meth:`GainTable.row_layout`), the estimator's
+#: parameters are :meth:`DisturbanceEstimator.pack`.
+LAYOUT = Layout(
+    name="LTV controller",
+    sizes=("n", "m", "q", "N", "est", "nrow", "nest", "ntab"),
+    params=(
+        ("h", ()),
+        ("gamma1", "est * n * n"),  # Gamma_1(h) of the first-order hold
+        ("estimator", "nest"),
+        ("table", "ntab"),
+    ),
+    state=(
+        ("xhat", "n", "state"),
+        ("d_hat", "n", "state"),
+        ("d_filtered", "n * N", "filter_state"),
+        ("gain", "m * n", "gain_entry"),
+        ("u_prev", "m"),
+        ("pending", 1),
+        ("row", "nrow"),
+        ("work", "4 * n + N"),  # model (n), g_k (n), estimator scratch (2 n + N)
+    ),
+)
 
 
 @njit
-def _layout(pc):
-    n = int(pc[0])
-    m = int(pc[1])
-    N = int(pc[3])
-    o_gain = 2 * n + n * N
-    o_u = o_gain + m * n
-    o_pend = o_u + m
-    o_row = o_pend + 1
-    o_scr = o_row + int(pc[9])
-    return n, m, N, o_gain, o_u, o_pend, o_row, o_scr
-
-
-@njit
-def _complete(t, y, pc, cs):
+def _complete(t, y, ptab, pe, g1, h, cs, xhat, u_prev, pend, row, scr, n, m, q):
     """Finish the first-order-hold predictor step with ``g_(k+1)`` at the new state."""
-    n, m, N, o_gain, o_u, o_pend, o_row, o_scr = _layout(pc)
-    if cs[o_pend] == 0.0:
+    if cs[pend] == 0.0:
         return
-    cs[o_pend] = 0.0
-    ptab = pc[int(pc[5]) : int(pc[6])]
-    pe = pc[int(pc[6]) : int(pc[7])]
-    og = int(pc[7])
-    h = pc[8]
-    row = cs[o_row:o_scr]
+    cs[pend] = 0.0
     _table_row(t, ptab, row)
-    oA = m * n + m * m + m + int(pc[2]) * m * n
+    oA = m * n + m * m + m + q * m * n
     oB = oA + n * n
     oAs = 5 + 3 * n * n
     for i in range(n):
@@ -345,57 +346,98 @@ def _complete(t, y, pc, cs):
         for j in range(n):
             g += (row[oA + i * n + j] - pe[oAs + i * n + j]) * y[j]
         for j in range(m):
-            g += row[oB + i * m + j] * cs[o_u + j]
-        cs[o_scr + i] = g
+            g += row[oB + i * m + j] * cs[u_prev + j]
+        cs[scr + i] = g
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += pc[og + i * n + j] * cs[o_scr + j]
-        cs[i] += acc / h
+            acc += g1[i * n + j] * cs[scr + j]
+        cs[xhat + i] += acc / h
 
 
 def ltv_init(t, y, ref, pc, cs):
     """Controller state at rest; predictor ``xhat(0) = x(0)``, ``d_hat = 0``."""
-    n = int(pc[0])
+    n, s_xhat = layout_constants()
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     for i in range(n):
-        cs[i] = y[i]
+        cs[s_xhat + i] = y[i]
 
 
 def ltv_sample(t, y, ref, pc, cs):
     """At ``t = i T_s``: complete the predictor step, then the piecewise-constant law."""
-    if pc[4] != 0.0:
-        _complete(t, y, pc, cs)
-        _est_sample(y, pc[int(pc[6]) : int(pc[7])], cs)
+    n, m, q, nrow, est, nest, o_h, o_gamma1, o_estimator, o_table = layout_constants()
+    s_xhat, s_u_prev, s_pending, s_row, s_work = layout_constants()
+    if est == 1:
+        pe = pc[o_estimator : o_estimator + nest]
+        row = cs[s_row : s_row + nrow]
+        g1 = pc[o_gamma1 : o_gamma1 + n * n]
+        _complete(
+            t,
+            y,
+            pc[o_table:],
+            pe,
+            g1,
+            pc[o_h],
+            cs,
+            s_xhat,
+            s_u_prev,
+            s_pending,
+            row,
+            s_work,
+            n,
+            m,
+            q,
+        )
+        _est_sample(y, pe, cs[s_xhat:])
 
 
 def ltv_control(t, y, ref, pc, cs, u):
     """``u = -K x + F r + u_d - sum_a G_a eta_a`` from the table; records ``K(t)``."""
-    n, m, N, o_gain, o_u, o_pend, o_row, o_scr = _layout(pc)
-    if pc[4] != 0.0:
-        _complete(t, y, pc, cs)
-    dest = cs[2 * n : 2 * n + n * N].reshape((n, N)).T
-    row = cs[o_row:o_scr]
-    _table_control(t, y, ref, dest, pc[int(pc[5]) : int(pc[6])], row, u)
+    n, m, q, N, nrow, est, nest, o_h, o_gamma1, o_estimator, o_table = layout_constants()
+    s_xhat, s_d_filtered, s_gain, s_u_prev, s_pending, s_row, s_work = layout_constants()
+    row = cs[s_row : s_row + nrow]
+    if est == 1:
+        pe = pc[o_estimator : o_estimator + nest]
+        g1 = pc[o_gamma1 : o_gamma1 + n * n]
+        _complete(
+            t,
+            y,
+            pc[o_table:],
+            pe,
+            g1,
+            pc[o_h],
+            cs,
+            s_xhat,
+            s_u_prev,
+            s_pending,
+            row,
+            s_work,
+            n,
+            m,
+            q,
+        )
+    dest = cs[s_d_filtered : s_d_filtered + n * N].reshape((n, N)).T
+    _table_control(t, y, ref, dest, pc[o_table:], row, u)
     for k in range(m * n):
-        cs[o_gain + k] = row[k]
+        cs[s_gain + k] = row[k]
 
 
 def ltv_advance(t, y, ref, u, pc, cs):
     """Advance filter (exact ZOH) and predictor (first-order hold, completed next step)."""
-    if pc[4] == 0.0:
+    n, m, q, N, nrow, est, nest, o_h, o_gamma1, o_estimator = layout_constants()
+    s_xhat, s_u_prev, s_pending, s_row, s_work = layout_constants()
+    if est == 0:
         return
-    n, m, N, o_gain, o_u, o_pend, o_row, o_scr = _layout(pc)
-    pe = pc[int(pc[6]) : int(pc[7])]
-    og = int(pc[7])
-    h = pc[8]
-    row = cs[o_row:o_scr]  # the table row at t, left by ltv_control at this step
-    oA = m * n + m * m + m + int(pc[2]) * m * n
+    pe = pc[o_estimator : o_estimator + nest]
+    og = o_gamma1
+    h = pc[o_h]
+    row = cs[s_row : s_row + nrow]  # the table row at t, left by ltv_control at this step
+    oA = m * n + m * m + m + q * m * n
     oB = oA + n * n
     oAs = 5 + 3 * n * n
-    model = cs[o_scr : o_scr + n]
-    gk = cs[o_scr + n : o_scr + 2 * n]
+    model = cs[s_work : s_work + n]
+    gk = cs[s_work + n : s_work + 2 * n]
     for i in range(n):
         f = 0.0
         g = 0.0
@@ -406,15 +448,15 @@ def ltv_advance(t, y, ref, u, pc, cs):
             f += row[oB + i * m + j] * u[j]
         model[i] = f
         gk[i] = f + g
-    _est_advance(y, model, pe, cs, cs[o_scr + 2 * n : o_scr + 4 * n + N])
+    _est_advance(y, model, pe, cs[s_xhat:], cs[s_work + 2 * n : s_work + 4 * n + N])
     for i in range(n):
         acc = 0.0
         for j in range(n):
             acc += pc[og + i * n + j] * gk[j]
-        cs[i] -= acc / h
+        cs[s_xhat + i] -= acc / h
     for j in range(m):
-        cs[o_u + j] = u[j]
-    cs[o_pend] = 1.0
+        cs[s_u_prev + j] = u[j]
+    cs[s_pending] = 1.0
 
 
 def foh_matrices(A_s: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -518,29 +560,40 @@ class LTVController:
     def filter_order(self) -> int:
         return self.estimator.filter_order if self.estimator is not None else 1
 
+    def layout(self, h: float | None = None) -> BoundLayout:
+        """The parameter and state layout (:data:`LAYOUT`, bound to this controller's sizes).
+
+        The size of the estimator's parameters does not depend on ``h``; ``h`` defaults to
+        ``T_s``.
+        """
+        nt, n, m, q = self.table.shape
+        est = self.estimator
+        nest = 0 if est is None else est.pack(self.T_s if h is None else h).size
+        return LAYOUT.bind(
+            n=n,
+            m=m,
+            q=q,
+            N=self.filter_order,
+            est=int(est is not None),
+            nrow=self.table.row_length(),
+            nest=nest,
+            ntab=self.table.pack().size,
+        )
+
     @property
     def n_state(self) -> int:
-        n, m, N = self.n_states, self.n_inputs, self.filter_order
-        return 2 * n + n * N + m * n + m + 1 + self.table.row_length() + 4 * n + N
+        return self.layout().n_state
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
         """Recorded controller signals: name -> (start, stop, dimension)."""
-        n, m, N = self.n_states, self.n_inputs, self.filter_order
-        return {
-            "xhat": (0, n, "state"),
-            "d_hat": (n, 2 * n, "state"),
-            "d_filtered": (2 * n, 2 * n + n * N, "filter_state"),
-            "gain": (2 * n + n * N, 2 * n + n * N + m * n, "gain_entry"),
-        }
+        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
-        """The four kernels (one compiled form for every variant and size)."""
-        return controller_kernels(
-            ltv_init, ltv_sample, ltv_control, ltv_advance, name="LTV controller"
-        )
+        """The four kernels, specialised to the sizes (the table's length is not baked)."""
+        return self.layout().kernels(ltv_init, ltv_sample, ltv_control, ltv_advance)
 
     def pack(self, h: float) -> np.ndarray:
-        """``[header, table, estimator, Gamma_1(h)]`` for the integration step ``h``.
+        """Parameters for the integration step ``h`` (:data:`LAYOUT`).
 
         Raises
         ------
@@ -549,30 +602,13 @@ class LTVController:
         """
         h = positive("h", h)
         steps_per("T_s", self.T_s, h)
-        nt, n, m, q = self.table.shape
-        tab = self.table.pack()
         if self.estimator is not None:
             est = self.estimator.pack(h)
             gamma1 = foh_matrices(self.estimator.A_s, h)[2].ravel()
         else:
             est = np.zeros(0)
             gamma1 = np.zeros(0)
-        o_t = _H
-        o_e = o_t + tab.size
-        o_g = o_e + est.size
-        head = [
-            n,
-            m,
-            q,
-            self.filter_order,
-            float(self.estimator is not None),
-            o_t,
-            o_e,
-            o_g,
-            h,
-            self.table.row_length(),
-        ]
-        return np.concatenate([np.asarray(head, dtype=np.float64), tab, est, gamma1])
+        return self.layout(h).pack(h=h, gamma1=gamma1, estimator=est, table=self.table.pack())
 
 
 def build_controller(
