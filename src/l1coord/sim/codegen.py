@@ -49,7 +49,6 @@ __all__ = [
     "cache_dir",
     "jit_disabled",
     "controller_kernels",
-    "size_constants",
     "kernel_name",
     "user_kernels",
     "diagnose",
@@ -121,17 +120,6 @@ class Kernel:
             )
         if self.func is not None and not callable(self.func):
             raise ParameterTypeError(describe(self.role, "a function", self.func))
-
-
-def size_constants(offsets: Callable, names: tuple[str, ...], header) -> dict[str, int]:
-    """Structural constants of a controller, for :class:`Kernel` ``constants``.
-
-    ``offsets`` is the (``numba.njit``) function that the kernels call to read
-    their sizes and parameter offsets from the header of their parameter vector;
-    it is evaluated here in plain Python on ``header`` and its results are
-    named by ``names``.
-    """
-    return dict(zip(names, _py_func(offsets)(header)))
 
 
 def controller_kernels(
