@@ -12,7 +12,8 @@ systems (:class:`TrackingDesign`, our choice), the adaptive disturbance estimato
 (:class:`DisturbanceEstimator`), tables and kernels for compiled simulation and a SciPy
 reference simulation (:mod:`l1coord.ltv.simulate`), and the documented examples
 (:mod:`l1coord.ltv.examples`), and the plant and controller for the compiled engine
-(:mod:`l1coord.ltv.engine`).
+(:mod:`l1coord.ltv.engine`: plant :mod:`~l1coord.ltv.engine_plant`, controller
+:mod:`~l1coord.ltv.controller`, SymPy code generation :mod:`~l1coord.ltv.sympy_source`).
 """
 
 from . import engine, examples
