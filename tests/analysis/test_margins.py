@@ -18,10 +18,9 @@ from l1coord.analysis import (
     margins,
     simulated_delay_margin,
 )
-from l1coord.baselines import nominal_output_feedback
 from l1coord.errors import L1CoordError, ValidationError
 from l1coord.filters import LowPassFilter
-from l1coord.l1 import L1OutputFeedback
+from l1coord.l1 import L1OutputFeedback, nominal_output_feedback
 from l1coord.lti import StateSpace
 from l1coord.models import Ch2MimoPlant, LinearPlant
 from l1coord.references import Constant

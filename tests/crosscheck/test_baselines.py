@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from l1coord.baselines import MRACController, nominal_state_feedback
 from l1coord.filters import LowPassFilter
-from l1coord.l1 import L1StateFeedback
+from l1coord.l1 import L1StateFeedback, MRACController, nominal_state_feedback
 from l1coord.models import LinearPlant
 from l1coord.references import Sinusoid
 from l1coord.sim import simulate

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from l1coord.baselines import nominal_output_feedback
 from l1coord.errors import L1CoordError
+from l1coord.l1 import nominal_output_feedback
 from l1coord.models import LinearPlant
 from l1coord.references import Constant
 from l1coord.scenarios import make

@@ -226,13 +226,13 @@ def equivalent_linear(controller, *, T_s: float | None = None) -> EquivalentLine
 def controller_state_space(controller) -> StateSpace:
     """Linear model from the measured output to the control, the reference off.
 
-    Accepts a :class:`l1coord.baselines.NominalController` (the static gain
+    Accepts a :class:`l1coord.l1.baselines.NominalController` (the static gain
     ``K_x``), an :class:`EquivalentLinearController`, an
     :class:`l1coord.l1.L1OutputFeedback` (its ``T_s -> 0`` limit,
     :func:`equivalent_linear`) or a :class:`l1coord.lti.StateSpace` (returned).
     """
-    from ..baselines import NominalController
     from ..l1 import L1OutputFeedback
+    from ..l1.baselines import NominalController
 
     if isinstance(controller, StateSpace):
         return controller

@@ -62,7 +62,7 @@ def equilibrium_input(plant, controller, x, *, t: float = 0.0):
     """The control a static-gain controller gives at ``x`` with the reference at zero,
     and the residual ``|f(t, x, u)|`` (zero at an equilibrium of the closed loop).
 
-    Accepts a :class:`l1coord.baselines.NominalController`.
+    Accepts a :class:`l1coord.l1.baselines.NominalController`.
     """
     x = as_vector("x", x, plant.n_states)
     y = x[list(plant.output_index)]

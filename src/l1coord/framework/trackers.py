@@ -190,7 +190,7 @@ class NominalVelocityController:
 @dataclass(frozen=True)
 class NominalTracker:
     """The nominal baseline tracker: ``A_m = a_m I`` target dynamics on each agent's
-    stated nominal model, no adaptation (see :mod:`l1coord.baselines`)."""
+    stated nominal model, no adaptation (see :mod:`l1coord.l1.baselines`)."""
 
     a_m: float = -10.0
     name = "nominal"

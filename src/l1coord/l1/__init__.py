@@ -1,5 +1,11 @@
 """L1 adaptive control: controllers, adaptive laws, design checks and the L1 norm."""
 
+from .baselines import (
+    MRACController,
+    NominalController,
+    nominal_output_feedback,
+    nominal_state_feedback,
+)
 from .design import (
     BandwidthSearch,
     InputConditionCheck,
@@ -28,6 +34,8 @@ __all__ = [
     "L1StabilityCheck",
     "L1NormDetails",
     "L1OutputFeedback",
+    "MRACController",
+    "NominalController",
     "ProjectionBound",
     "ProjectionLaw",
     "check_input_condition",
@@ -36,6 +44,8 @@ __all__ = [
     "l1_norm_details",
     "l1_stability_lambda",
     "min_filter_bandwidth",
+    "nominal_output_feedback",
+    "nominal_state_feedback",
     "phi",
     "phi_inverse",
     "FilterCheck",

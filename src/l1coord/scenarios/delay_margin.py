@@ -13,7 +13,7 @@ design by simulation (:func:`l1coord.analysis.simulated_delay_margin`), on
   as the reference line, and the analytic margin of the linear controller that L1
   tends to as ``T_s -> 0`` (:mod:`l1coord.analysis.equivalent`; Ioannou,
   Annaswamy, Narendra et al., IEEE TAC 2014) at the operating point; MRAC is not
-  defined for this non-affine plant (:mod:`l1coord.baselines`);
+  defined for this non-affine plant (:mod:`l1coord.l1.baselines`);
 * the state-feedback example (scenario ``l1-state-feedback``) under state-feedback
   L1 over ``T_s`` and over its filter gain ``K``, and MRAC over ``Gamma``, with the
   nominal controller's margin as the reference line.
@@ -44,7 +44,7 @@ from ..analysis import (
     loop_margins,
     simulated_delay_margin,
 )
-from ..baselines import nominal_output_feedback
+from ..l1.baselines import nominal_output_feedback
 from ..plotting.delay_margin import plot_delay_margin
 from .ch2 import PARAMS as CH2_PARAMS
 from .ch2 import build_ch2
@@ -117,7 +117,7 @@ def _ch2_values(values: dict, **over) -> dict:
 
 
 def ch2_nominal(T_s: float):
-    """The nominal controller of the section-2.4 plant (:mod:`l1coord.baselines`):
+    """The nominal controller of the section-2.4 plant (:mod:`l1coord.l1.baselines`):
     ``A_nom = diag(-1/2, 0)``, ``B_nom = diag(6, 0.3)``, ``d_nom = (0.1, 0)``, ``A_m = -100 I``."""
     return nominal_output_feedback(
         -100 * np.eye(2), np.diag([6.0, 0.3]), A_nom=np.diag([-0.5, 0.0]), d_nom=[0.1, 0.0], T_s=T_s

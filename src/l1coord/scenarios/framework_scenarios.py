@@ -4,7 +4,7 @@ Every scenario of :mod:`~l1coord.scenarios.ch4`, :mod:`~l1coord.scenarios.ch6`,
 :mod:`~l1coord.scenarios.ch7` and :mod:`~l1coord.scenarios.ch8` builds one ideal
 network (a cooperative law of :mod:`l1coord.cooperative` on a graph) and one
 heterogeneous group of uncertain real agents (:mod:`l1coord.models.agents`), and
-runs the same group under each tracker (the baselines of :mod:`l1coord.baselines`):
+runs the same group under each tracker (the baselines of :mod:`l1coord.l1.baselines`):
 
 * ``l1`` -- the chapter-2 L1 output-feedback tracker (:class:`~l1coord.framework.L1Tracker`);
 * ``nominal`` -- fixed-gain feedback linearisation of each agent's stated nominal

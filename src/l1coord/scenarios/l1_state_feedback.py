@@ -20,9 +20,9 @@ Trackers (all designed for the same ``A_m`` and desired system):
 
 * ``l1``: :class:`~l1coord.l1.L1StateFeedback`, ``D(s) = 1/s``, ``K = 100``,
   ``omega in [0.5, 2]``, ``omega_0 = 1``, unmatched compensation ``"dynamic"``;
-* ``nominal``: :func:`~l1coord.baselines.nominal_state_feedback` on the stated nominal
+* ``nominal``: :func:`~l1coord.l1.baselines.nominal_state_feedback` on the stated nominal
   model ``x' = [[0, 1], [-nom_a1, -nom_a2]] x + B_m omega_0 u``;
-* ``mrac``: :class:`~l1coord.baselines.MRACController` with regressor
+* ``mrac``: :class:`~l1coord.l1.baselines.MRACController` with regressor
   ``phi = [x1, x2, sin x1, x2 |x2|, 1]`` (the matched part is in its class, the
   unmatched part and the time variation are not), ``Gamma = Gamma_r = gamma``.
 
@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 
-from ..baselines import MRACController, nominal_state_feedback
+from ..l1.baselines import MRACController, nominal_state_feedback
 from ..l1.state_feedback import L1StateFeedback
 from ..metrics import control_effort, high_frequency_content, max_abs_error, peak_abs
 from ..models import Plant

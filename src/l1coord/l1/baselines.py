@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from ._validate import (
+from .._validate import (
     as_array,
     as_square,
     as_vector,
@@ -40,12 +40,12 @@ from ._validate import (
     positive_int,
     steps_per,
 )
-from .errors import ParameterTypeError, ShapeError, ValidationError, describe
-from .filters import LowPassFilter
-from .l1.projection import ProjectionBound, project
-from .lti import zoh_matrices
-from .sim.codegen import Kernel
-from .sim.layout import BoundLayout, Layout, layout_constants
+from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
+from ..filters import LowPassFilter
+from ..lti import zoh_matrices
+from ..sim.codegen import Kernel
+from ..sim.layout import BoundLayout, Layout, layout_constants
+from .projection import ProjectionBound, project
 
 __all__ = [
     "NominalController",
