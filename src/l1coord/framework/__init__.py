@@ -6,7 +6,6 @@ from .trackers import (
     MRACTracker,
     MRACVelocityController,
     NominalTracker,
-    NominalVelocityController,
 )
 
 __all__ = [
@@ -15,7 +14,6 @@ __all__ = [
     "simulate_framework",
     "L1Tracker",
     "NominalTracker",
-    "NominalVelocityController",
     "MRACTracker",
     "MRACVelocityController",
 ]

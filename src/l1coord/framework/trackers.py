@@ -7,9 +7,10 @@ law of section 5.2.2):
 
 * :class:`L1Tracker` -- the chapter-2 L1 output-feedback controller with
   ``k_g r := y*' - A_m y*`` (the default tracker);
-* :class:`NominalTracker` -- the nominal baseline: feedback linearisation of the
-  agent's stated nominal model ``v' = A_nom v + B_nom u`` with the same target
-  dynamics, ``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``; no adaptation.
+* :class:`NominalTracker` -- the nominal baseline
+  (:class:`~l1coord.l1.NominalController` with a trajectory reference): feedback
+  linearisation of the agent's stated nominal model ``v' = A_nom v + B_nom u`` with the
+  same target dynamics, ``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``; no adaptation.
   With ``y* = p^id + K_q (q^id - q)`` this is PD feedback on the tracking error
   (position gain through ``K_q``, velocity gain through ``A_m``);
 * :class:`MRACTracker` -- Lyapunov MRAC with a known regressor, for agents whose
@@ -26,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import as_square, check_hurwitz, finite_float, positive
+from .._validate import finite_float, positive
 from ..errors import ParameterTypeError, ValidationError, describe
-from ..l1 import L1OutputFeedback
+from ..l1 import L1OutputFeedback, NominalController
 from ..models.agents import AbstractAgent
 from ..sim.codegen import Kernel
 from ..sim.layout import BoundLayout, Layout, layout_constants
@@ -36,7 +37,6 @@ from ..sim.layout import BoundLayout, Layout, layout_constants
 __all__ = [
     "L1Tracker",
     "NominalTracker",
-    "NominalVelocityController",
     "MRACTracker",
     "MRACVelocityController",
     "tracker_names",
@@ -97,96 +97,6 @@ class L1Tracker:
         )
 
 
-#: Parameters and state of :class:`NominalVelocityController`.
-NOMINAL_TRACKER_LAYOUT = Layout(
-    name="nominal tracker",
-    sizes=("d",),
-    params=(("am", ("d", "d")), ("anom", ("d", "d")), ("bi", ("d", "d"))),
-    state=(("y_star", "d", "axis"), ("v_dot_target", "d", "axis")),
-)
-
-
-def nominal_init(t, y, ref, pc, cs):
-    """No internal state; ``cs`` keeps ``y*`` for the record."""
-    d, s_y_star = layout_constants()
-    for i in range(d):
-        cs[s_y_star + i] = ref[i]
-
-
-def nominal_sample(t, y, ref, pc, cs):
-    """No adaptation."""
-    return
-
-
-def nominal_control(t, y, ref, pc, cs, u):
-    """``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``."""
-    d, o_am, o_anom, o_bi, s_y_star, s_v_dot_target = layout_constants()
-    for i in range(d):
-        s = ref[d + i]
-        for j in range(d):
-            s += pc[o_am + i * d + j] * (y[j] - ref[j]) - pc[o_anom + i * d + j] * y[j]
-        cs[s_v_dot_target + i] = s
-        cs[s_y_star + i] = ref[i]
-    for i in range(d):
-        acc = 0.0
-        for j in range(d):
-            acc += pc[o_bi + i * d + j] * cs[s_v_dot_target + j]
-        u[i] = acc
-
-
-def nominal_advance(t, y, ref, u, pc, cs):
-    """Nothing to advance."""
-    return
-
-
-@dataclass(frozen=True, eq=False)
-class NominalVelocityController:
-    """Fixed-gain controller from a stated nominal model (see :class:`NominalTracker`)."""
-
-    A_m: np.ndarray
-    A_nom: np.ndarray
-    B_nom: np.ndarray
-    T_s = None  # no adaptation: nothing is sampled
-
-    def __post_init__(self):
-        A_m = as_square("A_m", self.A_m)
-        check_hurwitz("A_m", A_m)
-        d = A_m.shape[0]
-        object.__setattr__(self, "A_m", A_m)
-        object.__setattr__(self, "A_nom", as_square("A_nom", self.A_nom, d))
-        B = as_square("B_nom", self.B_nom, d)
-        if abs(np.linalg.det(B)) < 1e-12:
-            raise ValidationError(describe("B_nom", "a nonsingular matrix", B.tolist()))
-        object.__setattr__(self, "B_nom", B)
-
-    @property
-    def n_inputs(self) -> int:
-        return self.A_m.shape[0]
-
-    n_outputs = n_inputs
-
-    @property
-    def n_ref(self) -> int:
-        return 2 * self.n_inputs
-
-    def layout(self) -> BoundLayout:
-        """The parameter and state layout (:data:`NOMINAL_TRACKER_LAYOUT`)."""
-        return NOMINAL_TRACKER_LAYOUT.bind(d=self.n_inputs)
-
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self):
-        return self.layout().state_layout()
-
-    def kernels(self) -> dict[str, Kernel]:
-        return self.layout().kernels(nominal_init, nominal_sample, nominal_control, nominal_advance)
-
-    def pack(self, h: float) -> np.ndarray:
-        return self.layout().pack(am=self.A_m, anom=self.A_nom, bi=np.linalg.inv(self.B_nom))
-
-
 @dataclass(frozen=True)
 class NominalTracker:
     """The nominal baseline tracker: ``A_m = a_m I`` target dynamics on each agent's
@@ -199,10 +109,16 @@ class NominalTracker:
         if finite_float("a_m", self.a_m) >= 0:
             raise ValidationError(describe("a_m", "a negative number (Hurwitz)", self.a_m))
 
-    def controller_for(self, agent) -> NominalVelocityController:
+    def controller_for(self, agent) -> NominalController:
         agent = _agent(agent)
         A_nom, B_nom = agent.nominal_model()
-        return NominalVelocityController(A_m=self.a_m * np.eye(agent.dim), A_nom=A_nom, B_nom=B_nom)
+        return NominalController(
+            A_m=self.a_m * np.eye(agent.dim),
+            B_nom=B_nom,
+            A_nom=A_nom,
+            T_s=None,
+            reference_input="trajectory",
+        )
 
 
 #: Size of the MRAC regressor per axis: ``phi = (v |v|, sin(q) cos(v), 1, v)``.

@@ -67,34 +67,45 @@ def _matrix(name, value, rows, cols=None):
 
 # --------------------------------------------------------------------------- nominal
 
-#: Parameters and state of :class:`NominalController`.
+#: Parameters and state of :class:`NominalController`.  ``tr = 1`` marks the trajectory
+#: reference ``[y*, y*']``: the desired system is then ``y*`` itself, and only the blocks of
+#: that mode have a non-zero size.
 NOMINAL_LAYOUT = Layout(
     name="nominal controller",
-    sizes=("p", "m", "nr", "nf", "nz"),
+    sizes=("p", "m", "nr", "nf", "nz", "tr"),
     params=(
-        ("kx", ("m", "p")),  # K_x
-        ("u0", "m"),  # u_0
-        ("kr", ("m", "nr")),  # K_r
+        ("kx", ("m", "(1 - tr) * p")),  # K_x
+        ("u0", "(1 - tr) * m"),  # u_0
+        ("kr", ("m", "(1 - tr) * nr")),  # K_r
         ("fc", ("nr", "nf")),  # prefilter, discretised
-        ("fd", ("nr", "nr")),
+        ("fd", ("(1 - tr) * nr", "nr")),
         ("fa", ("nf", "nf")),
         ("fb", ("nf", "nr")),
-        ("ad", ("p", "p")),  # desired system, discretised
-        ("pg", ("p", "nr")),
+        ("ad", ("(1 - tr) * p", "p")),  # desired system, discretised
+        ("pg", ("(1 - tr) * p", "nr")),
         ("cz", ("nz", "p")),  # performance output
+        ("am", ("tr * p", "p")),  # trajectory mode: A_m, A_nom, B_nom^-1
+        ("anom", ("tr * p", "p")),
+        ("bi", ("tr * m", "p")),
     ),
     state=(
         ("eta", "nf"),
-        ("x_des", "p", "state"),
+        ("x_des", "(1 - tr) * p", "state"),
         ("y_des", "nz", "reference"),
-        ("work", "max(nr, p + nf)"),
+        ("y_star", "tr * p", "axis"),
+        ("v_dot_target", "tr * p", "axis"),
+        ("work", "(1 - tr) * max(nr, p + nf)"),
     ),
 )
 
 
 def nom_init(t, y, ref, pc, cs):
-    """Prefilter at rest, ``y_des(0) = y(0)``."""
-    p, s_x_des = layout_constants()
+    """Prefilter at rest, ``y_des(0) = y(0)``; with a trajectory, ``cs`` keeps ``y*``."""
+    p, tr, s_x_des, s_y_star = layout_constants()
+    if tr == 1:
+        for i in range(p):
+            cs[s_y_star + i] = ref[i]
+        return
     for i in range(cs.shape[0]):
         cs[i] = 0.0
     for i in range(p):
@@ -107,10 +118,27 @@ def nom_sample(t, y, ref, pc, cs):
 
 
 def nom_control(t, y, ref, pc, cs, u):
-    """``u = K_x y + u_0 + K_r r_f``, ``r_f = C_f eta + D_f r``; ``z_des = C_z y_des``."""
-    p, m, nr, nf, nz, o_kx, o_u0, o_kr, o_fc, o_fd, o_cz, s_eta, s_x_des, s_y_des, s_work = (
+    """``u = K_x y + u_0 + K_r r_f``, ``r_f = C_f eta + D_f r``; ``z_des = C_z y_des``.
+
+    With a trajectory ``[y*, y*']``: ``u = B_nom^-1 (y*' + A_m (y - y*) - A_nom y)``.
+    """
+    p, m, nr, nf, nz, tr, o_kx, o_u0, o_kr, o_fc, o_fd, o_cz, o_am, o_anom, o_bi = (
         layout_constants()
     )
+    s_eta, s_x_des, s_y_des, s_y_star, s_v_dot_target, s_work = layout_constants()
+    if tr == 1:
+        for i in range(p):
+            s = ref[p + i]
+            for j in range(p):
+                s += pc[o_am + i * p + j] * (y[j] - ref[j]) - pc[o_anom + i * p + j] * y[j]
+            cs[s_v_dot_target + i] = s
+            cs[s_y_star + i] = ref[i]
+        for i in range(m):
+            acc = 0.0
+            for j in range(p):
+                acc += pc[o_bi + i * p + j] * cs[s_v_dot_target + j]
+            u[i] = acc
+        return
     w = s_work
     for i in range(nr):
         s = 0.0
@@ -134,8 +162,10 @@ def nom_control(t, y, ref, pc, cs, u):
 
 
 def nom_advance(t, y, ref, u, pc, cs):
-    """Exact step of the prefilter and the desired system, ``r`` held."""
-    p, nr, nf, o_fa, o_fb, o_ad, o_pg, s_eta, s_x_des, s_work = layout_constants()
+    """Exact step of the prefilter and the desired system, ``r`` held (a trajectory: none)."""
+    p, nr, nf, tr, o_fa, o_fb, o_ad, o_pg, s_eta, s_x_des, s_work = layout_constants()
+    if tr == 1:
+        return
     w = s_work
     for i in range(nf):
         s = 0.0
@@ -175,14 +205,24 @@ class NominalController:
     optional ``prefilter`` (e.g. the L1 filter ``C(s)``, so that with zero uncertainty the
     nominal loop equals the L1 loop).
 
+    With ``reference_input="trajectory"`` the reference input is ``[y*, y*']`` (a desired
+    output and its derivative, as a tracker of the chapter-5 framework receives), the
+    target dynamics are ``y' - y*' = A_m (y - y*)`` and the control is evaluated as
+    ``u = B_nom^-1 (y*' + A_m (y - y*) - A_nom y)`` (``G_r r := y*' - A_m y*``, as
+    :class:`~l1coord.l1.L1OutputFeedback` does); ``B_nom`` must then be square and
+    nonsingular, and ``G_r``, ``d_nom``, ``prefilter`` and ``C_out`` are not used.  The
+    desired output is ``y*`` itself, recorded as ``y_star``, with the target
+    ``v_dot_target = y*' + A_m (y - y*) - A_nom y``.
+
     Parameters
     ----------
     A_m : (p, p) array_like
         Hurwitz desired matrix.
     B_nom : (p, m) array_like
         Nominal input matrix (full column rank).
-    G_r : (p, n_ref) array_like
-        Reference input of the desired system.
+    G_r : (p, n_ref) array_like, optional
+        Reference input of the desired system; ``-A_m`` (unit DC gain) by default.  With a
+        trajectory reference it is ``[-A_m, I]`` and may not be given.
     A_nom : (p, p) array_like, optional
         Nominal state matrix (zero by default).
     d_nom : (p,) array_like, optional
@@ -192,31 +232,54 @@ class NominalController:
     C_out : (n_z, p) array_like, optional
         Performance output; when given ``z_des = C_out y_des`` is recorded as ``y_des``
         and the desired state as ``x_des``.
-    T_s : float
-        Period of the (empty) sample kernel; the default integration step.
+    T_s : float or None
+        Period of the (empty) sample kernel; the default integration step.  ``None``
+        (nothing is sampled) for a tracker of the framework, whose loop samples nothing;
+        the single-plant engine needs a period.
+    reference_input : {"r", "trajectory"}
+        ``"r"``: the reference input is ``r``; ``"trajectory"``: ``[y*, y*']`` (above).
     """
 
     A_m: np.ndarray
     B_nom: np.ndarray
-    G_r: np.ndarray
+    G_r: np.ndarray | None = None
     A_nom: np.ndarray | None = None
     d_nom: np.ndarray | None = None
     prefilter: LowPassFilter | None = None
     C_out: np.ndarray | None = None
-    T_s: float = 1e-3
+    T_s: float | None = 1e-3
+    reference_input: str = "r"
     K_x: np.ndarray = field(init=False, repr=False)
     K_r: np.ndarray = field(init=False, repr=False)
     u_0: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
+        if self.reference_input not in ("r", "trajectory"):
+            raise ValidationError(
+                describe("reference_input", "'r' or 'trajectory'", self.reference_input)
+            )
         A_m = as_square("A_m", self.A_m)
         p = A_m.shape[0]
         check_hurwitz("A_m", A_m)
-        B = _matrix("B_nom", self.B_nom, p)
+        trajectory = self.reference_input == "trajectory"
+        if trajectory:
+            for name in ("G_r", "d_nom", "prefilter", "C_out"):
+                if getattr(self, name) is not None:
+                    raise ValidationError(
+                        describe(name, "None with reference_input='trajectory'", "a value")
+                    )
+            B = as_square("B_nom", self.B_nom, p)
+            if abs(np.linalg.det(B)) < 1e-12:
+                raise ValidationError(describe("B_nom", "a nonsingular matrix", B.tolist()))
+        else:
+            B = _matrix("B_nom", self.B_nom, p)
         m = B.shape[1]
         if np.linalg.matrix_rank(B) < m:
             raise ValidationError(describe("B_nom", "full column rank", B.tolist()))
-        G_r = _matrix("G_r", self.G_r, p)
+        if trajectory:
+            G_r = np.hstack([-A_m, np.eye(p)])
+        else:
+            G_r = -A_m if self.G_r is None else _matrix("G_r", self.G_r, p)
         A_nom = np.zeros((p, p)) if self.A_nom is None else as_square("A_nom", self.A_nom, p)
         d_nom = np.zeros(p) if self.d_nom is None else as_vector("d_nom", self.d_nom, p)
         Bp = np.linalg.pinv(B)
@@ -245,7 +308,7 @@ class NominalController:
             if self.C_out is None
             else as_array("C_out", np.reshape(self.C_out, (-1, p)), ndim=2)
         )
-        T_s = positive("T_s", self.T_s)
+        T_s = None if self.T_s is None else positive("T_s", self.T_s)
         for key, val in (
             ("A_m", A_m),
             ("B_nom", B),
@@ -280,6 +343,7 @@ class NominalController:
             nr=self.n_ref,
             nf=0 if self.prefilter is None else self.prefilter.n_states,
             nz=0 if self.C_out is None else self.C_out.shape[0],
+            tr=int(self.reference_input == "trajectory"),
         )
 
     @property
@@ -288,7 +352,7 @@ class NominalController:
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
         rec = self.layout().state_layout()
-        if self.C_out is None:  # the desired state is the desired output
+        if self.C_out is None and self.reference_input == "r":  # desired state = output
             return {"y_des": (*rec["x_des"][:2], "output")}
         return rec
 
@@ -296,11 +360,28 @@ class NominalController:
         return self.layout().kernels(nom_init, nom_sample, nom_control, nom_advance)
 
     def sample_steps(self, h: float) -> int:
-        return steps_per("T_s", self.T_s, h)
+        return 1 if self.T_s is None else steps_per("T_s", self.T_s, h)
 
     def pack(self, h: float) -> np.ndarray:
         self.sample_steps(h)
         lay = self.layout()
+        if self.reference_input == "trajectory":
+            e = np.zeros((self.n_inputs, 0))
+            return lay.pack(
+                kx=e,
+                u0=np.zeros(0),
+                kr=e,
+                fc=np.zeros((self.n_ref, 0)),
+                fd=np.zeros((0, self.n_ref)),
+                fa=np.zeros((0, 0)),
+                fb=np.zeros((0, self.n_ref)),
+                ad=np.zeros((0, self.n_outputs)),
+                pg=np.zeros((0, self.n_ref)),
+                cz=np.zeros((0, self.n_outputs)),
+                am=self.A_m,
+                anom=self.A_nom,
+                bi=np.linalg.inv(self.B_nom),
+            )
         p, nr, nf = (lay.sizes[k] for k in ("p", "nr", "nf"))
         if self.prefilter is None:
             Fc, Fd, Fa, Fb = np.zeros((nr, 0)), np.eye(nr), np.zeros((0, 0)), np.zeros((0, nr))
@@ -310,8 +391,21 @@ class NominalController:
             Fc, Fd = fs.C, fs.D
         Ad, Pg = zoh_matrices(self.A_m, self.G_r, h)
         Cz = np.zeros((0, p)) if self.C_out is None else self.C_out
+        e = np.zeros((0, p))
         return lay.pack(
-            kx=self.K_x, u0=self.u_0, kr=self.K_r, fc=Fc, fd=Fd, fa=Fa, fb=Fb, ad=Ad, pg=Pg, cz=Cz
+            kx=self.K_x,
+            u0=self.u_0,
+            kr=self.K_r,
+            fc=Fc,
+            fd=Fd,
+            fa=Fa,
+            fb=Fb,
+            ad=Ad,
+            pg=Pg,
+            cz=Cz,
+            am=e,
+            anom=e,
+            bi=np.zeros((0, p)),
         )
 
 
