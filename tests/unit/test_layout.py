@@ -99,3 +99,37 @@ def test_kernels_refuse_a_constant_the_layout_does_not_define():
     kern = lay.kernels(demo_control, demo_control, demo_control, demo_control)
     assert set(kern) == {"ctrl_init", "ctrl_sample", "ctrl_control", "ctrl_advance"}
     assert kern["ctrl_control"].constants == lay.constants
+
+
+def test_library_controllers_state_the_protocol_and_a_partial_one_is_refused():
+    from l1coord.analysis.equivalent import EquivalentLinearController
+    from l1coord.l1 import (
+        L1OutputFeedback,
+        L1ProjectionStateFeedback,
+        L1StateFeedback,
+        MRACController,
+        NominalController,
+    )
+    from l1coord.l1.mrac import MRACVelocityController
+    from l1coord.ltv import LTVController
+    from l1coord.sim.controller import AbstractController
+
+    for cls in (
+        EquivalentLinearController,
+        L1OutputFeedback,
+        L1ProjectionStateFeedback,
+        L1StateFeedback,
+        MRACController,
+        MRACVelocityController,
+        NominalController,
+        LTVController,
+    ):
+        assert issubclass(cls, AbstractController), cls
+        assert not getattr(cls, "__abstractmethods__", None), cls
+
+    class KernelsOnly(AbstractController):
+        def kernels(self):
+            return {}
+
+    with pytest.raises(TypeError, match="abstract"):
+        KernelsOnly()

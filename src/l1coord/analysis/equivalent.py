@@ -35,6 +35,7 @@ from ..errors import ParameterTypeError, ValidationError, describe
 from ..filters import chapter2_filter
 from ..lti import StateSpace
 from ..sim.codegen import Kernel
+from ..sim.controller import AbstractController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 
 __all__ = ["EquivalentLinearController", "LAYOUT", "equivalent_linear", "controller_state_space"]
@@ -99,7 +100,7 @@ def eq_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class EquivalentLinearController:
+class EquivalentLinearController(AbstractController):
     """The linear controller ``z' = G ref + A_m y``, ``u = B_m^-1 (G ref + kW (y - z))``.
 
     Parameters

@@ -34,6 +34,7 @@ from .._validate import (
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..lti import zoh_matrices
 from ..sim.codegen import Kernel
+from ..sim.controller import AbstractController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .nominal import rows_matrix
 from .projection import ProjectionBound, project
@@ -189,7 +190,7 @@ def _phi_arity(func: Callable) -> int:
 
 
 @dataclass(frozen=True, eq=False)
-class MRACController:
+class MRACController(AbstractController):
     """Lyapunov MRAC for plants affine in ``u`` (Lavretsky and Wise 2013, chapter 9).
 
     Plant (unknown ``Lambda``, ``Theta``; whole state measured):
@@ -497,7 +498,7 @@ def axis_mrac_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class MRACVelocityController:
+class MRACVelocityController(AbstractController):
     """Per-axis Lyapunov MRAC of an affine agent's velocity, for a trajectory reference.
 
     The law of :class:`l1coord.framework.MRACTracker` (P. Ioannou and J. Sun, *Robust

@@ -25,6 +25,7 @@ from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..filters import LowPassFilter
 from ..lti import zoh_matrices
 from ..sim.codegen import Kernel
+from ..sim.controller import AbstractController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 
 __all__ = [
@@ -166,7 +167,7 @@ def nom_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class NominalController:
+class NominalController(AbstractController):
     """Fixed-gain controller designed on a stated nominal model; no adaptation.
 
     Nominal model of the measured output (or state) ``y`` in R^p:

@@ -44,6 +44,7 @@ from ..errors import ShapeError, ValidationError, describe
 from ..filters import LowPassFilter, chapter2_filter
 from ..lti import zoh_matrices
 from ..sim.codegen import Kernel
+from ..sim.controller import AbstractController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .phi import phi_inverse
 
@@ -205,7 +206,7 @@ def of_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class L1OutputFeedback:
+class L1OutputFeedback(AbstractController):
     """Chapter-2 L1 adaptive output-feedback controller (eqs. 2.3.1-2.3.4).
 
     Parameters

@@ -21,6 +21,7 @@ from .._validate import as_square, as_vector, check_hurwitz, positive, steps_per
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..lti import StateSpace, as_state_space, zoh_matrices
 from ..sim.codegen import Kernel
+from ..sim.controller import AbstractController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .filter_check import check_filter_requirements, integrator, omega_interval
 from .projection import ProjectionBound, project
@@ -171,7 +172,7 @@ def pj_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class L1ProjectionStateFeedback:
+class L1ProjectionStateFeedback(AbstractController):
     """SISO L1 state feedback with the projection-based law (Cao and Hovakimyan, 2008).
 
     Plant ``x' = A_m x + b (omega u + theta^T x + sigma(t))``, whole state measured;

@@ -46,6 +46,7 @@ from ..lti import StateSpace, as_state_space, zoh_matrices
 from ..polymatrix import adjugate, transfer_numerators, transmission_zeros, trim
 from ..polymatrix import det as poly_det
 from ..sim.codegen import Kernel
+from ..sim.controller import AbstractController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .filter_check import (
     FilterCheck,
@@ -298,7 +299,7 @@ def sf_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class L1StateFeedback:
+class L1StateFeedback(AbstractController):
     """L1 state feedback with the piecewise-constant law (Xargay, Hovakimyan, Cao 2010).
 
     Plant (unknown to the controller; its whole state is measured):

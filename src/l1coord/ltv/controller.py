@@ -17,6 +17,7 @@ from numba import njit
 from .._validate import positive, steps_per
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..sim.codegen import Kernel
+from ..sim.controller import AbstractController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .canonical import LTVDesign
 from .estimator import DisturbanceEstimator, estimator_advance, estimator_sample
@@ -213,7 +214,7 @@ def foh_matrices(A_s: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.
 
 
 @dataclass(frozen=True, eq=False)
-class LTVController:
+class LTVController(AbstractController):
     r"""Time-varying state feedback with disturbance cancellation, for the compiled engine.
 
     Parameters
