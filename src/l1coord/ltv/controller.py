@@ -70,8 +70,12 @@ LAYOUT = Layout(
 
 
 @njit
-def _complete(t, y, ptab, pe, g1, h, cs, xhat, u_prev, pend, row, scr, n, m, q):
-    """Finish the first-order-hold predictor step with ``g_(k+1)`` at the new state."""
+def _complete(t, y, ptab, pe, g1, h, cs, row, where, n, m, q):
+    """Finish the first-order-hold predictor step with ``g_(k+1)`` at the new state.
+
+    ``where``: the offsets of ``xhat``, ``u_prev``, ``pending`` and the scratch in ``cs``.
+    """
+    xhat, u_prev, pend, scr = where
     if cs[pend] == 0.0:
         return
     cs[pend] = 0.0
@@ -110,23 +114,8 @@ def ltv_sample(t, y, ref, pc, cs):
         pe = pc[o_estimator : o_estimator + nest]
         row = cs[s_row : s_row + nrow]
         g1 = pc[o_gamma1 : o_gamma1 + n * n]
-        _complete(
-            t,
-            y,
-            pc[o_table:],
-            pe,
-            g1,
-            pc[o_h],
-            cs,
-            s_xhat,
-            s_u_prev,
-            s_pending,
-            row,
-            s_work,
-            n,
-            m,
-            q,
-        )
+        where = (s_xhat, s_u_prev, s_pending, s_work)
+        _complete(t, y, pc[o_table:], pe, g1, pc[o_h], cs, row, where, n, m, q)
         _est_sample(y, pe, cs[s_xhat:])
 
 
@@ -138,23 +127,8 @@ def ltv_control(t, y, ref, pc, cs, u):
     if est == 1:
         pe = pc[o_estimator : o_estimator + nest]
         g1 = pc[o_gamma1 : o_gamma1 + n * n]
-        _complete(
-            t,
-            y,
-            pc[o_table:],
-            pe,
-            g1,
-            pc[o_h],
-            cs,
-            s_xhat,
-            s_u_prev,
-            s_pending,
-            row,
-            s_work,
-            n,
-            m,
-            q,
-        )
+        where = (s_xhat, s_u_prev, s_pending, s_work)
+        _complete(t, y, pc[o_table:], pe, g1, pc[o_h], cs, row, where, n, m, q)
     dest = cs[s_d_filtered : s_d_filtered + n * N].reshape((n, N)).T
     _table_control(t, y, ref, dest, pc[o_table:], row, u)
     for k in range(m * n):
