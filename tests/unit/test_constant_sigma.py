@@ -67,7 +67,7 @@ def test_diagonal_structure_skips_only_structural_zeros(reference_input):
     pc = ctrl.pack(1e-4)
     diag = ctrl.layout()
     assert diag.sizes["dg"] == 1
-    general = LAYOUT.bind(**{**diag.sizes, "dg": 0})
+    general = LAYOUT.bind({**diag.sizes, "dg": 0})
     outs = []
     for lay in (diag, general):
         init, sample, control, advance = (

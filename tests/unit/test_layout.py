@@ -30,7 +30,7 @@ def demo_unknown(t, y, ref, pc, cs, u):
 
 
 def test_offsets_follow_the_declared_order_and_shapes():
-    lay = DEMO.bind(m=2, nf=3)
+    lay = DEMO.bind({"m": 2, "nf": 3})
     c = lay.constants
     # offsets are cumulative sums of the block sizes, in declaration order
     assert (c["o_gain"], c["o_a"], c["o_b"], c["o_v"]) == (0, 1, 1 + 4, 1 + 4 + 6)
@@ -43,10 +43,10 @@ def test_offsets_follow_the_declared_order_and_shapes():
 
 
 def test_pack_places_each_block_where_its_offset_says():
-    lay = DEMO.bind(m=2, nf=3)
+    lay = DEMO.bind({"m": 2, "nf": 3})
     a = np.arange(4.0).reshape(2, 2)
     b = 10 + np.arange(6.0).reshape(3, 2)
-    pc = lay.pack(gain=7.0, a=a, b=b, v=[-1.0, -2.0])
+    pc = lay.pack(dict(gain=7.0, a=a, b=b, v=[-1.0, -2.0]))
     assert pc.dtype == np.float64 and pc.shape == (lay.n_params,)
     assert pc[lay.constants["o_gain"]] == 7.0
     np.testing.assert_array_equal(pc[lay.param_slice("a")].reshape(2, 2), a)
@@ -55,23 +55,23 @@ def test_pack_places_each_block_where_its_offset_says():
 
 
 def test_pack_refuses_wrong_shapes_and_missing_or_unknown_blocks():
-    lay = DEMO.bind(m=2, nf=3)
+    lay = DEMO.bind({"m": 2, "nf": 3})
     good = {"gain": 1.0, "a": np.eye(2), "b": np.zeros((3, 2)), "v": np.zeros(2)}
     with pytest.raises(ShapeError, match=r"demo parameter 'b'.*\(3, 2\).*\(2, 3\)"):
-        lay.pack(**{**good, "b": np.zeros((2, 3))})
+        lay.pack({**good, "b": np.zeros((2, 3))})
     with pytest.raises(ShapeError, match="'gain'"):
-        lay.pack(**{**good, "gain": [1.0]})
+        lay.pack({**good, "gain": [1.0]})
     with pytest.raises(ParameterTypeError, match="missing \\['v'\\]"):
-        lay.pack(**{k: v for k, v in good.items() if k != "v"})
+        lay.pack({k: v for k, v in good.items() if k != "v"})
     with pytest.raises(ParameterTypeError, match="unknown \\['w'\\]"):
-        lay.pack(**good, w=1.0)
+        lay.pack({**good, "w": 1.0})
 
 
 def test_bind_refuses_missing_and_non_integer_sizes():
     with pytest.raises(ParameterTypeError, match="sizes of the demo layout"):
-        DEMO.bind(m=2)
+        DEMO.bind({"m": 2})
     with pytest.raises(ParameterTypeError, match="size 'nf'"):
-        DEMO.bind(m=2, nf=3.0)
+        DEMO.bind({"m": 2, "nf": 3.0})
 
 
 def test_duplicate_block_names_are_refused():
@@ -80,8 +80,8 @@ def test_duplicate_block_names_are_refused():
 
 
 def test_specialised_kernel_reads_its_offsets_as_constants():
-    lay = DEMO.bind(m=2, nf=1)
-    pc = lay.pack(gain=3.0, a=[[1.0, 2.0], [3.0, 4.0]], b=np.zeros((1, 2)), v=np.zeros(2))
+    lay = DEMO.bind({"m": 2, "nf": 1})
+    pc = lay.pack(dict(gain=3.0, a=[[1.0, 2.0], [3.0, 4.0]], b=np.zeros((1, 2)), v=np.zeros(2)))
     cs, u = np.zeros(lay.n_state), np.zeros(2)
     control = lay.specialised(demo_control)
     control(0.0, np.array([1.0, -1.0]), np.zeros(2), pc, cs, u)
@@ -93,7 +93,7 @@ def test_specialised_kernel_reads_its_offsets_as_constants():
 
 
 def test_kernels_refuse_a_constant_the_layout_does_not_define():
-    lay = DEMO.bind(m=1, nf=1)
+    lay = DEMO.bind({"m": 1, "nf": 1})
     with pytest.raises(CompilationError, match="'o_missing'"):
         lay.kernels(demo_control, demo_control, demo_unknown, demo_control)
     kern = lay.kernels(demo_control, demo_control, demo_control, demo_control)

@@ -155,7 +155,7 @@ class EquivalentLinearController(AbstractController):
 
     def layout(self) -> BoundLayout:
         """The parameter and state layout of this design (:data:`LAYOUT`, bound to its sizes)."""
-        return LAYOUT.bind(m=self.n_outputs, nr=self.n_ref)
+        return LAYOUT.bind(dict(m=self.n_outputs, nr=self.n_ref))
 
     @property
     def n_state(self) -> int:
@@ -173,11 +173,13 @@ class EquivalentLinearController(AbstractController):
     def pack(self, h: float) -> np.ndarray:
         self.sample_steps(h)
         return self.layout().pack(
-            ham=h * self.A_m,
-            g=self.G,
-            hg=h * self.G,
-            bi=np.linalg.inv(self.B_m),
-            kw=self.k * self.W,
+            dict(
+                ham=h * self.A_m,
+                g=self.G,
+                hg=h * self.G,
+                bi=np.linalg.inv(self.B_m),
+                kw=self.k * self.W,
+            )
         )
 
     def state_space(self) -> StateSpace:

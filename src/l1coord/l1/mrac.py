@@ -336,12 +336,14 @@ class MRACController(AbstractController):
         """The parameter and state layout of this design (:data:`MRAC_LAYOUT`)."""
         m = self.n_inputs
         return MRAC_LAYOUT.bind(
-            n=self.n_outputs,
-            m=m,
-            nr=m,
-            nphi=self.n_phi,
-            npp=self.phi_params.size,
-            proj=0 if self.projection is None else 1,
+            dict(
+                n=self.n_outputs,
+                m=m,
+                nr=m,
+                nphi=self.n_phi,
+                npp=self.phi_params.size,
+                proj=0 if self.projection is None else 1,
+            )
         )
 
     @property
@@ -365,17 +367,19 @@ class MRACController(AbstractController):
         self.sample_steps(h)
         Ad, Pg = zoh_matrices(self.A_m, self.B @ self.K_g, h)
         return self.layout().pack(
-            h=h,
-            gamma=self.Gamma,
-            gamma_r=self.Gamma_r,
-            bound=np.zeros(2) if self.projection is None else self.projection.pack(),
-            ad=Ad,
-            pg=Pg,
-            pb=(self.P @ self.B).T,
-            c=self.C,
-            pp=self.phi_params,
-            kr=self.K_g.T,
-            th=self.theta_0.T,
+            dict(
+                h=h,
+                gamma=self.Gamma,
+                gamma_r=self.Gamma_r,
+                bound=np.zeros(2) if self.projection is None else self.projection.pack(),
+                ad=Ad,
+                pg=Pg,
+                pb=(self.P @ self.B).T,
+                c=self.C,
+                pp=self.phi_params,
+                kr=self.K_g.T,
+                th=self.theta_0.T,
+            )
         )
 
     def lyapunov_function(self, e, theta_tilde, kr_tilde, Lambda) -> np.ndarray:
@@ -539,7 +543,7 @@ class MRACVelocityController(AbstractController):
 
     def layout(self) -> BoundLayout:
         """The parameter and state layout (:data:`AXIS_MRAC_LAYOUT`)."""
-        return AXIS_MRAC_LAYOUT.bind(d=self.dim, nphi=N_REGRESSORS)
+        return AXIS_MRAC_LAYOUT.bind(dict(d=self.dim, nphi=N_REGRESSORS))
 
     @property
     def n_state(self) -> int:
@@ -556,13 +560,15 @@ class MRACVelocityController(AbstractController):
     def pack(self, h: float) -> np.ndarray:
         ead = math.exp(self.a_m * h)
         return self.layout().pack(
-            a_m=self.a_m,
-            b=self.b_nom,
-            gx=self.gamma,
-            gr=self.gamma,
-            kx0=(self.a_m - self.a_nom) / self.b_nom,
-            gt=self.gamma,
-            ead=ead,
-            phd=(ead - 1.0) / self.a_m,
-            h=h,
+            dict(
+                a_m=self.a_m,
+                b=self.b_nom,
+                gx=self.gamma,
+                gr=self.gamma,
+                kx0=(self.a_m - self.a_nom) / self.b_nom,
+                gt=self.gamma,
+                ead=ead,
+                phd=(ead - 1.0) / self.a_m,
+                h=h,
+            )
         )

@@ -317,12 +317,14 @@ class NominalController(AbstractController):
     def layout(self) -> BoundLayout:
         """The parameter and state layout of this design (:data:`NOMINAL_LAYOUT`)."""
         return NOMINAL_LAYOUT.bind(
-            p=self.n_outputs,
-            m=self.n_inputs,
-            nr=self.n_ref,
-            nf=0 if self.prefilter is None else self.prefilter.n_states,
-            nz=0 if self.C_out is None else self.C_out.shape[0],
-            tr=int(self.reference_input == "trajectory"),
+            dict(
+                p=self.n_outputs,
+                m=self.n_inputs,
+                nr=self.n_ref,
+                nf=0 if self.prefilter is None else self.prefilter.n_states,
+                nz=0 if self.C_out is None else self.C_out.shape[0],
+                tr=int(self.reference_input == "trajectory"),
+            )
         )
 
     @property
@@ -347,19 +349,21 @@ class NominalController(AbstractController):
         if self.reference_input == "trajectory":
             e = np.zeros((self.n_inputs, 0))
             return lay.pack(
-                kx=e,
-                u0=np.zeros(0),
-                kr=e,
-                fc=np.zeros((self.n_ref, 0)),
-                fd=np.zeros((0, self.n_ref)),
-                fa=np.zeros((0, 0)),
-                fb=np.zeros((0, self.n_ref)),
-                ad=np.zeros((0, self.n_outputs)),
-                pg=np.zeros((0, self.n_ref)),
-                cz=np.zeros((0, self.n_outputs)),
-                am=self.A_m,
-                anom=self.A_nom,
-                bi=np.linalg.inv(self.B_nom),
+                dict(
+                    kx=e,
+                    u0=np.zeros(0),
+                    kr=e,
+                    fc=np.zeros((self.n_ref, 0)),
+                    fd=np.zeros((0, self.n_ref)),
+                    fa=np.zeros((0, 0)),
+                    fb=np.zeros((0, self.n_ref)),
+                    ad=np.zeros((0, self.n_outputs)),
+                    pg=np.zeros((0, self.n_ref)),
+                    cz=np.zeros((0, self.n_outputs)),
+                    am=self.A_m,
+                    anom=self.A_nom,
+                    bi=np.linalg.inv(self.B_nom),
+                )
             )
         p, nr, nf = (lay.sizes[k] for k in ("p", "nr", "nf"))
         if self.prefilter is None:
@@ -372,19 +376,21 @@ class NominalController(AbstractController):
         Cz = np.zeros((0, p)) if self.C_out is None else self.C_out
         e = np.zeros((0, p))
         return lay.pack(
-            kx=self.K_x,
-            u0=self.u_0,
-            kr=self.K_r,
-            fc=Fc,
-            fd=Fd,
-            fa=Fa,
-            fb=Fb,
-            ad=Ad,
-            pg=Pg,
-            cz=Cz,
-            am=e,
-            anom=e,
-            bi=np.zeros((0, p)),
+            dict(
+                kx=self.K_x,
+                u0=self.u_0,
+                kr=self.K_r,
+                fc=Fc,
+                fd=Fd,
+                fa=Fa,
+                fb=Fb,
+                ad=Ad,
+                pg=Pg,
+                cz=Cz,
+                am=e,
+                anom=e,
+                bi=np.zeros((0, p)),
+            )
         )
 
 

@@ -297,7 +297,7 @@ class L1OutputFeedback(AbstractController):
     def layout(self) -> BoundLayout:
         """The parameter and state layout of this design (:data:`LAYOUT`, bound to its sizes)."""
         return LAYOUT.bind(
-            m=self.n_outputs, nf=self.filter.n_states, nr=self.n_ref, dg=self._diagonal()
+            dict(m=self.n_outputs, nf=self.filter.n_states, nr=self.n_ref, dg=self._diagonal())
         )
 
     @property
@@ -326,16 +326,18 @@ class L1OutputFeedback(AbstractController):
         Fa, Fb = self.filter.discretize(h)
         fs = self.filter.system
         return self.layout().pack(
-            ad=Ad,
-            ph=Ph,
-            ks=Ks,
-            fa=Fa,
-            fb=Fb,
-            fc=fs.C,
-            fd=fs.D,
-            bm=self.B_m,
-            bi=np.linalg.inv(self.B_m),
-            kg=self.feedforward_matrix(),
+            dict(
+                ad=Ad,
+                ph=Ph,
+                ks=Ks,
+                fa=Fa,
+                fb=Fb,
+                fc=fs.C,
+                fd=fs.D,
+                bm=self.B_m,
+                bi=np.linalg.inv(self.B_m),
+                kg=self.feedforward_matrix(),
+            )
         )
 
     def _diagonal(self) -> int:

@@ -293,7 +293,7 @@ class L1ProjectionStateFeedback(AbstractController):
 
     def layout(self) -> BoundLayout:
         """The parameter and state layout (:data:`PROJECTION_LAYOUT`, bound to its sizes)."""
-        return PROJECTION_LAYOUT.bind(n=self.A_m.shape[0], nd=self.D.n_states)
+        return PROJECTION_LAYOUT.bind(dict(n=self.A_m.shape[0], nd=self.D.n_states))
 
     @property
     def n_state(self) -> int:
@@ -319,18 +319,20 @@ class L1ProjectionStateFeedback(AbstractController):
         Dd = self.D
         Fa, Fb = zoh_matrices(Dd.A - w_c * self.k * Dd.B @ Dd.C, Dd.B, h)
         return self.layout().pack(
-            w_c=w_c,
-            h=h,
-            gamma=self.Gamma,
-            k_g=self.k_g,
-            theta_bound=[self.theta_bound.theta_max, self.theta_bound.epsilon],
-            sigma_bound=[self.sigma_bound.theta_max, self.sigma_bound.epsilon],
-            omega_bound=[0.5 * (hi - lo), self.omega_epsilon],
-            ad=Ad,
-            pb=Pb[:, 0],
-            pbv=self.P @ self.b,
-            fa=Fa,
-            fb=Fb[:, 0],
-            cu=-self.k * Dd.C[0],
-            c=self.c,
+            dict(
+                w_c=w_c,
+                h=h,
+                gamma=self.Gamma,
+                k_g=self.k_g,
+                theta_bound=[self.theta_bound.theta_max, self.theta_bound.epsilon],
+                sigma_bound=[self.sigma_bound.theta_max, self.sigma_bound.epsilon],
+                omega_bound=[0.5 * (hi - lo), self.omega_epsilon],
+                ad=Ad,
+                pb=Pb[:, 0],
+                pbv=self.P @ self.b,
+                fa=Fa,
+                fb=Fb[:, 0],
+                cu=-self.k * Dd.C[0],
+                c=self.c,
+            )
         )

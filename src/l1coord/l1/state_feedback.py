@@ -496,11 +496,13 @@ class L1StateFeedback(AbstractController):
         """The parameter and state layout of this design (:data:`LAYOUT`, bound to its sizes)."""
         n, m = self.B_m.shape
         return LAYOUT.bind(
-            n=n,
-            m=m,
-            q=n - m,
-            nd=self.D.n_states,
-            n2=0 if self.compensator is None else self.compensator.n_states,
+            dict(
+                n=n,
+                m=m,
+                q=n - m,
+                nd=self.D.n_states,
+                n2=0 if self.compensator is None else self.compensator.n_states,
+            )
         )
 
     @property
@@ -548,19 +550,21 @@ class L1StateFeedback(AbstractController):
         else:
             Za, Zb, Zc, Zd = np.zeros((0, 0)), np.zeros((0, q)), np.zeros((m, 0)), np.zeros((m, q))
         return lay.pack(
-            w0=self.omega_0,
-            ad=Ad,
-            pm=Ph[:, :m],
-            pu=Ph[:, m:],
-            ks=self.adaptation_gain(),
-            cu=-F.C,
-            fa=Fa,
-            fb=Fb,
-            g0=G0,
-            kg=self.K_g,
-            c=self.C,
-            za=Za,
-            zb=Zb,
-            zc=Zc,
-            zd=Zd,
+            dict(
+                w0=self.omega_0,
+                ad=Ad,
+                pm=Ph[:, :m],
+                pu=Ph[:, m:],
+                ks=self.adaptation_gain(),
+                cu=-F.C,
+                fa=Fa,
+                fb=Fb,
+                g0=G0,
+                kg=self.K_g,
+                c=self.C,
+                za=Za,
+                zb=Zb,
+                zc=Zc,
+                zd=Zd,
+            )
         )

@@ -282,14 +282,16 @@ class LTVController(AbstractController):
         est = self.estimator
         nest = 0 if est is None else est.pack(self.T_s if h is None else h).size
         return LAYOUT.bind(
-            n=n,
-            m=m,
-            q=q,
-            N=self.filter_order,
-            est=int(est is not None),
-            nrow=self.table.row_length(),
-            nest=nest,
-            ntab=self.table.pack().size,
+            dict(
+                n=n,
+                m=m,
+                q=q,
+                N=self.filter_order,
+                est=int(est is not None),
+                nrow=self.table.row_length(),
+                nest=nest,
+                ntab=self.table.pack().size,
+            )
         )
 
     @property
@@ -320,7 +322,7 @@ class LTVController(AbstractController):
         else:
             est = np.zeros(0)
             gamma1 = np.zeros(0)
-        return self.layout(h).pack(h=h, gamma1=gamma1, estimator=est, table=self.table.pack())
+        return self.layout(h).pack(dict(h=h, gamma1=gamma1, estimator=est, table=self.table.pack()))
 
 
 def build_controller(

@@ -139,8 +139,12 @@ class Layout:
                     raise ParameterTypeError(describe("block name", "a unique name", b[0]))
                 seen.add(key)
 
-    def bind(self, **sizes: int) -> BoundLayout:
-        """The layout of one design: every size given as an integer."""
+    def bind(self, sizes: Mapping[str, int]) -> BoundLayout:
+        """The layout of one design: every size (name -> integer) given."""
+        if not isinstance(sizes, Mapping):
+            raise ParameterTypeError(
+                describe("sizes", "a mapping of size names to integers", sizes)
+            )
         missing = [k for k in self.sizes if k not in sizes]
         extra = [k for k in sizes if k not in self.sizes]
         if missing or extra:
@@ -206,8 +210,8 @@ class BoundLayout:
             k: (a, b, dim) for k, (a, b, dim) in self._spans.items() if dim is not None and b > a
         }
 
-    def pack(self, **values) -> np.ndarray:
-        """The parameter array ``pc`` from one value per parameter block.
+    def pack(self, values: Mapping[str, object]) -> np.ndarray:
+        """The parameter array ``pc`` from one value per parameter block (name -> value).
 
         Raises
         ------
@@ -217,6 +221,10 @@ class BoundLayout:
             When a value's shape is not its block's (a scalar block takes a
             number, a vector block a 1-D array, a matrix block a 2-D array).
         """
+        if not isinstance(values, Mapping):
+            raise ParameterTypeError(
+                describe("values", "a mapping of block names to values", values)
+            )
         names = [b[0] for b in self.layout.params]
         missing = [k for k in names if k not in values]
         extra = [k for k in values if k not in self._offsets]
