@@ -133,3 +133,15 @@ def test_library_controllers_state_the_protocol_and_a_partial_one_is_refused():
 
     with pytest.raises(TypeError, match="abstract"):
         KernelsOnly()
+
+
+def test_a_state_block_may_be_recorded_under_a_label():
+    lay = Layout(
+        name="labelled",
+        sizes=("p",),
+        params=(),
+        state=(("x_des", "p", "output", "y_des"), ("work", "p"), ("empty", 0, "state")),
+    ).bind({"p": 3})
+    # recorded under its label, at the block's place; empty blocks are not recorded
+    assert lay.state_layout() == {"y_des": (0, 3, "output")}
+    assert lay.constants["s_x_des"] == 0 and lay.constants["s_work"] == 3

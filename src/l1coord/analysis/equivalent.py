@@ -35,7 +35,7 @@ from ..errors import ParameterTypeError, ValidationError, describe
 from ..filters import chapter2_filter
 from ..lti import StateSpace
 from ..sim.codegen import Kernel
-from ..sim.controller import AbstractController
+from ..sim.controller import LayoutController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 
 __all__ = ["EquivalentLinearController", "LAYOUT", "equivalent_linear", "controller_state_space"]
@@ -100,7 +100,7 @@ def eq_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class EquivalentLinearController(AbstractController):
+class EquivalentLinearController(LayoutController):
     """The linear controller ``z' = G ref + A_m y``, ``u = B_m^-1 (G ref + kW (y - z))``.
 
     Parameters
@@ -156,13 +156,6 @@ class EquivalentLinearController(AbstractController):
     def layout(self) -> BoundLayout:
         """The parameter and state layout of this design (:data:`LAYOUT`, bound to its sizes)."""
         return LAYOUT.bind(dict(m=self.n_outputs, nr=self.n_ref))
-
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
         return self.layout().kernels(eq_init, eq_sample, eq_control, eq_advance)

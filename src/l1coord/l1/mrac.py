@@ -34,7 +34,7 @@ from .._validate import (
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..lti import zoh_matrices
 from ..sim.codegen import Kernel
-from ..sim.controller import AbstractController
+from ..sim.controller import LayoutController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .nominal import rows_matrix
 from .projection import ProjectionBound, project
@@ -190,7 +190,7 @@ def _phi_arity(func: Callable) -> int:
 
 
 @dataclass(frozen=True, eq=False)
-class MRACController(AbstractController):
+class MRACController(LayoutController):
     """Lyapunov MRAC for plants affine in ``u`` (Lavretsky and Wise 2013, chapter 9).
 
     Plant (unknown ``Lambda``, ``Theta``; whole state measured):
@@ -346,13 +346,6 @@ class MRACController(AbstractController):
             )
         )
 
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        return self.layout().state_layout()
-
     def kernels(self) -> dict[str, Kernel]:
         return {
             **self.layout().kernels(mrac_init, mrac_sample, mrac_control, mrac_advance),
@@ -502,7 +495,7 @@ def axis_mrac_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class MRACVelocityController(AbstractController):
+class MRACVelocityController(LayoutController):
     """Per-axis Lyapunov MRAC of an affine agent's velocity, for a trajectory reference.
 
     The law of :class:`l1coord.framework.MRACTracker` (P. Ioannou and J. Sun, *Robust
@@ -544,13 +537,6 @@ class MRACVelocityController(AbstractController):
     def layout(self) -> BoundLayout:
         """The parameter and state layout (:data:`AXIS_MRAC_LAYOUT`)."""
         return AXIS_MRAC_LAYOUT.bind(dict(d=self.dim, nphi=N_REGRESSORS))
-
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self):
-        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
         return self.layout().kernels(

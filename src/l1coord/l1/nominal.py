@@ -25,11 +25,12 @@ from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..filters import LowPassFilter
 from ..lti import zoh_matrices
 from ..sim.codegen import Kernel
-from ..sim.controller import AbstractController
+from ..sim.controller import LayoutController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 
 __all__ = [
     "NOMINAL_LAYOUT",
+    "NOMINAL_OUTPUT_LAYOUT",
     "NominalController",
     "nominal_output_feedback",
     "nominal_state_feedback",
@@ -71,6 +72,23 @@ NOMINAL_LAYOUT = Layout(
         ("eta", "nf"),
         ("x_des", "(1 - tr) * p", "state"),
         ("y_des", "nz", "reference"),
+        ("y_star", "tr * p", "axis"),
+        ("v_dot_target", "tr * p", "axis"),
+        ("work", "(1 - tr) * max(nr, p + nf)"),
+    ),
+)
+
+
+#: :data:`NOMINAL_LAYOUT` without a performance output: the desired state is the desired
+#: output, recorded as ``y_des``.
+NOMINAL_OUTPUT_LAYOUT = Layout(
+    name=NOMINAL_LAYOUT.name,
+    sizes=NOMINAL_LAYOUT.sizes,
+    params=NOMINAL_LAYOUT.params,
+    state=(
+        ("eta", "nf"),
+        ("x_des", "(1 - tr) * p", "output", "y_des"),
+        ("y_des", "nz"),
         ("y_star", "tr * p", "axis"),
         ("v_dot_target", "tr * p", "axis"),
         ("work", "(1 - tr) * max(nr, p + nf)"),
@@ -167,7 +185,7 @@ def nom_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class NominalController(AbstractController):
+class NominalController(LayoutController):
     """Fixed-gain controller designed on a stated nominal model; no adaptation.
 
     Nominal model of the measured output (or state) ``y`` in R^p:
@@ -315,8 +333,10 @@ class NominalController(AbstractController):
         return self.G_r.shape[1]
 
     def layout(self) -> BoundLayout:
-        """The parameter and state layout of this design (:data:`NOMINAL_LAYOUT`)."""
-        return NOMINAL_LAYOUT.bind(
+        """The parameter and state layout of this design (:data:`NOMINAL_LAYOUT`, or
+        :data:`NOMINAL_OUTPUT_LAYOUT` without ``C_out``)."""
+        output = self.C_out is None and self.reference_input == "r"
+        return (NOMINAL_OUTPUT_LAYOUT if output else NOMINAL_LAYOUT).bind(
             dict(
                 p=self.n_outputs,
                 m=self.n_inputs,
@@ -326,16 +346,6 @@ class NominalController(AbstractController):
                 tr=int(self.reference_input == "trajectory"),
             )
         )
-
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        rec = self.layout().state_layout()
-        if self.C_out is None and self.reference_input == "r":  # desired state = output
-            return {"y_des": (*rec["x_des"][:2], "output")}
-        return rec
 
     def kernels(self) -> dict[str, Kernel]:
         return self.layout().kernels(nom_init, nom_sample, nom_control, nom_advance)

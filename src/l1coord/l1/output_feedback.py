@@ -44,7 +44,7 @@ from ..errors import ShapeError, ValidationError, describe
 from ..filters import LowPassFilter, chapter2_filter
 from ..lti import zoh_matrices
 from ..sim.codegen import Kernel
-from ..sim.controller import AbstractController
+from ..sim.controller import LayoutController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .phi import phi_inverse
 
@@ -206,7 +206,7 @@ def of_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class L1OutputFeedback(AbstractController):
+class L1OutputFeedback(LayoutController):
     """Chapter-2 L1 adaptive output-feedback controller (eqs. 2.3.1-2.3.4).
 
     Parameters
@@ -299,14 +299,6 @@ class L1OutputFeedback(AbstractController):
         return LAYOUT.bind(
             dict(m=self.n_outputs, nf=self.filter.n_states, nr=self.n_ref, dg=self._diagonal())
         )
-
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        """Recorded controller signals: name -> (start, stop, dimension)."""
-        return self.layout().state_layout()
 
     # -- compiled form -----------------------------------------------------------------
     def kernels(self) -> dict[str, Kernel]:

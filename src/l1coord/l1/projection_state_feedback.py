@@ -21,7 +21,7 @@ from .._validate import as_square, as_vector, check_hurwitz, positive, steps_per
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..lti import StateSpace, as_state_space, zoh_matrices
 from ..sim.codegen import Kernel
-from ..sim.controller import AbstractController
+from ..sim.controller import LayoutController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .filter_check import check_filter_requirements, integrator, omega_interval
 from .projection import ProjectionBound, project
@@ -172,7 +172,7 @@ def pj_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class L1ProjectionStateFeedback(AbstractController):
+class L1ProjectionStateFeedback(LayoutController):
     """SISO L1 state feedback with the projection-based law (Cao and Hovakimyan, 2008).
 
     Plant ``x' = A_m x + b (omega u + theta^T x + sigma(t))``, whole state measured;
@@ -294,13 +294,6 @@ class L1ProjectionStateFeedback(AbstractController):
     def layout(self) -> BoundLayout:
         """The parameter and state layout (:data:`PROJECTION_LAYOUT`, bound to its sizes)."""
         return PROJECTION_LAYOUT.bind(dict(n=self.A_m.shape[0], nd=self.D.n_states))
-
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
         return {

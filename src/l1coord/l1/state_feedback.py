@@ -46,7 +46,7 @@ from ..lti import StateSpace, as_state_space, zoh_matrices
 from ..polymatrix import adjugate, transfer_numerators, transmission_zeros, trim
 from ..polymatrix import det as poly_det
 from ..sim.codegen import Kernel
-from ..sim.controller import AbstractController
+from ..sim.controller import LayoutController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .filter_check import (
     FilterCheck,
@@ -299,7 +299,7 @@ def sf_advance(t, y, ref, u, pc, cs):
 
 
 @dataclass(frozen=True, eq=False)
-class L1StateFeedback(AbstractController):
+class L1StateFeedback(LayoutController):
     """L1 state feedback with the piecewise-constant law (Xargay, Hovakimyan, Cao 2010).
 
     Plant (unknown to the controller; its whole state is measured):
@@ -504,14 +504,6 @@ class L1StateFeedback(AbstractController):
                 n2=0 if self.compensator is None else self.compensator.n_states,
             )
         )
-
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        """Recorded controller signals: name -> (start, stop, dimension)."""
-        return self.layout().state_layout()
 
     def filter_system(self, omega: float | None = None) -> StateSpace:
         """``C(s) = omega K D (I + omega K D)^-1`` (at ``omega_0`` by default)."""

@@ -17,7 +17,7 @@ from numba import njit
 from .._validate import positive, steps_per
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..sim.codegen import Kernel
-from ..sim.controller import AbstractController
+from ..sim.controller import LayoutController
 from ..sim.layout import BoundLayout, Layout, layout_constants
 from .canonical import LTVDesign
 from .estimator import DisturbanceEstimator, estimator_advance, estimator_sample
@@ -188,7 +188,7 @@ def foh_matrices(A_s: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.
 
 
 @dataclass(frozen=True, eq=False)
-class LTVController(AbstractController):
+class LTVController(LayoutController):
     r"""Time-varying state feedback with disturbance cancellation, for the compiled engine.
 
     Parameters
@@ -293,14 +293,6 @@ class LTVController(AbstractController):
                 ntab=self.table.pack().size,
             )
         )
-
-    @property
-    def n_state(self) -> int:
-        return self.layout().n_state
-
-    def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        """Recorded controller signals: name -> (start, stop, dimension)."""
-        return self.layout().state_layout()
 
     def kernels(self) -> dict[str, Kernel]:
         """The four kernels, specialised to the sizes (the table's length is not baked)."""

@@ -20,12 +20,14 @@ framework loop only).
 from __future__ import annotations
 
 import abc
+from typing import final
 
 import numpy as np
 
 from .codegen import Kernel
+from .layout import BoundLayout
 
-__all__ = ["AbstractController"]
+__all__ = ["AbstractController", "LayoutController"]
 
 
 class AbstractController(abc.ABC):
@@ -58,3 +60,23 @@ class AbstractController(abc.ABC):
     @abc.abstractmethod
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
         """Recorded parts of ``cs``: name -> (start, stop, dimension name)."""
+
+
+class LayoutController(AbstractController):
+    """A controller whose parameter and state arrays a :class:`~l1coord.sim.layout.Layout`
+    declares: ``n_state`` and ``state_layout()`` follow from :meth:`layout` (final)."""
+
+    @abc.abstractmethod
+    def layout(self) -> BoundLayout:
+        """The controller's layout, bound to the sizes of this design."""
+
+    @final
+    @property
+    def n_state(self) -> int:
+        """Size of the controller state ``cs``: the layout's."""
+        return self.layout().n_state
+
+    @final
+    def state_layout(self) -> dict[str, tuple[int, int, str]]:
+        """Recorded parts of ``cs``: the layout's recorded state blocks."""
+        return self.layout().state_layout()

@@ -113,10 +113,11 @@ class Layout:
         Parameter blocks in the order of ``pc``.  A shape is ``()`` (a scalar),
         an int, a size expression (``"m * nr"``) or a tuple of these (a matrix,
         stored row-major).
-    state : sequence of (str, shape, dim) or (str, shape)
+    state : sequence of (str, shape), (str, shape, dim) or (str, shape, dim, label)
         State blocks in the order of ``cs``.  ``dim`` names the dimension of a
         recorded block in results (``"output"``); a block without ``dim`` (or
-        with ``None``) is scratch and is not recorded.
+        with ``None``) is scratch and is not recorded.  ``label`` is the name of
+        the recorded signal when it is not the block's name.
     """
 
     name: str
@@ -127,7 +128,10 @@ class Layout:
     def __post_init__(self):
         object.__setattr__(self, "sizes", tuple(self.sizes))
         object.__setattr__(self, "params", tuple((b[0], b[1]) for b in self.params))
-        state = tuple((b[0], b[1], b[2] if len(b) > 2 else None) for b in self.state)
+        state = tuple(
+            (b[0], b[1], b[2] if len(b) > 2 else None, b[3] if len(b) > 3 else b[0])
+            for b in self.state
+        )
         object.__setattr__(self, "state", state)
         seen = set(self.sizes)
         for prefix, blocks in (("o_", self.params), ("s_", self.state)):
@@ -179,10 +183,13 @@ class BoundLayout:
         object.__setattr__(self, "_offsets", offsets)
         object.__setattr__(self, "n_params", o)
         o = 0
-        for name, shape, dim in self.layout.state:
+        labels = {}
+        for name, shape, dim, label in self.layout.state:
             size = math.prod(_eval_dim(d, sz, name) for d in _dims(shape))
             spans[name] = (o, o + size, dim)
+            labels[name] = label
             o += size
+        object.__setattr__(self, "_labels", labels)
         object.__setattr__(self, "_spans", spans)
         object.__setattr__(self, "n_state", o)
 
@@ -205,9 +212,11 @@ class BoundLayout:
         return slice(a, b)
 
     def state_layout(self) -> dict[str, tuple[int, int, str]]:
-        """Recorded state blocks of non-zero size: name -> (start, stop, dimension name)."""
+        """Recorded state blocks of non-zero size: label -> (start, stop, dimension name)."""
         return {
-            k: (a, b, dim) for k, (a, b, dim) in self._spans.items() if dim is not None and b > a
+            self._labels[k]: (a, b, dim)
+            for k, (a, b, dim) in self._spans.items()
+            if dim is not None and b > a
         }
 
     def pack(self, values: Mapping[str, object]) -> np.ndarray:
