@@ -166,3 +166,24 @@ def test_multirate_ideal_network_is_the_ideal_run_with_the_large_step():
     assert diff < 0.05 * scale
     with pytest.raises(ValidationError, match="'ideal_every'"):
         simulate_framework(fw, t_final=2.0, h=H / m, ideal_every=3)
+
+
+def test_trackers_of_different_compiled_structure_are_refused():
+    # the loop is compiled with agent 0's controller constants; an agent whose nominal
+    # input matrix is not diagonal needs the full-matrix path and must not silently run
+    # agent 0's diagonal one
+    def agent_f(t, x, u, p):
+        return np.concatenate((x[2:4], u))
+
+    diag = UserAgent(f=agent_f, dim=2, nominal=(np.zeros((2, 2)), 2.0 * np.eye(2)))
+    full = UserAgent(f=agent_f, dim=2, nominal=(np.zeros((2, 2)), [[2.0, 0.5], [0.0, 2.0]]))
+    fw = Framework(
+        law=Consensus(gamma=1.0),
+        topology=cycle(2),
+        agents=[diag, full],
+        tracker=L1Tracker(a_m=-10.0, k=100.0, T_s=1e-3),
+        q0=[[0.0, 0.0], [1.0, 0.0]],
+        p0=np.zeros((2, 2)),
+    )
+    with pytest.raises(ValidationError, match=r"agent 1's controller differs in .*dg"):
+        simulate_framework(fw, t_final=0.01, h=1e-3)

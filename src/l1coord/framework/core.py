@@ -215,6 +215,52 @@ def _loop(fw: Framework, controller, delay: bool):
     return module, np.array(kind_of, dtype=np.int64), kernels
 
 
+def _structure(controller) -> dict:
+    kernels = controller.kernels()
+    return {
+        alias: (getattr(k.func, "py_func", k.func), k.source, dict(k.constants or {}), k.uses)
+        for alias, k in kernels.items()
+    }
+
+
+def _check_one_structure(controllers) -> None:
+    """Refuse trackers whose compiled form differs between agents.
+
+    The loop is compiled once with the first agent's controller kernels and their
+    structural constants (sizes, and flags such as a diagonal input matrix); an
+    agent whose controller needs other constants would silently run the first
+    one's code path.
+    """
+    first = _structure(controllers[0])
+    for i, c in enumerate(controllers[1:], start=1):
+        other = _structure(c)
+        if other == first:
+            continue
+        diff = sorted(
+            name
+            for alias in set(first) | set(other)
+            for name in (
+                [alias]
+                if alias not in first or alias not in other or first[alias][:2] != other[alias][:2]
+                else [
+                    k
+                    for k in set(first[alias][2]) | set(other[alias][2])
+                    if first[alias][2].get(k) != other[alias][2].get(k)
+                ]
+            )
+        )
+        raise ValidationError(
+            describe(
+                "tracker",
+                "controllers of one compiled structure for every agent (the same kernels, "
+                "sizes and structural flags as agent 0's)",
+                f"agent {i}'s controller differs in {', '.join(diff) or 'its kernels'}",
+                hint="give the agents nominal models of one structure, or run the groups "
+                "as separate frameworks",
+            )
+        )
+
+
 def _trial_agents(agents, X, PP) -> None:
     """One plain-Python call of each user agent function (see ``sim.engine._trial``)."""
     seen = set()
@@ -311,6 +357,7 @@ def simulate_framework(
                     (c.n_inputs, c.n_ref),
                 )
             )
+    _check_one_structure(controllers)
     segments = topology_segments(fw.law, fw.topology, n_steps, h)
     if any(s % ideal_every for s, _, _ in segments):
         raise ValidationError(

@@ -7,13 +7,15 @@ law of section 5.2.2):
 
 * :class:`L1Tracker` -- the chapter-2 L1 output-feedback controller with
   ``k_g r := y*' - A_m y*`` (the default tracker);
-* :class:`NominalTracker` -- the nominal baseline: feedback linearisation of the
-  agent's stated nominal model ``v' = A_nom v + B_nom u`` with the same target
-  dynamics, ``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``; no adaptation.
+* :class:`NominalTracker` -- the nominal baseline
+  (:class:`~l1coord.l1.NominalController` with a trajectory reference): feedback
+  linearisation of the agent's stated nominal model ``v' = A_nom v + B_nom u`` with the
+  same target dynamics, ``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``; no adaptation.
   With ``y* = p^id + K_q (q^id - q)`` this is PD feedback on the tracking error
   (position gain through ``K_q``, velocity gain through ``A_m``);
 * :class:`MRACTracker` -- Lyapunov MRAC with a known regressor, for agents whose
-  velocity dynamics are affine in ``u`` (it is not defined for non-affine agents).
+  velocity dynamics are affine in ``u`` (it is not defined for non-affine agents):
+  :class:`~l1coord.l1.baselines.MRACVelocityController` on each axis.
 
 Trackers receive the measurement ``y = (v, q)`` (the velocity first; the position
 of known kinematics second) and the reference ``[y*, y*']``.
@@ -21,21 +23,19 @@ of known kinematics second) and the reference ``[y*, y*']``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import as_square, check_hurwitz, finite_float, positive
+from .._validate import finite_float, positive
 from ..errors import ParameterTypeError, ValidationError, describe
-from ..l1 import L1OutputFeedback
+from ..l1 import L1OutputFeedback, NominalController
+from ..l1.baselines import N_REGRESSORS, MRACVelocityController
 from ..models.agents import AbstractAgent
-from ..sim.codegen import Kernel, controller_kernels
 
 __all__ = [
     "L1Tracker",
     "NominalTracker",
-    "NominalVelocityController",
     "MRACTracker",
     "MRACVelocityController",
     "tracker_names",
@@ -96,100 +96,10 @@ class L1Tracker:
         )
 
 
-def nominal_init(t, y, ref, pc, cs):
-    """No internal state; ``cs`` keeps ``y*`` for the record."""
-    d = int(pc[0])
-    for i in range(d):
-        cs[i] = ref[i]
-
-
-def nominal_sample(t, y, ref, pc, cs):
-    """No adaptation."""
-    return
-
-
-def nominal_control(t, y, ref, pc, cs, u):
-    """``u = B_nom^-1 (y*' + A_m (v - y*) - A_nom v)``; ``pc = (d, A_m, A_nom, B_nom^-1)``."""
-    d = int(pc[0])
-    oa = 1
-    on = oa + d * d
-    ob = on + d * d
-    for i in range(d):
-        s = ref[d + i]
-        for j in range(d):
-            s += pc[oa + i * d + j] * (y[j] - ref[j]) - pc[on + i * d + j] * y[j]
-        cs[d + i] = s
-        cs[i] = ref[i]
-    for i in range(d):
-        acc = 0.0
-        for j in range(d):
-            acc += pc[ob + i * d + j] * cs[d + j]
-        u[i] = acc
-
-
-def nominal_advance(t, y, ref, u, pc, cs):
-    """Nothing to advance."""
-    return
-
-
-@dataclass(frozen=True, eq=False)
-class NominalVelocityController:
-    """Fixed-gain controller from a stated nominal model (see :class:`NominalTracker`)."""
-
-    A_m: np.ndarray
-    A_nom: np.ndarray
-    B_nom: np.ndarray
-    T_s = None  # no adaptation: nothing is sampled
-
-    def __post_init__(self):
-        A_m = as_square("A_m", self.A_m)
-        check_hurwitz("A_m", A_m)
-        d = A_m.shape[0]
-        object.__setattr__(self, "A_m", A_m)
-        object.__setattr__(self, "A_nom", as_square("A_nom", self.A_nom, d))
-        B = as_square("B_nom", self.B_nom, d)
-        if abs(np.linalg.det(B)) < 1e-12:
-            raise ValidationError(describe("B_nom", "a nonsingular matrix", B.tolist()))
-        object.__setattr__(self, "B_nom", B)
-
-    @property
-    def n_inputs(self) -> int:
-        return self.A_m.shape[0]
-
-    n_outputs = n_inputs
-
-    @property
-    def n_ref(self) -> int:
-        return 2 * self.n_inputs
-
-    @property
-    def n_state(self) -> int:
-        return 2 * self.n_inputs
-
-    def state_layout(self):
-        d = self.n_inputs
-        return {"y_star": (0, d, "axis"), "v_dot_target": (d, 2 * d, "axis")}
-
-    def kernels(self) -> dict[str, Kernel]:
-        return controller_kernels(
-            nominal_init, nominal_sample, nominal_control, nominal_advance, name="nominal tracker"
-        )
-
-    def pack(self, h: float) -> np.ndarray:
-        return np.concatenate(
-            [
-                [self.n_inputs],
-                self.A_m.ravel(),
-                self.A_nom.ravel(),
-                np.linalg.inv(self.B_nom).ravel(),
-            ]
-        )
-
-
 @dataclass(frozen=True)
 class NominalTracker:
     """The nominal baseline tracker: ``A_m = a_m I`` target dynamics on each agent's
-    stated nominal model, no adaptation (see :mod:`l1coord.baselines`)."""
+    stated nominal model, no adaptation (see :mod:`l1coord.l1.baselines`)."""
 
     a_m: float = -10.0
     name = "nominal"
@@ -198,144 +108,15 @@ class NominalTracker:
         if finite_float("a_m", self.a_m) >= 0:
             raise ValidationError(describe("a_m", "a negative number (Hurwitz)", self.a_m))
 
-    def controller_for(self, agent) -> NominalVelocityController:
+    def controller_for(self, agent) -> NominalController:
         agent = _agent(agent)
         A_nom, B_nom = agent.nominal_model()
-        return NominalVelocityController(A_m=self.a_m * np.eye(agent.dim), A_nom=A_nom, B_nom=B_nom)
-
-
-#: Size of the MRAC regressor per axis: ``phi = (v |v|, sin(q) cos(v), 1, v)``.
-N_REGRESSORS = 4
-
-
-def mrac_init(t, y, ref, pc, cs):
-    """``v_m(0) = v(0)``, ``k_x = k_x0``, ``k_r = 1``, ``theta = 0``; ``pc`` below."""
-    d = int(pc[0])
-    for i in range(cs.shape[0]):
-        cs[i] = 0.0
-    for k in range(d):
-        cs[k] = y[k]
-        cs[d + k] = pc[5]
-        cs[2 * d + k] = 1.0
-
-
-def mrac_sample(t, y, ref, pc, cs):
-    """The MRAC law is continuous: nothing is sampled."""
-    return
-
-
-def mrac_control(t, y, ref, pc, cs, u):
-    """``u_k = k_x v_k + k_r rbar_k - theta_k^T phi_k``, ``rbar = (y*' - a_m y*) / b_nom``.
-
-    ``pc = (d, a_m, b_nom, gamma_x, gamma_r, k_x0, gamma_theta, e^(a_m h),
-    (e^(a_m h) - 1)/a_m, h)``;
-    ``cs = (v_m, k_x, k_r, theta (d x 4), u_ad)``.
-    """
-    d = int(pc[0])
-    a_m = pc[1]
-    b = pc[2]
-    o_th = 3 * d
-    for k in range(d):
-        v = y[k]
-        q = y[d + k]
-        rbar = (ref[d + k] - a_m * ref[k]) / b
-        o = o_th + 4 * k
-        ad = cs[o] * v * abs(v) + cs[o + 1] * math.sin(q) * math.cos(v) + cs[o + 2] + cs[o + 3] * v
-        u[k] = cs[d + k] * v + cs[2 * d + k] * rbar - ad
-        cs[o_th + 4 * d + k] = -ad
-
-
-def mrac_advance(t, y, ref, u, pc, cs):
-    """Reference model ``v_m' = a_m v_m + y*' - a_m y*`` stepped exactly; the laws
-    ``k_x' = -gamma_x v e``, ``k_r' = -gamma_r rbar e``, ``theta' = gamma_theta phi e``
-    (``e = v - v_m``, sign of the input gain known positive) by one Euler step."""
-    d = int(pc[0])
-    a_m = pc[1]
-    b = pc[2]
-    gx = pc[3]
-    gr = pc[4]
-    gt = pc[6]
-    ead = pc[7]
-    phd = pc[8]
-    h = pc[9]
-    o_th = 3 * d
-    for k in range(d):
-        v = y[k]
-        q = y[d + k]
-        e = v - cs[k]
-        rbar = (ref[d + k] - a_m * ref[k]) / b
-        cs[d + k] -= h * gx * v * e
-        cs[2 * d + k] -= h * gr * rbar * e
-        o = o_th + 4 * k
-        cs[o] += h * gt * v * abs(v) * e
-        cs[o + 1] += h * gt * math.sin(q) * math.cos(v) * e
-        cs[o + 2] += h * gt * e
-        cs[o + 3] += h * gt * v * e
-        cs[k] = ead * cs[k] + phd * (ref[d + k] - a_m * ref[k])
-
-
-@dataclass(frozen=True, eq=False)
-class MRACVelocityController:
-    """Per-axis Lyapunov MRAC of an affine agent's velocity (see :class:`MRACTracker`)."""
-
-    a_m: float
-    b_nom: float
-    a_nom: float
-    gamma: float
-    dim: int = 2
-
-    T_s = None  # continuous law
-
-    def __post_init__(self):
-        if finite_float("a_m", self.a_m) >= 0:
-            raise ValidationError(describe("a_m", "a negative number", self.a_m))
-        positive("b_nom", self.b_nom)
-        finite_float("a_nom", self.a_nom)
-        positive("gamma", self.gamma)
-
-    @property
-    def n_inputs(self) -> int:
-        return self.dim
-
-    n_outputs = n_inputs
-
-    @property
-    def n_ref(self) -> int:
-        return 2 * self.dim
-
-    @property
-    def n_state(self) -> int:
-        return 3 * self.dim + N_REGRESSORS * self.dim + self.dim
-
-    def state_layout(self):
-        d = self.dim
-        return {
-            "v_model": (0, d, "axis"),
-            "k_x": (d, 2 * d, "axis"),
-            "k_r": (2 * d, 3 * d, "axis"),
-            "u_ad": (3 * d + N_REGRESSORS * d, 4 * d + N_REGRESSORS * d, "axis"),
-        }
-
-    def kernels(self) -> dict[str, Kernel]:
-        return controller_kernels(
-            mrac_init, mrac_sample, mrac_control, mrac_advance, name="MRAC tracker"
-        )
-
-    def pack(self, h: float) -> np.ndarray:
-        ead = math.exp(self.a_m * h)
-        return np.array(
-            [
-                self.dim,
-                self.a_m,
-                self.b_nom,
-                self.gamma,
-                self.gamma,
-                (self.a_m - self.a_nom) / self.b_nom,
-                self.gamma,
-                ead,
-                (ead - 1.0) / self.a_m,
-                h,
-            ]
+        return NominalController(
+            A_m=self.a_m * np.eye(agent.dim),
+            B_nom=B_nom,
+            A_nom=A_nom,
+            T_s=None,
+            reference_input="trajectory",
         )
 
 
