@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from l1coord.cooperative import Consensus, FlockingAlgorithm2, simulate_ideal
-from l1coord.errors import ShapeError, SimulationError, ValidationError
+from l1coord.errors import CompilationError, ShapeError, SimulationError, ValidationError
 from l1coord.framework import Framework, L1Tracker, NominalTracker, simulate_framework
 from l1coord.graphs import ProximityTopology, SwitchingTopology, cycle, path
 from l1coord.models.agents import NonAffineAgent, UserAgent, heterogeneous
@@ -186,4 +186,31 @@ def test_trackers_of_different_compiled_structure_are_refused():
         p0=np.zeros((2, 2)),
     )
     with pytest.raises(ValidationError, match=r"agent 1's controller differs in .*dg"):
+        simulate_framework(fw, t_final=0.01, h=1e-3)
+
+
+def _plain_python_helper(v):
+    return v
+
+
+def test_an_agent_numba_cannot_compile_is_named():
+    # the trial call runs it in plain Python; Numba then refuses the plain helper, and
+    # the error names the agent function, as for a single plant
+    def calls_helper(t, x, u, p):
+        return np.concatenate((x[2:4], _plain_python_helper(u)))
+
+    agents = [
+        UserAgent(f=calls_helper, dim=2, nominal=(np.zeros((2, 2)), np.eye(2))) for _ in range(2)
+    ]
+    fw = Framework(
+        law=Consensus(gamma=1.0),
+        topology=cycle(2),
+        agents=agents,
+        tracker=NominalTracker(a_m=-10.0),
+        q0=[[0.0, 0.0], [1.0, 0.0]],
+        p0=np.zeros((2, 2)),
+    )
+    with pytest.raises(
+        CompilationError, match=r"agent function 'calls_helper'.*_plain_python_helper"
+    ):
         simulate_framework(fw, t_final=0.01, h=1e-3)

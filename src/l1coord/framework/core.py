@@ -215,6 +215,16 @@ def _loop(fw: Framework, controller, delay: bool):
     return module, np.array(kind_of, dtype=np.int64), kernels
 
 
+def _signatures(kernels) -> dict:
+    """Argument types of the user kernels a framework loop may hold, for ``diagnose``."""
+    from numba import float64, int64
+
+    v, m2, i1 = float64[::1], float64[:, ::1], int64[::1]
+    sigs = {a: (float64, v, v, v, v) for a in kernels if a.startswith("agent_f")}
+    sigs["law_user"] = (float64, m2, m2, v, i1, i1, v, v, m2)
+    return sigs
+
+
 def _structure(controller) -> dict:
     kernels = controller.kernels()
     return {
@@ -449,7 +459,7 @@ def simulate_framework(
         module.initialise(agents, ideal)
         module.run_chunk(0, 0, steps, net_at(0, segments[0][2]), ideal, agents, rec, line, info)
 
-    warm_up(warm, kernels, what="the framework loop")
+    warm_up(warm, kernels, _signatures(kernels), what="the framework loop")
     compile_s = _time.perf_counter() - t0
 
     t1 = _time.perf_counter()
