@@ -113,7 +113,7 @@ class Ours:
         rec_p = np.zeros((2, n, 2))
         info = np.zeros(4, np.int64)
         net = network(self.law, n, 2)
-        self.fn(net, q, p, H, steps, EULER, steps, rec_q, rec_p, info)
+        self.fn(net, q, p, H, 0, steps, EULER, steps, rec_q, rec_p, info)
         if info[0] != 0:
             raise RuntimeError(f"status {info.tolist()}")
         return q, p

@@ -95,9 +95,6 @@ def build(n: int):
     return fw
 
 
-#: Length of the header of :meth:`L1OutputFeedback.pack`: ``m, nf, nr`` and the diagonal flag.
-PACK_HEADER = 4
-
 #: Agreement tolerances (relative to the largest magnitude of each quantity).
 TOL_NUMPY = 1e-9
 TOL_FUSED = 1e-13
@@ -160,17 +157,15 @@ def numpy_run(fw, t_final: float, h: float):
     n, d = fw.n_agents, fw.dim
     ctrls = [fw.tracker.controller_for(a) for a in fw.agents]
     packs = [c.pack(h) for c in ctrls]
-    m, nf, nr = (int(v) for v in packs[0][:3])  # header (m, nf, nr, diagonal flag)
-    sizes = [m * m, m * m, m * m, nf * nf, nf * m, m * nf, m * m, m * m, m * m, m * nr]
-    cuts = np.cumsum([PACK_HEADER] + sizes)
-    if any(pk.size != cuts[-1] for pk in packs):
-        raise RuntimeError(
-            f"controller pack of {packs[0].size} values, expected {cuts[-1]} "
-            f"(header {PACK_HEADER} + matrices): the layout changed"
-        )
-    mats = [np.stack([pk[cuts[k] : cuts[k + 1]] for pk in packs]) for k in range(len(sizes))]
-    shp = [(m, m), (m, m), (m, m), (nf, nf), (nf, m), (m, nf), (m, m), (m, m), (m, m), (m, nr)]
-    Ad, Ph, Ks, Fa, Fb, Fc, Fd, Bm, Bi, Kg = (M.reshape((n,) + s) for M, s in zip(mats, shp))
+    lay = ctrls[0].layout()  # the controller's declared parameter blocks (l1coord.sim.layout)
+    if any(c.layout().sizes != lay.sizes for c in ctrls):
+        raise RuntimeError("the agents' controllers differ in structure")
+    names = ("ad", "ph", "ks", "fa", "fb", "fc", "fd", "bm", "bi", "kg")
+    Ad, Ph, Ks, Fa, Fb, Fc, Fd, Bm, Bi, Kg = (
+        np.stack([pk[lay.param_slice(k)].reshape(lay.param_shape(k)) for pk in packs])
+        for k in names
+    )
+    m, nf = lay.sizes["m"], lay.sizes["nf"]
     n_sample = round(ctrls[0].T_s / h)
     prm = fw.law.pack()
     lead0 = fw.leader.ravel().copy() if fw.leader.ndim > 1 else fw.leader.copy()
@@ -404,19 +399,16 @@ def fused_inputs(fw, h: float):
             raise TypeError(f"agent {i}: the fused loop has no {type(a).__name__}")
         PA[i, : a.params.size] = a.params
         pk = c.pack(h)
-        m, nf, nr, dg = (int(v) for v in pk[:PACK_HEADER])
-        if (m, nf, nr, dg) != (2, 2, 4, 1):
+        lay = c.layout()
+        sizes = tuple(lay.sizes[k] for k in ("m", "nf", "nr", "dg"))
+        if sizes != (2, 2, 4, 1):
             raise RuntimeError(
-                f"agent {i}: the fused loop needs the diagonal 2-channel "
-                f"design, pack header {(m, nf, nr, dg)}"
+                f"agent {i}: the fused loop needs the diagonal 2-channel design, sizes {sizes}"
             )
-        o = PACK_HEADER
-        Ad, Ph, Ks = (pk[o + 4 * j : o + 4 * (j + 1)].reshape(2, 2) for j in range(3))
-        o += 12
-        Fa, Fb, Fc, Fd, Bm, Bi = (pk[o + 4 * j : o + 4 * (j + 1)].reshape(2, 2) for j in range(6))
-        Kg = pk[o + 24 : o + 32].reshape(2, 4)
-        if pk.size != o + 32:
-            raise RuntimeError(f"controller pack of {pk.size} values, expected {o + 32}")
+        Ad, Ph, Ks, Fa, Fb, Fc, Fd, Bm, Bi, Kg = (
+            pk[lay.param_slice(k)].reshape(lay.param_shape(k))
+            for k in ("ad", "ph", "ks", "fa", "fb", "fc", "fd", "bm", "bi", "kg")
+        )
         for k in range(2):
             L1[i, k] = (
                 Ad[k, k],

@@ -656,3 +656,23 @@ def test_bad_inputs():
         FixedGraphFlocking(P).validate(q0, p0, disc)
     with pytest.raises(ValidationError):
         Consensus(0.0)
+
+
+def test_simulate_ideal_in_pieces_reports_progress_and_joins_exactly():
+    # the run is cut into compiled pieces of whole recording blocks; the pieces depend on
+    # record_every, the integration must not: states at common times agree bit for bit
+    rng = np.random.default_rng(11)
+    q0, p0 = rng.normal(size=(5, 2)), rng.normal(size=(5, 2))
+    calls = []
+    kw = dict(topology=cycle(5), t_final=60.0, h=0.002)
+    a = simulate_ideal(
+        Consensus(1.0), q0, p0, record_every=7, progress=lambda d, t: calls.append((d, t)), **kw
+    )
+    b = simulate_ideal(Consensus(1.0), q0, p0, record_every=1, **kw)
+    n_steps = 30_000
+    assert len(calls) > 1 and calls[-1] == (n_steps, n_steps)
+    assert all(d1 < d2 for (d1, _), (d2, _) in zip(calls, calls[1:]))
+    assert a.time.size == n_steps // 7 + 1
+    np.testing.assert_array_equal(a.q, b.q[::7])
+    np.testing.assert_array_equal(a.p, b.p[::7])
+    np.testing.assert_allclose(a.time, b.time[::7], rtol=0, atol=1e-9)

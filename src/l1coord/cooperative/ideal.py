@@ -38,9 +38,10 @@ import numpy as np
 from numba.extending import register_jitable
 
 from .._budget import check_recording, check_steps
-from .._validate import as_array, positive, positive_int, steps_per
+from .._validate import as_array, positive, positive_int, progress_callback, steps_per
 from ..errors import ParameterTypeError, ShapeError, SimulationError, ValidationError, describe
-from ..sim.driver import topology_segments
+from ..sim.codegen import Kernel
+from ..sim.driver import chunks, topology_segments
 from ..sim.result import SimulationResult, Status, versions
 from .base import CooperativeLaw, UserLaw
 from .flocking import check_states
@@ -50,6 +51,9 @@ __all__ = [
     "Network",
     "network",
     "STEP_SOURCE",
+    "network_kernels",
+    "fixed_graph",
+    "disk_graph",
     "python_steps",
     "compiled_integrator",
     "IdealRun",
@@ -138,6 +142,18 @@ def _leader_at(leader0, t0, t, buf):
         buf[2 * dim + k] = acc
 
 
+def fixed_graph(net, q):
+    """The graph of a law on a fixed graph or schedule: ``net`` as it is."""
+    return net
+
+
+@register_jitable
+def disk_graph(net, q):
+    """The disk graph of radius ``net.radius`` of the positions ``q``, into ``net``'s CSR
+    buffers (grown, in a new ``net``, when it does not fit)."""
+    return _neighbours(net, q)
+
+
 @register_jitable
 def _neighbours(net, q):
     # the disk graph of q into the network's buffers, grown when it does not fit.  (Kept
@@ -161,7 +177,7 @@ def _neighbours(net, q):
 
 STEP_SOURCE = """
 from l1coord.cooperative.ideal import EULER, STATUS_COLLISION, STATUS_NONFINITE, STATUS_OK
-from l1coord.cooperative.ideal import Network, _leader_at, _neighbours
+from l1coord.cooperative.ideal import Network, _leader_at
 
 
 @njit
@@ -173,8 +189,7 @@ def ideal_accel(net, t, q, p, lead, out):
     ``lead``.  Returns ``(status, net)``: ``status`` is -1, or the first agent
     found in collision; ``net`` is returned because its CSR buffers may grow.
     '''
-    if net.radius > 0.0:
-        net = _neighbours(net, q)
+    net = law_graph(net, q)
     _leader_at(net.leader0, net.t0, t, lead)
     status = law_accel(t, q, p, net.prm, net.indptr, net.indices, net.weights, lead, out)
     return status, net
@@ -233,7 +248,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
 
 
 @njit
-def integrate(net, q, p, h, n_steps, method, record_every, q_rec, p_rec, info):
+def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
     '''Integrate an ideal network in place from ``net.t0``.
 
     Parameters
@@ -261,7 +276,7 @@ def integrate(net, q, p, h, n_steps, method, record_every, q_rec, p_rec, info):
     agent = -1
     done = 0
     for step in range(n_steps):
-        t = t0 + step * h
+        t = t0 + (k0 + step) * h
         st, net = ideal_accel(net, t, q, p, lead, a1)
         if st < 0:
             st, net = ideal_advance(net, q, p, t, h, method, lead, a1, scratch)
@@ -282,7 +297,7 @@ def integrate(net, q, p, h, n_steps, method, record_every, q_rec, p_rec, info):
             p_rec[rec, :, :] = p
             rec += 1
     if status == STATUS_OK:
-        st, net = ideal_accel(net, t0 + done * h, q, p, lead, a1)
+        st, net = ideal_accel(net, t0 + (k0 + done) * h, q, p, lead, a1)
         if st >= 0:
             status, agent = STATUS_COLLISION, st
     info[0] = status
@@ -296,12 +311,15 @@ include it, with the law's kernel bound as ``law_accel``."""
 
 _TEMPLATE = """
 @njit(cache=True)
-def run(net, q, p, h, n_steps, method, record_every, q_rec, p_rec, info):
-    integrate(net, q, p, h, n_steps, method, record_every, q_rec, p_rec, info)
+def run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
+    integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info)
 """
 
 
-def _law_kernels(law) -> dict:
+def network_kernels(law) -> dict:
+    """The kernels an ideal-network loop binds for ``law``: its ``loop_kernels()`` and
+    ``law_graph`` (:func:`disk_graph` for a proximity law, else :func:`fixed_graph`), so a
+    loop compiles the neighbour search only for a law that uses it."""
     if not isinstance(law, CooperativeLaw):
         raise ParameterTypeError(
             describe(
@@ -310,19 +328,23 @@ def _law_kernels(law) -> dict:
                 type(law).__name__,
             )
         )
-    kernels = law.loop_kernels()
+    kernels = dict(law.loop_kernels())
     if "law_accel" not in kernels:
         raise ParameterTypeError(
             describe("law.loop_kernels()", "a 'law_accel' kernel", sorted(kernels))
         )
+    kernels["law_graph"] = Kernel(
+        func=fixed_graph if law.proximity_radius is None else disk_graph,
+        role="neighbour graph",
+    )
     return kernels
 
 
 def compiled_integrator(law):
     """The compiled :func:`integrate` for ``law``, cached on disk across processes.
 
-    Called as ``run(net, q, p, h, n_steps, method, record_every, q_rec, p_rec,
-    info)`` (the arguments of :func:`integrate` after ``accel``).  Built by
+    Called as ``run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec,
+    info)`` (the arguments of ``integrate`` in :data:`STEP_SOURCE`).  Built by
     :func:`l1coord.sim.codegen.compile_loop` with the law's kernel bound as
     ``law_accel`` (module ``l1coord_loop_ideal_<hash>`` under
     ``$L1COORD_CACHE_DIR``, machine code in Numba's cache under
@@ -331,7 +353,7 @@ def compiled_integrator(law):
     """
     from ..sim.codegen import compile_loop
 
-    return compile_loop(STEP_SOURCE + _TEMPLATE, _law_kernels(law), name="ideal").run
+    return compile_loop(STEP_SOURCE + _TEMPLATE, network_kernels(law), name="ideal").run
 
 
 def python_steps(law) -> dict:
@@ -342,9 +364,10 @@ def python_steps(law) -> dict:
     if isinstance(law, UserLaw):
         accel = law.python_accel()
     else:
-        kern = _law_kernels(law)["law_accel"]
+        kern = network_kernels(law)["law_accel"]
         accel = getattr(kern.func, "py_func", kern.func)
-    ns = {"np": np, "math": math, "njit": lambda f: f, "law_accel": accel}
+    graph = fixed_graph if law.proximity_radius is None else disk_graph
+    ns = {"np": np, "math": math, "njit": lambda f: f, "law_accel": accel, "law_graph": graph}
     exec(compile(STEP_SOURCE, "<l1coord ideal steps>", "exec"), ns)
     return {k: ns[k] for k in ("ideal_accel", "ideal_advance", "integrate")}
 
@@ -421,6 +444,7 @@ def simulate_ideal(
     record_every: int = 1,
     compiled: bool = True,
     throw: bool = True,
+    progress=None,
     max_memory: int | str | None = None,
 ) -> IdealRun:
     """Simulate an ideal network ``q' = p``, ``p' = u(t, q, p)`` under ``law``.
@@ -449,12 +473,16 @@ def simulate_ideal(
         Raise a :class:`~l1coord.errors.SimulationError` on a collision or a
         non-finite state (default), or return the run up to the event with its
         status and message.
+    progress : callable, optional
+        Called as ``progress(done, total)`` with the steps done out of ``total``
+        after each compiled piece of the run (about 0.2 s).  ``None`` (default):
+        silent.
     max_memory : int or str, optional
         Budget for the recorded trajectory, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
         available memory; see ``l1coord._budget``).
     """
-    _law_kernels(law)
+    network_kernels(law)
     law.validate(q0, p0, topology)
     q, p = check_states(q0, p0)
     q, p = np.array(q, order="C"), np.array(p, order="C")
@@ -463,6 +491,7 @@ def simulate_ideal(
     check_steps("t_final", positive("t_final", t_final), h)
     n_steps = steps_per("t_final", t_final, h)
     record_every = positive_int("record_every", record_every)
+    progress = progress_callback("progress", progress)
     # q and p recorded per segment, then joined (twice the trajectory), and the leader
     check_recording(
         n_steps // record_every + 1,
@@ -503,14 +532,24 @@ def simulate_ideal(
         seg_steps = e - s
         t0 = s * h
         net = network(law, n, dim, csr, _leader_at_py(lead0, t0, dim), t0)
-        n_rec = seg_steps // record_every + 1
-        q_rec = np.zeros((n_rec, n, dim))
-        p_rec = np.zeros((n_rec, n, dim))
-        fn(net, q, p, h, seg_steps, methods[method], record_every, q_rec, p_rec, info)
-        rows = int(info[3])
-        qs_all.append(q_rec[1:rows])
-        ps_all.append(p_rec[1:rows])
-        done_total = s + int(info[1])
+        # pieces of whole recording blocks (and the unrecorded tail), about 0.2 s each, so
+        # Ctrl-C and progress are served between compiled calls; the time of step k is
+        # t0 + k h in every piece, as in one call
+        blocks = -(-seg_steps // record_every)
+        for b0, b1 in chunks(blocks, first=max(1, 20_000 // (n * record_every))):
+            k0, k1 = b0 * record_every, min(b1 * record_every, seg_steps)
+            n_rec = (k1 - k0) // record_every + 1
+            q_rec = np.zeros((n_rec, n, dim))
+            p_rec = np.zeros((n_rec, n, dim))
+            fn(net, q, p, h, k0, k1 - k0, methods[method], record_every, q_rec, p_rec, info)
+            rows = int(info[3])
+            qs_all.append(q_rec[1:rows])
+            ps_all.append(p_rec[1:rows])
+            done_total = s + k0 + int(info[1])
+            if info[0] != STATUS_OK:
+                break
+            if progress is not None:
+                progress(done_total, n_steps)
         if info[0] != STATUS_OK:
             status, agent = int(info[0]), int(info[2])
             break

@@ -28,7 +28,15 @@ from .._budget import check_recording, check_steps
 from .._validate import as_array, positive, positive_int, progress_callback, steps_per
 from ..cooperative.base import CooperativeLaw, UserLaw
 from ..cooperative.flocking import check_states
-from ..cooperative.ideal import EULER, RK4, Network, _leader_array, _leader_at_py, network
+from ..cooperative.ideal import (
+    EULER,
+    RK4,
+    Network,
+    _leader_array,
+    _leader_at_py,
+    network,
+    network_kernels,
+)
 from ..cooperative.neighbors import proximity_neighbors
 from ..errors import (
     ParameterTypeError,
@@ -209,7 +217,9 @@ def _loop(fw: Framework, controller, delay: bool):
             derivatives.append(kern)
         kind_of.append(kinds.index(key))
     nx = fw.x0.shape[1]
-    kernels = framework_kernels(derivatives, controller.kernels(), fw.law.loop_kernels(), nx, delay)
+    kernels = framework_kernels(
+        derivatives, controller.kernels(), network_kernels(fw.law), nx, delay
+    )
     name = f"framework_{type(controller).__name__.lower()}" + ("_delayed" if delay else "")
     module = compile_loop(loop_source(), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels

@@ -206,6 +206,10 @@ class BoundLayout:
         o = self._offsets[name]
         return slice(o, o + math.prod(self._shapes[name]))
 
+    def param_shape(self, name: str) -> tuple[int, ...]:
+        """The shape of the parameter block ``name`` (``pc[param_slice(name)]`` reshaped)."""
+        return self._shapes[name]
+
     def state_slice(self, name: str) -> slice:
         """Where the state block ``name`` lies in ``cs``."""
         a, b, _ = self._spans[name]
