@@ -240,7 +240,7 @@ def _gamma_terms(q, p, leader, c1, c2, bounded, out):
 @register_jitable
 def flocking_alpha_accel(t, q, p, prm, indptr, indices, weights, leader, out):
     """Olfati-Saber Algorithm 1 (eq. (23)); ``prm`` =
-    :meth:`~l1coord.potentials.FlockingParams.pack`.
+    :meth:`~l1coord.potentials.params.FlockingParams.pack`.
 
     Returns -1 or a colliding agent.
     """
@@ -464,7 +464,7 @@ class AbstractProximityFlocking(CooperativeLaw):
         return self.params.r
 
     def pack(self) -> np.ndarray:
-        """:meth:`~l1coord.potentials.FlockingParams.pack`."""
+        """:meth:`~l1coord.potentials.params.FlockingParams.pack`."""
         return self.params.pack()
 
     def validate(self, q0, p0, topology) -> None:

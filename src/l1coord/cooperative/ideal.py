@@ -3,7 +3,7 @@
 :func:`simulate_ideal` integrates ``q_i' = p_i``, ``p_i' = u_i(t, q, p)`` under a
 law of :mod:`l1coord.cooperative` (or a :class:`~l1coord.cooperative.UserLaw`).
 The chapter-5 framework advances the same network step by step with
-:func:`ideal_accel` and :func:`ideal_advance`, so its ideal states are this
+``ideal_accel`` and ``ideal_advance`` (:data:`STEP_SOURCE`), so its ideal states are this
 integrator's, bit for bit.  Everything here is a plain function on arrays
 (registered with ``register_jitable``) that takes the law's kernel as its first
 argument: the compiled loop (:func:`compiled_integrator`) binds the law's
@@ -199,9 +199,9 @@ def ideal_accel(net, t, q, p, lead, out):
 def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
     '''Advance ``(q, p)`` in place over one step ``h`` from ``t``.
 
-    ``a1`` must hold the accelerations at ``(t, q, p)`` (from :func:`ideal_accel`);
+    ``a1`` must hold the accelerations at ``(t, q, p)`` (from ``ideal_accel``);
     ``scratch`` is a ``(6, N, dim)`` array.  Returns ``(status, net)`` as
-    :func:`ideal_accel`.
+    ``ideal_accel``.
     '''
     n, dim = q.shape
     if method == EULER:
@@ -341,7 +341,7 @@ def network_kernels(law) -> dict:
 
 
 def compiled_integrator(law):
-    """The compiled :func:`integrate` for ``law``, cached on disk across processes.
+    """The compiled ``integrate`` of :data:`STEP_SOURCE` for ``law``, cached on disk.
 
     Called as ``run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec,
     info)`` (the arguments of ``integrate`` in :data:`STEP_SOURCE`).  Built by

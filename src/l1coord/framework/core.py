@@ -156,7 +156,8 @@ class FrameworkResult(SimulationResult):
     ``v = x[..., dim:2 dim]``; ``u`` (T, N, dim); ``y_star``, ``y_star_dot``
     (T, N, dim); the leader ``q_leader``, ``p_leader``, ``a_leader`` (T, dim); and
     the tracker's signals (``sigma_hat``, ...).  Each is also an attribute
-    (``res.q_ideal``); :meth:`to_xarray` and :meth:`save` give the dataset with
+    (``res.q_ideal``); :meth:`~l1coord.sim.result.SimulationResult.to_xarray` and
+    :meth:`~l1coord.sim.result.SimulationResult.save` give the dataset with
     dimensions ``(time, agent, axis)`` (and ``state``).
     """
 

@@ -45,8 +45,9 @@ _est_sample = njit(estimator_sample)
 _est_advance = njit(estimator_advance)
 
 #: Parameters and state of :class:`LTVController`.  ``est = 1`` with an estimator; the
-#: gain table comes last (its own layout: :meth:`GainTable.row_layout`), the estimator's
-#: parameters are :meth:`DisturbanceEstimator.pack`.
+#: gain table comes last (its own layout:
+#: :meth:`l1coord.ltv.simulate.GainTable.row_layout`), the estimator's parameters are
+#: :meth:`l1coord.ltv.estimator.DisturbanceEstimator.pack`.
 LAYOUT = Layout(
     name="LTV controller",
     sizes=("n", "m", "q", "N", "est", "nrow", "nest", "ntab"),

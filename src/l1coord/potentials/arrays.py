@@ -125,7 +125,7 @@ def _g_alpha(z, params: FlockingParams):
 
 def psi_alpha(z: ArrayLike, params: FlockingParams) -> np.ndarray:
     """``psi_alpha(z) = integral_(d_alpha)^z phi_alpha(s) ds`` elementwise (see
-    :func:`psi_alpha_s`)."""
+    :func:`~l1coord.potentials.kernels.psi_alpha_s`)."""
     return _g_alpha(z, params) - _g_alpha(params.d_alpha, params)
 
 
