@@ -71,6 +71,14 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
     PC = agents.PC
     CS = agents.CS
     KQ = agents.KQ
+    kind = agents.kind
+    PP = agents.PP
+    UD = agents.UD
+    S = ideal.S
+    bound = steps.bound
+    method = steps.ideal_method
+    leader0 = net.leader0
+    t0_leader = net.t0
     d1 = agents.W[0]
     d2 = agents.W[1]
     d3 = agents.W[2]
@@ -104,8 +112,8 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
                 MR[2, :, :] = MR[0]
                 MR[3, :, :] = MR[1]
                 if k < n_total:
-                    st, net = ideal_advance(net, MR[0], MR[1], t, big, steps.ideal_method,
-                                            lead, MR[4], ideal.S)
+                    st, net = ideal_advance(net, MR[0], MR[1], t, big, method,
+                                            lead, MR[4], S)
                     if st < 0:
                         st, net = ideal_accel(net, t + big, MR[0], MR[1], lead, MR[5])
                     if st >= 0:  # within this ideal step [t, t + H]
@@ -125,7 +133,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
                     P[i, a] = (h00 * MR[3, i, a] + h10 * big * MR[4, i, a]
                                + h01 * MR[1, i, a] + h11 * big * MR[5, i, a])
                     UC[i, a] = (1.0 - tau) * MR[4, i, a] + tau * MR[5, i, a]
-            _leader_at(net.leader0, net.t0, t, lead)
+            _leader_at(leader0, t0_leader, t, lead)
             c_i += 1
             if c_i == m_ideal:
                 c_i = 0
@@ -159,9 +167,9 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
             return 0
         for i in range(n):
             ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])
-        UA = input_delay(k, U, line, agents.UD)
+        UA = input_delay(k, U, line, UD)
         if m_ideal == 1:
-            st, net = ideal_advance(net, Q, P, t, h, steps.ideal_method, lead, UC, ideal.S)
+            st, net = ideal_advance(net, Q, P, t, h, method, lead, UC, S)
             if st >= 0:
                 info[0] = k + 1
                 info[1] = st
@@ -174,9 +182,9 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
                 d2[s] = 0.0
                 d3[s] = 0.0
                 d4[s] = 0.0
-            agent_step(agents.kind[i], t, x, UA[i], agents.PP[i], h, d1, d2, d3, d4, xt)
+            agent_step(kind[i], t, x, UA[i], PP[i], h, d1, d2, d3, d4, xt)
             for s in range(nx):
-                if not (abs(x[s]) <= steps.bound):
+                if not (abs(x[s]) <= bound):
                     info[0] = k + 1
                     info[1] = i
                     info[2] = s
