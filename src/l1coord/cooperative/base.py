@@ -238,13 +238,19 @@ class UserLaw(CooperativeLaw):
 
         return accel
 
-    def trial(self, q, p, topology_csr, leader) -> None:
+    def trial(self, q, p, csr, leader) -> None:
         """One plain-Python call of ``accel`` at ``t = 0`` checking that it gives ``(N, dim)``
-        controls (:func:`l1coord.sim.codegen.trial_call`)."""
+        controls (:func:`l1coord.sim.codegen.trial_call`).
+
+        ``csr`` is the graph in force at ``t = 0``, or ``None`` for the disk graph of
+        ``proximity_radius`` (computed here from ``q``)."""
         from ..sim.codegen import trial_call
+        from .neighbors import proximity_neighbors
 
         kern = self.loop_kernels()["law_user"]
-        indptr, indices, weights = topology_csr
+        if csr is None:
+            csr = proximity_neighbors(q, self.proximity_radius)
+        indptr, indices, weights = csr
         out = np.zeros(q.shape)
         trial_call(
             kern,

@@ -45,7 +45,7 @@ from ..sim.driver import chunks, topology_segments
 from ..sim.result import SimulationResult, Status, versions
 from .base import CooperativeLaw, UserLaw
 from .flocking import check_states
-from .neighbors import cell_list_work_size, proximity_auto, proximity_neighbors
+from .neighbors import cell_list_work_size, proximity_auto
 
 __all__ = [
     "Network",
@@ -517,13 +517,7 @@ def simulate_ideal(
                 )
 
     if isinstance(law, UserLaw):
-        csr = segments[0][2]
-        law.trial(
-            q,
-            p,
-            proximity_neighbors(q, law.proximity_radius) if csr is None else csr,
-            _leader_at_py(lead0, 0.0, dim),
-        )
+        law.trial(q, p, segments[0][2], _leader_at_py(lead0, 0.0, dim))
     fn = compiled_integrator(law) if compiled else python_steps(law)["integrate"]
     qs_all, ps_all = [q.copy()], [p.copy()]
     info = np.zeros(4, dtype=np.int64)

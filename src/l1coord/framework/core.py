@@ -37,7 +37,6 @@ from ..cooperative.ideal import (
     network,
     network_kernels,
 )
-from ..cooperative.neighbors import proximity_neighbors
 from ..errors import (
     ParameterTypeError,
     ShapeError,
@@ -257,19 +256,14 @@ def _check_one_structure(controllers) -> None:
         other = _structure(c)
         if other == first:
             continue
-        diff = sorted(
-            name
-            for alias in set(first) | set(other)
-            for name in (
-                [alias]
-                if alias not in first or alias not in other or first[alias][:2] != other[alias][:2]
-                else [
-                    k
-                    for k in set(first[alias][2]) | set(other[alias][2])
-                    if first[alias][2].get(k) != other[alias][2].get(k)
-                ]
-            )
-        )
+        diff = set()
+        for alias in set(first) | set(other):
+            a, b = first.get(alias), other.get(alias)
+            if a is None or b is None or a[:2] != b[:2]:
+                diff.add(alias)  # a kernel of its own
+            else:  # the same kernel: which baked constants differ
+                diff.update(k for k in a[2].keys() | b[2].keys() if a[2].get(k) != b[2].get(k))
+        diff = sorted(diff)
         raise ValidationError(
             describe(
                 "tracker",
@@ -441,13 +435,7 @@ def simulate_framework(
     info = np.zeros(3, dtype=np.int64)
     _trial_agents(fw.agents, agents.X, PP)
     if isinstance(fw.law, UserLaw):
-        csr = segments[0][2]
-        fw.law.trial(
-            fw.q0,
-            fw.p0,
-            proximity_neighbors(fw.q0, fw.law.proximity_radius) if csr is None else csr,
-            fw.leader,
-        )
+        fw.law.trial(fw.q0, fw.p0, segments[0][2], fw.leader)
     if taus is None:
         line = DelayLine(np.zeros((1, 1, 1)), 0, 0.0)
     else:
