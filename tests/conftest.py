@@ -4,8 +4,13 @@ Numba reads NUMBA_CACHE_DIR when it is first imported, so this runs before any
 l1coord import.  Subprocesses started by tests inherit the same variables.
 
 The cache of quick scenario runs (``L1COORD_RUN_CACHE``, shared by the docs build
-and ``l1coord reproduce --quick``) is a fresh directory per test session: every
-quick scenario runs once per session, never reused from an earlier one.
+and ``l1coord reproduce --quick``) is a fresh directory per test session, shared by
+the session's xdist workers: every quick scenario runs once per session, never
+reused from an earlier one.
+
+The suite runs on pytest-xdist (``-n auto --dist loadfile`` in ``pyproject.toml``):
+the tests of one file stay on one worker, so a module-scoped fixture (the
+documentation build, for one) is built once.
 """
 
 import os
@@ -30,11 +35,27 @@ if os.environ.get("CI"):
     settings.load_profile("ci")
 
 
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker per core, at most four (each worker compiles loops and
+    holds up to about 2 GB while the framework scenarios run)."""
+    return max(1, min(os.cpu_count() or 1, 4))
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _session_run_cache(tmp_path_factory):
-    """Point the quick-run cache at a directory of this session (subprocesses inherit it)."""
+    """Point the quick-run cache at a directory of this session (subprocesses inherit it).
+
+    Under pytest-xdist every worker has its own base temporary directory inside the
+    session's; the cache goes beside them, so the workers share it (its entries are
+    written under a lock, see ``l1coord._runcache``).
+    """
     before = os.environ.get("L1COORD_RUN_CACHE")
-    os.environ["L1COORD_RUN_CACHE"] = str(tmp_path_factory.mktemp("scenario-runs"))
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent
+    runs = base / "scenario-runs"
+    runs.mkdir(exist_ok=True)
+    os.environ["L1COORD_RUN_CACHE"] = str(runs)
     yield
     if before is None:
         os.environ.pop("L1COORD_RUN_CACHE", None)
