@@ -32,6 +32,7 @@ first failing delay it meets.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -46,7 +47,13 @@ if TYPE_CHECKING:
     from ..references import AbstractReference
     from ..sim.result import SimulationResult
 
-__all__ = ["DelayCriterion", "DelayMarginResult", "tracking_error", "simulated_delay_margin"]
+__all__ = [
+    "DelayCriterion",
+    "DelayMarginResult",
+    "margin_search",
+    "simulated_delay_margin",
+    "tracking_error",
+]
 
 
 @dataclass(frozen=True)
@@ -246,7 +253,6 @@ def simulated_delay_margin(
         divergence_bound=divergence_bound,
         threads=threads,
     )
-    evaluations: list[tuple[float, bool, float]] = []
     undelayed = None
 
     def run(taus):
@@ -254,16 +260,37 @@ def simulated_delay_margin(
         results = simulate_batch([case] * len(taus), input_delay=list(taus), **kw)
         if undelayed is None and taus[0] == 0.0:
             undelayed = results[0]
+        return [tracking_error(res, criterion, t_final, undelayed) for res in results]
+
+    return margin_search(run, tau_max=tau_max, criterion=criterion, rel_tol=rel_tol, points=points)
+
+
+def margin_search(
+    run: Callable[[list[float]], list[tuple[float, float]]],
+    *,
+    tau_max: float,
+    criterion: DelayCriterion,
+    rel_tol: float,
+    points: int,
+) -> DelayMarginResult:
+    """The scan of ``[0, tau_max]`` and the bisection of the module docstring.
+
+    ``run(taus)`` simulates the loop with each delay of ``taus`` (the first round
+    starts with ``0.0``) and returns each run's ``(e_prev, e)`` (``(inf, inf)`` for a
+    run that diverged); ``criterion.passes`` decides each run.
+    """
+    evaluations: list[tuple[float, bool, float]] = []
+
+    def judged(taus):
         out = []
-        for tau, res in zip(taus, results):
-            errs = tracking_error(res, criterion, t_final, undelayed)
+        for tau, errs in zip(taus, run(taus)):
             ok = criterion.passes(errs)
             evaluations.append((float(tau), bool(ok), float(errs[1])))
             out.append(ok)
         return out
 
     scan = [0.0] + [tau_max * (i + 1) / points for i in range(points)]
-    passed = run(scan)
+    passed = judged(scan)
     if not passed[0]:
         return DelayMarginResult(0.0, 0.0, False, False, evaluations, criterion)
     if all(passed):
@@ -272,7 +299,7 @@ def simulated_delay_margin(
     lo, hi = scan[first - 1], scan[first]
     while hi - lo > rel_tol * hi:
         taus = [lo + (hi - lo) * (i + 1) / (points + 1) for i in range(points)]
-        ok = run(taus)
+        ok = judged(taus)
         if all(ok):
             lo = taus[-1]
         else:
