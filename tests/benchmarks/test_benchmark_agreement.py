@@ -33,6 +33,7 @@ def test_every_benchmark_exposes_an_agreement_check():
         "framework_speed",
         "neighbor_crossover",
         "sweep_throughput",
+        "tune_throughput",
     ]
     for name in names:
         assert callable(_load(name).agreement), name
@@ -88,6 +89,16 @@ def test_framework_numpy_and_fused_loops_agree_with_simulate_framework():
 def test_sweep_modes_store_the_same_dataset():
     bench = _load("sweep_throughput")
     assert bench.agreement(runs=3, t_final=0.05) == []
+
+
+def test_tune_evaluations_are_the_same_serially_and_on_the_cluster():
+    bench = _load("tune_throughput")
+    assert bench.agreement(workers=2) == []
+    # the check can fail: a changed objective term or a missing key is reported
+    a = [{"status": "success", "error": 1.0, "elapsed_s": 1.0}]
+    assert bench.differences(a, [{**a[0], "elapsed_s": 2.0}]) == []
+    assert bench.differences(a, [{**a[0], "error": 1.0 + 1e-15}]) == ["0:error"]
+    assert bench.differences(a, [{"status": "success", "elapsed_s": 1.0}]) == ["0:error"]
 
 
 def test_ch2_script_exits_with_status_1_when_a_check_fails(monkeypatch, capsys):
