@@ -47,10 +47,12 @@ _est_advance = njit(estimator_advance)
 #: Parameters and state of :class:`LTVController`.  ``est = 1`` with an estimator; the
 #: gain table comes last (its own layout:
 #: :meth:`l1coord.ltv.simulate.GainTable.row_layout`), the estimator's parameters are
-#: :meth:`l1coord.ltv.estimator.DisturbanceEstimator.pack`.
+#: :meth:`l1coord.ltv.estimator.DisturbanceEstimator.pack`.  ``row_A`` and ``row_B``
+#: are the offsets of ``A(t)`` and ``B(t)`` in one table row, ``est_A_s`` that of
+#: ``A_s`` in the estimator's parameters (from those two layouts).
 LAYOUT = Layout(
     name="LTV controller",
-    sizes=("n", "m", "q", "N", "est", "nrow", "nest", "ntab"),
+    sizes=("n", "m", "q", "N", "est", "nrow", "nest", "ntab", "row_A", "row_B", "est_A_s"),
     params=(
         ("h", ()),
         ("gamma1", "est * n * n"),  # Gamma_1(h) of the first-order hold
@@ -71,19 +73,18 @@ LAYOUT = Layout(
 
 
 @njit
-def _complete(t, y, ptab, pe, g1, h, cs, row, where, n, m, q):
+def _complete(t, y, ptab, pe, g1, h, cs, row, where, offsets, n, m):
     """Finish the first-order-hold predictor step with ``g_(k+1)`` at the new state.
 
-    ``where``: the offsets of ``xhat``, ``u_prev``, ``pending`` and the scratch in ``cs``.
+    ``where``: the offsets of ``xhat``, ``u_prev``, ``pending`` and the scratch in ``cs``;
+    ``offsets``: those of ``A`` and ``B`` in a table row and of ``A_s`` in ``pe``.
     """
     xhat, u_prev, pend, scr = where
+    oA, oB, oAs = offsets
     if cs[pend] == 0.0:
         return
     cs[pend] = 0.0
     _table_row(t, ptab, row)
-    oA = m * n + m * m + m + q * m * n
-    oB = oA + n * n
-    oAs = 5 + 3 * n * n
     for i in range(n):
         g = 0.0
         for j in range(n):
@@ -109,27 +110,31 @@ def ltv_init(t, y, ref, pc, cs):
 
 def ltv_sample(t, y, ref, pc, cs):
     """At ``t = i T_s``: complete the predictor step, then the piecewise-constant law."""
-    n, m, q, nrow, est, nest, o_h, o_gamma1, o_estimator, o_table = layout_constants()
+    n, m, nrow, est, nest, row_A, row_B, est_A_s = layout_constants()
+    o_h, o_gamma1, o_estimator, o_table = layout_constants()
     s_xhat, s_u_prev, s_pending, s_row, s_work = layout_constants()
     if est == 1:
         pe = pc[o_estimator : o_estimator + nest]
         row = cs[s_row : s_row + nrow]
         g1 = pc[o_gamma1 : o_gamma1 + n * n]
         where = (s_xhat, s_u_prev, s_pending, s_work)
-        _complete(t, y, pc[o_table:], pe, g1, pc[o_h], cs, row, where, n, m, q)
+        offsets = (row_A, row_B, est_A_s)
+        _complete(t, y, pc[o_table:], pe, g1, pc[o_h], cs, row, where, offsets, n, m)
         _est_sample(y, pe, cs[s_xhat:])
 
 
 def ltv_control(t, y, ref, pc, cs, u):
     """``u = -K x + F r + u_d - sum_a G_a eta_a`` from the table; records ``K(t)``."""
-    n, m, q, N, nrow, est, nest, o_h, o_gamma1, o_estimator, o_table = layout_constants()
+    n, m, N, nrow, est, nest, row_A, row_B, est_A_s = layout_constants()
+    o_h, o_gamma1, o_estimator, o_table = layout_constants()
     s_xhat, s_d_filtered, s_gain, s_u_prev, s_pending, s_row, s_work = layout_constants()
     row = cs[s_row : s_row + nrow]
     if est == 1:
         pe = pc[o_estimator : o_estimator + nest]
         g1 = pc[o_gamma1 : o_gamma1 + n * n]
         where = (s_xhat, s_u_prev, s_pending, s_work)
-        _complete(t, y, pc[o_table:], pe, g1, pc[o_h], cs, row, where, n, m, q)
+        offsets = (row_A, row_B, est_A_s)
+        _complete(t, y, pc[o_table:], pe, g1, pc[o_h], cs, row, where, offsets, n, m)
     dest = cs[s_d_filtered : s_d_filtered + n * N].reshape((n, N)).T
     _table_control(t, y, ref, dest, pc[o_table:], row, u)
     for k in range(m * n):
@@ -138,7 +143,8 @@ def ltv_control(t, y, ref, pc, cs, u):
 
 def ltv_advance(t, y, ref, u, pc, cs):
     """Advance filter (exact ZOH) and predictor (first-order hold, completed next step)."""
-    n, m, q, N, nrow, est, nest, o_h, o_gamma1, o_estimator = layout_constants()
+    n, m, N, nrow, est, nest, row_A, row_B, est_A_s = layout_constants()
+    o_h, o_gamma1, o_estimator = layout_constants()
     s_xhat, s_u_prev, s_pending, s_row, s_work = layout_constants()
     if est == 0:
         return
@@ -146,19 +152,16 @@ def ltv_advance(t, y, ref, u, pc, cs):
     og = o_gamma1
     h = pc[o_h]
     row = cs[s_row : s_row + nrow]  # the table row at t, left by ltv_control at this step
-    oA = m * n + m * m + m + q * m * n
-    oB = oA + n * n
-    oAs = 5 + 3 * n * n
     model = cs[s_work : s_work + n]
     gk = cs[s_work + n : s_work + 2 * n]
     for i in range(n):
         f = 0.0
         g = 0.0
         for j in range(n):
-            f += row[oA + i * n + j] * y[j]
-            g -= pe[oAs + i * n + j] * y[j]
+            f += row[row_A + i * n + j] * y[j]
+            g -= pe[est_A_s + i * n + j] * y[j]
         for j in range(m):
-            f += row[oB + i * m + j] * u[j]
+            f += row[row_B + i * m + j] * u[j]
         model[i] = f
         gk[i] = f + g
     _est_advance(y, model, pe, cs[s_xhat:], cs[s_work + 2 * n : s_work + 4 * n + N])
@@ -281,7 +284,10 @@ class LTVController(LayoutController):
         """
         nt, n, m, q = self.table.shape
         est = self.estimator
-        nest = 0 if est is None else est.pack(self.T_s if h is None else h).size
+        h_est = self.T_s if h is None else h
+        nest = 0 if est is None else est.pack(h_est).size
+        rows = self.table.row_layout()
+        est_A_s = 0 if est is None else est.param_layout(h_est)["A_s"][0].start
         return LAYOUT.bind(
             dict(
                 n=n,
@@ -292,6 +298,9 @@ class LTVController(LayoutController):
                 nrow=self.table.row_length(),
                 nest=nest,
                 ntab=self.table.pack().size,
+                row_A=rows["A"][0],
+                row_B=rows["B"][0],
+                est_A_s=est_A_s,
             )
         )
 
