@@ -184,9 +184,16 @@ def parse_constraint(text: str, spec: ScenarioSpec) -> Constraint:
         return Constraint("l1_condition")
     name, sep, value = t.partition(">=")
     if name != "delay_margin" or not sep:
+        # an unquoted delay_margin>=X reaches us as "delay_margin": the shell took >=X
+        # as a redirection of the output to a file named =X
+        hint = (
+            " (quote it, 'delay_margin>=...': the shell reads an unquoted >= as a redirection)"
+            if t == "delay_margin"
+            else ""
+        )
         raise ConfigError(
             f"argument --constraint: expected delay_margin>=SECONDS, "
-            f"delay_margin>=default or l1_condition, got {text!r}"
+            f"delay_margin>=default or l1_condition, got {text!r}{hint}"
         )
     if spec.id not in LOOPS:
         raise ConfigError(

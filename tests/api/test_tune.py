@@ -112,6 +112,8 @@ def test_another_search_in_the_same_directory_is_refused(study):
         (["--param", "reference=1:2"], "numeric parameters only"),
         (["--param", "k=20:80", "--constraint", "delay_margin>=0.5"], "cannot be satisfied"),
         (["--param", "k=20:80", "--constraint", "overshoot<=3"], "expected delay_margin"),
+        # what an unquoted --constraint delay_margin>=default leaves after the shell
+        (["--param", "k=20:80", "--constraint", "delay_margin"], "quote it"),
     ],
 )
 def test_bad_input_is_one_line(args, needle, tmp_path, capsys):
