@@ -48,6 +48,8 @@ from ..models.agents import AbstractAgent
 from ..sim.codegen import Kernel, compile_loop, runtime_error, trial_call, user_kernels
 from ..sim.driver import chunks, sample_steps, topology_segments, warm_up
 from ..sim.result import SimulationResult, Status, versions
+from . import network as _nw
+from .network import ActuatorModel, CommModel, Imperfections, SensorModel
 from .template import framework_kernels, loop_source
 from .workspace import AgentState, DelayLine, IdealState, Recorder, Steps
 
@@ -77,6 +79,13 @@ class Framework:
         Position gain of the tracking reference ``y*`` (our choice, section 5.2.2).
     leader : array_like, optional
         Virtual leader ``[q_r, p_r(, a_r)]`` at ``t = 0``.
+    comm : CommModel, optional
+        The network on every link (:mod:`l1coord.framework.network`); ``None``
+        (default): the perfect network.
+    sensors : SensorModel, optional
+        Measurement noise of the trackers; ``None``: exact measurements.
+    actuators : ActuatorModel, optional
+        Saturation and rate limits of the real agents' inputs; ``None``: none.
     """
 
     law: Any
@@ -88,6 +97,9 @@ class Framework:
     x0: np.ndarray | None = None
     K_q: float = 2.0
     leader: np.ndarray | None = None
+    comm: CommModel | None = None
+    sensors: SensorModel | None = None
+    actuators: ActuatorModel | None = None
 
     def __post_init__(self):
         agents = tuple(self.agents)
@@ -130,6 +142,14 @@ class Framework:
             if x0.shape[1] != nx:
                 raise ShapeError(describe("x0", f"shape ({n}, {nx})", x0.shape))
         positive("K_q", self.K_q)
+        for name, cls in (
+            ("comm", CommModel),
+            ("sensors", SensorModel),
+            ("actuators", ActuatorModel),
+        ):
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, cls):
+                raise ParameterTypeError(describe(name, f"a {cls.__name__} or None", v))
         object.__setattr__(self, "agents", agents)
         object.__setattr__(self, "q0", q)
         object.__setattr__(self, "p0", p)
@@ -200,7 +220,25 @@ _FRAMEWORK_UNITS = {
 }
 
 
-def _loop(fw: Framework, controller, delay: bool):
+def _law_kernels(law, comm: bool) -> dict:
+    """The law's kernels; over an imperfect network a proximity law's row-wise kernel
+    (each agent's view differs, so no pair is evaluated once for both agents)."""
+    kernels = network_kernels(law)
+    if comm and law.proximity_radius is not None and getattr(type(law), "kernel", None):
+        kernels["law_accel"] = Kernel(
+            func=type(law).kernel, role=f"cooperative law {type(law).__name__}"
+        )
+    return kernels
+
+
+def _loop(
+    fw: Framework,
+    controller,
+    delay: bool,
+    comm: bool = False,
+    noise: bool = False,
+    limits: bool = False,
+):
     """The compiled module of ``fw``'s loop, its kernels, and each agent's kind index."""
     kinds: list = []
     derivatives: list[Kernel] = []
@@ -218,9 +256,19 @@ def _loop(fw: Framework, controller, delay: bool):
         kind_of.append(kinds.index(key))
     nx = fw.x0.shape[1]
     kernels = framework_kernels(
-        derivatives, controller.kernels(), network_kernels(fw.law), nx, delay
+        derivatives,
+        controller.kernels(),
+        _law_kernels(fw.law, comm),
+        nx,
+        delay,
+        comm=comm,
+        noise=noise,
+        limits=limits,
     )
     name = f"framework_{type(controller).__name__.lower()}" + ("_delayed" if delay else "")
+    name += "_comm" if comm else ""
+    name += "_noisy" if noise else ""
+    name += "_limited" if limits else ""
     module = compile_loop(loop_source(), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels
 
@@ -395,8 +443,36 @@ def simulate_framework(
         max_memory=max_memory,
         what="the framework run",
     )
+    comm_on = fw.comm is not None and not fw.comm.is_perfect(h)
+    noise_on = fw.sensors is not None and not fw.sensors.is_exact
+    limits_on = fw.actuators is not None and not fw.actuators.is_ideal
+    if comm_on:
+        if ideal_every != 1:
+            raise ValidationError(
+                describe(
+                    "ideal_every",
+                    "1 over an imperfect network (the network runs at the ideal step)",
+                    ideal_every,
+                )
+            )
+        comm_state = fw.comm.state(n, d, h, n_steps, fw.q0, fw.p0, fw.law.proximity_radius or 0.0)
+        check_recording(
+            1,
+            fw.comm.memory_bytes(n, d, h) // 8,
+            max_memory=max_memory,
+            what="the network's ring buffers",
+        )
+    else:
+        comm_state = _nw.perfect_comm_state()
+    imp = Imperfections(
+        comm=comm_state,
+        sensor=(fw.sensors or SensorModel()).state(),
+        actuator=(fw.actuators or ActuatorModel()).state(n, d, h),
+    )
     t0 = _time.perf_counter()
-    module, kind, kernels = _loop(fw, c0, delay=taus is not None)
+    module, kind, kernels = _loop(
+        fw, c0, delay=taus is not None, comm=comm_on, noise=noise_on, limits=limits_on
+    )
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
         PP[i, : a.params.size] = a.params
@@ -456,7 +532,9 @@ def simulate_framework(
 
     def warm() -> None:
         module.initialise(agents, ideal)
-        module.run_chunk(0, 0, steps, net_at(0, segments[0][2]), ideal, agents, rec, line, info)
+        module.run_chunk(
+            0, 0, steps, net_at(0, segments[0][2]), ideal, agents, rec, line, imp, info
+        )
 
     warm_up(warm, kernels, _signatures(kernels), what="the framework loop")
     compile_s = _time.perf_counter() - t0
@@ -468,7 +546,9 @@ def simulate_framework(
         stop = e + 1 if si == len(segments) - 1 else e
         for k0, k1 in chunks(stop - s, first=max(1, 20_000 // n)):
             try:
-                code = module.run_chunk(s + k0, s + k1, steps, net, ideal, agents, rec, line, info)
+                code = module.run_chunk(
+                    s + k0, s + k1, steps, net, ideal, agents, rec, line, imp, info
+                )
             except Exception as exc:
                 raise runtime_error(
                     kernels,
@@ -534,6 +614,7 @@ def simulate_framework(
         "ideal_every": ideal_every,
         "record_every": record_every,
         **({} if taus is None else {"input_delay": taus[0]}),
+        **({"network": _nw.network_stats(comm_state, n)} if comm_on else {}),
         "units": {k: u for k, (u, _) in _FRAMEWORK_UNITS.items()},
         "long_names": {k: ln for k, (_, ln) in _FRAMEWORK_UNITS.items()},
         "coords": {"axis": ["x", "y", "z"][:d], "agent": list(range(n))},

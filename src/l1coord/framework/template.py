@@ -6,19 +6,26 @@ The loop's module is built from declared parts (:func:`framework_kernels`):
 ``ctrl_control``, ``ctrl_advance`` (the tracker's kernels, one parameter and
 state row per agent), ``law_accel`` (the cooperative law, read by the ideal
 network's ``ideal_accel``/``ideal_advance`` of
-:data:`l1coord.cooperative.ideal.STEP_SOURCE`) and ``input_delay``.  The arrays
+:data:`l1coord.cooperative.ideal.STEP_SOURCE`), ``input_delay``, and the network,
+sensor and actuator models of :mod:`l1coord.framework.network` (``comm_accel``,
+``comm_advance``, ``sensor_noise``, ``actuator``: identity kernels for the perfect
+network, exact sensors and ideal actuators).  The arrays
 travel in the named tuples of :mod:`l1coord.framework.workspace`.
 
 Per step ``k`` (``t = k h``):
 
 1. ideal accelerations ``u^c(t)`` from the ideal states only (the one place where
-   information is exchanged: the graph is read or recomputed here);
-2. per agent: the measurement ``y = (v, q)``; tracking reference ``y* = p^id + K_q (q^id - q)``,
-   ``y*' = u^c + K_q (p^id - v)``; the tracker's sample (every ``T_s``) and
+   information is exchanged: the graph is read or recomputed here; over an
+   imperfect network, ``comm_accel`` broadcasts, delivers and evaluates each
+   agent's law on what it received);
+2. per agent: the measurement ``y = (v, q)`` (plus ``sensor_noise``); tracking
+   reference ``y* = p^id + K_q (q^id - q)``, ``y*' = u^c + K_q (p^id - v)`` (``q``,
+   ``v`` as measured); the tracker's sample (every ``T_s``) and
    control, held over the step;
 3. record; 4. advance the trackers; 5. advance the ideal network (RK4 or
-   Euler, as the ideal-only integrator); 6. advance every agent by RK4 with its
-   held control; 7. check every agent's state.
+   Euler, as the ideal-only integrator; ``comm_advance`` with ``u^c`` held over
+   an imperfect network); 6. advance every agent by RK4 with its held control
+   (through ``input_delay`` and ``actuator``); 7. check every agent's state.
 
 Input delay (``input_delay`` bound to
 :func:`~l1coord.framework.workspace.ring_input_delay`): each agent receives the
@@ -38,13 +45,14 @@ from __future__ import annotations
 from ..cooperative.ideal import STEP_SOURCE
 from ..sim.codegen import Kernel
 from ..sim.steppers import stepper_source
+from . import network as _nw
 from .workspace import no_input_delay, ring_input_delay
 
 __all__ = ["NETWORK_LOOP", "framework_kernels"]
 
 NETWORK_LOOP = '''
 @njit(cache=True)
-def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
+def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     """Advance the framework from step k0 to k1 (exclusive), recording every rec_every-th.
 
     With ``m_ideal > 1`` the ideal network takes one step ``H = m_ideal h`` every
@@ -94,7 +102,11 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
     for k in range(k0, min(k1, n_total + 1)):
         t = k * h
         if m_ideal == 1:
-            st, net = ideal_accel(net, t, Q, P, lead, UC)
+            # an imperfect network's agents read what they received (comm_accel); the
+            # perfect network's comm_accel returns -2 and the law reads the ideal states
+            st, net = comm_accel(k, t, net, imp.comm, Q, P, lead, UC)
+            if st == -2:
+                st, net = ideal_accel(net, t, Q, P, lead, UC)
             if st >= 0:
                 info[0] = k
                 info[1] = st
@@ -141,9 +153,11 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
             for a in range(d):
                 Y[i, a] = X[i, d + a]
                 Y[i, d + a] = X[i, a]
-                ys = P[i, a] + KQ[i] * (Q[i, a] - X[i, a])
+            sensor_noise(k, i, Y[i], imp.sensor)
+            for a in range(d):
+                ys = P[i, a] + KQ[i] * (Q[i, a] - Y[i, d + a])
                 REF[i, a] = ys
-                REF[i, d + a] = UC[i, a] + KQ[i] * (P[i, a] - X[i, d + a])
+                REF[i, d + a] = UC[i, a] + KQ[i] * (P[i, a] - Y[i, a])
             if c_s == 0:
                 ctrl_sample(t, Y[i], REF[i], PC[i], CS[i])
             ctrl_control(t, Y[i], REF[i], PC[i], CS[i], U[i])
@@ -167,9 +181,11 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, info):
             return 0
         for i in range(n):
             ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])
-        UA = input_delay(k, U, line, UD)
+        UA = actuator(k, input_delay(k, U, line, UD), imp.actuator)
         if m_ideal == 1:
-            st, net = ideal_advance(net, Q, P, t, h, method, lead, UC, S)
+            st, net = comm_advance(net, imp.comm, Q, P, t, h, method, UC)
+            if st == -2:
+                st, net = ideal_advance(net, Q, P, t, h, method, lead, UC, S)
             if st >= 0:
                 info[0] = k + 1
                 info[1] = st
@@ -227,13 +243,18 @@ def framework_kernels(
     law_kernels: dict,
     n_states: int,
     delay: bool,
+    comm: bool = False,
+    noise: bool = False,
+    limits: bool = False,
 ) -> dict[str, Kernel]:
     """The declared parts of one framework loop.
 
     ``derivatives``: one kernel ``f(t, x, u, p, dx)`` per agent kind, bound as
     ``agent_f0 ..``, each stepped by its RK4 step ``agent_step0 ..`` over the
     ``n_states`` padded states; the tracker's four kernels; the law's kernels
-    (``law_accel`` among them); and ``input_delay``.
+    (``law_accel`` among them); ``input_delay``; and the network's ``comm_accel``,
+    ``comm_advance`` (``comm``: the imperfect network), ``sensor_noise`` (``noise``)
+    and ``actuator`` (``limits``), identity kernels when off.
     """
     kernels: dict[str, Kernel] = {}
     for i, kern in enumerate(derivatives):
@@ -252,6 +273,20 @@ def framework_kernels(
     kernels.update(law_kernels)
     kernels["input_delay"] = Kernel(
         func=ring_input_delay if delay else no_input_delay, role="input delay line"
+    )
+    if comm:
+        kernels["comm_accel"] = Kernel(
+            func=_nw.comm_accel, role="network exchange", uses=("law_accel",)
+        )
+        kernels["comm_advance"] = Kernel(func=_nw.comm_advance, role="sampled ideal step")
+    else:
+        kernels["comm_accel"] = Kernel(func=_nw.perfect_comm_accel, role="perfect network")
+        kernels["comm_advance"] = Kernel(func=_nw.perfect_comm_advance, role="perfect network")
+    kernels["sensor_noise"] = Kernel(
+        func=_nw.gaussian_sensor_noise if noise else _nw.no_sensor_noise, role="sensor noise"
+    )
+    kernels["actuator"] = Kernel(
+        func=_nw.limited_actuator if limits else _nw.no_actuator, role="actuator limits"
     )
     return kernels
 

@@ -1,0 +1,791 @@
+"""Imperfect networks and sensors in the framework loop.
+
+A :class:`CommModel` describes what travels on every directed link ``j -> i``
+(agent ``i`` listens to agent ``j``); :class:`SensorModel` and
+:class:`ActuatorModel` describe the real agents' measurement noise and actuator
+limits.  They are data on the :class:`~l1coord.framework.Framework`; the loop of
+:mod:`l1coord.framework.template` binds their kernels under the aliases
+``comm_accel``, ``comm_advance``, ``sensor_noise`` and ``actuator``.  For the
+perfect network, exact sensors and ideal actuators these are identity kernels
+(:func:`perfect_comm_accel`, :func:`perfect_comm_advance`, :func:`no_sensor_noise`,
+:func:`no_actuator`), so the loop is the perfect one bit for bit and compiles none
+of the network's code.
+
+Over an imperfect network the ideal network is a sampled-data system at the ideal
+step ``h`` (the exact semantics are in ``docs/networks.md``).  At step ``k``
+(``t = k h``):
+
+1. every agent ``j`` whose clock ticks (``k = off_j (mod n_c)``, ``T_c = n_c h``)
+   broadcasts ``(k, q_j, p_j)``; on each outgoing link the message is lost
+   (Bernoulli, or Gilbert-Elliott with a per-link channel state), or given the delay
+   ``tau`` plus seeded jitter, and arrives at the first step ``>= t + delay``; a delay
+   beyond ``max_delay`` discards it (expired);
+2. every link takes the messages that arrive at ``k``; one that is fresher (by its
+   stamp) than the held message replaces it, an older one is discarded (stale);
+3. every agent ``i`` evaluates the law on its own view: its own state (or, with
+   ``delay_form="self"``, its own state ``tau`` earlier) and, for each neighbour,
+   the held message (zero-order hold, or extrapolated by the received velocity);
+   a neighbour not yet heard from is absent; for a proximity law the neighbours
+   are the agents whose *received* position lies within the law's radius;
+4. each ideal agent holds its ``u^c_i`` over ``[t, t + h)`` (exact integration of
+   the double integrator; ``ideal_method="euler"``: semi-implicit Euler).
+
+Random numbers come from a counter-based hash of ``(seed, stream, receiver,
+sender, step)``: a draw does not depend on the chunking of the run or on any
+other draw, so runs are reproducible and a link's losses do not change when
+another setting changes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numba.extending import register_jitable
+
+from .._validate import finite_float
+from ..cooperative.ideal import EULER, _leader_at
+from ..errors import ShapeError, ValidationError, describe
+
+__all__ = [
+    "CommModel",
+    "SensorModel",
+    "ActuatorModel",
+    "CommState",
+    "SensorState",
+    "ActuatorState",
+    "Imperfections",
+    "perfect_comm_accel",
+    "perfect_comm_advance",
+    "comm_accel",
+    "comm_advance",
+    "no_sensor_noise",
+    "gaussian_sensor_noise",
+    "no_actuator",
+    "limited_actuator",
+    "uniform01",
+    "network_stats",
+]
+
+_JITTER = {"none": 0, "uniform": 1, "exponential": 2}
+_LOSS = {"bernoulli": 1, "gilbert_elliott": 2}
+_HOLD = {"zoh": 0, "extrapolate": 1}
+_FORM = {"neighbours": 0, "self": 1}
+_EXCHANGE = ("ideal", "real")
+
+# streams of the counter-based generator
+_S_LOSS, _S_GE, _S_DELAY, _S_NOISE = 1, 2, 3, 4
+
+
+def _probability(name: str, value) -> float:
+    v = finite_float(name, value)
+    if not 0.0 <= v <= 1.0:
+        raise ValidationError(describe(name, "a probability in [0, 1]", value))
+    return v
+
+
+def _nonneg(name: str, value) -> float:
+    v = finite_float(name, value)
+    if v < 0.0:
+        raise ValidationError(describe(name, "a value >= 0", value))
+    return v
+
+
+def _choice(name: str, value, options) -> str:
+    if value not in options:
+        raise ValidationError(describe(name, " or ".join(repr(o) for o in options), value))
+    return value
+
+
+def _seed(name: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValidationError(describe(name, "an integer >= 0", value))
+    return int(value)
+
+
+def _steps_of(name: str, value: float, h: float) -> int:
+    """``value / h`` as an integer, refusing a value that is not a multiple of ``h``."""
+    n = round(value / h)
+    if abs(n * h - value) > 1e-9 * max(h, abs(value)):
+        raise ValidationError(describe(name, f"a multiple of the ideal step {h:g} s", value))
+    return int(n)
+
+
+@dataclass(frozen=True)
+class CommModel:
+    """The communication model of every directed link ``j -> i``.
+
+    Parameters
+    ----------
+    T_c : float, optional
+        Broadcast period [s], a multiple of the ideal step; ``None`` (default): every
+        ideal step.
+    clock_offsets : array_like or "random", optional
+        Per-agent phase of the broadcast clock [s], each in ``[0, T_c)`` and a
+        multiple of the ideal step (agent ``j`` broadcasts at ``t = off_j + m T_c``);
+        ``"random"`` draws them uniformly from ``seed``; ``None``: all zero.
+    tau : float
+        Constant delay [s], ``>= 0``.
+    jitter : {"none", "uniform", "exponential"}
+        Random delay added to ``tau``: ``uniform(0, jitter_scale)`` or exponential of
+        mean ``jitter_scale``.
+    jitter_scale : float
+        Width (uniform) or mean (exponential) of the jitter [s].
+    max_delay : float, optional
+        A message delayed beyond this is discarded (expired; the lifespan of a
+        middleware sample).  Default: ``tau + jitter_scale`` (uniform, no expiry),
+        ``tau + 10 jitter_scale`` (exponential), ``tau`` otherwise.
+    loss : {"bernoulli", "gilbert_elliott"}
+        Loss process of each link.
+    p_loss : float
+        Bernoulli loss probability per message.
+    p_gb, p_bg : float
+        Gilbert-Elliott transition probabilities good -> bad and bad -> good, drawn per
+        message before its loss.
+    p_loss_good, p_loss_bad : float
+        Gilbert-Elliott loss probabilities in the good and the bad state.
+    hold : {"zoh", "extrapolate"}
+        What the receiver uses between messages: the last message, or its position
+        extrapolated by its velocity, ``q_j + (t - t_stamp) p_j``.
+    delay_form : {"neighbours", "self"}
+        ``"neighbours"``: only neighbours' states are delayed; ``"self"``: the agent's
+        own state enters its law delayed by ``tau`` as well (Olfati-Saber and Murray
+        2004).
+    seed : int
+        Seed of the loss, jitter and random clock offsets.
+    """
+
+    T_c: float | None = None
+    clock_offsets: object = None
+    tau: float = 0.0
+    jitter: str = "none"
+    jitter_scale: float = 0.0
+    max_delay: float | None = None
+    loss: str = "bernoulli"
+    p_loss: float = 0.0
+    p_gb: float = 0.0
+    p_bg: float = 1.0
+    p_loss_good: float = 0.0
+    p_loss_bad: float = 1.0
+    hold: str = "zoh"
+    delay_form: str = "neighbours"
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.T_c is not None:
+            t_c = finite_float("T_c", self.T_c)
+            if t_c <= 0.0:
+                raise ValidationError(describe("T_c", "a period > 0", self.T_c))
+            object.__setattr__(self, "T_c", t_c)
+        object.__setattr__(self, "tau", _nonneg("tau", self.tau))
+        _choice("jitter", self.jitter, _JITTER)
+        object.__setattr__(self, "jitter_scale", _nonneg("jitter_scale", self.jitter_scale))
+        _choice("loss", self.loss, _LOSS)
+        for name in ("p_loss", "p_gb", "p_bg", "p_loss_good", "p_loss_bad"):
+            object.__setattr__(self, name, _probability(name, getattr(self, name)))
+        _choice("hold", self.hold, _HOLD)
+        _choice("delay_form", self.delay_form, _FORM)
+        object.__setattr__(self, "seed", _seed("seed", self.seed))
+        if self.max_delay is not None:
+            md = _nonneg("max_delay", self.max_delay)
+            if md < self.tau:
+                raise ValidationError(
+                    describe("max_delay", f"a delay >= tau = {self.tau:g} s", self.max_delay)
+                )
+            object.__setattr__(self, "max_delay", md)
+        off = self.clock_offsets
+        if off is not None and not (isinstance(off, str) and off == "random"):
+            arr = np.asarray(off, dtype=float)
+            if arr.ndim != 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise ValidationError(
+                    describe("clock_offsets", "'random' or offsets >= 0 [s], one per agent", off)
+                )
+            object.__setattr__(self, "clock_offsets", tuple(float(v) for v in arr))
+        elif isinstance(off, str) and off != "random":
+            raise ValidationError(describe("clock_offsets", "'random' or offsets [s]", off))
+
+    @property
+    def delay_bound(self) -> float:
+        """The largest delay a message may have [s] (a longer one is discarded)."""
+        if self.max_delay is not None:
+            return self.max_delay
+        if self.jitter == "uniform":
+            return self.tau + self.jitter_scale
+        if self.jitter == "exponential":
+            return self.tau + 10.0 * self.jitter_scale
+        return self.tau
+
+    @property
+    def lossless(self) -> bool:
+        """Whether no message can be lost."""
+        if self.loss == "bernoulli":
+            return self.p_loss == 0.0
+        return self.p_loss_good == 0.0 and (self.p_loss_bad == 0.0 or self.p_gb == 0.0)
+
+    def is_perfect(self, h: float) -> bool:
+        """Whether the model is the perfect network at ideal step ``h``: every state is
+        received at once (the loop then binds the perfect network's kernels)."""
+        every_step = self.T_c is None or abs(self.T_c - h) <= 1e-12 * h
+        no_offsets = self.clock_offsets is None or (
+            not isinstance(self.clock_offsets, str) and not any(self.clock_offsets)
+        )
+        no_jitter = self.jitter == "none" or self.jitter_scale == 0.0
+        return every_step and no_offsets and no_jitter and self.tau == 0.0 and self.lossless
+
+    def state(self, n: int, dim: int, h: float, n_steps: int, q0, p0, radius: float):
+        """The compiled loop's :class:`CommState` for ``n`` agents at ideal step ``h``.
+
+        Refuses a broadcast period or clock offsets that are not multiples of ``h``,
+        and a delay bound beyond the horizon of ``n_steps`` steps.
+        """
+        n_c = 1 if self.T_c is None else _steps_of("T_c", self.T_c, h)
+        if n_c < 1:
+            raise ValidationError(describe("T_c", f"a period >= the ideal step {h:g} s", self.T_c))
+        if self.clock_offsets is None:
+            off = np.zeros(n, np.int64)
+        elif isinstance(self.clock_offsets, str):
+            off = np.array(
+                [int(uniform01(self.seed, 5, 0, j, 0) * n_c) for j in range(n)], np.int64
+            )
+        else:
+            if len(self.clock_offsets) != n:
+                raise ShapeError(
+                    describe("clock_offsets", f"{n} offsets (one per agent)", self.clock_offsets)
+                )
+            off = np.array([_steps_of("clock_offsets", v, h) for v in self.clock_offsets], np.int64)
+            if np.any(off >= n_c):
+                raise ValidationError(
+                    describe("clock_offsets", f"offsets in [0, T_c = {n_c * h:g} s)", off * h)
+                )
+        bound = self.delay_bound
+        if bound > n_steps * h + 1e-12:
+            raise ValidationError(
+                describe("tau", f"a delay bound within the horizon {n_steps * h:g} s", bound)
+            )
+        max_ds = int(math.ceil(bound / h - 1e-9))
+        n_self = _steps_of("tau", self.tau, h) if self.delay_form == "self" else 0
+        nb = max_ds + 2
+        links = n * n
+        scale = self.jitter_scale if self.jitter != "none" else 0.0
+        x0 = np.zeros((n, 2 * dim))
+        x0[:, :dim] = q0
+        x0[:, dim:] = p0
+        return CommState(
+            n_c=n_c,
+            h=float(h),
+            off=off,
+            tau=self.tau,
+            jitter=_JITTER[self.jitter] if scale > 0.0 else 0,
+            scale=scale,
+            max_delay=bound,
+            loss=_LOSS[self.loss],
+            p_loss=self.p_loss,
+            p_gb=self.p_gb,
+            p_bg=self.p_bg,
+            p_good=self.p_loss_good,
+            p_bad=self.p_loss_bad,
+            hold=_HOLD[self.hold],
+            n_self=n_self,
+            seed=self.seed,
+            radius=float(radius),
+            X0=x0,
+            HIST=np.zeros((nb, n, 2 * dim)),
+            ARR=np.full((nb, links), -1, np.int64),
+            HS=np.full(links, -1, np.int64),
+            HX=np.zeros((links, 2 * dim)),
+            GE=np.zeros(links, np.int64),
+            SENT=np.zeros(links, np.int64),
+            LOST=np.zeros(links, np.int64),
+            EXPIRED=np.zeros(links, np.int64),
+            STALE=np.zeros(links, np.int64),
+            AGE_SUM=np.zeros(links),
+            AGE_N=np.zeros(links, np.int64),
+            AGE_MAX=np.zeros(links),
+            VQ=np.array(q0, dtype=float),
+            VP=np.array(p0, dtype=float),
+            OUT=np.zeros((n, dim)),
+            CP=np.zeros(n + 1, np.int64),
+            CI=np.zeros(max(n, 1), np.int64),
+            CW=np.zeros(max(n, 1)),
+        )
+
+    def memory_bytes(self, n: int, dim: int, h: float) -> int:
+        """Bytes of the ring buffers for ``n`` agents at ideal step ``h``."""
+        nb = int(math.ceil(self.delay_bound / h - 1e-9)) + 2
+        return 8 * nb * (n * n + n * 2 * dim)
+
+
+class CommState(NamedTuple):
+    """The compiled network's settings, ring buffers and counters.
+
+    Links are indexed ``L = i n + j`` (receiver ``i``, sender ``j``).  ``HIST``
+    (n_buf, N, 2 dim): every agent's broadcast state by step; ``ARR`` (n_buf, N^2):
+    the freshest send step arriving at each step slot (-1: none); ``HS``, ``HX``: the
+    held message's send step (-1: none yet) and state; ``GE``: the Gilbert-Elliott
+    state (0 good, 1 bad); per-link counters of sent, lost, expired and stale
+    messages; the age of information's sum, sample count and maximum.
+    """
+
+    n_c: int
+    h: float
+    off: np.ndarray
+    tau: float
+    jitter: int
+    scale: float
+    max_delay: float
+    loss: int
+    p_loss: float
+    p_gb: float
+    p_bg: float
+    p_good: float
+    p_bad: float
+    hold: int
+    n_self: int
+    seed: int
+    radius: float
+    X0: np.ndarray
+    HIST: np.ndarray
+    ARR: np.ndarray
+    HS: np.ndarray
+    HX: np.ndarray
+    GE: np.ndarray
+    SENT: np.ndarray
+    LOST: np.ndarray
+    EXPIRED: np.ndarray
+    STALE: np.ndarray
+    AGE_SUM: np.ndarray
+    AGE_N: np.ndarray
+    AGE_MAX: np.ndarray
+    VQ: np.ndarray
+    VP: np.ndarray
+    OUT: np.ndarray
+    CP: np.ndarray
+    CI: np.ndarray
+    CW: np.ndarray
+
+
+def perfect_comm_state() -> CommState:
+    """The (unused) state the perfect network's kernels receive."""
+    i1 = np.zeros(1, np.int64)
+    f1 = np.zeros(1)
+    f2 = np.zeros((1, 1))
+    return CommState(
+        1, 1.0, i1, 0.0, 0, 0.0, 0.0, 1, 0.0, 0.0, 1.0, 0.0, 1.0, 0, 0, 0, 0.0,
+        f2, np.zeros((1, 1, 1)), np.zeros((1, 1), np.int64), i1, f2, i1, i1, i1, i1, i1,
+        f1, i1, f1, f2, f2, f2, i1, i1, f1,
+    )  # fmt: skip
+
+
+# ----------------------------------------------------------------- random numbers
+
+
+@register_jitable
+def _mul32(x, c):
+    # (x * c) mod 2^32 without leaving int64 (x, c < 2^32)
+    lo = x & 0xFFFF
+    hi = x >> 16
+    return (lo * c + (((hi * c) & 0xFFFF) << 16)) & 0xFFFFFFFF
+
+
+@register_jitable
+def _mix32(x):
+    # a 32-bit integer finaliser (the "lowbias32" hash of C. Wellons)
+    x = x & 0xFFFFFFFF
+    x ^= x >> 16
+    x = _mul32(x, 0x7FEB352D)
+    x ^= x >> 15
+    x = _mul32(x, 0x846CA68B)
+    x ^= x >> 16
+    return x
+
+
+@register_jitable
+def uniform01(seed, stream, a, b, k):
+    """A uniform draw in ``(0, 1)`` from the counter ``(seed, stream, a, b, k)``.
+
+    The same counter always gives the same number, compiled or in plain Python.
+    """
+    x = _mix32((seed & 0xFFFFFFFF) + 0x9E3779B9)
+    x = _mix32(x + (seed >> 32) + 0x7F4A7C15)
+    x = _mix32(x + stream + 0x632BE5AB)
+    x = _mix32(x + a + 0x85EBCA6B)
+    x = _mix32(x + b + 0xC2B2AE35)
+    x = _mix32(x + (k & 0xFFFFFFFF) + 0x27D4EB2F)
+    x = _mix32(x + (k >> 32) + 0x165667B1)
+    return (x + 0.5) / 4294967296.0
+
+
+# ----------------------------------------------------------------- perfect network
+
+
+def perfect_comm_accel(k, t, net, comm, q, p, lead, out):
+    """The perfect network: nothing to do here (``-2``); the loop evaluates the ideal
+    network's law on its own states."""
+    return -2, net
+
+
+def perfect_comm_advance(net, comm, q, p, t, h, method, uc):
+    """The perfect network: nothing to do here (``-2``); the loop advances the ideal
+    network with its own integrator."""
+    return -2, net
+
+
+# ----------------------------------------------------------------- imperfect network
+
+
+@register_jitable
+def _send(k, h, net, comm, q, p):
+    n, dim = q.shape
+    nb = comm.HIST.shape[0]
+    slot = k % nb
+    for j in range(n):
+        for a in range(dim):
+            comm.HIST[slot, j, a] = q[j, a]
+            comm.HIST[slot, j, dim + a] = p[j, a]
+    prox = comm.radius > 0.0
+    for i in range(n):
+        if prox:
+            e0, e1 = 0, n
+        else:
+            e0, e1 = net.indptr[i], net.indptr[i + 1]
+        for e in range(e0, e1):
+            j = e if prox else net.indices[e]
+            if j == i:
+                continue
+            if k < comm.off[j] or (k - comm.off[j]) % comm.n_c != 0:
+                continue
+            lk = i * n + j
+            comm.SENT[lk] += 1
+            lost = False
+            if comm.loss == 1:
+                if comm.p_loss > 0.0:
+                    lost = uniform01(comm.seed, 1, i, j, k) < comm.p_loss
+            else:
+                u = uniform01(comm.seed, 2, i, j, k)
+                if comm.GE[lk] == 0:
+                    if u < comm.p_gb:
+                        comm.GE[lk] = 1
+                elif u < comm.p_bg:
+                    comm.GE[lk] = 0
+                pl = comm.p_bad if comm.GE[lk] == 1 else comm.p_good
+                lost = uniform01(comm.seed, 1, i, j, k) < pl
+            if lost:
+                comm.LOST[lk] += 1
+                continue
+            delay = comm.tau
+            if comm.jitter == 1:
+                delay += comm.scale * uniform01(comm.seed, 3, i, j, k)
+            elif comm.jitter == 2:
+                delay -= comm.scale * math.log(uniform01(comm.seed, 3, i, j, k))
+            if delay > comm.max_delay:
+                comm.EXPIRED[lk] += 1
+                continue
+            ds = int(math.ceil(delay / h - 1e-9))
+            if ds < 0:
+                ds = 0
+            s = (k + ds) % nb
+            if comm.ARR[s, lk] < k:
+                comm.ARR[s, lk] = k
+
+
+@register_jitable
+def _receive(k, h, net, comm, n, dim):
+    nb = comm.HIST.shape[0]
+    slot = k % nb
+    t = k * h
+    prox = comm.radius > 0.0
+    for i in range(n):
+        if prox:
+            e0, e1 = 0, n
+        else:
+            e0, e1 = net.indptr[i], net.indptr[i + 1]
+        for e in range(e0, e1):
+            j = e if prox else net.indices[e]
+            if j == i:
+                continue
+            lk = i * n + j
+            a = comm.ARR[slot, lk]
+            if a >= 0:
+                comm.ARR[slot, lk] = -1
+                if k - a < nb:  # (an entry older than the ring is a leftover of a switch)
+                    if a > comm.HS[lk]:
+                        comm.HS[lk] = a
+                        for c in range(2 * dim):
+                            comm.HX[lk, c] = comm.HIST[a % nb, j, c]
+                    else:
+                        comm.STALE[lk] += 1
+            if comm.HS[lk] >= 0:
+                age = t - comm.HS[lk] * h
+                comm.AGE_SUM[lk] += age
+                comm.AGE_N[lk] += 1
+                if age > comm.AGE_MAX[lk]:
+                    comm.AGE_MAX[lk] = age
+
+
+def comm_accel(k, t, net, comm, q, p, lead, out):
+    """Broadcast, deliver, and evaluate each agent's law on what it has received.
+
+    Writes ``u^c`` into ``out`` and returns ``(status, net)`` as the ideal network's
+    ``ideal_accel`` (the law's status, or -1).  The law (``law_accel``) is evaluated
+    once per agent ``i``, on its view and a graph whose only non-empty row is ``i``.
+    """
+    n, dim = q.shape
+    h = comm.h
+    _send(k, h, net, comm, q, p)
+    _receive(k, h, net, comm, n, dim)
+    _leader_at(net.leader0, net.t0, t, lead)
+    VQ = comm.VQ
+    VP = comm.VP
+    CP = comm.CP
+    CI = comm.CI
+    CW = comm.CW
+    status = -1
+    for i in range(n):
+        cnt = _view(k, t, net, comm, q, p, i)
+        for r in range(n + 1):
+            CP[r] = 0 if r <= i else cnt
+        st = law_accel(t, VQ, VP, net.prm, CP, CI, CW, lead, comm.OUT)  # noqa: F821
+        if st >= 0 and status < 0:
+            status = st
+        for a in range(dim):
+            out[i, a] = comm.OUT[i, a]
+    return status, net
+
+
+@register_jitable
+def _view(k, t, net, comm, q, p, i):
+    # agent i's view into VQ, VP (its own row and its heard neighbours' rows) and its
+    # graph row into CI, CW; returns the row's length
+    n, dim = q.shape
+    h = comm.h
+    VQ = comm.VQ
+    VP = comm.VP
+    if comm.n_self > 0:
+        ks = k - comm.n_self
+        nb = comm.HIST.shape[0]
+        for a in range(dim):
+            if ks < 0:
+                VQ[i, a] = comm.X0[i, a]
+                VP[i, a] = comm.X0[i, dim + a]
+            else:
+                VQ[i, a] = comm.HIST[ks % nb, i, a]
+                VP[i, a] = comm.HIST[ks % nb, i, dim + a]
+    else:
+        for a in range(dim):
+            VQ[i, a] = q[i, a]
+            VP[i, a] = p[i, a]
+    prox = comm.radius > 0.0
+    r2 = comm.radius * comm.radius
+    if prox:
+        e0, e1 = 0, n
+    else:
+        e0, e1 = net.indptr[i], net.indptr[i + 1]
+    cnt = 0
+    for e in range(e0, e1):
+        j = e if prox else net.indices[e]
+        if j == i:
+            continue
+        lk = i * n + j
+        if comm.HS[lk] < 0:
+            continue
+        dt = t - comm.HS[lk] * h if comm.hold == 1 else 0.0
+        if prox:
+            d2 = 0.0
+            for a in range(dim):
+                dq = comm.HX[lk, a] + dt * comm.HX[lk, dim + a] - VQ[i, a]
+                d2 += dq * dq
+            if not d2 < r2:
+                continue
+        for a in range(dim):
+            VQ[j, a] = comm.HX[lk, a] + dt * comm.HX[lk, dim + a]
+            VP[j, a] = comm.HX[lk, dim + a]
+        comm.CI[cnt] = j
+        comm.CW[cnt] = 1.0 if prox else net.weights[e]
+        cnt += 1
+    return cnt
+
+
+def comm_advance(net, comm, q, p, t, h, method, uc):
+    """Advance the ideal agents over ``h`` with ``u^c`` held (exact for the double
+    integrator; ``method`` Euler: semi-implicit Euler, as the perfect network's)."""
+    n, dim = q.shape
+    if method == EULER:
+        for i in range(n):
+            for a in range(dim):
+                p[i, a] += h * uc[i, a]
+                q[i, a] += h * p[i, a]
+    else:
+        hh = 0.5 * h * h
+        for i in range(n):
+            for a in range(dim):
+                q[i, a] += h * p[i, a] + hh * uc[i, a]
+                p[i, a] += h * uc[i, a]
+    return -1, net
+
+
+# ----------------------------------------------------------------- sensors and actuators
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Seeded Gaussian noise on what each tracker measures.
+
+    Parameters
+    ----------
+    sigma_q, sigma_v : float
+        Standard deviations of the noise on the measured position [m] and velocity
+        [m/s], independent per agent, axis and step, ``>= 0``.
+    seed : int
+    """
+
+    sigma_q: float = 0.0
+    sigma_v: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        object.__setattr__(self, "sigma_q", _nonneg("sigma_q", self.sigma_q))
+        object.__setattr__(self, "sigma_v", _nonneg("sigma_v", self.sigma_v))
+        object.__setattr__(self, "seed", _seed("seed", self.seed))
+
+    @property
+    def is_exact(self) -> bool:
+        return self.sigma_q == 0.0 and self.sigma_v == 0.0
+
+    def state(self) -> SensorState:
+        return SensorState(self.sigma_q, self.sigma_v, self.seed)
+
+
+class SensorState(NamedTuple):
+    """Noise standard deviations and seed, compiled."""
+
+    sigma_q: float
+    sigma_v: float
+    seed: int
+
+
+def no_sensor_noise(k, i, y, sens):
+    """Exact measurements: ``y`` is left as it is."""
+    return None
+
+
+@register_jitable
+def _gauss(seed, i, a, k):
+    # Box-Muller from two counter draws (the cosine branch)
+    u1 = uniform01(seed, 4, i, 2 * a, k)
+    u2 = uniform01(seed, 4, i, 2 * a + 1, k)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+def gaussian_sensor_noise(k, i, y, sens):
+    """Add noise to agent ``i``'s measurement ``y = (v, q)`` of step ``k``."""
+    dim = y.shape[0] // 2
+    for a in range(dim):
+        y[a] += sens.sigma_v * _gauss(sens.seed, i, a, k)
+        y[dim + a] += sens.sigma_q * _gauss(sens.seed, i, dim + a, k)
+
+
+@dataclass(frozen=True)
+class ActuatorModel:
+    """Actuator limits of the real agents, per input component.
+
+    Parameters
+    ----------
+    u_max : float, optional
+        Saturation ``|u_a| <= u_max`` (``None``: none).
+    rate_max : float, optional
+        Rate limit ``|u_a(t + h) - u_a(t)| <= rate_max h`` of the applied input
+        (``None``: none); the applied input starts at zero.
+    """
+
+    u_max: float | None = None
+    rate_max: float | None = None
+
+    def __post_init__(self):
+        for name in ("u_max", "rate_max"):
+            v = getattr(self, name)
+            if v is not None:
+                v = finite_float(name, v)
+                if v <= 0.0:
+                    raise ValidationError(describe(name, "a limit > 0 (or None)", v))
+                object.__setattr__(self, name, v)
+
+    @property
+    def is_ideal(self) -> bool:
+        return self.u_max is None and self.rate_max is None
+
+    def state(self, n: int, dim: int, h: float) -> ActuatorState:
+        return ActuatorState(
+            math.inf if self.u_max is None else self.u_max,
+            math.inf if self.rate_max is None else self.rate_max * h,
+            np.zeros((n, dim)),
+            np.zeros((n, dim)),
+        )
+
+
+class ActuatorState(NamedTuple):
+    """Saturation, the largest change per step, the last applied inputs ``UL`` and the
+    output ``UO``."""
+
+    u_max: float
+    du_max: float
+    UL: np.ndarray
+    UO: np.ndarray
+
+
+def no_actuator(k, u, act):
+    """Ideal actuators: the agents receive ``u`` itself."""
+    return u
+
+
+def limited_actuator(k, u, act):
+    """Saturate ``u`` at ``u_max`` and limit its change per step to ``du_max``."""
+    n, dim = u.shape
+    UL = act.UL
+    UO = act.UO
+    for i in range(n):
+        for a in range(dim):
+            v = min(max(u[i, a], -act.u_max), act.u_max)
+            v = min(max(v, UL[i, a] - act.du_max), UL[i, a] + act.du_max)
+            UO[i, a] = v
+            UL[i, a] = v
+    return UO
+
+
+class Imperfections(NamedTuple):
+    """The network, the sensors and the actuators, as the loop reads them."""
+
+    comm: CommState
+    sensor: SensorState
+    actuator: ActuatorState
+
+
+def network_stats(comm: CommState, n: int) -> dict:
+    """Per-link and total counts of a run's network, and the age of information.
+
+    Returns a dict of ``(N, N)`` arrays (row: receiver, column: sender) ``sent``,
+    ``lost``, ``expired``, ``stale``, ``delivered``, ``mean_age`` and ``max_age``
+    (NaN on a link that never held a message), and the totals ``delivery_ratio``,
+    ``mean_age`` (over every link's samples) and ``max_age``.
+    """
+    sq = lambda a: np.asarray(a).reshape(n, n)  # noqa: E731
+    sent, lost, expired = sq(comm.SENT), sq(comm.LOST), sq(comm.EXPIRED)
+    delivered = sent - lost - expired
+    cnt = sq(comm.AGE_N)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_age = np.where(cnt > 0, sq(comm.AGE_SUM) / np.maximum(cnt, 1), np.nan)
+    max_age = np.where(cnt > 0, sq(comm.AGE_MAX), np.nan)
+    total = int(sent.sum())
+    return {
+        "sent": sent,
+        "lost": lost,
+        "expired": expired,
+        "stale": sq(comm.STALE),
+        "delivered": delivered,
+        "mean_age": mean_age,
+        "max_age": max_age,
+        "delivery_ratio": float(delivered.sum() / total) if total else float("nan"),
+        "mean_age_total": float(sq(comm.AGE_SUM).sum() / cnt.sum()) if cnt.sum() else float("nan"),
+        "max_age_total": float(np.nanmax(max_age)) if cnt.sum() else float("nan"),
+    }
