@@ -1,0 +1,194 @@
+"""The communication model of the framework loop (l1coord.framework.network).
+
+Oracles: the perfect model is the perfect loop bit for bit; with every message lost each
+ideal agent is the closed-form sampled double integrator on its own; the measured
+delivery ratios and ages match the configured loss and delay within their sampling
+error; the sampled network converges to the perfect one as the step shrinks.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from l1coord.cooperative import Consensus, LeaderConsensus
+from l1coord.errors import ShapeError, ValidationError
+from l1coord.framework import Framework, L1Tracker, simulate_framework
+from l1coord.framework.network import CommModel, uniform01
+from l1coord.graphs import complete, cycle
+from l1coord.models.agents import NonAffineAgent, heterogeneous
+
+H = 1e-3
+
+
+def _fw(n=4, topology=None, law=None, seed=3, **kw):
+    rng = np.random.default_rng(seed)
+    return Framework(
+        law=law or Consensus(gamma=1.0),
+        topology=topology or cycle(n),
+        agents=heterogeneous(NonAffineAgent(), n, seed=1),
+        tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=H),
+        q0=rng.normal(size=(n, 2)),
+        p0=rng.normal(size=(n, 2)),
+        **kw,
+    )
+
+
+def test_the_perfect_model_is_the_perfect_loop_bit_for_bit():
+    fw = _fw()
+    a = simulate_framework(fw, t_final=0.3, h=H)
+    for model in (CommModel(), CommModel(p_loss=0.0, tau=0.0, T_c=H)):
+        assert model.is_perfect(H)
+        b = simulate_framework(dataclasses.replace(fw, comm=model), t_final=0.3, h=H)
+        for name in ("q_ideal", "p_ideal", "x", "u"):
+            np.testing.assert_array_equal(a.signals[name], b.signals[name])
+        assert "network" not in b.attrs
+
+
+def test_every_message_lost_leaves_each_ideal_agent_on_its_own():
+    # leader consensus: agent i alone obeys u_i = a_0 - b_i ((q_i - q_0) + g (p_i - p_0)),
+    # held over each step and integrated exactly (the sampled double integrator)
+    n, g = 4, 1.5
+    b = np.array([1.0, 0.0, 2.0, 0.5])
+    leader = np.array([[0.5, -1.0], [1.0, 0.5], [0.2, 0.0]])
+    fw = _fw(
+        n,
+        topology=complete(n),
+        law=LeaderConsensus(gamma=g, b=b),
+        leader=leader,
+        comm=CommModel(p_loss=1.0, seed=4),
+    )
+    res = simulate_framework(fw, t_final=1.0, h=H, record_every=10)
+    stats = res.attrs["network"]
+    assert stats["sent"].sum() == n * (n - 1) * 1001 and stats["delivered"].sum() == 0
+    for i in range(n):
+        q, p = fw.q0[i].copy(), fw.p0[i].copy()
+        for k in range(1000):
+            t = k * H
+            q0 = leader[0] + leader[1] * t + 0.5 * leader[2] * t * t
+            p0 = leader[1] + leader[2] * t
+            u = leader[2] - b[i] * ((q - q0) + g * (p - p0))
+            q = q + H * p + 0.5 * H * H * u
+            p = p + H * u
+            if (k + 1) % 10 == 0:
+                np.testing.assert_allclose(res.q_ideal[(k + 1) // 10, i], q, rtol=0, atol=1e-12)
+                np.testing.assert_allclose(res.p_ideal[(k + 1) // 10, i], p, rtol=0, atol=1e-12)
+
+
+def test_the_sampled_network_converges_to_the_perfect_one():
+    # one step of delay and a held law: first order in h
+    errs = []
+    for h in (2e-3, 1e-3):
+        fw = _fw(n=5)
+        fw = dataclasses.replace(fw, tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=h))
+        a = simulate_framework(fw, t_final=2.0, h=h, record_every=int(0.1 / h))
+        b = simulate_framework(
+            dataclasses.replace(fw, comm=CommModel(tau=h)),
+            t_final=2.0,
+            h=h,
+            record_every=int(0.1 / h),
+        )
+        errs.append(np.abs(a.q_ideal - b.q_ideal).max())
+    assert errs[1] < 0.01
+    assert 1.6 < errs[0] / errs[1] < 2.4
+
+
+def _link_means(stats):
+    off = ~np.eye(stats["sent"].shape[0], dtype=bool)
+    return stats["mean_age"][off], (stats["delivered"] / np.maximum(stats["sent"], 1))[off]
+
+
+def test_bernoulli_delivery_ratio_and_age_match_p_and_tau():
+    n, p, n_d, n_c = 8, 0.3, 20, 3  # tau = 20 h, T_c = 3 h
+    fw = _fw(n, topology=complete(n), comm=CommModel(tau=n_d * H, T_c=n_c * H, p_loss=p, seed=11))
+    res = simulate_framework(fw, t_final=3.0, h=H, record_every=100)
+    st = res.attrs["network"]
+    sent = st["sent"].sum()
+    assert sent == n * (n - 1) * 1001  # steps 0, 3, .., 3000
+    # the loss of each message is an independent Bernoulli(p)
+    assert abs(st["delivery_ratio"] - (1 - p)) < 4 * np.sqrt(p * (1 - p) / sent)
+    # the age at a step: n_d + r + n_c G steps, r uniform in 0..n_c-1, G ~ Geometric
+    expected = H * (n_d + (n_c - 1) / 2 + n_c * p / (1 - p))
+    ages, _ = _link_means(st)
+    se = ages.std(ddof=1) / np.sqrt(ages.size)  # links are independent
+    assert abs(ages.mean() - expected) < 4 * se + 1e-9
+    assert st["max_age"][~np.eye(n, dtype=bool)].min() >= n_d * H
+    assert st["stale"].sum() == 0 and st["expired"].sum() == 0
+
+
+def test_gilbert_elliott_loss_rate_is_the_stationary_one():
+    n, p_gb, p_bg, p_good, p_bad = 8, 0.05, 0.25, 0.02, 0.9
+    model = CommModel(
+        loss="gilbert_elliott", p_gb=p_gb, p_bg=p_bg, p_loss_good=p_good, p_loss_bad=p_bad, seed=2
+    )
+    res = simulate_framework(_fw(n, topology=complete(n), comm=model), t_final=3.0, h=H,
+                             record_every=100)  # fmt: skip
+    _, ratios = _link_means(res.attrs["network"])
+    pi_b = p_gb / (p_gb + p_bg)
+    expected = 1 - (pi_b * p_bad + (1 - pi_b) * p_good)
+    se = ratios.std(ddof=1) / np.sqrt(ratios.size)
+    assert abs(ratios.mean() - expected) < 4 * se
+    # bursts: a Bernoulli channel of the same rate would have a far smaller spread
+    assert ratios.std() > 1.5 * np.sqrt(expected * (1 - expected) / 3000)
+
+
+def test_exponential_jitter_expires_the_tail_and_reorders():
+    n, tau, mean, cap = 6, 0.01, 0.005, 0.02
+    model = CommModel(tau=tau, jitter="exponential", jitter_scale=mean, max_delay=cap, seed=5)
+    res = simulate_framework(_fw(n, topology=complete(n), comm=model), t_final=2.0, h=H,
+                             record_every=100)  # fmt: skip
+    st = res.attrs["network"]
+    sent = st["sent"].sum()
+    p_exp = np.exp(-(cap - tau) / mean)
+    frac = st["expired"].sum() / sent
+    assert abs(frac - p_exp) < 4 * np.sqrt(p_exp * (1 - p_exp) / sent)
+    assert st["stale"].sum() > 0  # jitter beyond T_c = h reorders messages
+    assert st["max_age_total"] <= cap + 20 * H
+    off = ~np.eye(n, dtype=bool)
+    assert st["max_age"][off].min() >= tau
+
+
+def test_uniform_draws_are_uniform_and_reproducible():
+    u = np.array([uniform01(7, 1, i, j, k) for i in range(4) for j in range(5) for k in range(500)])
+    assert u.min() > 0 and u.max() < 1
+    assert abs(u.mean() - 0.5) < 4 * np.sqrt(1 / 12 / u.size)
+    assert abs((u < 0.1).mean() - 0.1) < 4 * np.sqrt(0.09 / u.size)
+    assert uniform01(7, 1, 2, 3, 4) == uniform01(7, 1, 2, 3, 4) != uniform01(8, 1, 2, 3, 4)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"tau": -0.1}, "tau"),
+        ({"p_loss": 1.5}, "p_loss"),
+        ({"p_gb": -0.1}, "p_gb"),
+        ({"jitter": "gauss"}, "jitter"),
+        ({"jitter_scale": -1.0}, "jitter_scale"),
+        ({"hold": "linear"}, "hold"),
+        ({"max_delay": 0.01, "tau": 0.02}, "max_delay"),
+    ],
+)
+def test_bad_settings_are_one_line_errors_naming_them(kwargs, name):
+    with pytest.raises(ValidationError) as err:
+        CommModel(**kwargs)
+    assert name in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("model", "name"),
+    [
+        (CommModel(T_c=1.5e-3), "T_c"),
+        (CommModel(tau=2.0), "tau"),
+        (CommModel(tau=0.01, clock_offsets=[0.0, 0.0]), "clock_offsets"),
+        (CommModel(T_c=4e-3, clock_offsets=[0.0, 1e-3, 5e-3, 0.0]), "clock_offsets"),
+    ],
+)
+def test_settings_that_do_not_fit_the_run_are_refused(model, name):
+    with pytest.raises((ValidationError, ShapeError)) as err:
+        simulate_framework(_fw(comm=model), t_final=1.0, h=H)
+    assert name in str(err.value) and "\n" not in str(err.value)
+
+
+def test_multirate_with_an_imperfect_network_is_refused():
+    with pytest.raises(ValidationError, match="ideal_every"):
+        simulate_framework(_fw(comm=CommModel(tau=0.01)), t_final=1.0, h=H, ideal_every=2)
