@@ -192,3 +192,23 @@ def test_settings_that_do_not_fit_the_run_are_refused(model, name):
 def test_multirate_with_an_imperfect_network_is_refused():
     with pytest.raises(ValidationError, match="ideal_every"):
         simulate_framework(_fw(comm=CommModel(tau=0.01)), t_final=1.0, h=H, ideal_every=2)
+
+
+def test_real_exchange_applies_the_law_to_the_measured_real_states():
+    # u^c = y*' - K_q (p^id - v) must be the consensus law on the real (q, v) of that step
+    n, g = 4, 1.0
+    fw = _fw(n, exchange="real")
+    res = simulate_framework(fw, t_final=0.5, h=H, record_every=5)
+    uc = res.y_star_dot - fw.K_q * (res.p_ideal - res.v)
+    q, v = res.q, res.v
+    law = np.zeros_like(q)
+    for i in range(n):
+        for j in ((i + 1) % n, (i - 1) % n):  # the cycle
+            law[:, i] -= (q[:, i] - q[:, j]) + g * (v[:, i] - v[:, j])
+    np.testing.assert_allclose(uc, law, rtol=0, atol=1e-9)
+    # the architectures differ through the tracking errors only (same law, same agents)
+    ideal = simulate_framework(_fw(n), t_final=0.5, h=H, record_every=5)
+    diff = np.abs(res.q - ideal.q).max()
+    assert 0 < diff < 3 * ideal.tracking_error().max()
+    with pytest.raises(ValidationError, match="exchange"):
+        _fw(n, exchange="measured")

@@ -86,6 +86,13 @@ class Framework:
         Measurement noise of the trackers; ``None``: exact measurements.
     actuators : ActuatorModel, optional
         Saturation and rate limits of the real agents' inputs; ``None``: none.
+    exchange : {"ideal", "real"}
+        What the agents exchange and the law reads: their ideal states (the
+        framework's design, default), or their measured real states; the law's
+        command then drives each agent's ideal agent (its local reference model),
+        which its tracker follows.  ``"real"`` always runs the sampled network
+        (:mod:`l1coord.framework.network`), with ``comm``'s settings or a perfect
+        one's.
     """
 
     law: Any
@@ -100,6 +107,7 @@ class Framework:
     comm: CommModel | None = None
     sensors: SensorModel | None = None
     actuators: ActuatorModel | None = None
+    exchange: str = "ideal"
 
     def __post_init__(self):
         agents = tuple(self.agents)
@@ -150,6 +158,8 @@ class Framework:
             v = getattr(self, name)
             if v is not None and not isinstance(v, cls):
                 raise ParameterTypeError(describe(name, f"a {cls.__name__} or None", v))
+        if self.exchange not in ("ideal", "real"):
+            raise ValidationError(describe("exchange", "'ideal' or 'real'", self.exchange))
         object.__setattr__(self, "agents", agents)
         object.__setattr__(self, "q0", q)
         object.__setattr__(self, "p0", p)
@@ -443,7 +453,8 @@ def simulate_framework(
         max_memory=max_memory,
         what="the framework run",
     )
-    comm_on = fw.comm is not None and not fw.comm.is_perfect(h)
+    real = fw.exchange == "real"
+    comm_on = real or (fw.comm is not None and not fw.comm.is_perfect(h))
     noise_on = fw.sensors is not None and not fw.sensors.is_exact
     limits_on = fw.actuators is not None and not fw.actuators.is_ideal
     if comm_on:
@@ -455,10 +466,12 @@ def simulate_framework(
                     ideal_every,
                 )
             )
-        comm_state = fw.comm.state(n, d, h, n_steps, fw.q0, fw.p0, fw.law.proximity_radius or 0.0)
+        model = fw.comm or CommModel()
+        radius = fw.law.proximity_radius or 0.0
+        comm_state = model.state(n, d, h, n_steps, fw.q0, fw.p0, radius, real=real)
         check_recording(
             1,
-            fw.comm.memory_bytes(n, d, h) // 8,
+            model.memory_bytes(n, d, h) // 8,
             max_memory=max_memory,
             what="the network's ring buffers",
         )

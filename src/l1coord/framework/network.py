@@ -234,8 +234,11 @@ class CommModel:
         no_jitter = self.jitter == "none" or self.jitter_scale == 0.0
         return every_step and no_offsets and no_jitter and self.tau == 0.0 and self.lossless
 
-    def state(self, n: int, dim: int, h: float, n_steps: int, q0, p0, radius: float):
-        """The compiled loop's :class:`CommState` for ``n`` agents at ideal step ``h``.
+    def state(
+        self, n: int, dim: int, h: float, n_steps: int, q0, p0, radius: float, real: bool = False
+    ):
+        """The compiled loop's :class:`CommState` for ``n`` agents at ideal step ``h``;
+        ``real``: the agents exchange their measured real states.
 
         Refuses a broadcast period or clock offsets that are not multiples of ``h``,
         and a delay bound beyond the horizon of ``n_steps`` steps.
@@ -290,6 +293,9 @@ class CommModel:
             n_self=n_self,
             seed=self.seed,
             radius=float(radius),
+            real=int(real),
+            RQ=np.zeros((n, dim)),
+            RP=np.zeros((n, dim)),
             X0=x0,
             HIST=np.zeros((nb, n, 2 * dim)),
             ARR=np.full((nb, links), -1, np.int64),
@@ -345,6 +351,9 @@ class CommState(NamedTuple):
     n_self: int
     seed: int
     radius: float
+    real: int
+    RQ: np.ndarray
+    RP: np.ndarray
     X0: np.ndarray
     HIST: np.ndarray
     ARR: np.ndarray
@@ -372,7 +381,7 @@ def perfect_comm_state() -> CommState:
     f1 = np.zeros(1)
     f2 = np.zeros((1, 1))
     return CommState(
-        1, 1.0, i1, 0.0, 0, 0.0, 0.0, 1, 0.0, 0.0, 1.0, 0.0, 1.0, 0, 0, 0, 0.0,
+        1, 1.0, i1, 0.0, 0, 0.0, 0.0, 1, 0.0, 0.0, 1.0, 0.0, 1.0, 0, 0, 0, 0.0, 0, f2, f2,
         f2, np.zeros((1, 1, 1)), np.zeros((1, 1), np.int64), i1, f2, i1, i1, i1, i1, i1,
         f1, i1, f1, f2, f2, f2, i1, i1, f1,
     )  # fmt: skip
@@ -420,7 +429,7 @@ def uniform01(seed, stream, a, b, k):
 # ----------------------------------------------------------------- perfect network
 
 
-def perfect_comm_accel(k, t, net, comm, q, p, lead, out):
+def perfect_comm_accel(k, t, net, comm, q, p, y, lead, out):
     """The perfect network: nothing to do here (``-2``); the loop evaluates the ideal
     network's law on its own states."""
     return -2, net
@@ -524,15 +533,24 @@ def _receive(k, h, net, comm, n, dim):
                     comm.AGE_MAX[lk] = age
 
 
-def comm_accel(k, t, net, comm, q, p, lead, out):
+def comm_accel(k, t, net, comm, q, p, y, lead, out):
     """Broadcast, deliver, and evaluate each agent's law on what it has received.
 
-    Writes ``u^c`` into ``out`` and returns ``(status, net)`` as the ideal network's
-    ``ideal_accel`` (the law's status, or -1).  The law (``law_accel``) is evaluated
+    The agents exchange their ideal states ``q``, ``p``, or (``comm.real``) their
+    measured real states from ``y = (v, q)`` (N, 2 dim).  Writes ``u^c`` into ``out``
+    and returns ``(status, net)`` as the ideal network's ``ideal_accel`` (the law's
+    status, or -1).  The law (``law_accel``) is evaluated
     once per agent ``i``, on its view and a graph whose only non-empty row is ``i``.
     """
     n, dim = q.shape
     h = comm.h
+    if comm.real == 1:
+        for i in range(n):
+            for a in range(dim):
+                comm.RQ[i, a] = y[i, dim + a]
+                comm.RP[i, a] = y[i, a]
+        q = comm.RQ
+        p = comm.RP
     _send(k, h, net, comm, q, p)
     _receive(k, h, net, comm, n, dim)
     _leader_at(net.leader0, net.t0, t, lead)

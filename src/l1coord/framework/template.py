@@ -101,10 +101,15 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     j = (k0 + rec_every - 1) // rec_every
     for k in range(k0, min(k1, n_total + 1)):
         t = k * h
+        for i in range(n):  # the measurement y = (v, q)
+            for a in range(d):
+                Y[i, a] = X[i, d + a]
+                Y[i, d + a] = X[i, a]
+            sensor_noise(k, i, Y[i], imp.sensor)
         if m_ideal == 1:
             # an imperfect network's agents read what they received (comm_accel); the
             # perfect network's comm_accel returns -2 and the law reads the ideal states
-            st, net = comm_accel(k, t, net, imp.comm, Q, P, lead, UC)
+            st, net = comm_accel(k, t, net, imp.comm, Q, P, Y, lead, UC)
             if st == -2:
                 st, net = ideal_accel(net, t, Q, P, lead, UC)
             if st >= 0:
@@ -150,10 +155,6 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
             if c_i == m_ideal:
                 c_i = 0
         for i in range(n):
-            for a in range(d):
-                Y[i, a] = X[i, d + a]
-                Y[i, d + a] = X[i, a]
-            sensor_noise(k, i, Y[i], imp.sensor)
             for a in range(d):
                 ys = P[i, a] + KQ[i] * (Q[i, a] - Y[i, d + a])
                 REF[i, a] = ys
