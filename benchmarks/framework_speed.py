@@ -29,7 +29,10 @@ status 1 when either check fails.
 
 Targets: the 30-s run under 30 s (faster than real time), at least 5x the
 NumPy implementation, and at most 1.1x the hand-fused loop.  A multirate
-variant (the ideal network stepped at ``H = ideal_every * h``) is timed too.
+variant (the ideal network stepped at ``H = ideal_every * h``) is timed too, and
+so is the same run over an imperfect network (:mod:`l1coord.framework.network`: a
+10 ms delay and 10 % Bernoulli loss on every link) against the perfect network in
+the same process (target: at most 30 % extra).
 
 Run: ``python benchmarks/framework_speed.py [--short 0.2] [--t-final 30]``.
 """
@@ -478,11 +481,33 @@ def agreement(n_agents: int = 50, t_final: float = 0.2, h: float = 1e-4) -> dict
     return out
 
 
+def network_overhead(fw, t_final: float, h: float) -> tuple[float, float, dict]:
+    """Simulate times of ``fw`` on the perfect network and with a 10 ms delay and 10 %
+    Bernoulli loss on every link (both loops compiled or loaded first)."""
+    import dataclasses
+
+    from l1coord.framework.network import CommModel
+
+    lossy = dataclasses.replace(fw, comm=CommModel(tau=0.01, p_loss=0.1, seed=1))
+    for f in (fw, lossy):  # compile or load
+        simulate_framework(f, t_final=100 * h, h=h, record_every=100)
+    a = simulate_framework(fw, t_final=t_final, h=h, record_every=100)
+    b = simulate_framework(lossy, t_final=t_final, h=h, record_every=100)
+    return a.attrs["timing"]["simulate_s"], b.attrs["timing"]["simulate_s"], b.attrs["network"]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--agents", type=int, default=50)
     ap.add_argument("--t-final", type=float, default=30.0)
     ap.add_argument("--short", type=float, default=0.2, help="NumPy horizon [s]")
+    ap.add_argument(
+        "--network-t-final",
+        type=float,
+        default=None,
+        help="horizon of the network-overhead pair (perfect and imperfect network) [s]; "
+        "default --t-final",
+    )
     ap.add_argument(
         "--ideal-every",
         type=int,
@@ -542,6 +567,15 @@ def main(argv=None) -> int:
         f"{mt['simulate_s']:.2f} s ({tm['simulate_s'] / mt['simulate_s']:.2f}x the single "
         f"rate); max |q_multi - q_single| = {dq:.2e} m against the tracking bound "
         f"{res.tracking_error().max():.4f} m; status {multi.status}"
+    )
+    t_net = args.network_t_final or args.t_final
+    perfect_s, lossy_s, stats = network_overhead(fw, t_net, h)
+    extra = lossy_s / perfect_s - 1.0
+    print(
+        f"  network ({t_net:g} s; tau = 10 ms, Bernoulli loss 0.1, broadcast every step): "
+        f"simulate {lossy_s:.2f} s against {perfect_s:.2f} s on the perfect network, "
+        f"{100 * extra:+.0f} %  (target <= +30 %: {'met' if extra <= 0.3 else 'NOT met'}); "
+        f"delivery ratio {stats['delivery_ratio']:.3f}"
     )
     if not check["ok"]:
         print("agreement: FAILED")

@@ -19,6 +19,7 @@ from .ideal import (
     LEADER_IDEAL,
 )
 from .l1_state_feedback import L1_STATE_FEEDBACK
+from .network_study import CH6_FLOCKING_NETWORK, CH7_CONSENSUS_NETWORK
 from .outputs import write_outputs
 from .spec import (
     Param,
@@ -49,6 +50,8 @@ register(CH6_SWITCHING)
 register(CH7_CONSENSUS)
 register(CH7_LEADER)
 register(CH8_FORMATION)
+register(CH7_CONSENSUS_NETWORK)
+register(CH6_FLOCKING_NETWORK)
 
 __all__ = [
     "Param",

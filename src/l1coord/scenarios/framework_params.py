@@ -12,12 +12,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ValidationError, describe
+from ..framework.network import ActuatorModel, CommModel, SensorModel
 from ..models.agents import InternalDynamicsAgent, NonAffineAgent, VaryingGainAgent, heterogeneous
 from .network import animation_params
 from .spec import Param, UncertainParameter
 
 __all__ = [
     "tracker_params",
+    "network_params",
+    "network_models",
     "group_params",
     "make_agents",
     "agent_seed",
@@ -63,6 +66,7 @@ def tracker_params(*, t_final: float, frames: int = 100, fps: float = 10.0) -> d
             0.01, "float", "recording interval [s] (a multiple of h)", our_choice=True
         ),
         **animation_params(frames, fps),
+        **network_params(),
         "animation_tracker": Param(
             "l1",
             "str",
@@ -70,6 +74,104 @@ def tracker_params(*, t_final: float, frames: int = 100, fps: float = 10.0) -> d
             choices=("l1", "nominal", "mrac"),
             our_choice=True,
         ),
+    }
+
+
+def network_params() -> dict:
+    """The network, sensor and actuator settings of every framework scenario (defaults:
+    the perfect network, exact sensors, ideal actuators; see
+    :mod:`l1coord.framework.network`)."""
+    return {
+        "exchange": Param(
+            "ideal",
+            "str",
+            "what the agents exchange and the law reads: ideal states or measured real states",
+            choices=("ideal", "real"),
+        ),
+        "T_c": Param(None, "float", "broadcast period [s]; every ideal step h by default"),
+        "clock_offsets": Param(
+            "none",
+            "str",
+            "per-agent broadcast clock phases: none, or random in [0, T_c) from comm_seed",
+            choices=("none", "random"),
+        ),
+        "tau": Param(0.0, "float", "constant delay on every link [s]"),
+        "delay_jitter": Param(
+            "none",
+            "str",
+            "random delay added to tau: uniform(0, jitter_scale) or exponential(jitter_scale)",
+            choices=("none", "uniform", "exponential"),
+        ),
+        "jitter_scale": Param(0.0, "float", "width or mean of the jitter [s]"),
+        "max_delay": Param(
+            None, "float", "messages delayed beyond this are discarded [s] (see CommModel)"
+        ),
+        "loss": Param(
+            "bernoulli",
+            "str",
+            "loss process of every link",
+            choices=("bernoulli", "gilbert_elliott"),
+        ),
+        "p_loss": Param(0.0, "float", "Bernoulli loss probability per message"),
+        "p_gb": Param(0.0, "float", "Gilbert-Elliott probability good -> bad per message"),
+        "p_bg": Param(1.0, "float", "Gilbert-Elliott probability bad -> good per message"),
+        "p_loss_good": Param(0.0, "float", "Gilbert-Elliott loss probability, good state"),
+        "p_loss_bad": Param(1.0, "float", "Gilbert-Elliott loss probability, bad state"),
+        "hold": Param(
+            "zoh",
+            "str",
+            "what a receiver uses between messages: the last one, or it extrapolated by its "
+            "velocity",
+            choices=("zoh", "extrapolate"),
+        ),
+        "delay_form": Param(
+            "neighbours",
+            "str",
+            "only neighbours' states delayed, or the agent's own state delayed by tau too",
+            choices=("neighbours", "self"),
+        ),
+        "comm_seed": Param(0, "int", "seed of the losses, jitter and clock offsets"),
+        "sigma_q": Param(0.0, "float", "std of the measured position's noise [m]"),
+        "sigma_v": Param(0.0, "float", "std of the measured velocity's noise [m/s]"),
+        "sensor_seed": Param(0, "int", "seed of the measurement noise"),
+        "u_max": Param(None, "float", "actuator saturation |u_a| <= u_max; none by default"),
+        "rate_max": Param(None, "float", "actuator rate limit |du_a/dt| <= rate_max; none"),
+        "input_delay": Param(
+            None, "float", "delay between every tracker's output and its agent [s]; none"
+        ),
+    }
+
+
+def network_models(values: dict) -> dict:
+    """The :class:`~l1coord.framework.Framework` keywords ``comm``, ``sensors``,
+    ``actuators`` and ``exchange`` of ``values`` (``None`` for a perfect part, so the
+    defaults run the perfect loop)."""
+    comm = CommModel(
+        T_c=values["T_c"],
+        clock_offsets=None if values["clock_offsets"] == "none" else values["clock_offsets"],
+        tau=values["tau"],
+        jitter=values["delay_jitter"],
+        jitter_scale=values["jitter_scale"],
+        max_delay=values["max_delay"],
+        loss=values["loss"],
+        p_loss=values["p_loss"],
+        p_gb=values["p_gb"],
+        p_bg=values["p_bg"],
+        p_loss_good=values["p_loss_good"],
+        p_loss_bad=values["p_loss_bad"],
+        hold=values["hold"],
+        delay_form=values["delay_form"],
+        seed=values["comm_seed"],
+    )
+    sensors = SensorModel(
+        sigma_q=values["sigma_q"], sigma_v=values["sigma_v"], seed=values["sensor_seed"]
+    )
+    actuators = ActuatorModel(u_max=values["u_max"], rate_max=values["rate_max"])
+    return {
+        "comm": None if comm == CommModel() else comm,
+        "sensors": None if sensors.is_exact else sensors,
+        "actuators": None if actuators.is_ideal else actuators,
+        "exchange": values["exchange"],
     }
 
 

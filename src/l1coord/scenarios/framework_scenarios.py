@@ -49,6 +49,7 @@ from .framework_params import (
     agent_seed,
     group_params,
     make_agents,
+    network_models,
     tracker_params,
 )
 from .network import DEFAULT_SEED, check, initial_rng
@@ -63,6 +64,7 @@ __all__ = [
     "initial_rng",
     "run_trackers",
     "edge_deviation_energy",
+    "network_summary",
     "check",
     "failed_checks",
     "tracking_checks",
@@ -222,6 +224,7 @@ def run_trackers(
     trackers = _trackers(values, setup.agents)
     n = len(setup.agents)
     offs = np.zeros((n, 2)) if setup.offsets is None else np.asarray(setup.offsets, float)
+    models = network_models(values)
     results = {}
     for i, (name, tracker) in enumerate(trackers.items()):
         fw = Framework(
@@ -233,10 +236,17 @@ def run_trackers(
             p0=setup.p0,
             K_q=values["K_q"],
             leader=setup.leader,
+            **models,
         )
         step = None if progress is None else _share(progress, i, len(trackers))
         results[name] = simulate_framework(
-            fw, t_final=values["t_final"], h=h, record_every=rec, throw=False, progress=step
+            fw,
+            t_final=values["t_final"],
+            h=h,
+            record_every=rec,
+            throw=False,
+            progress=step,
+            input_delay=values["input_delay"],
         )
     n_t = max(r.time.shape[0] for r in results.values())
     time = next(r.time for r in results.values() if r.time.shape[0] == n_t)
@@ -285,6 +295,30 @@ def run_trackers(
     for k in names:
         if results[k].status != "success" and status == "success":
             status, message = results[k].status, f"tracker {k!r}: {results[k].message}"
+    imperfect = any(models[k] is not None for k in ("comm", "sensors", "actuators"))
+    imperfect = imperfect or models["exchange"] != "ideal" or values["input_delay"] is not None
+    if imperfect:
+        # the perfect network's ideal trajectory (the framework's perfect loop runs the
+        # ideal-only integrator bit for bit)
+        from ..cooperative import simulate_ideal
+
+        perfect = simulate_ideal(
+            setup.law,
+            setup.q0,
+            setup.p0,
+            topology=setup.topology,
+            t_final=values["t_final"],
+            h=h,
+            leader=setup.leader,
+            record_every=rec,
+            throw=False,
+        )
+        qp = _pad(perfect.q, n_t) + offs
+        data["q_perfect"] = (
+            ("time", "agent", "axis"),
+            qp,
+            {"units": "m", "long_name": "ideal position over the perfect network"},
+        )
     ideal_series = setup.series(time, qi[0], pi[0], lq, lp)
     series = {name: {"ideal": arr} for name, arr in ideal_series.items()}
     for ti, k in enumerate(names):
@@ -347,6 +381,21 @@ def run_trackers(
             if r.time.size > 1
             else float("nan"),
         }
+        if "network" in r.attrs:
+            tracking[k]["network"] = network_summary(r.attrs["network"])
+    if imperfect:
+        # coordination error: max_i ||q_i - q_i^perfect|| of the real agents (and of the
+        # ideal agents over the imperfect network) against the perfect network's run
+        def against_perfect(x):
+            e = np.linalg.norm(x - qp, axis=-1).max(axis=-1)
+            ok = e[np.isfinite(e)]
+            return {
+                "final": float(e[-1]) if np.isfinite(e[-1]) else float("nan"),
+                "max": float(ok.max()) if ok.size else float("nan"),
+            }
+
+        coord_err = {"ideal": against_perfect(qi[0])}
+        coord_err.update({k: against_perfect(q[ti]) for ti, k in enumerate(names)})
     metrics = {
         "trackers": names,
         "mrac": (
@@ -358,6 +407,7 @@ def run_trackers(
         "tracking": tracking,
         "coordination": coordination,
         "coordination_deviation_from_ideal": deviation,
+        **({"coordination_error_vs_perfect_network": coord_err} if imperfect else {}),
         "sampled_parameters": {u_.name: values[u_.name] for u_ in spec.uncertain},
         "agent_seed": agent_seed(values, seed),
     }
@@ -385,6 +435,25 @@ def run_trackers(
 
 
 # ---------------------------------------------------------------------------- metrics
+def network_summary(stats: dict) -> dict:
+    """The network metrics of one run (:func:`l1coord.framework.network.network_stats`):
+    delivery ratio, messages sent, dropped (lost or expired) per link (mean and largest),
+    stale arrivals, and the mean and worst age of information [s]."""
+    sent = np.asarray(stats["sent"])
+    used = sent > 0
+    dropped = np.asarray(stats["lost"]) + np.asarray(stats["expired"])
+    return {
+        "delivery_ratio": float(stats["delivery_ratio"]),
+        "messages_sent": int(sent.sum()),
+        "links": int(used.sum()),
+        "dropped_per_link_mean": float(dropped[used].mean()) if used.any() else 0.0,
+        "dropped_per_link_max": int(dropped[used].max()) if used.any() else 0,
+        "stale": int(np.asarray(stats["stale"]).sum()),
+        "mean_age_of_information": float(stats["mean_age_total"]),
+        "worst_age_of_information": float(stats["max_age_total"]),
+    }
+
+
 def edge_deviation_energy(q: ArrayLike, edges: np.ndarray, d: float) -> np.ndarray:
     """Deviation energy on a fixed graph,
     ``E = 1/(|E| + 1) sum_({i,j} in E) (||q_j - q_i|| - d)^2``.
