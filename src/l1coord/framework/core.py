@@ -230,6 +230,23 @@ _FRAMEWORK_UNITS = {
 }
 
 
+def _neighbourhood_law(law) -> bool:
+    """Whether ``law``'s row ``i`` reads only rows ``i`` and its neighbours' and no
+    per-agent parameter, so that the imperfect network may evaluate it on each agent's
+    neighbourhood alone (the library's consensus and flocking laws)."""
+    from ..cooperative import flocking
+    from ..cooperative.consensus import consensus_accel
+
+    known = {
+        consensus_accel,
+        flocking.flocking_alpha_accel,
+        flocking.flocking_gamma_accel,
+        flocking.flocking_beta_accel,
+        flocking.flocking_fixed_accel,
+    }
+    return not isinstance(law, UserLaw) and getattr(type(law), "kernel", None) in known
+
+
 def _law_kernels(law, comm: bool) -> dict:
     """The law's kernels; over an imperfect network a proximity law's row-wise kernel
     (each agent's view differs, so no pair is evaluated once for both agents)."""
@@ -468,7 +485,9 @@ def simulate_framework(
             )
         model = fw.comm or CommModel()
         radius = fw.law.proximity_radius or 0.0
-        comm_state = model.state(n, d, h, n_steps, fw.q0, fw.p0, radius, real=real)
+        comm_state = model.state(
+            n, d, h, n_steps, fw.q0, fw.p0, radius, real=real, compact=_neighbourhood_law(fw.law)
+        )
         check_recording(
             1,
             model.memory_bytes(n, d, h) // 8,

@@ -235,10 +235,21 @@ class CommModel:
         return every_step and no_offsets and no_jitter and self.tau == 0.0 and self.lossless
 
     def state(
-        self, n: int, dim: int, h: float, n_steps: int, q0, p0, radius: float, real: bool = False
+        self,
+        n: int,
+        dim: int,
+        h: float,
+        n_steps: int,
+        q0,
+        p0,
+        radius: float,
+        real: bool = False,
+        compact: bool = False,
     ):
         """The compiled loop's :class:`CommState` for ``n`` agents at ideal step ``h``;
-        ``real``: the agents exchange their measured real states.
+        ``real``: the agents exchange their measured real states; ``compact``: the
+        law is evaluated on each agent's neighbourhood alone (for a law whose row ``i``
+        reads only rows ``i`` and its neighbours' and no per-agent parameter).
 
         Refuses a broadcast period or clock offsets that are not multiples of ``h``,
         and a delay bound beyond the horizon of ``n_steps`` steps.
@@ -293,10 +304,12 @@ class CommModel:
             n_self=n_self,
             seed=self.seed,
             radius=float(radius),
+            compact=int(compact),
             real=int(real),
             RQ=np.zeros((n, dim)),
             RP=np.zeros((n, dim)),
             X0=x0,
+            LB=link_bases(self.seed, n),
             HIST=np.zeros((nb, n, 2 * dim)),
             ARR=np.full((nb, links), -1, np.int64),
             HS=np.full(links, -1, np.int64),
@@ -314,6 +327,7 @@ class CommModel:
             OUT=np.zeros((n, dim)),
             CP=np.zeros(n + 1, np.int64),
             CI=np.zeros(max(n, 1), np.int64),
+            CJ=np.zeros(max(n, 1), np.int64),
             CW=np.zeros(max(n, 1)),
         )
 
@@ -351,10 +365,12 @@ class CommState(NamedTuple):
     n_self: int
     seed: int
     radius: float
+    compact: int
     real: int
     RQ: np.ndarray
     RP: np.ndarray
     X0: np.ndarray
+    LB: np.ndarray
     HIST: np.ndarray
     ARR: np.ndarray
     HS: np.ndarray
@@ -372,19 +388,34 @@ class CommState(NamedTuple):
     OUT: np.ndarray
     CP: np.ndarray
     CI: np.ndarray
+    CJ: np.ndarray
     CW: np.ndarray
 
 
 def perfect_comm_state() -> CommState:
     """The (unused) state the perfect network's kernels receive."""
-    i1 = np.zeros(1, np.int64)
-    f1 = np.zeros(1)
-    f2 = np.zeros((1, 1))
-    return CommState(
-        1, 1.0, i1, 0.0, 0, 0.0, 0.0, 1, 0.0, 0.0, 1.0, 0.0, 1.0, 0, 0, 0, 0.0, 0, f2, f2,
-        f2, np.zeros((1, 1, 1)), np.zeros((1, 1), np.int64), i1, f2, i1, i1, i1, i1, i1,
-        f1, i1, f1, f2, f2, f2, i1, i1, f1,
-    )  # fmt: skip
+    ints = {"n_c": 1, "jitter": 0, "loss": 1, "hold": 0, "n_self": 0, "seed": 0}
+    ints.update(compact=0, real=0)
+    values = {}
+    floats = ("h", "tau", "scale", "max_delay", "p_loss", "p_gb", "p_bg", "p_good", "p_bad")
+    for name in CommState._fields:
+        if name in ints:
+            values[name] = ints[name]
+        elif name in floats or name == "radius":
+            values[name] = 0.0
+        elif name in ("off", "HS", "GE", "SENT", "LOST", "EXPIRED", "STALE", "AGE_N", "CP"):
+            values[name] = np.zeros(1, np.int64)
+        elif name in ("CI", "CJ"):
+            values[name] = np.zeros(1, np.int64)
+        elif name in ("AGE_SUM", "AGE_MAX", "CW"):
+            values[name] = np.zeros(1)
+        elif name == "HIST":
+            values[name] = np.zeros((1, 1, 1))
+        elif name in ("ARR", "LB"):
+            values[name] = np.zeros((1, 3 if name == "LB" else 1), np.int64)
+        else:
+            values[name] = np.zeros((1, 1))
+    return CommState(**values)
 
 
 # ----------------------------------------------------------------- random numbers
@@ -411,19 +442,41 @@ def _mix32(x):
 
 
 @register_jitable
+def _base(seed, stream, a, b):
+    # the hash of a counter's fixed part (seed, stream, a, b)
+    x = _mix32((seed & 0xFFFFFFFF) + 0x9E3779B9)
+    x = _mix32(x + (seed >> 32) + 0x7F4A7C15)
+    x = _mix32(x + stream + 0x632BE5AB)
+    x = _mix32(x + a + 0x85EBCA6B)
+    return _mix32(x + b + 0xC2B2AE35)
+
+
+@register_jitable
+def _draw(base, k):
+    # the uniform draw of step k from a counter's fixed-part hash
+    x = _mix32(base + (k & 0xFFFFFFFF) + 0x27D4EB2F)
+    x = _mix32(x + (k >> 32) + 0x165667B1)
+    return (x + 0.5) / 4294967296.0
+
+
+@register_jitable
 def uniform01(seed, stream, a, b, k):
     """A uniform draw in ``(0, 1)`` from the counter ``(seed, stream, a, b, k)``.
 
     The same counter always gives the same number, compiled or in plain Python.
     """
-    x = _mix32((seed & 0xFFFFFFFF) + 0x9E3779B9)
-    x = _mix32(x + (seed >> 32) + 0x7F4A7C15)
-    x = _mix32(x + stream + 0x632BE5AB)
-    x = _mix32(x + a + 0x85EBCA6B)
-    x = _mix32(x + b + 0xC2B2AE35)
-    x = _mix32(x + (k & 0xFFFFFFFF) + 0x27D4EB2F)
-    x = _mix32(x + (k >> 32) + 0x165667B1)
-    return (x + 0.5) / 4294967296.0
+    return _draw(_base(seed, stream, a, b), k)
+
+
+def link_bases(seed: int, n: int) -> np.ndarray:
+    """The counters' fixed-part hashes of every link ``L = i n + j`` and stream
+    (loss, Gilbert-Elliott state, delay): an ``(N^2, 3)`` int64 array."""
+    out = np.zeros((n * n, 3), np.int64)
+    for i in range(n):
+        for j in range(n):
+            for c, stream in enumerate((_S_LOSS, _S_GE, _S_DELAY)):
+                out[i * n + j, c] = _base(seed, stream, i, j)
+    return out
 
 
 # ----------------------------------------------------------------- perfect network
@@ -463,31 +516,31 @@ def _send(k, h, net, comm, q, p):
             j = e if prox else net.indices[e]
             if j == i:
                 continue
-            if k < comm.off[j] or (k - comm.off[j]) % comm.n_c != 0:
+            if comm.n_c > 1 and (k < comm.off[j] or (k - comm.off[j]) % comm.n_c != 0):
                 continue
             lk = i * n + j
             comm.SENT[lk] += 1
             lost = False
             if comm.loss == 1:
                 if comm.p_loss > 0.0:
-                    lost = uniform01(comm.seed, 1, i, j, k) < comm.p_loss
+                    lost = _draw(comm.LB[lk, 0], k) < comm.p_loss
             else:
-                u = uniform01(comm.seed, 2, i, j, k)
+                u = _draw(comm.LB[lk, 1], k)
                 if comm.GE[lk] == 0:
                     if u < comm.p_gb:
                         comm.GE[lk] = 1
                 elif u < comm.p_bg:
                     comm.GE[lk] = 0
                 pl = comm.p_bad if comm.GE[lk] == 1 else comm.p_good
-                lost = uniform01(comm.seed, 1, i, j, k) < pl
+                lost = _draw(comm.LB[lk, 0], k) < pl
             if lost:
                 comm.LOST[lk] += 1
                 continue
             delay = comm.tau
             if comm.jitter == 1:
-                delay += comm.scale * uniform01(comm.seed, 3, i, j, k)
+                delay += comm.scale * _draw(comm.LB[lk, 2], k)
             elif comm.jitter == 2:
-                delay -= comm.scale * math.log(uniform01(comm.seed, 3, i, j, k))
+                delay -= comm.scale * math.log(_draw(comm.LB[lk, 2], k))
             if delay > comm.max_delay:
                 comm.EXPIRED[lk] += 1
                 continue
@@ -561,39 +614,56 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     CW = comm.CW
     status = -1
     for i in range(n):
-        cnt = _view(k, t, net, comm, q, p, i)
-        for r in range(n + 1):
-            CP[r] = 0 if r <= i else cnt
-        st = law_accel(t, VQ, VP, net.prm, CP, CI, CW, lead, comm.OUT)  # noqa: F821
-        if st >= 0 and status < 0:
-            status = st
-        for a in range(dim):
-            out[i, a] = comm.OUT[i, a]
+        if comm.compact == 1:
+            # the neighbourhood alone: row 0 the agent, rows 1..cnt its neighbours
+            cnt = _view(k, t, net, comm, q, p, i, True)
+            CP[0] = 0
+            for r in range(1, cnt + 2):
+                CP[r] = cnt
+            st = law_accel(  # noqa: F821
+                t, VQ[: cnt + 1], VP[: cnt + 1], net.prm, CP[: cnt + 2], CI, CW, lead,
+                comm.OUT[: cnt + 1],
+            )  # fmt: skip
+            if st >= 0 and status < 0:
+                status = i if st == 0 else comm.CJ[st - 1]
+            for a in range(dim):
+                out[i, a] = comm.OUT[0, a]
+        else:
+            cnt = _view(k, t, net, comm, q, p, i, False)
+            for r in range(n + 1):
+                CP[r] = 0 if r <= i else cnt
+            st = law_accel(t, VQ, VP, net.prm, CP, CI, CW, lead, comm.OUT)  # noqa: F821
+            if st >= 0 and status < 0:
+                status = st
+            for a in range(dim):
+                out[i, a] = comm.OUT[i, a]
     return status, net
 
 
 @register_jitable
-def _view(k, t, net, comm, q, p, i):
+def _view(k, t, net, comm, q, p, i, compact):
     # agent i's view into VQ, VP (its own row and its heard neighbours' rows) and its
-    # graph row into CI, CW; returns the row's length
+    # graph row into CI, CW; returns the row's length.  compact: own row 0, neighbour
+    # rows 1.. (their agents in CJ)
     n, dim = q.shape
     h = comm.h
     VQ = comm.VQ
     VP = comm.VP
+    me = 0 if compact else i
     if comm.n_self > 0:
         ks = k - comm.n_self
         nb = comm.HIST.shape[0]
         for a in range(dim):
             if ks < 0:
-                VQ[i, a] = comm.X0[i, a]
-                VP[i, a] = comm.X0[i, dim + a]
+                VQ[me, a] = comm.X0[i, a]
+                VP[me, a] = comm.X0[i, dim + a]
             else:
-                VQ[i, a] = comm.HIST[ks % nb, i, a]
-                VP[i, a] = comm.HIST[ks % nb, i, dim + a]
+                VQ[me, a] = comm.HIST[ks % nb, i, a]
+                VP[me, a] = comm.HIST[ks % nb, i, dim + a]
     else:
         for a in range(dim):
-            VQ[i, a] = q[i, a]
-            VP[i, a] = p[i, a]
+            VQ[me, a] = q[i, a]
+            VP[me, a] = p[i, a]
     prox = comm.radius > 0.0
     r2 = comm.radius * comm.radius
     if prox:
@@ -612,14 +682,16 @@ def _view(k, t, net, comm, q, p, i):
         if prox:
             d2 = 0.0
             for a in range(dim):
-                dq = comm.HX[lk, a] + dt * comm.HX[lk, dim + a] - VQ[i, a]
+                dq = comm.HX[lk, a] + dt * comm.HX[lk, dim + a] - VQ[me, a]
                 d2 += dq * dq
             if not d2 < r2:
                 continue
+        row = cnt + 1 if compact else j
         for a in range(dim):
-            VQ[j, a] = comm.HX[lk, a] + dt * comm.HX[lk, dim + a]
-            VP[j, a] = comm.HX[lk, dim + a]
-        comm.CI[cnt] = j
+            VQ[row, a] = comm.HX[lk, a] + dt * comm.HX[lk, dim + a]
+            VP[row, a] = comm.HX[lk, dim + a]
+        comm.CI[cnt] = row
+        comm.CJ[cnt] = j
         comm.CW[cnt] = 1.0 if prox else net.weights[e]
         cnt += 1
     return cnt
