@@ -12,8 +12,10 @@ a real state, so its trajectory is the ideal-only run of the same law
 
 Everything -- the law, the neighbour search, every agent and every tracker --
 runs in one compiled loop (:mod:`l1coord.framework.template`), cached on disk.
-The exchange happens in one place of that loop (step 1), where delays or
-packet loss would be added.
+The exchange happens in one place of that loop (step 1); an imperfect network
+(:mod:`l1coord.framework.network`: delay, jitter, loss, broadcast period), sensor
+noise and actuator limits are settings of the same loop (``Framework(comm=...,
+sensors=..., actuators=..., exchange=...)``).
 """
 
 from __future__ import annotations
