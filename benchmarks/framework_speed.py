@@ -482,15 +482,18 @@ def agreement(n_agents: int = 50, t_final: float = 0.2, h: float = 1e-4) -> dict
 
 
 def network_overhead(fw, t_final: float, h: float) -> tuple[float, float, dict]:
-    """Simulate times of ``fw`` on the perfect network and with a 10 ms delay and 10 %
-    Bernoulli loss on every link (both loops compiled or loaded first)."""
+    """Simulate times of ``fw`` on the perfect network and with a 10 ms delay (at most
+    ``min(100 h, t_final)``) and 10 % Bernoulli loss on every link (both loops compiled
+    or loaded first)."""
     import dataclasses
 
     from l1coord.framework.network import CommModel
 
-    lossy = dataclasses.replace(fw, comm=CommModel(tau=0.01, p_loss=0.1, seed=1))
+    warm = min(100 * h, t_final)
+    tau = round(min(0.01, warm) / h) * h  # 10 ms (shorter on a tiny horizon)
+    lossy = dataclasses.replace(fw, comm=CommModel(tau=tau, p_loss=0.1, seed=1))
     for f in (fw, lossy):  # compile or load
-        simulate_framework(f, t_final=100 * h, h=h, record_every=100)
+        simulate_framework(f, t_final=warm, h=h, record_every=1)
     a = simulate_framework(fw, t_final=t_final, h=h, record_every=100)
     b = simulate_framework(lossy, t_final=t_final, h=h, record_every=100)
     return a.attrs["timing"]["simulate_s"], b.attrs["timing"]["simulate_s"], b.attrs["network"]
