@@ -12,8 +12,10 @@ a real state, so its trajectory is the ideal-only run of the same law
 
 Everything -- the law, the neighbour search, every agent and every tracker --
 runs in one compiled loop (:mod:`l1coord.framework.template`), cached on disk.
-The exchange happens in one place of that loop (step 1), where delays or
-packet loss would be added.
+The exchange happens in one place of that loop (step 1); an imperfect network
+(:mod:`l1coord.framework.network`: delay, jitter, loss, broadcast period), sensor
+noise and actuator limits are settings of the same loop (``Framework(comm=...,
+sensors=..., actuators=..., exchange=...)``).
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ from ..models.agents import AbstractAgent
 from ..sim.codegen import Kernel, compile_loop, runtime_error, trial_call, user_kernels
 from ..sim.driver import chunks, sample_steps, topology_segments, warm_up
 from ..sim.result import SimulationResult, Status, versions
+from . import network as _nw
+from .network import ActuatorModel, CommModel, Imperfections, SensorModel
 from .template import framework_kernels, loop_source
 from .workspace import AgentState, DelayLine, IdealState, Recorder, Steps
 
@@ -77,6 +81,20 @@ class Framework:
         Position gain of the tracking reference ``y*`` (our choice, section 5.2.2).
     leader : array_like, optional
         Virtual leader ``[q_r, p_r(, a_r)]`` at ``t = 0``.
+    comm : CommModel, optional
+        The network on every link (:mod:`l1coord.framework.network`); ``None``
+        (default): the perfect network.
+    sensors : SensorModel, optional
+        Measurement noise of the trackers; ``None``: exact measurements.
+    actuators : ActuatorModel, optional
+        Saturation and rate limits of the real agents' inputs; ``None``: none.
+    exchange : {"ideal", "real"}
+        What the agents exchange and the law reads: their ideal states (the
+        framework's design, default), or their measured real states; the law's
+        command then drives each agent's ideal agent (its local reference model),
+        which its tracker follows.  ``"real"`` always runs the sampled network
+        (:mod:`l1coord.framework.network`), with ``comm``'s settings or a perfect
+        one's.
     """
 
     law: Any
@@ -88,6 +106,10 @@ class Framework:
     x0: np.ndarray | None = None
     K_q: float = 2.0
     leader: np.ndarray | None = None
+    comm: CommModel | None = None
+    sensors: SensorModel | None = None
+    actuators: ActuatorModel | None = None
+    exchange: str = "ideal"
 
     def __post_init__(self):
         agents = tuple(self.agents)
@@ -130,6 +152,16 @@ class Framework:
             if x0.shape[1] != nx:
                 raise ShapeError(describe("x0", f"shape ({n}, {nx})", x0.shape))
         positive("K_q", self.K_q)
+        for name, cls in (
+            ("comm", CommModel),
+            ("sensors", SensorModel),
+            ("actuators", ActuatorModel),
+        ):
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, cls):
+                raise ParameterTypeError(describe(name, f"a {cls.__name__} or None", v))
+        if self.exchange not in ("ideal", "real"):
+            raise ValidationError(describe("exchange", "'ideal' or 'real'", self.exchange))
         object.__setattr__(self, "agents", agents)
         object.__setattr__(self, "q0", q)
         object.__setattr__(self, "p0", p)
@@ -200,7 +232,42 @@ _FRAMEWORK_UNITS = {
 }
 
 
-def _loop(fw: Framework, controller, delay: bool):
+def _neighbourhood_law(law) -> bool:
+    """Whether ``law``'s row ``i`` reads only rows ``i`` and its neighbours' and no
+    per-agent parameter, so that the imperfect network may evaluate it on each agent's
+    neighbourhood alone (the library's consensus and flocking laws)."""
+    from ..cooperative import flocking
+    from ..cooperative.consensus import consensus_accel
+
+    known = {
+        consensus_accel,
+        flocking.flocking_alpha_accel,
+        flocking.flocking_gamma_accel,
+        flocking.flocking_beta_accel,
+        flocking.flocking_fixed_accel,
+    }
+    return not isinstance(law, UserLaw) and getattr(type(law), "kernel", None) in known
+
+
+def _law_kernels(law, comm: bool) -> dict:
+    """The law's kernels; over an imperfect network a proximity law's row-wise kernel
+    (each agent's view differs, so no pair is evaluated once for both agents)."""
+    kernels = network_kernels(law)
+    if comm and law.proximity_radius is not None and getattr(type(law), "kernel", None):
+        kernels["law_accel"] = Kernel(
+            func=type(law).kernel, role=f"cooperative law {type(law).__name__}"
+        )
+    return kernels
+
+
+def _loop(
+    fw: Framework,
+    controller,
+    delay: bool,
+    comm: bool = False,
+    noise: bool = False,
+    limits: bool = False,
+):
     """The compiled module of ``fw``'s loop, its kernels, and each agent's kind index."""
     kinds: list = []
     derivatives: list[Kernel] = []
@@ -218,9 +285,19 @@ def _loop(fw: Framework, controller, delay: bool):
         kind_of.append(kinds.index(key))
     nx = fw.x0.shape[1]
     kernels = framework_kernels(
-        derivatives, controller.kernels(), network_kernels(fw.law), nx, delay
+        derivatives,
+        controller.kernels(),
+        _law_kernels(fw.law, comm),
+        nx,
+        delay,
+        comm=comm,
+        noise=noise,
+        limits=limits,
     )
     name = f"framework_{type(controller).__name__.lower()}" + ("_delayed" if delay else "")
+    name += "_comm" if comm else ""
+    name += "_noisy" if noise else ""
+    name += "_limited" if limits else ""
     module = compile_loop(loop_source(), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels
 
@@ -395,8 +472,41 @@ def simulate_framework(
         max_memory=max_memory,
         what="the framework run",
     )
+    real = fw.exchange == "real"
+    comm_on = real or (fw.comm is not None and not fw.comm.is_perfect(h))
+    noise_on = fw.sensors is not None and not fw.sensors.is_exact
+    limits_on = fw.actuators is not None and not fw.actuators.is_ideal
+    if comm_on:
+        if ideal_every != 1:
+            raise ValidationError(
+                describe(
+                    "ideal_every",
+                    "1 over an imperfect network (the network runs at the ideal step)",
+                    ideal_every,
+                )
+            )
+        model = fw.comm or CommModel()
+        radius = fw.law.proximity_radius or 0.0
+        comm_state = model.state(
+            n, d, h, n_steps, fw.q0, fw.p0, radius, real=real, compact=_neighbourhood_law(fw.law)
+        )
+        check_recording(
+            1,
+            model.memory_bytes(n, d, h) // 8,
+            max_memory=max_memory,
+            what="the network's ring buffers",
+        )
+    else:
+        comm_state = _nw.perfect_comm_state()
+    imp = Imperfections(
+        comm=comm_state,
+        sensor=(fw.sensors or SensorModel()).state(),
+        actuator=(fw.actuators or ActuatorModel()).state(n, d, h),
+    )
     t0 = _time.perf_counter()
-    module, kind, kernels = _loop(fw, c0, delay=taus is not None)
+    module, kind, kernels = _loop(
+        fw, c0, delay=taus is not None, comm=comm_on, noise=noise_on, limits=limits_on
+    )
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
         PP[i, : a.params.size] = a.params
@@ -456,7 +566,9 @@ def simulate_framework(
 
     def warm() -> None:
         module.initialise(agents, ideal)
-        module.run_chunk(0, 0, steps, net_at(0, segments[0][2]), ideal, agents, rec, line, info)
+        module.run_chunk(
+            0, 0, steps, net_at(0, segments[0][2]), ideal, agents, rec, line, imp, info
+        )
 
     warm_up(warm, kernels, _signatures(kernels), what="the framework loop")
     compile_s = _time.perf_counter() - t0
@@ -468,7 +580,9 @@ def simulate_framework(
         stop = e + 1 if si == len(segments) - 1 else e
         for k0, k1 in chunks(stop - s, first=max(1, 20_000 // n)):
             try:
-                code = module.run_chunk(s + k0, s + k1, steps, net, ideal, agents, rec, line, info)
+                code = module.run_chunk(
+                    s + k0, s + k1, steps, net, ideal, agents, rec, line, imp, info
+                )
             except Exception as exc:
                 raise runtime_error(
                     kernels,
@@ -534,6 +648,7 @@ def simulate_framework(
         "ideal_every": ideal_every,
         "record_every": record_every,
         **({} if taus is None else {"input_delay": taus[0]}),
+        **({"network": _nw.network_stats(comm_state, n)} if comm_on else {}),
         "units": {k: u for k, (u, _) in _FRAMEWORK_UNITS.items()},
         "long_names": {k: ln for k, (_, ln) in _FRAMEWORK_UNITS.items()},
         "coords": {"axis": ["x", "y", "z"][:d], "agent": list(range(n))},
