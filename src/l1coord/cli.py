@@ -3,7 +3,8 @@
 ``l1coord list`` prints the registered scenarios; ``l1coord run ID`` runs one
 and writes ``result.nc``, ``metrics.json`` and figures; ``l1coord sweep ID``
 runs a parameter sweep and Monte Carlo study (see :mod:`l1coord.sweeps`);
-``l1coord reproduce`` reruns every scenario into one report.  User errors (bad id,
+``l1coord reproduce`` reruns every scenario into one report; ``l1coord export c ID``
+writes a scenario's controller as C99 (see :mod:`l1coord.export`).  User errors (bad id,
 key, value, file, an unwritable directory, a diverged run, a run too large
 for the memory budget) end with a one-line message on standard error and a
 non-zero exit status, never a traceback.  Ctrl-C (SIGINT) and SIGTERM stop a
@@ -539,6 +540,105 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _export_target(args):
+    """The scenario spec named by ``args.target``: a scenario id, or a TOML config file
+    whose key ``scenario`` names it (its other keys are parameter values)."""
+    from . import scenarios
+
+    target = args.target
+    overrides = {}
+    path = pathlib.Path(target)
+    if target.endswith(".toml") or path.is_file():
+        cfg = load_config(target)
+        scenario_id = cfg.pop("scenario", None)
+        if not isinstance(scenario_id, str):
+            raise ConfigError(
+                f"config file {target!r}: key 'scenario': expected the id of the scenario "
+                f"whose controller to export, got {scenario_id!r}"
+            )
+        cfg.pop("seed", None)
+        spec = scenarios.get(scenario_id)
+        for key in cfg:
+            if key not in spec.params:
+                raise ConfigError(
+                    f"config file {target!r}: key {shown(key)}: scenario "
+                    f"{spec.id!r} has no such parameter{did_you_mean(key, spec.params)}"
+                )
+        overrides.update(cfg)
+    else:
+        spec = scenarios.get(target)
+    overrides.update(parse_assignments(args.set or []))
+    return spec.replace(**overrides)
+
+
+def _cmd_export(args) -> int:
+    from .export import to_c
+    from .export.designs import scenario_design
+
+    spec = _export_target(args)
+    design = scenario_design(spec)
+    out = pathlib.Path(args.out or os.path.join("runs", f"export-{spec.id}"))
+    changed = {k: v for k, v in spec.values.items() if v != spec.params[k].default}
+    info = {"scenario": spec.id, **{f"{k} (set)": v for k, v in changed.items()}}
+    export = to_c(
+        design.controller,
+        design.h,
+        precision=args.precision,
+        prefix=args.prefix,
+        design=info,
+    )
+    doc = {
+        "scenario": spec.id,
+        "precision": export.precision,
+        "h": export.h,
+        "T_s": export.T_s,
+        "files": {},
+    }
+    if args.check:
+        from .export.check import closed_loop, deviation
+        from .sim import simulate
+
+        res = simulate(
+            design.plant,
+            design.controller,
+            design.reference,
+            t_final=design.t_final,
+            h=design.h,
+            method=design.method,
+            max_memory=None,
+        )
+        loop = closed_loop(
+            export, design.plant, design.reference, t_final=design.t_final, method=design.method
+        )
+        doc["deviation_u"] = deviation(loop["u"], res["u"])
+        doc["deviation_y"] = deviation(loop["y"], res["y"])
+    paths = export.write(out)
+    doc["files"] = {k: str(v) for k, v in paths.items()}
+    failed = args.check and export.precision == "double" and not doc["deviation_u"] <= 1e-12
+    if args.json:
+        _print_json(doc)
+    elif not args.quiet:
+        print(
+            f"{spec.id}: exported {type(design.controller).__name__} as C99 ({export.precision}), "
+            f"step every h = {export.h!r} s, adaptation every T_s = {export.T_s!r} s"
+        )
+        if args.check:
+            print(
+                f"  closed loop against the simulation over {design.t_final:g} s: "
+                f"max |u_C - u_sim| / max |u_sim| = {doc['deviation_u']:.3g}, "
+                f"y: {doc['deviation_y']:.3g}"
+            )
+        print(f"  wrote {', '.join(doc['files'].values())}")
+    if failed:
+        print(
+            "l1coord: error: the exported controller differs from the simulation "
+            f"(relative deviation {doc['deviation_u']:.3g} > 1e-12)",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    return 0
+
+
 def _output_flags(parser: argparse.ArgumentParser, quiet_help: str) -> None:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--quiet", action="store_true", help=quiet_help)
@@ -731,6 +831,32 @@ def build_parser() -> argparse.ArgumentParser:
     _output_flags(p_sw, "no progress bar, no summary")
     _max_memory_flag(p_sw)
     p_sw.set_defaults(func=_cmd_sweep)
+    p_ex = sub.add_parser("export", help="export a scenario's designed controller as code")
+    ex_sub = p_ex.add_subparsers(dest="language", required=True, parser_class=_Parser)
+    p_exc = ex_sub.add_parser(
+        "c", help="C99 header, source and example_main.c (see docs/export.md)"
+    )
+    p_exc.add_argument(
+        "target",
+        metavar="SCENARIO|CONFIG",
+        help="scenario id (ch2-mimo, l1-state-feedback) or a TOML file with 'scenario = ID' "
+        "and parameter values",
+    )
+    p_exc.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override a parameter (repeatable)"
+    )
+    p_exc.add_argument("--out", metavar="DIR", help="output directory (default runs/export-ID)")
+    p_exc.add_argument(
+        "--precision", choices=("double", "float"), default="double", help="C type of reals"
+    )
+    p_exc.add_argument("--prefix", default="l1c", help="prefix of the C names and files")
+    p_exc.add_argument(
+        "--check",
+        action="store_true",
+        help="compile the code and run it in closed loop against the scenario's simulation",
+    )
+    _output_flags(p_exc, "print nothing on success")
+    p_exc.set_defaults(func=_cmd_export)
     p_tu = sub.add_parser("tune", help="search a scenario's design parameters (Optuna TPE)")
     p_tu.add_argument("scenario", help="scenario id (ch2-mimo, l1-state-feedback)")
     p_tu.add_argument(

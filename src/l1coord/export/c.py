@@ -132,7 +132,10 @@ def _resolve_controller(controller, agent):
                     None,
                 )
             )
-        return controller.controller_for(agent), "L1Tracker (chapter-5 framework)"
+        return controller.controller_for(agent), (
+            f"L1Tracker (chapter-5 framework) of the agent {agent!r}; "
+            "ref = [y*, y*'] (tracking reference and its derivative)"
+        )
     if agent is not None:
         raise ParameterTypeError(
             describe("agent", "None for a controller that is not an L1Tracker", agent)
