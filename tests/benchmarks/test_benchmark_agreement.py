@@ -29,6 +29,7 @@ def test_every_benchmark_exposes_an_agreement_check():
     names = sorted(p.stem for p in BENCH.glob("*.py"))
     assert names == [
         "ch2_speed",
+        "export_step",
         "flocking_scale",
         "framework_speed",
         "neighbor_crossover",
@@ -45,6 +46,16 @@ def test_ch2_baselines_agree_with_the_engine():
     # the check can fail: a disagreeing baseline (or a NaN) is refused
     assert not bench.agrees({**devs, "hand": 1e-6})
     assert not bench.agrees({**devs, "numpy": float("nan")})
+
+
+def test_exported_step_agrees_with_the_engine():
+    bench = _load("export_step")
+    check = bench.agreement(n_replay=200, n_drive=300)
+    assert bench.agrees(check), check
+    assert check["checksum_c"] != 0.0  # the drivers' control moved
+    # the check can fail: a differing checksum or a NaN deviation is refused
+    assert not bench.agrees({**check, "checksum_c": check["checksum_c"] * (1 + 1e-15)})
+    assert not bench.agrees({**check, "replay_deviation": float("nan")})
 
 
 @pytest.mark.parametrize("n", [50, 300])
