@@ -5,7 +5,7 @@ The exporter reads a controller the way the compiled engine runs it: its
 parameter array ``pc`` and the state array ``cs``), its packed parameters
 ``pack(h)`` (the zero-order-hold matrices, the adaptation gain
 ``Phi(T_s)^-1 e^(A_m T_s)``, the discretised filter, all computed by the
-library) and its four kernels, which :mod:`l1coord.export._translate`
+library) and its four kernels, which the private translator of this package
 translates into C operation by operation.  ``step`` calls the kernels in the
 order of the engine's loop (:mod:`l1coord.sim.templates`):
 
