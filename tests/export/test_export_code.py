@@ -296,3 +296,16 @@ def test_cli_refuses_what_it_cannot_export(tmp_path, capsys):
     assert "key 'scenario'" in capsys.readouterr().err
     with pytest.raises(UnknownNameError):
         scenario_design(scenarios.get("ch3-ltv-track"))
+
+
+def _shape_only(t, y, ref, pc, cs):
+    for i in range(y.shape[0]):
+        cs[i] = 2.0 * float(i)
+
+
+def test_an_array_read_only_through_its_shape_compiles_without_warnings(tmp_path):
+    lib = _build(_shape_only, tmp_path)
+    y = np.zeros(7)
+    cs = np.zeros(7)
+    lib.run(ctypes.c_void_p(y.ctypes.data), ctypes.c_void_p(cs.ctypes.data))
+    np.testing.assert_array_equal(cs, 2.0 * np.arange(7))

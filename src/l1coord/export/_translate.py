@@ -744,9 +744,17 @@ def _expr_nodes(node):
 
 
 def _reads(body) -> set[str]:
+    """Names the C translation reads (an array's ``x.shape[0]`` becomes its length, not ``x``)."""
     out = set()
+    shape_bases = {
+        id(node.value)
+        for node in _walk(body)
+        if isinstance(node, ast.Attribute) and node.attr == "shape"
+    }
     for node in _walk(body):
         if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Load):
+            if id(node) in shape_bases:
+                continue
             out.add(node.id)
         elif isinstance(node, ast.AugAssign) and isinstance(node.target, ast.Name):
             out.add(node.target.id)
