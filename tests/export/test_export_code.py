@@ -309,3 +309,16 @@ def test_an_array_read_only_through_its_shape_compiles_without_warnings(tmp_path
     cs = np.zeros(7)
     lib.run(ctypes.c_void_p(y.ctypes.data), ctypes.c_void_p(cs.ctypes.data))
     np.testing.assert_array_equal(cs, 2.0 * np.arange(7))
+
+
+def test_the_closed_loop_check_refuses_a_mismatched_plant_or_reference():
+    from l1coord.errors import ShapeError
+    from l1coord.export.check import closed_loop
+    from l1coord.models import Ch2MimoPlant
+    from l1coord.references import Sinusoid
+
+    ex = to_c(_ch2_controller())
+    with pytest.raises(ShapeError, match="argument 'reference'"):
+        closed_loop(ex, Ch2MimoPlant(), Sinusoid(size=3), t_final=1e-4)
+    with pytest.raises(ShapeError, match="argument 'y'"):
+        replay(ex, np.zeros((3, 1)), np.zeros((3, 2)))

@@ -295,6 +295,10 @@ def closed_loop(
     n_y = int(plant.n_outputs)
     n_r = int(reference.size)
     n_u = export.n_u
+    if n_y < export.n_y:
+        raise ShapeError(describe("plant", f"at least {export.n_y} outputs", n_y))
+    if n_r != export.n_ref:
+        raise ShapeError(describe("reference", f"{export.n_ref} channels", n_r))
     with tempfile.TemporaryDirectory() if directory is None else _keep(directory) as d:
         lib_path = compile_shared(
             export, d, extra_sources={f"{export.prefix}_replay.c": driver_source(export)}
