@@ -195,7 +195,7 @@ class CTranslator:
         )
 
     # --------------------------------------------------------------- function
-    def _function(self, fdef, env, lengths, fn: _Func, *, func, role: str) -> str:
+    def _function(self, fdef, env, lengths, fn: _Func, *, func, role: str, voids=()) -> str:
         saved = getattr(self, "_role", None), getattr(self, "_env", None)
         saved_fn = getattr(self, "_fn", None)
         saved_len = getattr(self, "_lengths", None)
@@ -221,6 +221,7 @@ class CTranslator:
             ctype = "int" if t == INT else self.real
             init = "0" if t == INT else self._lit(0.0)
             lines.append(f"    {ctype} {self._cname(k)} = {init};")
+        lines.extend(f"    (void){v};" for v in voids)
         for p in fdef.args.args:
             if p.arg not in self._reads:
                 lines.append(f"    (void){self._cname(p.arg)};")
@@ -676,7 +677,11 @@ class CTranslator:
             if k == ARRAY:
                 lengths[n] = f"{self._cname(n)}_n"
         self.helpers[key] = fn
-        body = self._function(fdef, env, lengths, fn, func=py, role=f"kernel {py.__name__!r}")
+        # the length arguments are read only through x.shape[0]
+        voids = [f"{self._cname(n)}_n" for n, k in zip(names, kinds) if k == ARRAY]
+        body = self._function(
+            fdef, env, lengths, fn, func=py, role=f"kernel {py.__name__!r}", voids=voids
+        )
         params = []
         for n, k in zip(names, kinds):
             c = self._cname(n)
@@ -686,10 +691,7 @@ class CTranslator:
                 params.append((n, INT, f"int {c}_n"))
             else:
                 params.append((n, k, f"{'int' if k == INT else self.real} {c}"))
-        # the length arguments are read only through x.shape[0]
-        extra = [f"    (void){self._cname(n)}_n;" for n, k in zip(names, kinds) if k == ARRAY]
-        lines = body.split("\n")
-        fn.body = [lines[0], *extra, *lines[1:]]
+        fn.body = body.split("\n")
         fn.params = params
         self.helper_order.append(fn)
         return fn
