@@ -2,7 +2,7 @@
 
 :func:`replay` builds the exported source as a shared library together with a
 small driver that calls ``<prefix>_init`` once and ``<prefix>_step`` once per
-step over recorded measurements and references, loads it with :mod:`ctypes`
+step over recorded measurements and references, loads it with ``ctypes``
 and returns the control sequence of the C code.  Fed with the measurements
 ``y`` and references ``r`` of an :func:`l1coord.sim.simulate` run (recorded at
 every step), the exported controller must return the run's control ``u``:
@@ -256,7 +256,7 @@ def closed_loop(
     The plant is stepped by the engine's own stepper source
     (:func:`l1coord.sim.steppers.stepper_source`) over the plant's kernels, in a
     Numba loop of the engine's order (:mod:`l1coord.sim.templates`): output,
-    reference, ``<prefix>_step`` (called through :mod:`ctypes`), record, plant step.
+    reference, ``<prefix>_step`` (called through ``ctypes``), record, plant step.
 
     Parameters
     ----------
