@@ -2,7 +2,8 @@
 
 1. The ``ch2-mimo`` controller (section 2.4) is exported as C99 (:func:`l1coord.export.to_c`)
    and a small C driver calls ``l1c_step`` 10^7 times, timed in C with ``clock()``
-   (not through a foreign-function call);
+   (not through a foreign-function call); compiled with ``-O2 -march=native`` (Numba
+   compiles for the host processor too; ISO C mode keeps ``a * b + c`` uncontracted);
 2. the engine's own compiled controller kernels (the same ``sample``/``control``/``advance``
    the simulation loop inlines, specialised to the design's sizes) run the same driver
    loop in Numba, timed the same way;
@@ -13,7 +14,8 @@ Both drivers feed the controller the same synthetic measurements and references 
 fold ``u`` into a checksum; the checksums must be equal bit for bit, and the exported
 code, replayed over a simulation's recorded measurements, must return the simulation's
 control (:func:`agreement`, also run by the test suite on a tiny problem).  The script
-prints microseconds per step and the ratios, and exits with status 1 when a check fails.
+prints microseconds per step (the best of ``--repeat`` runs of each) and the ratios, and
+exits with status 1 when a check fails.
 
 Run:  python benchmarks/export_step.py [--steps 10000000] [--t-final 1]
 """
@@ -81,13 +83,13 @@ int main(int argc, char **argv)
 """
 
 
-def build_driver(export, directory) -> str:
-    """Compile the C driver with the exported files (``-O2`` and the warning flags)."""
+def build_driver(export, directory, optimise=("-O2", "-march=native")) -> str:
+    """Compile the C driver with the exported files (``optimise`` and the warning flags)."""
     export.write(directory)
     with open(f"{directory}/driver.c", "w") as fh:
         fh.write(DRIVER)
     exe = f"{directory}/driver"
-    cmd = [c_compiler(), *CFLAGS, "-O2", "driver.c", "l1c.c", "-o", exe, "-lm"]
+    cmd = [c_compiler(), *CFLAGS, *optimise, "driver.c", "l1c.c", "-o", exe, "-lm"]
     subprocess.run(cmd, cwd=directory, check=True, capture_output=True, text=True)
     return exe
 
@@ -175,6 +177,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=10_000_000, help="steps of the drivers")
     ap.add_argument("--t-final", type=float, default=1.0, help="horizon of the simulate run [s]")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs of each driver (best)")
     args = ap.parse_args(argv)
     d = design()
     ex = to_c(d.controller, d.h)
@@ -182,15 +185,17 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         exe = build_driver(ex, tmp)
         c_step_cost(exe, 1000)  # warm
-        sec_c, acc_c = c_step_cost(exe, args.steps)
+        runs_c = [c_step_cost(exe, args.steps) for _ in range(args.repeat)]
     run_nb = engine_kernels(d.controller, d.h)
     run_nb(1000)  # compile
-    sec_nb, acc_nb = run_nb(args.steps)
+    runs_nb = [run_nb(args.steps) for _ in range(args.repeat)]
+    sec_c, acc_c = min(runs_c)
+    sec_nb, acc_nb = min(runs_nb)
     loop_s = engine_closed_loop_cost(d, args.t_final)
     us_c = 1e6 * sec_c / args.steps
     us_nb = 1e6 * sec_nb / args.steps
     print(f"ch2-mimo controller, {args.steps:.3g} steps (h = {d.h:g} s, T_s = {ex.T_s:g} s)")
-    print(f"  exported C step (driver loop in C, -O2):   {us_c:.4f} us/step")
+    print(f"  exported C step (C loop, -O2 -march=native):{us_c:.4f} us/step")
     print(f"  engine's compiled kernels (Numba loop):    {us_nb:.4f} us/step")
     print(f"  engine's closed-loop step (simulate, RK4): {1e6 * loop_s:.4f} us/step")
     ratio_step = us_c / (1e6 * loop_s)
