@@ -195,8 +195,8 @@ def main(argv=None) -> int:
     us_c = 1e6 * sec_c / args.steps
     us_nb = 1e6 * sec_nb / args.steps
     print(f"ch2-mimo controller, {args.steps:.3g} steps (h = {d.h:g} s, T_s = {ex.T_s:g} s)")
-    print(f"  exported C step (C loop, -O2 -march=native):{us_c:.4f} us/step")
-    print(f"  engine's compiled kernels (Numba loop):    {us_nb:.4f} us/step")
+    print(f"  exported C step (C loop, -O2 -march=native): {us_c:.4f} us/step")
+    print(f"  engine's compiled kernels (Numba loop):         {us_nb:.4f} us/step")
     print(f"  engine's closed-loop step (simulate, RK4): {1e6 * loop_s:.4f} us/step")
     ratio_step = us_c / (1e6 * loop_s)
     print(f"  ratio C / engine kernels: {us_c / us_nb:.3f}; C / engine step: {ratio_step:.3f}")
