@@ -119,3 +119,33 @@ def test_bad_shapes():
         min_distance(np.zeros((1, 2)))
     with pytest.raises(ValidationError):
         relative_connectivity(topology=FixedTopology(np.zeros((1, 1))))
+
+
+@pytest.mark.parametrize("block", [1 << 21, 7])  # one block of snapshots; several blocks
+def test_batched_pair_metrics_match_per_snapshot_oracles(monkeypatch, block):
+    """The all-pairs path of small groups, batched over snapshots, against per-snapshot
+    oracles: Laplacian rank of the disk graph, brute-force distances, and the k-d tree path."""
+    import l1coord.metrics.coordination as mc
+
+    rng = np.random.default_rng(4)
+    # 30 snapshots of 12 agents spread so that the disk graph has 1 to several components
+    q = rng.uniform(0, 1, (30, 12, 2)) * np.linspace(5.0, 60.0, 30)[:, None, None]
+    q[3, 1] = q[3, 0]  # two agents at the same place
+    monkeypatch.setattr(mc, "_DENSE_BLOCK", block)
+    r, d = 8.4, 7.0
+    conn = relative_connectivity(q, r=r)
+    energy = deviation_energy(q, d, r)
+    dmin = min_distance(q)
+    rank = [np.linalg.matrix_rank(ProximityTopology(r).at(q=s).laplacian()) / 11 for s in q]
+    np.testing.assert_array_equal(conn, rank)
+    assert conn.min() < 1.0 and conn.max() == 1.0  # both kinds of snapshot occur
+    for s, e, m in zip(q, energy, dmin):
+        dist = np.linalg.norm(s[:, None] - s[None], axis=2)[np.triu_indices(12, 1)]
+        near = dist[dist < r]
+        assert e == pytest.approx(((near - d) ** 2).sum() / (near.size + 1), rel=1e-13)
+        assert m == pytest.approx(dist.min(), rel=1e-15, abs=0.0)
+    assert dmin[3] == 0.0
+    monkeypatch.setattr(mc, "_DENSE_MAX_AGENTS", 0)  # the k-d tree path
+    np.testing.assert_array_equal(relative_connectivity(q, r=r), conn)
+    np.testing.assert_allclose(deviation_energy(q, d, r), energy, rtol=1e-13)
+    np.testing.assert_allclose(min_distance(q), dmin, rtol=1e-15)

@@ -62,6 +62,35 @@ def _pairs_strict(q: np.ndarray, r: float) -> np.ndarray:
     return pairs[d < r]
 
 
+#: Largest group whose snapshots are searched for pairs all at once (every pair's
+#: distance, batched over time); larger groups use a k-d tree per snapshot.
+_DENSE_MAX_AGENTS = 128
+#: Pair distances held at once by the batched search (snapshots x pairs).
+_DENSE_BLOCK = 1 << 21
+
+
+def _dense_blocks(q: np.ndarray):
+    """Every pair's distance, in blocks of snapshots; ``None`` for groups larger than
+    ``_DENSE_MAX_AGENTS``.
+
+    Returns ``(i, j, blocks)``: the unordered pairs ``i[k] < j[k]``
+    (``numpy.triu_indices`` order) and an iterator of ``(start, dist)`` with
+    ``dist[s, k] = ||q_i - q_j||`` at snapshot ``start + s``.
+    """
+    T, n = q.shape[:2]
+    if n > _DENSE_MAX_AGENTS:
+        return None
+    i, j = np.triu_indices(n, 1)
+    step = max(1, _DENSE_BLOCK // max(1, i.size))
+
+    def blocks():
+        for start in range(0, T, step):
+            qb = q[start : start + step]
+            yield start, np.linalg.norm(qb[:, i] - qb[:, j], axis=-1)
+
+    return i, j, blocks()
+
+
 def velocity_mismatch(p: ArrayLike) -> float | np.ndarray:
     """Velocity mismatch ``K = (1/N) sum_i ||p_i - p_bar||^2``, ``p_bar = (1/N) sum_i p_i``.
 
@@ -94,6 +123,14 @@ def deviation_energy(q: ArrayLike, d: float, r: float) -> float | np.ndarray:
     d, r = positive("d", d), positive("r", r)
     if not d < r:
         raise ValidationError(describe("d", f"0 < d < r = {r!r}", d))
+    dense = _dense_blocks(q)
+    if dense is not None:
+        out = np.empty(q.shape[0])
+        for start, dist in dense[2]:
+            near = dist < r
+            dev = np.where(near, (dist - d) ** 2, 0.0).sum(axis=1)
+            out[start : start + dist.shape[0]] = dev / (near.sum(axis=1) + 1)
+        return _out(out, single)
     out = []
     for qt in q:
         pr = _pairs_strict(qt, r)
@@ -127,6 +164,13 @@ def relative_connectivity(
     n = q.shape[1]
     if n < 2:
         raise ValidationError(describe("q", "at least 2 agents", f"shape {q.shape}"))
+    dense = _dense_blocks(q)
+    if dense is not None:
+        i, j, blocks = dense
+        out = np.empty(q.shape[0])
+        for start, dist in blocks:
+            out[start : start + dist.shape[0]] = (n - _components(dist < r, i, j, n)) / (n - 1)
+        return _out(out, single)
     out = []
     for qt in q:
         pr = _pairs_strict(qt, r)
@@ -141,6 +185,23 @@ def relative_connectivity(
     return _out(out, single)
 
 
+def _components(near: np.ndarray, i: np.ndarray, j: np.ndarray, n: int) -> np.ndarray:
+    """Connected components of each snapshot's graph: ``near[t, k]`` says whether pair
+    ``(i[k], j[k])`` is an edge at snapshot ``t``.
+
+    One graph of ``T n`` nodes, snapshot ``t`` on nodes ``t n .. t n + n - 1``: its
+    components are the snapshots' components, counted per snapshot from the labels.
+    """
+    T = near.shape[0]
+    t, k = np.nonzero(near)
+    A = scipy.sparse.coo_matrix(
+        (np.ones(t.size), (t * n + i[k], t * n + j[k])), shape=(T * n, T * n)
+    )
+    _, labels = scipy.sparse.csgraph.connected_components(A, directed=False)
+    labels = np.sort(labels.reshape(T, n), axis=1)
+    return 1 + np.count_nonzero(np.diff(labels, axis=1), axis=1)
+
+
 def cohesion_radius(q: ArrayLike) -> float | np.ndarray:
     """Cohesion radius ``max_i ||q_i - q_bar||`` (Olfati-Saber 2006, Definition 1: cohesive
     flock)."""
@@ -152,11 +213,19 @@ def cohesion_radius(q: ArrayLike) -> float | np.ndarray:
 def min_distance(q: ArrayLike) -> float | np.ndarray:
     """Minimum inter-agent distance ``min_(i != j) ||q_i - q_j||`` (collision check, ch. 8).
 
-    Nearest-neighbour query of a k-d tree, ``O(N log N)`` per snapshot.
+    Every pair's distance for small groups (batched over snapshots), a
+    nearest-neighbour query of a k-d tree (``O(N log N)`` per snapshot) for
+    larger ones.
     """
     q, single = _states("q", q)
     if q.shape[1] < 2:
         raise ValidationError(describe("q", "at least 2 agents", f"shape {q.shape}"))
+    dense = _dense_blocks(q)
+    if dense is not None:
+        out = np.empty(q.shape[0])
+        for start, dist in dense[2]:
+            out[start : start + dist.shape[0]] = dist.min(axis=1)
+        return _out(out, single)
     out = [cKDTree(qt).query(qt, k=2)[0][:, 1].min() for qt in q]
     return _out(out, single)
 

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 from .._validate import as_array, positive, positive_int
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..sim.result import atomic_write
-from .common import new_figure, save_figure
+from .common import new_figure, render_frames, save_figure, write_gif
 
 if TYPE_CHECKING:
     from ..cooperative import FlockingAlgorithm3
@@ -304,9 +304,11 @@ def animate_network(
     """GIF of a network: agents, graph edges, obstacles, leader, and faded ghosts.
 
     ``frames`` recorded times, evenly spaced over ``t``, are drawn (all of them if
-    there are fewer) with matplotlib and written with
-    :class:`matplotlib.animation.PillowWriter`, atomically (rendered to a
-    temporary file, then renamed).  Each frame shows its time in the title,
+    there are fewer) with matplotlib and written as a GIF, atomically (rendered
+    to a temporary file, then renamed).  The axes, ticks and obstacles are drawn
+    once; each frame redraws only what moves and the title
+    (:func:`~l1coord.plotting.common.render_frames`), and all frames share one
+    palette (:func:`~l1coord.plotting.common.write_gif`).  Each frame shows its time in the title,
     so no two frames are identical and the GIF has exactly that many frames.
 
     Parameters
@@ -339,7 +341,6 @@ def animate_network(
     -------
     pathlib.Path
     """
-    from matplotlib.animation import PillowWriter
     from matplotlib.collections import LineCollection
 
     t = as_array("t", t, ndim=1)
@@ -373,6 +374,7 @@ def animate_network(
         (lead_path,) = ax.plot([], [], "--", color=_LEADER, lw=0.8, alpha=0.6)
         (lead_dot,) = ax.plot([], [], "*", color=_LEADER, ms=11)
     head = ax.set_title("")
+    moving = [a for a in (edges, links, ghost_dots, dots, lead_path, lead_dot) if a is not None]
 
     def draw(k: int) -> None:
         qk = q[k]
@@ -387,18 +389,5 @@ def animate_network(
             lead_dot.set_data([lead[k, 0]], [lead[k, 1]])
         head.set_text(f"{title}  t = {t[k]:.2f} s" if title else f"t = {t[k]:.2f} s")
 
-    def write(tmp: str) -> None:
-        gif = f"{tmp}.gif"  # Pillow picks the format from the suffix
-        try:
-            writer = PillowWriter(fps=fps)
-            writer.setup(fig, gif, dpi)
-            for k in idx:
-                draw(int(k))
-                writer.grab_frame()
-            writer.finish()  # only a complete set of frames is written
-            os.replace(gif, tmp)
-        finally:
-            if os.path.exists(gif):
-                os.unlink(gif)
-
-    return atomic_write(path, write)
+    images = render_frames(fig, [*moving, head], draw, [int(k) for k in idx], dpi=dpi)
+    return atomic_write(path, lambda tmp: write_gif(tmp, images, fps))
