@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import _thread
 import argparse
+import contextlib
 import gc
 import json
 import os
@@ -352,6 +353,15 @@ def _progress(args, desc: str, unit: str) -> _Bar | None:
     return _Bar(desc, unit)
 
 
+def _figure_workers(figures: bool):
+    """A worker process that renders figures while the run simulates and writes (or nothing)."""
+    if not figures:
+        return contextlib.nullcontext()
+    from .plotting.workers import render_workers
+
+    return render_workers(1)
+
+
 def _cmd_run(args) -> int:
     from . import scenarios
     from .scenarios.outputs import locked_output_dir
@@ -376,8 +386,8 @@ def _cmd_run(args) -> int:
     spec = spec.replace(**overrides)
     out = pathlib.Path(args.out or os.path.join("runs", spec.id))
     bar = _progress(args, spec.id, "step")
-    with locked_output_dir(out):  # refuses a second run into the same directory
-        try:
+    with locked_output_dir(out), _figure_workers(not args.no_figures):
+        try:  # the output directory's lock refuses a second run into it
             outcome = scenarios.run(spec, seed, progress=bar)
         finally:
             if bar is not None:

@@ -28,6 +28,7 @@ from .._validate import as_array
 from ..errors import ValidationError, describe
 from .common import new_figure, save_figure
 from .network import animate_network
+from .workers import submit, wait_all
 
 if TYPE_CHECKING:
     from ..scenarios.spec import ScenarioOutcome
@@ -172,6 +173,9 @@ def plot_framework_outcome(
 
     Uses ``outcome.dataset`` (dimensions ``(tracker, time, agent, axis)``) and
     ``outcome.extra`` (``series``, ``adjacency`` or ``radius``, ``values``).
+    Within :func:`~l1coord.plotting.workers.render_workers`, the animation and
+    the controls figure are rendered in the worker process while this one
+    renders the others.
     """
     ds = outcome.dataset
     ex = outcome.extra
@@ -183,29 +187,6 @@ def plot_framework_outcome(
     sel = {k: ds.sel(tracker=k).isel(time=np.flatnonzero(ok)) for k in names}
     leader = ds["q_leader"].values[ok] if "q_leader" in ds else None
     title = outcome.spec.id
-    paths = [
-        plot_real_and_ideal(
-            out / "trajectories.png",
-            {k: sel[k]["q"].values for k in names},
-            sel[names[0]]["q_ideal"].values,
-            leader=leader,
-            title=title,
-        ),
-        plot_tracking_errors(
-            out / "tracking_error.png",
-            t,
-            {k: sel[k]["tracking_error"].values for k in names},
-            title=title,
-        ),
-        plot_coordination(
-            out / "coordination.png",
-            t,
-            {m: {k: np.asarray(v)[ok] for k, v in by.items()} for m, by in ex["series"].items()},
-            log=tuple(ex.get("log", ())),
-            title=title,
-        ),
-        plot_controls(out / "controls.png", t, {k: sel[k]["u"].values for k in names}, title=title),
-    ]
     values = ex["values"]
     who = values["animation_tracker"] if values["animation_tracker"] in names else "l1"
     q = sel[who]["q"].values
@@ -217,8 +198,17 @@ def plot_framework_outcome(
         if ex.get("radius") is not None
         else {}
     )
-    paths.append(
-        animate_network(
+    # the animation and the controls in a worker process (when there is one), the rest here
+    elsewhere = [
+        submit(
+            plot_controls,
+            out / "controls.png",
+            t,
+            {k: sel[k]["u"].values for k in names},
+            title=title,
+        ),
+        submit(
+            animate_network,
             out / "animation.gif",
             t[good],
             q[good],
@@ -228,6 +218,36 @@ def plot_framework_outcome(
             fps=values["animation_fps"],
             title=f"{title} ({who}; ideal faded)",
             **edges,
-        )
-    )
-    return paths
+        ),
+    ]
+    try:
+        paths = [
+            plot_real_and_ideal(
+                out / "trajectories.png",
+                {k: sel[k]["q"].values for k in names},
+                sel[names[0]]["q_ideal"].values,
+                leader=leader,
+                title=title,
+            ),
+            plot_tracking_errors(
+                out / "tracking_error.png",
+                t,
+                {k: sel[k]["tracking_error"].values for k in names},
+                title=title,
+            ),
+            plot_coordination(
+                out / "coordination.png",
+                t,
+                {
+                    m: {k: np.asarray(v)[ok] for k, v in by.items()}
+                    for m, by in ex["series"].items()
+                },
+                log=tuple(ex.get("log", ())),
+                title=title,
+            ),
+        ]
+    except BaseException:
+        for h in elsewhere:  # nothing left writing into the figures directory
+            h.wait()
+        raise
+    return [*paths, *wait_all(elsewhere)]
