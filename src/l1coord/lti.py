@@ -26,12 +26,12 @@ import.
 from __future__ import annotations
 
 import numbers
+import sys
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import ArrayLike
 
 from ._optional import require
@@ -40,6 +40,7 @@ from .errors import L1CoordError, ParameterTypeError, ShapeError, ValidationErro
 
 if TYPE_CHECKING:
     import control
+    import scipy.signal
 
 __all__ = ["StateSpace", "TransferFunction", "as_state_space", "zoh_matrices"]
 
@@ -154,7 +155,8 @@ class StateSpace:
     # -- conversion ----------------------------------------------------------------------
     def to_scipy(self) -> scipy.signal.StateSpace:
         """This system as a continuous-time ``scipy.signal.StateSpace`` (copies of A, B, C, D)."""
-        return scipy.signal.StateSpace(self.A.copy(), self.B.copy(), self.C.copy(), self.D.copy())
+        signal = _signal()
+        return signal.StateSpace(self.A.copy(), self.B.copy(), self.C.copy(), self.D.copy())
 
     def to_control(self) -> control.StateSpace:
         """This system as a continuous-time python-control ``StateSpace`` (``dt = 0``).
@@ -179,7 +181,8 @@ class StateSpace:
         ValidationError
             For an improper transfer function.
         """
-        if not isinstance(system, (scipy.signal.lti, scipy.signal.dlti)):
+        signal = sys.modules.get("scipy.signal")  # no SciPy system exists before it is imported
+        if signal is None or not isinstance(system, (signal.lti, signal.dlti)):
             raise ParameterTypeError(
                 describe("system", "a scipy.signal.lti object", type(system).__name__)
             )
@@ -277,12 +280,12 @@ class TransferFunction:
             return StateSpace(
                 np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[self.num[-1] / self.den[0]]]
             )
-        A, B, C, D = scipy.signal.tf2ss(self.num, self.den)
+        A, B, C, D = _signal().tf2ss(self.num, self.den)
         return StateSpace(A, B, C, D)
 
     def to_scipy(self) -> scipy.signal.TransferFunction:
         """This transfer function as a continuous-time ``scipy.signal.TransferFunction``."""
-        return scipy.signal.TransferFunction(self.num.copy(), self.den.copy())
+        return _signal().TransferFunction(self.num.copy(), self.den.copy())
 
     def to_control(self) -> control.TransferFunction:
         """This transfer function as a continuous-time python-control ``TransferFunction``.
@@ -341,6 +344,13 @@ def _continuous_dt(system, name: str) -> None:
     )
 
 
+def _signal():
+    """``scipy.signal``, imported on first use (it takes longer to import than the rest)."""
+    import scipy.signal
+
+    return scipy.signal
+
+
 def _improper(name: str, detail: str) -> ValidationError:
     return ValidationError(
         describe(name, "a proper system (numerator degree at most the denominator degree)", detail)
@@ -348,7 +358,7 @@ def _improper(name: str, detail: str) -> ValidationError:
 
 
 def _from_scipy(system, name: str) -> StateSpace:
-    if not isinstance(system, scipy.signal.StateSpace):
+    if not isinstance(system, _signal().StateSpace):
         tf = system.to_tf()
         num = np.atleast_2d(tf.num)
         den = np.trim_zeros(np.atleast_1d(tf.den), "f")
@@ -479,7 +489,8 @@ def as_state_space(system: Any, *, name: str = "system") -> StateSpace:
         return system
     if isinstance(system, TransferFunction):
         return system.to_state_space()
-    if isinstance(system, scipy.signal.dlti):
+    signal = sys.modules.get("scipy.signal")  # no SciPy system exists before it is imported
+    if signal is not None and isinstance(system, signal.dlti):
         raise ParameterTypeError(
             describe(
                 name,
@@ -487,7 +498,7 @@ def as_state_space(system: Any, *, name: str = "system") -> StateSpace:
                 f"a discrete-time {type(system).__name__} with dt={system.dt!r}",
             )
         )
-    if isinstance(system, scipy.signal.lti):
+    if signal is not None and isinstance(system, signal.lti):
         return _from_scipy(system, name)
     if all(hasattr(system, k) for k in ("A", "B", "C", "D")):  # python-control StateSpace
         _continuous_dt(system, name)

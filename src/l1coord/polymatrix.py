@@ -13,7 +13,6 @@ import warnings
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from ._validate import as_array, as_square
 from .errors import ShapeError, describe
@@ -63,6 +62,8 @@ def transfer_numerators(A, B, C) -> tuple[list[list[np.ndarray]], np.ndarray]:
     p, q = C.shape[0], B.shape[1]
     N = [[None] * q for _ in range(p)]
     den = np.poly(A)
+    import scipy.signal  # slow to import: loaded on first use
+
     for j in range(q):
         with warnings.catch_warnings():  # leading zeros of strictly proper entries
             warnings.simplefilter("ignore", scipy.signal.BadCoefficients)

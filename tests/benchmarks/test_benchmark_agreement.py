@@ -32,6 +32,7 @@ def test_every_benchmark_exposes_an_agreement_check():
         "flocking_scale",
         "framework_speed",
         "neighbor_crossover",
+        "output_overhead",
         "sweep_throughput",
     ]
     for name in names:
@@ -88,6 +89,25 @@ def test_framework_numpy_and_fused_loops_agree_with_simulate_framework():
 def test_sweep_modes_store_the_same_dataset():
     bench = _load("sweep_throughput")
     assert bench.agreement(runs=3, t_final=0.05) == []
+
+
+def test_outputs_written_with_the_figure_worker_equal_the_serial_ones(tmp_path):
+    bench = _load("output_overhead")
+    assert bench.agreement() == []
+    # the comparison sees a one-pixel change of a figure and a changed dataset value
+    import xarray as xr
+    from PIL import Image
+
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        Image.new("RGB", (8, 8), "white").save(tmp_path / d / "f.png")
+        xr.Dataset({"x": ("t", np.arange(3.0))}).to_netcdf(tmp_path / d / "r.nc")
+    assert bench._same_files(tmp_path / "a", tmp_path / "b") == []
+    im = Image.new("RGB", (8, 8), "white")
+    im.putpixel((3, 4), (254, 255, 255))
+    im.save(tmp_path / "b" / "f.png")
+    xr.Dataset({"x": ("t", np.arange(3.0) + [0, 0, 1e-12])}).to_netcdf(tmp_path / "b" / "r.nc")
+    assert len(bench._same_files(tmp_path / "a", tmp_path / "b")) == 2
 
 
 def test_ch2_script_exits_with_status_1_when_a_check_fails(monkeypatch, capsys):

@@ -38,7 +38,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from .._validate import as_array, as_square, check_hurwitz, check_nonsingular, positive, steps_per
 from ..errors import ShapeError, ValidationError, describe
@@ -139,6 +138,8 @@ def _unmatched_compensator(A_m, B_m, B_um, C, filt: StateSpace) -> StateSpace:
         num = np.zeros((m, den.size))
         for i, r in enumerate(rows):
             num[i, den.size - r.size :] = r
+        import scipy.signal  # slow to import: loaded on first use
+
         with warnings.catch_warnings():  # leading zeros are expected, see trim
             warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
             a, b, c, d = scipy.signal.tf2ss(num, den)

@@ -1,30 +1,18 @@
 """Named, runnable scenarios and their explicit registry.
 
 Every scenario of the dissertation is registered here, explicitly, in chapter
-order; nothing registers itself by walking folders.
+order, by the module and name of its spec; nothing registers itself by walking
+folders.  A scenario's module is imported when the scenario is first looked up
+(:func:`get`), so running one scenario imports only what that one needs.
 """
 
-from .ch2 import CH2_MIMO
-from .ch3 import CH3_ESTIMATE, CH3_STABILIZE, CH3_TRACK
-from .ch4 import CH4_TWO_AGENT
-from .ch6 import CH6_FIXED, CH6_SWITCHING
-from .ch7 import CH7_CONSENSUS, CH7_LEADER
-from .ch8 import CH8_FORMATION
-from .delay_margin import L1_DELAY_MARGIN
-from .ideal import (
-    CONSENSUS_IDEAL,
-    FLOCKING_IDEAL,
-    FLOCKING_OBSTACLES,
-    FORMATION_IDEAL,
-    LEADER_IDEAL,
-)
-from .l1_state_feedback import L1_STATE_FEEDBACK
 from .outputs import write_outputs
 from .spec import (
     Param,
     ScenarioOutcome,
     ScenarioSpec,
     UncertainParameter,
+    declare,
     get,
     ids,
     make,
@@ -32,29 +20,35 @@ from .spec import (
     run,
 )
 
-register(CH2_MIMO)
-register(CH3_STABILIZE)
-register(CH3_TRACK)
-register(CH3_ESTIMATE)
-register(L1_STATE_FEEDBACK)
-register(L1_DELAY_MARGIN)
-register(FLOCKING_IDEAL)
-register(FLOCKING_OBSTACLES)
-register(CONSENSUS_IDEAL)
-register(LEADER_IDEAL)
-register(FORMATION_IDEAL)
-register(CH4_TWO_AGENT)
-register(CH6_FIXED)
-register(CH6_SWITCHING)
-register(CH7_CONSENSUS)
-register(CH7_LEADER)
-register(CH8_FORMATION)
+# (id, module, spec) in chapter order; a scenario's module is imported when it is first looked up
+for _id, _module, _name in (
+    ("ch2-mimo", "ch2", "CH2_MIMO"),
+    ("ch3-ltv-stabilize", "ch3", "CH3_STABILIZE"),
+    ("ch3-ltv-track", "ch3", "CH3_TRACK"),
+    ("ch3-ltv-estimate", "ch3", "CH3_ESTIMATE"),
+    ("l1-state-feedback", "l1_state_feedback", "L1_STATE_FEEDBACK"),
+    ("l1-delay-margin", "delay_margin", "L1_DELAY_MARGIN"),
+    ("flocking-ideal", "ideal", "FLOCKING_IDEAL"),
+    ("flocking-obstacles", "ideal", "FLOCKING_OBSTACLES"),
+    ("consensus-ideal", "ideal", "CONSENSUS_IDEAL"),
+    ("leader-ideal", "ideal", "LEADER_IDEAL"),
+    ("formation-ideal", "ideal", "FORMATION_IDEAL"),
+    ("ch4-two-agent", "ch4", "CH4_TWO_AGENT"),
+    ("ch6-flocking-fixed", "ch6", "CH6_FIXED"),
+    ("ch6-flocking-switching", "ch6", "CH6_SWITCHING"),
+    ("ch7-consensus", "ch7", "CH7_CONSENSUS"),
+    ("ch7-leader", "ch7", "CH7_LEADER"),
+    ("ch8-formation", "ch8", "CH8_FORMATION"),
+):
+    declare(_id, f"{__name__}.{_module}", _name)
+del _id, _module, _name
 
 __all__ = [
     "Param",
     "ScenarioOutcome",
     "ScenarioSpec",
     "UncertainParameter",
+    "declare",
     "get",
     "ids",
     "make",

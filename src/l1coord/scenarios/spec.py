@@ -18,6 +18,7 @@ seed draws every declared uncertain parameter from its distribution through
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import inspect
 import math
 from collections.abc import Callable, Mapping
@@ -319,24 +320,63 @@ class ScenarioSpec:
         }
 
 
-_REGISTRY: dict[str, ScenarioSpec] = {}
+class _Registry(dict):
+    """Specs by id; a scenario declared with :func:`declare` is imported on first lookup."""
+
+    def __missing__(self, scenario_id: str) -> ScenarioSpec:
+        where = _DECLARED.get(scenario_id)
+        if where is None:
+            raise KeyError(scenario_id)
+        spec = getattr(importlib.import_module(where[0]), where[1])
+        if not isinstance(spec, ScenarioSpec) or spec.id != scenario_id:
+            raise ValidationError(
+                describe(
+                    f"{where[0]}.{where[1]}",
+                    f"the ScenarioSpec of {scenario_id!r}",
+                    getattr(spec, "id", type(spec).__name__),
+                )
+            )
+        dict.__setitem__(self, scenario_id, spec)
+        return spec
+
+
+_REGISTRY: dict[str, ScenarioSpec] = _Registry()
+_DECLARED: dict[str, tuple[str, str]] = {}  # id -> (module, attribute)
+_ORDER: dict[str, None] = {}  # every id, in registration order
+
+
+def declare(scenario_id: str, module: str, attribute: str) -> None:
+    """Register the scenario ``scenario_id`` by where its spec is defined.
+
+    The module is imported when the scenario is first looked up (:func:`get`),
+    so listing ids or running one scenario does not import every scenario's
+    dependencies.
+    """
+    if scenario_id in _DECLARED and _DECLARED[scenario_id] != (module, attribute):
+        raise ValidationError(
+            describe("scenario_id", f"a new scenario id ({scenario_id!r} is taken)", scenario_id)
+        )
+    _DECLARED[scenario_id] = (module, attribute)
+    _ORDER.setdefault(scenario_id)
 
 
 def register(spec: ScenarioSpec) -> ScenarioSpec:
     """Add a scenario to the registry (an id can be registered once)."""
     if not isinstance(spec, ScenarioSpec):
         raise ParameterTypeError(describe("spec", "a ScenarioSpec", spec))
-    if spec.id in _REGISTRY and _REGISTRY[spec.id] is not spec:
+    taken = spec.id in _REGISTRY or spec.id in _DECLARED
+    if taken and _REGISTRY[spec.id] is not spec:
         raise ValidationError(
             describe("spec", f"a new scenario id ({spec.id!r} is taken)", spec.id)
         )
     _REGISTRY[spec.id] = spec
+    _ORDER.setdefault(spec.id)
     return spec
 
 
 def ids() -> list[str]:
     """Registered scenario ids, in registration order."""
-    return list(_REGISTRY)
+    return [*_ORDER, *(k for k in _REGISTRY if k not in _ORDER)]
 
 
 def get(scenario_id: str) -> ScenarioSpec:
@@ -344,10 +384,11 @@ def get(scenario_id: str) -> ScenarioSpec:
     try:
         return _REGISTRY[scenario_id]
     except KeyError:
+        known = ids()
         raise UnknownNameError(
             f"unknown scenario {shown(scenario_id)}"
-            f"{did_you_mean(scenario_id, _REGISTRY)}; "
-            f"known: {', '.join(_REGISTRY)}"
+            f"{did_you_mean(scenario_id, known)}; "
+            f"known: {', '.join(known)}"
         ) from None
 
 
