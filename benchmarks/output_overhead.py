@@ -10,11 +10,13 @@ four figures, the animation and ``metrics.json``) against the ``simulate_s`` it
 reports.  The ratio end-to-end / simulate is the number to watch: the output of
 a run should cost a small fraction of its simulation.
 
-Agreement: the files a run writes with the figure worker (as the command does)
-are the files it writes without one, with the same content (every image and
-every animation frame decoded and compared pixel for pixel, the datasets value
-for value); :func:`agreement` checks that (the test suite runs it too, and the
-script exits with status 1 when it fails).
+Agreement: the files a run writes with the figure worker (as the command does:
+the animation drawn while the other trackers simulate, the dataset and some
+figures written by the worker) are the files it writes without one, with the
+same content (every image and every animation frame decoded and compared pixel
+for pixel, the datasets value for value, ``metrics.json`` but its timing);
+:func:`agreement` checks that (the test suite runs it too, and the script
+exits with status 1 when it fails).
 
 Run: ``python benchmarks/output_overhead.py`` (the default 30 s horizon takes
 about two end-to-end runs; ``--t-final 5`` for a shorter check).
@@ -91,26 +93,32 @@ def _same_files(a: pathlib.Path, b: pathlib.Path) -> list[str]:
 
 
 def agreement(settings: dict | None = None) -> list[str]:
-    """Write one run's outputs serially and with the figure worker; the differences.
+    """Run and write the scenario without and with the figure worker; the differences.
 
+    The second run is the command's path: the worker started before the run,
+    the animation drawn there while the other trackers simulate, the dataset
+    and some figures written there while this process draws the others.
     ``settings`` override the scenario's parameters (default: its quick
     variant, 0.5 s long with 4 animation frames).  Returns an empty list when
-    the two output directories agree.
+    the two output directories agree (``metrics.json`` apart from its timing).
     """
     from l1coord import scenarios
     from l1coord.plotting.workers import render_workers
 
     if settings is None:
         settings = {**scenarios.get(SCENARIO).quick, "t_final": 0.5, "animation_frames": 4}
-    outcome = scenarios.run(scenarios.make(SCENARIO, **settings), None)
+    spec = scenarios.make(SCENARIO, **settings)
     with tempfile.TemporaryDirectory() as tmp:
         here, there = pathlib.Path(tmp, "serial"), pathlib.Path(tmp, "worker")
-        scenarios.write_outputs(outcome, here)
+        scenarios.write_outputs(scenarios.run(spec, None), here)
         with render_workers(1):
-            scenarios.write_outputs(outcome, there)
+            scenarios.write_outputs(scenarios.run(spec, None), there)
         bad = _same_files(here, there)
-        if (here / "metrics.json").read_text() != (there / "metrics.json").read_text():
-            bad.append("metrics.json differs")
+        docs = [json.loads((d / "metrics.json").read_text()) for d in (here, there)]
+        for doc in docs:
+            doc.pop("timing")
+        if docs[0] != docs[1]:
+            bad.append("metrics.json differs (beyond its timing)")
     return bad
 
 

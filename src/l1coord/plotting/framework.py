@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import tempfile
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
@@ -26,6 +27,7 @@ from numpy.typing import ArrayLike
 
 from .._validate import as_array
 from ..errors import ValidationError, describe
+from ..sim.result import atomic_write
 from .common import new_figure, save_figure
 from .network import animate_network
 from .workers import submit, wait_all
@@ -39,6 +41,8 @@ __all__ = [
     "plot_coordination",
     "plot_controls",
     "plot_framework_outcome",
+    "tracker_animation",
+    "animation_gif",
 ]
 
 _COLORS = {"ideal": "0.2", "l1": "#1f77b4", "nominal": "#d62728", "mrac": "#2ca02c"}
@@ -166,6 +170,57 @@ def plot_controls(
     return save_figure(fig, path)
 
 
+def animation_gif(path_name: str = "animation.gif", **kwargs) -> bytes:
+    """The bytes of :func:`~l1coord.plotting.network.animate_network` ``(**kwargs)``.
+
+    Rendered into a temporary directory, so the GIF can be made before the
+    directory it belongs in exists (while a run still simulates its other
+    trackers) and written there later.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        return animate_network(pathlib.Path(tmp) / path_name, **kwargs).read_bytes()
+
+
+def tracker_animation(
+    t: ArrayLike,
+    q: ArrayLike,
+    q_ideal: ArrayLike,
+    leader: ArrayLike | None,
+    *,
+    values: Mapping,
+    tracker: str,
+    title: str,
+    adjacency: ArrayLike | None = None,
+    radius: float | None = None,
+) -> dict:
+    """Keyword arguments of :func:`~l1coord.plotting.network.animate_network` for the
+    animation of one tracker's real agents over their ideal agents.
+
+    The records where every real position is finite are drawn; ``values`` holds
+    the scenario's ``animation_frames`` and ``animation_fps``.
+    """
+    t = np.asarray(t, float)
+    q = np.asarray(q, float)
+    good = np.isfinite(t) & np.all(np.isfinite(q), axis=(1, 2))
+    edges = (
+        {"adjacency": adjacency}
+        if adjacency is not None
+        else {"radius": radius}
+        if radius is not None
+        else {}
+    )
+    return {
+        "t": t[good],
+        "q": q[good],
+        "ghosts": np.asarray(q_ideal, float)[good],
+        "leader": None if leader is None else np.asarray(leader, float)[good],
+        "frames": values["animation_frames"],
+        "fps": values["animation_fps"],
+        "title": f"{title} ({tracker}; ideal faded)",
+        **edges,
+    }
+
+
 def plot_framework_outcome(
     outcome: ScenarioOutcome, figures_dir: str | os.PathLike
 ) -> list[pathlib.Path]:
@@ -173,9 +228,14 @@ def plot_framework_outcome(
 
     Uses ``outcome.dataset`` (dimensions ``(tracker, time, agent, axis)``) and
     ``outcome.extra`` (``series``, ``adjacency`` or ``radius``, ``values``).
-    Within :func:`~l1coord.plotting.workers.render_workers`, the animation and
-    the controls figure are rendered in the worker process while this one
-    renders the others.
+    ``outcome.extra["animation"]``, when present, is the handle
+    (:func:`~l1coord.plotting.workers.submit`) of the animation's
+    :func:`animation_gif`, started by the runner once the animated tracker had
+    run; otherwise the animation is made here.  Within
+    :func:`~l1coord.plotting.workers.render_workers`, the animation, the
+    controls figure (and the tracking errors, when the animation was started
+    by the runner) are rendered in the worker process while this one renders
+    the others.
     """
     ds = outcome.dataset
     ex = outcome.extra
@@ -189,17 +249,33 @@ def plot_framework_outcome(
     title = outcome.spec.id
     values = ex["values"]
     who = values["animation_tracker"] if values["animation_tracker"] in names else "l1"
-    q = sel[who]["q"].values
-    good = np.all(np.isfinite(q), axis=(1, 2))
-    edges = (
-        {"adjacency": ex["adjacency"]}
-        if ex.get("adjacency") is not None
-        else {"radius": ex["radius"]}
-        if ex.get("radius") is not None
-        else {}
+    started = ex.get("animation")  # a Rendering of animation_gif, started by the runner
+    made = started
+    if made is None:
+        made = submit(
+            animate_network,
+            out / "animation.gif",
+            **tracker_animation(
+                t,
+                sel[who]["q"].values,
+                sel[who]["q_ideal"].values,
+                leader,
+                values=values,
+                tracker=who,
+                title=title,
+                adjacency=ex.get("adjacency"),
+                radius=ex.get("radius"),
+            ),
+        )
+    tracking = (
+        out / "tracking_error.png",
+        t,
+        {k: sel[k]["tracking_error"].values for k in names},
     )
-    # the animation and the controls in a worker process (when there is one), the rest here
+    # the controls figure (and the tracking errors, when the animation is made already) and
+    # the animation in a worker process, if there is one; the rest here
     elsewhere = [
+        made,
         submit(
             plot_controls,
             out / "controls.png",
@@ -207,19 +283,9 @@ def plot_framework_outcome(
             {k: sel[k]["u"].values for k in names},
             title=title,
         ),
-        submit(
-            animate_network,
-            out / "animation.gif",
-            t[good],
-            q[good],
-            ghosts=sel[who]["q_ideal"].values[good],
-            leader=None if leader is None else leader[good],
-            frames=values["animation_frames"],
-            fps=values["animation_fps"],
-            title=f"{title} ({who}; ideal faded)",
-            **edges,
-        ),
     ]
+    if started is not None:
+        elsewhere.append(submit(plot_tracking_errors, *tracking, title=title))
     try:
         paths = [
             plot_real_and_ideal(
@@ -229,12 +295,10 @@ def plot_framework_outcome(
                 leader=leader,
                 title=title,
             ),
-            plot_tracking_errors(
-                out / "tracking_error.png",
-                t,
-                {k: sel[k]["tracking_error"].values for k in names},
-                title=title,
-            ),
+        ]
+        if started is None:
+            paths.append(plot_tracking_errors(*tracking, title=title))
+        paths.append(
             plot_coordination(
                 out / "coordination.png",
                 t,
@@ -244,10 +308,18 @@ def plot_framework_outcome(
                 },
                 log=tuple(ex.get("log", ())),
                 title=title,
-            ),
-        ]
+            )
+        )
     except BaseException:
         for h in elsewhere:  # nothing left writing into the figures directory
             h.wait()
         raise
-    return [*paths, *wait_all(elsewhere)]
+    animation, controls, *more = wait_all(elsewhere)
+    if isinstance(animation, bytes):
+        data = animation
+        animation = atomic_write(
+            out / "animation.gif", lambda tmp: pathlib.Path(tmp).write_bytes(data)
+        )
+    if more:
+        paths.insert(1, more[0])
+    return [*paths, controls, animation]

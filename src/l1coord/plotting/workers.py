@@ -105,6 +105,15 @@ class Rendering:
             self._done = True
         return self._value
 
+    def __getstate__(self) -> dict:
+        # a handle travels without its future: the value if it is there, else the call
+        state = dict(self.__dict__)
+        future = state.pop("_future")
+        if not self._done and future is not None and future.done() and not future.exception():
+            state["_done"], state["_value"] = True, future.result()
+        state["_future"] = None
+        return state
+
     def wait(self) -> None:
         """Wait for the function to finish (in a worker), without its value or exception."""
         if self._future is not None:

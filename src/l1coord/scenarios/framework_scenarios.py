@@ -44,6 +44,8 @@ from numpy.typing import ArrayLike
 from ..errors import ValidationError, describe
 from ..framework import Framework, L1Tracker, MRACTracker, NominalTracker, simulate_framework
 from ..metrics import control_effort, peak_abs
+from ..plotting.framework import animation_gif, tracker_animation
+from ..plotting.workers import Rendering, submit
 from .framework_params import (
     UNCERTAIN_GROUP,
     agent_seed,
@@ -196,6 +198,27 @@ def _share(progress, index: int, count: int):
     return report
 
 
+def _start_animation(spec, values, setup, results, who, offs) -> Rendering:
+    """The handle of the animation of tracker ``who`` (made in a figure worker, if any)."""
+    r = results[who]
+    n_t = r.time.shape[0]
+    leader = None if setup.leader is None else _pad(results["l1"].leader[:, :2], n_t)[:n_t]
+    return submit(
+        animation_gif,
+        **tracker_animation(
+            r.time,
+            r.q + offs,
+            r.q_ideal + offs,
+            leader,
+            values=values,
+            tracker=who,
+            title=spec.id,
+            adjacency=setup.adjacency,
+            radius=setup.radius,
+        ),
+    )
+
+
 def run_trackers(
     spec: ScenarioSpec,
     seed: int | None,
@@ -215,6 +238,11 @@ def run_trackers(
     coordination metrics over time are in the dataset, not in ``metrics``:
     ``metric_<name>`` with dimensions ``(tracker, time)`` for the real agents and
     ``metric_<name>_ideal`` with dimension ``time`` for the ideal network.
+    ``extra["animation"]`` is the handle of the animation's GIF
+    (:func:`~l1coord.plotting.framework.animation_gif`), submitted as soon as
+    the animated tracker has run: within
+    :func:`~l1coord.plotting.workers.render_workers` a worker process draws it
+    while the other trackers run; otherwise it is drawn when the figures are.
     """
     import xarray as xr
 
@@ -223,6 +251,8 @@ def run_trackers(
     n = len(setup.agents)
     offs = np.zeros((n, 2)) if setup.offsets is None else np.asarray(setup.offsets, float)
     results = {}
+    who = values["animation_tracker"] if values["animation_tracker"] in trackers else "l1"
+    animation = None
     for i, (name, tracker) in enumerate(trackers.items()):
         fw = Framework(
             law=setup.law,
@@ -238,6 +268,8 @@ def run_trackers(
         results[name] = simulate_framework(
             fw, t_final=values["t_final"], h=h, record_every=rec, throw=False, progress=step
         )
+        if name == who:  # a figure worker, if there is one, draws it while the others run
+            animation = _start_animation(spec, values, setup, results, who, offs)
     n_t = max(r.time.shape[0] for r in results.values())
     time = next(r.time for r in results.values() if r.time.shape[0] == n_t)
     names = list(results)
@@ -371,6 +403,7 @@ def run_trackers(
         "adjacency": setup.adjacency,
         "radius": setup.radius,
         "values": values,
+        "animation": animation,
     }
     return ScenarioOutcome(
         spec=spec,
