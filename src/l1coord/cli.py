@@ -354,12 +354,12 @@ def _progress(args, desc: str, unit: str) -> _Bar | None:
 
 
 def _figure_workers(figures: bool):
-    """A worker process that renders figures while the run simulates and writes (or nothing)."""
+    """Figure workers (two, one per core up to two), started before the run simulates."""
     if not figures:
         return contextlib.nullcontext()
     from .plotting.workers import render_workers
 
-    return render_workers(1)
+    return render_workers(max(1, min(2, os.cpu_count() or 1)))
 
 
 def _cmd_run(args) -> int:

@@ -11,6 +11,7 @@ import xarray as xr
 from PIL import Image
 
 from l1coord import scenarios
+from l1coord.errors import ValidationError
 from l1coord.plotting.framework import plot_framework_outcome
 from l1coord.plotting.workers import render_workers, submit, wait_all
 from l1coord.scenarios.spec import ScenarioOutcome
@@ -74,7 +75,7 @@ def _outcome(frames=6):
 def test_framework_figures_from_a_worker_equal_those_rendered_here(tmp_path):
     out = _outcome(frames=6)
     here = plot_framework_outcome(out, tmp_path / "here")
-    with render_workers(1):
+    with render_workers(2):
         there = plot_framework_outcome(out, tmp_path / "there")
     assert (
         [p.name for p in here]
@@ -104,9 +105,17 @@ def test_framework_figures_from_a_worker_equal_those_rendered_here(tmp_path):
 
 def test_a_failing_figure_leaves_nothing_written_by_the_worker_behind(tmp_path):
     out = _outcome()
-    del out.extra["series"]  # the coordination figure, rendered here, fails
-    with render_workers(1), pytest.raises(KeyError):
+    out.extra["series"] = {}  # the coordination figure, drawn by a worker, refuses no metric
+    with render_workers(2), pytest.raises(ValidationError, match="series"):
         plot_framework_outcome(out, tmp_path / "figs")
-    # the worker's files were finished (not half-written) before the error propagated
+    # the other figures were finished (not half-written) before the error propagated
     left = sorted(p.name for p in (tmp_path / "figs").iterdir())
     assert left == ["animation.gif", "controls.png", "tracking_error.png", "trajectories.png"]
+
+
+def test_bad_figure_arguments_start_no_figure(tmp_path):
+    out = _outcome()
+    del out.extra["series"]
+    with render_workers(1), pytest.raises(KeyError):
+        plot_framework_outcome(out, tmp_path / "figs")
+    assert not (tmp_path / "figs").exists()

@@ -232,10 +232,8 @@ def plot_framework_outcome(
     (:func:`~l1coord.plotting.workers.submit`) of the animation's
     :func:`animation_gif`, started by the runner once the animated tracker had
     run; otherwise the animation is made here.  Within
-    :func:`~l1coord.plotting.workers.render_workers`, the animation, the
-    controls figure (and the tracking errors, when the animation was started
-    by the runner) are rendered in the worker process while this one renders
-    the others.
+    :func:`~l1coord.plotting.workers.render_workers`, the figures are drawn by
+    the worker processes, in parallel; otherwise here, one after the other.
     """
     ds = outcome.dataset
     ex = outcome.extra
@@ -249,77 +247,65 @@ def plot_framework_outcome(
     title = outcome.spec.id
     values = ex["values"]
     who = values["animation_tracker"] if values["animation_tracker"] in names else "l1"
-    started = ex.get("animation")  # a Rendering of animation_gif, started by the runner
-    made = started
-    if made is None:
-        made = submit(
-            animate_network,
-            out / "animation.gif",
-            **tracker_animation(
-                t,
-                sel[who]["q"].values,
-                sel[who]["q_ideal"].values,
-                leader,
-                values=values,
-                tracker=who,
-                title=title,
-                adjacency=ex.get("adjacency"),
-                radius=ex.get("radius"),
-            ),
-        )
-    tracking = (
-        out / "tracking_error.png",
-        t,
-        {k: sel[k]["tracking_error"].values for k in names},
-    )
-    # the controls figure (and the tracking errors, when the animation is made already) and
-    # the animation in a worker process, if there is one; the rest here
-    elsewhere = [
-        made,
-        submit(
-            plot_controls,
-            out / "controls.png",
-            t,
-            {k: sel[k]["u"].values for k in names},
-            title=title,
+    # every figure through submit: drawn by the figure workers when there are any (in the
+    # order given, longest first), else here, one after the other; all arguments are made
+    # before the first is submitted, so a bad one leaves nothing drawing
+    calls = [
+        (
+            plot_real_and_ideal,
+            (out / "trajectories.png", {k: sel[k]["q"].values for k in names}),
+            {"q_ideal": sel[names[0]]["q_ideal"].values, "leader": leader, "title": title},
         ),
-    ]
-    if started is not None:
-        elsewhere.append(submit(plot_tracking_errors, *tracking, title=title))
-    try:
-        paths = [
-            plot_real_and_ideal(
-                out / "trajectories.png",
-                {k: sel[k]["q"].values for k in names},
-                sel[names[0]]["q_ideal"].values,
-                leader=leader,
-                title=title,
-            ),
-        ]
-        if started is None:
-            paths.append(plot_tracking_errors(*tracking, title=title))
-        paths.append(
-            plot_coordination(
+        (
+            plot_tracking_errors,
+            (out / "tracking_error.png", t, {k: sel[k]["tracking_error"].values for k in names}),
+            {"title": title},
+        ),
+        (
+            plot_coordination,
+            (
                 out / "coordination.png",
                 t,
                 {
                     m: {k: np.asarray(v)[ok] for k, v in by.items()}
                     for m, by in ex["series"].items()
                 },
-                log=tuple(ex.get("log", ())),
-                title=title,
-            )
+            ),
+            {"log": tuple(ex.get("log", ())), "title": title},
+        ),
+        (
+            plot_controls,
+            (out / "controls.png", t, {k: sel[k]["u"].values for k in names}),
+            {"title": title},
+        ),
+    ]
+    made = ex.get("animation")  # a Rendering of animation_gif, started by the runner
+    if made is None:
+        calls.insert(
+            0,
+            (
+                animate_network,
+                (out / "animation.gif",),
+                tracker_animation(
+                    t,
+                    sel[who]["q"].values,
+                    sel[who]["q_ideal"].values,
+                    leader,
+                    values=values,
+                    tracker=who,
+                    title=title,
+                    adjacency=ex.get("adjacency"),
+                    radius=ex.get("radius"),
+                ),
+            ),
         )
-    except BaseException:
-        for h in elsewhere:  # nothing left writing into the figures directory
-            h.wait()
-        raise
-    animation, controls, *more = wait_all(elsewhere)
+    handles = [submit(fn, *args, **kwargs) for fn, args, kwargs in calls]
+    if made is not None:
+        handles.insert(0, made)
+    animation, *paths = wait_all(handles)
     if isinstance(animation, bytes):
         data = animation
         animation = atomic_write(
             out / "animation.gif", lambda tmp: pathlib.Path(tmp).write_bytes(data)
         )
-    if more:
-        paths.insert(1, more[0])
-    return [*paths, controls, animation]
+    return [*paths, animation]
