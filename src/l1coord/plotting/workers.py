@@ -17,6 +17,7 @@ whichever process wrote it.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import signal
@@ -31,8 +32,11 @@ _ACTIVE: list[ProcessPoolExecutor] = []
 
 
 def _start_worker() -> None:
-    """Worker initialiser: leave Ctrl-C to the parent, which shuts the worker down."""
+    """Worker initialiser: leave Ctrl-C to the parent, which shuts the worker down, and
+    exit without tearing the interpreter down once the pool lets the worker go (every
+    file it wrote is closed by then, and the parent waits for that exit)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    atexit.register(os._exit, 0)
 
 
 def _warm() -> int:
@@ -53,7 +57,9 @@ def render_workers(processes: int = 1) -> Iterator[None]:
     The workers are started (with the ``spawn`` method: a fresh interpreter,
     safe whatever threads the caller runs) and import the plotting modules at
     once, while the block's own work goes on.  On leaving the block, the
-    workers finish the figures they were given and exit.
+    workers finish the figures they were given and exit.  As with every use of
+    ``spawn``, a script that enters the block must guard its own top level
+    with ``if __name__ == "__main__":``.
 
     Parameters
     ----------
@@ -125,7 +131,7 @@ def submit(fn: Callable, *args: Any, **kwargs: Any) -> Rendering:
 
     ``fn`` must be a module-level function and its arguments picklable.
     Outside :func:`render_workers`, ``fn`` runs when the result is asked for
-    (:meth:`Rendering.result`), in the calling process.
+    (``Rendering.result()``), in the calling process.
     """
     future = None
     if _ACTIVE:

@@ -112,8 +112,8 @@ CHUNK_BYTES = 4 * 2**20
 def netcdf_encoding(ds) -> dict:
     """The netCDF encoding of the large variables of ``ds``: zlib (level 1, byte shuffle).
 
-    A variable of at least :data:`COMPRESS_BYTES` is compressed in chunks of
-    about :data:`CHUNK_BYTES`: whole rows of its trailing dimensions, as many
+    A variable of at least ``COMPRESS_BYTES`` is compressed in chunks of
+    about ``CHUNK_BYTES``: whole rows of its trailing dimensions, as many
     consecutive entries of its leading dimensions as fit (one entry of the first
     dimension when a single one is larger), so reading a time window of one
     tracker decompresses only the chunks it needs.  Smaller variables are stored

@@ -38,6 +38,7 @@ __all__ = [
     "ScenarioSpec",
     "ScenarioOutcome",
     "register",
+    "declare",
     "make",
     "get",
     "ids",
