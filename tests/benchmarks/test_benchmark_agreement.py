@@ -33,6 +33,7 @@ def test_every_benchmark_exposes_an_agreement_check():
         "flocking_scale",
         "framework_speed",
         "neighbor_crossover",
+        "output_overhead",
         "sweep_throughput",
         "tune_throughput",
     ]
@@ -110,6 +111,25 @@ def test_tune_evaluations_are_the_same_serially_and_on_the_cluster():
     assert bench.differences(a, [{**a[0], "elapsed_s": 2.0}]) == []
     assert bench.differences(a, [{**a[0], "error": 1.0 + 1e-15}]) == ["0:error"]
     assert bench.differences(a, [{"status": "success", "elapsed_s": 1.0}]) == ["0:error"]
+
+
+def test_outputs_written_with_the_figure_worker_equal_the_serial_ones(tmp_path):
+    bench = _load("output_overhead")
+    assert bench.agreement() == []
+    # the comparison sees a one-pixel change of a figure and a changed dataset value
+    import xarray as xr
+    from PIL import Image
+
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        Image.new("RGB", (8, 8), "white").save(tmp_path / d / "f.png")
+        xr.Dataset({"x": ("t", np.arange(3.0))}).to_netcdf(tmp_path / d / "r.nc")
+    assert bench._same_files(tmp_path / "a", tmp_path / "b") == []
+    im = Image.new("RGB", (8, 8), "white")
+    im.putpixel((3, 4), (254, 255, 255))
+    im.save(tmp_path / "b" / "f.png")
+    xr.Dataset({"x": ("t", np.arange(3.0) + [0, 0, 1e-12])}).to_netcdf(tmp_path / "b" / "r.nc")
+    assert len(bench._same_files(tmp_path / "a", tmp_path / "b")) == 2
 
 
 def test_ch2_script_exits_with_status_1_when_a_check_fails(monkeypatch, capsys):

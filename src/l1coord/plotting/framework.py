@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import pathlib
+import tempfile
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
@@ -26,8 +27,10 @@ from numpy.typing import ArrayLike
 
 from .._validate import as_array
 from ..errors import ValidationError, describe
+from ..sim.result import atomic_write
 from .common import new_figure, save_figure
 from .network import animate_network
+from .workers import submit, wait_all
 
 if TYPE_CHECKING:
     from ..scenarios.spec import ScenarioOutcome
@@ -38,6 +41,8 @@ __all__ = [
     "plot_coordination",
     "plot_controls",
     "plot_framework_outcome",
+    "tracker_animation",
+    "animation_gif",
 ]
 
 _COLORS = {"ideal": "0.2", "l1": "#1f77b4", "nominal": "#d62728", "mrac": "#2ca02c"}
@@ -165,6 +170,57 @@ def plot_controls(
     return save_figure(fig, path)
 
 
+def animation_gif(path_name: str = "animation.gif", **kwargs) -> bytes:
+    """The bytes of :func:`~l1coord.plotting.network.animate_network` ``(**kwargs)``.
+
+    Rendered into a temporary directory, so the GIF can be made before the
+    directory it belongs in exists (while a run still simulates its other
+    trackers) and written there later.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        return animate_network(pathlib.Path(tmp) / path_name, **kwargs).read_bytes()
+
+
+def tracker_animation(
+    t: ArrayLike,
+    q: ArrayLike,
+    q_ideal: ArrayLike,
+    leader: ArrayLike | None,
+    *,
+    values: Mapping,
+    tracker: str,
+    title: str,
+    adjacency: ArrayLike | None = None,
+    radius: float | None = None,
+) -> dict:
+    """Keyword arguments of :func:`~l1coord.plotting.network.animate_network` for the
+    animation of one tracker's real agents over their ideal agents.
+
+    The records where every real position is finite are drawn; ``values`` holds
+    the scenario's ``animation_frames`` and ``animation_fps``.
+    """
+    t = np.asarray(t, float)
+    q = np.asarray(q, float)
+    good = np.isfinite(t) & np.all(np.isfinite(q), axis=(1, 2))
+    edges = (
+        {"adjacency": adjacency}
+        if adjacency is not None
+        else {"radius": radius}
+        if radius is not None
+        else {}
+    )
+    return {
+        "t": t[good],
+        "q": q[good],
+        "ghosts": np.asarray(q_ideal, float)[good],
+        "leader": None if leader is None else np.asarray(leader, float)[good],
+        "frames": values["animation_frames"],
+        "fps": values["animation_fps"],
+        "title": f"{title} ({tracker}; ideal faded)",
+        **edges,
+    }
+
+
 def plot_framework_outcome(
     outcome: ScenarioOutcome, figures_dir: str | os.PathLike
 ) -> list[pathlib.Path]:
@@ -172,6 +228,12 @@ def plot_framework_outcome(
 
     Uses ``outcome.dataset`` (dimensions ``(tracker, time, agent, axis)``) and
     ``outcome.extra`` (``series``, ``adjacency`` or ``radius``, ``values``).
+    ``outcome.extra["animation"]``, when present, is the handle
+    (:func:`~l1coord.plotting.workers.submit`) of the animation's
+    :func:`animation_gif`, started by the runner once the animated tracker had
+    run; otherwise the animation is made here.  Within
+    :func:`~l1coord.plotting.workers.render_workers`, the figures are drawn by
+    the worker processes, in parallel; otherwise here, one after the other.
     """
     ds = outcome.dataset
     ex = outcome.extra
@@ -183,51 +245,67 @@ def plot_framework_outcome(
     sel = {k: ds.sel(tracker=k).isel(time=np.flatnonzero(ok)) for k in names}
     leader = ds["q_leader"].values[ok] if "q_leader" in ds else None
     title = outcome.spec.id
-    paths = [
-        plot_real_and_ideal(
-            out / "trajectories.png",
-            {k: sel[k]["q"].values for k in names},
-            sel[names[0]]["q_ideal"].values,
-            leader=leader,
-            title=title,
-        ),
-        plot_tracking_errors(
-            out / "tracking_error.png",
-            t,
-            {k: sel[k]["tracking_error"].values for k in names},
-            title=title,
-        ),
-        plot_coordination(
-            out / "coordination.png",
-            t,
-            {m: {k: np.asarray(v)[ok] for k, v in by.items()} for m, by in ex["series"].items()},
-            log=tuple(ex.get("log", ())),
-            title=title,
-        ),
-        plot_controls(out / "controls.png", t, {k: sel[k]["u"].values for k in names}, title=title),
-    ]
     values = ex["values"]
     who = values["animation_tracker"] if values["animation_tracker"] in names else "l1"
-    q = sel[who]["q"].values
-    good = np.all(np.isfinite(q), axis=(1, 2))
-    edges = (
-        {"adjacency": ex["adjacency"]}
-        if ex.get("adjacency") is not None
-        else {"radius": ex["radius"]}
-        if ex.get("radius") is not None
-        else {}
-    )
-    paths.append(
-        animate_network(
-            out / "animation.gif",
-            t[good],
-            q[good],
-            ghosts=sel[who]["q_ideal"].values[good],
-            leader=None if leader is None else leader[good],
-            frames=values["animation_frames"],
-            fps=values["animation_fps"],
-            title=f"{title} ({who}; ideal faded)",
-            **edges,
+    # every figure through submit: drawn by the figure workers when there are any (in the
+    # order given, longest first), else here, one after the other; all arguments are made
+    # before the first is submitted, so a bad one leaves nothing drawing
+    calls = [
+        (
+            plot_real_and_ideal,
+            (out / "trajectories.png", {k: sel[k]["q"].values for k in names}),
+            {"q_ideal": sel[names[0]]["q_ideal"].values, "leader": leader, "title": title},
+        ),
+        (
+            plot_tracking_errors,
+            (out / "tracking_error.png", t, {k: sel[k]["tracking_error"].values for k in names}),
+            {"title": title},
+        ),
+        (
+            plot_coordination,
+            (
+                out / "coordination.png",
+                t,
+                {
+                    m: {k: np.asarray(v)[ok] for k, v in by.items()}
+                    for m, by in ex["series"].items()
+                },
+            ),
+            {"log": tuple(ex.get("log", ())), "title": title},
+        ),
+        (
+            plot_controls,
+            (out / "controls.png", t, {k: sel[k]["u"].values for k in names}),
+            {"title": title},
+        ),
+    ]
+    made = ex.get("animation")  # a Rendering of animation_gif, started by the runner
+    if made is None:
+        calls.insert(
+            0,
+            (
+                animate_network,
+                (out / "animation.gif",),
+                tracker_animation(
+                    t,
+                    sel[who]["q"].values,
+                    sel[who]["q_ideal"].values,
+                    leader,
+                    values=values,
+                    tracker=who,
+                    title=title,
+                    adjacency=ex.get("adjacency"),
+                    radius=ex.get("radius"),
+                ),
+            ),
         )
-    )
-    return paths
+    handles = [submit(fn, *args, **kwargs) for fn, args, kwargs in calls]
+    if made is not None:
+        handles.insert(0, made)
+    animation, *paths = wait_all(handles)
+    if isinstance(animation, bytes):
+        data = animation
+        animation = atomic_write(
+            out / "animation.gif", lambda tmp: pathlib.Path(tmp).write_bytes(data)
+        )
+    return [*paths, animation]
