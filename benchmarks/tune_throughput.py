@@ -10,8 +10,11 @@ simulation, through the same function and the same pool that ``tune`` uses
 (:func:`l1coord.tune.evaluate_design`, rounds of as many designs as the pool has
 workers, the way a study asks its trials):
 
-1. ``serial``: one process, one design at a time;
-2. ``cluster``: a local Dask cluster of one single-threaded worker per core.
+1. ``serial, one thread``: one process, one design at a time, Numba limited to one
+   thread (the sweep benchmark's serial mode: one core);
+2. ``serial``: the same with Numba's threads (what ``--executor serial`` does: a
+   design's batched Monte Carlo runs and its delay-margin rounds use every core);
+3. ``cluster``: a local Dask cluster of one single-threaded worker per core.
 
 Warm, steady state: the compile cache is primed with one design first and every
 worker evaluates one design before timing.  Agreement: every design's
@@ -19,8 +22,8 @@ evaluation (objective terms, margin, condition) must be the same, value for
 value, in both modes (:func:`agreement` checks it on two tiny designs and is run
 by the test suite).  The script exits with status 1 when a design differs.
 
-Compare against: the serial mode (target: the cluster at least 1.8x its
-throughput on two cores).
+Compare against: the one-thread serial mode (target: the cluster at least 1.8x
+its throughput on two cores); the threaded serial mode is printed beside it.
 
 Run: ``python benchmarks/tune_throughput.py [--designs 8] [--workers N] [--no-margin]``.
 """
@@ -104,11 +107,21 @@ def main(argv=None) -> int:
     jobs = _jobs(designs(args.designs), seeds, margin, extra)
     warm = _jobs(designs(1), seeds, margin, extra)
 
+    import numba
+
     serial_pool = _Pool("serial", None, None)
     evaluate(serial_pool, warm)  # prime the compile cache
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        t = time.perf_counter()
+        serial = evaluate(serial_pool, jobs)
+        t_serial = time.perf_counter() - t
+    finally:
+        numba.set_num_threads(threads)
     t = time.perf_counter()
-    serial = evaluate(serial_pool, jobs)
-    t_serial = time.perf_counter() - t
+    threaded = evaluate(serial_pool, jobs)
+    t_threaded = time.perf_counter() - t
 
     pool = _Pool("local", None, args.workers)
     try:
@@ -122,14 +135,16 @@ def main(argv=None) -> int:
 
     n = len(jobs)
     failed = [i for i, ev in enumerate(serial) if ev["status"] != "success"]
-    diff = differences(serial, cluster)
+    diff = differences(serial, cluster) + [f"threaded {d}" for d in differences(serial, threaded)]
     print(
         f"{n} ch2-mimo designs, {len(seeds)} seeds each, delay margin {'on' if margin else 'off'},"
         f" {width} workers"
     )
-    print(f"  serial (one process)  {n / t_serial:6.3f} designs/s  ({t_serial:.1f} s)")
-    print(f"  local cluster         {n / t_cluster:6.3f} designs/s  ({t_cluster:.1f} s)")
-    print(f"  cluster / serial throughput: {t_serial / t_cluster:.2f}x (target >= 1.8x)")
+    print(f"  serial, one thread     {n / t_serial:6.3f} designs/s  ({t_serial:.1f} s)")
+    print(f"  serial, {threads} threads      {n / t_threaded:6.3f} designs/s  ({t_threaded:.1f} s)")
+    print(f"  local cluster          {n / t_cluster:6.3f} designs/s  ({t_cluster:.1f} s)")
+    print(f"  cluster / one-thread serial: {t_serial / t_cluster:.2f}x (target >= 1.8x)")
+    print(f"  cluster / threaded serial:   {t_threaded / t_cluster:.2f}x")
     if failed:
         print(f"  failed designs: {failed}")
     print("  agreement: " + ("ok" if not diff and not failed else f"FAILED {diff}"))
