@@ -170,15 +170,16 @@ def plot_controls(
     return save_figure(fig, path)
 
 
-def animation_gif(path_name: str = "animation.gif", **kwargs) -> bytes:
-    """The bytes of :func:`~l1coord.plotting.network.animate_network` ``(**kwargs)``.
+def animation_gif(options: Mapping, path_name: str = "animation.gif") -> bytes:
+    """The bytes of :func:`~l1coord.plotting.network.animate_network` with the keyword
+    arguments ``options`` (those :func:`tracker_animation` gives).
 
     Rendered into a temporary directory, so the GIF can be made before the
     directory it belongs in exists (while a run still simulates its other
     trackers) and written there later.
     """
     with tempfile.TemporaryDirectory() as tmp:
-        return animate_network(pathlib.Path(tmp) / path_name, **kwargs).read_bytes()
+        return animate_network(pathlib.Path(tmp) / path_name, **options).read_bytes()
 
 
 def tracker_animation(
@@ -299,7 +300,7 @@ def plot_framework_outcome(
                 ),
             ),
         )
-    handles = [submit(fn, *args, **kwargs) for fn, args, kwargs in calls]
+    handles = [submit(fn, *args, kwargs=kwargs) for fn, args, kwargs in calls]
     if made is not None:
         handles.insert(0, made)
     animation, *paths = wait_all(handles)

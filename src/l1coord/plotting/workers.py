@@ -21,7 +21,7 @@ import atexit
 import contextlib
 import os
 import signal
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -126,13 +126,15 @@ class Rendering:
             self._future.exception()
 
 
-def submit(fn: Callable, *args: Any, **kwargs: Any) -> Rendering:
+def submit(fn: Callable, *args: Any, kwargs: Mapping[str, Any] | None = None) -> Rendering:
     """Render ``fn(*args, **kwargs)`` in a worker within :func:`render_workers`.
 
-    ``fn`` must be a module-level function and its arguments picklable.
-    Outside :func:`render_workers`, ``fn`` runs when the result is asked for
+    ``fn`` must be a module-level function and its arguments (``args``, and the
+    keyword arguments in the mapping ``kwargs``) picklable.  Outside
+    :func:`render_workers`, ``fn`` runs when the result is asked for
     (``Rendering.result()``), in the calling process.
     """
+    kwargs = dict(kwargs or {})
     future = None
     if _ACTIVE:
         try:

@@ -207,7 +207,7 @@ def _start_animation(spec, values, setup, results, who, offs) -> Rendering:
     leader = None if setup.leader is None else _pad(results["l1"].leader[:, :2], n_t)[:n_t]
     return submit(
         animation_gif,
-        **tracker_animation(
+        tracker_animation(
             r.time,
             r.q + offs,
             r.q_ideal + offs,
