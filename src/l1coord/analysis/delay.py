@@ -50,9 +50,11 @@ if TYPE_CHECKING:
 __all__ = [
     "DelayCriterion",
     "DelayMarginResult",
+    "as_criterion",
     "margin_search",
     "simulated_delay_margin",
     "tracking_error",
+    "window_errors",
 ]
 
 
@@ -167,10 +169,7 @@ def tracking_error(
     inf = (math.inf, math.inf)
     if res.status.value != "success":
         return inf
-    window = criterion.window if criterion.window is not None else 0.25 * t_final
     t = res.time
-    keep = t >= t_final - window - 1e-12
-    before = (t >= t_final - 2 * window - 1e-12) & ~keep
     y = res.signals["y"]
     idx = list(range(y.shape[1])) if criterion.outputs is None else list(criterion.outputs)
     if criterion.target == "reference":
@@ -191,11 +190,32 @@ def tracking_error(
                 criterion.target,
             )
         )
-    err = np.abs(y[:, idx] - tgt)
+    return window_errors(t, np.abs(y[:, idx] - tgt), criterion, t_final)
+
+
+def window_errors(
+    t: np.ndarray, err: np.ndarray, criterion: DelayCriterion, t_final: float
+) -> tuple[float, float]:
+    """``(e_prev, e)``: the largest of ``err`` (time along its first axis) over the window
+    before the final one and over the final window of ``criterion``.
+
+    ``(inf, inf)`` when ``err`` is not finite or the final window holds no time.
+    """
+    window = criterion.window if criterion.window is not None else 0.25 * t_final
+    keep = t >= t_final - window - 1e-12
+    before = (t >= t_final - 2 * window - 1e-12) & ~keep
     if not np.all(np.isfinite(err)) or not keep.any():
-        return inf
+        return math.inf, math.inf
     e = float(err[keep].max())
     return (float(err[before].max()) if before.any() else math.inf), e
+
+
+def as_criterion(criterion: DelayCriterion | None) -> DelayCriterion:
+    """``criterion``, or ``DelayCriterion()`` for ``None``; anything else is refused."""
+    criterion = DelayCriterion() if criterion is None else criterion
+    if not isinstance(criterion, DelayCriterion):
+        raise ValidationError(describe("criterion", "a DelayCriterion", criterion))
+    return criterion
 
 
 def simulated_delay_margin(
@@ -237,13 +257,8 @@ def simulated_delay_margin(
     -------
     DelayMarginResult
     """
-    criterion = DelayCriterion() if criterion is None else criterion
-    if not isinstance(criterion, DelayCriterion):
-        raise ValidationError(describe("criterion", "a DelayCriterion", criterion))
+    criterion = as_criterion(criterion)
     t_final = positive("t_final", t_final)
-    tau_max = positive("tau_max", tau_max)
-    rel_tol = positive("rel_tol", rel_tol)
-    points = positive_int("points", points)
     case = tuple(case)
     kw = dict(
         t_final=t_final,
@@ -277,8 +292,12 @@ def margin_search(
 
     ``run(taus)`` simulates the loop with each delay of ``taus`` (the first round
     starts with ``0.0``) and returns each run's ``(e_prev, e)`` (``(inf, inf)`` for a
-    run that diverged); ``criterion.passes`` decides each run.
+    run that diverged); ``criterion.passes`` decides each run.  ``tau_max``, ``rel_tol``
+    and ``points`` are checked before the first run.
     """
+    tau_max = positive("tau_max", tau_max)
+    rel_tol = positive("rel_tol", rel_tol)
+    points = positive_int("points", points)
     evaluations: list[tuple[float, bool, float]] = []
 
     def judged(taus):

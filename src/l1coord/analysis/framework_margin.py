@@ -24,9 +24,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._validate import positive, positive_int
+from .._validate import positive
 from ..errors import ValidationError, describe
-from .delay import DelayCriterion, DelayMarginResult, margin_search
+from .delay import (
+    DelayCriterion,
+    DelayMarginResult,
+    as_criterion,
+    margin_search,
+    window_errors,
+)
 
 if TYPE_CHECKING:
     from ..framework import Framework, FrameworkResult
@@ -56,15 +62,8 @@ def framework_tracking_error(
             return inf
         target = undelayed.q
     agents = list(range(res.q.shape[1])) if criterion.outputs is None else list(criterion.outputs)
-    err = np.linalg.norm(res.q[:, agents] - target[:, agents], axis=-1).max(axis=1)
-    window = criterion.window if criterion.window is not None else 0.25 * t_final
-    t = res.time
-    keep = t >= t_final - window - 1e-12
-    before = (t >= t_final - 2 * window - 1e-12) & ~keep
-    if not np.all(np.isfinite(err)) or not keep.any():
-        return inf
-    e = float(err[keep].max())
-    return (float(err[before].max()) if before.any() else math.inf), e
+    err = np.linalg.norm(res.q[:, agents] - target[:, agents], axis=-1)
+    return window_errors(res.time, err, criterion, t_final)
 
 
 def framework_delay_margin(
@@ -109,9 +108,7 @@ def framework_delay_margin(
 
     if not isinstance(framework, Framework):
         raise ValidationError(describe("framework", "a Framework", type(framework).__name__))
-    criterion = DelayCriterion() if criterion is None else criterion
-    if not isinstance(criterion, DelayCriterion):
-        raise ValidationError(describe("criterion", "a DelayCriterion", criterion))
+    criterion = as_criterion(criterion)
     if criterion.target not in _TARGETS:
         raise ValidationError(
             describe(
@@ -128,9 +125,6 @@ def framework_delay_margin(
                 describe("criterion.outputs", f"agent indices in [0, {n})", criterion.outputs)
             )
     t_final = positive("t_final", t_final)
-    tau_max = positive("tau_max", tau_max)
-    rel_tol = positive("rel_tol", rel_tol)
-    points = positive_int("points", points)
     kw = dict(
         t_final=t_final,
         h=h,
