@@ -7,8 +7,9 @@ The evaluations of ``l1coord tune ch2-mimo``: each design (a point of ``k``,
 README's study searches) runs its Monte Carlo seeds batched through the sweep
 engine, the L1 design condition and, by default, its time-delay margin by
 simulation, through the same function and the same pool that ``tune`` uses
-(:func:`l1coord.tune.evaluate_design`, rounds of as many designs as the pool has
-workers, the way a study asks its trials):
+(:func:`l1coord.tune.evaluate_design`, as many designs in flight as the pool has
+workers, a free worker taking the next design at once, the way a study asks its
+trials):
 
 1. ``serial, one thread``: one process, one design at a time, Numba limited to one
    thread (the sweep benchmark's serial mode: one core);
@@ -57,11 +58,8 @@ def _jobs(points: list[dict], seeds: list, margin: bool, extra: dict) -> list[tu
 
 
 def evaluate(pool, jobs: list[tuple]) -> list[dict]:
-    """Evaluate ``jobs`` in rounds of the pool's width, as a study asks its trials."""
-    out: list[dict] = []
-    for i in range(0, len(jobs), pool.width):
-        out.extend(pool.map(jobs[i : i + pool.width]))
-    return out
+    """Evaluate ``jobs`` the way a study runs its trials (:meth:`l1coord.tune._Pool.run`)."""
+    return pool.map(jobs)
 
 
 def differences(a: list[dict], b: list[dict]) -> list[str]:

@@ -920,7 +920,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=int,
         default=None,
-        help="local cluster workers, trials per round (default: one per core)",
+        help="local cluster workers, trials in flight at once (default: one per core)",
     )
     p_tu.add_argument("--sampler-seed", type=int, default=0, help="seed of the TPE sampler")
     _output_flags(p_tu, "no progress bar, no summary")

@@ -25,11 +25,14 @@ names per scenario are in :data:`OBJECTIVES`), subject to constraints:
 Sampler: Optuna's TPE with these constraints (infeasible trials rank behind
 feasible ones).  Storage: SQLite in the output directory, so rerunning the same
 command resumes the study and a finished study can be inspected with Optuna's
-tools.  Evaluations: each round asks as many trials as there are workers and
-runs them in parallel, every trial's Monte Carlo runs batched through the sweep
-engine's :func:`l1coord.sweeps.run_task` (one compiled loop per trial) on the
-local Dask cluster, an existing scheduler or serially; finished runs are kept
-in the sweep store ``DIR/points/``.
+tools.  Evaluations: as many trials are in flight as there are workers; a
+finished trial is told at once and the next one asked, so no worker waits for
+another's design (with Optuna's constant liar for the trials still running).
+A trial's Monte Carlo runs are batched through the sweep engine's
+:func:`l1coord.sweeps.run_task` (one compiled loop per trial) on the local Dask
+cluster, an existing scheduler or serially; finished runs are kept in the sweep
+store ``DIR/points/``.  Serially a study is reproducible from its sampler seed; in
+parallel the trials asked depend on the order in which evaluations finish.
 
 ``T_s`` is the adaptation period and must be a multiple of the integration
 step: a sampled ``T_s`` is snapped to ``t_final / n`` (whole number of periods
@@ -383,12 +386,12 @@ def tune(
     scheduler : str, optional
         Dask scheduler address for ``executor="cluster"``.
     n_workers : int, optional
-        Local cluster workers (default: one per core); trials per round.
+        Local cluster workers (default: one per core); trials in flight at once.
     sampler_seed : int
         Seed of the TPE sampler.
     progress : callable, optional
         Called as ``progress(done, total)`` with the number of finished trials after each
-        round; ``None`` (the default) reports nothing.
+        trial; ``None`` (the default) reports nothing.
     """
     from . import scenarios
     from .scenarios.outputs import check_output_dir
@@ -492,35 +495,34 @@ def tune(
             raise ConfigError(
                 f"delay_margin>=default: the default design fails ({default.get('message')})"
             )
-        for t in study.trials:  # trials of an interrupted round: failed, asked again
+        for t in study.trials:  # trials of an interrupted study: failed, asked again
             if t.state == optuna.trial.TrialState.RUNNING:
                 study.tell(t.number, state=optuna.trial.TrialState.FAIL)
         done = [t for t in study.trials if t.state.is_finished()]
-        remaining = n_trials - len(done)
-        width = pool.width
-        while remaining > 0:
-            k = min(width, remaining)
-            trials = [study.ask(dists) for _ in range(k)]
-            jobs = []
-            for tr in trials:
-                ov = design_values(base, tr.params)
-                tr.set_user_attr("design", {n: float(v) for n, v in ov.items()})
-                jobs.append(
-                    (spec.id, {**fixed, **ov}, seed_list, store_dir, need_margin, need_cond)
-                )
-            for tr, ev in zip(trials, pool.map(jobs)):
-                if ev["status"] != "success":
-                    tr.set_user_attr("message", ev.get("message", ""))
-                    study.tell(tr, state=optuna.trial.TrialState.FAIL)
-                    continue
+        asked: dict[int, object] = {}
+
+        def start(i: int) -> tuple:
+            tr = study.ask(dists)
+            asked[i] = tr
+            ov = design_values(base, tr.params)
+            tr.set_user_attr("design", {n: float(v) for n, v in ov.items()})
+            return (spec.id, {**fixed, **ov}, seed_list, store_dir, need_margin, need_cond)
+
+        def finish(i: int, ev: dict) -> None:
+            tr = asked.pop(i)
+            if ev["status"] != "success":
+                tr.set_user_attr("message", ev.get("message", ""))
+                study.tell(tr, state=optuna.trial.TrialState.FAIL)
+            else:
                 for key in ("error", "effort", "hf", "delay_margin", "l1_condition"):
                     if key in ev:
                         tr.set_user_attr(key, ev[key])
                 tr.set_user_attr("constraints", _violations(ev, cons, default_margin))
                 study.tell(tr, _objective(ev, w_effort, w_hf))
-            remaining -= k
             if progress is not None:
                 progress(len([t for t in study.trials if t.state.is_finished()]), n_trials)
+
+        pool.run(max(n_trials - len(done), 0), start, finish)
     finally:
         pool.close()
     return _write_outputs(
@@ -557,16 +559,48 @@ class _Pool:
             self.width = _dask.n_threads(self.client)
 
     def map(self, jobs: list[tuple]) -> list[dict]:
-        if self.client is None:
-            return [evaluate_design(*j) for j in jobs]
-        futures = [self.client.submit(evaluate_design, *j, pure=False) for j in jobs]
-        out = []
-        for f in futures:
-            try:
-                out.append(f.result())
-            except Exception as exc:  # a lost worker: the trial fails, the study goes on
-                out.append({"status": "failed", "message": f"{type(exc).__name__}: {exc}"})
+        """Evaluate ``jobs`` and return their evaluations in order."""
+        out: list[dict | None] = [None] * len(jobs)
+
+        def finish(i: int, ev: dict) -> None:
+            out[i] = ev
+
+        self.run(len(jobs), jobs.__getitem__, finish)
         return out
+
+    def run(self, n: int, start: Callable[[int], tuple], finish: Callable[[int, dict], None]):
+        """Evaluate ``n`` jobs, at most :attr:`width` at a time.
+
+        ``start(i)`` gives job ``i`` when a worker is free to take it, and ``finish(i,
+        evaluation)`` receives it as soon as it is done, in order of completion: a worker
+        never waits for another's design.  Serially, jobs run one after the other in order.
+        """
+        if self.client is None:
+            for i in range(n):
+                finish(i, evaluate_design(*start(i)))
+            return
+        from distributed import wait
+
+        pending: dict = {}
+        i = 0
+        try:
+            while i < n or pending:
+                while i < n and len(pending) < self.width:
+                    pending[self.client.submit(evaluate_design, *start(i), pure=False)] = i
+                    i += 1
+                done, _ = wait(list(pending), return_when="FIRST_COMPLETED")
+                for f in sorted(done, key=pending.__getitem__):
+                    finish(pending.pop(f), self._result(f))
+        finally:
+            for f in pending:
+                f.cancel()
+
+    @staticmethod
+    def _result(future) -> dict:
+        try:
+            return future.result()
+        except Exception as exc:  # a lost worker: the trial fails, the study goes on
+            return {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
 
     def close(self):
         if self.client is not None:
