@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from _linear_agents import ALPHA, BETA, linear_agent
 from scipy.optimize import brentq
 
 from l1coord.analysis import DelayCriterion, framework_delay_margin
@@ -24,14 +25,7 @@ from l1coord.framework import Framework, NominalTracker
 from l1coord.graphs import cycle
 from l1coord.models.agents import UserAgent
 
-ALPHA, BETA, K_Q = -10.0, 2.0, 2.0
-
-
-def linear_agent(t, x, u, p, dx):
-    """q' = v, v' = -10 v + 2 u (two dimensions)."""
-    for k in range(2):
-        dx[k] = x[2 + k]
-        dx[2 + k] = -10.0 * x[2 + k] + 2.0 * u[k]
+K_Q = 2.0
 
 
 def _framework(a_m, n=3):

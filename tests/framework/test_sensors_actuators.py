@@ -4,53 +4,19 @@ import dataclasses
 
 import numpy as np
 import pytest
+from _linear_agents import ALPHA, BETA, consensus_framework, linear_agent, rk4_step
 
-from l1coord.cooperative import Consensus
 from l1coord.errors import ValidationError
-from l1coord.framework import Framework, L1Tracker, simulate_framework
+from l1coord.framework import simulate_framework
 from l1coord.framework.network import (
     ActuatorModel,
     SensorModel,
     gaussian_sensor_noise,
     limited_actuator,
 )
-from l1coord.graphs import cycle
 from l1coord.models.agents import NonAffineAgent, UserAgent, heterogeneous
 
 H = 1e-3
-
-
-def linear_agent(t, x, u, p, dx):
-    """q' = v, v' = -10 v + 2 u (two dimensions)."""
-    for k in range(2):
-        dx[k] = x[2 + k]
-        dx[2 + k] = -10.0 * x[2 + k] + 2.0 * u[k]
-
-
-def _rk4(x, u):
-    def f(z):
-        dz = np.empty(4)
-        linear_agent(0.0, z, u, None, dz)
-        return dz
-
-    k1 = f(x)
-    k2 = f(x + 0.5 * H * k1)
-    k3 = f(x + 0.5 * H * k2)
-    k4 = f(x + H * k3)
-    return x + H / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
-def _fw(agents, n=4, seed=3, **kw):
-    rng = np.random.default_rng(seed)
-    return Framework(
-        law=Consensus(gamma=1.0),
-        topology=cycle(n),
-        agents=agents,
-        tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=H),
-        q0=rng.normal(size=(n, 2)),
-        p0=rng.normal(size=(n, 2)),
-        **kw,
-    )
 
 
 def test_the_noise_kernel_is_seeded_standard_gaussian_noise():
@@ -78,7 +44,9 @@ def test_the_noise_kernel_is_seeded_standard_gaussian_noise():
 
 def test_the_tracker_sees_the_noisy_position_in_its_reference():
     sigma = 0.01
-    fw = _fw(heterogeneous(NonAffineAgent(), 4, seed=1), sensors=SensorModel(sigma_q=sigma, seed=3))
+    fw = consensus_framework(
+        heterogeneous(NonAffineAgent(), 4, seed=1), H, sensors=SensorModel(sigma_q=sigma, seed=3)
+    )
     res = simulate_framework(fw, t_final=1.0, h=H, record_every=1)
     # y* = p^id + K_q (q^id - q_measured): the noise is (p^id + K_q (q^id - q) - y*) / K_q
     noise = (res.p_ideal + fw.K_q * (res.q_ideal - res.q) - res.y_star) / fw.K_q
@@ -92,9 +60,9 @@ def test_the_tracker_sees_the_noisy_position_in_its_reference():
 
 
 def test_limited_agent_is_its_model_driven_by_the_clipped_rate_limited_control():
-    agent = UserAgent(f=linear_agent, dim=2, nominal=(-10.0 * np.eye(2), 2.0 * np.eye(2)))
+    agent = UserAgent(f=linear_agent, dim=2, nominal=(ALPHA * np.eye(2), BETA * np.eye(2)))
     u_max, rate = 1.5, 40.0
-    fw = _fw([agent] * 4, actuators=ActuatorModel(u_max=u_max, rate_max=rate))
+    fw = consensus_framework([agent] * 4, H, actuators=ActuatorModel(u_max=u_max, rate_max=rate))
     res = simulate_framework(fw, t_final=0.5, h=H, record_every=1)
     assert np.abs(res.u).max() > u_max  # the limits act
     for i in (0, 2):
@@ -102,7 +70,7 @@ def test_limited_agent_is_its_model_driven_by_the_clipped_rate_limited_control()
         ua = np.zeros(2)
         for k in range(res.time.size - 1):
             ua = np.clip(np.clip(res.u[k, i], -u_max, u_max), ua - rate * H, ua + rate * H)
-            x = _rk4(x, ua)
+            x = rk4_step(x, ua, H)
             np.testing.assert_allclose(res.x[k + 1, i], x, rtol=0, atol=1e-12)
 
 
