@@ -1,8 +1,8 @@
 """Lazy imports of optional dependencies (internal).
 
-networkx, python-control and Optuna are not needed at run time; the functions that use
-them import them on first use through :func:`require`, which names the extra
-that installs the package.
+networkx, python-control, Optuna and Eclipse Zenoh are not needed at run time; the
+functions that use them import them on first use through :func:`require`, which
+names the extra that installs the package.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ _EXTRAS = {
     "networkx": ("networkx", "graphs"),
     "control": ("control", "control"),
     "optuna": ("optuna", "tune"),
+    "zenoh": ("eclipse-zenoh", "distributed"),
 }
 
 

@@ -418,6 +418,53 @@ def simulate_framework(
         would record more is refused before allocating (default: half the
         available memory; see ``l1coord._budget``).
     """
+    return _simulate_framework(
+        framework,
+        t_final=t_final,
+        h=h,
+        ideal_method=ideal_method,
+        ideal_every=ideal_every,
+        record_every=record_every,
+        divergence_bound=divergence_bound,
+        throw=throw,
+        progress=progress,
+        input_delay=input_delay,
+        max_memory=max_memory,
+    )
+
+
+def _exchange_pieces(comm, start: int, stop: int) -> list[tuple[int, int]]:
+    """The pieces ``[a, b)`` of the steps ``[start, stop)`` between the broadcast steps of
+    any agent (``k = off_j (mod n_c)``): an exchange runs before each piece."""
+    ticks = {start}
+    for o in {int(v) for v in comm.off}:
+        first = o if o >= start else o + -(-(start - o) // comm.n_c) * comm.n_c
+        ticks.update(range(first, stop, comm.n_c))
+    bounds = sorted(t for t in ticks if t < stop)
+    return list(zip(bounds, bounds[1:] + [stop]))
+
+
+def _simulate_framework(
+    framework: Framework,
+    *,
+    t_final: float,
+    h: float,
+    ideal_method: str = "rk4",
+    ideal_every: int = 1,
+    record_every: int = 1,
+    divergence_bound: float = 1e6,
+    throw: bool = True,
+    progress=None,
+    input_delay: float | None = None,
+    max_memory: int | str | None = None,
+    exchange=None,
+) -> FrameworkResult:
+    """:func:`simulate_framework`, with an optional ``exchange``: the loop then steps only
+    the agents of ``exchange.modes`` 1 (the values of ``CommState.HOST``) and calls
+    ``exchange.at(k, ideal, comm, net)`` before the steps from each broadcast step ``k`` of any
+    agent; the exchange publishes the hosted agents' ideal states and writes the other
+    agents' received ones into the network's buffers, and returns ``False`` to end the
+    run there (:mod:`l1coord.distributed`)."""
     if not isinstance(framework, Framework):
         raise ParameterTypeError(describe("framework", "a Framework", framework))
     h = positive("h", h)
@@ -474,6 +521,12 @@ def simulate_framework(
     )
     real = fw.exchange == "real"
     comm_on = real or (fw.comm is not None and not fw.comm.is_perfect(h))
+    if exchange is not None:
+        if real:
+            raise ValidationError(
+                describe("exchange", "'ideal' for agents in separate processes", fw.exchange)
+            )
+        comm_on = True  # the agents of other processes are heard through the network
     noise_on = fw.sensors is not None and not fw.sensors.is_exact
     limits_on = fw.actuators is not None and not fw.actuators.is_ideal
     if comm_on:
@@ -522,7 +575,14 @@ def simulate_framework(
         REF=np.zeros((n, 2 * d)),
         W=np.zeros((5, nx)),
         UD=np.zeros((n, d)),
+        HOST=np.ones(n, np.int64),
     )
+    if exchange is not None:
+        modes = np.asarray(exchange.modes, np.int64)
+        if modes.shape != (n,):
+            raise ShapeError(describe("exchange.modes", f"{n} modes (one per agent)", modes.shape))
+        comm_state.HOST[:] = modes
+        agents.HOST[:] = modes == 1
     ideal = IdealState(
         Q=fw.q0.copy(),
         P=fw.p0.copy(),
@@ -578,7 +638,14 @@ def simulate_framework(
     for si, (s, e, csr) in enumerate(segments):
         net = net_at(s, csr)
         stop = e + 1 if si == len(segments) - 1 else e
-        for k0, k1 in chunks(stop - s, first=max(1, 20_000 // n)):
+        if exchange is None:
+            pieces = chunks(stop - s, first=max(1, 20_000 // n))
+        else:
+            pieces = [(a - s, b - s) for a, b in _exchange_pieces(comm_state, s, stop)]
+        for k0, k1 in pieces:
+            if exchange is not None and exchange.at(s + k0, ideal, comm_state, net) is False:
+                code = -1
+                break
             try:
                 code = module.run_chunk(
                     s + k0, s + k1, steps, net, ideal, agents, rec, line, imp, info
@@ -600,6 +667,8 @@ def simulate_framework(
 
     status, message = Status.SUCCESS, ""
     keep = n_rec
+    if code == -1:  # the exchange ended the run: the steps not run stay NaN
+        code = 0
     if code != 0:
         k_fail, agent, state = (int(v) for v in info)
         t_fail = k_fail * h

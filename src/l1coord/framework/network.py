@@ -329,6 +329,7 @@ class CommModel:
             CI=np.zeros(max(n, 1), np.int64),
             CJ=np.zeros(max(n, 1), np.int64),
             CW=np.zeros(max(n, 1)),
+            HOST=np.ones(n, np.int64),
         )
 
     def memory_bytes(self, n: int, dim: int, h: float) -> int:
@@ -345,7 +346,14 @@ class CommState(NamedTuple):
     the freshest send step arriving at each step slot (-1: none); ``HS``, ``HX``: the
     held message's send step (-1: none yet) and state; ``GE``: the Gilbert-Elliott
     state (0 good, 1 bad); per-link counters of sent, lost, expired and stale
-    messages; the age of information's sum, sample count and maximum.
+    messages; the age of information's sum, sample count and maximum.  ``HOST`` (N,)
+    says who steps each agent: 1 this loop (every agent, in one process); with the
+    agents spread over processes (:mod:`l1coord.distributed`) 0 for an agent of another
+    process whose broadcasts the exchange writes into ``HIST`` (the loop schedules
+    their delivery by this model), 2 for one whose received messages the exchange
+    writes into ``HS``, ``HX`` itself, 3 for one dropped from every neighbour set.
+    The loop sends, receives and evaluates the law for the agents with ``HOST = 1``
+    only.
     """
 
     n_c: int
@@ -390,6 +398,7 @@ class CommState(NamedTuple):
     CI: np.ndarray
     CJ: np.ndarray
     CW: np.ndarray
+    HOST: np.ndarray
 
 
 def perfect_comm_state() -> CommState:
@@ -403,7 +412,7 @@ def perfect_comm_state() -> CommState:
             values[name] = ints[name]
         elif name in floats or name == "radius":
             values[name] = 0.0
-        elif name in ("off", "HS", "GE", "SENT", "LOST", "EXPIRED", "STALE", "AGE_N", "CP"):
+        elif name in ("off", "HS", "GE", "SENT", "LOST", "EXPIRED", "STALE", "AGE_N", "CP", "HOST"):
             values[name] = np.zeros(1, np.int64)
         elif name in ("CI", "CJ"):
             values[name] = np.zeros(1, np.int64)
@@ -502,19 +511,24 @@ def _send(k, h, net, comm, q, p):
     n, dim = q.shape
     nb = comm.HIST.shape[0]
     slot = k % nb
+    host = comm.HOST
     for j in range(n):
+        if host[j] != 1:
+            continue
         for a in range(dim):
             comm.HIST[slot, j, a] = q[j, a]
             comm.HIST[slot, j, dim + a] = p[j, a]
     prox = comm.radius > 0.0
     for i in range(n):
+        if host[i] != 1:
+            continue
         if prox:
             e0, e1 = 0, n
         else:
             e0, e1 = net.indptr[i], net.indptr[i + 1]
         for e in range(e0, e1):
             j = e if prox else net.indices[e]
-            if j == i:
+            if j == i or host[j] >= 2:
                 continue
             if comm.n_c > 1 and (k < comm.off[j] or (k - comm.off[j]) % comm.n_c != 0):
                 continue
@@ -559,6 +573,8 @@ def _receive(k, h, net, comm, n, dim):
     t = k * h
     prox = comm.radius > 0.0
     for i in range(n):
+        if comm.HOST[i] != 1:
+            continue
         if prox:
             e0, e1 = 0, n
         else:
@@ -614,6 +630,8 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     CW = comm.CW
     status = -1
     for i in range(n):
+        if comm.HOST[i] != 1:
+            continue
         if comm.compact == 1:
             # the neighbourhood alone: row 0 the agent, rows 1..cnt its neighbours
             cnt = _view(k, t, net, comm, q, p, i, True)
@@ -703,12 +721,16 @@ def comm_advance(net, comm, q, p, t, h, method, uc):
     n, dim = q.shape
     if method == EULER:
         for i in range(n):
+            if comm.HOST[i] != 1:
+                continue
             for a in range(dim):
                 p[i, a] += h * uc[i, a]
                 q[i, a] += h * p[i, a]
     else:
         hh = 0.5 * h * h
         for i in range(n):
+            if comm.HOST[i] != 1:
+                continue
             for a in range(dim):
                 q[i, a] += h * p[i, a] + hh * uc[i, a]
                 p[i, a] += h * uc[i, a]

@@ -82,6 +82,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     kind = agents.kind
     PP = agents.PP
     UD = agents.UD
+    HOST = agents.HOST
     S = ideal.S
     bound = steps.bound
     method = steps.ideal_method
@@ -102,6 +103,8 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     for k in range(k0, min(k1, n_total + 1)):
         t = k * h
         for i in range(n):  # the measurement y = (v, q)
+            if HOST[i] != 1:
+                continue
             for a in range(d):
                 Y[i, a] = X[i, d + a]
                 Y[i, d + a] = X[i, a]
@@ -155,6 +158,8 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
             if c_i == m_ideal:
                 c_i = 0
         for i in range(n):
+            if HOST[i] != 1:
+                continue
             for a in range(d):
                 ys = P[i, a] + KQ[i] * (Q[i, a] - Y[i, d + a])
                 REF[i, a] = ys
@@ -181,6 +186,8 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
         if k == n_total:
             return 0
         for i in range(n):
+            if HOST[i] != 1:
+                continue
             ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])
         UA = actuator(k, input_delay(k, U, line, UD), imp.actuator)
         if m_ideal == 1:
@@ -193,6 +200,8 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
                 info[2] = -1
                 return 2
         for i in range(n):
+            if HOST[i] != 1:
+                continue
             x = X[i]
             for s in range(nx):  # an agent with fewer states leaves its padding at rest
                 d1[s] = 0.0

@@ -59,7 +59,8 @@ class AgentState(NamedTuple):
     """The real agents and their trackers, one row per agent: states ``X``, model
     parameters ``PP`` and ``kind``; tracker parameters ``PC`` and states ``CS``; gains
     ``KQ``; measurements ``Y``, controls ``U``, references ``REF``; the stepper's scratch
-    ``W`` (5, nx) and the delayed controls ``UD``."""
+    ``W`` (5, nx), the delayed controls ``UD``, and ``HOST``: 1 for an agent this loop
+    steps, else 0 (an agent stepped by another process, :mod:`l1coord.distributed`)."""
 
     X: np.ndarray
     PP: np.ndarray
@@ -72,6 +73,7 @@ class AgentState(NamedTuple):
     REF: np.ndarray
     W: np.ndarray
     UD: np.ndarray
+    HOST: np.ndarray
 
 
 class Recorder(NamedTuple):

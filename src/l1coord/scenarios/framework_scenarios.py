@@ -34,8 +34,10 @@ spawn_key=(1,))``; the same seed gives bit-identical runs.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +67,7 @@ __all__ = [
     "make_agents",
     "initial_rng",
     "run_trackers",
+    "framework_simulator",
     "edge_deviation_energy",
     "network_summary",
     "check",
@@ -106,6 +109,28 @@ METRICS_NOTE = (
 
 
 # ---------------------------------------------------------------------------- running
+_SIMULATOR: contextvars.ContextVar[Callable | None] = contextvars.ContextVar(
+    "framework_simulator", default=None
+)
+
+
+@contextlib.contextmanager
+def framework_simulator(simulate: Callable) -> Iterator[None]:
+    """Run every framework of the scenarios through ``simulate`` within the block.
+
+    ``simulate(framework, **options)`` takes the arguments of
+    :func:`~l1coord.framework.simulate_framework` and returns its
+    :class:`~l1coord.framework.FrameworkResult` (the agents in separate processes:
+    :mod:`l1coord.distributed`); outside the block, and by default,
+    :func:`~l1coord.framework.simulate_framework` runs them.
+    """
+    token = _SIMULATOR.set(simulate)
+    try:
+        yield
+    finally:
+        _SIMULATOR.reset(token)
+
+
 @dataclass(frozen=True, eq=False)
 class NetworkSetup:
     """What a scenario builds before the trackers run.
@@ -269,7 +294,7 @@ def run_trackers(
             **models,
         )
         step = None if progress is None else _share(progress, i, len(trackers))
-        results[name] = simulate_framework(
+        results[name] = (_SIMULATOR.get() or simulate_framework)(
             fw,
             t_final=values["t_final"],
             h=h,

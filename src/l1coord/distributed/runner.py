@@ -1,0 +1,494 @@
+"""The launcher and recorder of a distributed run.
+
+:class:`Cluster` starts ``P`` agent processes (:mod:`l1coord.distributed.worker`)
+and is itself the run's recorder: it opens its own Zenoh session, watches every
+ideal-state message (latency, message rate), hands each process its jobs, and
+merges the processes' parts of each run into one
+:class:`~l1coord.framework.FrameworkResult`: the in-process result's signals,
+status and network statistics, plus the distributed run's own statistics in
+``attrs["distributed"]``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import pickle
+import queue
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import types
+import uuid
+
+import numpy as np
+
+from ..errors import ParameterTypeError, SimulationError, ValidationError, describe
+from . import schema
+from .transport import check_endpoint, free_endpoints, open_session, zenoh
+
+__all__ = ["Cluster", "shares", "simulate_distributed", "CLOCKS", "DEGRADED"]
+
+#: The clocks of a distributed run.
+CLOCKS = ("lockstep", "realtime")
+#: Status of a run that lost an agent process and went on without it.
+DEGRADED = "degraded"
+
+
+def shares(n_agents: int, processes: int) -> np.ndarray:
+    """The process hosting each agent: ``processes`` contiguous shares of near-equal size."""
+    owner = np.zeros(n_agents, np.int64)
+    for p, idx in enumerate(np.array_split(np.arange(n_agents), processes)):
+        owner[idx] = p
+    return owner
+
+
+def _check_processes(processes, n_agents: int | None = None) -> int:
+    if isinstance(processes, bool) or not isinstance(processes, (int, np.integer)) or processes < 1:
+        raise ValidationError(describe("processes", "an integer >= 1", processes))
+    if n_agents is not None and processes > n_agents:
+        raise ValidationError(
+            describe("processes", f"at most the number of agents, {n_agents}", processes)
+        )
+    return int(processes)
+
+
+class _Compile:
+    """An exchange that ends the run at once: compiles (or loads) the loop, steps nothing."""
+
+    def __init__(self, n: int):
+        self.modes = np.ones(n, np.int64)
+
+    def at(self, k, ideal, comm, net) -> bool:
+        return False
+
+
+class Cluster:
+    """``processes`` agent processes and this process as the recorder.
+
+    Parameters
+    ----------
+    processes : int
+        Number of agent processes.
+    clock : {"lockstep", "realtime"}
+    connect : sequence of str
+        Further endpoints every process connects to (a Zenoh router, say).
+    listen : str, optional
+        The recorder's endpoint (``tcp/HOST:PORT``); default a free port on 127.0.0.1.
+    fault_timeout : float, optional
+        Real-time clock: an agent not heard from for this long [s] is dropped from its
+        neighbours' sets; default ``5 T_c`` of each run (at least 0.1 s).
+    lockstep_timeout : float
+        Lock-step clock: how long [s] a process waits for a message before it drops
+        the silent agent (an agent whose process is gone is dropped at once).
+    ready_timeout : float
+        How long [s] the processes may take to start and see each other.
+    workdir : path, optional
+        Where the jobs and the processes' parts and logs go (default: a temporary
+        directory, removed on close).
+    """
+
+    def __init__(
+        self,
+        processes: int,
+        *,
+        clock: str = "lockstep",
+        connect=(),
+        listen: str | None = None,
+        fault_timeout: float | None = None,
+        lockstep_timeout: float = 60.0,
+        ready_timeout: float = 120.0,
+        workdir=None,
+    ):
+        self.processes = _check_processes(processes)
+        if clock not in CLOCKS:
+            raise ValidationError(describe("clock", "'lockstep' or 'realtime'", clock))
+        self.clock = clock
+        self.connect = [check_endpoint(e, listen=False) for e in (connect or ())]
+        self.listen = None if listen is None else check_endpoint(listen, listen=True)
+        self.fault_timeout = fault_timeout
+        self.lockstep_timeout = float(lockstep_timeout)
+        self.ready_timeout = float(ready_timeout)
+        self._own_dir = workdir is None
+        self.workdir = pathlib.Path(workdir) if workdir else None
+        self.base = "r" + uuid.uuid4().hex[:12]
+        self.procs: list[subprocess.Popen] = []
+        self.events: queue.Queue = queue.Queue()
+        self.jobs = 0
+        self.session = None
+        self.seen: list = []
+        self._lock = threading.Lock()
+        self._logs: list = []
+
+    # ------------------------------------------------------------------ processes
+    def __enter__(self) -> Cluster:
+        try:
+            self.start()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Open the recorder's session, start the agent processes, wait until all see
+        each other."""
+        zenoh()  # the optional package, before any process starts
+        if self.workdir is None:
+            self.workdir = pathlib.Path(tempfile.mkdtemp(prefix="l1coord-agents-"))
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        eps = free_endpoints(self.processes + (0 if self.listen else 1))
+        workers = eps[: self.processes]
+        mine = self.listen or eps[-1]
+        self.endpoints = {"recorder": mine, **{f"agents-{p}": e for p, e in enumerate(workers)}}
+        self.session = open_session([mine], workers + self.connect)
+        self.session.declare_subscriber("l1coord/*/ideal/*", self._on_sample)
+        self._token = self.session.liveliness().declare_token(
+            schema.alive_key(self.base, "recorder")
+        )
+        env = dict(os.environ)
+        src = str(pathlib.Path(__file__).resolve().parents[2])
+        env["PYTHONPATH"] = os.pathsep.join([src, *filter(None, [env.get("PYTHONPATH")])])
+        for p in range(self.processes):
+            cfg = {
+                "base": self.base,
+                "listen": [workers[p]],
+                "connect": workers[:p] + [mine] + self.connect,
+                "processes": self.processes,
+                "ready_timeout": self.ready_timeout,
+                "parent": os.getpid(),
+            }
+            log = open(self.workdir / f"agents-{p}.log", "w")  # noqa: SIM115 (closed in close)
+            self._logs.append(log)
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "l1coord.distributed.worker", str(p), json.dumps(cfg)],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=log,
+                text=True,
+                env=env,
+            )
+            self.procs.append(proc)
+            threading.Thread(target=self._read, args=(p, proc), daemon=True).start()
+        ready = set()
+        deadline = time.monotonic() + self.ready_timeout
+        while len(ready) < self.processes:
+            p, doc = self._next(deadline, "start")
+            if doc is None or doc.get("event") != "ready":
+                raise SimulationError(f"agent process {p} did not start: {self._why(p, doc)}")
+            ready.add(p)
+
+    def _read(self, p: int, proc) -> None:
+        for line in proc.stdout:
+            try:
+                self.events.put((p, json.loads(line)))
+            except ValueError:
+                continue
+        self.events.put((p, None))
+
+    def _next(self, deadline: float | None, what: str):
+        timeout = None if deadline is None else max(0.0, deadline - time.monotonic())
+        try:
+            return self.events.get(timeout=timeout)
+        except queue.Empty:
+            raise SimulationError(f"the agent processes did not {what} in time") from None
+
+    def _why(self, p: int, doc) -> str:
+        if doc is not None and "message" in doc:
+            return doc["message"]
+        try:
+            tail = (self.workdir / f"agents-{p}.log").read_text().strip().splitlines()[-1:]
+        except OSError:
+            tail = []
+        return tail[0] if tail else "it exited"
+
+    def _on_sample(self, sample) -> None:
+        now = time.time_ns()
+        try:
+            msg = schema.unpack(bytes(sample.payload.to_bytes()))
+        except Exception:
+            return
+        run = str(sample.key_expr).split("/")[1]
+        with self._lock:
+            self.seen.append((run, msg.agent, msg.kind, msg.seq, msg.step, msg.wall_ns, now))
+
+    def close(self) -> None:
+        """Stop every agent process (end of input, then SIGTERM, then SIGKILL) and close
+        the session; remove the work directory if it is this cluster's own."""
+        for proc in self.procs:
+            try:
+                if proc.stdin:
+                    proc.stdin.close()
+            except OSError:
+                pass
+        deadline = time.monotonic() + 5.0
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.terminate()
+        for proc in self.procs:
+            try:
+                proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for log in self._logs:
+            log.close()
+        if self.session is not None:
+            try:
+                self.session.close()
+            except Exception:
+                pass
+            self.session = None
+        if self._own_dir and self.workdir is not None:
+            shutil.rmtree(self.workdir, ignore_errors=True)
+
+    @property
+    def pids(self) -> list[int]:
+        """The agent processes' ids."""
+        return [p.pid for p in self.procs]
+
+    # ------------------------------------------------------------------ runs
+    def run(self, framework, options: dict, owner=None, *, on_start=None):
+        """Run ``framework`` with the agents spread over the processes.
+
+        ``options`` are :func:`~l1coord.framework.simulate_framework`'s keywords;
+        ``owner`` (N,) the process of each agent (``-1``: an agent outside l1coord that
+        publishes its own ideal states); default :func:`shares`.  ``on_start(cluster)``
+        is called once the processes have the job (the fault tests kill one there).
+        """
+        from ..framework.core import Framework, _simulate_framework
+
+        if not isinstance(framework, Framework):
+            raise ParameterTypeError(describe("framework", "a Framework", framework))
+        n = framework.n_agents
+        _check_processes(self.processes, n)
+        owner = shares(n, self.processes) if owner is None else np.asarray(owner, np.int64)
+        if owner.shape != (n,) or owner.min() < -1 or owner.max() >= self.processes:
+            raise ValidationError(
+                describe("owner", f"{n} process indices in [-1, {self.processes})", owner)
+            )
+        opts = {k: v for k, v in options.items() if k not in ("progress", "throw")}
+        throw = options.get("throw", True)
+        # compile (or load) the loop here, so the processes load it from the disk cache
+        _simulate_framework(framework, **opts, throw=False, exchange=_Compile(n))
+        h = float(opts["h"])
+        t_c = framework.comm.T_c if framework.comm and framework.comm.T_c else h
+        fault = self.fault_timeout if self.fault_timeout is not None else max(0.1, 5 * t_c)
+        run_id = f"{self.base}-{self.jobs}"
+        self.jobs += 1
+        job = {
+            "framework": framework,
+            "options": opts,
+            "run_id": run_id,
+            "owner": owner,
+            "clock": self.clock,
+            "fault_timeout": fault,
+            "lockstep_timeout": self.lockstep_timeout,
+        }
+        path = self.workdir / f"job-{run_id}.pkl"
+        with open(path, "wb") as fh:
+            pickle.dump(job, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        epoch_ns = time.time_ns() + int(0.5e9)
+        line = json.dumps({"job": str(path), "epoch_ns": epoch_ns}) + "\n"
+        t0 = time.perf_counter()
+        live = [p for p, proc in enumerate(self.procs) if proc.poll() is None]
+        for p in live:
+            try:
+                self.procs[p].stdin.write(line)
+                self.procs[p].stdin.flush()
+            except OSError:
+                live.remove(p)
+        if on_start is not None:
+            on_start(self)
+        parts, dead, errors = {}, [], []
+        waiting = set(live)
+        while waiting:
+            p, doc = self._next(None, "finish")
+            if p not in waiting:
+                continue
+            if doc is None:
+                waiting.discard(p)
+                dead.append(p)
+            elif doc.get("event") == "done" and doc.get("job") == str(path):
+                with open(doc["part"], "rb") as fh:
+                    parts[p] = pickle.load(fh)
+                waiting.discard(p)
+            elif doc.get("event") == "error":
+                waiting.discard(p)
+                errors.append(f"agent process {p}: {doc.get('message')}")
+        wall = time.perf_counter() - t0
+        if errors:
+            raise SimulationError("; ".join(errors))
+        dead += [p for p in range(self.processes) if p not in parts and p not in dead]
+        if not parts:
+            raise SimulationError("every agent process of the run died")
+        with self._lock:
+            seen = [s for s in self.seen if s[0] == run_id]
+            self.seen = [s for s in self.seen if s[0] != run_id]
+        result = merge(framework, parts, owner, dead, seen, run_id, self, wall)
+        if throw and result.status not in ("success", DEGRADED):
+            raise SimulationError(result.message)
+        return result
+
+
+def _percentiles(ns: np.ndarray) -> dict:
+    if ns.size == 0:
+        return {"p50_ms": float("nan"), "p99_ms": float("nan"), "max_ms": float("nan")}
+    ms = ns.astype(float) * 1e-6
+    return {
+        "p50_ms": float(np.percentile(ms, 50)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "max_ms": float(ms.max()),
+    }
+
+
+def merge(framework, parts: dict, owner, dead, seen, run_id, cluster, wall_s: float):
+    """One :class:`~l1coord.framework.FrameworkResult` from the processes' parts."""
+    from ..framework.core import FrameworkResult
+    from ..framework.network import network_stats
+    from ..sim.result import Status
+
+    n = framework.n_agents
+    first = parts[min(parts)]
+    failing = [pt for pt in parts.values() if pt["status"] != "success"]
+    n_t = min(pt["time"].shape[0] for pt in failing) if failing else first["time"].shape[0]
+    time_ = min(failing, key=lambda pt: pt["time"].size)["time"] if failing else first["time"]
+    signals = {}
+    for name, arr in first["signals"].items():
+        dims = first["dims"][name]
+        if dims and dims[0] == "agent":
+            full = np.full((n_t, n) + arr.shape[2:], np.nan)
+            for pt in parts.values():
+                full[:, pt["hosted"]] = pt["signals"][name][:n_t]
+            signals[name] = full
+        else:
+            signals[name] = arr[:n_t]
+    counters = {}
+    for name in ("SENT", "LOST", "EXPIRED", "STALE", "AGE_SUM", "AGE_N", "AGE_MAX"):
+        dtype = float if name in ("AGE_SUM", "AGE_MAX") else np.int64
+        full = np.zeros((n, n), dtype)
+        for pt in parts.values():
+            if name in pt["counters"]:
+                full[pt["hosted"]] = pt["counters"][name]
+        counters[name] = full.ravel()
+    stats = network_stats(types.SimpleNamespace(**counters), n)
+    events = [e for pt in parts.values() for e in pt["events"]]
+    for p in dead:
+        events.append(
+            {
+                "event": "process died",
+                "process": int(p),
+                "agents": np.flatnonzero(owner == p).tolist(),
+            }
+        )
+    lat = np.concatenate([pt["latency_ns"] for pt in parts.values()])
+    rec = np.asarray([s[6] - s[5] for s in seen if s[2] == schema.IDEAL], np.int64)
+    steps = [s[4] for s in seen if s[2] == schema.IDEAL]
+    sim_span = (max(steps) - min(steps)) * float(first["attrs"]["h"]) if steps else 0.0
+    gaps = sum(pt["gaps"] for pt in parts.values())
+    dist = {
+        "run_id": run_id,
+        "processes": cluster.processes,
+        "clock": cluster.clock,
+        "owner": owner.tolist(),
+        "endpoints": cluster.endpoints,
+        "messages_published": int(sum(pt["published"] for pt in parts.values())),
+        "messages_seen_by_recorder": int(rec.size),
+        "message_rate_per_s": float(rec.size / wall_s) if wall_s > 0 else float("nan"),
+        "simulated_span_s": sim_span,
+        "latency_at_agents": _percentiles(lat),
+        "latency_at_recorder": _percentiles(rec),
+        "transport_gaps_per_sender": gaps.tolist(),
+        "max_lag_s": {str(p): pt["max_lag_s"] for p, pt in parts.items()},
+        "max_lag_s_any": float(max(pt["max_lag_s"] for pt in parts.values())),
+        "cpu_s": {str(p): pt["cpu_s"] for p, pt in parts.items()},
+        "wall_s": wall_s,
+        "events": events,
+        "dead_processes": [int(p) for p in dead],
+    }
+    status, message = Status.SUCCESS, ""
+    if failing:
+        worst = min(failing, key=lambda pt: pt["time"].size)
+        status, message = Status(worst["status"]), worst["message"]
+    elif dead or any(e["event"] == "dropped" for e in events):
+        status = DEGRADED
+        lost = sorted(
+            {a for e in events for a in ([e["agent"]] if "agent" in e else e.get("agents", []))}
+        )
+        message = f"agents {lost} were lost during the run and dropped from their neighbours' sets"
+    attrs = dict(first["attrs"])
+    attrs["network"] = stats
+    attrs["distributed"] = dist
+    attrs["timing"] = {
+        "compile_s": max(pt["attrs"]["timing"]["compile_s"] for pt in parts.values()),
+        "simulate_s": wall_s,
+    }
+    return FrameworkResult(
+        time=time_[:n_t],
+        signals=signals,
+        dims=first["dims"],
+        status=status,
+        message=message,
+        attrs=attrs,
+    )
+
+
+def simulate_distributed(
+    framework,
+    *,
+    t_final: float,
+    h: float,
+    processes: int,
+    clock: str = "lockstep",
+    record_every: int = 1,
+    ideal_method: str = "rk4",
+    divergence_bound: float = 1e6,
+    input_delay: float | None = None,
+    throw: bool = True,
+    connect=(),
+    listen: str | None = None,
+    fault_timeout: float | None = None,
+    lockstep_timeout: float = 60.0,
+    owner=None,
+):
+    """Run ``framework`` with its agents in ``processes`` separate OS processes.
+
+    Each process steps a contiguous share of the agents (their plants, trackers and
+    ideal agents) with the framework's compiled loop and exchanges ideal states with
+    the others over Zenoh (:mod:`l1coord.distributed`); this process records.  With
+    ``clock="lockstep"`` the result equals :func:`~l1coord.framework.simulate_framework`'s
+    with the same communication model (no loss in the transport; the model's own
+    delay, loss and jitter are applied as in process).
+
+    Returns the :class:`~l1coord.framework.FrameworkResult`, with the run's
+    statistics in ``attrs["distributed"]``; a run that lost an agent process ends
+    with status ``"degraded"``.
+    """
+    n = framework.n_agents if hasattr(framework, "n_agents") else None
+    _check_processes(processes, n)
+    options = {
+        "t_final": t_final,
+        "h": h,
+        "record_every": record_every,
+        "ideal_method": ideal_method,
+        "divergence_bound": divergence_bound,
+        "input_delay": input_delay,
+        "throw": throw,
+    }
+    with Cluster(
+        processes,
+        clock=clock,
+        connect=connect,
+        listen=listen,
+        fault_timeout=fault_timeout,
+        lockstep_timeout=lockstep_timeout,
+    ) as cluster:
+        return cluster.run(framework, options, owner)
