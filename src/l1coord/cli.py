@@ -4,7 +4,9 @@
 and writes ``result.nc``, ``metrics.json`` and figures; ``l1coord sweep ID``
 runs a parameter sweep and Monte Carlo study (see :mod:`l1coord.sweeps`);
 ``l1coord reproduce`` reruns every scenario into one report; ``l1coord export c ID``
-writes a scenario's controller as C99 (see :mod:`l1coord.export`).  User errors (bad id,
+writes a scenario's controller as C99 (see :mod:`l1coord.export`); ``l1coord agents ID``
+runs a framework scenario with its agents in separate processes over Zenoh
+(:mod:`l1coord.distributed`).  User errors (bad id,
 key, value, file, an unwritable directory, a diverged run, a run too large
 for the memory budget) end with a one-line message on standard error and a
 non-zero exit status, never a traceback.  Ctrl-C (SIGINT) and SIGTERM stop a
@@ -363,11 +365,11 @@ def _figure_workers(figures: bool):
     return render_workers(max(1, min(2, os.cpu_count() or 1)))
 
 
-def _cmd_run(args) -> int:
+def _spec_of(args):
+    """The scenario of ``args.scenario`` with ``--config`` and ``--set`` applied, and the
+    seed."""
     from . import scenarios
-    from .scenarios.outputs import locked_output_dir
 
-    t0 = time.perf_counter()
     spec = scenarios.get(args.scenario)
     overrides = {}
     seed = args.seed
@@ -384,7 +386,15 @@ def _cmd_run(args) -> int:
                 )
         overrides.update(cfg)
     overrides.update(parse_assignments(args.set or []))
-    spec = spec.replace(**overrides)
+    return spec.replace(**overrides), seed
+
+
+def _cmd_run(args) -> int:
+    from . import scenarios
+    from .scenarios.outputs import locked_output_dir
+
+    t0 = time.perf_counter()
+    spec, seed = _spec_of(args)
     out = pathlib.Path(args.out or os.path.join("runs", spec.id))
     bar = _progress(args, spec.id, "step")
     with locked_output_dir(out), _figure_workers(not args.no_figures):
@@ -398,6 +408,47 @@ def _cmd_run(args) -> int:
         _print_json(_run_json(outcome, paths, time.perf_counter() - t0))
     elif not args.quiet:
         print(_summary(outcome, paths, time.perf_counter() - t0))
+    if outcome.status != "success":
+        print(f"l1coord: error: {outcome.message or outcome.status}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
+def _cmd_agents(args) -> int:
+    from . import scenarios
+    from .distributed import Cluster
+    from .distributed.scenario import check_scenario, distributed_metrics, run_scenario
+    from .scenarios.outputs import locked_output_dir
+
+    t0 = time.perf_counter()
+    spec, seed = _spec_of(args)
+    check_scenario(spec, seed, args.processes)  # before any process starts
+    cluster = Cluster(
+        args.processes,
+        clock=args.clock,
+        connect=args.connect or (),
+        listen=args.listen,
+        fault_timeout=args.fault_timeout,
+    )
+    out = pathlib.Path(args.out or os.path.join("runs", spec.id + "-agents"))
+    with locked_output_dir(out), _figure_workers(not args.no_figures), cluster:
+        outcome, results = run_scenario(spec, seed, cluster)
+        extra = distributed_metrics(outcome, results)
+        paths = scenarios.write_outputs(
+            outcome, out, figures=not args.no_figures, extra_metrics=extra
+        )
+    if args.json:
+        doc = _run_json(outcome, paths, time.perf_counter() - t0)
+        doc["distributed"] = {k: v for k, v in extra["distributed"].items() if k != "per_tracker"}
+        _print_json(doc)
+    elif not args.quiet:
+        print(_summary(outcome, paths, time.perf_counter() - t0))
+        d = extra["distributed"]
+        print(
+            f"  agents in {d['processes']} processes ({d['clock']} clock); "
+            f"largest lag behind the wall clock {d['max_lag_s']:.3g} s; "
+            f"{len(d['events'])} fault events"
+        )
     if outcome.status != "success":
         print(f"l1coord: error: {outcome.message or outcome.status}", file=sys.stderr)
         return EXIT_FAILED
@@ -749,6 +800,47 @@ def build_parser() -> argparse.ArgumentParser:
     _output_flags(p_run, "print nothing on success")
     _max_memory_flag(p_run)
     p_run.set_defaults(func=_cmd_run)
+    p_ag = sub.add_parser(
+        "agents",
+        help="run a framework scenario with its agents in separate processes over Zenoh",
+    )
+    p_ag.add_argument("scenario", help="scenario id of chapters 4, 6, 7 or 8")
+    p_ag.add_argument(
+        "--processes", type=int, required=True, metavar="P", help="number of agent processes"
+    )
+    p_ag.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override a parameter (repeatable)"
+    )
+    p_ag.add_argument("--config", metavar="FILE.toml", help="parameter values from a TOML file")
+    p_ag.add_argument("--out", metavar="DIR", help="output directory (default runs/ID-agents)")
+    p_ag.add_argument("--seed", type=int, default=None, help="draw the uncertain parameters")
+    p_ag.add_argument(
+        "--clock",
+        choices=("lockstep", "realtime"),
+        default="lockstep",
+        help="logical lock-step time (default; equals 'l1coord run') or the wall clock",
+    )
+    p_ag.add_argument(
+        "--connect",
+        action="append",
+        metavar="tcp/HOST:PORT",
+        help="a further endpoint every process connects to, e.g. a Zenoh router (repeatable)",
+    )
+    p_ag.add_argument(
+        "--listen",
+        metavar="tcp/HOST:PORT",
+        help="the recorder's endpoint (default: a free port on 127.0.0.1)",
+    )
+    p_ag.add_argument(
+        "--fault-timeout",
+        type=float,
+        default=None,
+        metavar="S",
+        help="real-time clock: drop an agent silent this long (default 5 T_c)",
+    )
+    p_ag.add_argument("--no-figures", action="store_true", help="skip the figures")
+    _output_flags(p_ag, "print nothing on success")
+    p_ag.set_defaults(func=_cmd_agents)
     p_rep = sub.add_parser(
         "reproduce",
         help="rerun every dissertation scenario and write a browsable report (DIR/index.html)",
