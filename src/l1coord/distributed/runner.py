@@ -17,6 +17,7 @@ import pathlib
 import pickle
 import queue
 import shutil
+import struct
 import subprocess
 import sys
 import tempfile
@@ -123,6 +124,7 @@ class Cluster:
         self.seen: list = []
         self._lock = threading.Lock()
         self._logs: list = []
+        self._readers: list = []
 
     # ------------------------------------------------------------------ processes
     def __enter__(self) -> Cluster:
@@ -149,6 +151,7 @@ class Cluster:
         self.endpoints = {"recorder": mine, **{f"agents-{p}": e for p, e in enumerate(workers)}}
         self.session = open_session([mine], workers + self.connect)
         self.session.declare_subscriber("l1coord/*/ideal/*", self._on_sample)
+        self.session.declare_subscriber("l1coord/*/prepared/*", self._on_prepared)
         self._token = self.session.liveliness().declare_token(
             schema.alive_key(self.base, "recorder")
         )
@@ -175,7 +178,9 @@ class Cluster:
                 env=env,
             )
             self.procs.append(proc)
-            threading.Thread(target=self._read, args=(p, proc), daemon=True).start()
+            reader = threading.Thread(target=self._read, args=(p, proc), daemon=True)
+            reader.start()
+            self._readers.append(reader)
         ready = set()
         deadline = time.monotonic() + self.ready_timeout
         while len(ready) < self.processes:
@@ -218,6 +223,10 @@ class Cluster:
         with self._lock:
             self.seen.append((run, msg.agent, msg.kind, msg.seq, msg.step, msg.wall_ns, now))
 
+    def _on_prepared(self, sample) -> None:
+        key = str(sample.key_expr).split("/")
+        self.events.put((int(key[3]), {"event": "prepared", "run_id": key[1]}))
+
     def close(self) -> None:
         """Stop every agent process (end of input, then SIGTERM, then SIGKILL) and close
         the session; remove the work directory if it is this cluster's own."""
@@ -239,6 +248,11 @@ class Cluster:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        for reader in self._readers:
+            reader.join(timeout=2.0)
+        for proc in self.procs:
+            if proc.stdout:
+                proc.stdout.close()
         for log in self._logs:
             log.close()
         if self.session is not None:
@@ -262,7 +276,8 @@ class Cluster:
         ``options`` are :func:`~l1coord.framework.simulate_framework`'s keywords;
         ``owner`` (N,) the process of each agent (``-1``: an agent outside l1coord that
         publishes its own ideal states); default :func:`shares`.  ``on_start(cluster)``
-        is called once the processes have the job (the fault tests kill one there).
+        is called once the processes have the job (lock-step) or once the run's
+        wall-clock epoch is set (real-time; the run starts 0.2 s later).
         """
         from ..framework.core import Framework, _simulate_framework
 
@@ -292,27 +307,40 @@ class Cluster:
             "clock": self.clock,
             "fault_timeout": fault,
             "lockstep_timeout": self.lockstep_timeout,
+            "ready_timeout": self.ready_timeout,
         }
         path = self.workdir / f"job-{run_id}.pkl"
         with open(path, "wb") as fh:
             pickle.dump(job, fh, protocol=pickle.HIGHEST_PROTOCOL)
-        epoch_ns = time.time_ns() + int(0.5e9)
-        line = json.dumps({"job": str(path), "epoch_ns": epoch_ns}) + "\n"
+        line = json.dumps({"job": str(path)}) + "\n"
         t0 = time.perf_counter()
-        live = [p for p, proc in enumerate(self.procs) if proc.poll() is None]
+        hosts = [p for p in range(self.processes) if np.any(owner == p)]
+        live = [p for p in hosts if self.procs[p].poll() is None]
         for p in live:
             try:
                 self.procs[p].stdin.write(line)
                 self.procs[p].stdin.flush()
             except OSError:
                 live.remove(p)
-        if on_start is not None:
+        if on_start is not None and self.clock == "lockstep":
             on_start(self)
         parts, dead, errors = {}, [], []
         waiting = set(live)
+        prepared: set[int] | None = set() if self.clock == "realtime" else None
         while waiting:
+            if prepared is not None and waiting <= prepared:
+                # every process has its loop: the run starts at one epoch of the wall clock
+                epoch = time.time_ns() + int(0.2e9)
+                self.session.put(f"l1coord/{run_id}/start", struct.pack("<q", epoch))
+                prepared = None
+                if on_start is not None:
+                    on_start(self)
             p, doc = self._next(None, "finish")
             if p not in waiting:
+                continue
+            if doc is not None and doc.get("event") == "prepared":
+                if prepared is not None and doc["run_id"] == run_id:
+                    prepared.add(p)
                 continue
             if doc is None:
                 waiting.discard(p)
@@ -327,7 +355,7 @@ class Cluster:
         wall = time.perf_counter() - t0
         if errors:
             raise SimulationError("; ".join(errors))
-        dead += [p for p in range(self.processes) if p not in parts and p not in dead]
+        dead += [p for p in hosts if p not in parts and p not in dead]
         if not parts:
             raise SimulationError("every agent process of the run died")
         with self._lock:

@@ -18,6 +18,7 @@ import math
 import os
 import pickle
 import signal
+import struct
 import sys
 import threading
 import time
@@ -39,6 +40,7 @@ class Inbox:
         self.cond = threading.Condition()
         self.runs: dict[str, list] = {}
         self.alive: set[str] = set()
+        self.starts: dict[str, int] = {}
 
     def on_sample(self, sample) -> None:
         now = time.time_ns()
@@ -49,6 +51,12 @@ class Inbox:
             return
         with self.cond:
             self.runs.setdefault(key[1], []).append((msg, now))
+            self.cond.notify_all()
+
+    def on_start(self, sample) -> None:
+        run_id = str(sample.key_expr).split("/")[1]
+        with self.cond:
+            self.starts[run_id] = struct.unpack("<q", bytes(sample.payload.to_bytes()))[0]
             self.cond.notify_all()
 
     def on_alive(self, sample) -> None:
@@ -94,7 +102,9 @@ class Exchange:
         self.comm_model = fw.comm
         self.fault_timeout = float(job["fault_timeout"])
         self.lockstep_timeout = float(job["lockstep_timeout"])
-        self.epoch = job["epoch_ns"] * 1e-9
+        self.epoch = time.time()
+        self.started = False
+        self.ready_timeout = float(job["ready_timeout"])
         self.hosted = np.flatnonzero(self.owner == me)
         self.remote = np.flatnonzero(self.owner != me)
         remote_mode = VIA_HISTORY if self.clock == "lockstep" else VIA_HELD
@@ -196,6 +206,8 @@ class Exchange:
     def at(self, k: int, ideal, comm, net) -> bool:
         self.comm = comm
         self.last_step = k
+        if self.clock == "realtime" and not self.started:
+            self._wait_start()
         if self.clock == "realtime":
             lag = time.time() - (self.epoch + k * self.h)
             if lag < 0.0:
@@ -208,6 +220,20 @@ class Exchange:
         if self.clock == "lockstep":
             return self._lockstep(k, comm)
         return self._realtime(k, comm, net)
+
+    def _wait_start(self) -> None:
+        """Report this process's loop ready and wait for the run's wall-clock epoch."""
+        self.session.put(f"l1coord/{self.run_id}/prepared/{self.me}", b"")
+        deadline = time.monotonic() + self.ready_timeout
+        with self.inbox.cond:
+            while self.run_id not in self.inbox.starts and time.monotonic() < deadline:
+                self.inbox.cond.wait(0.05)
+            epoch = self.inbox.starts.pop(self.run_id, None)
+        if epoch is None:
+            raise RuntimeError("the recorder did not start the run")
+        self.epoch = epoch * 1e-9
+        self.last_heard = dict.fromkeys(self.last_heard, self.epoch)
+        self.started = True
 
     def _lockstep(self, k: int, comm) -> bool:
         nb = comm.HIST.shape[0]
@@ -384,6 +410,7 @@ def main(argv: list[str] | None = None) -> int:
     inbox = Inbox()
     base = cfg["base"]
     session.declare_subscriber("l1coord/*/ideal/*", inbox.on_sample)
+    session.declare_subscriber("l1coord/*/start", inbox.on_start)
     session.liveliness().declare_subscriber(
         schema.alive_key(base, "*"), inbox.on_alive, history=True
     )
@@ -405,7 +432,6 @@ def main(argv: list[str] | None = None) -> int:
         try:
             with open(req["job"], "rb") as fh:
                 job = pickle.load(fh)
-            job["epoch_ns"] = req["epoch_ns"]
             part = run_job(job, me, session, inbox)
             path = f"{req['job']}.part{me}"
             with open(path + ".tmp", "wb") as fh:

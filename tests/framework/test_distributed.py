@@ -1,0 +1,181 @@
+"""The framework with its agents in separate processes over Zenoh (l1coord.distributed).
+
+Processes are expensive: each test that starts them checks several properties.  Every
+endpoint is on 127.0.0.1 with a port the OS chose; no test leaves a process behind.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("zenoh")
+
+from l1coord import scenarios  # noqa: E402
+from l1coord.distributed import Cluster, schema, shares  # noqa: E402
+from l1coord.distributed.scenario import probe  # noqa: E402
+from l1coord.errors import ValidationError  # noqa: E402
+from l1coord.framework import simulate_framework  # noqa: E402
+
+SMALL = {"n_agents": 4, "t_final": 0.02, "T_c": 0.005, "tau": 0.005, "record_dt": 0.001}
+
+
+def _framework(sid, **extra):
+    spec = scenarios.get(sid).replace(**{**SMALL, **extra})
+    return probe(spec, None)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is not a survivor
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_schema_round_trip_and_refusals():
+    data = schema.pack(7, 3, 120, 0.012, [1.0, -2.0], [0.5, 0.25], wall_ns=123)
+    assert len(data) == schema.HEADER.size + 4 * 8 == 72
+    m = schema.unpack(data)
+    assert (m.kind, m.agent, m.seq, m.step, m.wall_ns, m.t) == (schema.IDEAL, 7, 3, 120, 123, 0.012)
+    assert m.q.tolist() == [1.0, -2.0] and m.p.tolist() == [0.5, 0.25]
+    stop = schema.unpack(schema.pack(1, 0, 5, 0.0, (), (), wall_ns=0, kind=schema.STOP))
+    assert stop.kind == schema.STOP and stop.q.size == 0
+    with pytest.raises(ValidationError, match="version"):
+        schema.unpack(bytes([2]) + data[1:])
+    with pytest.raises(ValidationError, match="bytes"):
+        schema.unpack(data[:-8])
+    assert schema.ideal_key("r1-0", 3) == "l1coord/r1-0/ideal/3"
+    with pytest.raises(ValidationError, match="run_id"):
+        schema.check_run_id("a/b")
+    assert shares(5, 2).tolist() == [0, 0, 0, 1, 1]
+
+
+def test_lockstep_equals_in_process_with_1_2_and_4_processes():
+    runs = [_framework("ch7-consensus"), _framework("ch6-flocking-switching")]
+    refs = [simulate_framework(fw, **opts) for fw, opts in runs]
+    with Cluster(4, clock="lockstep", lockstep_timeout=120) as cluster:
+        pids = cluster.pids
+        for (fw, opts), ref in zip(runs, refs):
+            n = fw.n_agents
+            for p in (1, 2, 4):
+                res = cluster.run(fw, opts, owner=shares(n, p))
+                assert res.status == "success", res.message
+                for key in ("q_ideal", "p_ideal", "x", "u", "y_star", "sigma_hat"):
+                    a, b = res.signals[key], ref.signals[key]
+                    assert a.shape == b.shape and np.all(np.isfinite(a))
+                    assert np.max(np.abs(a - b)) <= 1e-9, (key, p)
+                np.testing.assert_array_equal(res.time, ref.time)
+                for key in ("sent", "lost", "delivered", "stale"):
+                    np.testing.assert_array_equal(
+                        res.attrs["network"][key], ref.attrs["network"][key]
+                    )
+                assert res.attrs["network"]["mean_age_total"] == pytest.approx(
+                    ref.attrs["network"]["mean_age_total"], rel=1e-12
+                )
+                d = res.attrs["distributed"]
+                ticks = round(opts["t_final"] / fw.comm.T_c) + 1
+                # every agent published once per broadcast period, and nothing was lost
+                assert d["messages_published"] == n * ticks
+                assert d["messages_seen_by_recorder"] == n * ticks
+                assert sum(d["transport_gaps_per_sender"]) == 0 and d["events"] == []
+                lat = d["latency_at_agents"]
+                assert (p == 1 and np.isnan(lat["p50_ms"])) or 0 < lat["p50_ms"] <= lat["p99_ms"]
+    # the cluster stopped its processes
+    assert not [pid for pid in pids if _alive(pid)]
+
+
+def test_realtime_run_survives_a_killed_process():
+    fw, opts = _framework("ch7-consensus", n_agents=6, t_final=2.0, T_c=0.01, tau=0.0, T_s=1e-3)
+    killed = {}
+
+    def kill_one(cluster):
+        def later():
+            time.sleep(0.9)  # the run starts 0.2 s after the epoch is set: 0.7 s into it
+            killed["at"] = time.time()
+            os.kill(cluster.pids[2], signal.SIGKILL)
+
+        threading.Thread(target=later, daemon=True).start()
+
+    with Cluster(3, clock="realtime", fault_timeout=0.05) as cluster:
+        pids = cluster.pids
+        res = cluster.run(fw, opts, on_start=kill_one)
+    d = res.attrs["distributed"]
+    assert res.status == "degraded" and "dropped" in res.message
+    lost = {4, 5}  # process 2 of 3 hosts agents 4 and 5
+    drops = [e for e in d["events"] if e["event"] == "dropped"]
+    assert {e["agent"] for e in drops} == lost
+    assert {e["by"] for e in drops} == {0, 1}  # noticed by both other processes
+    assert d["dead_processes"] == [2]
+    t_drop = min(e["time"] for e in drops)
+    assert 0.3 < t_drop < 1.5
+    # the remaining agents ran to the end, finite, tracking their ideal agents
+    keep = [0, 1, 2, 3]
+    assert np.all(np.isfinite(res.signals["x"][:, keep]))
+    err = np.linalg.norm(res.signals["q"][:, keep] - res.signals["q_ideal"][:, keep], axis=-1)
+    assert err.max() < 0.05
+    assert np.all(np.isnan(res.signals["x"][:, sorted(lost)]))
+    # the wall clock paced the run: it took about t_final, and the lag is reported
+    assert opts["t_final"] * 0.9 < d["wall_s"]
+    assert 0.0 <= d["max_lag_s_any"] < 1.0
+    assert not [pid for pid in pids if _alive(pid)]
+
+
+def test_cli_agents_outputs_bad_input_and_interrupt(tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    cmd = [sys.executable, "-m", "l1coord.cli", "agents"]
+    # bad input: one line, non-zero status, no process started (the run would need seconds)
+    bad = [
+        ["nope", "--processes", "2"],
+        ["ch7-consensus", "--processes", "9", "--set", "n_agents=4", "--set", "T_c=0.01"],
+        ["ch7-consensus", "--processes", "2", "--set", "T_c=0.01", "--listen", "tcp/192.0.2.1:9"],
+    ]
+    for args in bad:
+        r = subprocess.run(cmd + args + ["--out", str(tmp_path / "bad")], env=env, text=True,
+                           capture_output=True, timeout=120)  # fmt: skip
+        assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert "error" in r.stderr and not (tmp_path / "bad" / "metrics.json").exists()
+    # Ctrl-C: every agent process ends, the command exits 130
+    args = ["ch7-consensus", "--processes", "2", "--clock", "realtime", "--no-figures"]
+    args += ["--set", "T_c=0.01", "--set", "n_agents=4", "--set", "t_final=60"]
+    proc = subprocess.Popen(cmd + args + ["--out", str(tmp_path / "int")], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    children = []
+    deadline = time.time() + 120
+    while len(children) < 2 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        children = _children(proc.pid)
+    assert len(children) == 2
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    time.sleep(0.5)
+    assert not [pid for pid in children if _alive(pid)]
+    assert not (tmp_path / "int" / "metrics.json").exists()
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                ppid = int(fh.read().split(")")[-1].split()[1])
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                cmdline = fh.read()
+        except (OSError, ValueError):
+            continue
+        if ppid == pid and b"l1coord.distributed.worker" in cmdline:
+            out.append(int(entry))
+    return out
