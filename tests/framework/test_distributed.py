@@ -4,6 +4,7 @@ Processes are expensive: each test that starts them checks several properties.  
 endpoint is on 127.0.0.1 with a port the OS chose; no test leaves a process behind.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -144,6 +145,31 @@ def test_cli_agents_outputs_bad_input_and_interrupt(tmp_path):
                            capture_output=True, timeout=120)  # fmt: skip
         assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert "error" in r.stderr and not (tmp_path / "bad" / "metrics.json").exists()
+    # a lock-step run writes what 'l1coord run' writes, with the same values
+    params = {**SMALL, "animation_frames": 4}
+    sets = [a for k, v in params.items() for a in ("--set", f"{k}={v}")]
+    out = tmp_path / "run"
+    r = subprocess.run(cmd + ["ch7-consensus", "--processes", "2", "--out", str(out), "--json"]
+                       + sets, env=env, text=True, capture_output=True, timeout=600)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    spec = scenarios.get("ch7-consensus").replace(**params)
+    written = sorted(str(f.relative_to(out)) for f in out.rglob("*") if f.is_file())
+    assert written == sorted(spec.outputs)
+    ref = scenarios.run(spec, None).dataset
+    import xarray as xr
+
+    with xr.open_dataset(out / "result.nc") as ds:
+        assert list(ds["tracker"].values) == list(ref["tracker"].values)
+        for name in ("q", "v", "q_ideal", "u", "sigma_hat", "metric_position_disagreement"):
+            a, b = ds[name].values, ref[name].values
+            assert np.allclose(a, b, rtol=0, atol=1e-9, equal_nan=True), name
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["status"] == "success" and doc["distributed"]["processes"] == 2
+    per = doc["distributed"]["per_tracker"]
+    assert set(per) == set(ref["tracker"].values)
+    assert all(d["messages_published"] == 4 * 5 for d in per.values())
+    net = doc["metrics"]["tracking"]["l1"]["network"]
+    assert net["messages_sent"] > 0 and net["delivery_ratio"] == 1.0
     # Ctrl-C: every agent process ends, the command exits 130
     args = ["ch7-consensus", "--processes", "2", "--clock", "realtime", "--no-figures"]
     args += ["--set", "T_c=0.01", "--set", "n_agents=4", "--set", "t_final=60"]

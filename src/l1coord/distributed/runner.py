@@ -358,6 +358,14 @@ class Cluster:
         dead += [p for p in hosts if p not in parts and p not in dead]
         if not parts:
             raise SimulationError("every agent process of the run died")
+        # the last messages may still be on their way to the recorder
+        expected = sum(pt["published"] for pt in parts.values())
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            with self._lock:
+                if sum(s[0] == run_id and s[2] == schema.IDEAL for s in self.seen) >= expected:
+                    break
+            time.sleep(0.01)
         with self._lock:
             seen = [s for s in self.seen if s[0] == run_id]
             self.seen = [s for s in self.seen if s[0] != run_id]

@@ -120,6 +120,7 @@ class Exchange:
             for j in self.hosted
         }
         self.seq = dict.fromkeys(self.pubs, 0)
+        self.n_ideal = 0
         self.have: dict[tuple[int, int], tuple] = {}
         self.pending: list = []
         self.stop_step: int | None = None
@@ -143,6 +144,7 @@ class Exchange:
     def publish(self, j: int, k: int, q, p, kind: int = schema.IDEAL) -> None:
         data = schema.pack(j, self.seq[j], k, k * self.h, q, p, time.time_ns(), kind=kind)
         self.seq[j] += 1
+        self.n_ideal += kind == schema.IDEAL
         self.pubs[j].put(data)
 
     def stop(self, k: int) -> None:
@@ -348,7 +350,7 @@ class Exchange:
             "latency_from": np.asarray(self.latency_from, np.int64),
             "received": self.received,
             "gaps": self.gaps,
-            "published": int(sum(self.seq.values())),
+            "published": int(self.n_ideal),
             "max_lag_s": self.max_lag,
             "cpu_s": cpu_s,
             "wall_s": wall_s,
