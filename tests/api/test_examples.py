@@ -36,3 +36,13 @@ def test_user_law_example_aligns_and_tracks():
     assert out["velocity_spread_end"] < 0.2 * out["velocity_spread_start"]
     # the L1 tracker keeps the real agents (a drag it does not know) near their ideal ones
     assert out["max_tracking_error"] < 0.1
+
+
+def test_zenoh_agent_example_joins_a_lockstep_run():
+    import pytest
+
+    pytest.importorskip("zenoh")
+    diff = _load("zenoh_agent").main(0.05)
+    # a pure-Python ideal agent in the run: the engine's agents and its own ideal states
+    # are the in-process framework's (the same law, model and step, to rounding)
+    assert diff["engine_agents"] <= 1e-9 and diff["python_agent"] <= 1e-9

@@ -265,6 +265,11 @@ class Cluster:
             shutil.rmtree(self.workdir, ignore_errors=True)
 
     @property
+    def next_run_id(self) -> str:
+        """The run id of the next :meth:`run` (``<base>-<count>``)."""
+        return f"{self.base}-{self.jobs}"
+
+    @property
     def pids(self) -> list[int]:
         """The agent processes' ids."""
         return [p.pid for p in self.procs]
@@ -297,7 +302,7 @@ class Cluster:
         h = float(opts["h"])
         t_c = framework.comm.T_c if framework.comm and framework.comm.T_c else h
         fault = self.fault_timeout if self.fault_timeout is not None else max(0.1, 5 * t_c)
-        run_id = f"{self.base}-{self.jobs}"
+        run_id = self.next_run_id
         self.jobs += 1
         job = {
             "framework": framework,
