@@ -266,7 +266,7 @@ class Cluster:
 
     @property
     def next_run_id(self) -> str:
-        """The run id of the next :meth:`run` (``<base>-<count>``)."""
+        """The run id of the next :meth:`Cluster.run` (``<base>-<count>``)."""
         return f"{self.base}-{self.jobs}"
 
     @property

@@ -5,7 +5,7 @@ subscribes to every run's ideal states, declares its liveliness token and report
 ``ready`` on standard output once it sees every other process of the run.  It then
 reads jobs, one JSON line each, from standard input: a job names a pickled
 framework run and which agents this process hosts.  It runs the framework's compiled
-loop on its agents (:func:`l1coord.framework.core._simulate_framework` with an
+loop on its agents (``l1coord.framework.core._simulate_framework`` with an
 :class:`Exchange`), writes its part of the recording and reports ``done``.  The end
 of standard input (the launcher closed it, or died) ends the process; so does the
 launcher's death (``PR_SET_PDEATHSIG`` on Linux).
