@@ -29,6 +29,7 @@ def test_every_benchmark_exposes_an_agreement_check():
     names = sorted(p.stem for p in BENCH.glob("*.py"))
     assert names == [
         "ch2_speed",
+        "distributed_realtime",
         "export_step",
         "flocking_scale",
         "framework_speed",
@@ -158,3 +159,8 @@ def test_flocking_script_exits_with_status_1_when_a_check_fails(monkeypatch, cap
     monkeypatch.setattr(flock, "TOLERANCE", -1.0)
     assert flock.main() == 1
     assert "agreement" in capsys.readouterr().out
+
+
+def test_distributed_lockstep_run_agrees_with_the_engine():
+    pytest.importorskip("zenoh")
+    assert _load("distributed_realtime").agreement() <= 1e-9
