@@ -7,6 +7,7 @@ endpoint is on 127.0.0.1 with a port the OS chose; no test leaves a process behi
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -135,16 +136,21 @@ def test_cli_agents_outputs_bad_input_and_interrupt(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     cmd = [sys.executable, "-m", "l1coord.cli", "agents"]
     # bad input: one line, non-zero status, no process started (the run would need seconds)
+    held = socket.socket()
+    held.bind(("127.0.0.1", 0))  # a loopback port in use: the endpoint cannot be bound
+    held.listen()
+    busy = f"tcp/127.0.0.1:{held.getsockname()[1]}"
     bad = [
         ["nope", "--processes", "2"],
         ["ch7-consensus", "--processes", "9", "--set", "n_agents=4", "--set", "T_c=0.01"],
-        ["ch7-consensus", "--processes", "2", "--set", "T_c=0.01", "--listen", "tcp/192.0.2.1:9"],
+        ["ch7-consensus", "--processes", "2", "--set", "T_c=0.01", "--listen", busy],
     ]
     for args in bad:
         r = subprocess.run(cmd + args + ["--out", str(tmp_path / "bad")], env=env, text=True,
                            capture_output=True, timeout=120)  # fmt: skip
         assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert "error" in r.stderr and not (tmp_path / "bad" / "metrics.json").exists()
+    held.close()
     # a lock-step run writes what 'l1coord run' writes, with the same values
     params = {**SMALL, "animation_frames": 4}
     sets = [a for k, v in params.items() for a in ("--set", f"{k}={v}")]
@@ -170,24 +176,28 @@ def test_cli_agents_outputs_bad_input_and_interrupt(tmp_path):
     assert all(d["messages_published"] == 4 * 5 for d in per.values())
     net = doc["metrics"]["tracking"]["l1"]["network"]
     assert net["messages_sent"] > 0 and net["delivery_ratio"] == 1.0
-    # Ctrl-C: every agent process ends, the command exits 130
+    # Ctrl-C, and the command's death: no agent process survives
     args = ["ch7-consensus", "--processes", "2", "--clock", "realtime", "--no-figures"]
     args += ["--set", "T_c=0.01", "--set", "n_agents=4", "--set", "t_final=60"]
-    proc = subprocess.Popen(cmd + args + ["--out", str(tmp_path / "int")], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    children = []
-    deadline = time.time() + 120
-    while len(children) < 2 and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-        children = _children(proc.pid)
-    assert len(children) == 2
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    time.sleep(0.5)
-    assert not [pid for pid in children if _alive(pid)]
-    assert not (tmp_path / "int" / "metrics.json").exists()
+    for sig, code in ((signal.SIGINT, 130), (signal.SIGKILL, -signal.SIGKILL)):
+        out = ["--out", str(tmp_path / "int")]
+        pipe = subprocess.PIPE
+        proc = subprocess.Popen(cmd + args + out, env=env, stdout=pipe, stderr=pipe, text=True)
+        children = []
+        deadline = time.time() + 120
+        while len(children) < 2 and time.time() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+            children = _children(proc.pid)
+        assert len(children) == 2
+        time.sleep(1.0)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == code, err
+        deadline = time.time() + 15
+        while [pid for pid in children if _alive(pid)] and time.time() < deadline:
+            time.sleep(0.2)
+        assert not [pid for pid in children if _alive(pid)], sig
+        assert not (tmp_path / "int" / "metrics.json").exists()
 
 
 def _children(pid: int) -> list[int]:
