@@ -51,8 +51,10 @@ __all__ = [
 
 #: The schema's version, the message's first byte.
 VERSION = 1
-#: Message kinds.
-IDEAL, STOP = 0, 1
+#: Message kind: an ideal state.
+IDEAL = 0
+#: Message kind: the sender's run ended at the message's step (no state follows).
+STOP = 1
 #: The fixed header: version, kind, dim, agent, seq, step, wall_ns, t.
 HEADER = struct.Struct("<BBHIQqqd")
 

@@ -29,7 +29,7 @@ from . import schema
 
 __all__ = ["Exchange", "Inbox", "main"]
 
-#: Host modes of ``CommState.HOST`` (see :class:`l1coord.framework.network.CommState`).
+# host modes of CommState.HOST (see l1coord.framework.network.CommState)
 HOSTED, VIA_HISTORY, VIA_HELD, DROPPED = 1, 0, 2, 3
 
 
