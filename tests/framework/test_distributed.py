@@ -90,6 +90,8 @@ def test_lockstep_equals_in_process_with_1_2_and_4_processes():
                 assert d["messages_published"] == n * ticks
                 assert d["messages_seen_by_recorder"] == n * ticks
                 assert sum(d["transport_gaps_per_sender"]) == 0 and d["events"] == []
+                assert np.sum(d["model_drops_per_link"]) == 0
+                assert d["age_of_information_s"]["mean"] == res.attrs["network"]["mean_age_total"]
                 lat = d["latency_at_agents"]
                 assert (p == 1 and np.isnan(lat["p50_ms"])) or 0 < lat["p50_ms"] <= lat["p99_ms"]
     # the cluster stopped its processes
