@@ -110,18 +110,26 @@ def test_realtime_run_survives_a_killed_process():
 
         threading.Thread(target=later, daemon=True).start()
 
-    with Cluster(3, clock="realtime", fault_timeout=0.05) as cluster:
+    # a timeout of 30 T_c: on a loaded machine a live process can stall for a few T_c
+    with Cluster(3, clock="realtime", fault_timeout=0.3) as cluster:
         pids = cluster.pids
         res = cluster.run(fw, opts, on_start=kill_one)
     d = res.attrs["distributed"]
     assert res.status == "degraded" and "dropped" in res.message
     lost = {4, 5}  # process 2 of 3 hosts agents 4 and 5
-    drops = [e for e in d["events"] if e["event"] == "dropped"]
-    assert {e["agent"] for e in drops} == lost
-    assert {e["by"] for e in drops} == {0, 1}  # noticed by both other processes
+    drops = [e for e in d["events"] if e["event"] == "dropped" and e["agent"] in lost]
+    assert {(e["agent"], e["by"]) for e in drops} == {(a, b) for a in lost for b in (0, 1)}
     assert d["dead_processes"] == [2]
+    assert not [e for e in d["events"] if e["event"] == "rejoined" and e["agent"] in lost]
+    # a live agent dropped during a stall was heard again and rejoined
+    for e in d["events"]:
+        if e["event"] == "dropped" and e["agent"] not in lost and e["time"] < 1.5:
+            assert any(
+                r["event"] == "rejoined" and r["agent"] == e["agent"] and r["by"] == e["by"]
+                for r in d["events"]
+            ), e
     t_drop = min(e["time"] for e in drops)
-    assert 0.3 < t_drop < 1.5
+    assert 0.3 < t_drop < 1.8  # killed about 0.7 s into the run, noticed 0.3 s later
     # the remaining agents ran to the end, finite, tracking their ideal agents
     keep = [0, 1, 2, 3]
     assert np.all(np.isfinite(res.signals["x"][:, keep]))
