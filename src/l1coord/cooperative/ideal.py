@@ -30,6 +30,7 @@ parameters, the graph buffers and the virtual leader).  Per step of length
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -40,7 +41,7 @@ from numba.extending import register_jitable
 from .._budget import check_recording, check_steps
 from .._validate import as_array, positive, positive_int, progress_callback, steps_per
 from ..errors import ParameterTypeError, ShapeError, SimulationError, ValidationError, describe
-from ..sim.codegen import Kernel
+from ..sim.codegen import Kernel, first_call
 from ..sim.driver import chunks, topology_segments
 from ..sim.result import SimulationResult, Status, versions
 from .base import CooperativeLaw, UserLaw
@@ -519,6 +520,7 @@ def simulate_ideal(
     if isinstance(law, UserLaw):
         law.trial(q, p, segments[0][2], _leader_at_py(lead0, 0.0, dim))
     fn = compiled_integrator(law) if compiled else python_steps(law)["integrate"]
+    lock = first_call(fn.__module__) if compiled else contextlib.nullcontext()
     qs_all, ps_all = [q.copy()], [p.copy()]
     info = np.zeros(4, dtype=np.int64)
     status, agent, done_total = STATUS_OK, -1, 0
@@ -535,7 +537,9 @@ def simulate_ideal(
             n_rec = (k1 - k0) // record_every + 1
             q_rec = np.zeros((n_rec, n, dim))
             p_rec = np.zeros((n_rec, n, dim))
-            fn(net, q, p, h, k0, k1 - k0, methods[method], record_every, q_rec, p_rec, info)
+            with lock:  # the first call compiles or loads the law's loop
+                fn(net, q, p, h, k0, k1 - k0, methods[method], record_every, q_rec, p_rec, info)
+            lock = contextlib.nullcontext()
             rows = int(info[3])
             qs_all.append(q_rec[1:rows])
             ps_all.append(p_rec[1:rows])

@@ -47,7 +47,14 @@ from ..errors import (
     describe,
 )
 from ..models.agents import AbstractAgent
-from ..sim.codegen import Kernel, compile_loop, runtime_error, trial_call, user_kernels
+from ..sim.codegen import (
+    Kernel,
+    compile_loop,
+    first_call,
+    runtime_error,
+    trial_call,
+    user_kernels,
+)
 from ..sim.driver import chunks, sample_steps, topology_segments, warm_up
 from ..sim.result import SimulationResult, Status, versions
 from . import network as _nw
@@ -630,7 +637,8 @@ def _simulate_framework(
             0, 0, steps, net_at(0, segments[0][2]), ideal, agents, rec, line, imp, info
         )
 
-    warm_up(warm, kernels, _signatures(kernels), what="the framework loop")
+    with first_call(module):
+        warm_up(warm, kernels, _signatures(kernels), what="the framework loop")
     compile_s = _time.perf_counter() - t0
 
     t1 = _time.perf_counter()

@@ -20,11 +20,17 @@ So editing a user's plant, a helper it imports, or the library, gives a new
 module and a fresh compile; an unchanged loop is loaded from Numba's on-disk
 cache in a fraction of a second, in any process.  A kernel that reads a global
 that cannot be keyed is refused (:class:`~l1coord.errors.CompilationError`).
+
+Processes that call the same new module for the first time at the same moment
+(the workers of a sweep, say) compile it once: the first call is made under the
+module's file lock (:func:`first_call`), so the others wait and then load the
+machine code from the cache.
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import functools
 import hashlib
 import importlib.util
@@ -34,7 +40,7 @@ import pathlib
 import sys
 import textwrap
 import types
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from types import ModuleType
 
@@ -46,6 +52,7 @@ from ._depkey import dependency_digest, is_library_function
 __all__ = [
     "Kernel",
     "compile_loop",
+    "first_call",
     "cache_dir",
     "jit_disabled",
     "controller_kernels",
@@ -550,6 +557,42 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
             f"could not build the compiled loop for {names}: {type(exc).__name__}: {exc}"
         ) from exc
     return module
+
+
+#: generated modules whose first call this process has made
+_CALLED: set[str] = set()
+
+
+@contextlib.contextmanager
+def first_call(module: ModuleType | str) -> Iterator[None]:
+    """Make a generated module's first call of this process inside the block, under
+    the module's file lock in :func:`cache_dir`.
+
+    Numba compiles a module's functions on their first call and then writes the
+    machine code to its cache.  Two processes making that call at once would each
+    compile; under the lock the second waits and then loads the first one's machine
+    code.  Later calls in the same process, and platforms without ``fcntl``, take no
+    lock.  Nothing is locked when the lock file cannot be opened.
+    """
+    name = module if isinstance(module, str) else module.__name__
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        fcntl = None
+    if name in _CALLED or fcntl is None or jit_disabled():
+        yield
+        return
+    try:
+        fd = os.open(cache_dir() / f"{name}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+        _CALLED.add(name)
+    finally:
+        os.close(fd)
 
 
 def numba_reason(exc: Exception) -> str:

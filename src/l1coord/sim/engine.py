@@ -35,6 +35,7 @@ from ..errors import (
 from .codegen import (
     Kernel,
     compile_loop,
+    first_call,
     jit_disabled,
     runtime_error,
     trial_call,
@@ -321,7 +322,8 @@ def _trial(loop: CompiledLoop, case, a: tuple, h: float) -> None:
 
 def _warm(loop: CompiledLoop, case, call) -> None:
     """Compile (or load from the cache) by a zero-step call, turning Numba errors into ours."""
-    warm_up(call, loop.kernels, _signatures(*case), what="the compiled loop")
+    with first_call(loop.module):
+        warm_up(call, loop.kernels, _signatures(*case), what="the compiled loop")
 
 
 def _guarded(loop: CompiledLoop, call, t_a: float, t_b: float):
