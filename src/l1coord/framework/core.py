@@ -52,7 +52,7 @@ from ..sim.driver import chunks, sample_steps, topology_segments, warm_up
 from ..sim.result import SimulationResult, Status, versions
 from . import network as _nw
 from .network import ActuatorModel, CommModel, Imperfections, SensorModel
-from .template import framework_kernels, loop_source
+from .template import PARALLEL_MIN_AGENTS, framework_kernels, loop_source
 from .workspace import AgentState, DelayLine, IdealState, Recorder, Steps
 
 __all__ = ["Framework", "FrameworkResult", "simulate_framework"]
@@ -267,6 +267,7 @@ def _loop(
     comm: bool = False,
     noise: bool = False,
     limits: bool = False,
+    parallel: bool = False,
 ):
     """The compiled module of ``fw``'s loop, its kernels, and each agent's kind index."""
     kinds: list = []
@@ -298,7 +299,8 @@ def _loop(
     name += "_comm" if comm else ""
     name += "_noisy" if noise else ""
     name += "_limited" if limits else ""
-    module = compile_loop(loop_source(), kernels, name=name)
+    name += "_parallel" if parallel else ""
+    module = compile_loop(loop_source(parallel), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels
 
 
@@ -371,6 +373,22 @@ def _trial_agents(agents, X, PP) -> None:
         )
 
 
+def _passive_threads() -> None:
+    """Let idle OpenMP threads sleep instead of spinning, unless the user chose otherwise.
+
+    The parallel loop meets its threads three times a step.  With OpenMP's default
+    (spinning), a thread that waits for one the operating system has descheduled
+    (cores shared with other work) burns its core meanwhile: on a loaded two-core
+    machine, runs of 1,000 agents took 5 to 10 times the serial loop's time, and
+    as long as the serial loop with passive waiting.  It takes effect when Numba
+    first starts its threads in the process (set ``OMP_WAIT_POLICY`` before that
+    to choose otherwise).
+    """
+    import os
+
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
 def simulate_framework(
     framework: Framework,
     *,
@@ -384,6 +402,7 @@ def simulate_framework(
     progress=None,
     input_delay: float | None = None,
     max_memory: int | str | None = None,
+    parallel: bool | None = None,
 ) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
 
@@ -417,6 +436,12 @@ def simulate_framework(
         Budget for the recorded signals, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
         available memory; see ``l1coord._budget``).
+    parallel : bool, optional
+        Run the per-agent work (trackers, agent steps) on all Numba threads
+        (:mod:`l1coord.framework.template`; the results are the serial loop's, bit
+        for bit, for any number of threads).  ``None`` (default): from
+        :data:`~l1coord.framework.template.PARALLEL_MIN_AGENTS` agents when Numba
+        has more than one thread.  The two loops are separate compiled modules.
     """
     if not isinstance(framework, Framework):
         raise ParameterTypeError(describe("framework", "a Framework", framework))
@@ -431,6 +456,8 @@ def simulate_framework(
         )
     divergence_bound = positive("divergence_bound", divergence_bound)
     progress = progress_callback("progress", progress)
+    if parallel is not None and not isinstance(parallel, bool):
+        raise ParameterTypeError(describe("parallel", "True, False or None", parallel))
     methods = {"rk4": RK4, "euler": EULER}
     if ideal_method not in methods:
         raise ValidationError(describe("ideal_method", "'rk4' or 'euler'", ideal_method))
@@ -503,9 +530,21 @@ def simulate_framework(
         sensor=(fw.sensors or SensorModel()).state(),
         actuator=(fw.actuators or ActuatorModel()).state(n, d, h),
     )
+    if parallel is not False:
+        _passive_threads()  # before anything starts Numba's threads
+    if parallel is None:
+        import numba
+
+        parallel = n >= PARALLEL_MIN_AGENTS and numba.get_num_threads() > 1
     t0 = _time.perf_counter()
     module, kind, kernels = _loop(
-        fw, c0, delay=taus is not None, comm=comm_on, noise=noise_on, limits=limits_on
+        fw,
+        c0,
+        delay=taus is not None,
+        comm=comm_on,
+        noise=noise_on,
+        limits=limits_on,
+        parallel=parallel,
     )
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
@@ -520,8 +559,9 @@ def simulate_framework(
         Y=np.zeros((n, 2 * d)),
         U=np.zeros((n, d)),
         REF=np.zeros((n, 2 * d)),
-        W=np.zeros((5, nx)),
+        W=np.zeros((n, 5, nx)) if parallel else np.zeros((5, nx)),
         UD=np.zeros((n, d)),
+        DIV=np.full(n, -1, dtype=np.int64),
     )
     ideal = IdealState(
         Q=fw.q0.copy(),
@@ -653,7 +693,7 @@ def simulate_framework(
         "long_names": {k: ln for k, (_, ln) in _FRAMEWORK_UNITS.items()},
         "coords": {"axis": ["x", "y", "z"][:d], "agent": list(range(n))},
         "versions": versions(),
-        "timing": {"compile_s": compile_s, "simulate_s": simulate_s},
+        "timing": {"compile_s": compile_s, "simulate_s": simulate_s, "parallel": parallel},
     }
     return FrameworkResult(
         time=r["T"], signals=signals, dims=dims, status=status, message=message, attrs=attrs

@@ -33,6 +33,16 @@ control of the single-plant delay line (:mod:`l1coord.sim.templates`):
 ``(1 - a) u[k - n] + a u[k - n - 1]``, zero before ``t = 0``; ``a = 0`` copies, so
 ``tau = 0`` is the undelayed loop bit for bit.
 
+Parallel loop (:func:`loop_source` with ``parallel=True``, compiled with
+``parallel=True``): the per-agent work of steps 2, 4 and 6-7 (reference, tracker
+sample and control; tracker advance; agent RK4 step and check) is spread over the
+threads by agent (``prange``).  Each agent's arithmetic is the serial loop's, on
+its own rows and its own stepper scratch ``W[i]``, and nothing is summed across
+agents, so the results are the serial loop's bit for bit for any number of
+threads; a diverging agent is reported as in the serial loop (the first agent,
+its first state).  The measurement (with its sensor-noise stream), the ideal
+network, the delay line and the actuators stay serial.
+
 Multirate (``m_ideal > 1``): the ideal network steps by ``H = m_ideal h`` at every
 ``m_ideal``-th step (the same integrator, so its states at those times are the
 ideal-only run's with step ``H``), evaluating its accelerations at both ends;
@@ -48,7 +58,18 @@ from ..sim.steppers import stepper_source
 from . import network as _nw
 from .workspace import no_input_delay, ring_input_delay
 
-__all__ = ["NETWORK_LOOP", "framework_kernels"]
+__all__ = ["NETWORK_LOOP", "PARALLEL_MIN_AGENTS", "framework_kernels", "loop_source"]
+
+PARALLEL_MIN_AGENTS = 256
+"""Agent count from which :func:`l1coord.framework.simulate_framework` runs the parallel
+loop by default (with more than one Numba thread).
+
+One agent's tracker and RK4 step cost about a microsecond, and each of the
+three parallel sections costs some microseconds to hand out; from a few hundred
+agents the threads' share outweighs that (``benchmarks/framework_speed.py``
+measures both loops).  The parallel loop is a second compiled module, so
+smaller groups keep the serial one.
+"""
 
 NETWORK_LOOP = '''
 @njit(cache=True)
@@ -292,6 +313,83 @@ def framework_kernels(
     return kernels
 
 
-def loop_source() -> str:
-    """The framework loop's template: the ideal network's steps, then the loop."""
-    return STEP_SOURCE + NETWORK_LOOP
+_SERIAL_AGENT_STEP = """        for i in range(n):
+            x = X[i]
+            for s in range(nx):  # an agent with fewer states leaves its padding at rest
+                d1[s] = 0.0
+                d2[s] = 0.0
+                d3[s] = 0.0
+                d4[s] = 0.0
+            agent_step(kind[i], t, x, UA[i], PP[i], h, d1, d2, d3, d4, xt)
+            for s in range(nx):
+                if not (abs(x[s]) <= bound):
+                    info[0] = k + 1
+                    info[1] = i
+                    info[2] = s
+                    return 1
+"""
+
+_PARALLEL_AGENT_STEP = """        for i in prange(n):
+            x = X[i]
+            wi = agents.W[i]
+            for s in range(nx):  # an agent with fewer states leaves its padding at rest
+                wi[0, s] = 0.0
+                wi[1, s] = 0.0
+                wi[2, s] = 0.0
+                wi[3, s] = 0.0
+            agent_step(kind[i], t, x, UA[i], PP[i], h, wi[0], wi[1], wi[2], wi[3], wi[4])
+            bad = -1
+            for s in range(nx):
+                if bad < 0 and not (abs(x[s]) <= bound):
+                    bad = s
+            DIV[i] = bad
+        for i in range(n):  # the first diverging agent, as the serial loop reports it
+            if DIV[i] >= 0:
+                info[0] = k + 1
+                info[1] = i
+                info[2] = DIV[i]
+                return 1
+"""
+
+_SERIAL_SCRATCH = """    d1 = agents.W[0]
+    d2 = agents.W[1]
+    d3 = agents.W[2]
+    d4 = agents.W[3]
+    xt = agents.W[4]
+"""
+
+
+def _parallel_loop() -> str:
+    src = NETWORK_LOOP
+    edits = (
+        (_SERIAL_AGENT_STEP, _PARALLEL_AGENT_STEP),
+        (_SERIAL_SCRATCH, "    DIV = agents.DIV\n"),
+        (
+            "        for i in range(n):\n            for a in range(d):\n"
+            "                ys = P[i, a]",
+            "        for i in prange(n):\n            for a in range(d):\n"
+            "                ys = P[i, a]",
+        ),
+        (
+            "        for i in range(n):\n            ctrl_advance(",
+            "        for i in prange(n):\n            ctrl_advance(",
+        ),
+        (
+            "@njit(cache=True)\ndef run_chunk(",
+            "@njit(cache=True, parallel=True)\ndef run_chunk(",
+        ),
+    )
+    for old, new in edits:
+        if src.count(old) != 1:
+            raise RuntimeError("the framework loop's template lost a section of the parallel loop")
+        src = src.replace(old, new)
+    return src
+
+
+def loop_source(parallel: bool = False) -> str:
+    """The framework loop's template: the ideal network's steps, then the loop.
+
+    ``parallel``: the loop whose per-agent sections run on all threads (module
+    docstring); it needs ``AgentState.W`` of shape ``(N, 5, nx)``.
+    """
+    return STEP_SOURCE + (_parallel_loop() if parallel else NETWORK_LOOP)

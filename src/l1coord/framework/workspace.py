@@ -59,7 +59,8 @@ class AgentState(NamedTuple):
     """The real agents and their trackers, one row per agent: states ``X``, model
     parameters ``PP`` and ``kind``; tracker parameters ``PC`` and states ``CS``; gains
     ``KQ``; measurements ``Y``, controls ``U``, references ``REF``; the stepper's scratch
-    ``W`` (5, nx) and the delayed controls ``UD``."""
+    ``W`` (5, nx), or (N, 5, nx) for the parallel loop (one per agent); the delayed
+    controls ``UD``; ``DIV`` (N,) int64, the parallel loop's divergence flags."""
 
     X: np.ndarray
     PP: np.ndarray
@@ -72,6 +73,7 @@ class AgentState(NamedTuple):
     REF: np.ndarray
     W: np.ndarray
     UD: np.ndarray
+    DIV: np.ndarray
 
 
 class Recorder(NamedTuple):
