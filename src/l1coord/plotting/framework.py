@@ -12,6 +12,12 @@ One figure set per scenario run (all trackers of the run side by side):
 * :func:`plot_framework_outcome` -- all of the above plus ``animation.gif``
   (:func:`l1coord.plotting.network.animate_network` with the ideal agents as
   ghosts), as the scenarios' plotter.
+
+Large groups (more than :data:`MAX_DRAWN_AGENTS` agents) stay legible: the
+paths of an evenly spaced subset of the agents over the density of the final
+real positions, error and control bands over the agents (median, 5-95 %
+band, maximum) instead of one line per agent, and an animation of small dots
+without graph edges or ideal ghosts.
 """
 
 from __future__ import annotations
@@ -36,6 +42,8 @@ if TYPE_CHECKING:
     from ..scenarios.spec import ScenarioOutcome
 
 __all__ = [
+    "MAX_DRAWN_AGENTS",
+    "drawn_agents",
     "plot_real_and_ideal",
     "plot_tracking_errors",
     "plot_coordination",
@@ -46,6 +54,29 @@ __all__ = [
 ]
 
 _COLORS = {"ideal": "0.2", "l1": "#1f77b4", "nominal": "#d62728", "mrac": "#2ca02c"}
+
+MAX_DRAWN_AGENTS = 200
+"""Agents drawn one by one (paths, per-agent lines, animated with edges) at most; larger
+groups are drawn by subsets, densities and bands."""
+
+
+def drawn_agents(n: int, most: int = MAX_DRAWN_AGENTS) -> np.ndarray:
+    """Indices of the agents whose paths are drawn: all ``n``, or ``most`` evenly spaced."""
+    if n <= most:
+        return np.arange(n)
+    return np.unique(np.round(np.linspace(0, n - 1, most)).astype(int))
+
+
+def _band(ax, t, vals, color, log=False) -> None:
+    # (T, N) values over the agents: median line, 5-95 % band, maximum (thin)
+    lo, med, hi = np.nanpercentile(vals, [5, 50, 95], axis=1)
+    top = np.nanmax(vals, axis=1)
+    if log:
+        lo, med, hi, top = (np.maximum(x, 1e-12) for x in (lo, med, hi, top))
+        ax.set_yscale("log")
+    ax.fill_between(t, lo, hi, color=color, alpha=0.3, lw=0, label="5-95 %")
+    ax.plot(t, med, color=color, lw=1.0, label="median")
+    ax.plot(t, top, color=color, lw=0.6, ls=":", label="max")
 
 
 def _by_tracker(name: str, mapping: Mapping[str, np.ndarray]) -> dict:
@@ -77,18 +108,27 @@ def plot_real_and_ideal(
     q = _by_tracker("q", q)
     qi = as_array("q_ideal", q_ideal, ndim=3, finite=False)
     fig, axes = new_figure(1, len(q), width=4.6, height=4.4)
+    n = qi.shape[1]
+    drawn = drawn_agents(n)
     for ax, (name, qq) in zip(axes[0], q.items()):
-        for i in range(qi.shape[1]):
+        if drawn.size < n:  # the density of the final positions under the drawn paths
+            end = qq[-1][np.all(np.isfinite(qq[-1]), axis=1)]
+            if end.size:
+                ax.hexbin(end[:, 0], end[:, 1], gridsize=40, cmap="Greys", mincnt=1, lw=0)
+        for i in drawn:
             ax.plot(qi[:, i, 0], qi[:, i, 1], "--", color="0.6", lw=0.8)
             ax.plot(qq[:, i, 0], qq[:, i, 1], color=_COLORS.get(name, "C0"), lw=0.8)
-        ax.plot(qi[0, :, 0], qi[0, :, 1], "o", mfc="none", mec="0.3", ms=4)
-        ax.plot(qq[-1, :, 0], qq[-1, :, 1], "o", color=_COLORS.get(name, "C0"), ms=3)
+        ax.plot(qi[0, drawn, 0], qi[0, drawn, 1], "o", mfc="none", mec="0.3", ms=4)
+        ax.plot(qq[-1, drawn, 0], qq[-1, drawn, 1], "o", color=_COLORS.get(name, "C0"), ms=3)
         if leader is not None:
             lead = np.asarray(leader, float)
             ax.plot(lead[:, 0], lead[:, 1], ":", color="k", lw=1.0)
             ax.plot(lead[-1, 0], lead[-1, 1], "*", color="k", ms=9)
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"{name}: real (solid) / ideal (dashed)", fontsize=9)
+        what = f"{name}: real (solid) / ideal (dashed)"
+        if drawn.size < n:
+            what += f"\n{drawn.size} of {n:,} agents; grey: final density"
+        ax.set_title(what, fontsize=9)
         ax.set_xlabel("x [m]")
     axes[0, 0].set_ylabel("y [m]")
     fig.suptitle(title, fontsize=10)
@@ -107,7 +147,11 @@ def plot_tracking_errors(
     fig, axes = new_figure(len(err), 1, height=2.1)
     top = max(float(np.nanmax(e)) for e in err.values())
     for ax, (name, e) in zip(axes[:, 0], err.items()):
-        ax.semilogy(t, np.maximum(e, 1e-12), color=_COLORS.get(name, "C0"), lw=0.6, alpha=0.7)
+        if e.shape[1] > MAX_DRAWN_AGENTS:
+            _band(ax, t, e, _COLORS.get(name, "C0"), log=True)
+            ax.legend(fontsize=6, loc="best")
+        else:
+            ax.semilogy(t, np.maximum(e, 1e-12), color=_COLORS.get(name, "C0"), lw=0.6, alpha=0.7)
         ax.set_ylim(max(1e-6, top * 1e-5), top * 2)
         ax.set_ylabel(f"{name}\n||q_i - q_i^id|| [m]", fontsize=8)
         ax.grid(alpha=0.3)
@@ -162,7 +206,12 @@ def plot_controls(
     u = _by_tracker("u", u)
     fig, axes = new_figure(len(u), 1, height=2.1)
     for ax, (name, uu) in zip(axes[:, 0], u.items()):
-        ax.plot(t, np.linalg.norm(uu, axis=-1), color=_COLORS.get(name, "C0"), lw=0.6, alpha=0.7)
+        norms = np.linalg.norm(uu, axis=-1)
+        if norms.shape[1] > MAX_DRAWN_AGENTS:
+            _band(ax, t, norms, _COLORS.get(name, "C0"))
+            ax.legend(fontsize=6, loc="best")
+        else:
+            ax.plot(t, norms, color=_COLORS.get(name, "C0"), lw=0.6, alpha=0.7)
         ax.set_ylabel(f"{name}\n||u_i||", fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
@@ -198,7 +247,8 @@ def tracker_animation(
     animation of one tracker's real agents over their ideal agents.
 
     The records where every real position is finite are drawn; ``values`` holds
-    the scenario's ``animation_frames`` and ``animation_fps``.
+    the scenario's ``animation_frames`` and ``animation_fps``.  A group of more than
+    :data:`MAX_DRAWN_AGENTS` agents is drawn as small dots, without edges or ghosts.
     """
     t = np.asarray(t, float)
     q = np.asarray(q, float)
@@ -210,15 +260,19 @@ def tracker_animation(
         if radius is not None
         else {}
     )
+    n = q.shape[1]
+    large = n > MAX_DRAWN_AGENTS
     return {
         "t": t[good],
         "q": q[good],
-        "ghosts": np.asarray(q_ideal, float)[good],
+        "ghosts": None if large else np.asarray(q_ideal, float)[good],
         "leader": None if leader is None else np.asarray(leader, float)[good],
         "frames": values["animation_frames"],
         "fps": values["animation_fps"],
-        "title": f"{title} ({tracker}; ideal faded)",
-        **edges,
+        "title": f"{title} ({tracker}; {n:,} agents)"
+        if large
+        else f"{title} ({tracker}; ideal faded)",
+        **({"marker_size": max(0.5, 4.0 * np.sqrt(MAX_DRAWN_AGENTS / n))} if large else edges),
     }
 
 

@@ -300,6 +300,7 @@ def animate_network(
     title: str = "",
     dpi: int = 80,
     size: float = 5.0,
+    marker_size: float = 4.0,
 ) -> pathlib.Path:
     """GIF of a network: agents, graph edges, obstacles, leader, and faded ghosts.
 
@@ -336,6 +337,8 @@ def animate_network(
     dpi : int
     size : float
         Figure side [inches]; the GIF is ``size * dpi`` pixels square.
+    marker_size : float
+        Size of the agents' (and ghosts') dots [points], ``> 0``; small for large groups.
 
     Returns
     -------
@@ -349,6 +352,7 @@ def animate_network(
     gh = None if ghosts is None else as_array("ghosts", ghosts, shape=q.shape)
     frames = positive_int("frames", frames)
     fps = positive("fps", fps)
+    marker_size = positive("marker_size", marker_size)
     fn = _edges_fn(adjacency, radius, edges_fn)
     idx = np.unique(np.round(np.linspace(0, t.shape[0] - 1, min(frames, t.shape[0]))).astype(int))
 
@@ -367,8 +371,8 @@ def animate_network(
     if gh is not None:
         links = LineCollection(np.zeros((0, 2, 2)), colors=_GHOST, linewidths=0.5)
         ax.add_collection(links)
-        (ghost_dots,) = ax.plot([], [], "o", color=_GHOST, ms=4, alpha=0.8)
-    (dots,) = ax.plot([], [], "o", color=_AGENT, ms=4)
+        (ghost_dots,) = ax.plot([], [], "o", color=_GHOST, ms=marker_size, alpha=0.8)
+    (dots,) = ax.plot([], [], "o", color=_AGENT, ms=marker_size, mew=0)
     lead_dot = lead_path = None
     if lead is not None:
         (lead_path,) = ax.plot([], [], "--", color=_LEADER, lw=0.8, alpha=0.6)

@@ -36,6 +36,8 @@ for _id, _module, _name in (
     ("ch4-two-agent", "ch4", "CH4_TWO_AGENT"),
     ("ch6-flocking-fixed", "ch6", "CH6_FIXED"),
     ("ch6-flocking-switching", "ch6", "CH6_SWITCHING"),
+    ("ch6-flocking-large", "ch6", "CH6_LARGE"),
+    ("ch6-flocking-huge", "ch6", "CH6_HUGE"),
     ("ch7-consensus", "ch7", "CH7_CONSENSUS"),
     ("ch7-leader", "ch7", "CH7_LEADER"),
     ("ch8-formation", "ch8", "CH8_FORMATION"),

@@ -1,5 +1,5 @@
-"""Scenarios ``ch6-flocking-fixed`` and ``ch6-flocking-switching``: chapter 6 on the chapter-5
-framework.
+"""Scenarios ``ch6-flocking-fixed``, ``ch6-flocking-switching``, ``ch6-flocking-large`` and
+``ch6-flocking-huge``: chapter 6 on the chapter-5 framework.
 
 Ideal agents flock with Olfati-Saber's (2006) potentials (standard parameters
 ``eps = 0.1, a = b = 5, h = 0.2, d = 7, r = 1.2 d``):
@@ -11,7 +11,10 @@ Ideal agents flock with Olfati-Saber's (2006) potentials (standard parameters
   when a pair drifts past ``r``;
 * ``ch6-flocking-switching`` -- neighbours within ``r`` recomputed as the ideal
   agents move, Algorithm 2 with a virtual leader (gamma-agent)
-  (:class:`~l1coord.cooperative.FlockingAlgorithm2`).
+  (:class:`~l1coord.cooperative.FlockingAlgorithm2`);
+* ``ch6-flocking-large`` and ``ch6-flocking-huge`` -- the switching scenario with
+  1,000 and 10,000 uncertain agents under L1 and the nominal baseline, the ideal
+  network multirate (``ideal_every``) and the per-agent work on all cores.
 
 The fixed scenario runs a group with non-affine chapter-2 agents (MRAC is not
 defined for them and is skipped); the switching scenario an affine group under
@@ -37,6 +40,7 @@ from ..metrics import (
 )
 from ..plotting.framework import plot_framework_outcome
 from ..potentials import FlockingParams
+from .framework_params import scale_params
 from .framework_scenarios import (
     METRICS_NOTE,
     OUTPUTS,
@@ -56,7 +60,7 @@ from .framework_scenarios import (
 from .network import grid_positions, initial_rng, leader_state, n_agents
 from .spec import Param, ScenarioOutcome, ScenarioSpec
 
-__all__ = ["CH6_FIXED", "CH6_SWITCHING"]
+__all__ = ["CH6_FIXED", "CH6_SWITCHING", "CH6_LARGE", "CH6_HUGE"]
 
 
 def _initial(values: dict, seed):
@@ -354,4 +358,128 @@ CH6_SWITCHING = ScenarioSpec(
     checks=checks_switching,
     notes=_NOTES + ("c1 = 0.1 (our choice; see FlockingParams on why c1 is kept weak).",),
     quick={"n_agents": 10, "t_final": 15.0, "T_s": 1e-3, "animation_frames": 8},
+)
+
+
+# ------------------------------------------------------------------- large swarms
+def checks_large(outcome: ScenarioOutcome) -> list[tuple[str, str, bool]]:
+    """The switching scenario's checks that hold at any group size: no ideal collision,
+    L1 within its tracking bound of the ideal network, the nominal baseline worse."""
+    bad = failed_checks(outcome)
+    if bad:
+        return bad
+    ideal = outcome.metrics["coordination"]["ideal"]
+    dev = outcome.metrics["coordination_deviation_from_ideal"]
+    d = FlockingParams().d
+    return [
+        check(
+            "ideal network: minimum distance over the run above d/4",
+            ideal["min_distance_over_run"],
+            ideal["min_distance_over_run"] > 0.25 * d,
+        ),
+        *tracking_checks(outcome, l1_bound=0.05),
+        *deviation_checks(
+            outcome, {"min_distance": FLOCK_Q_TOL, "cohesion_radius": FLOCK_Q_TOL}, {}
+        ),
+        check(
+            "nominal: final min_distance further from the ideal network's than under L1",
+            dev["nominal"]["min_distance"],
+            dev["nominal"]["min_distance"] > dev["l1"]["min_distance"],
+        ),
+    ]
+
+
+_MULTIRATE_NOTE = (
+    "Multirate (our choice, ideal_every = 10): the ideal network takes RK4 steps of "
+    "H = 10 h = 1e-3 s, so its states at multiples of H are the ideal-only run's with step "
+    "H; between them the trackers read q_id, p_id by cubic Hermite interpolation (error "
+    "O(H^4)) and u^c by linear interpolation (O(H^2)). Measured on ch6-flocking-switching "
+    "(50 agents, 30 s, benchmarks/framework_speed.py): ideal_every = 10 moves the real "
+    "positions by at most 3.7e-7 m, against an L1 tracking error of 0.021 m."
+)
+
+_SCALE_NOTE = (
+    "c1 = 0.001 (our choice): with the c1 = 0.1 of ch6-flocking-switching the pull "
+    "-c1 (q_i - q_r), which grows with the distance to the leader, drives the ideal agents "
+    "of a 1,000-agent flock into each other within 10 s (minimum distance 0). "
+    "Checks: those of ch6-flocking-switching that do not depend on the flock having formed "
+    "within the horizon (no ideal collision; L1 within its tracking bound of the ideal "
+    "network and its minimum distance and cohesion radius within 0.01 m of the ideal "
+    "network's; the nominal baseline worse in tracking error and minimum distance); MRAC "
+    "is not run (trackers = l1+nominal) to keep the run within minutes. Figures: trails of "
+    "an evenly spaced subset of the agents over "
+    "the density of the final positions; error and control bands (median, 5-95 % band, "
+    "maximum over the agents); the animation draws the agents as small dots without edges."
+)
+
+
+def _large_spec(sid: str, n: int, t_final: float, record_dt: float, quick: dict) -> ScenarioSpec:
+    params = dict(CH6_SWITCHING.params)
+    params["n_agents"] = Param(n, "int", "number of agents", our_choice=True)
+    params["spacing"] = Param(
+        7.0,
+        "float",
+        "initial grid spacing [m] (= d: a lattice near the flock's equilibrium; a denser "
+        "start makes a large flock burst apart)",
+        our_choice=True,
+    )
+    params["jitter"] = Param(
+        0.5, "float", "initial positions: grid + uniform(-jitter, jitter) [m]", our_choice=True
+    )
+    params.update(tracker_params(t_final=t_final, frames=40))
+    params["record_dt"] = Param(
+        record_dt, "float", "recording interval [s] (a multiple of h)", our_choice=True
+    )
+    params["c1"] = Param(
+        0.001,
+        "float",
+        "navigational gain c1 (c2 = 2 sqrt(c1)); weak: a strong pull of every agent to the "
+        "leader crushes a large flock",
+        our_choice=True,
+    )
+    params.update(scale_params(ideal_every=10, trackers="l1+nominal"))
+    return ScenarioSpec(
+        id=sid,
+        title=f"Flocking of {n:,} uncertain agents under a time-varying proximity graph "
+        "with a virtual leader (chapter-5 framework)",
+        chapter="6.3",
+        figures=(),
+        equations=CH6_SWITCHING.equations,
+        reproduces=f"the switching-graph flock at {n:,} agents: L1 keeps every uncertain "
+        "agent within its tracking bound of its ideal agent, the nominal baseline does not",
+        params=params,
+        runner=run_switching,
+        plotter=plot_framework_outcome,
+        outputs=OUTPUTS,
+        uncertain=UNCERTAIN_GROUP,
+        checks=checks_large,
+        notes=_NOTES + (_MULTIRATE_NOTE, _SCALE_NOTE),
+        quick=quick,
+    )
+
+
+CH6_LARGE = _large_spec(
+    "ch6-flocking-large",
+    1_000,
+    10.0,
+    0.05,
+    # the quick variant keeps the 1,000 agents over a shorter horizon, on the serial loop
+    # (the compiled loop of ch6-flocking-switching; the same results as the parallel one)
+    {"t_final": 1.0, "T_s": 1e-3, "record_dt": 0.05, "animation_frames": 8, "parallel": "off"},
+)
+
+CH6_HUGE = _large_spec(
+    "ch6-flocking-huge",
+    10_000,
+    10.0,
+    0.2,
+    # the quick variant is the large one's code path on 400 agents
+    {
+        "n_agents": 400,
+        "t_final": 1.0,
+        "T_s": 1e-3,
+        "record_dt": 0.1,
+        "animation_frames": 4,
+        "parallel": "off",
+    },
 )

@@ -19,6 +19,7 @@ from .spec import Param, UncertainParameter
 
 __all__ = [
     "tracker_params",
+    "scale_params",
     "network_params",
     "network_models",
     "group_params",
@@ -72,6 +73,34 @@ def tracker_params(*, t_final: float, frames: int = 100, fps: float = 10.0) -> d
             "str",
             "tracker whose real agents the animation draws over their ideal agents",
             choices=("l1", "nominal", "mrac"),
+            our_choice=True,
+        ),
+    }
+
+
+def scale_params(*, ideal_every: int, trackers: str) -> dict:
+    """Parameters of the large-swarm scenarios: the multirate ideal step, the loop's
+    parallel mode and which trackers run."""
+    return {
+        "ideal_every": Param(
+            ideal_every,
+            "int",
+            "multirate: the ideal network steps by H = ideal_every * h, the trackers read "
+            "it by cubic Hermite interpolation (1: single rate)",
+            our_choice=True,
+        ),
+        "parallel": Param(
+            "auto",
+            "str",
+            "per-agent work on all Numba threads: auto (from a few hundred agents), on, "
+            "off (the results are the same bit for bit; only the time differs)",
+            choices=("auto", "on", "off"),
+        ),
+        "trackers": Param(
+            trackers,
+            "str",
+            "trackers run: all, or l1+nominal",
+            choices=("all", "l1+nominal"),
             our_choice=True,
         ),
     }

@@ -167,6 +167,9 @@ def _trackers(values: dict, agents) -> dict:
     }
     if all(a.affine for a in agents):
         out["mrac"] = MRACTracker(a_m=values["a_m"], gamma=values["mrac_gamma"])
+    chosen = values.get("trackers", "all")  # a scenario may run only some of them
+    if chosen != "all":
+        out = {k: v for k, v in out.items() if k in chosen.split("+")}
     return out
 
 
@@ -277,6 +280,8 @@ def run_trackers(
             throw=False,
             progress=step,
             input_delay=values["input_delay"],
+            ideal_every=int(values.get("ideal_every", 1)),
+            parallel={"auto": None, "on": True, "off": False}[values.get("parallel", "auto")],
         )
         if name == who:  # a figure worker, if there is one, draws it while the others run
             animation = _start_animation(spec, values, setup, results, who, offs)
