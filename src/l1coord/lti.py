@@ -25,6 +25,7 @@ import.
 
 from __future__ import annotations
 
+import functools
 import numbers
 import sys
 from dataclasses import dataclass
@@ -42,7 +43,25 @@ if TYPE_CHECKING:
     import control
     import scipy.signal
 
-__all__ = ["StateSpace", "TransferFunction", "as_state_space", "zoh_matrices"]
+__all__ = ["StateSpace", "TransferFunction", "as_state_space", "expm", "zoh_matrices"]
+
+
+@functools.lru_cache(maxsize=1024)
+def _expm_of(shape: tuple, data: bytes) -> np.ndarray:
+    out = scipy.linalg.expm(np.frombuffer(data, dtype=np.float64).reshape(shape))
+    out.setflags(write=False)
+    return out
+
+
+def expm(M: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.expm`` of a float64 matrix, remembered by value (read-only result).
+
+    The same few matrices (``A_m h``, ``A_m T_s``, a filter's ``k W h``) are
+    exponentiated once per agent when a group of thousands of agents shares one
+    design; equal inputs give the same bits, so the result is reused.
+    """
+    M = np.ascontiguousarray(M, dtype=np.float64)
+    return _expm_of(M.shape, M.tobytes())
 
 
 def zoh_matrices(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -58,7 +77,7 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A * h
     M[:n, n:] = B * h
-    E = scipy.linalg.expm(M)
+    E = expm(M)
     return E[:n, :n].copy(), E[:n, n:].copy()
 
 

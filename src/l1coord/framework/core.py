@@ -314,6 +314,33 @@ def _signatures(kernels) -> dict:
     return sigs
 
 
+def _controller_keys(controllers) -> list:
+    """One key per controller, equal for controllers of equal state (their pickle), so
+    that a group of many agents with a few distinct nominal models is packed and
+    compared once per distinct controller; a controller that cannot be pickled is its
+    own key."""
+    import pickle
+
+    keys = []
+    for c in controllers:
+        try:
+            keys.append((type(c), pickle.dumps(c, protocol=pickle.HIGHEST_PROTOCOL)))
+        except Exception:
+            keys.append(("id", id(c)))
+    return keys
+
+
+def _packs(controllers, h: float) -> np.ndarray:
+    """The controllers' ``pack(h)`` rows, each distinct controller packed once."""
+    done: dict = {}
+    rows = []
+    for key, c in zip(_controller_keys(controllers), controllers):
+        if key not in done:
+            done[key] = np.asarray(c.pack(h), float)
+        rows.append(done[key])
+    return np.ascontiguousarray(np.stack(rows))
+
+
 def _structure(controller) -> dict:
     kernels = controller.kernels()
     return {
@@ -330,8 +357,13 @@ def _check_one_structure(controllers) -> None:
     agent whose controller needs other constants would silently run the first
     one's code path.
     """
+    keys = _controller_keys(controllers)
     first = _structure(controllers[0])
+    seen = {keys[0]}
     for i, c in enumerate(controllers[1:], start=1):
+        if keys[i] in seen:  # the state of a controller already compared
+            continue
+        seen.add(keys[i])
         other = _structure(c)
         if other == first:
             continue
@@ -554,7 +586,7 @@ def simulate_framework(
         PP=PP,
         kind=kind,
         CS=np.zeros((n, c0.n_state)),
-        PC=np.ascontiguousarray(np.stack([np.asarray(c.pack(h), float) for c in controllers])),
+        PC=_packs(controllers, h),
         KQ=np.full(n, float(fw.K_q)),
         Y=np.zeros((n, 2 * d)),
         U=np.zeros((n, d)),

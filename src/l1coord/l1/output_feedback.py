@@ -37,12 +37,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from .._validate import as_square, check_hurwitz, check_nonsingular, positive, steps_per
 from ..errors import ShapeError, ValidationError, describe
 from ..filters import LowPassFilter, chapter2_filter
-from ..lti import zoh_matrices
+from ..lti import expm, zoh_matrices
 from ..sim.codegen import Kernel
 from ..sim.controller import LayoutController
 from ..sim.layout import BoundLayout, Layout, layout_constants
@@ -342,4 +341,4 @@ class L1OutputFeedback(LayoutController):
 
     def adaptation_gain(self) -> np.ndarray:
         """``-Phi(T_s)^-1 e^(A_m T_s)``, the matrix of the adaptive law (2.3.2)."""
-        return -phi_inverse(self.A_m, self.T_s) @ scipy.linalg.expm(self.A_m * self.T_s)
+        return -phi_inverse(self.A_m, self.T_s) @ expm(self.A_m * self.T_s)

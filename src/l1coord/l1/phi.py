@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from .._validate import as_square, positive
 from ..errors import ValidationError, describe
+from ..lti import expm
 
 __all__ = ["phi", "phi_inverse"]
 
@@ -30,7 +30,7 @@ def phi(A, T: float) -> np.ndarray:
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n] = A * T
     M[:n, n:] = np.eye(n) * T
-    return scipy.linalg.expm(M)[:n, n:].copy()
+    return expm(M)[:n, n:].copy()
 
 
 def phi_inverse(A, T: float, *, rcond: float = 1e-13) -> np.ndarray:

@@ -198,9 +198,16 @@ def user_kernels(kernels: Mapping[str, Kernel]) -> dict[str, Kernel]:
     }
 
 
+@functools.lru_cache(maxsize=512)
+def _source_of(func: Callable) -> str:
+    # the source of one function object, read once: a loop over many agents' controllers
+    # asks for the same few kernels thousands of times
+    return textwrap.dedent(inspect.getsource(func))
+
+
 def _function_source(func: Callable, role: str) -> str:
     try:
-        src = textwrap.dedent(inspect.getsource(func))
+        src = _source_of(func)
     except (OSError, TypeError):
         raise CompilationError(
             f"{role} {getattr(func, '__name__', func)!r}: its source code is not available, "

@@ -33,6 +33,7 @@ specialised plain-Python function, to call a kernel outside a loop.
 from __future__ import annotations
 
 import ast
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -305,7 +306,7 @@ class BoundLayout:
 
     def _check(self, func: Callable) -> None:
         func = getattr(func, "py_func", func)
-        tree = ast.parse(_function_source(func, self.layout.name))
+        tree = _parsed(_function_source(func, self.layout.name))
         consts = self.constants
         for stmt in tree.body[0].body:
             call = stmt.value if isinstance(stmt, ast.Assign) else None
@@ -323,3 +324,9 @@ class BoundLayout:
                     f"{self.layout.name} kernel {func.__name__!r} reads {unknown}, which its "
                     f"layout does not define (it defines {sorted(consts)})"
                 )
+
+
+@functools.lru_cache(maxsize=256)
+def _parsed(source: str) -> ast.Module:
+    # the syntax tree of a kernel's source, parsed once (read only: never modified)
+    return ast.parse(source)
