@@ -473,11 +473,11 @@ CH6_HUGE = _large_spec(
     10_000,
     10.0,
     0.2,
-    # the quick variant is the large one's code path on 300 agents (more than the figures
+    # the quick variant is the large one's code path on 400 agents (more than the figures
     # draw one by one)
     {
-        "n_agents": 300,
-        "t_final": 0.5,
+        "n_agents": 400,
+        "t_final": 1.0,
         "T_s": 1e-3,
         "record_dt": 0.1,
         "animation_frames": 4,
