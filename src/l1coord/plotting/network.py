@@ -372,7 +372,8 @@ def animate_network(
         links = LineCollection(np.zeros((0, 2, 2)), colors=_GHOST, linewidths=0.5)
         ax.add_collection(links)
         (ghost_dots,) = ax.plot([], [], "o", color=_GHOST, ms=marker_size, alpha=0.8)
-    (dots,) = ax.plot([], [], "o", color=_AGENT, ms=marker_size, mew=0)
+    # small dots without their edge line (which would double their size)
+    (dots,) = ax.plot([], [], "o", color=_AGENT, ms=marker_size, mew=0 if marker_size < 4 else None)
     lead_dot = lead_path = None
     if lead is not None:
         (lead_path,) = ax.plot([], [], "--", color=_LEADER, lw=0.8, alpha=0.6)
