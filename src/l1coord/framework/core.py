@@ -59,7 +59,7 @@ from ..sim.driver import chunks, sample_steps, topology_segments, warm_up
 from ..sim.result import SimulationResult, Status, versions
 from . import network as _nw
 from .network import ActuatorModel, CommModel, Imperfections, SensorModel
-from .template import framework_kernels, loop_source
+from .template import PARALLEL_MIN_AGENTS, framework_kernels, loop_source
 from .workspace import AgentState, DelayLine, IdealState, Recorder, Steps
 
 __all__ = ["Framework", "FrameworkResult", "simulate_framework"]
@@ -274,6 +274,7 @@ def _loop(
     comm: bool = False,
     noise: bool = False,
     limits: bool = False,
+    parallel: bool = False,
 ):
     """The compiled module of ``fw``'s loop, its kernels, and each agent's kind index."""
     kinds: list = []
@@ -305,7 +306,8 @@ def _loop(
     name += "_comm" if comm else ""
     name += "_noisy" if noise else ""
     name += "_limited" if limits else ""
-    module = compile_loop(loop_source(), kernels, name=name)
+    name += "_parallel" if parallel else ""
+    module = compile_loop(loop_source(parallel), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels
 
 
@@ -317,6 +319,33 @@ def _signatures(kernels) -> dict:
     sigs = {a: (float64, v, v, v, v) for a in kernels if a.startswith("agent_f")}
     sigs["law_user"] = (float64, m2, m2, v, i1, i1, v, v, m2)
     return sigs
+
+
+def _controller_keys(controllers) -> list:
+    """One key per controller, equal for controllers of equal state (their pickle), so
+    that a group of many agents with a few distinct nominal models is packed and
+    compared once per distinct controller; a controller that cannot be pickled is its
+    own key."""
+    import pickle
+
+    keys = []
+    for c in controllers:
+        try:
+            keys.append((type(c), pickle.dumps(c, protocol=pickle.HIGHEST_PROTOCOL)))
+        except Exception:
+            keys.append(("id", id(c)))
+    return keys
+
+
+def _packs(controllers, h: float) -> np.ndarray:
+    """The controllers' ``pack(h)`` rows, each distinct controller packed once."""
+    done: dict = {}
+    rows = []
+    for key, c in zip(_controller_keys(controllers), controllers):
+        if key not in done:
+            done[key] = np.asarray(c.pack(h), float)
+        rows.append(done[key])
+    return np.ascontiguousarray(np.stack(rows))
 
 
 def _structure(controller) -> dict:
@@ -335,8 +364,13 @@ def _check_one_structure(controllers) -> None:
     agent whose controller needs other constants would silently run the first
     one's code path.
     """
+    keys = _controller_keys(controllers)
     first = _structure(controllers[0])
+    seen = {keys[0]}
     for i, c in enumerate(controllers[1:], start=1):
+        if keys[i] in seen:  # the state of a controller already compared
+            continue
+        seen.add(keys[i])
         other = _structure(c)
         if other == first:
             continue
@@ -378,6 +412,22 @@ def _trial_agents(agents, X, PP) -> None:
         )
 
 
+def _passive_threads() -> None:
+    """Let idle OpenMP threads sleep instead of spinning, unless the user chose otherwise.
+
+    The parallel loop meets its threads three times a step.  With OpenMP's default
+    (spinning), a thread that waits for one the operating system has descheduled
+    (cores shared with other work) burns its core meanwhile: on a loaded two-core
+    machine, runs of 1,000 agents took 5 to 10 times the serial loop's time, and
+    as long as the serial loop with passive waiting.  It takes effect when Numba
+    first starts its threads in the process (set ``OMP_WAIT_POLICY`` before that
+    to choose otherwise).
+    """
+    import os
+
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
 def simulate_framework(
     framework: Framework,
     *,
@@ -391,6 +441,7 @@ def simulate_framework(
     progress=None,
     input_delay: float | None = None,
     max_memory: int | str | None = None,
+    parallel: bool | None = None,
 ) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
 
@@ -424,6 +475,12 @@ def simulate_framework(
         Budget for the recorded signals, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
         available memory; see ``l1coord._budget``).
+    parallel : bool, optional
+        Run the per-agent work (trackers, agent steps) on all Numba threads
+        (:mod:`l1coord.framework.template`; the results are the serial loop's, bit
+        for bit, for any number of threads).  ``None`` (default): from
+        :data:`~l1coord.framework.template.PARALLEL_MIN_AGENTS` agents when Numba
+        has more than one thread.  The two loops are separate compiled modules.
     """
     return _simulate_framework(
         framework,
@@ -437,6 +494,7 @@ def simulate_framework(
         progress=progress,
         input_delay=input_delay,
         max_memory=max_memory,
+        parallel=parallel,
     )
 
 
@@ -464,6 +522,7 @@ def _simulate_framework(
     progress=None,
     input_delay: float | None = None,
     max_memory: int | str | None = None,
+    parallel: bool | None = None,
     exchange=None,
 ) -> FrameworkResult:
     """:func:`simulate_framework`, with an optional ``exchange``: the loop then steps only
@@ -485,6 +544,8 @@ def _simulate_framework(
         )
     divergence_bound = positive("divergence_bound", divergence_bound)
     progress = progress_callback("progress", progress)
+    if parallel is not None and not isinstance(parallel, bool):
+        raise ParameterTypeError(describe("parallel", "True, False or None", parallel))
     methods = {"rk4": RK4, "euler": EULER}
     if ideal_method not in methods:
         raise ValidationError(describe("ideal_method", "'rk4' or 'euler'", ideal_method))
@@ -563,9 +624,21 @@ def _simulate_framework(
         sensor=(fw.sensors or SensorModel()).state(),
         actuator=(fw.actuators or ActuatorModel()).state(n, d, h),
     )
+    if parallel is not False:
+        _passive_threads()  # before anything starts Numba's threads
+    if parallel is None:
+        import numba
+
+        parallel = n >= PARALLEL_MIN_AGENTS and numba.get_num_threads() > 1
     t0 = _time.perf_counter()
     module, kind, kernels = _loop(
-        fw, c0, delay=taus is not None, comm=comm_on, noise=noise_on, limits=limits_on
+        fw,
+        c0,
+        delay=taus is not None,
+        comm=comm_on,
+        noise=noise_on,
+        limits=limits_on,
+        parallel=parallel,
     )
     PP = np.zeros((n, max(a.params.size for a in fw.agents)))
     for i, a in enumerate(fw.agents):
@@ -575,13 +648,14 @@ def _simulate_framework(
         PP=PP,
         kind=kind,
         CS=np.zeros((n, c0.n_state)),
-        PC=np.ascontiguousarray(np.stack([np.asarray(c.pack(h), float) for c in controllers])),
+        PC=_packs(controllers, h),
         KQ=np.full(n, float(fw.K_q)),
         Y=np.zeros((n, 2 * d)),
         U=np.zeros((n, d)),
         REF=np.zeros((n, 2 * d)),
-        W=np.zeros((5, nx)),
+        W=np.zeros((n, 5, nx)) if parallel else np.zeros((5, nx)),
         UD=np.zeros((n, d)),
+        DIV=np.full(n, -1, dtype=np.int64),
         HOST=np.ones(n, np.int64),
     )
     if exchange is not None:
@@ -730,7 +804,7 @@ def _simulate_framework(
         "long_names": {k: ln for k, (_, ln) in _FRAMEWORK_UNITS.items()},
         "coords": {"axis": ["x", "y", "z"][:d], "agent": list(range(n))},
         "versions": versions(),
-        "timing": {"compile_s": compile_s, "simulate_s": simulate_s},
+        "timing": {"compile_s": compile_s, "simulate_s": simulate_s, "parallel": parallel},
     }
     return FrameworkResult(
         time=r["T"], signals=signals, dims=dims, status=status, message=message, attrs=attrs

@@ -59,8 +59,10 @@ class AgentState(NamedTuple):
     """The real agents and their trackers, one row per agent: states ``X``, model
     parameters ``PP`` and ``kind``; tracker parameters ``PC`` and states ``CS``; gains
     ``KQ``; measurements ``Y``, controls ``U``, references ``REF``; the stepper's scratch
-    ``W`` (5, nx), the delayed controls ``UD``, and ``HOST``: 1 for an agent this loop
-    steps, else 0 (an agent stepped by another process, :mod:`l1coord.distributed`)."""
+    ``W`` (5, nx), or (N, 5, nx) for the parallel loop (one per agent); the delayed
+    controls ``UD``; ``DIV`` (N,) int64, the parallel loop's divergence flags; and
+    ``HOST``: 1 for an agent this loop steps, else 0 (an agent stepped by another
+    process, :mod:`l1coord.distributed`)."""
 
     X: np.ndarray
     PP: np.ndarray
@@ -73,6 +75,7 @@ class AgentState(NamedTuple):
     REF: np.ndarray
     W: np.ndarray
     UD: np.ndarray
+    DIV: np.ndarray
     HOST: np.ndarray
 
 
