@@ -20,7 +20,7 @@ pytest.importorskip("zenoh")
 
 from l1coord import scenarios  # noqa: E402
 from l1coord.distributed import Cluster, schema, shares  # noqa: E402
-from l1coord.distributed.scenario import probe  # noqa: E402
+from l1coord.distributed.scenario import probe, run_scenario  # noqa: E402
 from l1coord.errors import ValidationError  # noqa: E402
 from l1coord.framework import simulate_framework  # noqa: E402
 
@@ -98,13 +98,17 @@ def test_lockstep_equals_in_process_with_1_2_and_4_processes():
     assert not [pid for pid in pids if _alive(pid)]
 
 
-def test_realtime_run_survives_a_killed_process():
-    fw, opts = _framework("ch7-consensus", n_agents=6, t_final=2.0, T_c=0.01, tau=0.0, T_s=1e-3)
+def test_realtime_scenario_survives_a_killed_process():
+    params = {**SMALL, "n_agents": 6, "t_final": 1.5, "T_c": 0.01, "tau": 0.0, "T_s": 1e-3}
+    spec = scenarios.get("ch7-consensus").replace(**params)
     killed = {}
 
-    def kill_one(cluster):
+    def kill_one(cluster, index):
+        if index:
+            return  # the later trackers' runs start without the dead process
+
         def later():
-            time.sleep(0.9)  # the run starts 0.2 s after the epoch is set: 0.7 s into it
+            time.sleep(0.6)  # the run starts 0.2 s after the epoch is set: 0.4 s into it
             killed["at"] = time.time()
             os.kill(cluster.pids[2], signal.SIGKILL)
 
@@ -113,7 +117,8 @@ def test_realtime_run_survives_a_killed_process():
     # a timeout of 30 T_c: on a loaded machine a live process can stall for a few T_c
     with Cluster(3, clock="realtime", fault_timeout=0.3) as cluster:
         pids = cluster.pids
-        res = cluster.run(fw, opts, on_start=kill_one)
+        outcome, results = run_scenario(spec, None, cluster, on_start=kill_one)
+    res = results[0]
     d = res.attrs["distributed"]
     assert res.status == "degraded" and "dropped" in res.message
     lost = {4, 5}  # process 2 of 3 hosts agents 4 and 5
@@ -123,21 +128,44 @@ def test_realtime_run_survives_a_killed_process():
     assert not [e for e in d["events"] if e["event"] == "rejoined" and e["agent"] in lost]
     # a live agent dropped during a stall was heard again and rejoined
     for e in d["events"]:
-        if e["event"] == "dropped" and e["agent"] not in lost and e["time"] < 1.5:
+        if e["event"] == "dropped" and e["agent"] not in lost and e["time"] < 0.6:
             assert any(
                 r["event"] == "rejoined" and r["agent"] == e["agent"] and r["by"] == e["by"]
                 for r in d["events"]
             ), e
-    t_drop = min(e["time"] for e in drops)
-    assert 0.3 < t_drop < 1.8  # killed about 0.7 s into the run, noticed 0.3 s later
-    # the remaining agents ran to the end, finite, tracking their ideal agents
+    # each lost agent is recorded as dropped at its neighbours' first drop
+    t_drop = {a: min(e["time"] for e in drops if e["agent"] == a) for a in lost}
+    assert d["dropped_at"] == {str(a): t for a, t in t_drop.items()}
+    assert res.attrs["alive"].tolist() == [True] * 4 + [False] * 2
+    assert all(0.3 < t < 1.3 for t in t_drop.values())  # killed 0.4 s in, noticed 0.3 s later
+    # the remaining agents ran to the end, finite, tracking their ideal agents; the lost
+    # agents' rows hold no data
     keep = [0, 1, 2, 3]
     assert np.all(np.isfinite(res.signals["x"][:, keep]))
     err = np.linalg.norm(res.signals["q"][:, keep] - res.signals["q_ideal"][:, keep], axis=-1)
     assert err.max() < 0.05
     assert np.all(np.isnan(res.signals["x"][:, sorted(lost)]))
+    assert np.all(np.isnan(outcome.dataset["q"].values[:, :, sorted(lost)]))
+    # every tracker's run lost the same agents; the scenario's metrics cover the others
+    assert [r.status for r in results] == ["degraded"] * len(results)
+    m = outcome.metrics
+    assert outcome.status == "degraded" and m["metrics_cover_agents"] == keep
+    assert set(m["lost_agents"]["l1"]) == {"4", "5"}
+    from l1coord.metrics.coordination import consensus_disagreement
+
+    q_l1 = outcome.dataset["q"].sel(tracker="l1").values
+    final = consensus_disagreement(q_l1[-1:, keep])[-1]
+    assert m["coordination"]["l1"]["position_disagreement"] == pytest.approx(final, rel=1e-12)
+    for block in ("coordination", "coordination_deviation_from_ideal"):
+        for tracker in m[block].values():
+            assert all(np.isfinite(v) for v in tracker.values()), block
+    assert np.isfinite(m["tracking"]["l1"]["final_tracking_error"])
+    # within the scenario's checks on the L1 agents (the ideal network's convergence
+    # needs a longer horizon than this run's)
+    l1 = [c for c in spec.checks(outcome) if c[0].startswith("L1")]
+    assert len(l1) >= 2 and all(c[2] for c in l1), l1
     # the wall clock paced the run: it took about t_final, and the lag is reported
-    assert opts["t_final"] * 0.9 < d["wall_s"]
+    assert params["t_final"] * 0.9 < d["wall_s"]
     assert 0.0 <= d["max_lag_s_any"] < 1.0
     assert not [pid for pid in pids if _alive(pid)]
 

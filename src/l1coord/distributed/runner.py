@@ -468,7 +468,26 @@ def merge(framework, parts: dict, owner, dead, seen, run_id, cluster, wall_s: fl
             {a for e in events for a in ([e["agent"]] if "agent" in e else e.get("agents", []))}
         )
         message = f"agents {lost} were lost during the run and dropped from their neighbours' sets"
+    # agents whose process died: lost from the time their neighbours dropped them (the
+    # recorder's last message from them if no neighbour did); their rows stay NaN
+    h = float(first["attrs"]["h"])
+    alive = np.zeros(n, bool)
+    for pt in parts.values():
+        alive[pt["hosted"]] = True
+    dropped_at = np.full(n, np.nan)
+    for a in np.flatnonzero(~alive):
+        times = [e["time"] for e in events if e["event"] == "dropped" and e["agent"] == a]
+        last = [s[4] for s in seen if s[1] == a and s[2] == schema.IDEAL]
+        if times:
+            dropped_at[a] = min(times)
+        elif last:
+            dropped_at[a] = max(last) * h
+        else:
+            dropped_at[a] = 0.0
+    dist["dropped_at"] = {str(a): float(dropped_at[a]) for a in np.flatnonzero(~alive)}
     attrs = dict(first["attrs"])
+    attrs["alive"] = alive
+    attrs["dropped_at"] = dropped_at
     attrs["network"] = stats
     attrs["distributed"] = dist
     attrs["timing"] = {

@@ -75,16 +75,24 @@ def check_scenario(spec, seed, processes: int):
     return framework
 
 
-def run_scenario(spec, seed, cluster, *, progress=None):
+def run_scenario(spec, seed, cluster, *, progress=None, on_start=None):
     """Run ``spec`` with every framework run on ``cluster``; returns ``(outcome,
-    results)``: the scenario's outcome and each framework run's result, in order."""
+    results)``: the scenario's outcome and each framework run's result, in order.
+    ``on_start(cluster, index)`` is called as each run starts (see :meth:`Cluster.run`)."""
     from ..scenarios import run
     from ..scenarios.framework_scenarios import framework_simulator
 
     results = []
 
     def simulate(framework, **options):
-        result = cluster.run(framework, options)
+        hook = None
+        if on_start is not None:
+            index = len(results)
+
+            def hook(c):
+                on_start(c, index)
+
+        result = cluster.run(framework, options, on_start=hook)
         results.append(result)
         return result
 

@@ -87,6 +87,8 @@ def _disk_graph(q0: np.ndarray, r: float) -> FixedTopology:
 def _max_edge_error(q: np.ndarray, edges: np.ndarray, d: float) -> np.ndarray:
     """``max_({i,j} in E) | ||q_j - q_i|| - d |`` over the fixed edges, shape (T,)."""
     dist = np.linalg.norm(q[:, edges[:, 1]] - q[:, edges[:, 0]], axis=-1)
+    if dist.shape[1] == 0:
+        return np.full(dist.shape[0], np.nan)
     return np.abs(dist - d).max(axis=1)
 
 
@@ -100,11 +102,17 @@ def run_fixed(
     g = _disk_graph(q0, prm.r)
     edges = g.edges()
 
-    def series(t, q, v, lq, lp):
+    def series(t, q, v, lq, lp, agents=None):
+        e = edges
+        if agents is not None:  # the edges between the given agents, renumbered
+            index = np.full(n, -1)
+            index[agents] = np.arange(len(agents))
+            e = index[edges]
+            e = e[(e >= 0).all(axis=1)]
         return {
             "velocity_mismatch": velocity_mismatch(v),
-            "deviation_energy": edge_deviation_energy(q, edges, prm.d),
-            "max_edge_length_error": _max_edge_error(q, edges, prm.d),
+            "deviation_energy": edge_deviation_energy(q, e, prm.d),
+            "max_edge_length_error": _max_edge_error(q, e, prm.d),
             "relative_connectivity": relative_connectivity(q, r=prm.r),
             "cohesion_radius": cohesion_radius(q),
             "min_distance": min_distance(q),
@@ -188,7 +196,7 @@ def run_switching(
     prm = FlockingParams(c1=values["c1"])
     leader = leader_state(values)
 
-    def series(t, q, v, lq, lp):
+    def series(t, q, v, lq, lp, agents=None):
         return {
             "velocity_mismatch": velocity_mismatch(v),
             "deviation_energy": deviation_energy(q, prm.d, prm.r),

@@ -71,7 +71,7 @@ def run_consensus(
     q0, p0 = _initial(values, seed, n)
     mq, mp = q0.mean(axis=0), p0.mean(axis=0)
 
-    def series(t, q, v, lq, lp):
+    def series(t, q, v, lq, lp, agents=None):
         target = mq + t[:, None] * mp
         return {
             "position_disagreement": consensus_disagreement(q),
@@ -144,7 +144,7 @@ def run_leader(
     b[:k] = values["pinning_gain"]
     leader = leader_state(values)
 
-    def series(t, q, v, lq, lp):
+    def series(t, q, v, lq, lp, agents=None):
         return {
             "leader_tracking_error": leader_tracking_error(q, lq, mode="max"),
             "leader_velocity_error": leader_tracking_error(v, lp, mode="max"),

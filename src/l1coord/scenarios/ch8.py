@@ -77,9 +77,9 @@ def run_formation(
     p0 = np.zeros_like(q0)
     leader = np.array([[0.0, 0.0], [values["leader_vx"], values["leader_vy"]], [0.0, 0.0]])
 
-    def series(t, q, v, lq, lp):
+    def series(t, q, v, lq, lp, agents=None):
         return {
-            "formation_error": formation_error(q, c),
+            "formation_error": formation_error(q, c if agents is None else c[agents]),
             "min_distance": min_distance(q),
             "velocity_error_to_leader": leader_tracking_error(v, lp, mode="max"),
         }

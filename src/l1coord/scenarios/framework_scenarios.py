@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import inspect
 import json
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -154,7 +155,10 @@ class NetworkSetup:
         Proximity range drawn in figures for a proximity graph.
     series : callable
         ``series(t, q, v, leader_q, leader_p) -> dict of (T,) arrays``: the
-        coordination metrics over time, evaluated on physical positions.
+        coordination metrics over time, evaluated on physical positions.  A series
+        with a keyword ``agents`` is also evaluated on a subset of the agents
+        (``q[:, agents]``, ``agents`` their indices): the metrics of a run that lost
+        agents then cover the agents that ran to the end; otherwise they are NaN.
     attrs : dict
         Scenario attributes saved in ``result.nc``.
     """
@@ -376,10 +380,24 @@ def run_trackers(
             qp,
             {"units": "m", "long_name": "ideal position over the perfect network"},
         )
-    ideal_series = setup.series(time, qi[0], pi[0], lq, lp)
+    # agents lost during a run (an agent process that died, l1coord.distributed): the
+    # metrics cover the agents that ran to the end under every tracker
+    alive = np.ones(n, bool)
+    for r in results.values():
+        if r.attrs.get("alive") is not None:
+            alive &= np.asarray(r.attrs["alive"], bool)
+    keep = np.flatnonzero(alive)
+    subset = not alive.all() and "agents" in inspect.signature(setup.series).parameters
+
+    def evaluate(qq, vv):
+        if subset:
+            return setup.series(time, qq[:, keep], vv[:, keep], lq, lp, agents=keep)
+        return setup.series(time, qq, vv, lq, lp)
+
+    ideal_series = evaluate(qi[0], pi[0])
     series = {name: {"ideal": arr} for name, arr in ideal_series.items()}
     for ti, k in enumerate(names):
-        for name, arr in setup.series(time, q[ti], v[ti], lq, lp).items():
+        for name, arr in evaluate(q[ti], v[ti]).items():
             series[name][k] = arr
     for name, by in series.items():
         data[f"metric_{name}"] = (
@@ -425,7 +443,7 @@ def run_trackers(
             m: abs(coordination[k][m] - coordination["ideal"][m]) for m in coordination["ideal"]
         }
         r = results[k]
-        e = r.tracking_error()
+        e = r.tracking_error()[:, keep]
         tracking[k] = {
             "status": r.status,
             "message": r.message,
@@ -444,7 +462,7 @@ def run_trackers(
         # coordination error: max_i ||q_i - q_i^perfect|| of the real agents (and of the
         # ideal agents over the imperfect network) against the perfect network's run
         def against_perfect(x):
-            e = np.linalg.norm(x - qp, axis=-1).max(axis=-1)
+            e = np.linalg.norm(x[:, keep] - qp[:, keep], axis=-1).max(axis=-1)
             ok = e[np.isfinite(e)]
             return {
                 "final": float(e[-1]) if np.isfinite(e[-1]) else float("nan"),
@@ -465,6 +483,21 @@ def run_trackers(
         "coordination": coordination,
         "coordination_deviation_from_ideal": deviation,
         **({"coordination_error_vs_perfect_network": coord_err} if imperfect else {}),
+        **(
+            {
+                "lost_agents": {
+                    k: {
+                        str(a): float(t)
+                        for a, t in enumerate(r.attrs.get("dropped_at", np.full(n, np.nan)))
+                        if not alive[a] and np.isfinite(t)
+                    }
+                    for k, r in results.items()
+                },
+                "metrics_cover_agents": keep.tolist() if subset else list(range(n)),
+            }
+            if not alive.all()
+            else {}
+        ),
         "sampled_parameters": {u_.name: values[u_.name] for u_ in spec.uncertain},
         "agent_seed": agent_seed(values, seed),
     }
@@ -534,7 +567,7 @@ def edge_deviation_energy(q: ArrayLike, edges: np.ndarray, d: float) -> np.ndarr
 # ----------------------------------------------------------------------------- checks
 def failed_checks(outcome: ScenarioOutcome) -> list | None:
     """The one failing check of a run that did not complete, else ``None``."""
-    if outcome.status != "success" or not outcome.metrics:
+    if outcome.status not in ("success", "degraded") or not outcome.metrics:
         return [
             ("run completes under every tracker", f"{outcome.status}: {outcome.message}", False)
         ]
