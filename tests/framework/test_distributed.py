@@ -170,6 +170,50 @@ def test_realtime_scenario_survives_a_killed_process():
     assert not [pid for pid in pids if _alive(pid)]
 
 
+def test_realtime_killed_process_restarts_and_rejoins():
+    # record at T_c: every broadcast step is a recorded step the process can resume from
+    extra = {"n_agents": 4, "t_final": 7.0, "T_c": 0.01, "tau": 0.0, "T_s": 1e-3}
+    fw, opts = _framework("ch7-consensus", **extra, record_dt=0.01)
+    killed = {}
+
+    def kill_one(cluster):
+        def later():
+            time.sleep(0.6)  # 0.4 s into the run
+            killed["pid"] = cluster.pids[1]
+            os.kill(killed["pid"], signal.SIGKILL)
+
+        threading.Thread(target=later, daemon=True).start()
+
+    with Cluster(2, clock="realtime", fault_timeout=0.3, restart=1) as cluster:
+        res = cluster.run(fw, opts, on_start=kill_one)
+        pids = cluster.pids + [killed["pid"]]
+    d = res.attrs["distributed"]
+    ev = d["events"]
+    assert pids[1] != pids[2]  # a new process hosts agents 2 and 3
+    restarts = [e for e in ev if e["event"] == "restarted"]
+    assert len(restarts) == 1 and restarts[0]["agents"] == [2, 3]
+    t_resume = restarts[0]["time"]
+    assert 0.2 < t_resume < 0.8  # the last ideal state published before the kill
+    # process 0 dropped agents 2 and 3, then re-admitted them when their messages arrived
+    for a in (2, 3):
+        drop = [e["time"] for e in ev if e["event"] == "dropped" and e["agent"] == a]
+        back = [e["time"] for e in ev if e["event"] == "rejoined" and e["agent"] == a]
+        assert drop and back and min(back) > min(drop) > t_resume, (a, ev)
+    assert d["dead_processes"] == [] and res.attrs["alive"].all()
+    # every agent's final state finite, the restarted agents tracking their ideal agents;
+    # the restarted agents' rows hold NaN only between the resume step and their start
+    x, q, qi = res.signals["x"], res.signals["q"], res.signals["q_ideal"]
+    assert np.all(np.isfinite(x[-1])) and np.all(np.isfinite(qi[-1]))
+    k0 = round(t_resume / 0.01)
+    assert np.all(np.isfinite(x[k0:, 2:])) and np.all(np.isnan(x[:k0, 2:]))
+    assert np.all(np.isfinite(x[:, :2]))
+    err = np.linalg.norm(q[k0:, 2:] - qi[k0:, 2:], axis=-1)
+    assert err.max() < 0.05
+    # the restarted ideal agents continue from their last published states
+    assert np.max(np.abs(qi[k0 + 1, 2:] - qi[k0, 2:])) < 0.05
+    assert not [pid for pid in pids if _alive(pid)]
+
+
 def test_cli_agents_outputs_bad_input_and_interrupt(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     cmd = [sys.executable, "-m", "l1coord.cli", "agents"]

@@ -11,6 +11,7 @@ status and network statistics, plus the distributed run's own statistics in
 
 from __future__ import annotations
 
+import collections
 import json
 import os
 import pathlib
@@ -91,6 +92,11 @@ class Cluster:
     workdir : path, optional
         Where the jobs and the processes' parts and logs go (default: a temporary
         directory, removed on close).
+    restart : int
+        Real-time clock: an agent process that dies during a run is started again, up
+        to ``restart`` times per process; the new process resumes its agents from
+        their last published ideal states (the recorder holds them) and rejoins its
+        neighbours' sets when its messages arrive.
     """
 
     def __init__(
@@ -104,6 +110,7 @@ class Cluster:
         lockstep_timeout: float = 60.0,
         ready_timeout: float = 120.0,
         workdir=None,
+        restart: int = 0,
     ):
         self.processes = _check_processes(processes)
         if clock not in CLOCKS:
@@ -114,6 +121,12 @@ class Cluster:
         self.fault_timeout = fault_timeout
         self.lockstep_timeout = float(lockstep_timeout)
         self.ready_timeout = float(ready_timeout)
+        if isinstance(restart, bool) or not isinstance(restart, (int, np.integer)) or restart < 0:
+            raise ValidationError(describe("restart", "an integer >= 0", restart))
+        self.restart = int(restart)
+        self.restarts: dict[int, int] = {}
+        self.last: dict = {}  # (run id, agent) -> the agent's last few ideal-state messages
+        self._old: list = []
         self._own_dir = workdir is None
         self.workdir = pathlib.Path(workdir) if workdir else None
         self.base = "r" + uuid.uuid4().hex[:12]
@@ -155,32 +168,8 @@ class Cluster:
         self._token = self.session.liveliness().declare_token(
             schema.alive_key(self.base, "recorder")
         )
-        env = dict(os.environ)
-        src = str(pathlib.Path(__file__).resolve().parents[2])
-        env["PYTHONPATH"] = os.pathsep.join([src, *filter(None, [env.get("PYTHONPATH")])])
         for p in range(self.processes):
-            cfg = {
-                "base": self.base,
-                "listen": [workers[p]],
-                "connect": workers[:p] + [mine] + self.connect,
-                "processes": self.processes,
-                "ready_timeout": self.ready_timeout,
-                "parent": os.getpid(),
-            }
-            log = open(self.workdir / f"agents-{p}.log", "w")  # noqa: SIM115 (closed in close)
-            self._logs.append(log)
-            proc = subprocess.Popen(
-                [sys.executable, "-m", "l1coord.distributed.worker", str(p), json.dumps(cfg)],
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                stderr=log,
-                text=True,
-                env=env,
-            )
-            self.procs.append(proc)
-            reader = threading.Thread(target=self._read, args=(p, proc), daemon=True)
-            reader.start()
-            self._readers.append(reader)
+            self.procs.append(self._spawn(p, workers[p], workers[:p] + [mine] + self.connect))
         ready = set()
         deadline = time.monotonic() + self.ready_timeout
         while len(ready) < self.processes:
@@ -188,6 +177,76 @@ class Cluster:
             if doc is None or doc.get("event") != "ready":
                 raise SimulationError(f"agent process {p} did not start: {self._why(p, doc)}")
             ready.add(p)
+
+    def _spawn(self, p: int, listen: str, connect: list):
+        """Start the agent process ``agents-p`` listening on ``listen``."""
+        env = dict(os.environ)
+        src = str(pathlib.Path(__file__).resolve().parents[2])
+        env["PYTHONPATH"] = os.pathsep.join([src, *filter(None, [env.get("PYTHONPATH")])])
+        cfg = {
+            "base": self.base,
+            "listen": [listen],
+            "connect": connect,
+            "processes": self.processes,
+            "ready_timeout": self.ready_timeout,
+            "parent": os.getpid(),
+        }
+        log = open(self.workdir / f"agents-{p}.log", "a")  # noqa: SIM115 (closed in close)
+        self._logs.append(log)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "l1coord.distributed.worker", str(p), json.dumps(cfg)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=log,
+            text=True,
+            env=env,
+        )
+        reader = threading.Thread(target=self._read, args=(p, proc), daemon=True)
+        reader.start()
+        self._readers.append(reader)
+        return proc
+
+    def _restart(self, p: int, job: dict, path, epoch: int, align: int):
+        """Start ``agents-p`` again for the run of ``job``: its agents resume from the
+        latest step, a multiple of ``align``, at which the recorder holds every one of
+        their ideal states.  Returns the resume step, or ``None`` (nothing to resume
+        from: the process stays dead)."""
+        hosted = np.flatnonzero(job["owner"] == p)
+        run_id = job["run_id"]
+        with self._lock:
+            held = [{m.step: m for m in self.last.get((run_id, int(j)), ())} for j in hosted]
+            others = {j: msgs[-1] for (r, j), msgs in self.last.items() if r == run_id and msgs}
+        common = set.intersection(*(set(h) for h in held)) if held else set()
+        steps = sorted(k for k in common if k % align == 0)
+        if not steps:
+            return None
+        step = steps[-1]
+        fw = job["framework"]
+        q0, p0 = np.array(fw.q0, float), np.array(fw.p0, float)
+        for j, m in others.items():  # the others' last states (they are held, not stepped)
+            q0[j], p0[j] = m.q, m.p
+        for j, h in zip(hosted, held):
+            q0[j], p0[j] = h[step].q, h[step].p
+        seq = {int(j): int(h[step].seq) + 1 for j, h in zip(hosted, held)}
+        resume = {"step": step, "q0": q0, "p0": p0, "seq": seq, "epoch": epoch}
+        rpath = self.workdir / f"job-{run_id}-restart{p}.pkl"
+        with open(rpath, "wb") as fh:
+            pickle.dump({**job, "resume": resume}, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        listen = free_endpoints(1)[0]
+        others_eps = [e for name, e in self.endpoints.items() if name != f"agents-{p}"]
+        self._old.append(self.procs[p])
+        self.endpoints[f"agents-{p}"] = listen
+        self.procs[p] = self._spawn(p, listen, others_eps + self.connect)
+        self._pending_job[p] = json.dumps({"job": str(rpath)}) + "\n"
+        return step
+
+    def _exited(self, p: int) -> bool:
+        """Whether ``agents-p`` has exited (its output just ended)."""
+        try:
+            self.procs[p].wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            return False
+        return True
 
     def _read(self, p: int, proc) -> None:
         for line in proc.stdout:
@@ -222,6 +281,11 @@ class Cluster:
         run = str(sample.key_expr).split("/")[1]
         with self._lock:
             self.seen.append((run, msg.agent, msg.kind, msg.seq, msg.step, msg.wall_ns, now))
+            if msg.kind == schema.IDEAL:
+                key = (run, msg.agent)
+                if key not in self.last:
+                    self.last[key] = collections.deque(maxlen=16)
+                self.last[key].append(msg)
 
     def _on_prepared(self, sample) -> None:
         key = str(sample.key_expr).split("/")
@@ -230,19 +294,19 @@ class Cluster:
     def close(self) -> None:
         """Stop every agent process (end of input, then SIGTERM, then SIGKILL) and close
         the session; remove the work directory if it is this cluster's own."""
-        for proc in self.procs:
+        for proc in self._old + self.procs:
             try:
                 if proc.stdin:
                     proc.stdin.close()
             except OSError:
                 pass
         deadline = time.monotonic() + 5.0
-        for proc in self.procs:
+        for proc in self._old + self.procs:
             try:
                 proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 proc.terminate()
-        for proc in self.procs:
+        for proc in self._old + self.procs:
             try:
                 proc.wait(timeout=2.0)
             except subprocess.TimeoutExpired:
@@ -250,7 +314,7 @@ class Cluster:
                 proc.wait()
         for reader in self._readers:
             reader.join(timeout=2.0)
-        for proc in self.procs:
+        for proc in self._old + self.procs:
             if proc.stdout:
                 proc.stdout.close()
         for log in self._logs:
@@ -329,9 +393,13 @@ class Cluster:
                 live.remove(p)
         if on_start is not None and self.clock == "lockstep":
             on_start(self)
-        parts, dead, errors = {}, [], []
+        parts, dead, errors, restarted = {}, [], [], []
         waiting = set(live)
         prepared: set[int] | None = set() if self.clock == "realtime" else None
+        self._pending_job: dict[int, str] = {}
+        epoch = None
+        rec = int(opts.get("record_every", 1))
+        align = int(np.lcm(rec, round(t_c / h)))
         while waiting:
             if prepared is not None and waiting <= prepared:
                 # every process has its loop: the run starts at one epoch of the wall clock
@@ -347,10 +415,36 @@ class Cluster:
                 if prepared is not None and doc["run_id"] == run_id:
                     prepared.add(p)
                 continue
+            if doc is not None and doc.get("event") == "ready" and p in self._pending_job:
+                self.procs[p].stdin.write(self._pending_job.pop(p))
+                self.procs[p].stdin.flush()
+                continue
             if doc is None:
+                if (
+                    self.clock == "realtime"
+                    and epoch is not None
+                    and self.restarts.get(p, 0) < self.restart
+                    and self._exited(p)
+                ):
+                    self.restarts[p] = self.restarts.get(p, 0) + 1
+                    step = self._restart(p, job, path, epoch, align)
+                    if step is not None:
+                        restarted.append(
+                            {
+                                "event": "restarted",
+                                "process": int(p),
+                                "agents": np.flatnonzero(owner == p).tolist(),
+                                "time": step * h,
+                                "wall_s": time.perf_counter() - t0,
+                            }
+                        )
+                        continue
                 waiting.discard(p)
                 dead.append(p)
-            elif doc.get("event") == "done" and doc.get("job") == str(path):
+            elif doc.get("event") == "done" and doc.get("job") in (
+                str(path),
+                str(self.workdir / f"job-{run_id}-restart{p}.pkl"),
+            ):
                 with open(doc["part"], "rb") as fh:
                     parts[p] = pickle.load(fh)
                 waiting.discard(p)
@@ -374,7 +468,7 @@ class Cluster:
         with self._lock:
             seen = [s for s in self.seen if s[0] == run_id]
             self.seen = [s for s in self.seen if s[0] != run_id]
-        result = merge(framework, parts, owner, dead, seen, run_id, self, wall)
+        result = merge(framework, parts, owner, dead, seen, run_id, self, wall, restarted)
         if throw and result.status not in ("success", DEGRADED):
             raise SimulationError(result.message)
         return result
@@ -391,14 +485,16 @@ def _percentiles(ns: np.ndarray) -> dict:
     }
 
 
-def merge(framework, parts: dict, owner, dead, seen, run_id, cluster, wall_s: float):
-    """One :class:`~l1coord.framework.FrameworkResult` from the processes' parts."""
+def merge(framework, parts: dict, owner, dead, seen, run_id, cluster, wall_s: float, restarted=()):
+    """One :class:`~l1coord.framework.FrameworkResult` from the processes' parts (a
+    restarted process's part from its resume step on; NaN before it)."""
     from ..framework.core import FrameworkResult
     from ..framework.network import network_stats
     from ..sim.result import Status
 
     n = framework.n_agents
-    first = parts[min(parts)]
+    whole = [p for p in sorted(parts) if not parts[p].get("k0")]
+    first = parts[whole[0] if whole else min(parts)]
     failing = [pt for pt in parts.values() if pt["status"] != "success"]
     n_t = min(pt["time"].shape[0] for pt in failing) if failing else first["time"].shape[0]
     time_ = min(failing, key=lambda pt: pt["time"].size)["time"] if failing else first["time"]
@@ -408,7 +504,9 @@ def merge(framework, parts: dict, owner, dead, seen, run_id, cluster, wall_s: fl
         if dims and dims[0] == "agent":
             full = np.full((n_t, n) + arr.shape[2:], np.nan)
             for pt in parts.values():
-                full[:, pt["hosted"]] = pt["signals"][name][:n_t]
+                off = int(pt.get("k0", 0)) // int(first["attrs"].get("record_every", 1))
+                rows = pt["signals"][name][: max(0, n_t - off)]
+                full[off : off + rows.shape[0], pt["hosted"]] = rows
             signals[name] = full
         else:
             signals[name] = arr[:n_t]
@@ -421,7 +519,7 @@ def merge(framework, parts: dict, owner, dead, seen, run_id, cluster, wall_s: fl
                 full[pt["hosted"]] = pt["counters"][name]
         counters[name] = full.ravel()
     stats = network_stats(types.SimpleNamespace(**counters), n)
-    events = [e for pt in parts.values() for e in pt["events"]]
+    events = [e for pt in parts.values() for e in pt["events"]] + list(restarted)
     for p in dead:
         events.append(
             {

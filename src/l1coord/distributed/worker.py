@@ -13,6 +13,7 @@ launcher's death (``PR_SET_PDEATHSIG`` on Linux).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -135,6 +136,16 @@ class Exchange:
         self.last_step = 0
         self.comm = None
         self._due: list = []
+        # a restarted process: its loop's step 0 is the run's step k0
+        resume = job.get("resume")
+        self.k0 = int(resume["step"]) if resume else 0
+        if resume:
+            self.seq.update(
+                {int(j): int(v) for j, v in resume["seq"].items() if int(j) in self.seq}
+            )
+            self.epoch = resume["epoch"] * 1e-9
+            self.started = True
+            self.last_heard = dict.fromkeys(self.last_heard, time.time())
 
     # ------------------------------------------------------------------ helpers
     def _ticks(self, j: int, k: int, comm) -> bool:
@@ -142,6 +153,7 @@ class Exchange:
         return k >= o and (k - o) % comm.n_c == 0
 
     def publish(self, j: int, k: int, q, p, kind: int = schema.IDEAL) -> None:
+        k += self.k0
         data = schema.pack(j, self.seq[j], k, k * self.h, q, p, time.time_ns(), kind=kind)
         self.seq[j] += 1
         self.n_ideal += kind == schema.IDEAL
@@ -171,8 +183,8 @@ class Exchange:
             self.last_heard[j] = now * 1e-9
             if self.clock == "lockstep":
                 self.have[(j, msg.step)] = (msg.q, msg.p)
-            else:
-                self.pending.append(msg)
+            elif msg.step >= self.k0:  # in this loop's steps (a restarted process's from k0)
+                self.pending.append(msg._replace(step=msg.step - self.k0))
 
     def _links_from(self, j: int, comm, net):
         """The hosted receivers ``i`` of sender ``j`` (every agent for a proximity law)."""
@@ -196,13 +208,21 @@ class Exchange:
                 comm.HS[lk] = -1
                 comm.ARR[:, lk] = -1
             self.events.append(
-                {"event": "dropped", "agent": j, "time": k * self.h, "by": self.me, "why": reason}
+                {
+                    "event": "dropped",
+                    "agent": j,
+                    "time": (k + self.k0) * self.h,
+                    "by": self.me,
+                    "why": reason,
+                }
             )
 
     def _rejoin(self, j: int, k: int) -> None:
         self.modes[j] = VIA_HELD
         self.comm.HOST[j] = VIA_HELD
-        self.events.append({"event": "rejoined", "agent": j, "time": k * self.h, "by": self.me})
+        self.events.append(
+            {"event": "rejoined", "agent": j, "time": (k + self.k0) * self.h, "by": self.me}
+        )
 
     # ------------------------------------------------------------------ the loop's call
     def at(self, k: int, ideal, comm, net) -> bool:
@@ -211,7 +231,7 @@ class Exchange:
         if self.clock == "realtime" and not self.started:
             self._wait_start()
         if self.clock == "realtime":
-            lag = time.time() - (self.epoch + k * self.h)
+            lag = time.time() - (self.epoch + (k + self.k0) * self.h)
             if lag < 0.0:
                 time.sleep(-lag)
             else:
@@ -286,14 +306,15 @@ class Exchange:
             for i in self._links_from(j, comm, net):
                 lk = i * n + j
                 comm.SENT[lk] += 1
-                if comm.p_loss > 0.0 and _draw(comm.LB[lk, 0], msg.step) < comm.p_loss:
+                step = msg.step + self.k0  # the model's draws by the run's step
+                if comm.p_loss > 0.0 and _draw(comm.LB[lk, 0], step) < comm.p_loss:
                     comm.LOST[lk] += 1
                     continue
                 delay = tau
                 if comm.jitter == 1:
-                    delay += comm.scale * _draw(comm.LB[lk, 2], msg.step)
+                    delay += comm.scale * _draw(comm.LB[lk, 2], step)
                 elif comm.jitter == 2:
-                    delay -= comm.scale * math.log(_draw(comm.LB[lk, 2], msg.step))
+                    delay -= comm.scale * math.log(_draw(comm.LB[lk, 2], step))
                 if delay > bound + 1e-12:
                     comm.EXPIRED[lk] += 1
                     continue
@@ -337,6 +358,7 @@ class Exchange:
         attrs = {k: v for k, v in result.attrs.items() if k != "network"}
         return {
             "process": self.me,
+            "k0": self.k0,
             "hosted": hosted,
             "time": result.time,
             "signals": signals,
@@ -387,8 +409,14 @@ def run_job(job: dict, me: int, session, inbox: Inbox) -> dict:
 
     exchange = Exchange(job, me, session, inbox)
     options = dict(job["options"], throw=False, progress=None)
+    framework = job["framework"]
+    resume = job.get("resume")
+    if resume:  # from the last published ideal states, the real agents there too
+        framework = dataclasses.replace(framework, q0=resume["q0"], p0=resume["p0"], x0=None)
+        n_left = round(options["t_final"] / options["h"]) - exchange.k0
+        options["t_final"] = n_left * options["h"]
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    result = _simulate_framework(job["framework"], exchange=exchange, **options)
+    result = _simulate_framework(framework, exchange=exchange, **options)
     if result.status != "success":
         exchange.stop(exchange.last_step)
     part = exchange.part(result, time.process_time() - cpu0, time.perf_counter() - wall0)
