@@ -429,6 +429,7 @@ def _cmd_agents(args) -> int:
         connect=args.connect or (),
         listen=args.listen,
         fault_timeout=args.fault_timeout,
+        restart=args.restart,
     )
     out = pathlib.Path(args.out or os.path.join("runs", spec.id + "-agents"))
     with locked_output_dir(out), _figure_workers(not args.no_figures), cluster:
@@ -837,6 +838,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="S",
         help="real-time clock: drop an agent silent this long (default 5 T_c)",
+    )
+    p_ag.add_argument(
+        "--restart",
+        type=int,
+        default=0,
+        metavar="N",
+        help="real-time clock: start a dead agent process again, up to N times per process; "
+        "it resumes from its agents' last published ideal states (default 0)",
     )
     p_ag.add_argument("--no-figures", action="store_true", help="skip the figures")
     _output_flags(p_ag, "print nothing on success")

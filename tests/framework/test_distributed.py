@@ -226,6 +226,7 @@ def test_cli_agents_outputs_bad_input_and_interrupt(tmp_path):
         ["nope", "--processes", "2"],
         ["ch7-consensus", "--processes", "9", "--set", "n_agents=4", "--set", "T_c=0.01"],
         ["ch7-consensus", "--processes", "2", "--set", "T_c=0.01", "--listen", busy],
+        ["ch7-consensus", "--processes", "2", "--set", "T_c=0.01", "--restart", "-1"],
     ]
     for args in bad:
         r = subprocess.run(cmd + args + ["--out", str(tmp_path / "bad")], env=env, text=True,

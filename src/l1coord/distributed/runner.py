@@ -96,7 +96,8 @@ class Cluster:
         Real-time clock: an agent process that dies during a run is started again, up
         to ``restart`` times per process; the new process resumes its agents from
         their last published ideal states (the recorder holds them) and rejoins its
-        neighbours' sets when its messages arrive.
+        neighbours' sets when its messages arrive.  Not for a framework with a
+        time-switched graph (its schedule is in time, which a resumed loop restarts).
     """
 
     def __init__(
@@ -211,6 +212,11 @@ class Cluster:
         latest step, a multiple of ``align``, at which the recorder holds every one of
         their ideal states.  Returns the resume step, or ``None`` (nothing to resume
         from: the process stays dead)."""
+        from ..graphs import SwitchingTopology
+
+        fw = job["framework"]
+        if isinstance(fw.topology, SwitchingTopology):
+            return None  # the graph's schedule is in time: a resumed loop would not carry it
         hosted = np.flatnonzero(job["owner"] == p)
         run_id = job["run_id"]
         with self._lock:
@@ -221,7 +227,6 @@ class Cluster:
         if not steps:
             return None
         step = steps[-1]
-        fw = job["framework"]
         q0, p0 = np.array(fw.q0, float), np.array(fw.p0, float)
         for j, m in others.items():  # the others' last states (they are held, not stepped)
             q0[j], p0[j] = m.q, m.p
@@ -619,6 +624,7 @@ def simulate_distributed(
     fault_timeout: float | None = None,
     lockstep_timeout: float = 60.0,
     owner=None,
+    restart: int = 0,
 ):
     """Run ``framework`` with its agents in ``processes`` separate OS processes.
 
@@ -631,7 +637,8 @@ def simulate_distributed(
 
     Returns the :class:`~l1coord.framework.FrameworkResult`, with the run's
     statistics in ``attrs["distributed"]``; a run that lost an agent process ends
-    with status ``"degraded"``.
+    with status ``"degraded"``.  ``restart`` (real-time clock): how many times a dead
+    agent process is started again (see :class:`Cluster`).
     """
     n = framework.n_agents if hasattr(framework, "n_agents") else None
     _check_processes(processes, n)
@@ -651,5 +658,6 @@ def simulate_distributed(
         listen=listen,
         fault_timeout=fault_timeout,
         lockstep_timeout=lockstep_timeout,
+        restart=restart,
     ) as cluster:
         return cluster.run(framework, options, owner)

@@ -412,7 +412,13 @@ def run_job(job: dict, me: int, session, inbox: Inbox) -> dict:
     framework = job["framework"]
     resume = job.get("resume")
     if resume:  # from the last published ideal states, the real agents there too
-        framework = dataclasses.replace(framework, q0=resume["q0"], p0=resume["p0"], x0=None)
+        from ..cooperative.ideal import _leader_at_py
+
+        # the virtual leader's closed-form trajectory at the resume time
+        leader = _leader_at_py(framework.leader, exchange.k0 * exchange.h, framework.dim)
+        framework = dataclasses.replace(
+            framework, q0=resume["q0"], p0=resume["p0"], x0=None, leader=leader
+        )
         n_left = round(options["t_final"] / options["h"]) - exchange.k0
         options["t_final"] = n_left * options["h"]
     cpu0, wall0 = time.process_time(), time.perf_counter()
