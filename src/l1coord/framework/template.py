@@ -71,7 +71,7 @@ measures both loops).  The parallel loop is a second compiled module, so
 smaller groups keep the serial one.
 """
 
-NETWORK_LOOP = '''
+_LOOP = '''
 @njit(cache=True)
 def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     """Advance the framework from step k0 to k1 (exclusive), recording every rec_every-th.
@@ -109,11 +109,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     method = steps.ideal_method
     leader0 = net.leader0
     t0_leader = net.t0
-    d1 = agents.W[0]
-    d2 = agents.W[1]
-    d3 = agents.W[2]
-    d4 = agents.W[3]
-    xt = agents.W[4]
+#@scratch
     n, d = Q.shape
     nx = X.shape[1]
     c_s = k0 % n_sample
@@ -220,22 +216,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
                 info[1] = st
                 info[2] = -1
                 return 2
-        for i in range(n):
-            if HOST[i] != 1:
-                continue
-            x = X[i]
-            for s in range(nx):  # an agent with fewer states leaves its padding at rest
-                d1[s] = 0.0
-                d2[s] = 0.0
-                d3[s] = 0.0
-                d4[s] = 0.0
-            agent_step(kind[i], t, x, UA[i], PP[i], h, d1, d2, d3, d4, xt)
-            for s in range(nx):
-                if not (abs(x[s]) <= bound):
-                    info[0] = k + 1
-                    info[1] = i
-                    info[2] = s
-                    return 1
+#@agent_step
     return 0
 
 
@@ -253,6 +234,36 @@ def initialise(agents, ideal):
             agents.REF[i, d + a] = 0.0
         ctrl_init(0.0, agents.Y[i], agents.REF[i], agents.PC[i], agents.CS[i])
 '''
+
+_SERIAL_AGENT_STEP = """        for i in range(n):
+            if HOST[i] != 1:
+                continue
+            x = X[i]
+            for s in range(nx):  # an agent with fewer states leaves its padding at rest
+                d1[s] = 0.0
+                d2[s] = 0.0
+                d3[s] = 0.0
+                d4[s] = 0.0
+            agent_step(kind[i], t, x, UA[i], PP[i], h, d1, d2, d3, d4, xt)
+            for s in range(nx):
+                if not (abs(x[s]) <= bound):
+                    info[0] = k + 1
+                    info[1] = i
+                    info[2] = s
+                    return 1
+"""
+
+_SERIAL_SCRATCH = """    d1 = agents.W[0]
+    d2 = agents.W[1]
+    d3 = agents.W[2]
+    d4 = agents.W[3]
+    xt = agents.W[4]
+"""
+
+#: The single-thread loop's source.
+NETWORK_LOOP = _LOOP.replace("#@agent_step\n", _SERIAL_AGENT_STEP).replace(
+    "#@scratch\n", _SERIAL_SCRATCH
+)
 
 
 def _dispatch_source(n_kinds: int) -> str:
@@ -322,24 +333,6 @@ def framework_kernels(
     return kernels
 
 
-_SERIAL_AGENT_STEP = """        for i in range(n):
-            if HOST[i] != 1:
-                continue
-            x = X[i]
-            for s in range(nx):  # an agent with fewer states leaves its padding at rest
-                d1[s] = 0.0
-                d2[s] = 0.0
-                d3[s] = 0.0
-                d4[s] = 0.0
-            agent_step(kind[i], t, x, UA[i], PP[i], h, d1, d2, d3, d4, xt)
-            for s in range(nx):
-                if not (abs(x[s]) <= bound):
-                    info[0] = k + 1
-                    info[1] = i
-                    info[2] = s
-                    return 1
-"""
-
 _PARALLEL_AGENT_STEP = """        for i in prange(n):
             DIV[i] = -1
             if HOST[i] != 1:
@@ -365,19 +358,12 @@ _PARALLEL_AGENT_STEP = """        for i in prange(n):
                 return 1
 """
 
-_SERIAL_SCRATCH = """    d1 = agents.W[0]
-    d2 = agents.W[1]
-    d3 = agents.W[2]
-    d4 = agents.W[3]
-    xt = agents.W[4]
-"""
-
 
 def _parallel_loop() -> str:
-    src = NETWORK_LOOP
+    src = _LOOP.replace("#@agent_step\n", _PARALLEL_AGENT_STEP).replace(
+        "#@scratch\n", "    DIV = agents.DIV\n"
+    )
     edits = (
-        (_SERIAL_AGENT_STEP, _PARALLEL_AGENT_STEP),
-        (_SERIAL_SCRATCH, "    DIV = agents.DIV\n"),
         (
             "        for i in range(n):\n            if HOST[i] != 1:\n                continue\n"
             "            for a in range(d):\n                ys = P[i, a]",
