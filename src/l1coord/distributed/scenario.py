@@ -78,7 +78,8 @@ def check_scenario(spec, seed, processes: int):
 def run_scenario(spec, seed, cluster, *, progress=None, on_start=None):
     """Run ``spec`` with every framework run on ``cluster``; returns ``(outcome,
     results)``: the scenario's outcome and each framework run's result, in order.
-    ``on_start(cluster, index)`` is called as each run starts (see :meth:`Cluster.run`)."""
+    ``on_start(cluster, index)`` is called as each run starts (see
+    :meth:`~l1coord.distributed.runner.Cluster.run`)."""
     from ..scenarios import run
     from ..scenarios.framework_scenarios import framework_simulator
 
