@@ -270,8 +270,10 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
     lead = np.empty(net.leader0.shape[0])
     a1 = np.empty_like(q)
     scratch = np.empty((6, n, dim))
-    q_rec[0, :, :] = q
-    p_rec[0, :, :] = p
+    for i in range(n):  # element by element: no broadcast code to compile
+        for k in range(dim):
+            q_rec[0, i, k] = q[i, k]
+            p_rec[0, i, k] = p[i, k]
     rec = 1
     status = STATUS_OK
     agent = -1
@@ -294,8 +296,10 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
             status, agent = STATUS_NONFINITE, bad
             break
         if done % record_every == 0:
-            q_rec[rec, :, :] = q
-            p_rec[rec, :, :] = p
+            for i in range(n):
+                for k in range(dim):
+                    q_rec[rec, i, k] = q[i, k]
+                    p_rec[rec, i, k] = p[i, k]
             rec += 1
     if status == STATUS_OK:
         st, net = ideal_accel(net, t0 + (k0 + done) * h, q, p, lead, a1)

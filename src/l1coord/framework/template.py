@@ -146,8 +146,10 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
                     info[1] = st
                     info[2] = -1
                     return 2
-                MR[2, :, :] = MR[0]
-                MR[3, :, :] = MR[1]
+                for i in range(n):  # element by element: no broadcast code to compile
+                    for a in range(d):
+                        MR[2, i, a] = MR[0, i, a]
+                        MR[3, i, a] = MR[1, i, a]
                 if k < n_total:
                     st, net = ideal_advance(net, MR[0], MR[1], t, big, method,
                                             lead, MR[4], S)
@@ -189,13 +191,19 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
             c_s = 0
         if c_r == 0:
             rec.T[j] = t
-            rec.Q[j, :, :] = Q
-            rec.P[j, :, :] = P
-            rec.X[j, :, :] = X
-            rec.U[j, :, :] = U
-            rec.REF[j, :, :] = REF
-            rec.CS[j, :, :] = CS
-            rec.L[j, :] = lead
+            for i in range(n):  # element by element: no broadcast code to compile
+                for a in range(d):
+                    rec.Q[j, i, a] = Q[i, a]
+                    rec.P[j, i, a] = P[i, a]
+                    rec.U[j, i, a] = U[i, a]
+                for s in range(nx):
+                    rec.X[j, i, s] = X[i, s]
+                for s in range(2 * d):
+                    rec.REF[j, i, s] = REF[i, s]
+                for s in range(CS.shape[1]):
+                    rec.CS[j, i, s] = CS[i, s]
+            for s in range(lead.shape[0]):
+                rec.L[j, s] = lead[s]
             j += 1
         c_r += 1
         if c_r == rec_every:

@@ -68,11 +68,16 @@ def run_chunk(k0, k1, n_total, h, n_sample, rec_every, bound,
         ctrl_control(t, y, ref, pc, cs, u)
         if c_r == 0:
             T[j] = t
-            X[j, :] = x
-            Y[j, :] = y
-            U[j, :] = u
-            R[j, :] = ref
-            CS[j, :] = cs
+            for s in range(nx):  # element by element: no broadcast code to compile
+                X[j, s] = x[s]
+            for s in range(y.shape[0]):
+                Y[j, s] = y[s]
+            for s in range(u.shape[0]):
+                U[j, s] = u[s]
+            for s in range(ref.shape[0]):
+                R[j, s] = ref[s]
+            for s in range(cs.shape[0]):
+                CS[j, s] = cs[s]
             j += 1
         c_r += 1
         if c_r == rec_every:
