@@ -8,9 +8,12 @@ and ``l1coord reproduce --quick``) is a fresh directory per test session, shared
 the session's xdist workers: every quick scenario runs once per session, never
 reused from an earlier one.
 
-The suite runs on pytest-xdist (``-n auto --dist loadfile`` in ``pyproject.toml``):
-the tests of one file stay on one worker, so a module-scoped fixture (the
-documentation build, for one) is built once.
+The suite runs on pytest-xdist (``-n auto --dist loadgroup`` in ``pyproject.toml``),
+every test in a group of :func:`pytest_collection_modifyitems`: the tests of one
+file stay on one worker, so a module-scoped fixture (the documentation build, for
+one) is built once, except the tests about one scenario (marked ``scenario``),
+which are gathered from every file onto one worker, so the scenario's loops are
+compiled and its quick run made once in one process, not in two at a time.
 """
 
 import os
@@ -33,6 +36,28 @@ from hypothesis import settings  # noqa: E402
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+
+def _scenario_of(item) -> str | None:
+    """The scenario a test is about: ``@pytest.mark.scenario("id")``, or, for a test
+    of a module or class marked ``scenario`` without an id, its ``sid`` parameter."""
+    for mark in item.iter_markers("scenario"):
+        if mark.args:
+            return str(mark.args[0])
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if "sid" in params:
+            return str(params["sid"])
+    return None
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Put every test in an xdist group: its scenario's (see :func:`_scenario_of`), or
+    its file's (what ``--dist loadfile`` would do)."""
+    for item in items:
+        sid = _scenario_of(item)
+        group = f"scenario:{sid}" if sid is not None else item.nodeid.split("::", 1)[0]
+        item.add_marker(pytest.mark.xdist_group(name=group))
 
 
 def pytest_xdist_auto_num_workers(config):

@@ -10,6 +10,8 @@ from l1coord import scenarios
 
 IDS = scenarios.ids()
 
+pytestmark = pytest.mark.scenario  # each scenario's tests share a worker with its others
+
 
 @pytest.mark.parametrize("sid", IDS)
 def test_spec_is_complete(sid):

@@ -27,6 +27,7 @@ def test_large_scenarios_declare_size_multirate_and_parallel():
     assert scenarios.get("ch6-flocking-large").quick_spec()["n_agents"] == 1_000
 
 
+@pytest.mark.scenario("ch6-flocking-large")
 def test_quick_large_swarm_passes_its_checks_and_l1_beats_nominal(quick_outcome):
     out = quick_outcome("ch6-flocking-large", 5)  # the conformance test's run
     assert out.status == "success", out.message

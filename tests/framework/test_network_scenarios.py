@@ -17,6 +17,8 @@ FRAMEWORK = (
 )
 STUDIES = ("ch7-consensus-network", "ch6-flocking-network")
 
+pytestmark = pytest.mark.scenario  # each scenario's tests share a worker with its others
+
 
 @pytest.mark.parametrize("sid", FRAMEWORK + STUDIES)
 def test_every_framework_scenario_declares_the_network_settings(sid):

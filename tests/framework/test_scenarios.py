@@ -32,6 +32,8 @@ IDS = (
     "ch7-leader",
     "ch8-formation",
 )
+pytestmark = pytest.mark.scenario  # each scenario's tests share a worker with its others
+
 AFFINE = {"ch6-flocking-switching", "ch7-consensus", "ch7-leader", "ch8-formation"}
 
 _CACHE: dict = {}
@@ -158,6 +160,7 @@ def test_dataset_variables_and_dims(sid):
         assert out.metrics["mrac"].startswith("skipped")
 
 
+@pytest.mark.scenario("ch7-consensus")
 def test_ch7_ideal_consensus_reaches_moving_average():
     ds = outcome("ch7-consensus").dataset
     q, p = ds["q_ideal"].sel(tracker="l1").values, ds["p_ideal"].sel(tracker="l1").values
@@ -170,6 +173,7 @@ def test_ch7_ideal_consensus_reaches_moving_average():
     )
 
 
+@pytest.mark.scenario("ch8-formation")
 def test_ch8_real_agents_keep_safety_radius_minus_tracking_bound():
     out = outcome("ch8-formation")
     ds = out.dataset
@@ -185,6 +189,7 @@ def test_ch8_real_agents_keep_safety_radius_minus_tracking_bound():
         assert real_min >= ideal_min - 2 * eps
 
 
+@pytest.mark.scenario("ch6-flocking-fixed")
 def test_fixed_flocking_deviation_energy_oracle_is_the_library_metric_when_lattice():
     # on the fixed grid edges (all shorter than r) the fixed-edge energy and the
     # proximity deviation energy of the initial snapshot count the same pairs
@@ -196,6 +201,7 @@ def test_fixed_flocking_deviation_energy_oracle_is_the_library_metric_when_latti
     assert mine == pytest.approx(float(deviation_energy(q0, 7.0, 8.4)), rel=1e-12)
 
 
+@pytest.mark.scenario("ch8-formation")
 def test_same_seed_same_run():
     spec = scenarios.get("ch8-formation").quick_spec()
     a = scenarios.run(spec, 3)
@@ -206,6 +212,7 @@ def test_same_seed_same_run():
     assert not np.array_equal(a.dataset["q"].values, c.dataset["q"].values)
 
 
+@pytest.mark.scenario("ch7-consensus")
 def test_cli_runs_a_quick_framework_scenario(tmp_path, capsys):
     quick = scenarios.get("ch7-consensus").quick
     args = ["run", "ch7-consensus"]

@@ -2,8 +2,11 @@
 carries the metrics' margins, and it writes its figure."""
 
 import numpy as np
+import pytest
 
 from l1coord import scenarios
+
+pytestmark = pytest.mark.scenario("l1-delay-margin")  # on the worker of its conformance run
 
 
 def test_quick_delay_margin_study(tmp_path, quick_outcome):

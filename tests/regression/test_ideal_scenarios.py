@@ -17,6 +17,8 @@ IDS = ["flocking-ideal", "flocking-obstacles", "consensus-ideal", "leader-ideal"
 WITH_LEADER = {"flocking-ideal", "flocking-obstacles", "leader-ideal", "formation-ideal"}
 MAX_GIF_BYTES = 5_000_000
 
+pytestmark = pytest.mark.scenario  # each scenario's tests share a worker with its others
+
 
 def _cli_args(spec):
     out = []

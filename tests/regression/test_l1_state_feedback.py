@@ -15,6 +15,8 @@ B_M = np.array([[0.0], [1.0]])
 C = np.array([[1.0, 0.0]])
 KEY = "max_abs_y_minus_y_des_after_transient"
 
+pytestmark = pytest.mark.scenario("l1-state-feedback")  # on the worker of its conformance run
+
 
 @pytest.fixture(scope="module")
 def outcome(quick_outcome):
