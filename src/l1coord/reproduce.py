@@ -123,10 +123,13 @@ def _run_one(sid: str, out_dir: pathlib.Path, quick: bool, cache=None) -> Scenar
     return _execute(sid, spec, out_dir / sid)
 
 
-def _execute(sid: str, spec, dest: pathlib.Path) -> ScenarioReport:
+def _execute(sid: str, spec, dest: pathlib.Path, outcome=None) -> ScenarioReport:
+    """Run ``spec`` (seed None) and write its outputs into ``dest``; ``outcome``: its run,
+    already made (``scenarios.run(spec, None)``), to write instead of running again."""
     t0 = time.perf_counter()
     try:
-        outcome = scenarios.run(spec, None)
+        if outcome is None:
+            outcome = scenarios.run(spec, None)
         paths = scenarios.write_outputs(outcome, dest)
         raw = spec.checks(outcome) if spec.checks is not None else []
         checks = tuple(Check(sid, str(d), str(m), bool(ok)) for d, m, ok in raw)
@@ -159,8 +162,9 @@ def _execute(sid: str, spec, dest: pathlib.Path) -> ScenarioReport:
         )
 
 
-def _quick_entry(sid: str, root=None):
-    """The cached quick run of ``sid`` (run now if missing), see ``_runcache.quick_entry``.
+def _quick_entry(sid: str, root=None, outcome=None):
+    """The cached quick run of ``sid`` (run now if missing, or written from ``outcome``,
+    the quick variant's run with seed None made already), see ``_runcache.quick_entry``.
 
     Yields ``(summary, run_dir, cached)`` with the entry's lock held: the
     summary holds the fields of :class:`ScenarioReport` (``files`` relative to
@@ -170,7 +174,7 @@ def _quick_entry(sid: str, root=None):
     from .scenarios.outputs import to_jsonable
 
     def produce(run_dir: pathlib.Path) -> tuple[dict, bool]:
-        rep = _execute(sid, scenarios.get(sid).quick_spec(), run_dir)
+        rep = _execute(sid, scenarios.get(sid).quick_spec(), run_dir, outcome)
         doc = {
             "status": rep.status,
             "message": rep.message,

@@ -142,8 +142,14 @@ def test_ctrl_c_inside_a_callback_from_c_is_not_lost(tmp_path):
 
 
 _BATCH = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
     import numpy as np
+    # the default Ctrl-C handling of a fresh interpreter, whatever signal state this
+    # process inherited from the test runner (shown on the "ready" line)
+    inherited = (signal.getsignal(signal.SIGINT), signal.SIGINT in signal.pthread_sigmask(
+        signal.SIG_BLOCK, []))
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
     from l1coord.l1 import L1OutputFeedback
     from l1coord.models import Ch2MimoPlant
     from l1coord.references import Sinusoid
@@ -153,7 +159,7 @@ _BATCH = textwrap.dedent("""
                             k=80.0, T_s=1e-4)
     cases = [(Ch2MimoPlant(), ctrl, Sinusoid())] * 4
     simulate_batch(cases, t_final=0.01, threads=1)  # compile (or load) first
-    print("ready", flush=True)
+    print("ready", *inherited, flush=True)
     try:
         simulate_batch(cases, t_final=2000.0, record_every=100000, threads=1)
         print("finished", flush=True)
@@ -166,8 +172,8 @@ def test_ctrl_c_stops_a_serial_batch_within_about_a_second():
     proc = subprocess.Popen([sys.executable, "-c", _BATCH], stdout=subprocess.PIPE, text=True)
     try:
         t0 = time.monotonic()
-        line = proc.stdout.readline()
-        assert line.strip() == "ready", line
+        ready = proc.stdout.readline()
+        assert ready.split()[:1] == ["ready"], ready
         assert time.monotonic() - t0 < LIMIT
         time.sleep(1.0)
         sent = time.perf_counter()
@@ -178,7 +184,7 @@ def test_ctrl_c_stops_a_serial_batch_within_about_a_second():
         proc.kill()
         proc.wait(timeout=LIMIT)
         proc.stdout.close()
-    assert line[0] == "interrupted", line  # not "finished": the batch was stopped
+    assert line[0] == "interrupted", (line, ready)  # not "finished": the batch was stopped
     assert float(line[1]) - sent < 2.0  # seconds from Ctrl-C to the exception
 
 

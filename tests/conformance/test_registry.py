@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from l1coord import scenarios
+from l1coord import reproduce, scenarios
 
 IDS = scenarios.ids()
 
@@ -24,7 +24,7 @@ def test_spec_is_complete(sid):
 
 
 @pytest.mark.parametrize("sid", IDS)
-def test_runs_small_deterministically_and_writes_outputs(sid, tmp_path, quick_outcome):
+def test_runs_small_deterministically_and_writes_outputs(sid, quick_outcome):
     spec = scenarios.get(sid).quick_spec()
     seed = 5 if spec.uncertain else None
     a = quick_outcome(sid, seed)  # the session's run, which regression tests also read
@@ -32,12 +32,18 @@ def test_runs_small_deterministically_and_writes_outputs(sid, tmp_path, quick_ou
     assert a.status == "success", a.message
     for name in a.dataset.data_vars:
         np.testing.assert_array_equal(a.dataset[name].values, b.dataset[name].values, err_msg=name)
-    paths = scenarios.write_outputs(a, tmp_path)
-    for rel in spec.outputs:
-        assert (tmp_path / rel).is_file(), rel
-        assert (tmp_path / rel).stat().st_size > 0
-    assert set(spec.outputs) <= set(paths)
-    doc = json.loads((tmp_path / "metrics.json").read_text())
-    assert doc["scenario"] == sid and doc["status"] == "success" and doc["seed"] == seed
+    if "sampled_parameters" in a.metrics:
+        assert a.metrics["sampled_parameters"] == b.metrics["sampled_parameters"]
     if spec.checks is not None:
         assert spec.checks(a), "checks return at least one expected property"
+    # the outputs: the session's quick run in the run cache (seed None), the one that
+    # `l1coord reproduce --quick` and the documentation build read (tests/conftest.py)
+    with reproduce._quick_entry(sid, outcome=a if seed is None else None) as (doc, run, _):
+        assert doc["status"] == "success", doc["message"]
+        for rel in spec.outputs:
+            assert (run / rel).is_file(), rel
+            assert (run / rel).stat().st_size > 0
+        assert set(spec.outputs) <= set(doc["files"])
+        metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["scenario"] == sid and metrics["status"] == "success"
+    assert metrics["seed"] is None
