@@ -50,24 +50,53 @@ def plot_theorem_233(curves: Sequence[TheoremCurve], path: str | os.PathLike) ->
 
 def plot_network_study(curves: Sequence[NetworkCurve], path: str | os.PathLike) -> pathlib.Path:
     """Mean final coordination error against the perfect network's run, over ``tau`` or
-    ``p_loss``: one line per tracker (solid L1, dashed nominal, dotted MRAC, thin the
-    ideal agents) and combination of the other grid axes.
+    ``p_loss``: one panel per value of ``exchange`` (when it is a grid axis), one colour
+    per tracker (thin grey: the ideal agents) and one line style and marker per
+    combination of the other grid axes, explained in two legends beside the panels.
 
     Returns
     -------
     pathlib.Path
     """
-    fig, axes = new_figure()
-    ax = axes[0, 0]
-    styles = {"l1": "-", "nominal": "--", "mrac": ":", "ideal": "-"}
-    for c in curves:
-        good = np.isfinite(c.error)
-        ax.plot(c.x[good], c.error[good], styles.get(c.tracker, "-"), marker="o",
-                lw=0.8 if c.tracker == "ideal" else 1.5, label=c.label)  # fmt: skip
-    if curves:
-        ax.set_xlabel({"tau": "delay tau [s]", "p_loss": "loss probability p"}[curves[0].axis])
-        ax.legend(fontsize="small")
-    ax.set_ylabel("final max_i ||q_i - q_i^perfect|| [m]")
-    ax.set_title("Coordination error against the perfect network")
-    ax.grid(True, alpha=0.3)
+    from matplotlib.lines import Line2D
+
+    panels = sorted({str(c.fixed.get("exchange", "")) for c in curves}) or [""]
+    fig, axes = new_figure(1, len(panels), width=4.2, height=3.4)
+    for ax in axes[0, 1:]:  # one error scale across the panels
+        ax.sharey(axes[0, 0])
+    colours = {"l1": "C0", "nominal": "C1", "mrac": "C2", "ideal": "0.45"}
+    trackers = [t for t in colours if any(c.tracker == t for c in curves)]
+    rest = sorted(
+        {tuple(sorted((k, v) for k, v in c.fixed.items() if k != "exchange")) for c in curves},
+        key=str,
+    )
+    looks = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"), ((0, (1, 3)), "v")]
+    style = {combo: looks[n % len(looks)] for n, combo in enumerate(rest)}
+    for ax, panel in zip(axes[0], panels):
+        for c in curves:
+            if str(c.fixed.get("exchange", "")) != panel:
+                continue
+            ls, mk = style[tuple(sorted((k, v) for k, v in c.fixed.items() if k != "exchange"))]
+            good = np.isfinite(c.error)
+            ax.plot(c.x[good], c.error[good], linestyle=ls, marker=mk, ms=4,
+                    color=colours.get(c.tracker, "k"),
+                    lw=0.8 if c.tracker == "ideal" else 1.4)  # fmt: skip
+        if curves:
+            ax.set_xlabel({"tau": "delay tau [s]", "p_loss": "loss probability p"}[curves[0].axis])
+        ax.set_title(f"exchange = {panel}" if panel else "coordination error")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].set_ylabel("final max_i ||q_i - q_i^perfect|| [m]")
+    fig.suptitle("Coordination error against the perfect network")
+    handles = [Line2D([], [], color=colours[t], lw=1.4, label=t) for t in trackers]
+    first = fig.legend(handles=handles, title="tracker", loc="outside right upper",
+                       fontsize="small")  # fmt: skip
+    if len(rest) > 1 or (rest and rest[0]):
+        handles = [
+            Line2D([], [], color="k", linestyle=ls, marker=mk, ms=4,
+                   label=", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                   for k, v in combo) or "-")
+            for combo, (ls, mk) in style.items()
+        ]  # fmt: skip
+        fig.legend(handles=handles, loc="outside right lower", fontsize="small")
+    fig.add_artist(first)
     return save_figure(fig, path)
