@@ -66,13 +66,16 @@ loop by default (with more than one Numba thread).
 
 One agent's tracker and RK4 step cost about a microsecond, and each of the
 three parallel sections costs some microseconds to hand out; from a few hundred
-agents the threads' share outweighs that (``benchmarks/framework_speed.py``
-measures both loops).  The parallel loop is a second compiled module, so
-smaller groups keep the serial one.
+agents the threads' share outweighs that.  The rest of a step (the ideal network,
+the measurements, the recording) stays serial, so the gain is bounded by the
+per-agent share: with 1,000 agents of ``ch6-flocking-large`` on two threads the
+parallel loop simulates 1.04x as fast as the serial one at a single rate and 1.14x
+with ``ideal_every = 10`` (README, "Framework performance").  The parallel loop is
+a second compiled module, so smaller groups keep the serial one.
 """
 
 _LOOP = '''
-@njit(cache=True)
+@njit(cache=True#@parallel)
 def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     """Advance the framework from step k0 to k1 (exclusive), recording every rec_every-th.
 
@@ -176,7 +179,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
             c_i += 1
             if c_i == m_ideal:
                 c_i = 0
-        for i in range(n):
+        for i in #@agents(n):
             if HOST[i] != 1:
                 continue
             for a in range(d):
@@ -210,7 +213,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
             c_r = 0
         if k == n_total:
             return 0
-        for i in range(n):
+        for i in #@agents(n):
             if HOST[i] != 1:
                 continue
             ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])
@@ -268,9 +271,25 @@ _SERIAL_SCRATCH = """    d1 = agents.W[0]
     xt = agents.W[4]
 """
 
-#: The single-thread loop's source.
-NETWORK_LOOP = _LOOP.replace("#@agent_step\n", _SERIAL_AGENT_STEP).replace(
-    "#@scratch\n", _SERIAL_SCRATCH
+
+def _fill(template: str, pieces: dict[str, str]) -> str:
+    """``template`` with each declared piece's marker replaced by its text."""
+    for marker, text in pieces.items():
+        if marker not in template:
+            raise RuntimeError(f"the framework loop's template lost its piece {marker.strip()}")
+        template = template.replace(marker, text)
+    return template
+
+
+#: The single-thread loop's source: its agent step and scratch, ``range`` over agents.
+NETWORK_LOOP = _fill(
+    _LOOP,
+    {
+        "#@agent_step\n": _SERIAL_AGENT_STEP,
+        "#@scratch\n": _SERIAL_SCRATCH,
+        "#@agents": "range",
+        "#@parallel": "",
+    },
 )
 
 
@@ -368,32 +387,17 @@ _PARALLEL_AGENT_STEP = """        for i in prange(n):
 
 
 def _parallel_loop() -> str:
-    src = _LOOP.replace("#@agent_step\n", _PARALLEL_AGENT_STEP).replace(
-        "#@scratch\n", "    DIV = agents.DIV\n"
+    """The parallel loop's source: its agent step and divergence flags, ``prange`` over
+    the agents in the reference and tracker sections, compiled with ``parallel=True``."""
+    return _fill(
+        _LOOP,
+        {
+            "#@agent_step\n": _PARALLEL_AGENT_STEP,
+            "#@scratch\n": "    DIV = agents.DIV\n",
+            "#@agents": "prange",
+            "#@parallel": ", parallel=True",
+        },
     )
-    edits = (
-        (
-            "        for i in range(n):\n            if HOST[i] != 1:\n                continue\n"
-            "            for a in range(d):\n                ys = P[i, a]",
-            "        for i in prange(n):\n            if HOST[i] != 1:\n                continue\n"
-            "            for a in range(d):\n                ys = P[i, a]",
-        ),
-        (
-            "        for i in range(n):\n            if HOST[i] != 1:\n                continue\n"
-            "            ctrl_advance(",
-            "        for i in prange(n):\n            if HOST[i] != 1:\n                continue\n"
-            "            ctrl_advance(",
-        ),
-        (
-            "@njit(cache=True)\ndef run_chunk(",
-            "@njit(cache=True, parallel=True)\ndef run_chunk(",
-        ),
-    )
-    for old, new in edits:
-        if src.count(old) != 1:
-            raise RuntimeError("the framework loop's template lost a section of the parallel loop")
-        src = src.replace(old, new)
-    return src
 
 
 def loop_source(parallel: bool = False) -> str:
