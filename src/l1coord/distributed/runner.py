@@ -207,7 +207,11 @@ class Cluster:
         self._readers.append(reader)
         return proc
 
-    def _restart(self, p: int, job: dict, path, epoch: int, align: int):
+    def _restart_path(self, run_id: str, p: int) -> pathlib.Path:
+        """The job file of ``agents-p`` started again for the run ``run_id``."""
+        return self.workdir / f"job-{run_id}-restart{p}.pkl"
+
+    def _restart(self, p: int, job: dict, epoch: int, align: int):
         """Start ``agents-p`` again for the run of ``job``: its agents resume from the
         latest step, a multiple of ``align``, at which the recorder holds every one of
         their ideal states.  Returns the resume step, or ``None`` (nothing to resume
@@ -234,7 +238,7 @@ class Cluster:
             q0[j], p0[j] = h[step].q, h[step].p
         seq = {int(j): int(h[step].seq) + 1 for j, h in zip(hosted, held)}
         resume = {"step": step, "q0": q0, "p0": p0, "seq": seq, "epoch": epoch}
-        rpath = self.workdir / f"job-{run_id}-restart{p}.pkl"
+        rpath = self._restart_path(run_id, p)
         with open(rpath, "wb") as fh:
             pickle.dump({**job, "resume": resume}, fh, protocol=pickle.HIGHEST_PROTOCOL)
         listen = free_endpoints(1)[0]
@@ -432,7 +436,7 @@ class Cluster:
                     and self._exited(p)
                 ):
                     self.restarts[p] = self.restarts.get(p, 0) + 1
-                    step = self._restart(p, job, path, epoch, align)
+                    step = self._restart(p, job, epoch, align)
                     if step is not None:
                         restarted.append(
                             {
@@ -448,7 +452,7 @@ class Cluster:
                 dead.append(p)
             elif doc.get("event") == "done" and doc.get("job") in (
                 str(path),
-                str(self.workdir / f"job-{run_id}-restart{p}.pkl"),
+                str(self._restart_path(run_id, p)),
             ):
                 with open(doc["part"], "rb") as fh:
                     parts[p] = pickle.load(fh)

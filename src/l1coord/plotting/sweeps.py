@@ -66,17 +66,19 @@ def plot_network_study(curves: Sequence[NetworkCurve], path: str | os.PathLike) 
         ax.sharey(axes[0, 0])
     colours = {"l1": "C0", "nominal": "C1", "mrac": "C2", "ideal": "0.45"}
     trackers = [t for t in colours if any(c.tracker == t for c in curves)]
-    rest = sorted(
-        {tuple(sorted((k, v) for k, v in c.fixed.items() if k != "exchange")) for c in curves},
-        key=str,
-    )
+
+    def others(c: NetworkCurve) -> tuple:
+        # the curve's grid values besides the panel's exchange
+        return tuple(sorted((k, v) for k, v in c.fixed.items() if k != "exchange"))
+
+    rest = sorted({others(c) for c in curves}, key=str)
     looks = [("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"), ((0, (1, 3)), "v")]
     style = {combo: looks[n % len(looks)] for n, combo in enumerate(rest)}
     for ax, panel in zip(axes[0], panels):
         for c in curves:
             if str(c.fixed.get("exchange", "")) != panel:
                 continue
-            ls, mk = style[tuple(sorted((k, v) for k, v in c.fixed.items() if k != "exchange"))]
+            ls, mk = style[others(c)]
             good = np.isfinite(c.error)
             ax.plot(c.x[good], c.error[good], linestyle=ls, marker=mk, ms=4,
                     color=colours.get(c.tracker, "k"),
