@@ -239,6 +239,12 @@ def design_values(spec: ScenarioSpec, params: dict) -> dict:
     return out
 
 
+#: The chapter-2 input condition by (plant class, plant parameters, B_m, W): it does
+#: not depend on k, T_s or A_m, so a worker checks it once for all the designs of a
+#: study that share them.
+_CH2_CONDITION: dict[tuple, bool] = {}
+
+
 def _l1_condition(spec) -> bool:
     from .l1.design import check_input_condition, l1_stability_lambda
 
@@ -247,7 +253,12 @@ def _l1_condition(spec) -> bool:
         from .scenarios.ch2 import build_ch2
 
         plant, ctrl, _ = build_ch2(dict(v))
-        return bool(check_input_condition(plant, ctrl.B_m, ctrl.W, **CH2_BOX).holds)
+        arrays = (plant.params, ctrl.B_m, ctrl.W)
+        key = (type(plant).__qualname__, *(np.asarray(a, float).tobytes() for a in arrays))
+        if key not in _CH2_CONDITION:
+            check = check_input_condition(plant, ctrl.B_m, ctrl.W, **CH2_BOX)
+            _CH2_CONDITION[key] = bool(check.holds)
+        return _CH2_CONDITION[key]
     from .l1.design import first_order_filter
     from .scenarios.l1_state_feedback import A_M, B_M
 

@@ -129,3 +129,16 @@ def test_l1_condition_of_the_chapter2_design():
     assert _l1_condition(scenarios.make("ch2-mimo"))
     # a predictor input gain of the wrong sign breaks -(df/du) B_m^-1 W > 0
     assert not _l1_condition(scenarios.make("ch2-mimo", b_m=(-1.0, 5.0)))
+
+
+def test_l1_condition_is_checked_once_per_plant_and_filter(monkeypatch):
+    import l1coord.tune as tune
+
+    monkeypatch.setattr(tune, "_CH2_CONDITION", {})
+    assert tune._l1_condition(scenarios.make("ch2-mimo"))
+    # k, T_s and A_m do not enter -(df/du) B_m^-1 W: the check is not repeated
+    assert tune._l1_condition(scenarios.make("ch2-mimo", k=160.0, a_m=-60.0, T_s=5e-5))
+    assert len(tune._CH2_CONDITION) == 1
+    # a plant coefficient does: c1 = -5 turns the sign of df1/du1 on the box
+    assert not tune._l1_condition(scenarios.make("ch2-mimo", c1=-5.0))
+    assert len(tune._CH2_CONDITION) == 2

@@ -338,8 +338,10 @@ def _link(module_globals: dict, copies: Mapping[str, tuple[str, ...]]) -> None:
 _MODULE_NAMES = frozenset({"math", "np", "njit", "prange", "KernelError"})
 
 
-def _global_reads(code: types.CodeType) -> set[str]:
-    """Names a code object (and the code nested in it) reads as globals."""
+@functools.lru_cache(maxsize=1024)
+def _global_reads(code: types.CodeType) -> frozenset[str]:
+    """Names a code object (and the code nested in it) reads as globals (memoised: a
+    loop built again from the cache checks its kernels without disassembling them)."""
     import dis
 
     names = {
@@ -350,7 +352,15 @@ def _global_reads(code: types.CodeType) -> set[str]:
     for const in code.co_consts:
         if isinstance(const, types.CodeType):
             names |= _global_reads(const)
-    return names
+    return frozenset(names)
+
+
+@functools.lru_cache(maxsize=256)
+def _source_code(source: str) -> types.CodeType:
+    """The code object of the function a kernel's source defines."""
+    fdef = ast.parse(textwrap.dedent(source)).body[0]
+    code = compile(ast.Module(body=[fdef], type_ignores=[]), "<kernel>", "exec")
+    return next(c for c in code.co_consts if isinstance(c, types.CodeType))
 
 
 def _check_free_names(alias: str, kern: Kernel, aliases) -> None:
@@ -364,9 +374,7 @@ def _check_free_names(alias: str, kern: Kernel, aliases) -> None:
                 f"loop does not bind (its kernels: {', '.join(sorted(aliases))})"
             )
     if kern.source is not None:
-        fdef = ast.parse(textwrap.dedent(kern.source)).body[0]
-        code = compile(ast.Module(body=[fdef], type_ignores=[]), "<kernel>", "exec")
-        code = next(c for c in code.co_consts if isinstance(c, types.CodeType))
+        code = _source_code(kern.source)
         known = _MODULE_NAMES | set(kern.uses)
     else:
         func = _py_func(kern.func)
