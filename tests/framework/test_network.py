@@ -156,6 +156,32 @@ def test_uniform_draws_are_uniform_and_reproducible():
     assert uniform01(7, 1, 2, 3, 4) == uniform01(7, 1, 2, 3, 4) != uniform01(8, 1, 2, 3, 4)
 
 
+def test_the_hash_is_lowbias32_compiled_in_python_and_on_arrays():
+    from numba import njit
+
+    from l1coord.framework.network import _S_DELAY, _S_GE, _S_LOSS, _base, _mix32, link_bases
+
+    def lowbias32(x):  # C. Wellons' finaliser in unsigned 32-bit arithmetic
+        x = np.asarray(x, np.uint32)
+        with np.errstate(over="ignore"):
+            x ^= x >> np.uint32(16)
+            x *= np.uint32(0x7FEB352D)
+            x ^= x >> np.uint32(15)
+            x *= np.uint32(0x846CA68B)
+            x ^= x >> np.uint32(16)
+        return x.astype(np.int64)
+
+    x = np.random.default_rng(0).integers(0, 2**32, 2000, dtype=np.int64)
+    compiled = njit(lambda v: np.array([_mix32(e) for e in v]))
+    assert np.array_equal(lowbias32(x), compiled(x))
+    assert [_mix32(int(e)) for e in x[:200]] == lowbias32(x[:200]).tolist()
+    for seed in (0, 3, 2**40 + 5):
+        n = 6
+        scalar = [[_base(seed, s, i, j) for s in (_S_LOSS, _S_GE, _S_DELAY)] for i in range(n)
+                  for j in range(n)]  # fmt: skip
+        assert np.array_equal(link_bases(seed, n), np.array(scalar))
+
+
 @pytest.mark.parametrize(
     ("kwargs", "name"),
     [

@@ -330,6 +330,7 @@ class CommModel:
             CJ=np.zeros(max(n, 1), np.int64),
             CW=np.zeros(max(n, 1)),
             HOST=np.ones(n, np.int64),
+            TICK=np.zeros(n, np.bool_),
         )
 
     def memory_bytes(self, n: int, dim: int, h: float) -> int:
@@ -353,7 +354,8 @@ class CommState(NamedTuple):
     their delivery by this model), 2 for one whose received messages the exchange
     writes into ``HS``, ``HX`` itself, 3 for one dropped from every neighbour set.
     The loop sends, receives and evaluates the law for the agents with ``HOST = 1``
-    only.
+    only.  ``TICK`` (N,) is scratch: the agents this loop sends for at the current step
+    (their clock ticks and ``HOST < 2``).
     """
 
     n_c: int
@@ -399,6 +401,7 @@ class CommState(NamedTuple):
     CJ: np.ndarray
     CW: np.ndarray
     HOST: np.ndarray
+    TICK: np.ndarray
 
 
 def perfect_comm_state() -> CommState:
@@ -416,6 +419,8 @@ def perfect_comm_state() -> CommState:
             values[name] = np.zeros(1, np.int64)
         elif name in ("CI", "CJ"):
             values[name] = np.zeros(1, np.int64)
+        elif name == "TICK":
+            values[name] = np.zeros(1, np.bool_)
         elif name in ("AGE_SUM", "AGE_MAX", "CW"):
             values[name] = np.zeros(1)
         elif name == "HIST":
@@ -432,10 +437,9 @@ def perfect_comm_state() -> CommState:
 
 @register_jitable
 def _mul32(x, c):
-    # (x * c) mod 2^32 without leaving int64 (x, c < 2^32)
-    lo = x & 0xFFFF
-    hi = x >> 16
-    return (lo * c + (((hi * c) & 0xFFFF) << 16)) & 0xFFFFFFFF
+    # (x * c) mod 2^32 (x, c < 2^32): the compiled int64 product wraps mod 2^64 and
+    # Python's is exact, so the low 32 bits agree
+    return (x * c) & 0xFFFFFFFF
 
 
 @register_jitable
@@ -480,11 +484,13 @@ def uniform01(seed, stream, a, b, k):
 def link_bases(seed: int, n: int) -> np.ndarray:
     """The counters' fixed-part hashes of every link ``L = i n + j`` and stream
     (loss, Gilbert-Elliott state, delay): an ``(N^2, 3)`` int64 array."""
-    out = np.zeros((n * n, 3), np.int64)
-    for i in range(n):
-        for j in range(n):
-            for c, stream in enumerate((_S_LOSS, _S_GE, _S_DELAY)):
-                out[i * n + j, c] = _base(seed, stream, i, j)
+    agents = np.arange(n, dtype=np.int64)
+    i, j = np.repeat(agents, n), np.tile(agents, n)
+    out = np.empty((n * n, 3), np.int64)
+    for c, stream in enumerate((_S_LOSS, _S_GE, _S_DELAY)):
+        # the hash on arrays: int64 products wrap as the compiled ones do, so every
+        # entry is the scalar _base(seed, stream, i, j)
+        out[:, c] = _base(seed, stream, i, j)
     return out
 
 
@@ -507,99 +513,23 @@ def perfect_comm_advance(net, comm, q, p, t, h, method, uc):
 
 
 @register_jitable
-def _send(k, h, net, comm, q, p):
+def _broadcast(k, comm, q, p):
+    # every hosted agent's state of step k into the history ring, and whose clock ticks
     n, dim = q.shape
-    nb = comm.HIST.shape[0]
-    slot = k % nb
-    host = comm.HOST
+    slot = k % comm.HIST.shape[0]
     for j in range(n):
-        if host[j] != 1:
-            continue
-        for a in range(dim):
-            comm.HIST[slot, j, a] = q[j, a]
-            comm.HIST[slot, j, dim + a] = p[j, a]
-    prox = comm.radius > 0.0
-    for i in range(n):
-        if host[i] != 1:
-            continue
-        if prox:
-            e0, e1 = 0, n
-        else:
-            e0, e1 = net.indptr[i], net.indptr[i + 1]
-        for e in range(e0, e1):
-            j = e if prox else net.indices[e]
-            if j == i or host[j] >= 2:
-                continue
-            if comm.n_c > 1 and (k < comm.off[j] or (k - comm.off[j]) % comm.n_c != 0):
-                continue
-            lk = i * n + j
-            comm.SENT[lk] += 1
-            lost = False
-            if comm.loss == 1:
-                if comm.p_loss > 0.0:
-                    lost = _draw(comm.LB[lk, 0], k) < comm.p_loss
-            else:
-                u = _draw(comm.LB[lk, 1], k)
-                if comm.GE[lk] == 0:
-                    if u < comm.p_gb:
-                        comm.GE[lk] = 1
-                elif u < comm.p_bg:
-                    comm.GE[lk] = 0
-                pl = comm.p_bad if comm.GE[lk] == 1 else comm.p_good
-                lost = _draw(comm.LB[lk, 0], k) < pl
-            if lost:
-                comm.LOST[lk] += 1
-                continue
-            delay = comm.tau
-            if comm.jitter == 1:
-                delay += comm.scale * _draw(comm.LB[lk, 2], k)
-            elif comm.jitter == 2:
-                delay -= comm.scale * math.log(_draw(comm.LB[lk, 2], k))
-            if delay > comm.max_delay:
-                comm.EXPIRED[lk] += 1
-                continue
-            ds = int(math.ceil(delay / h - 1e-9))
-            if ds < 0:
-                ds = 0
-            s = (k + ds) % nb
-            if comm.ARR[s, lk] < k:
-                comm.ARR[s, lk] = k
+        if comm.HOST[j] == 1:
+            for a in range(dim):
+                comm.HIST[slot, j, a] = q[j, a]
+                comm.HIST[slot, j, dim + a] = p[j, a]
+        ticks = comm.n_c == 1 or (k >= comm.off[j] and (k - comm.off[j]) % comm.n_c == 0)
+        comm.TICK[j] = ticks and comm.HOST[j] < 2  # (this loop sends for HOST 0 and 1)
 
 
 @register_jitable
-def _receive(k, h, net, comm, n, dim):
-    nb = comm.HIST.shape[0]
-    slot = k % nb
-    t = k * h
-    prox = comm.radius > 0.0
-    for i in range(n):
-        if comm.HOST[i] != 1:
-            continue
-        if prox:
-            e0, e1 = 0, n
-        else:
-            e0, e1 = net.indptr[i], net.indptr[i + 1]
-        for e in range(e0, e1):
-            j = e if prox else net.indices[e]
-            if j == i:
-                continue
-            lk = i * n + j
-            a = comm.ARR[slot, lk]
-            if a >= 0:
-                comm.ARR[slot, lk] = -1
-                if k - a < nb:  # (an entry older than the ring is a leftover of a switch)
-                    if a > comm.HS[lk]:
-                        comm.HS[lk] = a
-                        for c in range(2 * dim):
-                            comm.HX[lk, c] = comm.HIST[a % nb, j, c]
-                    else:
-                        comm.STALE[lk] += 1
-            if comm.HS[lk] >= 0:
-                age = t - comm.HS[lk] * h
-                comm.AGE_SUM[lk] += age
-                comm.AGE_N[lk] += 1
-                if age > comm.AGE_MAX[lk]:
-                    comm.AGE_MAX[lk] = age
+def _slot_after(k, delay, h, nb):
+    # the ring slot of the first step at or after k h + delay
+    return (k + max(0, int(math.ceil(delay / h - 1e-9)))) % nb
 
 
 def comm_accel(k, t, net, comm, q, p, y, lead, out):
@@ -608,8 +538,15 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     The agents exchange their ideal states ``q``, ``p``, or (``comm.real``) their
     measured real states from ``y = (v, q)`` (N, 2 dim).  Writes ``u^c`` into ``out``
     and returns ``(status, net)`` as the ideal network's ``ideal_accel`` (the law's
-    status, or -1).  The law (``law_accel``) is evaluated
-    once per agent ``i``, on its view and a graph whose only non-empty row is ``i``.
+    status, or -1).  The law (``law_accel``) is evaluated once per agent ``i``, on its
+    view and a graph whose only non-empty row is ``i``.
+
+    Each of agent ``i``'s incoming links is handled in one pass: the message sent on it
+    at ``k`` (loss, delay, its arrival slot), the messages arriving at ``k`` (the freshest
+    one held), the age of the held one, and the neighbour's row of ``i``'s view.  The
+    links are independent of one another, so this is the order "all send, all receive,
+    then each view" of the module docstring.  (One function: the state's arrays are
+    taken out of ``comm`` once, and no helper is called per agent with the whole state.)
     """
     n, dim = q.shape
     h = comm.h
@@ -620,99 +557,140 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
                 comm.RP[i, a] = y[i, a]
         q = comm.RQ
         p = comm.RP
-    _send(k, h, net, comm, q, p)
-    _receive(k, h, net, comm, n, dim)
+    _broadcast(k, comm, q, p)
     _leader_at(net.leader0, net.t0, t, lead)
-    VQ = comm.VQ
-    VP = comm.VP
-    CP = comm.CP
-    CI = comm.CI
-    CW = comm.CW
+    HIST, ARR, HS, HX = comm.HIST, comm.ARR, comm.HS, comm.HX
+    SENT, LOST, EXPIRED, STALE = comm.SENT, comm.LOST, comm.EXPIRED, comm.STALE
+    AGE_SUM, AGE_N, AGE_MAX = comm.AGE_SUM, comm.AGE_N, comm.AGE_MAX
+    LB, GE, HOST, TICK = comm.LB, comm.GE, comm.HOST, comm.TICK
+    VQ, VP, OUT, CP, CI, CJ, CW = comm.VQ, comm.VP, comm.OUT, comm.CP, comm.CI, comm.CJ, comm.CW
+    loss, p_loss, jitter, hold = comm.loss, comm.p_loss, comm.jitter, comm.hold
+    compact = comm.compact == 1
+    nb = HIST.shape[0]
+    slot = k % nb
+    prox = comm.radius > 0.0
+    r2 = comm.radius * comm.radius
+    # without jitter every message of step k arrives in the same slot, or expires
+    s_fixed = _slot_after(k, comm.tau, h, nb) if comm.tau <= comm.max_delay else -1
+    ks = k - comm.n_self
     status = -1
     for i in range(n):
-        if comm.HOST[i] != 1:
+        if HOST[i] != 1:
             continue
-        if comm.compact == 1:
+        # own row: compact 0, else i
+        me = 0 if compact else i
+        for a in range(dim):
+            if comm.n_self == 0:
+                VQ[me, a] = q[i, a]
+                VP[me, a] = p[i, a]
+            elif ks < 0:
+                VQ[me, a] = comm.X0[i, a]
+                VP[me, a] = comm.X0[i, dim + a]
+            else:
+                VQ[me, a] = HIST[ks % nb, i, a]
+                VP[me, a] = HIST[ks % nb, i, dim + a]
+        if prox:
+            e0, e1 = 0, n
+        else:
+            e0, e1 = net.indptr[i], net.indptr[i + 1]
+        cnt = 0
+        for e in range(e0, e1):
+            j = e if prox else net.indices[e]
+            if j == i:
+                continue
+            lk = i * n + j
+            # send: the message of step k is lost, expires, or is due at slot s
+            if TICK[j]:
+                SENT[lk] += 1
+                lost = False
+                if loss == 1:
+                    if p_loss > 0.0:
+                        lost = _draw(LB[lk, 0], k) < p_loss
+                else:
+                    u = _draw(LB[lk, 1], k)
+                    if GE[lk] == 0:
+                        if u < comm.p_gb:
+                            GE[lk] = 1
+                    elif u < comm.p_bg:
+                        GE[lk] = 0
+                    pl = comm.p_bad if GE[lk] == 1 else comm.p_good
+                    lost = _draw(LB[lk, 0], k) < pl
+                if lost:
+                    LOST[lk] += 1
+                else:
+                    s = s_fixed
+                    if jitter != 0:
+                        delay = comm.tau
+                        if jitter == 1:
+                            delay += comm.scale * _draw(LB[lk, 2], k)
+                        else:
+                            delay -= comm.scale * math.log(_draw(LB[lk, 2], k))
+                        s = _slot_after(k, delay, h, nb) if delay <= comm.max_delay else -1
+                    if s < 0:
+                        EXPIRED[lk] += 1
+                    elif jitter == 0 or ARR[s, lk] < k:  # (without jitter k is the newest)
+                        ARR[s, lk] = k
+            # receive: the freshest message due now replaces an older held one
+            a = ARR[slot, lk]
+            if a >= 0:
+                ARR[slot, lk] = -1
+                if 0 <= k - a < nb:  # (an entry older than the ring: a leftover of a switch)
+                    if a > HS[lk]:
+                        HS[lk] = a
+                        ia = slot - (k - a)  # a's slot, a % nb
+                        if ia < 0:
+                            ia += nb
+                        for c in range(2 * dim):
+                            HX[lk, c] = HIST[ia, j, c]
+                    else:
+                        STALE[lk] += 1
+            hs = HS[lk]
+            if hs < 0:  # not heard from yet: absent
+                continue
+            age = t - hs * h
+            AGE_SUM[lk] += age
+            AGE_N[lk] += 1
+            if age > AGE_MAX[lk]:
+                AGE_MAX[lk] = age
+            # view: the held message, or extrapolated; within the radius for proximity
+            dt = age if hold == 1 else 0.0
+            if prox:
+                d2 = 0.0
+                for a in range(dim):
+                    dq = HX[lk, a] + dt * HX[lk, dim + a] - VQ[me, a]
+                    d2 += dq * dq
+                if not d2 < r2:
+                    continue
+            row = cnt + 1 if compact else j
+            for a in range(dim):
+                VQ[row, a] = HX[lk, a] + dt * HX[lk, dim + a]
+                VP[row, a] = HX[lk, dim + a]
+            CI[cnt] = row
+            CJ[cnt] = j
+            CW[cnt] = 1.0 if prox else net.weights[e]
+            cnt += 1
+        if compact:
             # the neighbourhood alone: row 0 the agent, rows 1..cnt its neighbours
-            cnt = _view(k, t, net, comm, q, p, i, True)
             CP[0] = 0
             for r in range(1, cnt + 2):
                 CP[r] = cnt
             st = law_accel(  # noqa: F821
                 t, VQ[: cnt + 1], VP[: cnt + 1], net.prm, CP[: cnt + 2], CI, CW, lead,
-                comm.OUT[: cnt + 1],
+                OUT[: cnt + 1],
             )  # fmt: skip
             if st >= 0 and status < 0:
-                status = i if st == 0 else comm.CJ[st - 1]
+                status = i if st == 0 else CJ[st - 1]
             for a in range(dim):
-                out[i, a] = comm.OUT[0, a]
+                out[i, a] = OUT[0, a]
         else:
-            cnt = _view(k, t, net, comm, q, p, i, False)
             for r in range(n + 1):
                 CP[r] = 0 if r <= i else cnt
-            st = law_accel(t, VQ, VP, net.prm, CP, CI, CW, lead, comm.OUT)  # noqa: F821
+            st = law_accel(t, VQ, VP, net.prm, CP, CI, CW, lead, OUT)  # noqa: F821
             if st >= 0 and status < 0:
                 status = st
             for a in range(dim):
-                out[i, a] = comm.OUT[i, a]
+                out[i, a] = OUT[i, a]
     return status, net
-
-
-@register_jitable
-def _view(k, t, net, comm, q, p, i, compact):
-    # agent i's view into VQ, VP (its own row and its heard neighbours' rows) and its
-    # graph row into CI, CW; returns the row's length.  compact: own row 0, neighbour
-    # rows 1.. (their agents in CJ)
-    n, dim = q.shape
-    h = comm.h
-    VQ = comm.VQ
-    VP = comm.VP
-    me = 0 if compact else i
-    if comm.n_self > 0:
-        ks = k - comm.n_self
-        nb = comm.HIST.shape[0]
-        for a in range(dim):
-            if ks < 0:
-                VQ[me, a] = comm.X0[i, a]
-                VP[me, a] = comm.X0[i, dim + a]
-            else:
-                VQ[me, a] = comm.HIST[ks % nb, i, a]
-                VP[me, a] = comm.HIST[ks % nb, i, dim + a]
-    else:
-        for a in range(dim):
-            VQ[me, a] = q[i, a]
-            VP[me, a] = p[i, a]
-    prox = comm.radius > 0.0
-    r2 = comm.radius * comm.radius
-    if prox:
-        e0, e1 = 0, n
-    else:
-        e0, e1 = net.indptr[i], net.indptr[i + 1]
-    cnt = 0
-    for e in range(e0, e1):
-        j = e if prox else net.indices[e]
-        if j == i:
-            continue
-        lk = i * n + j
-        if comm.HS[lk] < 0:
-            continue
-        dt = t - comm.HS[lk] * h if comm.hold == 1 else 0.0
-        if prox:
-            d2 = 0.0
-            for a in range(dim):
-                dq = comm.HX[lk, a] + dt * comm.HX[lk, dim + a] - VQ[me, a]
-                d2 += dq * dq
-            if not d2 < r2:
-                continue
-        row = cnt + 1 if compact else j
-        for a in range(dim):
-            VQ[row, a] = comm.HX[lk, a] + dt * comm.HX[lk, dim + a]
-            VP[row, a] = comm.HX[lk, dim + a]
-        comm.CI[cnt] = row
-        comm.CJ[cnt] = j
-        comm.CW[cnt] = 1.0 if prox else net.weights[e]
-        cnt += 1
-    return cnt
 
 
 def comm_advance(net, comm, q, p, t, h, method, uc):
