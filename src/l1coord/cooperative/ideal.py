@@ -155,23 +155,38 @@ def disk_graph(net, q):
     return _neighbours(net, q)
 
 
+def searched_disk_graph(net, q):
+    """:func:`disk_graph` with the search bound as the loop's ``neighbour_search`` kernel
+    (:func:`network_kernels`)."""
+    nnz = neighbour_search(q, net.radius, net.work, net.indptr, net.indices, net.weights)  # noqa: F821
+    if nnz > net.indices.shape[0]:
+        net = _grown(net, nnz)
+        neighbour_search(q, net.radius, net.work, net.indptr, net.indices, net.weights)  # noqa: F821
+    return net
+
+
+@register_jitable
+def _grown(net, nnz):
+    # net with CSR buffers for 2 nnz entries.  (Kept apart from the functions that take
+    # the law's kernel: allocating there stops Numba from caching the loop.)
+    return Network(
+        net.prm,
+        net.radius,
+        net.work,
+        net.indptr,
+        np.empty(2 * nnz, dtype=np.int64),
+        np.empty(2 * nnz, dtype=np.float64),
+        net.leader0,
+        net.t0,
+    )
+
+
 @register_jitable
 def _neighbours(net, q):
-    # the disk graph of q into the network's buffers, grown when it does not fit.  (Kept
-    # apart from the functions that take the law's kernel: allocating there stops Numba
-    # from caching the loop.)
+    # the disk graph of q into the network's buffers, grown when it does not fit
     nnz = proximity_auto(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     if nnz > net.indices.shape[0]:
-        net = Network(
-            net.prm,
-            net.radius,
-            net.work,
-            net.indptr,
-            np.empty(2 * nnz, dtype=np.int64),
-            np.empty(2 * nnz, dtype=np.float64),
-            net.leader0,
-            net.t0,
-        )
+        net = _grown(net, nnz)
         proximity_auto(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     return net
 
@@ -338,10 +353,18 @@ def network_kernels(law) -> dict:
         raise ParameterTypeError(
             describe("law.loop_kernels()", "a 'law_accel' kernel", sorted(kernels))
         )
-    kernels["law_graph"] = Kernel(
-        func=fixed_graph if law.proximity_radius is None else disk_graph,
-        role="neighbour graph",
-    )
+    if law.proximity_radius is None:
+        kernels["law_graph"] = Kernel(func=fixed_graph, role="neighbour graph")
+    else:
+        from .neighbors import _compiled
+
+        # the search is compiled once (cached) and called by every loop, not copied
+        kernels["law_graph"] = Kernel(
+            func=searched_disk_graph, role="neighbour graph", uses=("neighbour_search",)
+        )
+        kernels["neighbour_search"] = Kernel(
+            func=_compiled("proximity_auto"), role="neighbour search", compiled=True
+        )
     return kernels
 
 
