@@ -45,7 +45,6 @@ from math import comb
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from .._validate import as_vector, finite_float, positive, positive_int
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
@@ -583,6 +582,8 @@ def frozen_time_gain(plant: LTVPlant, polynomials, times) -> np.ndarray:
             pA = sum(c[k] * np.linalg.matrix_power(A[i], n - k) for k in range(n + 1))
             K[i] = np.linalg.solve(ctrb.T, np.eye(n)[:, -1]) @ pA
         else:
+            import scipy.signal  # (on first use: it takes most of a second to import)
+
             roots = np.concatenate([p.roots for p in polys])
             K[i] = scipy.signal.place_poles(A[i], B[i], roots).gain_matrix
     return K
