@@ -254,7 +254,9 @@ def _l1_condition(spec) -> bool:
 
         plant, ctrl, _ = build_ch2(dict(v))
         arrays = (plant.params, ctrl.B_m, ctrl.W)
-        key = (type(plant).__qualname__, *(np.asarray(a, float).tobytes() for a in arrays))
+        key = (type(plant).__qualname__,) + tuple(
+            (np.shape(a), np.asarray(a, float).tobytes()) for a in arrays
+        )
         if key not in _CH2_CONDITION:
             check = check_input_condition(plant, ctrl.B_m, ctrl.W, **CH2_BOX)
             _CH2_CONDITION[key] = bool(check.holds)

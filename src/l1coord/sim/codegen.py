@@ -138,8 +138,7 @@ class Kernel:
                 describe("Kernel", "exactly one of func and source", (self.func, self.source))
             )
         if self.compiled and not (
-            hasattr(self.func, "py_func")
-            and str(getattr(self.func, "__module__", "")).startswith("l1coord_loop_")
+            str(getattr(self.func, "__module__", "")).startswith("l1coord_loop_")
             and not (self.constants or self.uses or self.returns is not None)
         ):
             raise ParameterTypeError(
