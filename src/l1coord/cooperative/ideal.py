@@ -57,6 +57,8 @@ __all__ = [
     "disk_graph",
     "python_steps",
     "compiled_integrator",
+    "ideal_module",
+    "step_kernels",
     "IdealRun",
     "simulate_ideal",
     "EULER",
@@ -196,7 +198,7 @@ from l1coord.cooperative.ideal import EULER, STATUS_COLLISION, STATUS_NONFINITE,
 from l1coord.cooperative.ideal import Network, _leader_at
 
 
-@njit
+@njit(cache=True)
 def ideal_accel(net, t, q, p, lead, out):
     '''Accelerations ``u^c(t, q, p)`` of the ideal network into ``out``.
 
@@ -211,7 +213,7 @@ def ideal_accel(net, t, q, p, lead, out):
     return status, net
 
 
-@njit
+@njit(cache=True)
 def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
     '''Advance ``(q, p)`` in place over one step ``h`` from ``t``.
 
@@ -379,9 +381,33 @@ def compiled_integrator(law):
     ``$NUMBA_CACHE_DIR``): the first call compiles that one law, or loads the
     cached machine code in a fraction of a second.
     """
+    return ideal_module(law).run
+
+
+def ideal_module(law):
+    """The compiled module of :data:`STEP_SOURCE` for ``law`` (its ``ideal_accel``,
+    ``ideal_advance`` and ``run``), built once per law by
+    :func:`l1coord.sim.codegen.compile_loop` and cached on disk."""
     from ..sim.codegen import compile_loop
 
-    return compile_loop(STEP_SOURCE + _TEMPLATE, network_kernels(law), name="ideal").run
+    return compile_loop(STEP_SOURCE + _TEMPLATE, network_kernels(law), name="ideal")
+
+
+def step_kernels(law) -> dict:
+    """``ideal_accel`` and ``ideal_advance`` of :func:`ideal_module` as compiled kernels
+    (``Kernel(compiled=True)``): every loop of ``law`` (the framework loop of each tracker
+    among them) calls the same compiled ideal step, so it is compiled once, and its ideal
+    network is the ideal-only integrator's by construction."""
+    module = ideal_module(law)
+    return {
+        name: Kernel(func=getattr(module, name), role=f"ideal network {role}", compiled=True)
+        for name, role in (("ideal_accel", "accelerations"), ("ideal_advance", "step"))
+    }
+
+
+def _plain_njit(func=None, **options):
+    # @njit and @njit(cache=True) of STEP_SOURCE as plain Python
+    return func if func is not None else (lambda f: f)
 
 
 def python_steps(law) -> dict:
@@ -395,7 +421,7 @@ def python_steps(law) -> dict:
         kern = network_kernels(law)["law_accel"]
         accel = getattr(kern.func, "py_func", kern.func)
     graph = fixed_graph if law.proximity_radius is None else disk_graph
-    ns = {"np": np, "math": math, "njit": lambda f: f, "law_accel": accel, "law_graph": graph}
+    ns = {"np": np, "math": math, "njit": _plain_njit, "law_accel": accel, "law_graph": graph}
     exec(compile(STEP_SOURCE, "<l1coord ideal steps>", "exec"), ns)
     return {k: ns[k] for k in ("ideal_accel", "ideal_advance", "integrate")}
 
