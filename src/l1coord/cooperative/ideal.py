@@ -57,8 +57,6 @@ __all__ = [
     "disk_graph",
     "python_steps",
     "compiled_integrator",
-    "ideal_module",
-    "step_kernels",
     "IdealRun",
     "simulate_ideal",
     "EULER",
@@ -157,38 +155,23 @@ def disk_graph(net, q):
     return _neighbours(net, q)
 
 
-def searched_disk_graph(net, q):
-    """:func:`disk_graph` with the search bound as the loop's ``neighbour_search`` kernel
-    (:func:`network_kernels`)."""
-    nnz = neighbour_search(q, net.radius, net.work, net.indptr, net.indices, net.weights)  # noqa: F821
-    if nnz > net.indices.shape[0]:
-        net = _grown(net, nnz)
-        neighbour_search(q, net.radius, net.work, net.indptr, net.indices, net.weights)  # noqa: F821
-    return net
-
-
-@register_jitable
-def _grown(net, nnz):
-    # net with CSR buffers for 2 nnz entries.  (Kept apart from the functions that take
-    # the law's kernel: allocating there stops Numba from caching the loop.)
-    return Network(
-        net.prm,
-        net.radius,
-        net.work,
-        net.indptr,
-        np.empty(2 * nnz, dtype=np.int64),
-        np.empty(2 * nnz, dtype=np.float64),
-        net.leader0,
-        net.t0,
-    )
-
-
 @register_jitable
 def _neighbours(net, q):
-    # the disk graph of q into the network's buffers, grown when it does not fit
+    # the disk graph of q into the network's buffers, grown when it does not fit.  (Kept
+    # apart from the functions that take the law's kernel: allocating there stops Numba
+    # from caching the loop.)
     nnz = proximity_auto(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     if nnz > net.indices.shape[0]:
-        net = _grown(net, nnz)
+        net = Network(
+            net.prm,
+            net.radius,
+            net.work,
+            net.indptr,
+            np.empty(2 * nnz, dtype=np.int64),
+            np.empty(2 * nnz, dtype=np.float64),
+            net.leader0,
+            net.t0,
+        )
         proximity_auto(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     return net
 
@@ -198,7 +181,7 @@ from l1coord.cooperative.ideal import EULER, STATUS_COLLISION, STATUS_NONFINITE,
 from l1coord.cooperative.ideal import Network, _leader_at
 
 
-@njit(cache=True)
+@njit
 def ideal_accel(net, t, q, p, lead, out):
     '''Accelerations ``u^c(t, q, p)`` of the ideal network into ``out``.
 
@@ -213,7 +196,7 @@ def ideal_accel(net, t, q, p, lead, out):
     return status, net
 
 
-@njit(cache=True)
+@njit
 def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
     '''Advance ``(q, p)`` in place over one step ``h`` from ``t``.
 
@@ -355,18 +338,10 @@ def network_kernels(law) -> dict:
         raise ParameterTypeError(
             describe("law.loop_kernels()", "a 'law_accel' kernel", sorted(kernels))
         )
-    if law.proximity_radius is None:
-        kernels["law_graph"] = Kernel(func=fixed_graph, role="neighbour graph")
-    else:
-        from .neighbors import _compiled
-
-        # the search is compiled once (cached) and called by every loop, not copied
-        kernels["law_graph"] = Kernel(
-            func=searched_disk_graph, role="neighbour graph", uses=("neighbour_search",)
-        )
-        kernels["neighbour_search"] = Kernel(
-            func=_compiled("proximity_auto"), role="neighbour search", compiled=True
-        )
+    kernels["law_graph"] = Kernel(
+        func=fixed_graph if law.proximity_radius is None else disk_graph,
+        role="neighbour graph",
+    )
     return kernels
 
 
@@ -381,33 +356,9 @@ def compiled_integrator(law):
     ``$NUMBA_CACHE_DIR``): the first call compiles that one law, or loads the
     cached machine code in a fraction of a second.
     """
-    return ideal_module(law).run
-
-
-def ideal_module(law):
-    """The compiled module of :data:`STEP_SOURCE` for ``law`` (its ``ideal_accel``,
-    ``ideal_advance`` and ``run``), built once per law by
-    :func:`l1coord.sim.codegen.compile_loop` and cached on disk."""
     from ..sim.codegen import compile_loop
 
-    return compile_loop(STEP_SOURCE + _TEMPLATE, network_kernels(law), name="ideal")
-
-
-def step_kernels(law) -> dict:
-    """``ideal_accel`` and ``ideal_advance`` of :func:`ideal_module` as compiled kernels
-    (``Kernel(compiled=True)``): every loop of ``law`` (the framework loop of each tracker
-    among them) calls the same compiled ideal step, so it is compiled once, and its ideal
-    network is the ideal-only integrator's by construction."""
-    module = ideal_module(law)
-    return {
-        name: Kernel(func=getattr(module, name), role=f"ideal network {role}", compiled=True)
-        for name, role in (("ideal_accel", "accelerations"), ("ideal_advance", "step"))
-    }
-
-
-def _plain_njit(func=None, **options):
-    # @njit and @njit(cache=True) of STEP_SOURCE as plain Python
-    return func if func is not None else (lambda f: f)
+    return compile_loop(STEP_SOURCE + _TEMPLATE, network_kernels(law), name="ideal").run
 
 
 def python_steps(law) -> dict:
@@ -421,7 +372,7 @@ def python_steps(law) -> dict:
         kern = network_kernels(law)["law_accel"]
         accel = getattr(kern.func, "py_func", kern.func)
     graph = fixed_graph if law.proximity_radius is None else disk_graph
-    ns = {"np": np, "math": math, "njit": _plain_njit, "law_accel": accel, "law_graph": graph}
+    ns = {"np": np, "math": math, "njit": lambda f: f, "law_accel": accel, "law_graph": graph}
     exec(compile(STEP_SOURCE, "<l1coord ideal steps>", "exec"), ns)
     return {k: ns[k] for k in ("ideal_accel", "ideal_advance", "integrate")}
 

@@ -38,7 +38,6 @@ from ..cooperative.ideal import (
     _leader_at_py,
     network,
     network_kernels,
-    step_kernels,
 )
 from ..errors import (
     ParameterTypeError,
@@ -261,7 +260,6 @@ def _law_kernels(law, comm: bool) -> dict:
     """The law's kernels; over an imperfect network a proximity law's row-wise kernel
     (each agent's view differs, so no pair is evaluated once for both agents)."""
     kernels = network_kernels(law)
-    kernels.update(step_kernels(law))  # the ideal step, compiled once for every tracker
     if comm and law.proximity_radius is not None and getattr(type(law), "kernel", None):
         kernels["law_accel"] = Kernel(
             func=type(law).kernel, role=f"cooperative law {type(law).__name__}"

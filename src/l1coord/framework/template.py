@@ -4,10 +4,9 @@ The loop's module is built from declared parts (:func:`framework_kernels`):
 ``agent_step`` (one RK4 step of an agent, dispatching on its model kind, from
 :func:`l1coord.sim.steppers.stepper_source`), ``ctrl_init``, ``ctrl_sample``,
 ``ctrl_control``, ``ctrl_advance`` (the tracker's kernels, one parameter and
-state row per agent), ``ideal_accel`` and ``ideal_advance`` (the ideal network's
-compiled step for the law, :func:`l1coord.cooperative.ideal.step_kernels`, the same
-functions for every tracker's loop and for the ideal-only integrator), ``law_accel``
-(the cooperative law, for the imperfect network's exchange), ``input_delay``, and the network,
+state row per agent), ``law_accel`` (the cooperative law, read by the ideal
+network's ``ideal_accel``/``ideal_advance`` of
+:data:`l1coord.cooperative.ideal.STEP_SOURCE`), ``input_delay``, and the network,
 sensor and actuator models of :mod:`l1coord.framework.network` (``comm_accel``,
 ``comm_advance``, ``sensor_noise``, ``actuator``: identity kernels for the perfect
 network, exact sensors and ideal actuators).  The arrays
@@ -53,6 +52,7 @@ interpolation (``O(H^4)``) and ``u^c`` from linear interpolation (``O(H^2)``).
 
 from __future__ import annotations
 
+from ..cooperative.ideal import STEP_SOURCE
 from ..sim.codegen import Kernel
 from ..sim.steppers import stepper_source
 from . import network as _nw
@@ -400,16 +400,10 @@ def _parallel_loop() -> str:
     )
 
 
-# the ideal network's steps are kernels (ideal_accel, ideal_advance: the law's compiled
-# ideal step, l1coord.cooperative.ideal.step_kernels); the multirate path reads the leader
-_STEP_IMPORTS = "from l1coord.cooperative.ideal import _leader_at\n"
-
-
 def loop_source(parallel: bool = False) -> str:
-    """The framework loop's template (the ideal network's steps are its kernels
-    ``ideal_accel`` and ``ideal_advance``).
+    """The framework loop's template: the ideal network's steps, then the loop.
 
     ``parallel``: the loop whose per-agent sections run on all threads (module
     docstring); it needs ``AgentState.W`` of shape ``(N, 5, nx)``.
     """
-    return _STEP_IMPORTS + (_parallel_loop() if parallel else NETWORK_LOOP)
+    return STEP_SOURCE + (_parallel_loop() if parallel else NETWORK_LOOP)

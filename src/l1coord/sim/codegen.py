@@ -116,11 +116,6 @@ class Kernel:
         name.  These are the only names a kernel may read that its own module
         does not define: :func:`compile_loop` refuses a kernel with any other
         free name, and binds exactly the declared ones in the kernel's copy.
-    compiled : bool
-        ``func`` is a function of a module built by :func:`compile_loop` (a Numba
-        dispatcher with ``cache=True``) that the loop calls as it is instead of
-        compiling a copy inline: it is compiled once and shared by every loop that
-        binds it (the library's neighbour search is bound so).
     """
 
     func: Callable | None = None
@@ -130,24 +125,11 @@ class Kernel:
     constants: dict | None = None
     size: int | None = None
     uses: tuple[str, ...] = ()
-    compiled: bool = False
 
     def __post_init__(self):
         if (self.func is None) == (self.source is None):
             raise ParameterTypeError(
                 describe("Kernel", "exactly one of func and source", (self.func, self.source))
-            )
-        if self.compiled and not (
-            str(getattr(self.func, "__module__", "")).startswith("l1coord_loop_")
-            and not (self.constants or self.uses or self.returns is not None)
-        ):
-            raise ParameterTypeError(
-                describe(
-                    self.role,
-                    "a function of a module built by compile_loop, without constants, "
-                    "uses or returns, for compiled=True",
-                    self.func,
-                )
             )
         if self.func is not None and not callable(self.func):
             raise ParameterTypeError(describe(self.role, "a function", self.func))
@@ -440,11 +422,6 @@ def _bindings(
     user_blocks: list[str] = []
     registry: dict[str, object] = {}
     for alias, kern in kernels.items():
-        if kern.compiled:  # called as it is: compiled once for every loop that binds it
-            key = f"{alias}:{digests.get(alias, '')}"
-            registry[f"func:{key}"] = kern.func
-            lines.append(f"{alias} = _l1c_codegen._registered({'func:' + key!r})")
-            continue
         if kern.source is not None:
             target = f"_gen_{alias}"
             tree = ast.parse(textwrap.dedent(kern.source))
@@ -540,10 +517,7 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     for alias, kern in kernels.items():
         _check_free_names(alias, kern, kernels)
     digests = {
-        # a compiled kernel's module name carries the digest of everything it runs
-        alias: kern.func.__module__
-        if kern.compiled
-        else dependency_digest(kern.func, kernel_name(kern))
+        alias: dependency_digest(kern.func, kernel_name(kern))
         for alias, kern in kernels.items()
         if kern.func is not None
     }
