@@ -67,6 +67,7 @@ def realtime(n_agents: int, processes: int, t_final: float) -> dict:
     d = res.attrs["distributed"]
     err = np.linalg.norm(res.q - res.q_ideal, axis=-1)
     cpu = np.array(list(d["cpu_s"].values()))
+    loop = np.array(list(d["loop_cpu_s"].values()))
     return {
         "agents": n_agents,
         "processes": processes,
@@ -75,10 +76,8 @@ def realtime(n_agents: int, processes: int, t_final: float) -> dict:
         "start_processes_s": start_s,
         "run_wall_s": d["wall_s"],
         "max_lag_s": d["max_lag_s_any"],
-        "cpu_fraction_per_process": {
-            "mean": float(cpu.mean() / d["wall_s"]),
-            "max": float(cpu.max() / d["wall_s"]),
-        },
+        "cpu_s_per_process": {"mean": float(cpu.mean()), "max": float(cpu.max())},
+        "loop_thread_cpu_s_per_process": {"mean": float(loop.mean()), "max": float(loop.max())},
         "messages_seen_by_recorder": d["messages_seen_by_recorder"],
         "message_rate_per_s": d["messages_seen_by_recorder"] / t_final,
         "latency_at_agents_ms": d["latency_at_agents"],

@@ -167,6 +167,16 @@ def test_realtime_scenario_survives_a_killed_process():
     # the wall clock paced the run: it took about t_final, and the lag is reported
     assert params["t_final"] * 0.9 < d["wall_s"]
     assert 0.0 <= d["max_lag_s_any"] < 1.0
+    # on the real-time clock a process receives the ideal states of its agents'
+    # in-neighbours on the graph, and only those
+    fw, _ = probe(spec, None)
+    indptr, indices, _ = fw.topology.csr()
+    owner = np.asarray(d["owner"])
+    for proc, received in d["received_per_process"].items():
+        hosted = np.flatnonzero(owner == int(proc))
+        used = {int(j) for i in hosted for j in indices[indptr[i] : indptr[i + 1]]}
+        used -= {int(i) for i in hosted}
+        assert {j for j, c in enumerate(received) if c > 0} == used, (proc, received, used)
     assert not [pid for pid in pids if _alive(pid)]
 
 

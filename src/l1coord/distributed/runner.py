@@ -35,6 +35,15 @@ from .transport import check_endpoint, free_endpoints, open_session, zenoh
 
 __all__ = ["Cluster", "shares", "simulate_distributed", "CLOCKS", "DEGRADED"]
 
+#: The Zenoh runtime of each agent process (the ``ZENOH_RUNTIME`` variable, RON syntax,
+#: unless the user's environment sets it): the receive, transmit, accept and network
+#: tasks are handed over to the one application worker thread, so a process runs two
+#: threads (its loop and Zenoh's) instead of seven; with many processes on a few cores
+#: that costs less CPU per message (README, "Agents as separate processes").
+AGENT_ZENOH_RUNTIME = (
+    "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))"
+)
+
 #: The clocks of a distributed run.
 CLOCKS = ("lockstep", "realtime")
 #: Status of a run that lost an agent process and went on without it.
@@ -184,11 +193,14 @@ class Cluster:
         env = dict(os.environ)
         src = str(pathlib.Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = os.pathsep.join([src, *filter(None, [env.get("PYTHONPATH")])])
+        # one Zenoh worker thread per agent process unless the user configured the runtime
+        env.setdefault("ZENOH_RUNTIME", AGENT_ZENOH_RUNTIME)
         cfg = {
             "base": self.base,
             "listen": [listen],
             "connect": connect,
             "processes": self.processes,
+            "clock": self.clock,
             "ready_timeout": self.ready_timeout,
             "parent": os.getpid(),
         }
@@ -556,11 +568,13 @@ def merge(framework, parts: dict, owner, dead, seen, run_id, cluster, wall_s: fl
         "latency_at_recorder": _percentiles(rec),
         "transport_gaps_per_sender": gaps.tolist(),
         "transport_gaps_per_process": {str(p): pt["gaps"].tolist() for p, pt in parts.items()},
+        "received_per_process": {str(p): pt["received"].tolist() for p, pt in parts.items()},
         "model_drops_per_link": (stats["lost"] + stats["expired"]).tolist(),
         "age_of_information_s": {"mean": stats["mean_age_total"], "max": stats["max_age_total"]},
         "max_lag_s": {str(p): pt["max_lag_s"] for p, pt in parts.items()},
         "max_lag_s_any": float(max(pt["max_lag_s"] for pt in parts.values())),
         "cpu_s": {str(p): pt["cpu_s"] for p, pt in parts.items()},
+        "loop_cpu_s": {str(p): pt["loop_cpu_s"] for p, pt in parts.items()},
         "wall_s": wall_s,
         "events": events,
         "dead_processes": [int(p) for p in dead],

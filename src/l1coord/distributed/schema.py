@@ -45,6 +45,7 @@ __all__ = [
     "unpack",
     "ideal_key",
     "ideal_keys",
+    "stop_key",
     "alive_key",
     "check_run_id",
 ]
@@ -125,6 +126,11 @@ def ideal_key(run_id: str, agent: int) -> str:
 def ideal_keys(run_id: str) -> str:
     """The key expression of every agent's ideal state in a run."""
     return f"l1coord/{run_id}/ideal/*"
+
+
+def stop_key(run_id: str) -> str:
+    """``l1coord/<run-id>/stop``: a process's run ended (a stop message, real-time clock)."""
+    return f"l1coord/{run_id}/stop"
 
 
 def alive_key(run_id: str, process: str) -> str:

@@ -1,8 +1,11 @@
 """One agent process of a distributed run (``python -m l1coord.distributed.worker``).
 
 The process opens its Zenoh session (:mod:`l1coord.distributed.transport`),
-subscribes to every run's ideal states, declares its liveliness token and reports
-``ready`` on standard output once it sees every other process of the run.  It then
+declares its liveliness token and reports ``ready`` on standard output once it sees
+every other process of the run.  On the lock-step clock it subscribes to every run's
+ideal states from the start; on the real-time clock each run subscribes to the ideal
+states its agents use (the in-neighbours of its agents under a fixed or switching
+graph, every agent under a proximity law) and to the run's stop key.  It then
 reads jobs, one JSON line each, from standard input: a job names a pickled
 framework run and which agents this process hosts.  It runs the framework's compiled
 loop on its agents (``l1coord.framework.core._simulate_framework`` with an
@@ -54,6 +57,10 @@ class Inbox:
             self.runs.setdefault(key[1], []).append((msg, now))
             self.cond.notify_all()
 
+    def on_stop(self, sample) -> None:
+        """A stop message of a run (real-time clock: ``l1coord/<run-id>/stop``)."""
+        self.on_sample(sample)
+
     def on_start(self, sample) -> None:
         run_id = str(sample.key_expr).split("/")[1]
         with self.cond:
@@ -74,6 +81,23 @@ class Inbox:
         return self.runs.pop(run_id, [])
 
 
+def _sources(framework, hosted, h: float, options: dict):
+    """The agents whose ideal states the ``hosted`` agents use: their in-neighbours
+    (not hosted) over every graph of a fixed or switching topology; ``None`` under a
+    proximity law (every agent may come in range)."""
+    from ..sim.driver import topology_segments
+
+    n_steps = max(1, round(float(options["t_final"]) / h))
+    segments = topology_segments(framework.law, framework.topology, n_steps, h)
+    if any(csr is None for _, _, csr in segments):
+        return None
+    used = set()
+    for _, _, (indptr, indices, _w) in segments:
+        for i in hosted:
+            used.update(int(j) for j in indices[indptr[i] : indptr[i + 1]])
+    return np.array(sorted(used - {int(i) for i in hosted}), np.int64)
+
+
 class Exchange:
     """The exchange of one process in one run (the ``exchange`` of the framework loop).
 
@@ -85,7 +109,9 @@ class Exchange:
     token is deleted) or that is not heard from within ``lockstep_timeout`` seconds is
     dropped.
 
-    Real-time clock: step ``k`` starts at wall time ``epoch + k h``; the messages
+    Real-time clock: the process subscribes to the ideal states its agents use
+    (:func:`_sources`) and to the run's stop key; step ``k`` starts at wall time
+    ``epoch + k h``; the messages
     received by then are delivered on each link into the held message (``HS``,
     ``HX``) after the model's loss and delay; an agent not heard from for
     ``fault_timeout`` seconds is dropped (and rejoins when heard again).
@@ -121,6 +147,16 @@ class Exchange:
             for j in self.hosted
         }
         self.seq = dict.fromkeys(self.pubs, 0)
+        self.subs = []
+        if self.clock == "realtime":
+            # only the messages this process's agents use travel to it
+            self.remote = _sources(fw, self.hosted, self.h, job["options"])
+            if self.remote is None:
+                self.remote = np.flatnonzero(self.owner != me)
+                keys = [schema.ideal_keys(self.run_id)]
+            else:
+                keys = [schema.ideal_key(self.run_id, int(j)) for j in self.remote]
+            self.subs = [session.declare_subscriber(key, inbox.on_sample) for key in keys]
         self.n_ideal = 0
         self.have: dict[tuple[int, int], tuple] = {}
         self.pending: list = []
@@ -160,9 +196,16 @@ class Exchange:
         self.pubs[j].put(data)
 
     def stop(self, k: int) -> None:
-        """Tell every other process that this run ended at step ``k``."""
+        """Tell every other process that this run ended at step ``k`` (on each hosted
+        agent's key, and on the run's stop key for the real-time clock's processes)."""
         for j in self.pubs:
             self.publish(j, k, (), (), kind=schema.STOP)
+        if self.pubs:
+            j = next(iter(self.pubs))
+            data = schema.pack(
+                j, self.seq[j], k + self.k0, 0.0, (), (), time.time_ns(), kind=schema.STOP
+            )
+            self.session.put(schema.stop_key(self.run_id), data)
 
     def _drain(self) -> None:
         """File the run's new messages (lock held)."""
@@ -421,13 +464,14 @@ def run_job(job: dict, me: int, session, inbox: Inbox) -> dict:
         )
         n_left = round(options["t_final"] / options["h"]) - exchange.k0
         options["t_final"] = n_left * options["h"]
-    cpu0, wall0 = time.process_time(), time.perf_counter()
+    cpu0, wall0, loop0 = time.process_time(), time.perf_counter(), time.thread_time()
     result = _simulate_framework(framework, exchange=exchange, **options)
     if result.status != "success":
         exchange.stop(exchange.last_step)
     part = exchange.part(result, time.process_time() - cpu0, time.perf_counter() - wall0)
-    for pub in exchange.pubs.values():
-        pub.undeclare()
+    part["loop_cpu_s"] = time.thread_time() - loop0
+    for ent in [*exchange.pubs.values(), *exchange.subs]:
+        ent.undeclare()
     return part
 
 
@@ -445,7 +489,10 @@ def main(argv: list[str] | None = None) -> int:
     session = open_session(cfg["listen"], cfg["connect"])
     inbox = Inbox()
     base = cfg["base"]
-    session.declare_subscriber("l1coord/*/ideal/*", inbox.on_sample)
+    if cfg.get("clock", "lockstep") == "lockstep":
+        session.declare_subscriber(schema.ideal_keys("*"), inbox.on_sample)
+    else:  # each run subscribes to the states it uses (Exchange)
+        session.declare_subscriber(schema.stop_key("*"), inbox.on_stop)
     session.declare_subscriber("l1coord/*/start", inbox.on_start)
     session.liveliness().declare_subscriber(
         schema.alive_key(base, "*"), inbox.on_alive, history=True
