@@ -110,7 +110,7 @@ class Exchange:
     dropped.
 
     Real-time clock: the process subscribes to the ideal states its agents use
-    (:func:`_sources`) and to the run's stop key; step ``k`` starts at wall time
+    (``_sources``) and to the run's stop key; step ``k`` starts at wall time
     ``epoch + k h``; the messages
     received by then are delivered on each link into the held message (``HS``,
     ``HX``) after the model's loss and delay; an agent not heard from for
