@@ -51,7 +51,7 @@ import scipy.sparse.csgraph
 from numpy.typing import ArrayLike
 
 from ._optional import require
-from ._validate import as_array, as_vector, positive, positive_int
+from ._validate import as_array, as_vector, finite_float, positive, positive_int
 from .errors import ParameterTypeError, ShapeError, ValidationError, describe
 
 if TYPE_CHECKING:
@@ -307,12 +307,26 @@ class ProximityTopology:
     ----------
     radius : float
         Interaction range ``r > 0``.
+    skin : float
+        How the compiled loops find the graph, not which graph they find: ``0`` (default)
+        searches it from scratch at every evaluation; ``skin > 0`` keeps a Verlet list
+        (Verlet, Phys. Rev. 159, 1967): the pairs closer than ``radius + skin`` at the
+        last build, rebuilt once an agent has moved more than ``0.45 skin``, of which each
+        evaluation keeps the candidates closer than ``radius``. The graph is the same, so
+        the results are the same to the last bit, at less cost when the agents move little
+        between builds (a skin of a tenth of ``radius`` for a flock), for more memory (the
+        candidate list).
     """
 
     radius: float
+    skin: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "radius", positive("radius", self.radius))
+        skin = finite_float("skin", self.skin)
+        if skin < 0.0:
+            raise ValidationError(describe("skin", "a number >= 0", self.skin))
+        object.__setattr__(self, "skin", skin)
 
     def at(self, t: float = 0.0, q: np.ndarray | None = None) -> FixedTopology:
         """The disk graph of positions ``q`` (shape ``(n, dim)``) as a :class:`FixedTopology`."""

@@ -75,6 +75,18 @@ def test_ideal_network_is_independent_of_the_real_agents(topology_kind):
         np.testing.assert_array_equal(res.p_ideal, ideal.p)
     # the real agents differ between trackers; the ideal network does not notice
     assert not np.array_equal(runs[0].q, runs[1].q)
+    if topology_kind == "proximity":
+        # a Verlet list finds the same graphs: the same runs to the last bit
+        top = ProximityTopology(radius=law.proximity_radius, skin=0.3 * law.proximity_radius)
+        again = simulate_ideal(law, q0, p0, topology=top, t_final=2.0, h=1e-3, record_every=10)
+        np.testing.assert_array_equal(again.q, ideal.q)
+        np.testing.assert_array_equal(again.p, ideal.p)
+        fw = Framework(
+            law=law, topology=top, agents=agents, tracker=L1Tracker(T_s=1e-3), q0=q0, p0=p0
+        )
+        res = simulate_framework(fw, t_final=2.0, h=1e-3, record_every=10)
+        for name in ("q_ideal", "p_ideal", "x", "u"):
+            np.testing.assert_array_equal(res.signals[name], runs[0].signals[name], err_msg=name)
 
 
 def _l1_error(T_s, k, h=1e-4):

@@ -64,6 +64,7 @@ __all__ = [
     "STATUS_OK",
     "STATUS_COLLISION",
     "STATUS_NONFINITE",
+    "VERLET_REBUILD",
 ]
 
 EULER, RK4 = 0, 1
@@ -88,6 +89,18 @@ class Network(NamedTuple):
     leader0 : float64 (3 dim,)
         Virtual leader ``[q_r, p_r, a_r]`` at ``t0``.
     t0 : float
+    skin : float
+        Proximity law: ``> 0`` keeps a Verlet list, the disk graph of radius
+        ``radius + skin`` (``cand_ptr``, ``cand_idx``) of the positions ``qref``,
+        rebuilt when an agent has moved more than :data:`VERLET_REBUILD` ``skin``
+        from ``qref``; each evaluation then keeps the candidates closer than
+        ``radius``: the same graph, row by row, as the search from scratch.
+    cand_ptr, cand_idx : int64
+        The candidate CSR (``skin > 0``).
+    qref : float64 (N, dim)
+        The positions of the last build.
+    verlet : int64 (2,)
+        ``[built, builds]``: whether ``cand_*`` holds a build, and how many were made.
     """
 
     prm: np.ndarray
@@ -98,14 +111,31 @@ class Network(NamedTuple):
     weights: np.ndarray
     leader0: np.ndarray
     t0: float
+    skin: float
+    cand_ptr: np.ndarray
+    cand_idx: np.ndarray
+    qref: np.ndarray
+    verlet: np.ndarray
 
 
-def network(law, n: int, dim: int, csr=None, leader0=None, t0: float = 0.0) -> Network:
+#: A Verlet list is rebuilt when an agent has moved more than this fraction of the skin
+#: since the last build.  Any pair closer than ``radius`` now was then closer than
+#: ``radius + 2 * 0.45 skin``, inside the candidates' ``radius + skin`` with a margin of
+#: ``0.1 skin`` for rounding, so the filtered graph is the disk graph exactly.
+VERLET_REBUILD = 0.45
+
+
+def network(
+    law, n: int, dim: int, csr=None, leader0=None, t0: float = 0.0, skin: float = 0.0
+) -> Network:
     """The :class:`Network` of ``law`` on ``n`` agents: a fixed CSR ``(indptr, indices,
-    weights)``, or (``csr=None``) buffers for the disk graph of ``law.proximity_radius``."""
+    weights)``, or (``csr=None``) buffers for the disk graph of ``law.proximity_radius``,
+    searched from scratch at every evaluation or (``skin > 0``) through a Verlet list."""
     prm = np.ascontiguousarray(law.pack(), dtype=np.float64)
     lead = np.zeros(3 * dim) if leader0 is None else np.ascontiguousarray(leader0, dtype=float)
     if csr is None:
+        skin = float(skin)
+        verlet = skin > 0.0
         return Network(
             prm,
             float(law.proximity_radius),
@@ -115,6 +145,11 @@ def network(law, n: int, dim: int, csr=None, leader0=None, t0: float = 0.0) -> N
             np.zeros(16 * n),
             lead,
             float(t0),
+            skin,
+            np.zeros(n + 1 if verlet else 1, np.int64),
+            np.zeros(16 * n if verlet else 1, np.int64),
+            np.zeros((n, dim) if verlet else (1, dim)),
+            np.zeros(2, np.int64),
         )
     indptr, indices, weights = csr
     if indices.size == 0:
@@ -128,7 +163,17 @@ def network(law, n: int, dim: int, csr=None, leader0=None, t0: float = 0.0) -> N
         np.ascontiguousarray(weights, dtype=np.float64),
         lead,
         float(t0),
+        0.0,
+        np.zeros(1, np.int64),
+        np.zeros(1, np.int64),
+        np.zeros((1, dim)),
+        np.zeros(2, np.int64),
     )
+
+
+def _skin(topology) -> float:
+    """The Verlet skin of a proximity topology (0 for any other)."""
+    return float(getattr(topology, "skin", 0.0))
 
 
 @register_jitable
@@ -160,20 +205,106 @@ def _neighbours(net, q):
     # the disk graph of q into the network's buffers, grown when it does not fit.  (Kept
     # apart from the functions that take the law's kernel: allocating there stops Numba
     # from caching the loop.)
+    if net.skin > 0.0:
+        return _verlet_neighbours(net, q)
     nnz = proximity_auto(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     if nnz > net.indices.shape[0]:
-        net = Network(
-            net.prm,
-            net.radius,
-            net.work,
-            net.indptr,
-            np.empty(2 * nnz, dtype=np.int64),
-            np.empty(2 * nnz, dtype=np.float64),
-            net.leader0,
-            net.t0,
-        )
+        net = _grown(net, 2 * nnz, net.cand_idx.shape[0])
         proximity_auto(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     return net
+
+
+@register_jitable
+def _grown(net, n_graph, n_cand):
+    # net with room for n_graph graph entries and n_cand candidates (weights: both)
+    indices = net.indices
+    if n_graph > indices.shape[0]:
+        indices = np.empty(n_graph, dtype=np.int64)
+    cand = net.cand_idx
+    if n_cand > cand.shape[0]:
+        cand = np.empty(n_cand, dtype=np.int64)
+    weights = net.weights
+    if max(n_graph, n_cand) > weights.shape[0]:
+        weights = np.empty(max(n_graph, n_cand), dtype=np.float64)
+    return Network(
+        net.prm,
+        net.radius,
+        net.work,
+        net.indptr,
+        indices,
+        weights,
+        net.leader0,
+        net.t0,
+        net.skin,
+        net.cand_ptr,
+        cand,
+        net.qref,
+        net.verlet,
+    )
+
+
+@register_jitable
+def _verlet_neighbours(net, q):
+    # the disk graph of q through the Verlet list (Network.skin): rebuild the candidates
+    # (the disk graph of radius + skin, rows ascending) when an agent moved more than
+    # VERLET_REBUILD * skin since the last build, then keep the candidates closer than
+    # radius, with the squared distance computed as the search from scratch computes it
+    n, dim = q.shape
+    qref = net.qref
+    lim = VERLET_REBUILD * net.skin
+    lim = lim * lim
+    rebuild = net.verlet[0] == 0
+    if not rebuild:
+        for i in range(n):
+            d2 = 0.0
+            for k in range(dim):
+                dq = q[i, k] - qref[i, k]
+                d2 += dq * dq
+            if not d2 <= lim:  # also a non-finite position
+                rebuild = True
+                break
+    if rebuild:
+        wide = net.radius + net.skin
+        nc = proximity_auto(q, wide, net.work, net.cand_ptr, net.cand_idx, net.weights)
+        if nc > net.cand_idx.shape[0] or nc > net.weights.shape[0]:
+            net = _grown(net, net.indices.shape[0], 2 * nc)
+            proximity_auto(q, wide, net.work, net.cand_ptr, net.cand_idx, net.weights)
+        for i in range(n):
+            for k in range(dim):
+                qref[i, k] = q[i, k]
+        net.verlet[0] = 1
+        net.verlet[1] += 1
+    nnz = _verlet_filter(q, net.radius, net.cand_ptr, net.cand_idx, net.indptr, net.indices)
+    if nnz > net.indices.shape[0]:
+        net = _grown(net, 2 * nnz, net.cand_idx.shape[0])
+        _verlet_filter(q, net.radius, net.cand_ptr, net.cand_idx, net.indptr, net.indices)
+    weights = net.weights
+    for s in range(nnz):
+        weights[s] = 1.0
+    return net
+
+
+@register_jitable
+def _verlet_filter(q, radius, cand_ptr, cand_idx, indptr, indices):
+    # the candidates closer than radius (strict <), row by row in candidate order
+    n, dim = q.shape
+    cap = indices.shape[0]
+    r2max = radius * radius
+    nnz = 0
+    for i in range(n):
+        indptr[i] = nnz
+        for s in range(cand_ptr[i], cand_ptr[i + 1]):
+            j = cand_idx[s]
+            r2 = 0.0
+            for k in range(dim):
+                dq = q[j, k] - q[i, k]
+                r2 += dq * dq
+            if r2 < r2max:
+                if nnz < cap:
+                    indices[nnz] = j
+                nnz += 1
+    indptr[n] = nnz
+    return nnz
 
 
 STEP_SOURCE = """
@@ -531,7 +662,7 @@ def simulate_ideal(
     for s, e, csr in segments:
         seg_steps = e - s
         t0 = s * h
-        net = network(law, n, dim, csr, _leader_at_py(lead0, t0, dim), t0)
+        net = network(law, n, dim, csr, _leader_at_py(lead0, t0, dim), t0, _skin(topology))
         # pieces of whole recording blocks (and the unrecorded tail), about 0.2 s each, so
         # Ctrl-C and progress are served between compiled calls; the time of step k is
         # t0 + k h in every piece, as in one call

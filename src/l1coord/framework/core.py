@@ -36,6 +36,7 @@ from ..cooperative.ideal import (
     Network,
     _leader_array,
     _leader_at_py,
+    _skin,
     network,
     network_kernels,
 )
@@ -703,7 +704,9 @@ def _simulate_framework(
     )
 
     def net_at(s: int, csr) -> Network:
-        return network(fw.law, n, d, csr, _leader_at_py(fw.leader, s * h, d), s * h)
+        return network(
+            fw.law, n, d, csr, _leader_at_py(fw.leader, s * h, d), s * h, _skin(fw.topology)
+        )
 
     def warm() -> None:
         module.initialise(agents, ideal)

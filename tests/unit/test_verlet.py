@@ -1,0 +1,68 @@
+"""The Verlet list of the ideal network (``ProximityTopology(skin=...)``): the graph it
+finds at every evaluation is the disk graph searched from scratch, row by row."""
+
+import numpy as np
+import pytest
+
+from l1coord.cooperative import FlockingAlgorithm2
+from l1coord.cooperative.ideal import VERLET_REBUILD, _neighbours, network
+from l1coord.cooperative.neighbors import proximity_dense
+from l1coord.errors import ParameterTypeError, ValidationError
+from l1coord.graphs import ProximityTopology
+
+
+def _scratch(q, radius):
+    n = q.shape[0]
+    indptr = np.zeros(n + 1, np.int64)
+    cap = n * n
+    indices, weights = np.zeros(cap, np.int64), np.zeros(cap)
+    nnz = proximity_dense(q, radius, indptr, indices, weights)
+    return indptr, indices[:nnz]
+
+
+@pytest.mark.parametrize("dim, n", [(2, 50), (3, 40)])
+def test_verlet_graph_equals_the_search_from_scratch_at_every_evaluation(dim, n):
+    # plain Python (the functions the compiled loops compile): a random walk with small
+    # steps, which reuses the list, and jumps, which force rebuilds; agents are packed
+    # tight enough that rows overflow the first buffers (their growth is exercised)
+    law = FlockingAlgorithm2()
+    r = law.proximity_radius
+    skin = 0.3 * r
+    rng = np.random.default_rng(dim)
+    half = (1.2 if dim == 2 else 0.8) * r
+    q = rng.uniform(-half, half, size=(n, dim))
+    net = network(law, n, dim, skin=skin)
+    builds, sizes = [], []
+    for step in range(60):
+        big = step % 15 == 14
+        q = q + rng.normal(scale=0.6 * r if big else 0.01 * r, size=q.shape)
+        net = _neighbours(net, q)
+        builds.append(int(net.verlet[1]))
+        indptr, indices = _scratch(q, r)
+        sizes.append(int(indptr[-1]))
+        np.testing.assert_array_equal(net.indptr, indptr)
+        np.testing.assert_array_equal(net.indices[: indptr[-1]], indices)
+        assert np.all(net.weights[: indptr[-1]] == 1.0)
+        # the candidates' reference positions are within the rebuild distance
+        moved = np.linalg.norm(q - net.qref, axis=1).max()
+        assert moved <= VERLET_REBUILD * skin
+    assert max(sizes) > 16 * n  # a graph outgrew the first buffer
+    # the list was reused between the jumps and rebuilt after each of them
+    assert 4 <= builds[-1] < len(builds) // 2
+    assert all(b2 > b1 for b1, b2 in zip(builds[13::15], builds[14::15]))
+
+
+def test_skin_zero_is_the_search_from_scratch_and_bad_skins_are_refused():
+    law = FlockingAlgorithm2()
+    net = network(law, 5, 2)
+    assert net.skin == 0.0 and net.verlet[1] == 0
+    q = np.random.default_rng(1).uniform(-5, 5, size=(5, 2))
+    net = _neighbours(net, q)
+    assert net.verlet[1] == 0  # no list kept
+    np.testing.assert_array_equal(net.indptr, _scratch(q, law.proximity_radius)[0])
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValidationError, match="skin"):
+            ProximityTopology(1.0, skin=bad)
+    with pytest.raises(ParameterTypeError, match="skin"):
+        ProximityTopology(1.0, skin="wide")
+    assert ProximityTopology(2.0, skin=0.5).skin == 0.5
