@@ -8,8 +8,11 @@ heterogeneous uncertain agents (varying-gain and internal-dynamics models),
 each with its own chapter-2 L1 tracker, single rate ``h = T_s = 1e-4``, 30 s
 (3 * 10^5 steps), recording every 100th step.
 
-* ``l1coord``: :func:`l1coord.framework.simulate_framework` (one compiled loop);
-  compile (or cache load) and simulation times reported separately.
+* ``l1coord``: :func:`l1coord.framework.simulate_framework` (one compiled loop) with
+  the scenario's Verlet list (``neighbour_skin``: the graph found is the same, so is the
+  run); compile (or cache load) and simulation times reported separately.  The same run
+  with the graph searched from scratch at every evaluation is timed too, and must equal
+  it bit for bit.
 * ``hand-fused Numba``: the same closed loop written by hand as one Numba
   function for exactly this configuration (all pairs with the distance cutoff
   ``r``, each pair once, scalar channels of the diagonal L1 design, the two
@@ -25,7 +28,8 @@ Agreement (:func:`agreement`, also run by the test suite on a tiny horizon):
 positions and velocities of the ideal and real agents at the end of the short
 horizon, relative to their largest magnitude; the NumPy loop to 1e-9 (its
 summation order differs), the fused loop to 1e-13.  The script exits with
-status 1 when either check fails.
+status 1 when either check fails, or when the runs with and without the Verlet list
+differ.
 
 Targets: the 30-s run under 30 s (faster than real time), at least 5x the
 NumPy implementation, and at most 1.1x the hand-fused loop.  A multirate
@@ -68,10 +72,14 @@ from l1coord.scenarios.framework_scenarios import _trackers, initial_rng, make_a
 from l1coord.scenarios.network import grid_positions
 
 
-def build(n: int):
-    """The framework of ``ch6-flocking-switching`` (defaults, seed None) with ``n`` agents."""
+def build(n: int, skin: float | None = None):
+    """The framework of ``ch6-flocking-switching`` (defaults, seed None) with ``n`` agents;
+    ``skin`` (times ``r``): the Verlet skin of its proximity topology (default: the
+    scenario's ``neighbour_skin``; 0 searches the graph from scratch at every evaluation)."""
     spec = scenarios.make("ch6-flocking-switching", n_agents=n)
     values = spec.sampled_values(None)
+    if skin is None:
+        skin = values["neighbour_skin"]
     rng = initial_rng(None)
     q0 = grid_positions(n, values["spacing"], values["jitter"], rng)
     p0 = rng.uniform(-values["speed"], values["speed"], q0.shape)
@@ -87,7 +95,7 @@ def build(n: int):
     tracker = _trackers(values, agents)["l1"]
     fw = Framework(
         law=FlockingAlgorithm2(prm),
-        topology=ProximityTopology(prm.r),
+        topology=ProximityTopology(prm.r, skin=skin * prm.r),
         agents=agents,
         tracker=tracker,
         q0=q0,
@@ -561,6 +569,18 @@ def main(argv=None) -> int:
             + f"  -> {'agree' if good else 'DISAGREE'} (tolerance {tol:g})"
         )
     print(f"  tracking: max ||q_i - q_i^id|| = {res.tracking_error().max():.4f} m")
+    scratch = simulate_framework(
+        build(args.agents, 0.0), t_final=args.t_final, h=h, record_every=100
+    )
+    ss = scratch.attrs["timing"]["simulate_s"]
+    same = all(
+        np.array_equal(scratch.signals[k], res.signals[k]) for k in ("q_ideal", "p_ideal", "x")
+    )
+    print(
+        f"  l1coord with the graph searched from scratch at every evaluation (no Verlet "
+        f"list): simulate {ss:.2f} s, {ss / fused_s:.2f}x the fused loop; the same run bit "
+        f"for bit: {'yes' if same else 'NO'}"
+    )
     m = args.ideal_every
     multi = simulate_framework(fw, t_final=args.t_final, h=h, ideal_every=m, record_every=100)
     mt = multi.attrs["timing"]
@@ -580,7 +600,7 @@ def main(argv=None) -> int:
         f"{100 * extra:+.0f} %  (target <= +30 %: {'met' if extra <= 0.3 else 'NOT met'}); "
         f"delivery ratio {stats['delivery_ratio']:.3f}"
     )
-    if not check["ok"]:
+    if not check["ok"] or not same:
         print("agreement: FAILED")
         return 1
     print("agreement: ok")

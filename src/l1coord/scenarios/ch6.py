@@ -212,7 +212,7 @@ def run_switching(
 
     setup = NetworkSetup(
         law=FlockingAlgorithm2(prm),
-        topology=ProximityTopology(prm.r),
+        topology=ProximityTopology(prm.r, skin=values["neighbour_skin"] * prm.r),
         agents=tuple(make_agents(values, "affine", n, seed)),
         q0=q0,
         p0=p0,
@@ -356,6 +356,13 @@ CH6_SWITCHING = ScenarioSpec(
         "leader_y": Param(0.0, "float", "leader initial position y [m]", our_choice=True),
         "leader_vx": Param(1.0, "float", "leader velocity x [m/s]", our_choice=True),
         "leader_vy": Param(0.0, "float", "leader velocity y [m/s]", our_choice=True),
+        "neighbour_skin": Param(
+            0.1,
+            "float",
+            "Verlet skin of the neighbour search, times r (0: the graph searched from scratch "
+            "at every evaluation; the graph, and so the run, is the same either way)",
+            our_choice=True,
+        ),
         **group_params("affine"),
         **tracker_params(t_final=30.0),
     },
