@@ -5,7 +5,14 @@ import numpy as np
 import pytest
 
 from l1coord.cooperative import FlockingAlgorithm2
-from l1coord.cooperative.ideal import VERLET_REBUILD, _neighbours, network
+from l1coord.cooperative.ideal import (
+    VERLET_REBUILD,
+    Network,
+    VerletNetwork,
+    _neighbours,
+    network,
+    verlet_graph,
+)
 from l1coord.cooperative.neighbors import proximity_dense
 from l1coord.errors import ParameterTypeError, ValidationError
 from l1coord.graphs import ProximityTopology
@@ -32,11 +39,12 @@ def test_verlet_graph_equals_the_search_from_scratch_at_every_evaluation(dim, n)
     half = (1.2 if dim == 2 else 0.8) * r
     q = rng.uniform(-half, half, size=(n, dim))
     net = network(law, n, dim, skin=skin)
+    assert isinstance(net, VerletNetwork)
     builds, sizes = [], []
     for step in range(60):
         big = step % 15 == 14
         q = q + rng.normal(scale=0.6 * r if big else 0.01 * r, size=q.shape)
-        net = _neighbours(net, q)
+        net = verlet_graph(net, q)
         builds.append(int(net.verlet[1]))
         indptr, indices = _scratch(q, r)
         sizes.append(int(indptr[-1]))
@@ -55,10 +63,9 @@ def test_verlet_graph_equals_the_search_from_scratch_at_every_evaluation(dim, n)
 def test_skin_zero_is_the_search_from_scratch_and_bad_skins_are_refused():
     law = FlockingAlgorithm2()
     net = network(law, 5, 2)
-    assert net.skin == 0.0 and net.verlet[1] == 0
+    assert type(net) is Network  # no list kept
     q = np.random.default_rng(1).uniform(-5, 5, size=(5, 2))
     net = _neighbours(net, q)
-    assert net.verlet[1] == 0  # no list kept
     np.testing.assert_array_equal(net.indptr, _scratch(q, law.proximity_radius)[0])
     for bad in (-0.1, float("nan")):
         with pytest.raises(ValidationError, match="skin"):
@@ -66,3 +73,11 @@ def test_skin_zero_is_the_search_from_scratch_and_bad_skins_are_refused():
     with pytest.raises(ParameterTypeError, match="skin"):
         ProximityTopology(1.0, skin="wide")
     assert ProximityTopology(2.0, skin=0.5).skin == 0.5
+
+
+def test_a_loop_binds_the_verlet_search_only_for_a_topology_with_a_skin():
+    from l1coord.cooperative.ideal import disk_graph, network_kernels
+
+    law = FlockingAlgorithm2()
+    assert network_kernels(law)["law_graph"].func is disk_graph
+    assert network_kernels(law, 0.5)["law_graph"].func is verlet_graph

@@ -65,6 +65,8 @@ __all__ = [
     "STATUS_COLLISION",
     "STATUS_NONFINITE",
     "VERLET_REBUILD",
+    "VerletNetwork",
+    "verlet_graph",
 ]
 
 EULER, RK4 = 0, 1
@@ -89,18 +91,37 @@ class Network(NamedTuple):
     leader0 : float64 (3 dim,)
         Virtual leader ``[q_r, p_r, a_r]`` at ``t0``.
     t0 : float
+    """
+
+    prm: np.ndarray
+    radius: float
+    work: np.ndarray
+    indptr: np.ndarray
+    indices: np.ndarray
+    weights: np.ndarray
+    leader0: np.ndarray
+    t0: float
+
+
+class VerletNetwork(NamedTuple):
+    """A :class:`Network` of a proximity law that finds its graph through a Verlet list
+    (``ProximityTopology(skin=...)``, the kernel :func:`verlet_graph`).
+
+    Attributes
+    ----------
+    prm, radius, work, indptr, indices, weights, leader0, t0
+        As in :class:`Network`.
     skin : float
-        Proximity law: ``> 0`` keeps a Verlet list, the disk graph of radius
-        ``radius + skin`` (``cand_ptr``, ``cand_idx``) of the positions ``qref``,
-        rebuilt when an agent has moved more than :data:`VERLET_REBUILD` ``skin``
-        from ``qref``; each evaluation then keeps the candidates closer than
+        The list holds the disk graph of radius ``radius + skin`` of the positions
+        ``qref``, rebuilt when an agent has moved more than :data:`VERLET_REBUILD`
+        ``skin`` from ``qref``; each evaluation keeps the candidates closer than
         ``radius``: the same graph, row by row, as the search from scratch.
     cand_ptr, cand_idx : int64
-        The candidate CSR (``skin > 0``).
+        The candidates' CSR.
     qref : float64 (N, dim)
         The positions of the last build.
     verlet : int64 (2,)
-        ``[built, builds]``: whether ``cand_*`` holds a build, and how many were made.
+        ``[built, builds]``: whether the list holds a build, and how many were made.
     """
 
     prm: np.ndarray
@@ -127,16 +148,15 @@ VERLET_REBUILD = 0.45
 
 def network(
     law, n: int, dim: int, csr=None, leader0=None, t0: float = 0.0, skin: float = 0.0
-) -> Network:
+) -> Network | VerletNetwork:
     """The :class:`Network` of ``law`` on ``n`` agents: a fixed CSR ``(indptr, indices,
     weights)``, or (``csr=None``) buffers for the disk graph of ``law.proximity_radius``,
-    searched from scratch at every evaluation or (``skin > 0``) through a Verlet list."""
+    searched from scratch at every evaluation, or (``skin > 0``) a :class:`VerletNetwork`
+    that finds it through a Verlet list."""
     prm = np.ascontiguousarray(law.pack(), dtype=np.float64)
     lead = np.zeros(3 * dim) if leader0 is None else np.ascontiguousarray(leader0, dtype=float)
     if csr is None:
-        skin = float(skin)
-        verlet = skin > 0.0
-        return Network(
+        base = (
             prm,
             float(law.proximity_radius),
             np.zeros(cell_list_work_size(n, dim), np.int64),
@@ -145,12 +165,17 @@ def network(
             np.zeros(16 * n),
             lead,
             float(t0),
-            skin,
-            np.zeros(n + 1 if verlet else 1, np.int64),
-            np.zeros(16 * n if verlet else 1, np.int64),
-            np.zeros((n, dim) if verlet else (1, dim)),
-            np.zeros(2, np.int64),
         )
+        if skin > 0.0:
+            return VerletNetwork(
+                *base,
+                float(skin),
+                np.zeros(n + 1, np.int64),
+                np.zeros(16 * n, np.int64),
+                np.zeros((n, dim)),
+                np.zeros(2, np.int64),
+            )
+        return Network(*base)
     indptr, indices, weights = csr
     if indices.size == 0:
         indices, weights = np.zeros(1, np.int64), np.zeros(1)
@@ -163,11 +188,6 @@ def network(
         np.ascontiguousarray(weights, dtype=np.float64),
         lead,
         float(t0),
-        0.0,
-        np.zeros(1, np.int64),
-        np.zeros(1, np.int64),
-        np.zeros((1, dim)),
-        np.zeros(2, np.int64),
     )
 
 
@@ -201,15 +221,29 @@ def disk_graph(net, q):
 
 
 @register_jitable
+def verlet_graph(net, q):
+    """:func:`disk_graph` through the Verlet list of a :class:`VerletNetwork` ``net``: the
+    same graph."""
+    return _verlet_neighbours(net, q)
+
+
+@register_jitable
 def _neighbours(net, q):
     # the disk graph of q into the network's buffers, grown when it does not fit.  (Kept
     # apart from the functions that take the law's kernel: allocating there stops Numba
     # from caching the loop.)
-    if net.skin > 0.0:
-        return _verlet_neighbours(net, q)
     nnz = proximity_auto(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     if nnz > net.indices.shape[0]:
-        net = _grown(net, 2 * nnz, net.cand_idx.shape[0])
+        net = Network(
+            net.prm,
+            net.radius,
+            net.work,
+            net.indptr,
+            np.empty(2 * nnz, dtype=np.int64),
+            np.empty(2 * nnz, dtype=np.float64),
+            net.leader0,
+            net.t0,
+        )
         proximity_auto(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     return net
 
@@ -226,7 +260,7 @@ def _grown(net, n_graph, n_cand):
     weights = net.weights
     if max(n_graph, n_cand) > weights.shape[0]:
         weights = np.empty(max(n_graph, n_cand), dtype=np.float64)
-    return Network(
+    return VerletNetwork(
         net.prm,
         net.radius,
         net.work,
@@ -452,10 +486,11 @@ def run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
 """
 
 
-def network_kernels(law) -> dict:
+def network_kernels(law, skin: float = 0.0) -> dict:
     """The kernels an ideal-network loop binds for ``law``: its ``loop_kernels()`` and
-    ``law_graph`` (:func:`disk_graph` for a proximity law, else :func:`fixed_graph`), so a
-    loop compiles the neighbour search only for a law that uses it."""
+    ``law_graph`` (:func:`disk_graph` for a proximity law, :func:`verlet_graph` for one
+    with a Verlet ``skin > 0``, else :func:`fixed_graph`), so a loop compiles the
+    neighbour search, and the Verlet list, only for a law that uses it."""
     if not isinstance(law, CooperativeLaw):
         raise ParameterTypeError(
             describe(
@@ -469,14 +504,17 @@ def network_kernels(law) -> dict:
         raise ParameterTypeError(
             describe("law.loop_kernels()", "a 'law_accel' kernel", sorted(kernels))
         )
-    kernels["law_graph"] = Kernel(
-        func=fixed_graph if law.proximity_radius is None else disk_graph,
-        role="neighbour graph",
-    )
+    kernels["law_graph"] = Kernel(func=_graph_kernel(law, skin), role="neighbour graph")
     return kernels
 
 
-def compiled_integrator(law):
+def _graph_kernel(law, skin: float):
+    if law.proximity_radius is None:
+        return fixed_graph
+    return verlet_graph if skin > 0.0 else disk_graph
+
+
+def compiled_integrator(law, skin: float = 0.0):
     """The compiled ``integrate`` of :data:`STEP_SOURCE` for ``law``, cached on disk.
 
     Called as ``run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec,
@@ -489,10 +527,11 @@ def compiled_integrator(law):
     """
     from ..sim.codegen import compile_loop
 
-    return compile_loop(STEP_SOURCE + _TEMPLATE, network_kernels(law), name="ideal").run
+    kernels = network_kernels(law, skin)
+    return compile_loop(STEP_SOURCE + _TEMPLATE, kernels, name="ideal").run
 
 
-def python_steps(law) -> dict:
+def python_steps(law, skin: float = 0.0) -> dict:
     """``ideal_accel``, ``ideal_advance`` and ``integrate`` of :data:`STEP_SOURCE` as plain
     Python, with the law's kernel as a Python function."""
     from .base import UserLaw
@@ -502,7 +541,7 @@ def python_steps(law) -> dict:
     else:
         kern = network_kernels(law)["law_accel"]
         accel = getattr(kern.func, "py_func", kern.func)
-    graph = fixed_graph if law.proximity_radius is None else disk_graph
+    graph = _graph_kernel(law, skin)
     ns = {"np": np, "math": math, "njit": lambda f: f, "law_accel": accel, "law_graph": graph}
     exec(compile(STEP_SOURCE, "<l1coord ideal steps>", "exec"), ns)
     return {k: ns[k] for k in ("ideal_accel", "ideal_advance", "integrate")}
@@ -654,7 +693,8 @@ def simulate_ideal(
 
     if isinstance(law, UserLaw):
         law.trial(q, p, segments[0][2], _leader_at_py(lead0, 0.0, dim))
-    fn = compiled_integrator(law) if compiled else python_steps(law)["integrate"]
+    skin = _skin(topology)
+    fn = compiled_integrator(law, skin) if compiled else python_steps(law, skin)["integrate"]
     lock = first_call(fn.__module__) if compiled else contextlib.nullcontext()
     qs_all, ps_all = [q.copy()], [p.copy()]
     info = np.zeros(4, dtype=np.int64)

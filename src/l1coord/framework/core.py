@@ -257,10 +257,11 @@ def _neighbourhood_law(law) -> bool:
     return not isinstance(law, UserLaw) and getattr(type(law), "kernel", None) in known
 
 
-def _law_kernels(law, comm: bool) -> dict:
-    """The law's kernels; over an imperfect network a proximity law's row-wise kernel
-    (each agent's view differs, so no pair is evaluated once for both agents)."""
-    kernels = network_kernels(law)
+def _law_kernels(law, comm: bool, skin: float = 0.0) -> dict:
+    """The law's kernels (``skin``: the proximity topology's Verlet skin); over an
+    imperfect network a proximity law's row-wise kernel (each agent's view differs, so
+    no pair is evaluated once for both agents)."""
+    kernels = network_kernels(law, skin)
     if comm and law.proximity_radius is not None and getattr(type(law), "kernel", None):
         kernels["law_accel"] = Kernel(
             func=type(law).kernel, role=f"cooperative law {type(law).__name__}"
@@ -296,7 +297,7 @@ def _loop(
     kernels = framework_kernels(
         derivatives,
         controller.kernels(),
-        _law_kernels(fw.law, comm),
+        _law_kernels(fw.law, comm, _skin(fw.topology)),
         nx,
         delay,
         comm=comm,
