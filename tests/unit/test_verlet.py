@@ -81,3 +81,26 @@ def test_a_loop_binds_the_verlet_search_only_for_a_topology_with_a_skin():
     law = FlockingAlgorithm2()
     assert network_kernels(law)["law_graph"].func is disk_graph
     assert network_kernels(law, 0.5)["law_graph"].func is verlet_graph
+
+
+def test_a_network_whose_grown_list_was_not_kept_rebuilds():
+    # a compiled chunk does not return a network whose buffers grew: the next chunk starts
+    # from the network it was given, whose candidate buffer is the small one; it must not
+    # read the grown list's row pointers into it
+    law = FlockingAlgorithm2()
+    n = 40
+    r = law.proximity_radius
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-0.3 * r, 0.3 * r, size=(n, 2))  # everyone within range: the list grows
+    net0 = network(law, n, 2, skin=0.2 * r)
+    grown = verlet_graph(net0, q)
+    assert grown.cand_idx.shape[0] > net0.cand_idx.shape[0]
+    for net in (net0, grown):
+        q2 = q + rng.normal(scale=1e-3 * r, size=q.shape)
+        before = int(net.verlet[1])
+        got = verlet_graph(net, q2)
+        indptr, indices = _scratch(q2, r)
+        np.testing.assert_array_equal(got.indptr, indptr)
+        np.testing.assert_array_equal(got.indices[: indptr[-1]], indices)
+        # the small network rebuilt; the grown one reused its list
+        assert int(got.verlet[1]) == before + (1 if net is net0 else 0)

@@ -121,7 +121,10 @@ class VerletNetwork(NamedTuple):
     qref : float64 (N, dim)
         The positions of the last build.
     verlet : int64 (2,)
-        ``[built, builds]``: whether the list holds a build, and how many were made.
+        ``[built, builds]``: the size of the ``cand_idx`` the last build wrote (0: none
+        yet), and how many builds were made.  A loop that grows ``cand_idx`` returns the
+        grown network, but a compiled chunk does not hand it back to the next chunk; a
+        network whose ``cand_idx`` is not the one built into therefore rebuilds.
     """
 
     prm: np.ndarray
@@ -287,7 +290,7 @@ def _verlet_neighbours(net, q):
     qref = net.qref
     lim = VERLET_REBUILD * net.skin
     lim = lim * lim
-    rebuild = net.verlet[0] == 0
+    rebuild = net.verlet[0] != net.cand_idx.shape[0]  # none yet, or built elsewhere
     if not rebuild:
         for i in range(n):
             d2 = 0.0
@@ -306,7 +309,7 @@ def _verlet_neighbours(net, q):
         for i in range(n):
             for k in range(dim):
                 qref[i, k] = q[i, k]
-        net.verlet[0] = 1
+        net.verlet[0] = net.cand_idx.shape[0]
         net.verlet[1] += 1
     nnz = _verlet_filter(q, net.radius, net.cand_ptr, net.cand_idx, net.indptr, net.indices)
     if nnz > net.indices.shape[0]:
