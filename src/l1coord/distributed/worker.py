@@ -57,10 +57,6 @@ class Inbox:
             self.runs.setdefault(key[1], []).append((msg, now))
             self.cond.notify_all()
 
-    def on_stop(self, sample) -> None:
-        """A stop message of a run (real-time clock: ``l1coord/<run-id>/stop``)."""
-        self.on_sample(sample)
-
     def on_start(self, sample) -> None:
         run_id = str(sample.key_expr).split("/")[1]
         with self.cond:
@@ -200,7 +196,7 @@ class Exchange:
         agent's key, and on the run's stop key for the real-time clock's processes)."""
         for j in self.pubs:
             self.publish(j, k, (), (), kind=schema.STOP)
-        if self.pubs:
+        if self.pubs and self.clock == "realtime":  # lock-step processes read every key
             j = next(iter(self.pubs))
             data = schema.pack(
                 j, self.seq[j], k + self.k0, 0.0, (), (), time.time_ns(), kind=schema.STOP
@@ -492,7 +488,7 @@ def main(argv: list[str] | None = None) -> int:
     if cfg.get("clock", "lockstep") == "lockstep":
         session.declare_subscriber(schema.ideal_keys("*"), inbox.on_sample)
     else:  # each run subscribes to the states it uses (Exchange)
-        session.declare_subscriber(schema.stop_key("*"), inbox.on_stop)
+        session.declare_subscriber(schema.stop_key("*"), inbox.on_sample)
     session.declare_subscriber("l1coord/*/start", inbox.on_start)
     session.liveliness().declare_subscriber(
         schema.alive_key(base, "*"), inbox.on_alive, history=True
