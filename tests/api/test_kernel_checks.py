@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numba import float64
 
-from l1coord.errors import CompilationError, KernelError, L1CoordError
+from l1coord.errors import CompilationError, KernelError, L1CoordError, ParameterTypeError
 from l1coord.l1 import L1OutputFeedback
 from l1coord.models import Plant
 from l1coord.references import Constant
@@ -222,6 +222,62 @@ def test_size_constants_keep_user_assignments_of_the_same_name(func):
     assert mod.run(0.0, np.zeros(1), np.zeros(1), pc, np.zeros(1), np.zeros(1)) == -3.0
     # the size read itself became literals: a header of other sizes no longer changes them
     assert "m = 1\n" in pathlib.Path(mod.__file__).read_text()
+
+
+# -- a compiled kernel: another generated module's function, bound as it is ---------------------
+
+
+def scaled_plant(t, x, u, p, dx):
+    dx[0] = p[0] * x[0] + u[0]
+
+
+SHARED_TEMPLATE = """
+@njit(cache=True)
+def shared(t, x, u, p, out):
+    plant_f(t, x, u, p, out)
+    return out[0]
+"""
+
+CALLER_TEMPLATE = """
+@njit(cache=True)
+def run(t, x, u, p, out):
+    return 2.0 * twice(t, x, u, p, out)
+"""
+
+
+def test_compiled_kernel_is_the_other_modules_function_not_a_copy():
+    owner = compile_loop(
+        SHARED_TEMPLATE, {"plant_f": Kernel(scaled_plant)}, name="test_shared_owner"
+    )
+    kern = Kernel(owner.shared, role="shared step", compiled=True)
+    caller = compile_loop(CALLER_TEMPLATE, {"twice": kern}, name="test_shared_caller")
+    assert caller.twice is owner.shared  # one function: compiled once per process
+    x, p, u = np.array([3.0]), np.array([-0.5]), np.array([0.25])
+    assert caller.run(0.0, x, u, p, np.zeros(1)) == 2.0 * (-0.5 * 3.0 + 0.25)
+    # the owner's name (a digest of its source) keys the caller: another owner, another loop
+    other = compile_loop(
+        SHARED_TEMPLATE.replace("out[0]", "out[0] + 0.0"),
+        {"plant_f": Kernel(scaled_plant)},
+        name="test_shared_owner",
+    )
+    again = compile_loop(
+        CALLER_TEMPLATE,
+        {"twice": Kernel(other.shared, role="shared step", compiled=True)},
+        name="test_shared_caller",
+    )
+    assert again.__name__ != caller.__name__ and again.twice is other.shared
+
+
+def test_compiled_kernel_must_come_from_a_generated_module():
+    with pytest.raises(
+        ParameterTypeError, match="argument 'func': expected a function of a module built"
+    ):
+        Kernel(scaled_plant, compiled=True)
+    owner = compile_loop(
+        SHARED_TEMPLATE, {"plant_f": Kernel(scaled_plant)}, name="test_shared_owner"
+    )
+    with pytest.raises(ParameterTypeError, match="a compiled kernel without constants"):
+        Kernel(owner.shared, compiled=True, constants={"m": 1})
 
 
 # -- diagnose: the real cause for return-form functions ----------------------------------------

@@ -1,9 +1,12 @@
 """The chapter-5 framework: zero uncertainty, ideal independence, tracking trends, failures."""
 
+import sys
+
 import numpy as np
 import pytest
 
 from l1coord.cooperative import Consensus, FlockingAlgorithm2, simulate_ideal
+from l1coord.cooperative.ideal import network_kernels, network_module
 from l1coord.errors import CompilationError, ShapeError, SimulationError, ValidationError
 from l1coord.framework import Framework, L1Tracker, NominalTracker, simulate_framework
 from l1coord.graphs import ProximityTopology, SwitchingTopology, cycle, path
@@ -75,6 +78,14 @@ def test_ideal_network_is_independent_of_the_real_agents(topology_kind):
         np.testing.assert_array_equal(res.p_ideal, ideal.p)
     # the real agents differ between trackers; the ideal network does not notice
     assert not np.array_equal(runs[0].q, runs[1].q)
+    # both trackers' loops call the ideal-only run's compiled network, not copies of it
+    shared = network_module(network_kernels(law)).ideal_accel
+    for prefix in ("l1outputfeedback", "nominalcontroller"):
+        assert any(
+            getattr(mod, "ideal_accel", None) is shared
+            for name, mod in list(sys.modules.items())
+            if name.startswith(f"l1coord_loop_framework_{prefix}_")
+        ), prefix
     if topology_kind == "proximity":
         # a Verlet list finds the same graphs: the same runs to the last bit
         top = ProximityTopology(radius=law.proximity_radius, skin=0.3 * law.proximity_radius)

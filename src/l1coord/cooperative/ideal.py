@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
@@ -57,6 +59,7 @@ __all__ = [
     "disk_graph",
     "python_steps",
     "compiled_integrator",
+    "network_module",
     "IdealRun",
     "simulate_ideal",
     "EULER",
@@ -349,7 +352,7 @@ from l1coord.cooperative.ideal import EULER, STATUS_COLLISION, STATUS_NONFINITE,
 from l1coord.cooperative.ideal import Network, _leader_at
 
 
-@njit
+@njit(cache=True)
 def ideal_accel(net, t, q, p, lead, out):
     '''Accelerations ``u^c(t, q, p)`` of the ideal network into ``out``.
 
@@ -364,7 +367,7 @@ def ideal_accel(net, t, q, p, lead, out):
     return status, net
 
 
-@njit
+@njit(cache=True)
 def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
     '''Advance ``(q, p)`` in place over one step ``h`` from ``t``.
 
@@ -478,8 +481,9 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
     info[2] = agent
     info[3] = rec
 """
-"""Source of ``ideal_accel``, ``ideal_advance`` and ``integrate``: generated loop modules
-include it, with the law's kernel bound as ``law_accel``."""
+"""Source of ``ideal_accel``, ``ideal_advance`` and ``integrate``: the ideal network's
+generated module (:func:`network_module`) holds it, with the law's kernel bound as
+``law_accel`` and its graph as ``law_graph``."""
 
 
 _TEMPLATE = """
@@ -528,10 +532,27 @@ def compiled_integrator(law, skin: float = 0.0):
     ``$NUMBA_CACHE_DIR``): the first call compiles that one law, or loads the
     cached machine code in a fraction of a second.
     """
+    return network_module(network_kernels(law, skin)).run
+
+
+def network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
+    """The ideal network's generated module for the law's ``kernels`` (those of
+    :func:`network_kernels`): ``ideal_accel`` and ``ideal_advance`` of
+    :data:`STEP_SOURCE`, and ``run`` (``integrate``).
+
+    The framework's loops bind its ``ideal_accel`` and ``ideal_advance`` as they are
+    (:attr:`l1coord.sim.codegen.Kernel.compiled`), so the loops of one law with
+    different trackers, plants or sensors compile the ideal network once per process
+    and load it from Numba's cache in any other.
+    """
     from ..sim.codegen import compile_loop
 
-    kernels = network_kernels(law, skin)
-    return compile_loop(STEP_SOURCE + _TEMPLATE, kernels, name="ideal").run
+    return compile_loop(STEP_SOURCE + _TEMPLATE, kernels, name="ideal")
+
+
+def _plain_njit(func=None, **options):
+    """``njit`` as the identity: ``@njit`` and ``@njit(cache=True)`` leave plain Python."""
+    return (lambda f: f) if func is None else func
 
 
 def python_steps(law, skin: float = 0.0) -> dict:
@@ -545,7 +566,7 @@ def python_steps(law, skin: float = 0.0) -> dict:
         kern = network_kernels(law)["law_accel"]
         accel = getattr(kern.func, "py_func", kern.func)
     graph = _graph_kernel(law, skin)
-    ns = {"np": np, "math": math, "njit": lambda f: f, "law_accel": accel, "law_graph": graph}
+    ns = {"np": np, "math": math, "njit": _plain_njit, "law_accel": accel, "law_graph": graph}
     exec(compile(STEP_SOURCE, "<l1coord ideal steps>", "exec"), ns)
     return {k: ns[k] for k in ("ideal_accel", "ideal_advance", "integrate")}
 

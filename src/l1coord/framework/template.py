@@ -4,9 +4,10 @@ The loop's module is built from declared parts (:func:`framework_kernels`):
 ``agent_step`` (one RK4 step of an agent, dispatching on its model kind, from
 :func:`l1coord.sim.steppers.stepper_source`), ``ctrl_init``, ``ctrl_sample``,
 ``ctrl_control``, ``ctrl_advance`` (the tracker's kernels, one parameter and
-state row per agent), ``law_accel`` (the cooperative law, read by the ideal
-network's ``ideal_accel``/``ideal_advance`` of
-:data:`l1coord.cooperative.ideal.STEP_SOURCE`), ``input_delay``, and the network,
+state row per agent), ``ideal_accel``/``ideal_advance`` (the ideal network's steps
+of :data:`l1coord.cooperative.ideal.STEP_SOURCE`, compiled in the ideal network's
+own module for the cooperative law ``law_accel``, and shared by every loop of that
+law), ``input_delay``, and the network,
 sensor and actuator models of :mod:`l1coord.framework.network` (``comm_accel``,
 ``comm_advance``, ``sensor_noise``, ``actuator``: identity kernels for the perfect
 network, exact sensors and ideal actuators).  The arrays
@@ -52,7 +53,7 @@ interpolation (``O(H^4)``) and ``u^c`` from linear interpolation (``O(H^2)``).
 
 from __future__ import annotations
 
-from ..cooperative.ideal import STEP_SOURCE
+from ..cooperative.ideal import network_module
 from ..sim.codegen import Kernel
 from ..sim.steppers import stepper_source
 from . import network as _nw
@@ -72,6 +73,10 @@ per-agent share: with 1,000 agents of ``ch6-flocking-large`` on two threads the
 parallel loop simulates 1.04x as fast as the serial one at a single rate and 1.14x
 with ``ideal_every = 10`` (README, "Framework performance").  The parallel loop is
 a second compiled module, so smaller groups keep the serial one.
+"""
+
+_IMPORTS = """
+from l1coord.cooperative.ideal import _leader_at
 """
 
 _LOOP = '''
@@ -315,16 +320,23 @@ def framework_kernels(
     comm: bool = False,
     noise: bool = False,
     limits: bool = False,
+    network=None,
 ) -> dict[str, Kernel]:
     """The declared parts of one framework loop.
 
     ``derivatives``: one kernel ``f(t, x, u, p, dx)`` per agent kind, bound as
     ``agent_f0 ..``, each stepped by its RK4 step ``agent_step0 ..`` over the
     ``n_states`` padded states; the tracker's four kernels; the law's kernels
-    (``law_accel`` among them); ``input_delay``; and the network's ``comm_accel``,
-    ``comm_advance`` (``comm``: the imperfect network), ``sensor_noise`` (``noise``)
-    and ``actuator`` (``limits``), identity kernels when off.
+    (``law_accel`` among them); the ideal network's ``ideal_accel`` and
+    ``ideal_advance``, bound as compiled (:attr:`~l1coord.sim.codegen.Kernel.compiled`)
+    from ``network``, its generated module for ``law_kernels``
+    (:func:`l1coord.cooperative.ideal.network_module`, built when not given);
+    ``input_delay``; and the network's ``comm_accel``, ``comm_advance`` (``comm``: the
+    imperfect network), ``sensor_noise`` (``noise``) and ``actuator`` (``limits``),
+    identity kernels when off.
     """
+    if network is None:
+        network = network_module(law_kernels)
     kernels: dict[str, Kernel] = {}
     for i, kern in enumerate(derivatives):
         kernels[f"agent_f{i}"] = kern
@@ -340,6 +352,8 @@ def framework_kernels(
     )
     kernels.update(controller_kernels)
     kernels.update(law_kernels)
+    for alias in ("ideal_accel", "ideal_advance"):
+        kernels[alias] = Kernel(func=getattr(network, alias), role="ideal network", compiled=True)
     kernels["input_delay"] = Kernel(
         func=ring_input_delay if delay else no_input_delay, role="input delay line"
     )
@@ -401,9 +415,10 @@ def _parallel_loop() -> str:
 
 
 def loop_source(parallel: bool = False) -> str:
-    """The framework loop's template: the ideal network's steps, then the loop.
+    """The framework loop's template (the ideal network's steps are kernels of its own
+    module, :func:`framework_kernels`).
 
     ``parallel``: the loop whose per-agent sections run on all threads (module
     docstring); it needs ``AgentState.W`` of shape ``(N, 5, nx)``.
     """
-    return STEP_SOURCE + (_parallel_loop() if parallel else NETWORK_LOOP)
+    return _IMPORTS + (_parallel_loop() if parallel else NETWORK_LOOP)

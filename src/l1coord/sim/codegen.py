@@ -116,6 +116,13 @@ class Kernel:
         name.  These are the only names a kernel may read that its own module
         does not define: :func:`compile_loop` refuses a kernel with any other
         free name, and binds exactly the declared ones in the kernel's copy.
+    compiled : bool
+        ``func`` is a function of another generated loop module (one that
+        :func:`compile_loop` returned), bound as it is rather than as an inlined
+        copy: every loop that binds it calls that one function, which Numba
+        compiles once per process (and caches on disk when it is declared
+        ``cache=True``).  The generated module's name, a digest of its source,
+        keys the loop that binds it.
     """
 
     func: Callable | None = None
@@ -125,6 +132,7 @@ class Kernel:
     constants: dict | None = None
     size: int | None = None
     uses: tuple[str, ...] = ()
+    compiled: bool = False
 
     def __post_init__(self):
         if (self.func is None) == (self.source is None):
@@ -137,6 +145,23 @@ class Kernel:
         if not all(isinstance(u, str) and u.isidentifier() for u in uses):
             raise ParameterTypeError(describe("uses", "a tuple of kernel aliases", self.uses))
         object.__setattr__(self, "uses", uses)
+        if self.compiled and (self.constants or uses or self.returns is not None):
+            raise ParameterTypeError(
+                describe(
+                    "Kernel",
+                    "a compiled kernel without constants, uses or returns",
+                    (self.constants, uses, self.returns),
+                )
+            )
+        if self.compiled and _generated_module_of(self.func) is None:
+            raise ParameterTypeError(
+                describe(
+                    "func",
+                    "a function of a module built by l1coord.sim.codegen.compile_loop "
+                    "(compiled=True)",
+                    getattr(self.func, "__module__", self.func),
+                )
+            )
 
 
 def controller_kernels(
@@ -189,6 +214,29 @@ def _is_importable(func: Callable) -> bool:
     return getattr(module, func.__name__, None) is func
 
 
+def _generated_module_of(func) -> str | None:
+    """The name of the generated loop module that defines ``func`` under its own name,
+    or ``None``."""
+    mod = getattr(func, "__module__", None) or ""
+    name = getattr(_py_func(func), "__name__", None)
+    module = sys.modules.get(mod)
+    if not mod.startswith("l1coord_loop_") or module is None or name is None:
+        return None
+    return mod if getattr(module, name, None) is func else None
+
+
+def _generated(modname: str) -> ModuleType:
+    """The generated loop module ``modname`` of this process (used by generated modules
+    that bind a :attr:`Kernel.compiled` function)."""
+    try:
+        return sys.modules[modname]
+    except KeyError:
+        raise CompilationError(
+            f"the generated loop module refers to the loop module {modname!r}, which this "
+            "process has not built; build loops with l1coord.sim.codegen.compile_loop"
+        ) from None
+
+
 def kernel_name(kern: Kernel) -> str:
     """``"plant function 'f'"``: the kernel's role and its function's name, for messages."""
     if kern.func is None:
@@ -201,7 +249,7 @@ def user_kernels(kernels: Mapping[str, Kernel]) -> dict[str, Kernel]:
     return {
         alias: k
         for alias, k in kernels.items()
-        if k.func is not None and not is_library_function(_py_func(k.func))
+        if k.func is not None and not k.compiled and not is_library_function(_py_func(k.func))
     }
 
 
@@ -367,6 +415,8 @@ def _check_free_names(alias: str, kern: Kernel, aliases) -> None:
     """Refuse a kernel that reads a name neither its module defines nor it declares in ``uses``."""
     import builtins
 
+    if kern.compiled:  # compiled in its own module, against that module's names
+        return
     for u in kern.uses:
         if u not in aliases:
             raise CompilationError(
@@ -428,6 +478,11 @@ def _bindings(
             tree.body[0].name = target
             user_blocks.append(ast.unparse(tree.body[0]))
             lines.append(f"{alias} = njit({target}, inline='always')")
+            continue
+        if kern.compiled:
+            mod = _generated_module_of(kern.func)
+            name = _py_func(kern.func).__name__
+            lines.append(f"{alias} = getattr(_l1c_codegen._generated({mod!r}), {name!r})")
             continue
         func = _py_func(kern.func)
         key = f"{alias}:{digests.get(alias, '')}"
@@ -516,10 +571,10 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
             raise ParameterTypeError(describe("kernels", "identifier aliases", alias))
     for alias, kern in kernels.items():
         _check_free_names(alias, kern, kernels)
-    digests = {
+    digests = {  # a compiled kernel is keyed by its module's name, in the source
         alias: dependency_digest(kern.func, kernel_name(kern))
         for alias, kern in kernels.items()
-        if kern.func is not None
+        if kern.func is not None and not kern.compiled
     }
     binds, user_blocks, registry = _bindings(kernels, digests)
     # copied user functions come before the aliases that wrap them
