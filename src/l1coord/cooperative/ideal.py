@@ -541,7 +541,7 @@ def network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
     :data:`STEP_SOURCE`, and ``run`` (``integrate``).
 
     The framework's loops bind its ``ideal_accel`` and ``ideal_advance`` as they are
-    (:attr:`l1coord.sim.codegen.Kernel.compiled`), so the loops of one law with
+    (``compiled=True`` of :class:`l1coord.sim.codegen.Kernel`), so the loops of one law with
     different trackers, plants or sensors compile the ideal network once per process
     and load it from Numba's cache in any other.
     """

@@ -328,9 +328,10 @@ def framework_kernels(
     ``agent_f0 ..``, each stepped by its RK4 step ``agent_step0 ..`` over the
     ``n_states`` padded states; the tracker's four kernels; the law's kernels
     (``law_accel`` among them); the ideal network's ``ideal_accel`` and
-    ``ideal_advance``, bound as compiled (:attr:`~l1coord.sim.codegen.Kernel.compiled`)
-    from ``network``, its generated module for ``law_kernels``
-    (:func:`l1coord.cooperative.ideal.network_module`, built when not given);
+    ``ideal_advance``, bound as they are (``compiled=True`` of
+    :class:`~l1coord.sim.codegen.Kernel`) from ``network``, its generated module for
+    ``law_kernels`` (:func:`l1coord.cooperative.ideal.network_module`, built when not
+    given);
     ``input_delay``; and the network's ``comm_accel``, ``comm_advance`` (``comm``: the
     imperfect network), ``sensor_noise`` (``noise``) and ``actuator`` (``limits``),
     identity kernels when off.

@@ -227,7 +227,7 @@ def _generated_module_of(func) -> str | None:
 
 def _generated(modname: str) -> ModuleType:
     """The generated loop module ``modname`` of this process (used by generated modules
-    that bind a :attr:`Kernel.compiled` function)."""
+    that bind a function with ``Kernel(func, compiled=True)``)."""
     try:
         return sys.modules[modname]
     except KeyError:
