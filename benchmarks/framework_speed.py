@@ -38,7 +38,12 @@ so is the same run over an imperfect network (:mod:`l1coord.framework.network`: 
 10 ms delay and 10 % Bernoulli loss on every link) against the perfect network in
 the same process (target: at most 30 % extra).
 
-Run: ``python benchmarks/framework_speed.py [--short 0.2] [--t-final 30]``.
+Timing: the l1coord loop, the fused loop and the from-scratch loop are timed in turn,
+``--repeat`` rounds (default 3), and the best time of each is compared (so is the
+network pair); a slow phase of the machine then falls on every loop alike.  The ratio
+of each round is printed too.
+
+Run: ``python benchmarks/framework_speed.py [--short 0.2] [--t-final 30] [--repeat 3]``.
 """
 
 from __future__ import annotations
@@ -489,10 +494,28 @@ def agreement(n_agents: int = 50, t_final: float = 0.2, h: float = 1e-4) -> dict
     return out
 
 
-def network_overhead(fw, t_final: float, h: float) -> tuple[float, float, dict]:
-    """Simulate times of ``fw`` on the perfect network and with a 10 ms delay (at most
-    ``min(100 h, t_final)``) and 10 % Bernoulli loss on every link (both loops compiled
-    or loaded first)."""
+def in_turn(runs: dict, repeat: int) -> dict[str, list[float]]:
+    """Each of ``runs`` (name -> a function returning its seconds) timed ``repeat``
+    times, the runs taken in turn within each round, so that a slow phase of the
+    machine falls on all of them alike; compare the best (smallest) times."""
+    times: dict[str, list[float]] = {k: [] for k in runs}
+    for _ in range(repeat):
+        for name, run in runs.items():
+            times[name].append(run())
+    return times
+
+
+def _simulate_s(fw, t_final: float, h: float, keep: dict, name: str, **kw) -> float:
+    res = simulate_framework(fw, t_final=t_final, h=h, record_every=100, **kw)
+    keep[name] = res
+    return res.attrs["timing"]["simulate_s"]
+
+
+def network_overhead(fw, t_final: float, h: float, repeat: int = 1):
+    """Best simulate times of ``fw`` on the perfect network and with a 10 ms delay (at
+    most ``min(100 h, t_final)``) and 10 % Bernoulli loss on every link (both loops
+    compiled or loaded first, then timed in turn ``repeat`` times), and the lossy
+    run's network statistics."""
     import dataclasses
 
     from l1coord.framework.network import CommModel
@@ -502,9 +525,15 @@ def network_overhead(fw, t_final: float, h: float) -> tuple[float, float, dict]:
     lossy = dataclasses.replace(fw, comm=CommModel(tau=tau, p_loss=0.1, seed=1))
     for f in (fw, lossy):  # compile or load
         simulate_framework(f, t_final=warm, h=h, record_every=1)
-    a = simulate_framework(fw, t_final=t_final, h=h, record_every=100)
-    b = simulate_framework(lossy, t_final=t_final, h=h, record_every=100)
-    return a.attrs["timing"]["simulate_s"], b.attrs["timing"]["simulate_s"], b.attrs["network"]
+    keep: dict = {}
+    times = in_turn(
+        {
+            "perfect": lambda: _simulate_s(fw, t_final, h, keep, "perfect"),
+            "lossy": lambda: _simulate_s(lossy, t_final, h, keep, "lossy"),
+        },
+        repeat,
+    )
+    return min(times["perfect"]), min(times["lossy"]), keep["lossy"].attrs["network"]
 
 
 def main(argv=None) -> int:
@@ -525,32 +554,54 @@ def main(argv=None) -> int:
         default=10,
         help="multirate variant: ideal step H = ideal_every * h",
     )
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="rounds of the timed runs, taken in turn; the best time of each is compared",
+    )
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error(f"argument --repeat: expected a number of rounds >= 1, got {args.repeat}")
     h = 1e-4
     fw = build(args.agents)
+    fw_scratch = build(args.agents, 0.0)
 
     check = agreement(args.agents, args.short, h)  # also compiles or loads every loop
     numpy_s = check["numpy_s"]
+    simulate_framework(fw_scratch, t_final=min(100 * h, args.t_final), h=h)  # compile or load
 
-    res = simulate_framework(fw, t_final=args.t_final, h=h, record_every=100)
+    keep: dict = {}
+    times = in_turn(
+        {
+            "l1coord": lambda: _simulate_s(fw, args.t_final, h, keep, "l1coord"),
+            "fused": lambda: fused_run(fw, args.t_final, h)[3],
+            "scratch": lambda: _simulate_s(fw_scratch, args.t_final, h, keep, "scratch"),
+        },
+        args.repeat,
+    )
+    res, scratch = keep["l1coord"], keep["scratch"]
     tm = res.attrs["timing"]
-    fused_s = fused_run(fw, args.t_final, h)[3]
+    sim_s, fused_s, ss = min(times["l1coord"]), min(times["fused"]), min(times["scratch"])
     numpy_scaled = numpy_s * args.t_final / args.short
-    ratio = numpy_scaled / tm["simulate_s"]
-    ratio_fused = tm["simulate_s"] / fused_s
+    ratio = numpy_scaled / sim_s
+    ratio_fused = sim_s / fused_s
+    rounds = [a / b for a, b in zip(times["l1coord"], times["fused"])]
     print(
         f"ch6-flocking-switching: {args.agents} agents, {args.t_final:g} s, "
-        f"h = T_s = {h:g} ({round(args.t_final / h)} steps), per-agent L1"
+        f"h = T_s = {h:g} ({round(args.t_final / h)} steps), per-agent L1; best of "
+        f"{args.repeat} rounds, the l1coord, fused and from-scratch loops in turn"
     )
     print(
         f"  l1coord: compile/cache load {tm['compile_s']:.2f} s, simulate "
-        f"{tm['simulate_s']:.2f} s  (target < {args.t_final:g} s: "
-        f"{'met' if tm['simulate_s'] < args.t_final else 'NOT met'}); status {res.status}"
+        f"{sim_s:.2f} s  (target < {args.t_final:g} s: "
+        f"{'met' if sim_s < args.t_final else 'NOT met'}); status {res.status}"
     )
     print(
         f"  hand-fused Numba loop (practical limit): {fused_s:.2f} s; "
         f"l1coord / fused = {ratio_fused:.2f}x  (target <= 1.1x: "
-        f"{'met' if ratio_fused <= 1.1 else 'NOT met'})"
+        f"{'met' if ratio_fused <= 1.1 else 'NOT met'}); per round "
+        + ", ".join(f"{r:.2f}x" for r in rounds)
     )
     print(
         f"  NumPy (vectorised over agents): {numpy_s:.2f} s for {args.short:g} s, scaled "
@@ -569,10 +620,6 @@ def main(argv=None) -> int:
             + f"  -> {'agree' if good else 'DISAGREE'} (tolerance {tol:g})"
         )
     print(f"  tracking: max ||q_i - q_i^id|| = {res.tracking_error().max():.4f} m")
-    scratch = simulate_framework(
-        build(args.agents, 0.0), t_final=args.t_final, h=h, record_every=100
-    )
-    ss = scratch.attrs["timing"]["simulate_s"]
     same = all(
         np.array_equal(scratch.signals[k], res.signals[k]) for k in ("q_ideal", "p_ideal", "x")
     )
@@ -587,15 +634,16 @@ def main(argv=None) -> int:
     dq = np.abs(multi.q - res.q).max()
     print(
         f"  multirate (ideal step {m * h:g} s, trackers and agents {h:g} s): simulate "
-        f"{mt['simulate_s']:.2f} s ({tm['simulate_s'] / mt['simulate_s']:.2f}x the single "
+        f"{mt['simulate_s']:.2f} s ({sim_s / mt['simulate_s']:.2f}x the single "
         f"rate); max |q_multi - q_single| = {dq:.2e} m against the tracking bound "
         f"{res.tracking_error().max():.4f} m; status {multi.status}"
     )
     t_net = args.network_t_final or args.t_final
-    perfect_s, lossy_s, stats = network_overhead(fw, t_net, h)
+    perfect_s, lossy_s, stats = network_overhead(fw, t_net, h, args.repeat)
     extra = lossy_s / perfect_s - 1.0
     print(
-        f"  network ({t_net:g} s; tau = 10 ms, Bernoulli loss 0.1, broadcast every step): "
+        f"  network ({t_net:g} s, best of {args.repeat} in turn; tau = 10 ms, Bernoulli "
+        "loss 0.1, broadcast every step): "
         f"simulate {lossy_s:.2f} s against {perfect_s:.2f} s on the perfect network, "
         f"{100 * extra:+.0f} %  (target <= +30 %: {'met' if extra <= 0.3 else 'NOT met'}); "
         f"delivery ratio {stats['delivery_ratio']:.3f}"
