@@ -7,10 +7,28 @@ import pytest
 
 from l1coord.cooperative import Consensus, FlockingAlgorithm2, simulate_ideal
 from l1coord.cooperative.ideal import network_kernels, network_module
-from l1coord.errors import CompilationError, ShapeError, SimulationError, ValidationError
-from l1coord.framework import Framework, L1Tracker, NominalTracker, simulate_framework
+from l1coord.errors import (
+    CompilationError,
+    ParameterTypeError,
+    ShapeError,
+    SimulationError,
+    ValidationError,
+)
+from l1coord.framework import (
+    Framework,
+    L1Tracker,
+    MRACTracker,
+    NominalTracker,
+    simulate_framework,
+)
 from l1coord.graphs import ProximityTopology, SwitchingTopology, cycle, path
-from l1coord.models.agents import NonAffineAgent, UserAgent, heterogeneous
+from l1coord.models.agents import (
+    InternalDynamicsAgent,
+    NonAffineAgent,
+    UserAgent,
+    VaryingGainAgent,
+    heterogeneous,
+)
 
 A_M = -10.0
 B_GAIN = 2.0
@@ -237,3 +255,61 @@ def test_an_agent_numba_cannot_compile_is_named():
         CompilationError, match=r"agent function 'calls_helper'.*_plain_python_helper"
     ):
         simulate_framework(fw, t_final=0.01, h=1e-3)
+
+
+def _framework_modules(prefix: str) -> set:
+    return {name for name in sys.modules if name.startswith(f"l1coord_loop_framework_{prefix}_")}
+
+
+def test_trackers_compiled_together_run_as_their_own_loops_bit_for_bit():
+    n = 5
+    q0, p0 = _states(n, seed=11)
+    # two affine kinds (MRAC needs affine agents), so the kind dispatch runs too
+    agents = heterogeneous(VaryingGainAgent(), 3, seed=12) + heterogeneous(
+        InternalDynamicsAgent(), n - 3, seed=13
+    )
+    trackers = (L1Tracker(T_s=1e-3), NominalTracker(), MRACTracker())
+    prefix = "l1outputfeedback_nominalcontroller_mracvelocitycontroller"
+    before = _framework_modules(prefix)
+    finals = []
+    for tracker in trackers:
+        fw = Framework(
+            law=Consensus(gamma=1.5),
+            topology=cycle(n),
+            agents=agents,
+            tracker=tracker,
+            q0=q0,
+            p0=p0,
+        )
+        together = simulate_framework(
+            fw, t_final=0.5, h=1e-3, record_every=10, compile_with=trackers
+        )
+        # the first run compiles the one loop of the three trackers; the others reuse it
+        assert len(_framework_modules(prefix) - before) == 1
+        alone = simulate_framework(fw, t_final=0.5, h=1e-3, record_every=10)
+        assert together.ok and alone.ok
+        for name in ("q_ideal", "p_ideal", "x", "u"):
+            np.testing.assert_array_equal(together.signals[name], alone.signals[name], name)
+        finals.append(together.x[-1])
+    # and the trackers' runs differ: the loop ran each one's own kernels
+    assert not np.array_equal(finals[0], finals[1])
+    assert not np.array_equal(finals[1], finals[2])
+
+
+def test_compile_with_must_name_trackers_including_the_frameworks():
+    n = 4
+    q0, p0 = _states(n)
+    fw = Framework(
+        law=Consensus(gamma=1.0),
+        topology=cycle(n),
+        agents=heterogeneous(NonAffineAgent(), n, seed=1),
+        tracker=L1Tracker(T_s=1e-3),
+        q0=q0,
+        p0=p0,
+    )
+    with pytest.raises(ValidationError, match="argument 'compile_with': expected trackers incl"):
+        simulate_framework(fw, t_final=0.01, h=1e-3, compile_with=(NominalTracker(),))
+    with pytest.raises(ParameterTypeError, match="argument 'compile_with': expected a list"):
+        simulate_framework(fw, t_final=0.01, h=1e-3, compile_with="l1")
+    with pytest.raises(ParameterTypeError, match="argument 'compile_with': expected trackers"):
+        simulate_framework(fw, t_final=0.01, h=1e-3, compile_with=(fw.tracker, "nominal"))

@@ -278,7 +278,12 @@ def _loop(
     limits: bool = False,
     parallel: bool = False,
 ):
-    """The compiled module of ``fw``'s loop, its kernels, and each agent's kind index."""
+    """The compiled module of ``fw``'s loop, its kernels, and each agent's kind index.
+
+    ``controller``: the first agent's controller, or a list of such controllers of
+    several trackers, compiled into one loop that runs any of them (``Steps.tracker``).
+    """
+    family = list(controller) if isinstance(controller, list | tuple) else [controller]
     kinds: list = []
     derivatives: list[Kernel] = []
     kind_of = []
@@ -296,7 +301,7 @@ def _loop(
     nx = fw.x0.shape[1]
     kernels = framework_kernels(
         derivatives,
-        controller.kernels(),
+        [c.kernels() for c in family],
         _law_kernels(fw.law, comm, _skin(fw.topology)),
         nx,
         delay,
@@ -304,7 +309,8 @@ def _loop(
         noise=noise,
         limits=limits,
     )
-    name = f"framework_{type(controller).__name__.lower()}" + ("_delayed" if delay else "")
+    name = "framework_" + "_".join(type(c).__name__.lower() for c in family)
+    name += "_delayed" if delay else ""
     name += "_comm" if comm else ""
     name += "_noisy" if noise else ""
     name += "_limited" if limits else ""
@@ -444,6 +450,7 @@ def simulate_framework(
     input_delay: float | None = None,
     max_memory: int | str | None = None,
     parallel: bool | None = None,
+    compile_with=None,
 ) -> FrameworkResult:
     """Run the framework: ideal network, real agents and trackers in one compiled loop.
 
@@ -483,6 +490,12 @@ def simulate_framework(
         for bit, for any number of threads).  ``None`` (default): from
         :data:`~l1coord.framework.template.PARALLEL_MIN_AGENTS` agents when Numba
         has more than one thread.  The two loops are separate compiled modules.
+    compile_with : sequence of trackers, optional
+        Trackers to compile into one loop with the framework's own (which must be
+        among them): the runs of the same framework under each of them then share
+        one compiled loop, which dispatches on the tracker at run time, instead of
+        compiling one loop per tracker.  The results are those of the tracker's own
+        loop, bit for bit.  ``l1coord run`` compiles a scenario's trackers this way.
     """
     return _simulate_framework(
         framework,
@@ -497,7 +510,32 @@ def simulate_framework(
         input_delay=input_delay,
         max_memory=max_memory,
         parallel=parallel,
+        compile_with=compile_with,
     )
+
+
+def _tracker_family(fw: Framework, compile_with, c0) -> tuple[list, int]:
+    """The first agent's controllers of the trackers of ``compile_with`` and the index of
+    ``fw.tracker`` among them (``[c0]``, 0 without ``compile_with``)."""
+    if compile_with is None:
+        return [c0], 0
+    if isinstance(compile_with, str) or not isinstance(compile_with, list | tuple):
+        raise ParameterTypeError(
+            describe("compile_with", "a list or tuple of trackers", compile_with)
+        )
+    trackers = list(compile_with)
+    for t in trackers:
+        if not hasattr(t, "controller_for"):
+            raise ParameterTypeError(
+                describe("compile_with", "trackers (L1Tracker, NominalTracker, ...)", t)
+            )
+    if fw.tracker not in trackers:
+        raise ValidationError(
+            describe("compile_with", f"trackers including the framework's {fw.tracker!r}", trackers)
+        )
+    tk = trackers.index(fw.tracker)
+    family = [c0 if j == tk else t.controller_for(fw.agents[0]) for j, t in enumerate(trackers)]
+    return family, tk
 
 
 def _exchange_pieces(comm, start: int, stop: int) -> list[tuple[int, int]]:
@@ -526,6 +564,7 @@ def _simulate_framework(
     max_memory: int | str | None = None,
     parallel: bool | None = None,
     exchange=None,
+    compile_with=None,
 ) -> FrameworkResult:
     """:func:`simulate_framework`, with an optional ``exchange``: the loop then steps only
     the agents of ``exchange.modes`` 1 (the values of ``CommState.HOST``) and calls
@@ -567,6 +606,7 @@ def _simulate_framework(
                 )
             )
     _check_one_structure(controllers)
+    family, tracker_index = _tracker_family(fw, compile_with, c0)
     segments = topology_segments(fw.law, fw.topology, n_steps, h)
     if any(s % ideal_every for s, _, _ in segments):
         raise ValidationError(
@@ -635,7 +675,7 @@ def _simulate_framework(
     t0 = _time.perf_counter()
     module, kind, kernels = _loop(
         fw,
-        c0,
+        family,
         delay=taus is not None,
         comm=comm_on,
         noise=noise_on,
@@ -702,6 +742,7 @@ def _simulate_framework(
         bound=divergence_bound,
         ideal_method=methods[ideal_method],
         m_ideal=ideal_every,
+        tracker=tracker_index,
     )
 
     def net_at(s: int, csr) -> Network:
@@ -710,7 +751,7 @@ def _simulate_framework(
         )
 
     def warm() -> None:
-        module.initialise(agents, ideal)
+        module.initialise(agents, ideal, steps.tracker)
         module.run_chunk(
             0, 0, steps, net_at(0, segments[0][2]), ideal, agents, rec, line, imp, info
         )

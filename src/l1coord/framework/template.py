@@ -53,13 +53,22 @@ interpolation (``O(H^4)``) and ``u^c`` from linear interpolation (``O(H^2)``).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from ..cooperative.ideal import network_module
+from ..errors import ParameterTypeError, describe
 from ..sim.codegen import Kernel
 from ..sim.steppers import stepper_source
 from . import network as _nw
 from .workspace import no_input_delay, ring_input_delay
 
-__all__ = ["NETWORK_LOOP", "PARALLEL_MIN_AGENTS", "framework_kernels", "loop_source"]
+__all__ = [
+    "NETWORK_LOOP",
+    "PARALLEL_MIN_AGENTS",
+    "framework_kernels",
+    "loop_source",
+    "tracker_kernels",
+]
 
 PARALLEL_MIN_AGENTS = 256
 """Agent count from which :func:`l1coord.framework.simulate_framework` runs the parallel
@@ -115,6 +124,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     S = ideal.S
     bound = steps.bound
     method = steps.ideal_method
+    tk = steps.tracker
     leader0 = net.leader0
     t0_leader = net.t0
 #@scratch
@@ -192,8 +202,8 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
                 REF[i, a] = ys
                 REF[i, d + a] = UC[i, a] + KQ[i] * (P[i, a] - Y[i, a])
             if c_s == 0:
-                ctrl_sample(t, Y[i], REF[i], PC[i], CS[i])
-            ctrl_control(t, Y[i], REF[i], PC[i], CS[i], U[i])
+                ctrl_sample(tk, i, t, Y, REF, PC, CS)
+            ctrl_control(tk, i, t, Y, REF, PC, CS, U)
         c_s += 1
         if c_s == n_sample:
             c_s = 0
@@ -221,7 +231,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
         for i in #@agents(n):
             if HOST[i] != 1:
                 continue
-            ctrl_advance(t, Y[i], REF[i], U[i], PC[i], CS[i])
+            ctrl_advance(tk, i, t, Y, REF, U, PC, CS)
         UA = actuator(k, input_delay(k, U, line, UD), imp.actuator)
         if m_ideal == 1:
             st, net = comm_advance(net, imp.comm, Q, P, t, h, method, UC)
@@ -237,7 +247,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
 
 
 @njit(cache=True)
-def initialise(agents, ideal):
+def initialise(agents, ideal, tk):
     Q = ideal.Q
     P = ideal.P
     X = agents.X
@@ -248,7 +258,7 @@ def initialise(agents, ideal):
             agents.Y[i, d + a] = X[i, a]
             agents.REF[i, a] = P[i, a] + agents.KQ[i] * (Q[i, a] - X[i, a])
             agents.REF[i, d + a] = 0.0
-        ctrl_init(0.0, agents.Y[i], agents.REF[i], agents.PC[i], agents.CS[i])
+        ctrl_init(tk, i, 0.0, agents.Y, agents.REF, agents.PC, agents.CS)
 '''
 
 _SERIAL_AGENT_STEP = """        for i in range(n):
@@ -298,6 +308,56 @@ NETWORK_LOOP = _fill(
 )
 
 
+#: The tracker kernels' arguments (docs/kernels.md); the dispatch takes the tracker index
+#: ``tk``, the agent ``i`` and the arrays of all agents, and hands the kernel agent ``i``'s
+#: rows (taken inside the branch, where Numba can drop their reference counting).
+_TRACKER_ARGS = {
+    "ctrl_init": ("t", "y", "ref", "pc", "cs"),
+    "ctrl_sample": ("t", "y", "ref", "pc", "cs"),
+    "ctrl_control": ("t", "y", "ref", "pc", "cs", "u"),
+    "ctrl_advance": ("t", "y", "ref", "u", "pc", "cs"),
+}
+
+
+def tracker_kernels(family: list[dict]) -> dict[str, Kernel]:
+    """The kernels of one or more trackers in one loop.
+
+    ``family``: each tracker's ``controller.kernels()``.  Tracker ``j``'s kernels are
+    bound as ``<alias>_t<j>`` (a kernel calling another of its tracker's kernels by
+    name is bound to that tracker's, ``Kernel.bind``), and ``ctrl_init`` ..
+    ``ctrl_advance`` take the tracker's index ``tk``, the agent ``i`` and the arrays of
+    every agent, and call tracker ``tk``'s kernel on agent ``i``'s rows.
+    A loop of one tracker has the one branch.
+    """
+    import dataclasses
+
+    kernels: dict[str, Kernel] = {}
+    for j, own in enumerate(family):
+        missing = sorted(set(_TRACKER_ARGS) - set(own))
+        if missing:
+            raise ParameterTypeError(
+                describe("controller.kernels()", f"the kernels {missing} too", sorted(own))
+            )
+        for alias, kern in own.items():
+            bind = {u: f"{u}_t{j}" for u in kern.uses if u in own}
+            if kern.bind:
+                bind.update(kern.bind)
+            kernels[f"{alias}_t{j}"] = dataclasses.replace(kern, bind=bind or None)
+    for alias, args in _TRACKER_ARGS.items():
+        rows = ", ".join(a if a == "t" else f"{a}[i]" for a in args)
+        lines = [f"def {alias}(tk, i, {', '.join(args)}):"]
+        for j in range(len(family)):
+            if len(family) > 1:
+                lines.append(f"    {'if' if j == 0 else 'elif'} tk == {j}:")
+            lines.append(f"    {'    ' if len(family) > 1 else ''}{alias}_t{j}({rows})")
+        kernels[alias] = Kernel(
+            source="\n".join(lines) + "\n",
+            role="tracker dispatch",
+            uses=tuple(f"{alias}_t{j}" for j in range(len(family))),
+        )
+    return kernels
+
+
 def _dispatch_source(n_kinds: int) -> str:
     """Source of ``agent_step(kind, t, x, u, p, h, d1, d2, d3, d4, xt)``, calling the step
     ``agent_step0 .. {n-1}`` of the agent's kind."""
@@ -313,7 +373,7 @@ def _dispatch_source(n_kinds: int) -> str:
 
 def framework_kernels(
     derivatives: list[Kernel],
-    controller_kernels: dict,
+    controller_kernels: dict | list[dict],
     law_kernels: dict,
     n_states: int,
     delay: bool,
@@ -326,7 +386,9 @@ def framework_kernels(
 
     ``derivatives``: one kernel ``f(t, x, u, p, dx)`` per agent kind, bound as
     ``agent_f0 ..``, each stepped by its RK4 step ``agent_step0 ..`` over the
-    ``n_states`` padded states; the tracker's four kernels; the law's kernels
+    ``n_states`` padded states; the tracker's kernels (``controller_kernels``: one
+    tracker's ``controller.kernels()``, or a list of several trackers', dispatched on
+    the loop's tracker index, :func:`tracker_kernels`); the law's kernels
     (``law_accel`` among them); the ideal network's ``ideal_accel`` and
     ``ideal_advance``, bound as they are (``compiled=True`` of
     :class:`~l1coord.sim.codegen.Kernel`) from ``network``, its generated module for
@@ -351,7 +413,9 @@ def framework_kernels(
         role="agent dispatch",
         uses=tuple(f"agent_step{i}" for i in range(len(derivatives))),
     )
-    kernels.update(controller_kernels)
+    if isinstance(controller_kernels, Mapping):
+        controller_kernels = [controller_kernels]
+    kernels.update(tracker_kernels(list(controller_kernels)))
     kernels.update(law_kernels)
     for alias in ("ideal_accel", "ideal_advance"):
         kernels[alias] = Kernel(func=getattr(network, alias), role="ideal network", compiled=True)

@@ -31,7 +31,8 @@ __all__ = [
 class Steps(NamedTuple):
     """The loop's timing: horizon ``n_total`` steps of ``h``, a tracker sample every
     ``n_sample`` steps, a record every ``rec_every``, the ideal network stepping every
-    ``m_ideal`` steps with ``ideal_method`` (0 Euler, 1 RK4), the divergence ``bound``."""
+    ``m_ideal`` steps with ``ideal_method`` (0 Euler, 1 RK4), the divergence ``bound``, and
+    the index of the run's tracker among those the loop was compiled for (``tracker``)."""
 
     n_total: int
     h: float
@@ -40,6 +41,7 @@ class Steps(NamedTuple):
     bound: float
     ideal_method: int
     m_ideal: int
+    tracker: int = 0
 
 
 class IdealState(NamedTuple):

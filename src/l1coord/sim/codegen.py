@@ -116,6 +116,10 @@ class Kernel:
         name.  These are the only names a kernel may read that its own module
         does not define: :func:`compile_loop` refuses a kernel with any other
         free name, and binds exactly the declared ones in the kernel's copy.
+    bind : dict of str to str, optional
+        For some of ``uses``: the alias of the module's kernel that the name stands
+        for, when it differs from the name (a loop holding several controllers binds
+        each one's ``ctrl_phi`` under an alias of its own).
     compiled : bool
         ``func`` is a function of another generated loop module (one that
         :func:`compile_loop` returned), bound as it is rather than as an inlined
@@ -133,6 +137,7 @@ class Kernel:
     size: int | None = None
     uses: tuple[str, ...] = ()
     compiled: bool = False
+    bind: dict | None = None
 
     def __post_init__(self):
         if (self.func is None) == (self.source is None):
@@ -145,6 +150,19 @@ class Kernel:
         if not all(isinstance(u, str) and u.isidentifier() for u in uses):
             raise ParameterTypeError(describe("uses", "a tuple of kernel aliases", self.uses))
         object.__setattr__(self, "uses", uses)
+        if self.bind is not None:
+            if self.source is not None:
+                raise ParameterTypeError(
+                    describe("bind", "None for a kernel given as source", self.bind)
+                )
+            bind = dict(self.bind)
+            if not all(
+                k in uses and isinstance(v, str) and v.isidentifier() for k, v in bind.items()
+            ):
+                raise ParameterTypeError(
+                    describe("bind", "a dict from names in 'uses' to kernel aliases", self.bind)
+                )
+            object.__setattr__(self, "bind", bind)
         if self.compiled and (self.constants or uses or self.returns is not None):
             raise ParameterTypeError(
                 describe(
@@ -374,13 +392,14 @@ def _rebound(key: str, module: str) -> types.FunctionType:
     return out
 
 
-def _link(module_globals: dict, copies: Mapping[str, tuple[str, ...]]) -> None:
+def _link(module_globals: dict, copies: Mapping[str, tuple[tuple[str, str], ...]]) -> None:
     """Bind in each copied kernel ``name`` of a generated module exactly the aliases it
-    declared (``copies``: name -> its ``Kernel.uses``)."""
+    declared (``copies``: name -> the pairs ``(name in the kernel, alias)`` of its
+    ``Kernel.uses`` and ``Kernel.bind``)."""
     for name, uses in copies.items():
         ns = module_globals[name].__globals__
-        for k in uses:
-            ns[k] = module_globals[k]
+        for used, alias in uses:
+            ns[used] = module_globals[alias]
 
 
 _MODULE_NAMES = frozenset({"math", "np", "njit", "prange", "KernelError"})
@@ -411,6 +430,11 @@ def _source_code(source: str) -> types.CodeType:
     return next(c for c in code.co_consts if isinstance(c, types.CodeType))
 
 
+def _target(kern: Kernel, name: str) -> str:
+    """The alias that the name ``name`` of ``kern.uses`` stands for."""
+    return (kern.bind or {}).get(name, name)
+
+
 def _check_free_names(alias: str, kern: Kernel, aliases) -> None:
     """Refuse a kernel that reads a name neither its module defines nor it declares in ``uses``."""
     import builtins
@@ -418,10 +442,11 @@ def _check_free_names(alias: str, kern: Kernel, aliases) -> None:
     if kern.compiled:  # compiled in its own module, against that module's names
         return
     for u in kern.uses:
-        if u not in aliases:
+        target = _target(kern, u)
+        if target not in aliases:
             raise CompilationError(
-                f"{kernel_name(kern)} declares that it calls the kernel {u!r}, which this "
-                f"loop does not bind (its kernels: {', '.join(sorted(aliases))})"
+                f"{kernel_name(kern)} declares that it calls the kernel {target!r}, which "
+                f"this loop does not bind (its kernels: {', '.join(sorted(aliases))})"
             )
     if kern.source is not None:
         code = _source_code(kern.source)
@@ -580,7 +605,7 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     # copied user functions come before the aliases that wrap them
     parts = [_IMPORTS, *user_blocks, binds, textwrap.dedent(template)]
     copies = {
-        f"_spec_{alias}": k.uses
+        f"_spec_{alias}": tuple((u, _target(k, u)) for u in k.uses)
         for alias, k in kernels.items()
         if k.func is not None and (k.constants or k.uses)
     }
