@@ -231,13 +231,6 @@ def scaled_plant(t, x, u, p, dx):
     dx[0] = p[0] * x[0] + u[0]
 
 
-SHARED_TEMPLATE = """
-@njit(cache=True)
-def shared(t, x, u, p, out):
-    plant_f(t, x, u, p, out)
-    return out[0]
-"""
-
 CALLER_TEMPLATE = """
 @njit(cache=True)
 def run(t, x, u, p, out):
@@ -247,25 +240,25 @@ def run(t, x, u, p, out):
 
 def test_compiled_kernel_is_the_other_modules_function_not_a_copy():
     owner = compile_loop(
-        SHARED_TEMPLATE, {"plant_f": Kernel(scaled_plant)}, name="test_shared_owner"
+        PLANT_TEMPLATE, {"plant_f": Kernel(scaled_plant)}, name="test_shared_owner"
     )
-    kern = Kernel(owner.shared, role="shared step", compiled=True)
+    kern = Kernel(owner.run, role="shared step", compiled=True)
     caller = compile_loop(CALLER_TEMPLATE, {"twice": kern}, name="test_shared_caller")
-    assert caller.twice is owner.shared  # one function: compiled once per process
+    assert caller.twice is owner.run  # one function: compiled once per process
     x, p, u = np.array([3.0]), np.array([-0.5]), np.array([0.25])
     assert caller.run(0.0, x, u, p, np.zeros(1)) == 2.0 * (-0.5 * 3.0 + 0.25)
     # the owner's name (a digest of its source) keys the caller: another owner, another loop
     other = compile_loop(
-        SHARED_TEMPLATE.replace("out[0]", "out[0] + 0.0"),
+        PLANT_TEMPLATE.replace("out[0]\n", "out[0] + 0.0\n"),
         {"plant_f": Kernel(scaled_plant)},
         name="test_shared_owner",
     )
     again = compile_loop(
         CALLER_TEMPLATE,
-        {"twice": Kernel(other.shared, role="shared step", compiled=True)},
+        {"twice": Kernel(other.run, role="shared step", compiled=True)},
         name="test_shared_caller",
     )
-    assert again.__name__ != caller.__name__ and again.twice is other.shared
+    assert again.__name__ != caller.__name__ and again.twice is other.run
 
 
 def test_compiled_kernel_must_come_from_a_generated_module():
@@ -274,10 +267,10 @@ def test_compiled_kernel_must_come_from_a_generated_module():
     ):
         Kernel(scaled_plant, compiled=True)
     owner = compile_loop(
-        SHARED_TEMPLATE, {"plant_f": Kernel(scaled_plant)}, name="test_shared_owner"
+        PLANT_TEMPLATE, {"plant_f": Kernel(scaled_plant)}, name="test_shared_owner"
     )
     with pytest.raises(ParameterTypeError, match="a compiled kernel without constants"):
-        Kernel(owner.shared, compiled=True, constants={"m": 1})
+        Kernel(owner.run, compiled=True, constants={"m": 1})
 
 
 # -- diagnose: the real cause for return-form functions ----------------------------------------
@@ -538,3 +531,16 @@ def test_generated_modules_and_their_cache_follow_the_umask(tmp_path):
 
 def test_kernel_error_is_an_l1coord_error():
     assert issubclass(KernelError, L1CoordError)
+
+
+def test_bind_names_only_declared_uses_of_a_function_kernel():
+    with pytest.raises(ParameterTypeError, match="argument 'bind': expected a dict from names"):
+        Kernel(scaled_plant, uses=("helper",), bind={"other": "helper_t1"})
+    with pytest.raises(ParameterTypeError, match="argument 'bind': expected a dict from names"):
+        Kernel(scaled_plant, uses=("helper",), bind={"helper": "not an alias"})
+    with pytest.raises(ParameterTypeError, match="argument 'bind': expected None for a kernel"):
+        Kernel(source="def f(x):\n    return helper(x)\n", uses=("helper",), bind={"helper": "h"})
+    kern = Kernel(scaled_plant, uses=("helper",), bind={"helper": "helper_t1"})
+    # the loop must bind the alias the name stands for, not the name itself
+    with pytest.raises(CompilationError, match="calls the kernel 'helper_t1', which this loop"):
+        compile_loop(PLANT_TEMPLATE, {"plant_f": kern, "helper": Kernel(scaled_plant)}, name="t")
