@@ -53,6 +53,7 @@ interpolation (``O(H^4)``) and ``u^c`` from linear interpolation (``O(H^2)``).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 from ..cooperative.ideal import network_module
@@ -329,8 +330,6 @@ def tracker_kernels(family: list[dict]) -> dict[str, Kernel]:
     every agent, and call tracker ``tk``'s kernel on agent ``i``'s rows.
     A loop of one tracker has the one branch.
     """
-    import dataclasses
-
     kernels: dict[str, Kernel] = {}
     for j, own in enumerate(family):
         missing = sorted(set(_TRACKER_ARGS) - set(own))
@@ -339,9 +338,10 @@ def tracker_kernels(family: list[dict]) -> dict[str, Kernel]:
                 describe("controller.kernels()", f"the kernels {missing} too", sorted(own))
             )
         for alias, kern in own.items():
-            bind = {u: f"{u}_t{j}" for u in kern.uses if u in own}
-            if kern.bind:
-                bind.update(kern.bind)
+            bind = {}
+            for u in kern.uses:  # the tracker's own kernels under its aliases
+                target = (kern.bind or {}).get(u, u)
+                bind[u] = f"{target}_t{j}" if target in own else target
             kernels[f"{alias}_t{j}"] = dataclasses.replace(kern, bind=bind or None)
     for alias, args in _TRACKER_ARGS.items():
         rows = ", ".join(a if a == "t" else f"{a}[i]" for a in args)
