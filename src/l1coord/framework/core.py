@@ -495,7 +495,9 @@ def simulate_framework(
         among them): the runs of the same framework under each of them then share
         one compiled loop, which dispatches on the tracker at run time, instead of
         compiling one loop per tracker.  The results are those of the tracker's own
-        loop, bit for bit.  ``l1coord run`` compiles a scenario's trackers this way.
+        loop, bit for bit.  Each tracker's own loop is a few per cent faster (the
+        shared loop branches on the tracker for every agent), and a run without
+        ``compile_with`` compiles only its own tracker.
     """
     return _simulate_framework(
         framework,

@@ -301,10 +301,7 @@ def run_trackers(
             **models,
         )
         step = None if progress is None else _share(progress, i, len(trackers))
-        simulate = _SIMULATOR.get()
-        # the trackers share one compiled loop (compiled by the first, loaded by the others)
-        extra = {} if simulate else {"compile_with": tuple(trackers.values())}
-        results[name] = (simulate or simulate_framework)(
+        results[name] = (_SIMULATOR.get() or simulate_framework)(
             fw,
             t_final=values["t_final"],
             h=h,
@@ -314,7 +311,6 @@ def run_trackers(
             input_delay=values["input_delay"],
             ideal_every=int(values.get("ideal_every", 1)),
             parallel={"auto": None, "on": True, "off": False}[values.get("parallel", "auto")],
-            **extra,
         )
         if name == who:  # a figure worker, if there is one, draws it while the others run
             animation = _start_animation(spec, values, setup, results, who, offs)
