@@ -271,7 +271,7 @@ def _law_kernels(law, comm: bool, skin: float = 0.0) -> dict:
 
 def _loop(
     fw: Framework,
-    controller,
+    family: list,
     delay: bool,
     comm: bool = False,
     noise: bool = False,
@@ -280,10 +280,9 @@ def _loop(
 ):
     """The compiled module of ``fw``'s loop, its kernels, and each agent's kind index.
 
-    ``controller``: the first agent's controller, or a list of such controllers of
-    several trackers, compiled into one loop that runs any of them (``Steps.tracker``).
+    ``family``: the first agent's controller of each tracker the loop is compiled for
+    (:func:`_tracker_family`); the loop runs any of them (``Steps.tracker``).
     """
-    family = list(controller) if isinstance(controller, list | tuple) else [controller]
     kinds: list = []
     derivatives: list[Kernel] = []
     kind_of = []
