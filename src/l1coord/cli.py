@@ -65,22 +65,34 @@ class _Signals:
     def __init__(self):
         self.received: int | None = None
         self._retry = False
+        self._in_hook = False
         self._old: dict = {}
         self._old_hook = None
 
     def _handle(self, signum, frame):
         if self.received is not None and not self._retry:
             return  # already unwinding: let the cleanup finish
+        if self._in_hook:
+            return  # raised in the hook it would be lost too; the retry thread tries again
         self._retry = False
         self.received = self.received or signum
         raise _Terminated() if self.received == signal.SIGTERM else KeyboardInterrupt()
 
+    def _interrupt_until_raised(self):
+        # raise it again from outside the hook: interrupt the main thread until the
+        # handler has raised there (a delivery that found the main thread still in the
+        # hook, a slow thread start on a loaded machine, is tried again)
+        while self._retry:
+            time.sleep(0.005)
+            if self._retry and not self._in_hook:
+                _thread.interrupt_main(self.received)
+
     def _unraisable(self, info):
         if self.received is not None and isinstance(info.exc_value, KeyboardInterrupt):
-            self._retry = True  # swallowed by a C caller: raise it again, from outside the hook
-            timer = threading.Timer(0.005, _thread.interrupt_main, (self.received,))
-            timer.daemon = True
-            timer.start()
+            self._in_hook = True  # swallowed by a C caller
+            self._retry = True
+            threading.Thread(target=self._interrupt_until_raised, daemon=True).start()
+            self._in_hook = False
             return
         self._old_hook(info)
 
