@@ -483,6 +483,84 @@ def test_a_helper_global_changed_after_its_compile_is_refused():
         )
 
 
+DYNAMIC_HELPER_SCRIPT = """
+import sys
+import types
+import numpy as np
+from l1coord.sim.codegen import Kernel, compile_loop
+
+if sys.argv[1] == "dynamic":  # a module made at run time, not in sys.modules
+    helpers = types.ModuleType("l1c_dynamic_helpers")
+    code = "from numba import njit\\nSCALE = 2.0\\n@njit\\ndef gain(v):\\n    return SCALE * v\\n"
+    exec(code, helpers.__dict__)
+else:
+    import l1c_file_helpers as helpers
+
+
+def plant(t, x, u, p, dx):
+    dx[0] = helpers.gain(x[0])
+
+
+TEMPLATE = '''
+@njit(cache=True)
+def run(t, x, u, p, out):
+    plant_f(t, x, u, p, out)
+    return out[0]
+'''
+OUTER = '''
+@njit(cache=True)
+def outer(x):
+    return 2.0 * inner(0.0, x, np.zeros(1), np.zeros(0), np.zeros(1))
+'''
+mod = compile_loop(TEMPLATE, {"plant_f": Kernel(plant)}, name="dynamic_helper")
+value = mod.run(0.0, np.ones(1), np.zeros(1), np.zeros(0), np.zeros(1))
+# a loop binding the first loop's function as it is
+bound = compile_loop(OUTER, {"inner": Kernel(mod.run, compiled=True)}, name="binds_it")
+print(value, bound.outer(np.ones(1)), len(mod.run.stats.cache_hits),
+      len(bound.outer.stats.cache_hits))
+"""
+
+FILE_HELPER = """
+from numba import njit
+
+SCALE = 2.0
+
+
+@njit
+def gain(v):
+    return SCALE * v
+"""
+
+
+@pytest.mark.parametrize("where", ["dynamic", "file"])
+def test_a_loop_calling_a_helper_of_an_unimportable_module_runs_again(tmp_path, where):
+    """Numba's cache imports a compiled function's module by name to load a loop: a
+    loop whose helper lives in a module made at run time compiles in each process
+    (a later process would fail to load it), and so does a loop that binds one of its
+    functions; with the helper module a file, both load from the cache."""
+    (tmp_path / "script.py").write_text(textwrap.dedent(DYNAMIC_HELPER_SCRIPT))
+    (tmp_path / "l1c_file_helpers.py").write_text(textwrap.dedent(FILE_HELPER))
+    env = _env(L1COORD_CACHE_DIR=str(tmp_path / "loops"), NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    env["PYTHONPATH"] = str(tmp_path) + os.pathsep + env["PYTHONPATH"]
+    runs = []
+    for _ in range(2):
+        proc = subprocess.run(
+            [sys.executable, "script.py", where],
+            check=False,
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+            cwd=tmp_path,
+        )
+        assert proc.returncode == 0, proc.stderr
+        value, outer, hits, outer_hits = proc.stdout.split()
+        runs.append((float(value), float(outer), int(hits), int(outer_hits)))
+    assert [r[:2] for r in runs] == [(2.0, 4.0), (2.0, 4.0)]
+    assert runs[0][2:] == (0, 0)
+    assert runs[1][2:] == ((0, 0) if where == "dynamic" else (1, 1))
+
+
 # -- generated files follow the process umask ------------------------------------------------
 
 UMASK_SCRIPT = """

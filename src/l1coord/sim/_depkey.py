@@ -22,6 +22,13 @@ is refused with a :class:`~l1coord.errors.CompilationError` naming the global.
 Numba freezes a global's value when a function is first compiled in a process.
 A ``numba.njit`` helper whose dependencies change after its first compile in a
 process would carry the old values into a new loop, so that is refused too.
+
+Numba's cache names the module of every function compiled into a loop, and
+imports it by that name when it loads the loop in a later process.
+:func:`dependency_key` also lists the functions a kernel reaches whose module
+cannot be imported by name (one made at run time with ``types.ModuleType`` and
+never entered in ``sys.modules``, for one); a loop that calls them is compiled
+without Numba's cache.
 """
 
 from __future__ import annotations
@@ -42,7 +49,7 @@ import numpy as np
 
 from ..errors import CompilationError
 
-__all__ = ["dependency_digest", "is_library_function"]
+__all__ = ["dependency_digest", "dependency_key", "is_library_function"]
 
 # digest of each njit helper's dependencies when this process first keyed it
 _HELPER_DIGESTS: dict[int, tuple[object, str]] = {}
@@ -141,6 +148,15 @@ class _Walker:
         self.owner = owner
         self.memo: dict[int, str] = {}
         self.active: set[int] = set()
+        #: names of the reached functions whose module cannot be imported by name
+        self.unloadable: list[str] = []
+
+    def reached(self, name: str, func) -> None:
+        """Note a function reached through a global when a later process could not
+        import its module by name (Numba's cache imports it to load the loop)."""
+        mod = getattr(func, "__module__", None)
+        if (not mod or mod not in sys.modules) and name not in self.unloadable:
+            self.unloadable.append(name)
 
     # -- values ----------------------------------------------------------------------
     def value(self, name: str, value, attrs: tuple = ()) -> str:
@@ -168,8 +184,10 @@ class _Walker:
                 f"{name}.value", value.value
             )
         if hasattr(value, "py_func") and hasattr(value, "targetoptions"):
+            self.reached(name, value.py_func)
             return self.dispatcher(name, value)
         if isinstance(value, types.FunctionType):
+            self.reached(name, value)
             return self.function(value)
         if isinstance(value, (types.BuiltinFunctionType, np.ufunc, type)):
             mod = getattr(value, "__module__", None) or "builtins"
@@ -319,6 +337,16 @@ class _Walker:
 def dependency_digest(func, owner: str) -> str:
     """SHA-256 of ``func``'s code and of everything it reaches (see the module docstring).
 
+    The digest of :func:`dependency_key`.
+    """
+    return dependency_key(func, owner)[0]
+
+
+def dependency_key(func, owner: str) -> tuple[str, tuple[str, ...]]:
+    """SHA-256 of ``func``'s code and of everything it reaches (see the module
+    docstring), and the names of the functions it reaches through globals whose
+    module a later process could not import by name.
+
     Parameters
     ----------
     func : callable
@@ -334,5 +362,7 @@ def dependency_digest(func, owner: str) -> str:
     walker = _Walker(owner)
     func = getattr(func, "py_func", func)
     if isinstance(func, types.FunctionType):
-        return walker.function(func)
-    return walker.value(getattr(func, "__name__", "kernel"), func)
+        digest = walker.function(func)
+    else:
+        digest = walker.value(getattr(func, "__name__", "kernel"), func)
+    return digest, tuple(walker.unloadable)

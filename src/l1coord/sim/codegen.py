@@ -21,6 +21,12 @@ module and a fresh compile; an unchanged loop is loaded from Numba's on-disk
 cache in a fraction of a second, in any process.  A kernel that reads a global
 that cannot be keyed is refused (:class:`~l1coord.errors.CompilationError`).
 
+Numba loads a cached loop by importing, by name, the module of every function
+compiled into it.  A loop whose kernels call a ``numba.njit`` function of a
+module that cannot be imported by name (one made with ``types.ModuleType`` and
+not entered in ``sys.modules``) is therefore compiled without the on-disk cache,
+once per process, as is every loop that binds a function of such a loop.
+
 Processes that call the same new module for the first time at the same moment
 (the workers of a sweep, say) compile it once: the first call is made under the
 module's file lock (:func:`first_call`), so the others wait and then load the
@@ -47,7 +53,7 @@ from types import ModuleType
 import numpy as np
 
 from ..errors import CompilationError, KernelError, ParameterTypeError, describe
-from ._depkey import dependency_digest, is_library_function
+from ._depkey import dependency_key, is_library_function
 
 __all__ = [
     "Kernel",
@@ -486,6 +492,21 @@ from l1coord.errors import KernelError
 from l1coord.sim import codegen as _l1c_codegen
 """
 
+# for a loop that calls a function Numba could not import when loading it from its cache
+_UNCACHED_NJIT = "njit = _l1c_codegen.njit_without_cache\n"
+
+#: generated modules built without Numba's on-disk cache (see the module docstring)
+_UNCACHED: set[str] = set()
+
+
+def njit_without_cache(*args, **options):
+    """``numba.njit`` with ``cache`` off: the ``njit`` of a generated module that calls
+    a function whose module cannot be imported by name."""
+    import numba
+
+    options.pop("cache", None)
+    return numba.njit(*args, **options)
+
 
 def _bindings(
     kernels: Mapping[str, Kernel], digests: Mapping[str, str] | None = None
@@ -596,14 +617,19 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
             raise ParameterTypeError(describe("kernels", "identifier aliases", alias))
     for alias, kern in kernels.items():
         _check_free_names(alias, kern, kernels)
-    digests = {  # a compiled kernel is keyed by its module's name, in the source
-        alias: dependency_digest(kern.func, kernel_name(kern))
+    keys = {  # a compiled kernel is keyed by its module's name, in the source
+        alias: dependency_key(kern.func, kernel_name(kern))
         for alias, kern in kernels.items()
         if kern.func is not None and not kern.compiled
     }
+    digests = {alias: key[0] for alias, key in keys.items()}
+    uncached = any(key[1] for key in keys.values()) or any(
+        _generated_module_of(k.func) in _UNCACHED for k in kernels.values() if k.compiled
+    )
     binds, user_blocks, registry = _bindings(kernels, digests)
     # copied user functions come before the aliases that wrap them
-    parts = [_IMPORTS, *user_blocks, binds, textwrap.dedent(template)]
+    imports = _IMPORTS + _UNCACHED_NJIT if uncached else _IMPORTS
+    parts = [imports, *user_blocks, binds, textwrap.dedent(template)]
     copies = {
         f"_spec_{alias}": tuple((u, _target(k, u)) for u in k.uses)
         for alias, k in kernels.items()
@@ -626,6 +652,8 @@ def compile_loop(template: str, kernels: Mapping[str, Kernel], *, name: str) -> 
     modname = f"l1coord_loop_{name}_{digest}"
     if modname in sys.modules:
         return sys.modules[modname]
+    if uncached:
+        _UNCACHED.add(modname)
     _REGISTRY.update(registry)
 
     directory = cache_dir()
