@@ -238,3 +238,22 @@ def test_real_exchange_applies_the_law_to_the_measured_real_states():
     assert 0 < diff < 3 * ideal.tracking_error().max()
     with pytest.raises(ValidationError, match="exchange"):
         _fw(n, exchange="measured")
+
+
+def test_loops_of_different_trackers_bind_one_compiled_exchange():
+    """Over an imperfect network every loop of one law calls the law's one compiled
+    exchange (``comm_accel`` with the law inside), not a copy of its own."""
+    from l1coord.framework import NominalTracker
+    from l1coord.framework.core import _law_kernels, _loop
+    from l1coord.framework.template import exchange_module
+
+    fw = _fw(comm=CommModel(p_loss=0.2, seed=1))
+    shared = exchange_module(_law_kernels(fw.law, comm=True)).comm_accel
+    modules = []
+    for tracker in (fw.tracker, NominalTracker()):
+        controller = tracker.controller_for(fw.agents[0])
+        module, _, kernels = _loop(fw, [controller], delay=False, comm=True)
+        assert kernels["comm_accel"].compiled
+        assert module.comm_accel is shared
+        modules.append(module)
+    assert modules[0] is not modules[1]

@@ -10,7 +10,9 @@ own module for the cooperative law ``law_accel``, and shared by every loop of th
 law), ``input_delay``, and the network,
 sensor and actuator models of :mod:`l1coord.framework.network` (``comm_accel``,
 ``comm_advance``, ``sensor_noise``, ``actuator``: identity kernels for the perfect
-network, exact sensors and ideal actuators).  The arrays
+network, exact sensors and ideal actuators; over an imperfect network
+``comm_accel``, with the law inside it, is compiled in a module of its own per law,
+:func:`exchange_module`, shared in the same way).  The arrays
 travel in the named tuples of :mod:`l1coord.framework.workspace`.
 
 Per step ``k`` (``t = k h``):
@@ -58,7 +60,7 @@ from collections.abc import Mapping
 
 from ..cooperative.ideal import network_module
 from ..errors import ParameterTypeError, describe
-from ..sim.codegen import Kernel
+from ..sim.codegen import Kernel, compile_loop
 from ..sim.steppers import stepper_source
 from . import network as _nw
 from .workspace import no_input_delay, ring_input_delay
@@ -66,6 +68,7 @@ from .workspace import no_input_delay, ring_input_delay
 __all__ = [
     "NETWORK_LOOP",
     "PARALLEL_MIN_AGENTS",
+    "exchange_module",
     "framework_kernels",
     "loop_source",
     "tracker_kernels",
@@ -394,9 +397,9 @@ def framework_kernels(
     :class:`~l1coord.sim.codegen.Kernel`) from ``network``, its generated module for
     ``law_kernels`` (:func:`l1coord.cooperative.ideal.network_module`, built when not
     given);
-    ``input_delay``; and the network's ``comm_accel``, ``comm_advance`` (``comm``: the
-    imperfect network), ``sensor_noise`` (``noise``) and ``actuator`` (``limits``),
-    identity kernels when off.
+    ``input_delay``; and the network's ``comm_accel`` (``comm``: the imperfect network,
+    bound as it is from :func:`exchange_module`), ``comm_advance``, ``sensor_noise``
+    (``noise``) and ``actuator`` (``limits``), identity kernels when off.
     """
     if network is None:
         network = network_module(law_kernels)
@@ -424,7 +427,7 @@ def framework_kernels(
     )
     if comm:
         kernels["comm_accel"] = Kernel(
-            func=_nw.comm_accel, role="network exchange", uses=("law_accel",)
+            func=exchange_module(law_kernels).comm_accel, role="network exchange", compiled=True
         )
         kernels["comm_advance"] = Kernel(func=_nw.comm_advance, role="sampled ideal step")
     else:
@@ -437,6 +440,30 @@ def framework_kernels(
         func=_nw.limited_actuator if limits else _nw.no_actuator, role="actuator limits"
     )
     return kernels
+
+
+_EXCHANGE_SOURCE = """
+@njit(cache=True)
+def comm_accel(k, t, net, comm, q, p, y, lead, out):
+    return comm_exchange(k, t, net, comm, q, p, y, lead, out)
+"""
+
+
+def exchange_module(law_kernels: dict):
+    """The imperfect network's exchange for the law's kernels (those the framework
+    loop binds): the generated module whose ``comm_accel`` is
+    :func:`l1coord.framework.network.comm_accel` with ``law_accel`` compiled into it.
+
+    The framework's loops over an imperfect network bind it as it is (``compiled=True``
+    of :class:`~l1coord.sim.codegen.Kernel`), so the loops of one law with different
+    trackers, plants or sensors compile the exchange once per process and load it from
+    Numba's cache in any other.
+    """
+    kernels = dict(law_kernels)
+    kernels["comm_exchange"] = Kernel(
+        func=_nw.comm_accel, role="network exchange", uses=("law_accel",)
+    )
+    return compile_loop(_EXCHANGE_SOURCE, kernels, name="exchange")
 
 
 _PARALLEL_AGENT_STEP = """        for i in prange(n):
