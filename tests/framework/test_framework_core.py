@@ -21,6 +21,7 @@ from l1coord.framework import (
     NominalTracker,
     simulate_framework,
 )
+from l1coord.framework.core import _loop
 from l1coord.graphs import ProximityTopology, SwitchingTopology, cycle, path
 from l1coord.models.agents import (
     InternalDynamicsAgent,
@@ -88,22 +89,23 @@ def test_ideal_network_is_independent_of_the_real_agents(topology_kind):
     agents = heterogeneous(NonAffineAgent(), n, seed=2)
     ideal = simulate_ideal(law, q0, p0, topology=top, t_final=2.0, h=1e-3, record_every=10)
     runs = []
-    for tracker in (L1Tracker(T_s=1e-3), NominalTracker()):
+    # two designs of one tracker: different real agents from one compiled loop
+    for tracker in (L1Tracker(T_s=1e-3), L1Tracker(a_m=-4.0, k=20.0, T_s=2e-3)):
         fw = Framework(law=law, topology=top, agents=agents, tracker=tracker, q0=q0, p0=p0)
         runs.append(simulate_framework(fw, t_final=2.0, h=1e-3, record_every=10))
     for res in runs:
         np.testing.assert_array_equal(res.q_ideal, ideal.q)
         np.testing.assert_array_equal(res.p_ideal, ideal.p)
     # the real agents differ between trackers; the ideal network does not notice
-    assert not np.array_equal(runs[0].q, runs[1].q)
-    # both trackers' loops call the ideal-only run's compiled network, not copies of it
+    assert np.abs(runs[0].q - runs[1].q).max() > 1e-6
+    # the trackers' loops call the ideal-only run's compiled network, not copies of it
     shared = network_module(network_kernels(law)).ideal_accel
-    for prefix in ("l1outputfeedback", "nominalcontroller"):
-        assert any(
-            getattr(mod, "ideal_accel", None) is shared
-            for name, mod in list(sys.modules.items())
-            if name.startswith(f"l1coord_loop_framework_{prefix}_")
-        ), prefix
+    nominal = Framework(
+        law=law, topology=top, agents=agents, tracker=NominalTracker(), q0=q0, p0=p0
+    )
+    for case in (fw, nominal):
+        module, _, _ = _loop(case, [case.tracker.controller_for(agents[0])], delay=False)
+        assert module.ideal_accel is shared, type(case.tracker).__name__
     if topology_kind == "proximity":
         # a Verlet list finds the same graphs: the same runs to the last bit
         top = ProximityTopology(radius=law.proximity_radius, skin=0.3 * law.proximity_radius)

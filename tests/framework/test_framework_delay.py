@@ -5,13 +5,19 @@ import numpy as np
 from _linear_agents import ALPHA, BETA, consensus_framework, linear_agent, rk4_step
 
 from l1coord.framework import simulate_framework
-from l1coord.models.agents import NonAffineAgent, UserAgent, heterogeneous
+from l1coord.models.agents import UserAgent
 
 H = 1e-3
 
 
+def _linear_framework():
+    agent = UserAgent(f=linear_agent, dim=2, nominal=(ALPHA * np.eye(2), BETA * np.eye(2)))
+    return consensus_framework([agent] * 4, H)
+
+
 def test_zero_delay_is_the_undelayed_framework_loop_bit_for_bit():
-    fw = consensus_framework(heterogeneous(NonAffineAgent(), 4, seed=1), H)
+    # (the agents of the next test: the two tests compile the same two loops)
+    fw = _linear_framework()
     a = simulate_framework(fw, t_final=0.5, h=H, record_every=1)
     b = simulate_framework(fw, t_final=0.5, h=H, record_every=1, input_delay=0.0)
     np.testing.assert_array_equal(a.x, b.x)
@@ -20,8 +26,7 @@ def test_zero_delay_is_the_undelayed_framework_loop_bit_for_bit():
 
 
 def test_delayed_agent_is_its_model_driven_by_the_shifted_control():
-    agent = UserAgent(f=linear_agent, dim=2, nominal=(ALPHA * np.eye(2), BETA * np.eye(2)))
-    fw = consensus_framework([agent] * 4, H)
+    fw = _linear_framework()
     n_delay = 6
     res = simulate_framework(fw, t_final=0.3, h=H, record_every=1, input_delay=n_delay * H)
     for i in (0, 3):
