@@ -4,6 +4,7 @@ import sys
 
 import numpy as np
 import pytest
+from _linear_agents import ALPHA, BETA, linear_agent
 
 from l1coord.cooperative import Consensus, FlockingAlgorithm2, simulate_ideal
 from l1coord.cooperative.ideal import network_kernels, network_module
@@ -31,16 +32,7 @@ from l1coord.models.agents import (
     heterogeneous,
 )
 
-A_M = -10.0
-B_GAIN = 2.0
-
-
-def model_agent(t, x, u, p, dx):
-    """Velocity dynamics equal to the predictor's model: v' = A_m v + B_m u."""
-    d = 2
-    for k in range(d):
-        dx[k] = x[d + k]
-        dx[d + k] = -10.0 * x[d + k] + 2.0 * u[k]
+A_M, B_GAIN = ALPHA, BETA
 
 
 def _states(n, seed=0):
@@ -51,7 +43,8 @@ def _states(n, seed=0):
 def test_zero_uncertainty_real_equals_ideal():
     n = 6
     q0, p0 = _states(n)
-    agent = UserAgent(f=model_agent, dim=2, nominal=(A_M * np.eye(2), B_GAIN * np.eye(2)))
+    # velocity dynamics equal to the predictor's model, v' = A_m v + B_m u
+    agent = UserAgent(f=linear_agent, dim=2, nominal=(A_M * np.eye(2), B_GAIN * np.eye(2)))
     fw = Framework(
         law=Consensus(gamma=1.0),
         topology=cycle(n),
