@@ -4,6 +4,7 @@ Processes are expensive: each test that starts them checks several properties.  
 endpoint is on 127.0.0.1 with a port the OS chose; no test leaves a process behind.
 """
 
+import dataclasses
 import json
 import os
 import signal
@@ -23,6 +24,7 @@ from l1coord.distributed import Cluster, schema, shares  # noqa: E402
 from l1coord.distributed.scenario import probe, run_scenario  # noqa: E402
 from l1coord.errors import ValidationError  # noqa: E402
 from l1coord.framework import simulate_framework  # noqa: E402
+from l1coord.graphs import FixedTopology, SwitchingTopology  # noqa: E402
 
 SMALL = {"n_agents": 4, "t_final": 0.02, "T_c": 0.005, "tau": 0.005, "record_dt": 0.001}
 
@@ -184,6 +186,14 @@ def test_realtime_killed_process_restarts_and_rejoins():
     # record at T_c: every broadcast step is a recorded step the process can resume from
     extra = {"n_agents": 4, "t_final": 7.0, "T_c": 0.01, "tau": 0.0, "T_s": 1e-3}
     fw, opts = _framework("ch7-consensus", **extra, record_dt=0.01)
+    # a switched graph, 3 s in: the chain 0 <- 1 <- 2 <- 3 (i listens to i + 1), so agent
+    # 3 (of the restarted process) listens to nobody and its ideal agent coasts from the
+    # switch on
+    chain = np.zeros((4, 4))
+    chain[[0, 1, 2], [1, 2, 3]] = 1.0
+    t_switch = 3.0
+    graphs = [fw.topology, FixedTopology(chain)]
+    fw = dataclasses.replace(fw, topology=SwitchingTopology(times=[0.0, t_switch], graphs=graphs))
     killed = {}
 
     def kill_one(cluster):
@@ -221,6 +231,11 @@ def test_realtime_killed_process_restarts_and_rejoins():
     assert err.max() < 0.05
     # the restarted ideal agents continue from their last published states
     assert np.max(np.abs(qi[k0 + 1, 2:] - qi[k0, 2:])) < 0.05
+    # ... and switch graphs at the run's switching time: from it on they coast
+    ks = round(t_switch / 0.01)
+    pi = res.signals["p_ideal"]
+    assert np.max(np.abs(pi[ks - 20, 3] - pi[ks, 3])) > 1e-6  # (still converging before)
+    np.testing.assert_array_equal(pi[ks:, 3], np.broadcast_to(pi[ks, 3], pi[ks:, 3].shape))
     assert not [pid for pid in pids if _alive(pid)]
 
 

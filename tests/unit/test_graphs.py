@@ -185,3 +185,35 @@ def test_bad_factory_sizes():
     for f in (cycle, path, star, complete):
         with pytest.raises(ValidationError):
             f(0)
+
+
+@pytest.mark.parametrize("k0", [0, 1, 299, 300, 301, 750, 2000])
+def test_a_schedule_from_a_later_step_switches_at_the_same_steps(k0):
+    """A loop started at step k0 (a resumed run) sees, at its step m, the graph the whole
+    run has at step k0 + m: its segments are the run's from k0 on, moved by k0."""
+    from l1coord.cooperative import Consensus
+    from l1coord.sim.driver import topology_from_step, topology_segments
+
+    h, n_steps = 1e-3, 2500
+    graphs = [cycle(5), path(5), complete(5), cycle(5)]
+    sched = SwitchingTopology(times=[0.0, 0.3, 0.75, 1.2], graphs=graphs)
+    law = Consensus(gamma=1.0)
+    later = topology_from_step(sched, k0, h)
+    assert later.times[0] == 0.0
+    for m in range(0, n_steps - k0, 7):  # (between steps: no float tie at a switch)
+        assert later.at((m + 0.5) * h) is sched.at((k0 + m + 0.5) * h), m
+    whole = [
+        (max(a, k0) - k0, b - k0, csr)
+        for a, b, csr in topology_segments(law, sched, n_steps, h)
+        if b > k0
+    ]
+    mine = topology_segments(law, later, n_steps - k0, h)
+    assert [(a, b) for a, b, _ in mine] == [(a, b) for a, b, _ in whole]
+    for (_, _, x), (_, _, y) in zip(mine, whole):
+        for u, v in zip(x, y):
+            np.testing.assert_array_equal(u, v)
+    # a fixed graph is its own schedule from any step
+    fixed = cycle(5)
+    assert topology_from_step(fixed, k0, h) is fixed
+    with pytest.raises(ValidationError, match="k0"):
+        topology_from_step(sched, -1, h)

@@ -105,8 +105,8 @@ class Cluster:
         Real-time clock: an agent process that dies during a run is started again, up
         to ``restart`` times per process; the new process resumes its agents from
         their last published ideal states (the recorder holds them) and rejoins its
-        neighbours' sets when its messages arrive.  Not for a framework with a
-        time-switched graph (its schedule is in time, which a resumed loop restarts).
+        neighbours' sets when its messages arrive; a time-switched graph's schedule
+        goes on from the resume step (:func:`l1coord.sim.driver.topology_from_step`).
     """
 
     def __init__(
@@ -228,11 +228,7 @@ class Cluster:
         latest step, a multiple of ``align``, at which the recorder holds every one of
         their ideal states.  Returns the resume step, or ``None`` (nothing to resume
         from: the process stays dead)."""
-        from ..graphs import SwitchingTopology
-
         fw = job["framework"]
-        if isinstance(fw.topology, SwitchingTopology):
-            return None  # the graph's schedule is in time: a resumed loop would not carry it
         hosted = np.flatnonzero(job["owner"] == p)
         run_id = job["run_id"]
         with self._lock:

@@ -452,11 +452,14 @@ def run_job(job: dict, me: int, session, inbox: Inbox) -> dict:
     resume = job.get("resume")
     if resume:  # from the last published ideal states, the real agents there too
         from ..cooperative.ideal import _leader_at_py
+        from ..sim.driver import topology_from_step
 
-        # the virtual leader's closed-form trajectory at the resume time
+        # the virtual leader's closed-form trajectory at the resume time, and the graph
+        # schedule from the resume step on
         leader = _leader_at_py(framework.leader, exchange.k0 * exchange.h, framework.dim)
+        topology = topology_from_step(framework.topology, exchange.k0, exchange.h)
         framework = dataclasses.replace(
-            framework, q0=resume["q0"], p0=resume["p0"], x0=None, leader=leader
+            framework, q0=resume["q0"], p0=resume["p0"], x0=None, leader=leader, topology=topology
         )
         n_left = round(options["t_final"] / options["h"]) - exchange.k0
         options["t_final"] = n_left * options["h"]

@@ -9,7 +9,8 @@ template; this module holds the parts they have in common:
   whole multiple of ``h``);
 * :func:`chunks`: cutting a horizon into compiled calls of about 0.2 s, so
   signals and progress are served between them;
-* :func:`topology_segments`: the pieces of a horizon with one graph each;
+* :func:`topology_segments`: the pieces of a horizon with one graph each, and
+  :func:`topology_from_step`: the schedule a loop starting at a later step sees;
 * :func:`warm_up`: the first compiled call, with the culprit named when it
   fails (:func:`l1coord.sim.codegen.diagnose`) and the compile time measured;
 * :class:`~l1coord.sim.result.Status`: the outcome of a run.
@@ -22,11 +23,19 @@ from collections.abc import Callable, Iterator, Mapping
 
 from .._budget import check_steps
 from .._validate import steps_per
-from ..errors import CompilationError, ParameterTypeError, describe
+from ..errors import CompilationError, ParameterTypeError, ValidationError, describe
 from .codegen import Kernel, diagnose, numba_reason, runtime_error
 from .result import Status
 
-__all__ = ["CHUNK_SECONDS", "Status", "chunks", "sample_steps", "topology_segments", "warm_up"]
+__all__ = [
+    "CHUNK_SECONDS",
+    "Status",
+    "chunks",
+    "sample_steps",
+    "topology_from_step",
+    "topology_segments",
+    "warm_up",
+]
 
 #: Target wall time [s] of one compiled call of a chunked loop.
 CHUNK_SECONDS = 0.2
@@ -100,6 +109,28 @@ def topology_segments(law, topology, n_steps: int, h: float) -> list[tuple[int, 
             "a FixedTopology, ProximityTopology or SwitchingTopology",
             type(topology).__name__,
         )
+    )
+
+
+def topology_from_step(topology, k0: int, h: float):
+    """The topology of a loop whose step 0 is step ``k0`` (time ``k0 h``) of a run of
+    ``topology`` with step ``h``: for a :class:`~l1coord.graphs.SwitchingTopology`, the
+    graph in force at step ``k0`` from time 0 and each later switch ``k0 h`` earlier,
+    switching at the same steps as :func:`topology_segments` does for the whole run;
+    any other topology as it is.  (A resumed run: :mod:`l1coord.distributed`.)
+    """
+    from ..graphs import SwitchingTopology
+
+    k0 = int(k0)
+    if k0 < 0:
+        raise ValidationError(describe("k0", "a step >= 0", k0))
+    if not isinstance(topology, SwitchingTopology) or k0 == 0:
+        return topology
+    starts = [0] + [steps_per("topology.times", float(tk), h) for tk in topology.times[1:]]
+    first = max(i for i, s in enumerate(starts) if s <= k0)
+    return SwitchingTopology(
+        times=[0.0] + [(s - k0) * h for s in starts[first + 1 :]],
+        graphs=topology.graphs[first:],
     )
 
 
