@@ -239,6 +239,30 @@ def test_realtime_killed_process_restarts_and_rejoins():
     assert not [pid for pid in pids if _alive(pid)]
 
 
+def test_realtime_gilbert_elliott_drops_what_the_in_process_model_drops():
+    """On the real-time clock a link's Gilbert-Elliott channel drops the messages the
+    in-process model drops (the same counter-based draws, one channel transition per
+    broadcast), whatever the transport's timing: up to the messages not received by the
+    end of the run, the counts per link are the in-process ones."""
+    extra = {"n_agents": 4, "t_final": 2.0, "T_c": 0.01, "tau": 0.0, "T_s": 1e-3}
+    extra.update(loss="gilbert_elliott", p_gb=0.2, p_bg=0.3, p_loss_good=0.0, p_loss_bad=1.0)
+    fw, opts = _framework("ch7-consensus", **extra)
+    ref = simulate_framework(fw, **opts).attrs["network"]
+    with Cluster(2, clock="realtime") as cluster:
+        pids = cluster.pids
+        res = cluster.run(fw, opts)
+    assert res.status == "success", res.message
+    net = res.attrs["network"]
+    sent, lost = np.asarray(net["sent"]), np.asarray(net["lost"])
+    ref_sent, ref_lost = np.asarray(ref["sent"]), np.asarray(ref["lost"])
+    # the channel is on: about its stationary loss rate p_gb / (p_gb + p_bg) = 0.4
+    assert 0.25 < ref_lost.sum() / ref_sent.sum() < 0.55
+    missing = ref_sent - sent
+    assert missing.min() >= 0 and missing.max() <= 5, missing
+    assert np.all(ref_lost - lost >= 0) and np.all(ref_lost - lost <= missing)
+    assert not [pid for pid in pids if _alive(pid)]
+
+
 def test_cli_agents_outputs_bad_input_and_interrupt(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     cmd = [sys.executable, "-m", "l1coord.cli", "agents"]

@@ -168,6 +168,7 @@ class Exchange:
         self.last_step = 0
         self.comm = None
         self._due: list = []
+        self._ge_step = None  # per link: the last step of its channel's state in GE
         # a restarted process: its loop's step 0 is the run's step k0
         resume = job.get("resume")
         self.k0 = int(resume["step"]) if resume else 0
@@ -224,6 +225,37 @@ class Exchange:
                 self.have[(j, msg.step)] = (msg.q, msg.p)
             elif msg.step >= self.k0:  # in this loop's steps (a restarted process's from k0)
                 self.pending.append(msg._replace(step=msg.step - self.k0))
+
+    def _loss_probability(self, comm, lk: int, j: int, step: int) -> float:
+        """The loss probability of sender ``j``'s message of the run's step ``step`` on
+        link ``lk``: the Bernoulli ``p_loss``, or the Gilbert-Elliott channel's in its
+        state at that message.  The link's channel starts good and makes one transition
+        per broadcast of ``j`` (drawn from the model's counters, as in one process),
+        whichever messages the transport delivers; a message older than the last one
+        handled on the link gets the state replayed from the start."""
+        from ..framework.network import _draw
+
+        if comm.loss == 1:
+            return comm.p_loss
+        if self._ge_step is None:
+            self._ge_step = np.full(self.n * self.n, -1, np.int64)
+        last, state = int(self._ge_step[lk]), int(comm.GE[lk])
+        if step <= last:
+            last, state = -1, 0
+        o, n_c = int(comm.off[j]), int(comm.n_c)
+        first = max(o, last + 1)
+        first += (o - first) % n_c  # j's first broadcast step after `last`
+        for m in range(first, step + 1, n_c):
+            u = _draw(comm.LB[lk, 1], m)
+            if state == 0:
+                if u < comm.p_gb:
+                    state = 1
+            elif u < comm.p_bg:
+                state = 0
+        if step > int(self._ge_step[lk]):
+            comm.GE[lk] = state
+            self._ge_step[lk] = step
+        return comm.p_bad if state == 1 else comm.p_good
 
     def _links_from(self, j: int, comm, net):
         """The hosted receivers ``i`` of sender ``j`` (every agent for a proximity law)."""
@@ -346,7 +378,8 @@ class Exchange:
                 lk = i * n + j
                 comm.SENT[lk] += 1
                 step = msg.step + self.k0  # the model's draws by the run's step
-                if comm.p_loss > 0.0 and _draw(comm.LB[lk, 0], step) < comm.p_loss:
+                p_loss = self._loss_probability(comm, lk, j, step)
+                if p_loss > 0.0 and _draw(comm.LB[lk, 0], step) < p_loss:
                     comm.LOST[lk] += 1
                     continue
                 delay = tau
