@@ -33,6 +33,27 @@ def _env(**extra) -> dict:
     return env
 
 
+def _script(text: str) -> str:
+    """A script's source: ``text`` dedented, ``@PLANT_TEMPLATE@`` replaced by
+    :data:`PLANT_TEMPLATE` (the loop of one plant call)."""
+    return textwrap.dedent(text).replace("@PLANT_TEMPLATE@", repr(PLANT_TEMPLATE))
+
+
+def _python(cwd, args: list, env: dict, timeout: float = 600) -> str:
+    """The standard output of ``python ARGS`` run in ``cwd``, which must exit with 0."""
+    proc = subprocess.run(
+        [sys.executable, *args],
+        check=False,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+        cwd=cwd,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
 def _ctrl(n=1):
     return L1OutputFeedback(A_m=-np.eye(n), B_m=np.eye(n), W=-np.eye(n), k=10.0, T_s=1e-3)
 
@@ -316,12 +337,7 @@ def plant(t, x, u, p):
     return np.array([-x[0] + helper(u[0]) + sin(x[0]) + OFFSET[0]])
 
 
-TEMPLATE = '''
-@njit(cache=True)
-def run(t, x, u, p, out):
-    plant_f(t, x, u, p, out)
-    return out[0]
-'''
+TEMPLATE = @PLANT_TEMPLATE@
 x, u, p = np.array([0.5]), np.array([2.0]), np.zeros(0)
 mod = compile_loop(TEMPLATE, {"plant_f": Kernel(plant, returns=4)}, name="script")
 print(repr(float(mod.run(0.0, x, u, p, np.zeros(1)))), repr(float(plant(0.0, x, u, p)[0])))
@@ -330,18 +346,8 @@ print(repr(float(mod.run(0.0, x, u, p, np.zeros(1)))), repr(float(plant(0.0, x, 
 
 def test_script_function_sees_the_script_globals(tmp_path):
     script = tmp_path / "script_globals.py"
-    script.write_text(textwrap.dedent(SCRIPT_GLOBALS))
-    proc = subprocess.run(
-        [sys.executable, str(script)],
-        check=False,
-        capture_output=True,
-        text=True,
-        env=_env(),
-        timeout=600,
-        cwd=tmp_path,
-    )
-    assert proc.returncode == 0, proc.stderr
-    compiled, plain = (float(v) for v in proc.stdout.split())
+    script.write_text(_script(SCRIPT_GLOBALS))
+    compiled, plain = (float(v) for v in _python(tmp_path, [str(script)], _env()).split())
     assert compiled == pytest.approx(plain, rel=1e-15, abs=0)
     assert plain == pytest.approx(-0.5 + 3.0 * 2.0 + math.sin(0.5) + 0.25, rel=1e-15, abs=0)
 
@@ -393,17 +399,7 @@ def test_a_helper_edited_between_processes_is_recompiled(tmp_path):
     helper = tmp_path / "stale_helper.py"
 
     def run(**env):
-        proc = subprocess.run(
-            [sys.executable, "run.py"],
-            check=False,
-            capture_output=True,
-            text=True,
-            env=_env(**env),
-            timeout=900,
-            cwd=tmp_path,
-        )
-        assert proc.returncode == 0, proc.stderr
-        return float(proc.stdout.split()[-1])
+        return float(_python(tmp_path, ["run.py"], _env(**env), timeout=900).split()[-1])
 
     helper.write_text(textwrap.dedent(HELPER_V1))
     first = run()
@@ -501,12 +497,7 @@ def plant(t, x, u, p, dx):
     dx[0] = helpers.gain(x[0])
 
 
-TEMPLATE = '''
-@njit(cache=True)
-def run(t, x, u, p, out):
-    plant_f(t, x, u, p, out)
-    return out[0]
-'''
+TEMPLATE = @PLANT_TEMPLATE@
 OUTER = '''
 @njit(cache=True)
 def outer(x):
@@ -538,23 +529,13 @@ def test_a_loop_calling_a_helper_of_an_unimportable_module_runs_again(tmp_path, 
     loop whose helper lives in a module made at run time compiles in each process
     (a later process would fail to load it), and so does a loop that binds one of its
     functions; with the helper module a file, both load from the cache."""
-    (tmp_path / "script.py").write_text(textwrap.dedent(DYNAMIC_HELPER_SCRIPT))
+    (tmp_path / "script.py").write_text(_script(DYNAMIC_HELPER_SCRIPT))
     (tmp_path / "l1c_file_helpers.py").write_text(textwrap.dedent(FILE_HELPER))
     env = _env(L1COORD_CACHE_DIR=str(tmp_path / "loops"), NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     env["PYTHONPATH"] = str(tmp_path) + os.pathsep + env["PYTHONPATH"]
     runs = []
     for _ in range(2):
-        proc = subprocess.run(
-            [sys.executable, "script.py", where],
-            check=False,
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=600,
-            cwd=tmp_path,
-        )
-        assert proc.returncode == 0, proc.stderr
-        value, outer, hits, outer_hits = proc.stdout.split()
+        value, outer, hits, outer_hits = _python(tmp_path, ["script.py", where], env).split()
         runs.append((float(value), float(outer), int(hits), int(outer_hits)))
     assert [r[:2] for r in runs] == [(2.0, 4.0), (2.0, 4.0)]
     assert runs[0][2:] == (0, 0)
@@ -574,12 +555,7 @@ def plant(t, x, u, p, dx):
     dx[0] = -x[0]
 
 
-TEMPLATE = '''
-@njit(cache=True)
-def run(t, x, u, p, out):
-    plant_f(t, x, u, p, out)
-    return out[0]
-'''
+TEMPLATE = @PLANT_TEMPLATE@
 mod = compile_loop(TEMPLATE, {"plant_f": Kernel(plant)}, name="umask")
 print(mod.run(0.0, np.ones(1), np.zeros(1), np.zeros(0), np.zeros(1)))
 """
@@ -588,19 +564,9 @@ print(mod.run(0.0, np.ones(1), np.zeros(1), np.zeros(0), np.zeros(1)))
 def test_generated_modules_and_their_cache_follow_the_umask(tmp_path):
     loops, numba_dir = tmp_path / "loops", tmp_path / "numba"
     script = tmp_path / "umask_script.py"
-    script.write_text(textwrap.dedent(UMASK_SCRIPT))
+    script.write_text(_script(UMASK_SCRIPT))
     env = _env(L1COORD_CACHE_DIR=str(loops), NUMBA_CACHE_DIR=str(numba_dir))
-    proc = subprocess.run(
-        [sys.executable, str(script)],
-        check=False,
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=600,
-        cwd=tmp_path,
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert float(proc.stdout.split()[-1]) == -1.0
+    assert float(_python(tmp_path, [str(script)], env).split()[-1]) == -1.0
     files = [f for d in (loops, numba_dir) for f in d.rglob("*") if f.is_file()]
     assert any(f.suffix == ".py" for f in files) and any(f.suffix == ".nbi" for f in files)
     for f in files:
