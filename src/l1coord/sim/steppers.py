@@ -10,6 +10,11 @@ loops integrate with the same arithmetic.
 The generated step is ``name(t, x, u, p, h, d1, d2, d3, d4, xt)``: ``x`` is
 advanced in place; ``d1 .. d4`` (stage derivatives) and ``xt`` (the stage state)
 are scratch arrays of ``n`` entries (Euler uses ``d1``, the exact step ``xt``).
+
+RK4 runs its four stages as a loop with one call of the derivative, so the
+derivative's code (inlined into the loop) is compiled once, not once per stage;
+the stage states and the final combination are the classical ones, operation for
+operation.
 """
 
 from __future__ import annotations
@@ -22,16 +27,20 @@ STEPPER_NAMES = ("rk4", "euler", "exact")
 
 _BODIES = {
     "rk4": """
-    {f}(t, x, u, p, d1)
-    for i in range({n}):
-        xt[i] = x[i] + 0.5 * h * d1[i]
-    {f}(t + 0.5 * h, xt, u, p, d2)
-    for i in range({n}):
-        xt[i] = x[i] + 0.5 * h * d2[i]
-    {f}(t + 0.5 * h, xt, u, p, d3)
-    for i in range({n}):
-        xt[i] = x[i] + h * d3[i]
-    {f}(t + h, xt, u, p, d4)
+    for s in range(4):  # one call site of the derivative: its code is compiled once
+        if s == 0:
+            ts, xs, ds = t, x, d1
+        elif s == 1:
+            ts, xs, ds = t + 0.5 * h, xt, d2
+        elif s == 2:
+            ts, xs, ds = t + 0.5 * h, xt, d3
+        else:
+            ts, xs, ds = t + h, xt, d4
+        {f}(ts, xs, u, p, ds)
+        if s < 3:
+            c = h if s == 2 else 0.5 * h
+            for i in range({n}):
+                xt[i] = x[i] + c * ds[i]
     for i in range({n}):
         x[i] += h / 6.0 * (d1[i] + 2.0 * d2[i] + 2.0 * d3[i] + d4[i])
 """,
