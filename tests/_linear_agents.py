@@ -1,5 +1,7 @@
-"""A linear double-integrator agent and a small consensus framework, shared by the
-framework tests that compare the loop with the agent's own model."""
+"""Agents shared by the framework tests: a linear double-integrator agent and a small
+consensus framework (for the tests that compare the loop with the agent's own model),
+and the framework scenarios' heterogeneous group (for the tests of properties that hold
+for any uncertain agents: their loops are the scenarios' loops, compiled once)."""
 
 import numpy as np
 
@@ -16,6 +18,15 @@ def linear_agent(t, x, u, p, dx):
     for k in range(2):
         dx[k] = x[2 + k]
         dx[2 + k] = -10.0 * x[2 + k] + 2.0 * u[k]
+
+
+def scenario_agents(n):
+    """The chapter-6 and chapter-7 scenarios' group of ``n`` agents in the plane (nominal
+    parameters): varying-gain agents at even indices, internal-dynamics agents at odd ones."""
+    from l1coord import scenarios
+    from l1coord.scenarios.framework_scenarios import make_agents
+
+    return make_agents(dict(scenarios.get("ch7-consensus").values), "affine", n, None)
 
 
 def rk4_step(x, u, h):

@@ -4,7 +4,7 @@ import sys
 
 import numpy as np
 import pytest
-from _linear_agents import ALPHA, BETA, linear_agent
+from _linear_agents import ALPHA, BETA, linear_agent, scenario_agents
 
 from l1coord.cooperative import Consensus, FlockingAlgorithm2, simulate_ideal
 from l1coord.cooperative.ideal import network_kernels, network_module
@@ -79,7 +79,7 @@ def test_ideal_network_is_independent_of_the_real_agents(topology_kind):
             if topology_kind == "fixed"
             else SwitchingTopology(times=[0.0, 0.5, 1.2], graphs=[cycle(n), path(n), cycle(n)])
         )
-    agents = heterogeneous(NonAffineAgent(), n, seed=2)
+    agents = scenario_agents(n)
     ideal = simulate_ideal(law, q0, p0, topology=top, t_final=2.0, h=1e-3, record_every=10)
     runs = []
     # two designs of one tracker: different real agents from one compiled loop
@@ -187,7 +187,7 @@ def test_multirate_ideal_network_is_the_ideal_run_with_the_large_step():
     q0 = rng.uniform(-12, 12, size=(n, 2))
     p0 = rng.normal(size=(n, 2))
     top = ProximityTopology(radius=law.proximity_radius)
-    agents = heterogeneous(NonAffineAgent(), n, seed=2)
+    agents = scenario_agents(n)
     H, m = 1e-3, 10
     ideal = simulate_ideal(law, q0, p0, topology=top, t_final=2.0, h=H, record_every=10)
     fw = Framework(law=law, topology=top, agents=agents, tracker=L1Tracker(T_s=1e-4), q0=q0, p0=p0)

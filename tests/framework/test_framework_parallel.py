@@ -3,13 +3,13 @@
 import numba
 import numpy as np
 import pytest
+from _linear_agents import scenario_agents
 
 from l1coord.cooperative import FlockingAlgorithm2
 from l1coord.errors import ParameterTypeError
 from l1coord.framework import Framework, L1Tracker, simulate_framework
 from l1coord.framework.template import PARALLEL_MIN_AGENTS, loop_source
 from l1coord.graphs import ProximityTopology
-from l1coord.models.agents import NonAffineAgent, heterogeneous
 
 
 @pytest.fixture
@@ -28,7 +28,7 @@ def _framework(n=24, x0=None):
     return Framework(
         law=law,
         topology=ProximityTopology(radius=law.proximity_radius),
-        agents=heterogeneous(NonAffineAgent(), n, seed=3),
+        agents=scenario_agents(n),
         tracker=L1Tracker(T_s=1e-3),
         q0=q0,
         p0=p0,

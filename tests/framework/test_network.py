@@ -10,13 +10,13 @@ import dataclasses
 
 import numpy as np
 import pytest
+from _linear_agents import scenario_agents
 
 from l1coord.cooperative import Consensus, LeaderConsensus
 from l1coord.errors import ShapeError, ValidationError
 from l1coord.framework import Framework, L1Tracker, simulate_framework
 from l1coord.framework.network import CommModel, uniform01
 from l1coord.graphs import complete, cycle
-from l1coord.models.agents import NonAffineAgent, heterogeneous
 
 H = 1e-3
 
@@ -26,7 +26,7 @@ def _fw(n=4, topology=None, law=None, seed=3, **kw):
     return Framework(
         law=law or Consensus(gamma=1.0),
         topology=topology or cycle(n),
-        agents=heterogeneous(NonAffineAgent(), n, seed=1),
+        agents=scenario_agents(n),
         tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=H),
         q0=rng.normal(size=(n, 2)),
         p0=rng.normal(size=(n, 2)),

@@ -16,13 +16,13 @@ The framework's consensus converges at 95 % of it and diverges at 105 %.
 
 import numpy as np
 import pytest
+from _linear_agents import scenario_agents
 from scipy.optimize import brentq
 
 from l1coord.cooperative import Consensus
 from l1coord.framework import Framework, L1Tracker, simulate_framework
 from l1coord.framework.network import CommModel
 from l1coord.graphs import cycle
-from l1coord.models.agents import NonAffineAgent, heterogeneous
 
 N, KP, KV = 6, 1.0, 1.0  # Consensus(gamma = 1): k_p = 1, k_v = gamma
 H = 2e-3
@@ -105,7 +105,7 @@ def _disagreement_trend(form, tau, t_final):
     fw = Framework(
         law=Consensus(gamma=KV),
         topology=cycle(N),
-        agents=heterogeneous(NonAffineAgent(), N, seed=1),
+        agents=scenario_agents(N),
         tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=H),
         q0=rng.normal(size=(N, 2)),
         p0=rng.normal(size=(N, 2)),
