@@ -1,4 +1,5 @@
-"""The compiled neighbour search loads from Numba's on-disk cache in a new process."""
+"""The compiled neighbour search, alone and inside a proximity ideal network, loads from
+Numba's on-disk cache in a new process."""
 
 from __future__ import annotations
 

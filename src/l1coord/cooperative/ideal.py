@@ -373,11 +373,6 @@ def _verlet_filter(q, radius, cand_ptr, cand_idx, indptr, indices):
 STEP_SOURCE = """
 from l1coord.cooperative.ideal import EULER, STATUS_COLLISION, STATUS_NONFINITE, STATUS_OK
 from l1coord.cooperative.ideal import Network, _leader_at
-from l1coord.cooperative.neighbors import _compiled as _neighbour_search
-
-# the neighbour search's own module, which a proximity graph calls (see _search), loaded
-# before Numba loads this module's compiled code from its cache
-_neighbour_search("proximity_auto")
 
 
 @njit(cache=True)
@@ -515,6 +510,13 @@ generated module (:func:`network_module`) holds it, with the law's kernel bound 
 
 
 _TEMPLATE = """
+from l1coord.cooperative.neighbors import _compiled as _neighbour_search
+
+# the neighbour search's own module, which a proximity graph calls (see _search), loaded
+# before Numba loads this module's compiled code from its cache
+_neighbour_search("proximity_auto")
+
+
 @njit(cache=True)
 def run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
     integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info)
