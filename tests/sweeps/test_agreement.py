@@ -63,7 +63,6 @@ def test_one_batch_spans_grid_points_that_share_the_loop(monkeypatch):
 
 
 @pytest.mark.slow
-@pytest.mark.filterwarnings("ignore:Port .* is already in use:UserWarning")
 def test_local_cluster_with_and_without_batches_equals_serial(reference, tmp_path):
     one = run_sweep(SWEEP, tmp_path / "one", executor="local", n_workers=2, batch_size=1)
     assert one.executor == "local" and one.n_tasks == 12

@@ -199,3 +199,23 @@ def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path):
     )
     assert proc.returncode == 1
     assert proc.stderr.count("\n") == 1 and "cannot connect to the Dask scheduler" in proc.stderr
+
+
+def test_local_clusters_side_by_side_listen_on_free_loopback_ports():
+    # Dask's scheduler starts an HTTP server even without a dashboard, on port 8787 by
+    # default: two local clusters at once (two sweeps, or a sweep beside a tune) would
+    # contend for it. Each listens on a free port of 127.0.0.1 instead.
+    from l1coord.sweeps._dask import start_local
+
+    started = [start_local(1, {}) for _ in range(2)]
+    try:
+        servers = [cluster.scheduler.http_server for cluster, _ in started]
+        assert [s.address for s in servers] == ["127.0.0.1", "127.0.0.1"]
+        ports = [s.port for s in servers]
+        assert 8787 not in ports and ports[0] != ports[1] and min(ports) > 0
+        for cluster, _ in started:
+            assert cluster.scheduler.address.startswith("tcp://127.0.0.1:")
+    finally:
+        for cluster, client in reversed(started):  # each client restores the one before
+            client.close()
+            cluster.close()

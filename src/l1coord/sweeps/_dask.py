@@ -34,13 +34,19 @@ class WorkerSetup(WorkerPlugin):
 
 
 def start_local(n_workers: int, env: Mapping[str, str]) -> tuple[LocalCluster, Client]:
-    """A local cluster of ``n_workers`` processes with one thread each, on 127.0.0.1."""
+    """A local cluster of ``n_workers`` processes with one thread each, on 127.0.0.1.
+
+    No dashboard; the scheduler's HTTP server (Dask's metrics routes, which it starts
+    even without a dashboard) listens on a free port of 127.0.0.1, not on Dask's default
+    port 8787, so clusters started side by side do not contend for one port.
+    """
     cluster = LocalCluster(
         n_workers=n_workers,
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
+        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
         silence_logs=logging.ERROR,
         env=dict(env),
     )
