@@ -189,6 +189,76 @@ def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
     )
 
 
+def _with_room(csr, room):
+    # the CSR with `room` free slots past its entries, as the loops' graph buffers have
+    indptr, indices, weights = csr
+    return (
+        indptr,
+        np.concatenate([indices, np.zeros(room, np.int64)]),
+        np.concatenate([weights, np.full(room, np.nan)]),
+    )
+
+
+@pytest.mark.parametrize("room", [0, 31, 32, 100, 10_000])
+def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room):
+    # 2-D: with no room (or less than two blocks of 16) one pair at a time; with 32 slots,
+    # blocks of 16 entries and a clump whose rows are longer than a block; with more room,
+    # blocks of 50 and of PAIR_BLOCK (256) rows at a time
+    from numba import njit
+
+    from l1coord.cooperative.flocking import (
+        PAIR_BLOCK,
+        flocking_alpha_symmetric_accel,
+        flocking_beta_symmetric_accel,
+        flocking_gamma_symmetric_accel,
+    )
+
+    assert PAIR_BLOCK == 256
+    rng = np.random.default_rng(7)
+    n = 400
+    q = rng.uniform(0, 120, (n, 2))
+    q[:40] = rng.uniform(0, 3.0, (40, 2))  # a clump: rows of about 40 entries
+    p = rng.normal(size=(n, 2))
+    lead = rng.normal(size=6)
+    law3 = FlockingAlgorithm3(
+        P,
+        sphere_centres=[[60.0, 60.0]],
+        sphere_radii=[3.0],
+        wall_points=[[0.0, -3.0]],
+        wall_normals=[[0.0, 1.0]],
+    )
+    csr = proximity_neighbors(q, P.r)
+    assert np.diff(csr[0]).max() > 32  # rows longer than the smallest blocks
+    roomy = _with_room(csr, room)
+    cases = [
+        (flocking_alpha_symmetric_accel, flocking_alpha_accel, P.pack()),
+        (flocking_gamma_symmetric_accel, FlockingAlgorithm2.kernel, P.pack()),
+        (flocking_beta_symmetric_accel, flocking_beta_accel, law3.pack()),
+    ]
+    for symmetric, kernel, prm in cases:
+        ref, got = np.empty((n, 2)), np.empty((n, 2))
+        assert kernel(0.0, q, p, prm, *csr, lead, ref) == -1
+        assert symmetric(0.0, q, p, prm, *roomy, lead, got) == -1
+        np.testing.assert_array_equal(got, ref)
+    # compiled: the vectorised pair terms give the same bits
+    got = np.empty((n, 2))
+    assert njit(flocking_alpha_symmetric_accel)(0.0, q, p, P.pack(), *roomy, lead, got) == -1
+    flocking_alpha_accel(0.0, q, p, P.pack(), *csr, lead, ref)
+    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(roomy[2][: csr[2].size], 1.0)  # the graph's weights kept
+    # a coincident pair is flagged at the smaller index, inside the clump and outside it
+    for a, b in ((30, 12), (300, 150)):
+        qc = q.copy()
+        qc[a] = qc[b]
+        csr = proximity_neighbors(qc, P.r)
+        expect = flocking_alpha_accel(0.0, qc, p, P.pack(), *csr, lead, ref)
+        assert expect == min(a, b)
+        assert (
+            flocking_alpha_symmetric_accel(0.0, qc, p, P.pack(), *_with_room(csr, room), lead, got)
+            == expect
+        )
+
+
 def test_compiled_integrator_is_a_cached_generated_module():
     import os
     import pathlib

@@ -50,7 +50,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from numba.extending import register_jitable
+from numba import njit
+from numba.extending import overload, register_jitable
 
 from .._validate import as_array, as_vector, positive
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
@@ -160,20 +161,126 @@ def _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a):
     return status
 
 
+PAIR_BLOCK = 256
+"""Pairs per block of the vectorised evaluation in :func:`flocking_alpha_symmetric_accel` (2-D)."""
+
+_PAIR_BLOCK_MIN = 16
+
+
 @register_jitable
-def _alpha_terms_symmetric(q, p, prm, indptr, indices, out, c1a, c2a):
-    # each unordered pair once: row i, entries j > i; f_ij is added to i and subtracted from j.
-    # f_ji = -f_ij exactly (r2 and the differences are exact under negation) and every
-    # out[i] receives its terms in the order of _alpha_terms (rows ascending, j ascending
-    # within a row), so the sums are the same floating-point operations in the same order.
-    n, dim = q.shape
-    eps, apb, amb, c, h, d_alpha, inv_ra, kb = _alpha_constants(prm)
+def _alpha_pairs(r2, rho, count, eps, apb, amb, c, h, d_alpha, inv_ra, kb):
+    # _alpha_pair of r2[:count] without branches, in place: the g of each pair into r2, its
+    # rho_h into rho.  For x < 1 these are _alpha_pair's operations (below h the bump's
+    # polynomial at 0 is exactly 1); for x >= 1, rho = 0 and the caller skips the pair as
+    # it skips _alpha_pair's (0, 0).  Compiled with error_model="numpy" the loop is
+    # vectorised; Python's error model checks every division for zero, which keeps it
+    # scalar, and no divisor here can be zero (each is at least 1).
+    for e in range(count):
+        root = math.sqrt(1.0 + eps * r2[e])
+        z = r2[e] / (root + 1.0)
+        x = z * inv_ra
+        cq = _cos_quarter(max(x - h, 0.0) * kb)
+        b = 0.0 if x >= 1.0 else cq * cq
+        s = z - d_alpha + c
+        r2[e] = b * 0.5 * (apb * s / math.sqrt(1.0 + s * s) + amb) / root
+        rho[e] = b
+
+
+_VECTORISED: list = []
+
+
+def _pair_block(r2, rho, count, eps, apb, amb, c, h, d_alpha, inv_ra, kb):
+    """The pair terms of one block (:func:`_alpha_pairs`).
+
+    Compiled code calls :func:`_alpha_pairs` compiled on its own with
+    ``error_model="numpy"``, so the loop is vectorised; plain Python runs the plain
+    function.
+    """
+    _alpha_pairs(r2, rho, count, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+
+
+@overload(_pair_block)
+def _pair_block_compiled(r2, rho, count, eps, apb, amb, c, h, d_alpha, inv_ra, kb):
+    if not _VECTORISED:
+        _VECTORISED.append(njit(error_model="numpy")(_alpha_pairs))
+    fn = _VECTORISED[0]
+
+    def impl(r2, rho, count, eps, apb, amb, c, h, d_alpha, inv_ra, kb):
+        fn(r2, rho, count, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+
+    return impl
+
+
+@register_jitable
+def _alpha_rows_2d(q, p, i0, i1, indptr, indices, out, c1a, c2a, consts, status):
+    # the pair terms of the upper entries (j > i) of rows i0 .. i1 - 1, one pair at a time
+    eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
+    for i in range(i0, i1):
+        qi0 = q[i, 0]
+        qi1 = q[i, 1]
+        pi0 = p[i, 0]
+        pi1 = p[i, 1]
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            if j <= i:
+                continue
+            d0 = q[j, 0] - qi0
+            d1 = q[j, 1] - qi1
+            r2 = d0 * d0 + d1 * d1
+            if r2 == 0.0 and status < 0:
+                status = i
+            g, rho = _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+            if rho == 0.0:
+                continue
+            g = c1a * 1.0 * g
+            aij = c2a * 1.0 * rho
+            f0 = g * d0 + aij * (p[j, 0] - pi0)
+            f1 = g * d1 + aij * (p[j, 1] - pi1)
+            out[i, 0] += f0
+            out[i, 1] += f1
+            out[j, 0] -= f0
+            out[j, 1] -= f1
+    return status
+
+
+@register_jitable
+def _alpha_blocks_2d(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts):
+    # _alpha_rows_2d over all rows, in blocks of whole rows with at most len(gbuf) entries:
+    # the squared distances of a block's pairs are gathered, their terms evaluated by the
+    # vectorised _pair_block, then added row by row in the same order as _alpha_rows_2d, so
+    # the sums are the same floating-point operations in the same order.  A row longer
+    # than the block is done by _alpha_rows_2d.
+    n = q.shape[0]
+    eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
+    cap = gbuf.shape[0]
     status = -1
-    for i in range(n):
-        for k in range(dim):
-            out[i, k] = 0.0
-    if dim == 2:  # the common case, without inner loops over the axes
-        for i in range(n):
+    i0 = 0
+    while i0 < n:
+        k = 0
+        i1 = i0
+        while i1 < n and k + (indptr[i1 + 1] - indptr[i1]) <= cap:
+            qi0 = q[i1, 0]
+            qi1 = q[i1, 1]
+            for e in range(indptr[i1], indptr[i1 + 1]):
+                j = indices[e]
+                d0 = q[j, 0] - qi0
+                d1 = q[j, 1] - qi1
+                r2 = d0 * d0 + d1 * d1
+                up = j > i1
+                if up and r2 == 0.0 and status < 0:
+                    status = i1
+                gbuf[k] = r2  # kept only for an upper entry
+                k += up
+            i1 += 1
+        if i1 == i0:
+            status = _alpha_rows_2d(
+                q, p, i0, i0 + 1, indptr, indices, out, c1a, c2a, consts, status
+            )
+            i0 += 1
+            continue
+        _pair_block(gbuf, rbuf, k, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+        k = 0
+        for i in range(i0, i1):
             qi0 = q[i, 0]
             qi1 = q[i, 1]
             pi0 = p[i, 0]
@@ -182,23 +289,46 @@ def _alpha_terms_symmetric(q, p, prm, indptr, indices, out, c1a, c2a):
                 j = indices[e]
                 if j <= i:
                     continue
-                d0 = q[j, 0] - qi0
-                d1 = q[j, 1] - qi1
-                r2 = d0 * d0 + d1 * d1
-                if r2 == 0.0 and status < 0:
-                    status = i
-                g, rho = _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+                g = gbuf[k]
+                rho = rbuf[k]
+                k += 1
                 if rho == 0.0:
                     continue
                 g = c1a * 1.0 * g
                 aij = c2a * 1.0 * rho
-                f0 = g * d0 + aij * (p[j, 0] - pi0)
-                f1 = g * d1 + aij * (p[j, 1] - pi1)
+                f0 = g * (q[j, 0] - qi0) + aij * (p[j, 0] - pi0)
+                f1 = g * (q[j, 1] - qi1) + aij * (p[j, 1] - pi1)
                 out[i, 0] += f0
                 out[i, 1] += f1
                 out[j, 0] -= f0
                 out[j, 1] -= f1
-        return status
+        i0 = i1
+    return status
+
+
+@register_jitable
+def _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, c1a, c2a):
+    # each unordered pair once: row i, entries j > i; f_ij is added to i and subtracted from j.
+    # f_ji = -f_ij exactly (r2 and the differences are exact under negation) and every
+    # out[i] receives its terms in the order of _alpha_terms (rows ascending, j ascending
+    # within a row), so the sums are the same floating-point operations in the same order.
+    # In 2-D, when weights has room past the graph's entries for two blocks of at least
+    # _PAIR_BLOCK_MIN, the pair terms are evaluated in vectorised blocks there.
+    n, dim = q.shape
+    consts = _alpha_constants(prm)
+    eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
+    status = -1
+    for i in range(n):
+        for k in range(dim):
+            out[i, k] = 0.0
+    if dim == 2:  # the common case, without inner loops over the axes
+        nnz = indptr[n]
+        room = min(PAIR_BLOCK, (weights.shape[0] - nnz) // 2)
+        if room >= _PAIR_BLOCK_MIN:
+            gbuf = weights[nnz : nnz + room]
+            rbuf = weights[nnz + room : nnz + 2 * room]
+            return _alpha_blocks_2d(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts)
+        return _alpha_rows_2d(q, p, 0, n, indptr, indices, out, c1a, c2a, consts, status)
     for i in range(n):
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
@@ -346,18 +476,22 @@ def flocking_alpha_symmetric_accel(t, q, p, prm, indptr, indices, weights, leade
     once and added to ``u_i`` and subtracted from ``u_j`` (``f_ji = -f_ij``,
     Olfati-Saber 2006, eq. (23)).  Every ``u_i`` receives its terms in the same
     order as :func:`flocking_alpha_accel`, so the result is the same to the last
-    bit (checked in the tests), at about half the cost.  ``weights`` are not
-    read.  Returns -1 or the first agent in collision, as the per-law kernels.
+    bit (checked in the tests), at about half the cost.  The entries of ``weights``
+    are not read.  In 2-D, when ``weights`` has room past the graph's ``indptr[-1]``
+    entries (the slots the neighbour search also uses as scratch; the loops' graph
+    buffers have it), the pair terms are evaluated there in vectorised blocks of up to
+    :data:`PAIR_BLOCK` pairs: the same operations, so the same result, in about half the
+    time again.  Returns -1 or the first agent in collision, as the per-law kernels.
     This is the kernel the compiled loops bind for :class:`FlockingAlgorithm1`.
     """
-    return _alpha_terms_symmetric(q, p, prm, indptr, indices, out, 1.0, 1.0)
+    return _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, 1.0, 1.0)
 
 
 @register_jitable
 def flocking_gamma_symmetric_accel(t, q, p, prm, indptr, indices, weights, leader, out):
     """Algorithm 2 on a symmetric unit-weight CSR (as :func:`flocking_alpha_symmetric_accel`),
     equal to :func:`flocking_gamma_accel` to the last bit."""
-    status = _alpha_terms_symmetric(q, p, prm, indptr, indices, out, 1.0, 1.0)
+    status = _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, 1.0, 1.0)
     _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], False, out)
     return status
 
@@ -367,7 +501,7 @@ def flocking_beta_symmetric_accel(t, q, p, prm, indptr, indices, weights, leader
     """Algorithm 3 on a symmetric unit-weight CSR (as :func:`flocking_alpha_symmetric_accel`),
     equal to :func:`flocking_beta_accel` to the last bit."""
     o = N_FLOCKING_PARAMS
-    status = _alpha_terms_symmetric(q, p, prm, indptr, indices, out, prm[o], prm[o + 1])
+    status = _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, prm[o], prm[o + 1])
     return _beta_gamma_terms(q, p, prm, leader, out, status)
 
 
