@@ -1,4 +1,4 @@
-"""Per-step cost of flocking Algorithm 1 on the proximity graph, from 100 to 100,000 agents.
+"""Per-step cost of flocking Algorithm 1 on the proximity graph, from 100 to 1,000,000 agents.
 
 What is measured
 ----------------
@@ -12,12 +12,13 @@ implementations run on the same states:
   (:func:`~l1coord.cooperative.ideal.compiled_integrator`): dense-grid
   cell list (counting sort by linear cell index, three contiguous range scans
   per agent), CSR neighbours with sorted rows, each unordered pair evaluated
-  once; time per step = wall time of a multi-step call divided by its step
-  count (the loop does one extra force evaluation at the end to check for
-  collisions; it is included);
+  once, the pair terms in vectorised blocks; one core; time per step = wall time
+  of a multi-step call divided by its step count (the loop does one extra force
+  evaluation at the end to check for collisions; it is included);
 * **dense NumPy**: all pairs as ``(N, N, 2)`` arrays (up to 1,000 agents);
 * **cKDTree**: ``scipy.spatial.cKDTree.query_pairs`` each step, then vectorised
-  NumPy over the pairs (``np.bincount`` to accumulate the antisymmetric forces).
+  NumPy over the pairs (``np.bincount`` to accumulate the antisymmetric forces),
+  on one core (``query_pairs`` has no parallel mode).
 
 Agents start on a square lattice of spacing 5.5 with uniform jitter of +-1, so
 each has 5-10 neighbours; velocities are N(0, 0.5^2).  All three give the same
@@ -25,15 +26,17 @@ state after one step (checked to 1e-9 relative by :func:`agreement`, which the
 test suite also runs on small flocks; the script exits with status 1 when the
 check fails).  Reported: best-of-repeats
 per-step times, ratios, the least-squares growth exponent of our time over
-N = 1,000 ... 100,000, and the bytes per agent of every array our step uses
-(the compiled loop allocates nothing per step).
+N = 1,000 ... 100,000, agent-updates per second at 1,000,000 agents, and the
+bytes per agent of every array our step uses (the compiled loop allocates
+nothing per step).
 
-Targets: at N = 10,000 ours at least 5x faster per step than cKDTree; growth at
-most N^1.15; memory linear in N.
+Targets: at N = 10,000 ours at least 10x faster per step than cKDTree; at
+N = 1,000,000 at least 10^7 agent-updates per second; growth at most N^1.15;
+memory linear in N.
 
-Run: ``python benchmarks/flocking_scale.py`` (about a minute, most of it the
-100,000-agent cKDTree steps, plus about ten seconds for the first compile when
-the cache is empty).
+Run: ``python benchmarks/flocking_scale.py`` (two to three minutes, most of it the
+cKDTree steps at 100,000 and 1,000,000 agents, plus about fifteen seconds for the
+first compile when the cache is empty).
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ from l1coord.potentials import FlockingParams, bump, phi_alpha
 
 PARAMS = FlockingParams()
 H = 0.01
-SIZES = (100, 1_000, 10_000, 100_000)
+SIZES = (100, 1_000, 10_000, 100_000, 1_000_000)
 DENSE_MAX = 1_000
 
 
@@ -191,28 +194,33 @@ def main() -> int:
         )
 
     print(
-        f"\n{'N':>8} {'nbrs':>5} {'ours [us]':>11} {'cKDTree [us]':>13} {'dense [us]':>11} "
-        f"{'kd/ours':>8} {'dense/ours':>10} {'max rel diff':>12} {'B/agent':>8}"
+        f"\n{'N':>9} {'nbrs':>5} {'ours [us]':>11} {'cKDTree [us]':>13} "
+        f"{'dense [us]':>11} {'kd/ours':>8} {'dense/ours':>10} {'max rel diff':>12} {'B/agent':>8}"
     )
     for n, r in results.items():
         dense = f"{r['dense'] * 1e6:11.1f}" if not math.isnan(r["dense"]) else f"{'-':>11}"
         ratio_d = f"{r['dense'] / r['ours']:10.1f}" if not math.isnan(r["dense"]) else f"{'-':>10}"
         print(
-            f"{n:>8} {r['neighbours']:5.2f} {r['ours'] * 1e6:11.1f} {r['kdtree'] * 1e6:13.1f} "
-            f"{dense} {r['kdtree'] / r['ours']:8.1f} {ratio_d} {r['diff']:12.1e} "
-            f"{r['bytes']:8.0f}"
+            f"{n:>9} {r['neighbours']:5.2f} {r['ours'] * 1e6:11.1f} "
+            f"{r['kdtree'] * 1e6:13.1f} {dense} {r['kdtree'] / r['ours']:8.1f} {ratio_d} "
+            f"{r['diff']:12.1e} {r['bytes']:8.0f}"
         )
-    ns = np.array([n for n in SIZES if n >= 1_000], float)
+    ns = np.array([n for n in SIZES if 1_000 <= n <= 100_000], float)
     times = np.array([results[int(n)]["ours"] for n in ns])
     slope = np.polyfit(np.log(ns), np.log(times), 1)[0]
     speedup = results[10_000]["kdtree"] / results[10_000]["ours"]
     print(f"\ngrowth exponent of ours, N = 1,000 ... 100,000: {slope:.3f} (target <= 1.15)")
-    print(f"speed-up over cKDTree at N = 10,000: {speedup:.2f}x (target >= 5x)")
+    print(f"speed-up over cKDTree at N = 10,000: {speedup:.2f}x (target >= 10x)")
+    ok = slope <= 1.15 and speedup >= 10
+    big = max(SIZES)
+    if big >= 1_000_000:
+        rate = big / results[big]["ours"]
+        print(f"agent-updates per second at N = {big:,}: {rate:.3g} (target >= 1e7)")
+        ok = ok and rate >= 1e7
     print(
         "memory: bytes per agent of our arrays is constant in N (linear memory): "
         + ", ".join(f"{results[n]['bytes']:.0f}" for n in SIZES)
     )
-    ok = slope <= 1.15 and speedup >= 5
     print("targets met" if ok else "TARGETS NOT MET")
     worst = float(np.max([r["diff"] for r in results.values()]))
     agree = worst <= TOLERANCE  # a NaN fails
