@@ -597,13 +597,14 @@ class _Pool:
         pending: dict = {}
         i = 0
         try:
-            while i < n or pending:
-                while i < n and len(pending) < self.width:
-                    pending[self.client.submit(evaluate_design, *start(i), pure=False)] = i
-                    i += 1
-                done, _ = wait(list(pending), return_when="FIRST_COMPLETED")
-                for f in sorted(done, key=pending.__getitem__):
-                    finish(pending.pop(f), self._result(f))
+            with self.client.as_current():  # the study's client, not Dask's default
+                while i < n or pending:
+                    while i < n and len(pending) < self.width:
+                        pending[self.client.submit(evaluate_design, *start(i), pure=False)] = i
+                        i += 1
+                    done, _ = wait(list(pending), return_when="FIRST_COMPLETED")
+                    for f in sorted(done, key=pending.__getitem__):
+                        finish(pending.pop(f), self._result(f))
         finally:
             for f in pending:
                 f.cancel()

@@ -204,18 +204,28 @@ def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path):
 def test_local_clusters_side_by_side_listen_on_free_loopback_ports():
     # Dask's scheduler starts an HTTP server even without a dashboard, on port 8787 by
     # default: two local clusters at once (two sweeps, or a sweep beside a tune) would
-    # contend for it. Each listens on a free port of 127.0.0.1 instead.
+    # contend for it. Each listens on a free port of 127.0.0.1 instead. Neither client
+    # becomes Dask's default scheduler, so closing them in any order leaves none behind.
+    import distributed
+
     from l1coord.sweeps._dask import start_local
 
+    with pytest.raises(ValueError):
+        distributed.default_client()  # none before
     started = [start_local(1, {}) for _ in range(2)]
     try:
         servers = [cluster.scheduler.http_server for cluster, _ in started]
         assert [s.address for s in servers] == ["127.0.0.1", "127.0.0.1"]
         ports = [s.port for s in servers]
         assert 8787 not in ports and ports[0] != ports[1] and min(ports) > 0
-        for cluster, _ in started:
+        for cluster, client in started:
             assert cluster.scheduler.address.startswith("tcp://127.0.0.1:")
+            assert client.submit(sum, [1, 2]).result() == 3
+        with pytest.raises(ValueError):
+            distributed.default_client()
     finally:
-        for cluster, client in reversed(started):  # each client restores the one before
+        for cluster, client in started:
             client.close()
             cluster.close()
+    with pytest.raises(ValueError):
+        distributed.default_client()

@@ -38,7 +38,9 @@ def start_local(n_workers: int, env: Mapping[str, str]) -> tuple[LocalCluster, C
 
     No dashboard; the scheduler's HTTP server (Dask's metrics routes, which it starts
     even without a dashboard) listens on a free port of 127.0.0.1, not on Dask's default
-    port 8787, so clusters started side by side do not contend for one port.
+    port 8787, so clusters started side by side do not contend for one port.  The client
+    does not become Dask's default scheduler: the sweep submits its tasks to it, and the
+    caller's own Dask setup is left as it was.
     """
     cluster = LocalCluster(
         n_workers=n_workers,
@@ -51,7 +53,7 @@ def start_local(n_workers: int, env: Mapping[str, str]) -> tuple[LocalCluster, C
         env=dict(env),
     )
     try:
-        client = Client(cluster)
+        client = Client(cluster, set_as_default=False)
         client.register_plugin(WorkerSetup(env), name=PLUGIN_NAME)
     except BaseException:
         cluster.close()
@@ -62,7 +64,8 @@ def start_local(n_workers: int, env: Mapping[str, str]) -> tuple[LocalCluster, C
 def connect(address: str, env: Mapping[str, str]) -> Client:
     """A client of the running scheduler at ``address``, with the worker setup registered.
 
-    Waits up to Dask's ``distributed.comm.timeouts.connect`` for the scheduler.
+    Waits up to Dask's ``distributed.comm.timeouts.connect`` for the scheduler.  The
+    client does not become Dask's default scheduler (see :func:`start_local`).
     """
     import dask
 
@@ -70,7 +73,7 @@ def connect(address: str, env: Mapping[str, str]) -> Client:
 
     timeout = dask.config.get("distributed.comm.timeouts.connect")
     try:
-        client = Client(address)
+        client = Client(address, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise SchedulerError(
             f"argument 'scheduler': cannot connect to the Dask scheduler at "

@@ -478,13 +478,14 @@ def _run_locked(
 
             futures = [client.submit(run_task, task, pure=False) for task in tasks]
             which = {f.key: t for f, t in zip(futures, tasks)}
-            for fut in as_completed(futures):
-                try:
-                    store_all(fut.result())
-                except Exception as exc:  # lost task: its runs stay to do
-                    lost.append(f"{len(which[fut.key].runs)} runs: {_error_text(exc)}")
-                finally:
-                    fut.release()
+            with client.as_current():  # the sweep's client, not Dask's default
+                for fut in as_completed(futures):
+                    try:
+                        store_all(fut.result())
+                    except Exception as exc:  # lost task: its runs stay to do
+                        lost.append(f"{len(which[fut.key].runs)} runs: {_error_text(exc)}")
+                    finally:
+                        fut.release()
     finally:
         if client is not None:
             client.close()
