@@ -203,17 +203,17 @@ def _with_room(csr, room):
 def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room):
     # 2-D: with no room (or less than two blocks of 16) one pair at a time; with 32 slots,
     # blocks of 16 entries and a clump whose rows are longer than a block; with more room,
-    # blocks of 50 and of PAIR_BLOCK (256) rows at a time
+    # blocks of 50 and of 256 entries
     from numba import njit
 
     from l1coord.cooperative.flocking import (
-        PAIR_BLOCK,
+        _PAIR_BLOCK,
         flocking_alpha_symmetric_accel,
         flocking_beta_symmetric_accel,
         flocking_gamma_symmetric_accel,
     )
 
-    assert PAIR_BLOCK == 256
+    assert _PAIR_BLOCK == 256
     rng = np.random.default_rng(7)
     n = 400
     q = rng.uniform(0, 120, (n, 2))

@@ -64,3 +64,24 @@ def test_a_proximity_ideal_network_loads_in_a_new_process_with_the_shared_search
         hits, misses, total = b.split()
         assert int(hits) >= 1 and int(misses) == 0, runs[1].stdout
         assert total == a.split()[2]  # the same run
+
+
+_FIXED_SCRIPT = """
+from l1coord.cooperative import Consensus, FlockingAlgorithm1, neighbors
+from l1coord.cooperative.ideal import network_kernels, network_module
+network_module(network_kernels(Consensus(1.0)))
+print(len(neighbors._COMPILED))
+network_module(network_kernels(FlockingAlgorithm1()))
+print(len(neighbors._COMPILED))
+"""
+
+
+def test_only_a_proximity_network_loads_the_neighbour_search():
+    # a law on a fixed graph never searches: its network's module does not load (or, the
+    # first time, generate) the search's module; a proximity law's module does
+    proc = subprocess.run(
+        [sys.executable, "-c", _FIXED_SCRIPT], capture_output=True, text=True, timeout=900
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    fixed, proximity = map(int, proc.stdout.split())
+    assert fixed == 0 and proximity > 0, proc.stdout

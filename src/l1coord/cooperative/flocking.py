@@ -161,8 +161,7 @@ def _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a):
     return status
 
 
-PAIR_BLOCK = 256
-"""Pairs per block of the vectorised evaluation in :func:`flocking_alpha_symmetric_accel` (2-D)."""
+_PAIR_BLOCK = 256  # pairs per block of the vectorised evaluation (2-D)
 
 _PAIR_BLOCK_MIN = 16
 
@@ -323,7 +322,7 @@ def _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, c1a, c2a):
             out[i, k] = 0.0
     if dim == 2:  # the common case, without inner loops over the axes
         nnz = indptr[n]
-        room = min(PAIR_BLOCK, (weights.shape[0] - nnz) // 2)
+        room = min(_PAIR_BLOCK, (weights.shape[0] - nnz) // 2)
         if room >= _PAIR_BLOCK_MIN:
             gbuf = weights[nnz : nnz + room]
             rbuf = weights[nnz + room : nnz + 2 * room]
@@ -480,9 +479,9 @@ def flocking_alpha_symmetric_accel(t, q, p, prm, indptr, indices, weights, leade
     are not read.  In 2-D, when ``weights`` has room past the graph's ``indptr[-1]``
     entries (the slots the neighbour search also uses as scratch; the loops' graph
     buffers have it), the pair terms are evaluated there in vectorised blocks of up to
-    :data:`PAIR_BLOCK` pairs: the same operations, so the same result, in about half the
-    time again.  Returns -1 or the first agent in collision, as the per-law kernels.
-    This is the kernel the compiled loops bind for :class:`FlockingAlgorithm1`.
+    256 pairs: the same operations, so the same result, in about 0.6 of the time.
+    Returns -1 or the first agent in collision, as the per-law kernels.  This is the
+    kernel the compiled loops bind for :class:`FlockingAlgorithm1`.
     """
     return _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, 1.0, 1.0)
 

@@ -18,8 +18,8 @@ parameters, the graph buffers and the virtual leader).  Per step of length
 ``(q, p)``), at every force evaluation:
 
 * for a proximity law the CSR neighbour structure is recomputed from the stage
-  positions (:func:`l1coord.cooperative.neighbors.proximity_auto`, compiled once in
-  its own cached module and called by every network; the alpha
+  positions (:func:`l1coord.cooperative.neighbors.proximity_search`: ``proximity_auto``
+  compiled once in its own cached module and called by every network; the alpha
   forces vanish smoothly at ``r``, so the field is continuous); the built-in
   flocking laws then evaluate each unordered pair once
   (:func:`l1coord.cooperative.flocking.flocking_alpha_symmetric_accel`, equal to
@@ -39,7 +39,7 @@ from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
-from numba.extending import overload, register_jitable
+from numba.extending import register_jitable
 
 from .._budget import check_recording, check_steps
 from .._validate import as_array, positive, positive_int, progress_callback, steps_per
@@ -49,7 +49,7 @@ from ..sim.driver import chunks, topology_segments
 from ..sim.result import SimulationResult, Status, versions
 from .base import CooperativeLaw, UserLaw
 from .flocking import check_states
-from .neighbors import cell_list_work_size, proximity_auto
+from .neighbors import cell_list_work_size, proximity_search
 
 __all__ = [
     "Network",
@@ -234,34 +234,12 @@ def verlet_graph(net, q):
     return _verlet_neighbours(net, q)
 
 
-def _search(q, radius, work, indptr, indices, weights):
-    """:func:`~l1coord.cooperative.neighbors.proximity_auto`.
-
-    Compiled code calls the neighbour search's one compiled function (its own cached
-    module, :func:`l1coord.cooperative.neighbors._compiled`) instead of compiling its code
-    into every ideal network that uses it; plain Python runs the plain function.
-    """
-    return proximity_auto(q, radius, work, indptr, indices, weights)
-
-
-@overload(_search)
-def _search_compiled(q, radius, work, indptr, indices, weights):
-    from .neighbors import _compiled
-
-    search = _compiled("proximity_auto")
-
-    def impl(q, radius, work, indptr, indices, weights):
-        return search(q, radius, work, indptr, indices, weights)
-
-    return impl
-
-
 @register_jitable
 def _neighbours(net, q):
     # the disk graph of q into the network's buffers, grown when it does not fit.  (Kept
     # apart from the functions that take the law's kernel: allocating there stops Numba
     # from caching the loop.)
-    nnz = _search(q, net.radius, net.work, net.indptr, net.indices, net.weights)
+    nnz = proximity_search(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     if nnz > net.indices.shape[0]:
         net = Network(
             net.prm,
@@ -273,7 +251,7 @@ def _neighbours(net, q):
             net.leader0,
             net.t0,
         )
-        _search(q, net.radius, net.work, net.indptr, net.indices, net.weights)
+        proximity_search(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     return net
 
 
@@ -328,10 +306,10 @@ def _verlet_neighbours(net, q):
                 break
     if rebuild:
         wide = net.radius + net.skin
-        nc = _search(q, wide, net.work, net.cand_ptr, net.cand_idx, net.weights)
+        nc = proximity_search(q, wide, net.work, net.cand_ptr, net.cand_idx, net.weights)
         if nc > net.cand_idx.shape[0] or nc > net.weights.shape[0]:
             net = _grown(net, net.indices.shape[0], 2 * nc)
-            _search(q, wide, net.work, net.cand_ptr, net.cand_idx, net.weights)
+            proximity_search(q, wide, net.work, net.cand_ptr, net.cand_idx, net.weights)
         for i in range(n):
             for k in range(dim):
                 qref[i, k] = q[i, k]
@@ -509,13 +487,15 @@ generated module (:func:`network_module`) holds it, with the law's kernel bound 
 ``law_accel`` and its graph as ``law_graph``."""
 
 
-_TEMPLATE = """
+_SEARCH_PRELOAD = """
 from l1coord.cooperative.neighbors import _compiled as _neighbour_search
 
-# the neighbour search's own module, which a proximity graph calls (see _search), loaded
-# before Numba loads this module's compiled code from its cache
+# the neighbour search's own module, which a proximity graph calls (proximity_search),
+# loaded before Numba loads this module's compiled code from its cache
 _neighbour_search("proximity_auto")
+"""
 
+_TEMPLATE = """
 
 @njit(cache=True)
 def run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
@@ -577,7 +557,9 @@ def network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
     """
     from ..sim.codegen import compile_loop
 
-    return compile_loop(STEP_SOURCE + _TEMPLATE, kernels, name="ideal")
+    graph = kernels["law_graph"].func if "law_graph" in kernels else None
+    preload = _SEARCH_PRELOAD if graph in (disk_graph, verlet_graph) else ""
+    return compile_loop(STEP_SOURCE + preload + _TEMPLATE, kernels, name="ideal")
 
 
 def _plain_njit(func=None, **options):

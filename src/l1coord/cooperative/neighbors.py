@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 
 from .._validate import as_array, positive
 from ..errors import ValidationError, describe
@@ -52,6 +52,7 @@ __all__ = [
     "proximity_hashed",
     "proximity_dense",
     "proximity_auto",
+    "proximity_search",
     "proximity_neighbors",
 ]
 
@@ -517,6 +518,30 @@ def _compiled(name: str):
         )
         _COMPILED.update({k: getattr(module, k + "_c") for k in _KERNEL_NAMES})
     return _COMPILED[name]
+
+
+def proximity_search(q, radius, work, indptr, indices, weights):
+    """:func:`proximity_auto`, as one compiled function that every caller shares.
+
+    Compiled code (an ideal network's graph kernel, or a kernel of the user's) calls the
+    compiled ``proximity_auto`` of this module's own cached module (``_compiled``)
+    instead of compiling the search into itself, so the search is compiled once and a
+    loop that calls it compiles faster.  A generated module whose compiled code calls it
+    must load that module (``_compiled("proximity_auto")``) before Numba loads its own
+    code from the cache in a new process; :func:`l1coord.cooperative.ideal.network_module`
+    does.  Plain Python runs the plain function.
+    """
+    return proximity_auto(q, radius, work, indptr, indices, weights)
+
+
+@overload(proximity_search)
+def _proximity_search_compiled(q, radius, work, indptr, indices, weights):
+    search = _compiled("proximity_auto")
+
+    def impl(q, radius, work, indptr, indices, weights):
+        return search(q, radius, work, indptr, indices, weights)
+
+    return impl
 
 
 def proximity_neighbors(
