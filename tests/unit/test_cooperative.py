@@ -1,5 +1,6 @@
 """Cooperative laws on ideal agents: invariants, closed forms, cross-checks, bad input."""
 
+import functools
 import math
 
 import numpy as np
@@ -199,13 +200,21 @@ def _with_room(csr, room):
     )
 
 
-@pytest.mark.parametrize("room", [0, 31, 32, 100, 10_000])
-def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room):
-    # 2-D: with no room (or less than two blocks of 16) one pair at a time; with 32 slots,
-    # blocks of 16 entries and a clump whose rows are longer than a block; with more room,
-    # blocks of 50 and of 256 entries
+@functools.cache
+def _compiled_symmetric_alpha():
     from numba import njit
 
+    from l1coord.cooperative.flocking import flocking_alpha_symmetric_accel
+
+    return njit(flocking_alpha_symmetric_accel)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("room", [0, 31, 32, 100, 10_000])
+def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
+    # with no room (or less than two blocks of 16) one pair at a time; with 32 slots,
+    # blocks of 16 entries and a clump whose rows are longer than a block; with more room,
+    # blocks of 50 and of 256 entries
     from l1coord.cooperative.flocking import (
         _PAIR_BLOCK,
         flocking_alpha_symmetric_accel,
@@ -216,19 +225,20 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room):
     assert _PAIR_BLOCK == 256
     rng = np.random.default_rng(7)
     n = 400
-    q = rng.uniform(0, 120, (n, 2))
-    q[:40] = rng.uniform(0, 3.0, (40, 2))  # a clump: rows of about 40 entries
-    p = rng.normal(size=(n, 2))
-    lead = rng.normal(size=6)
+    q = rng.uniform(0, 120 if dim == 2 else 40, (n, dim))
+    q[:40] = rng.uniform(0, 3.0, (40, dim))  # a clump: rows of about 40 entries
+    p = rng.normal(size=(n, dim))
+    lead = rng.normal(size=3 * dim)
     law3 = FlockingAlgorithm3(
         P,
-        sphere_centres=[[60.0, 60.0]],
+        sphere_centres=[[60.0] * dim],
         sphere_radii=[3.0],
-        wall_points=[[0.0, -3.0]],
-        wall_normals=[[0.0, 1.0]],
+        wall_points=[[0.0] * (dim - 1) + [-3.0]],
+        wall_normals=[[0.0] * (dim - 1) + [1.0]],
     )
     csr = proximity_neighbors(q, P.r)
     assert np.diff(csr[0]).max() > 32  # rows longer than the smallest blocks
+    assert csr[1].size > 4 * n  # and many pairs outside the clump
     roomy = _with_room(csr, room)
     cases = [
         (flocking_alpha_symmetric_accel, flocking_alpha_accel, P.pack()),
@@ -236,13 +246,13 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room):
         (flocking_beta_symmetric_accel, flocking_beta_accel, law3.pack()),
     ]
     for symmetric, kernel, prm in cases:
-        ref, got = np.empty((n, 2)), np.empty((n, 2))
+        ref, got = np.empty((n, dim)), np.empty((n, dim))
         assert kernel(0.0, q, p, prm, *csr, lead, ref) == -1
         assert symmetric(0.0, q, p, prm, *roomy, lead, got) == -1
         np.testing.assert_array_equal(got, ref)
     # compiled: the vectorised pair terms give the same bits
-    got = np.empty((n, 2))
-    assert njit(flocking_alpha_symmetric_accel)(0.0, q, p, P.pack(), *roomy, lead, got) == -1
+    got = np.empty((n, dim))
+    assert _compiled_symmetric_alpha()(0.0, q, p, P.pack(), *roomy, lead, got) == -1
     flocking_alpha_accel(0.0, q, p, P.pack(), *csr, lead, ref)
     np.testing.assert_array_equal(got, ref)
     np.testing.assert_array_equal(roomy[2][: csr[2].size], 1.0)  # the graph's weights kept

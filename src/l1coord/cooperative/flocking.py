@@ -161,7 +161,7 @@ def _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a):
     return status
 
 
-_PAIR_BLOCK = 256  # pairs per block of the vectorised evaluation (2-D)
+_PAIR_BLOCK = 256  # pairs per block of the vectorised evaluation
 
 _PAIR_BLOCK_MIN = 16
 
@@ -306,29 +306,11 @@ def _alpha_blocks_2d(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts):
 
 
 @register_jitable
-def _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, c1a, c2a):
-    # each unordered pair once: row i, entries j > i; f_ij is added to i and subtracted from j.
-    # f_ji = -f_ij exactly (r2 and the differences are exact under negation) and every
-    # out[i] receives its terms in the order of _alpha_terms (rows ascending, j ascending
-    # within a row), so the sums are the same floating-point operations in the same order.
-    # In 2-D, when weights has room past the graph's entries for two blocks of at least
-    # _PAIR_BLOCK_MIN, the pair terms are evaluated in vectorised blocks there.
-    n, dim = q.shape
-    consts = _alpha_constants(prm)
+def _alpha_rows(q, p, i0, i1, indptr, indices, out, c1a, c2a, consts, status):
+    # _alpha_rows_2d in any dimension
+    dim = q.shape[1]
     eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
-    status = -1
-    for i in range(n):
-        for k in range(dim):
-            out[i, k] = 0.0
-    if dim == 2:  # the common case, without inner loops over the axes
-        nnz = indptr[n]
-        room = min(_PAIR_BLOCK, (weights.shape[0] - nnz) // 2)
-        if room >= _PAIR_BLOCK_MIN:
-            gbuf = weights[nnz : nnz + room]
-            rbuf = weights[nnz + room : nnz + 2 * room]
-            return _alpha_blocks_2d(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts)
-        return _alpha_rows_2d(q, p, 0, n, indptr, indices, out, c1a, c2a, consts, status)
-    for i in range(n):
+    for i in range(i0, i1):
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
             if j <= i:
@@ -349,6 +331,83 @@ def _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, c1a, c2a):
                 out[i, k] += f
                 out[j, k] -= f
     return status
+
+
+@register_jitable
+def _alpha_blocks(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts):
+    # _alpha_blocks_2d in any dimension (the 2-D one, without loops over the axes, is
+    # about 1.3x faster in 2-D)
+    n, dim = q.shape
+    eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
+    cap = gbuf.shape[0]
+    status = -1
+    i0 = 0
+    while i0 < n:
+        k = 0
+        i1 = i0
+        while i1 < n and k + (indptr[i1 + 1] - indptr[i1]) <= cap:
+            for e in range(indptr[i1], indptr[i1 + 1]):
+                j = indices[e]
+                r2 = 0.0
+                for a in range(dim):
+                    dq = q[j, a] - q[i1, a]
+                    r2 += dq * dq
+                up = j > i1
+                if up and r2 == 0.0 and status < 0:
+                    status = i1
+                gbuf[k] = r2  # kept only for an upper entry
+                k += up
+            i1 += 1
+        if i1 == i0:
+            status = _alpha_rows(q, p, i0, i0 + 1, indptr, indices, out, c1a, c2a, consts, status)
+            i0 += 1
+            continue
+        _pair_block(gbuf, rbuf, k, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+        k = 0
+        for i in range(i0, i1):
+            for e in range(indptr[i], indptr[i + 1]):
+                j = indices[e]
+                if j <= i:
+                    continue
+                g = gbuf[k]
+                rho = rbuf[k]
+                k += 1
+                if rho == 0.0:
+                    continue
+                g = c1a * 1.0 * g
+                aij = c2a * 1.0 * rho
+                for a in range(dim):
+                    f = g * (q[j, a] - q[i, a]) + aij * (p[j, a] - p[i, a])
+                    out[i, a] += f
+                    out[j, a] -= f
+        i0 = i1
+    return status
+
+
+@register_jitable
+def _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, c1a, c2a):
+    # each unordered pair once: row i, entries j > i; f_ij is added to i and subtracted from j.
+    # f_ji = -f_ij exactly (r2 and the differences are exact under negation) and every
+    # out[i] receives its terms in the order of _alpha_terms (rows ascending, j ascending
+    # within a row), so the sums are the same floating-point operations in the same order.
+    # When weights has room past the graph's entries for two blocks of at least
+    # _PAIR_BLOCK_MIN, the pair terms are evaluated in vectorised blocks there.
+    n, dim = q.shape
+    consts = _alpha_constants(prm)
+    for i in range(n):
+        for k in range(dim):
+            out[i, k] = 0.0
+    nnz = indptr[n]
+    room = min(_PAIR_BLOCK, (weights.shape[0] - nnz) // 2)
+    if room >= _PAIR_BLOCK_MIN:
+        gbuf = weights[nnz : nnz + room]
+        rbuf = weights[nnz + room : nnz + 2 * room]
+        if dim == 2:  # the common case, without inner loops over the axes
+            return _alpha_blocks_2d(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts)
+        return _alpha_blocks(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts)
+    if dim == 2:
+        return _alpha_rows_2d(q, p, 0, n, indptr, indices, out, c1a, c2a, consts, -1)
+    return _alpha_rows(q, p, 0, n, indptr, indices, out, c1a, c2a, consts, -1)
 
 
 @register_jitable
@@ -476,7 +535,7 @@ def flocking_alpha_symmetric_accel(t, q, p, prm, indptr, indices, weights, leade
     Olfati-Saber 2006, eq. (23)).  Every ``u_i`` receives its terms in the same
     order as :func:`flocking_alpha_accel`, so the result is the same to the last
     bit (checked in the tests), at about half the cost.  The entries of ``weights``
-    are not read.  In 2-D, when ``weights`` has room past the graph's ``indptr[-1]``
+    are not read.  When ``weights`` has room past the graph's ``indptr[-1]``
     entries (the slots the neighbour search also uses as scratch; the loops' graph
     buffers have it), the pair terms are evaluated there in vectorised blocks of up to
     256 pairs: the same operations, so the same result, in about 0.6 of the time.
