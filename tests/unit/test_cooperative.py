@@ -144,23 +144,19 @@ def test_cell_list_reports_overflow_and_writes_complete_indptr():
     np.testing.assert_array_equal(indptr, indptr_ref)
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
+def _assert_symmetric_kernels_equal_per_law(q, p, lead, csr, sym_csr, centre):
+    # the symmetric kernels of Algorithms 1-3 on sym_csr give the per-law kernels' result on
+    # csr bit for bit, with no collision
     from l1coord.cooperative.flocking import (
         flocking_alpha_symmetric_accel,
         flocking_beta_symmetric_accel,
         flocking_gamma_symmetric_accel,
     )
 
-    rng = np.random.default_rng(40 + dim)
-    n = 120
-    q = rng.uniform(0, 40 if dim == 2 else 18, (n, dim))
-    p = rng.normal(size=(n, dim))
-    csr = proximity_neighbors(q, P.r)
-    lead = rng.normal(size=3 * dim)
+    n, dim = q.shape
     law3 = FlockingAlgorithm3(
         P,
-        sphere_centres=[[-20.0] * dim],
+        sphere_centres=[[centre] * dim],
         sphere_radii=[3.0],
         wall_points=[[0.0] * (dim - 1) + [-3.0]],
         wall_normals=[[0.0] * (dim - 1) + [1.0]],
@@ -172,10 +168,22 @@ def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
     ]
     for symmetric, kernel, prm in cases:
         ref, got = np.empty((n, dim)), np.empty((n, dim))
-        s_ref = kernel(0.0, q, p, prm, *csr, lead, ref)
-        s_got = symmetric(0.0, q, p, prm, *csr, lead, got)
-        assert s_ref == s_got == -1
+        assert kernel(0.0, q, p, prm, *csr, lead, ref) == -1
+        assert symmetric(0.0, q, p, prm, *sym_csr, lead, got) == -1
         np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
+    from l1coord.cooperative.flocking import flocking_alpha_symmetric_accel
+
+    rng = np.random.default_rng(40 + dim)
+    n = 120
+    q = rng.uniform(0, 40 if dim == 2 else 18, (n, dim))
+    p = rng.normal(size=(n, dim))
+    csr = proximity_neighbors(q, P.r)
+    lead = rng.normal(size=3 * dim)
+    _assert_symmetric_kernels_equal_per_law(q, p, lead, csr, csr, -20.0)
     # the sum of the alpha forces vanishes (pairwise antisymmetry): Newton's third law
     out = np.empty((n, dim))
     flocking_alpha_symmetric_accel(0.0, q, p, P.pack(), *csr, lead, out)
@@ -215,12 +223,7 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
     # with no room (or less than two blocks of 16) one pair at a time; with 32 slots,
     # blocks of 16 entries and a clump whose rows are longer than a block; with more room,
     # blocks of 50 and of 256 entries
-    from l1coord.cooperative.flocking import (
-        _PAIR_BLOCK,
-        flocking_alpha_symmetric_accel,
-        flocking_beta_symmetric_accel,
-        flocking_gamma_symmetric_accel,
-    )
+    from l1coord.cooperative.flocking import _PAIR_BLOCK, flocking_alpha_symmetric_accel
 
     assert _PAIR_BLOCK == 256
     rng = np.random.default_rng(7)
@@ -229,27 +232,12 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
     q[:40] = rng.uniform(0, 3.0, (40, dim))  # a clump: rows of about 40 entries
     p = rng.normal(size=(n, dim))
     lead = rng.normal(size=3 * dim)
-    law3 = FlockingAlgorithm3(
-        P,
-        sphere_centres=[[60.0] * dim],
-        sphere_radii=[3.0],
-        wall_points=[[0.0] * (dim - 1) + [-3.0]],
-        wall_normals=[[0.0] * (dim - 1) + [1.0]],
-    )
     csr = proximity_neighbors(q, P.r)
     assert np.diff(csr[0]).max() > 32  # rows longer than the smallest blocks
     assert csr[1].size > 4 * n  # and many pairs outside the clump
     roomy = _with_room(csr, room)
-    cases = [
-        (flocking_alpha_symmetric_accel, flocking_alpha_accel, P.pack()),
-        (flocking_gamma_symmetric_accel, FlockingAlgorithm2.kernel, P.pack()),
-        (flocking_beta_symmetric_accel, flocking_beta_accel, law3.pack()),
-    ]
-    for symmetric, kernel, prm in cases:
-        ref, got = np.empty((n, dim)), np.empty((n, dim))
-        assert kernel(0.0, q, p, prm, *csr, lead, ref) == -1
-        assert symmetric(0.0, q, p, prm, *roomy, lead, got) == -1
-        np.testing.assert_array_equal(got, ref)
+    _assert_symmetric_kernels_equal_per_law(q, p, lead, csr, roomy, 60.0)
+    ref = np.empty((n, dim))
     # compiled: the vectorised pair terms give the same bits
     got = np.empty((n, dim))
     assert _compiled_symmetric_alpha()(0.0, q, p, P.pack(), *roomy, lead, got) == -1
