@@ -130,6 +130,34 @@ def test_grid_hashed_and_dense_agree(dim, layout):
     assert 8 in rows[7] and 10 not in rows[9]
 
 
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_grid_gives_the_dense_arrays_for_every_split_of_its_first_axis(dim):
+    # the grid's cells are a quarter radius wide along the first axis, or wider (a split of
+    # 3, 2, 1) when the bounding box would need too many cells, and hashed beyond; boxes
+    # stretched along that axis take every split in turn
+    from l1coord.cooperative.neighbors import cell_list_table_size
+
+    rng = np.random.default_rng(60 + dim)
+    n = 200
+    cells = 2 * cell_list_table_size(n)
+    side = P.r * (1 + 1e-9)
+    seen = set()
+    for stretch in np.geomspace(1.0, 2000.0, 40):
+        extent = np.full(dim, 2.0 * P.r)
+        extent[0] *= stretch
+        q = rng.uniform(0.0, 1.0, (n, dim)) * extent
+        span = q.max(axis=0) - q.min(axis=0)
+        rest = np.prod(np.floor(span[1:] / side) + 1.0)
+        fits = [f for f in (4, 3, 2, 1) if (np.floor(span[0] * f / side) + 1.0) * rest <= cells]
+        seen.add(fits[0] if fits else "hashed")
+        ref = proximity_neighbors(q, P.r, "dense")
+        for compiled in (True, False) if dim == 2 else (True,):
+            got = proximity_neighbors(q, P.r, "grid", compiled=compiled)
+            for a, b in zip(got, ref):
+                np.testing.assert_array_equal(a, b, err_msg=f"stretch {stretch} {compiled}")
+    assert seen == {4, 3, 2, 1, "hashed"}, seen
+
+
 def test_cell_list_reports_overflow_and_writes_complete_indptr():
     from l1coord.cooperative.neighbors import cell_list_work_size, proximity_grid
 

@@ -10,11 +10,12 @@ last bit.
 Paths, one signature family (kernels in the sense of ``docs/kernels.md``):
 
 * :func:`proximity_cell_list` — O(N) for bounded density; it is
-  :func:`proximity_grid`: a dense grid of cells of side ``radius`` over the
-  agents' bounding box, agents ordered by linear cell index with a counting
-  sort, and the candidates of each agent read as ``3^(dim-1)`` contiguous
-  ranges of that order (three in 2-D).  When the bounding box holds more cells
-  than the scratch space allows (agents spread far apart), it falls back to
+  :func:`proximity_grid`: a dense grid of cells of side ``radius`` (a quarter of
+  it along the first axis) over the agents' bounding box, agents ordered by
+  linear cell index with a counting sort, and the candidates of each agent read
+  as ``3^(dim-1)`` contiguous ranges of that order (three in 2-D).  When the
+  bounding box holds more cells than the scratch space allows (agents spread
+  far apart), it falls back to
 * :func:`proximity_hashed` — a hashed cell list (spatial hash of the cell into
   a table of ``2^k >= 2N`` buckets, counting sort by bucket, then the
   ``3^dim`` neighbouring cells of each agent).  Candidates are accepted only
@@ -71,6 +72,14 @@ crossover was at 64.)  Both paths give identical arrays, so the choice changes
 only the time.
 """
 
+
+_X_SPLIT = 4
+"""The grid's cells are ``radius / _X_SPLIT`` wide along the first axis (fewer when the grid
+would have too many cells): an agent's candidates then span ``2 + 1 / _X_SPLIT`` radii along it
+instead of 3.  Measured with ``benchmarks/flocking_scale.py``'s lattice (2-D, about 7
+neighbours, best of 7): the search took 0.84 of its time with cells of ``radius`` at 10,000
+agents (466 us against 554 us), 0.85 at 100,000 and 0.84 at 1,000; a split of 2 gave 0.92, 3
+gave 0.90."""
 
 _CELL_MARGIN = 1.0 + 1e-9
 """Cells are ``radius * _CELL_MARGIN`` wide: a pair closer than ``radius`` is then
@@ -273,16 +282,17 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
     large.
 
     Cells of side ``radius`` (times ``1 + 1e-9``, so a pair closer than
-    ``radius`` is never more than one cell apart after rounding) cover the
-    bounding box of the agents: ``n_0 x n_1 (x n_2)`` cells, linear index
-    ``c_0 + n_0 (c_1 + n_1 c_2)``.  A stable counting sort orders the agents
-    by linear cell index; the candidates of agent ``i`` are then ``3^(dim-1)``
-    *contiguous* ranges of that order (the three cells ``c_0 - 1 .. c_0 + 1``
-    of each neighbouring row), with no hashing and no check of a candidate's
-    cell.  When the grid has more than ``2 m`` cells (``m`` =
-    :func:`cell_list_table_size`, so at least ``4 N``: agents spread far apart
-    relative to ``radius``), it falls back to the hashed list, whose table
-    does not depend on the spread.
+    ``radius`` is never more than one cell apart after rounding), split into
+    ``s`` along the first axis, cover the bounding box of the agents:
+    ``n_0 x n_1 (x n_2)`` cells, linear index ``c_0 + n_0 (c_1 + n_1 c_2)``.  A
+    stable counting sort orders the agents by linear cell index; the candidates of
+    agent ``i`` are then ``3^(dim-1)`` *contiguous* ranges of that order (the
+    ``2 s + 1`` cells ``c_0 - s .. c_0 + s`` of each neighbouring row), with no
+    hashing and no check of a candidate's cell.  ``s`` is 4 (``_X_SPLIT``), or
+    the largest that keeps the grid within ``2 m`` cells (``m`` =
+    :func:`cell_list_table_size`, so at least ``4 N``).  When even ``s = 1`` gives
+    more cells (agents spread far apart relative to ``radius``), it falls back to
+    the hashed list, whose table does not depend on the spread.
 
     Parameters and return value as :func:`proximity_hashed` (same ``work``).
     """
@@ -314,6 +324,13 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
     e2 = math.floor((hi2 - lo2) * inv) + 1.0
     if not e0 * e1 * e2 <= 2.0 * m:  # also catches non-finite positions
         return proximity_hashed(q, radius, work, indptr, indices, weights)
+    # the first axis in cells of radius / split: the candidates of an agent span 2 split + 1
+    # of them, 2 + 1 / split radii instead of 3, in as many contiguous ranges
+    split = _X_SPLIT
+    while split > 1 and not (math.floor((hi0 - lo0) * (inv * split)) + 1.0) * e1 * e2 <= 2.0 * m:
+        split -= 1
+    invx = inv * split
+    e0 = math.floor((hi0 - lo0) * invx) + 1.0
     nc0 = int(e0)
     nc1 = int(e1)
     n_cells = nc0 * nc1 * int(e2)
@@ -321,7 +338,7 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
     for s in range(n_cells + 1):
         work[o_start + s] = 0
     for i in range(n):
-        c0 = min(int((q[i, 0] - lo0) * inv), nc0 - 1)
+        c0 = min(int((q[i, 0] - lo0) * invx), nc0 - 1)
         c1 = min(int((q[i, 1] - lo1) * inv), nc1 - 1) if dim > 1 else 0
         c2 = min(int((q[i, 2] - lo2) * inv), int(e2) - 1) if dim > 2 else 0
         work[o_cells + i * dim] = c0
@@ -340,7 +357,7 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
         work[o_order + work[o_start + key]] = i
     r2max = radius * radius
     if dim == 2:
-        return _grid_scan_2d(q, r2max, work, nc0, nc1, indptr, indices, weights)
+        return _grid_scan_2d(q, r2max, work, nc0, nc1, split, indptr, indices, weights)
     n1 = 3 if dim > 1 else 1
     n2 = 3 if dim > 2 else 1
     nc2 = int(e2)
@@ -351,8 +368,8 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
         b0 = work[o_cells + i * dim]
         b1 = work[o_cells + i * dim + 1] if dim > 1 else 0
         b2 = work[o_cells + i * dim + 2] if dim > 2 else 0
-        x_lo = b0 - 1 if b0 > 0 else 0
-        x_hi = b0 + 1 if b0 + 1 < nc0 else nc0 - 1
+        x_lo = b0 - split if b0 > split else 0
+        x_hi = b0 + split if b0 + split < nc0 else nc0 - 1
         for d2 in range(n2):
             c2 = b2 + d2 - 1 if dim > 2 else 0
             if c2 < 0 or c2 >= nc2:
@@ -382,7 +399,7 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
 
 
 @register_jitable
-def _grid_scan_2d(q, r2max, work, nc0, nc1, indptr, indices, weights):
+def _grid_scan_2d(q, r2max, work, nc0, nc1, split, indptr, indices, weights):
     # the candidate scan of proximity_grid in 2-D: three contiguous ranges per agent; the
     # candidate is written at the next free slot before the test and kept by advancing
     # nnz (no unpredictable branch); slots past nnz hold scratch values.  Rows come out
@@ -397,8 +414,8 @@ def _grid_scan_2d(q, r2max, work, nc0, nc1, indptr, indices, weights):
         indptr[i] = nnz
         b0 = work[o_cells + 2 * i]
         b1 = work[o_cells + 2 * i + 1]
-        x_lo = b0 - 1 if b0 > 0 else 0
-        x_hi = b0 + 1 if b0 + 1 < nc0 else nc0 - 1
+        x_lo = b0 - split if b0 > split else 0
+        x_hi = b0 + split if b0 + split < nc0 else nc0 - 1
         y_lo = b1 - 1 if b1 > 0 else 0
         y_hi = b1 + 1 if b1 + 1 < nc1 else nc1 - 1
         qi0 = q[i, 0]
