@@ -319,18 +319,19 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
         if dim > 2:
             lo2 = min(lo2, q[i, 2])
             hi2 = max(hi2, q[i, 2])
-    e0 = math.floor((hi0 - lo0) * inv) + 1.0
     e1 = math.floor((hi1 - lo1) * inv) + 1.0
     e2 = math.floor((hi2 - lo2) * inv) + 1.0
-    if not e0 * e1 * e2 <= 2.0 * m:  # also catches non-finite positions
-        return proximity_hashed(q, radius, work, indptr, indices, weights)
     # the first axis in cells of radius / split: the candidates of an agent span 2 split + 1
     # of them, 2 + 1 / split radii instead of 3, in as many contiguous ranges
     split = _X_SPLIT
-    while split > 1 and not (math.floor((hi0 - lo0) * (inv * split)) + 1.0) * e1 * e2 <= 2.0 * m:
-        split -= 1
     invx = inv * split
     e0 = math.floor((hi0 - lo0) * invx) + 1.0
+    while split > 1 and not e0 * e1 * e2 <= 2.0 * m:
+        split -= 1
+        invx = inv * split
+        e0 = math.floor((hi0 - lo0) * invx) + 1.0
+    if not e0 * e1 * e2 <= 2.0 * m:  # also catches non-finite positions
+        return proximity_hashed(q, radius, work, indptr, indices, weights)
     nc0 = int(e0)
     nc1 = int(e1)
     n_cells = nc0 * nc1 * int(e2)
