@@ -229,3 +229,34 @@ def test_local_clusters_side_by_side_listen_on_free_loopback_ports():
             cluster.close()
     with pytest.raises(ValueError):
         distributed.default_client()
+
+
+def test_local_cluster_workers_keep_the_allocator_defaults(monkeypatch):
+    # Dask sets MALLOC_TRIM_THRESHOLD_ in every worker it spawns, which turns off glibc's
+    # dynamic mmap threshold: each large temporary array of a run is then mapped and
+    # faulted in afresh (about ten times the page faults, and 10 % of a design
+    # evaluation's time on the cluster). A local cluster's workers keep the allocator
+    # that a serial run has, or the user's own setting; the thread limits stay.
+    import os
+
+    from l1coord.sweeps._dask import start_local
+
+    def worker_env():
+        import os
+
+        names = ("MALLOC_TRIM_THRESHOLD_", "NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+        return tuple(os.environ.get(k) for k in names)
+
+    for user_value in (None, "262144"):
+        if user_value is None:
+            monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+        else:
+            monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", user_value)
+        cluster, client = start_local(1, {"NUMBA_NUM_THREADS": "1"})
+        try:
+            (got,) = client.run(worker_env).values()
+        finally:
+            client.close()
+            cluster.close()
+        assert got == (user_value, "1", "1")
+    assert os.environ.get("MALLOC_TRIM_THRESHOLD_") == "262144"

@@ -12,6 +12,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 __all__ = ["WorkerSetup", "start_local", "connect", "n_threads"]
 
 PLUGIN_NAME = "l1coord-sweep-setup"
+_TRIM_KEY = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
 
 
 class WorkerSetup(WorkerPlugin):
@@ -41,17 +42,27 @@ def start_local(n_workers: int, env: Mapping[str, str]) -> tuple[LocalCluster, C
     port 8787, so clusters started side by side do not contend for one port.  The client
     does not become Dask's default scheduler: the sweep submits its tasks to it, and the
     caller's own Dask setup is left as it was.
+
+    The workers keep the C allocator's defaults, as a serial run has them: Dask would
+    set ``MALLOC_TRIM_THRESHOLD_`` in each worker it spawns, which turns off glibc's
+    dynamic mmap threshold, so that every large temporary array of a simulation is
+    mapped and faulted in afresh (about ten times the page faults, and a tenth of a
+    design evaluation's time).  A ``MALLOC_TRIM_THRESHOLD_`` of the caller's own
+    environment still reaches the workers.
     """
-    cluster = LocalCluster(
-        n_workers=n_workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-        silence_logs=logging.ERROR,
-        env=dict(env),
-    )
+    import dask
+
+    with dask.config.set({_TRIM_KEY: None}):
+        cluster = LocalCluster(
+            n_workers=n_workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            silence_logs=logging.ERROR,
+            env=dict(env),
+        )
     try:
         client = Client(cluster, set_as_default=False)
         client.register_plugin(WorkerSetup(env), name=PLUGIN_NAME)
