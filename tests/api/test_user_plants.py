@@ -135,3 +135,44 @@ def test_plant_of_a_module_outside_sys_modules_loads_from_the_cache(tmp_path):
         assert proc.returncode == 0, proc.stderr[-3000:]
         outs.append(float(proc.stdout.split()[0]))
     assert outs[0] == outs[1]
+
+
+def test_library_plants_state_the_protocol_and_a_partial_one_is_refused():
+    import pytest
+
+    from l1coord.errors import ValidationError
+    from l1coord.ltv.engine_plant import LTVEnginePlant
+    from l1coord.models import AbstractPlant, Ch2MimoPlant
+    from l1coord.models.agents import (
+        AbstractAgent,
+        InternalDynamicsAgent,
+        NonAffineAgent,
+        UserAgent,
+        VaryingGainAgent,
+    )
+
+    assert AbstractPlant.__abstractmethods__ == {
+        "derivative_kernel",
+        "output_kernel",
+        "exact_step_kernel",
+        "exact_step_params",
+    }
+    agents = (NonAffineAgent, VaryingGainAgent, InternalDynamicsAgent, UserAgent)
+    for cls in (Plant, LinearPlant, Ch2MimoPlant, LTVEnginePlant, *agents):
+        assert issubclass(cls, AbstractPlant), cls
+        assert not cls.__abstractmethods__, cls
+    # an agent declares its dynamics and nominal model; the rest follows from (q, v, z)
+    assert AbstractAgent.__abstractmethods__ == {"derivative_kernel", "nominal_model"}
+
+    class DerivativeOnly(AbstractPlant):
+        def derivative_kernel(self):
+            return None
+
+    with pytest.raises(TypeError, match="abstract"):
+        DerivativeOnly()
+    # a plant without an exact stepper says so when method='exact' asks for one
+    for plant in (Ch2MimoPlant(), NonAffineAgent(), Plant(first_order_inplace, 1, 1, (0,))):
+        assert plant.exact_step_kernel() is None
+        with pytest.raises(ValidationError, match=f"{type(plant).__name__} has no exact stepper"):
+            plant.exact_step_params(1e-3)
+    assert LinearPlant([[-1.0]], [[2.0]]).exact_step_kernel() is not None

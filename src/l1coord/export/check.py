@@ -211,17 +211,8 @@ def _kernel_function(kern, name: str):
     """A kernel as a Numba function of the library's in-place form."""
     from numba import njit
 
-    from ..sim.codegen import _py_func
-
-    if kern.source is not None:
-        import math
-
-        ns = {"math": math, "np": np}
-        exec(compile(kern.source, f"<{kern.role}>", "exec"), ns)  # noqa: S102 - library source
-        fn = next(v for k, v in ns.items() if callable(v) and k not in ("math", "np"))
-        return njit(fn)
-    inner = njit(_py_func(kern.func))
-    if kern.returns is None:
+    inner = njit(kern.python_function())
+    if kern.source is not None or kern.returns is None:
         return inner
     if kern.returns == 4:
 

@@ -10,14 +10,13 @@ See :mod:`l1coord.ltv.engine`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._validate import as_vector, positive
 from ..errors import ParameterTypeError, ValidationError, describe
-from ..models.base import AbstractPlant
+from ..models.base import AbstractPlant, no_exact_stepper, selected_output_kernel
 from ..sim.codegen import Kernel
 from .plant import LTVPlant
 from .sympy_source import sympy_source
@@ -173,19 +172,16 @@ class LTVEnginePlant(AbstractPlant):
     def output_index(self) -> tuple[int, ...]:
         return tuple(range(self.plant.n_states))
 
-    def derivative(self, t: float, x, u) -> np.ndarray:
-        """Evaluate the kernel in plain Python (the generated source on the SymPy path)."""
-        if self.source is None:
-            return AbstractPlant.derivative(self, t, x, u)
-        namespace = {"math": math}
-        exec(compile(self.source, "<ltv_sympy_derivative>", "exec"), namespace)
-        dx = np.zeros(self.n_states)
-        namespace["ltv_sympy_derivative"](
-            float(t), np.asarray(x, dtype=float), np.asarray(u, dtype=float), self.params, dx
-        )
-        return dx
-
     def derivative_kernel(self) -> Kernel:
         if self.source is not None:
             return Kernel(source=self.source, role="LTV plant derivative")
         return Kernel(ltv_hermite_derivative, role="LTV plant derivative")
+
+    def output_kernel(self) -> Kernel:
+        return selected_output_kernel(self.output_index)
+
+    def exact_step_kernel(self) -> None:
+        return None
+
+    def exact_step_params(self, h: float) -> np.ndarray:
+        raise no_exact_stepper(self)

@@ -22,6 +22,7 @@ import abc
 import math
 import numbers
 from dataclasses import dataclass, field, fields, replace
+from typing import final
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -29,7 +30,7 @@ from numpy.typing import ArrayLike
 from .._validate import as_vector, finite_float, positive, positive_int
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..sim.codegen import Kernel
-from .base import AbstractPlant
+from .base import AbstractPlant, no_exact_stepper, selected_output_kernel
 
 __all__ = [
     "AbstractAgent",
@@ -48,38 +49,60 @@ class AbstractAgent(AbstractPlant):
     """An agent ``x = (q, v, z)``, ``q' = v``, output ``y = v``.
 
     Concrete agents have ``dim``, ``n_internal``, ``params`` and ``affine`` (True when
-    the velocity dynamics are affine in ``u``, so MRAC is defined), and
-    :meth:`nominal_model`.
+    the velocity dynamics are affine in ``u``, so MRAC is defined), and implement
+    ``derivative_kernel`` and :meth:`nominal_model`; the rest of the plant
+    protocol follows from the state's layout (final).
     """
 
     dim: int
     n_internal: int
     affine: bool
 
+    @final
     @property
     def n_states(self) -> int:
         return 2 * self.dim + self.n_internal
 
+    @final
     @property
     def n_inputs(self) -> int:
         return self.dim
 
+    @final
     @property
     def n_outputs(self) -> int:
         return self.dim
 
+    @final
     @property
     def output_index(self) -> tuple[int, ...]:
         return tuple(range(self.dim, 2 * self.dim))
 
+    @final
     @property
     def x0(self) -> np.ndarray:
         return np.zeros(self.n_states)
+
+    @final
+    def output_kernel(self) -> Kernel:
+        """The velocity ``y = v``."""
+        return selected_output_kernel(self.output_index)
+
+    @final
+    def exact_step_kernel(self) -> None:
+        """None: agents have no exact stepper."""
+        return None
+
+    @final
+    def exact_step_params(self, h: float) -> np.ndarray:
+        """Raises: agents have no exact stepper."""
+        raise no_exact_stepper(self)
 
     @abc.abstractmethod
     def nominal_model(self) -> tuple[np.ndarray, np.ndarray]:
         """``(A_nom, B_nom)`` of the stated nominal velocity model ``v' = A_nom v + B_nom u``."""
 
+    @final
     def initial_state(
         self, q0: ArrayLike, v0: ArrayLike, z0: ArrayLike | None = None
     ) -> np.ndarray:

@@ -12,6 +12,7 @@ import abc
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import final
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -20,45 +21,50 @@ from .._validate import as_vector, positive_int
 from ..errors import ParameterTypeError, ShapeError, ValidationError, describe
 from ..sim.codegen import Kernel
 
-__all__ = ["AbstractPlant", "Plant", "output_selector_source"]
+__all__ = [
+    "AbstractPlant",
+    "Plant",
+    "no_exact_stepper",
+    "output_selector_source",
+    "selected_output_kernel",
+]
 
 
 class AbstractPlant(abc.ABC):
-    """What the engine needs of a plant.
-
+    """What the engine needs of a plant; every method is abstract but :meth:`derivative`
+    (final).
 
     Attributes every concrete plant has: ``n_states``, ``n_inputs``,
     ``n_outputs``, ``params`` (float64 vector ``p``), ``x0`` (initial state),
     ``output_index`` (tuple of state indices, or ``None`` when
-    :meth:`output_kernel` computes the output) and ``name``.
+    :meth:`output_kernel` computes the output) and ``name``.  A plant whose output is
+    a selection of its states returns :func:`selected_output_kernel` from
+    :meth:`output_kernel`; one without an exact stepper returns ``None`` from
+    :meth:`exact_step_kernel` and raises :func:`no_exact_stepper` from
+    :meth:`exact_step_params`.
     """
 
     @abc.abstractmethod
     def derivative_kernel(self) -> Kernel:
         """Kernel ``f(t, x, u, p, dx)``."""
 
+    @abc.abstractmethod
     def output_kernel(self) -> Kernel:
-        """Kernel ``g(t, x, p, y)``; by default it copies ``x[output_index]`` into ``y``."""
-        return Kernel(source=output_selector_source(self.output_index), role="output map")
+        """Kernel ``g(t, x, p, y)``."""
 
+    @abc.abstractmethod
     def exact_step_kernel(self) -> Kernel | None:
         """Kernel ``step(t, x, u, p, h, xnew)`` for exactly discretised plants, else ``None``."""
-        return None
 
+    @abc.abstractmethod
     def exact_step_params(self, h: float) -> np.ndarray:
         """Parameter vector of :meth:`exact_step_kernel` for the step ``h``."""
-        raise ValidationError(
-            describe(
-                "method",
-                f"'rk4' or 'euler' for this plant ({type(self).__name__} has no exact stepper)",
-                "exact",
-            )
-        )
 
+    @final
     def derivative(self, t: float, x: ArrayLike, u: ArrayLike) -> np.ndarray:
         """Evaluate ``f`` in plain Python (for checks and plots)."""
         kern = self.derivative_kernel()
-        func = getattr(kern.func, "py_func", kern.func)
+        func = kern.python_function()
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
         if kern.returns is None:
@@ -66,6 +72,23 @@ class AbstractPlant(abc.ABC):
             func(float(t), x, u, self.params, dx)
             return dx
         return np.asarray(func(float(t), x, u, self.params), dtype=float)
+
+
+def selected_output_kernel(index: tuple[int, ...]) -> Kernel:
+    """The output kernel ``g(t, x, p, y)`` that copies ``x[index]`` into ``y``."""
+    return Kernel(source=output_selector_source(index), role="output map")
+
+
+def no_exact_stepper(plant: AbstractPlant) -> ValidationError:
+    """The error :meth:`AbstractPlant.exact_step_params` raises for a plant without an
+    exact stepper (``method='exact'`` asked of it)."""
+    return ValidationError(
+        describe(
+            "method",
+            f"'rk4' or 'euler' for this plant ({type(plant).__name__} has no exact stepper)",
+            "exact",
+        )
+    )
 
 
 def output_selector_source(index: tuple[int, ...]) -> str:
@@ -178,8 +201,14 @@ class Plant(AbstractPlant):
 
     def output_kernel(self) -> Kernel:
         if not callable(self.output):
-            return AbstractPlant.output_kernel(self)
+            return selected_output_kernel(self.output)
         ar = _arity(self.output, "output")
         return Kernel(
             self.output, returns=3 if ar == 3 else None, role="output function", size=self.n_outputs
         )
+
+    def exact_step_kernel(self) -> None:
+        return None
+
+    def exact_step_params(self, h: float) -> np.ndarray:
+        raise no_exact_stepper(self)

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._validate import as_vector, finite_float
 from ..sim.codegen import Kernel
-from .base import AbstractPlant
+from .base import AbstractPlant, no_exact_stepper, selected_output_kernel
 
 __all__ = ["Ch2MimoPlant", "ch2_derivative"]
 
@@ -82,3 +82,12 @@ class Ch2MimoPlant(AbstractPlant):
 
     def derivative_kernel(self) -> Kernel:
         return Kernel(ch2_derivative, role="plant derivative")
+
+    def output_kernel(self) -> Kernel:
+        return selected_output_kernel(self.output_index)
+
+    def exact_step_kernel(self) -> None:
+        return None
+
+    def exact_step_params(self, h: float) -> np.ndarray:
+        raise no_exact_stepper(self)

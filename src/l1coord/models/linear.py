@@ -15,7 +15,7 @@ from .._validate import as_array, as_vector
 from ..errors import ShapeError, describe
 from ..lti import zoh_matrices
 from ..sim.codegen import Kernel
-from .base import AbstractPlant
+from .base import AbstractPlant, selected_output_kernel
 
 __all__ = ["LinearPlant", "linear_derivative", "linear_exact_step"]
 
@@ -113,6 +113,9 @@ class LinearPlant(AbstractPlant):
 
     def derivative_kernel(self) -> Kernel:
         return Kernel(linear_derivative, role="plant derivative")
+
+    def output_kernel(self) -> Kernel:
+        return selected_output_kernel(self.output_index)
 
     def exact_step_kernel(self) -> Kernel:
         return Kernel(linear_exact_step, role="exact plant step")

@@ -187,6 +187,18 @@ class Kernel:
                 )
             )
 
+    def python_function(self) -> Callable:
+        """The kernel as a plain Python function: ``func`` itself (a dispatcher's Python
+        function), or the one ``def`` of ``source`` executed with ``math`` and ``numpy``
+        as ``np`` in its namespace.  Constants and aliases are not applied."""
+        if self.source is None:
+            return _py_func(self.func)
+        import math
+
+        ns: dict = {"math": math, "np": np}
+        exec(compile(self.source, f"<{self.role}>", "exec"), ns)  # noqa: S102 - library source
+        return next(v for k, v in ns.items() if callable(v) and k not in ("math", "np"))
+
 
 def controller_kernels(
     init: Callable,
