@@ -240,6 +240,51 @@ def test_real_exchange_applies_the_law_to_the_measured_real_states():
         _fw(n, exchange="measured")
 
 
+def test_real_exchange_under_a_proximity_law_gives_each_agent_its_neighbourhood():
+    # u^c = y*' - K_q (p^id - v) must be Algorithm 2 on the real (q, v) of that step, with
+    # agent i's row over the agents within the radius of it: the exchange assembles every
+    # agent's view from its messages and evaluates all of them in one call of the law.
+    # Oracle: the law's formula on the whole group with the disk graph found by NumPy.
+    from l1coord.cooperative import FlockingAlgorithm2
+    from l1coord.cooperative.flocking import flocking_gamma_accel
+    from l1coord.graphs import ProximityTopology
+    from l1coord.potentials import FlockingParams
+
+    n = 7
+    prm = FlockingParams(d=1.0, r=1.4, c1=0.5)
+    rng = np.random.default_rng(2)
+    q0 = np.column_stack([np.arange(n) * 0.9, 0.3 * rng.normal(size=n)])
+    leader = np.array([[3.0, 0.0], [0.2, 0.1], [0.0, 0.0]])
+    fw = Framework(
+        law=FlockingAlgorithm2(prm),
+        topology=ProximityTopology(prm.r),
+        agents=scenario_agents(n),
+        tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=H),
+        q0=q0,
+        p0=0.2 * rng.normal(size=(n, 2)),
+        leader=leader,
+        exchange="real",
+        comm=CommModel(p_loss=0.0, seed=1),
+    )
+    res = simulate_framework(fw, t_final=0.4, h=H, record_every=20)
+    uc = res.y_star_dot - fw.K_q * (res.p_ideal - res.v)
+    law = FlockingAlgorithm2(prm).pack()
+    degrees = []
+    for r, t in enumerate(res.time):
+        q, v = res.q[r], res.v[r]
+        d2 = ((q[:, None, :] - q[None, :, :]) ** 2).sum(-1)
+        near = (d2 < prm.r**2) & ~np.eye(n, dtype=bool)
+        indptr = np.concatenate([[0], np.cumsum(near.sum(1))])
+        indices = np.nonzero(near)[1].astype(np.int64)
+        lead = np.concatenate([leader[0] + leader[1] * t, leader[1], leader[2]])
+        expect = np.zeros((n, 2))
+        flocking_gamma_accel(t, q, v, law, indptr, indices, np.ones(indices.size), lead, expect)
+        np.testing.assert_allclose(uc[r], expect, rtol=0, atol=1e-9)
+        degrees.append(near.sum(1))
+    degrees = np.array(degrees)  # the views differ in size at every record
+    assert degrees.max() >= 2 and (degrees.max(1) > degrees.min(1)).all()
+
+
 def test_loops_of_different_trackers_bind_one_compiled_exchange():
     """Over an imperfect network every loop of one law calls the law's one compiled
     exchange (``comm_accel`` with the law inside), not a copy of its own."""

@@ -286,6 +286,9 @@ class CommModel:
         x0 = np.zeros((n, 2 * dim))
         x0[:, :dim] = q0
         x0[:, dim:] = p0
+        # compact: every agent's view side by side (its own row, then its neighbours')
+        rows = n * n if compact else n
+        entries = n * (n - 1) if compact else n
         return CommState(
             n_c=n_c,
             h=float(h),
@@ -322,13 +325,14 @@ class CommModel:
             AGE_SUM=np.zeros(links),
             AGE_N=np.zeros(links, np.int64),
             AGE_MAX=np.zeros(links),
-            VQ=np.array(q0, dtype=float),
-            VP=np.array(p0, dtype=float),
-            OUT=np.zeros((n, dim)),
-            CP=np.zeros(n + 1, np.int64),
-            CI=np.zeros(max(n, 1), np.int64),
-            CJ=np.zeros(max(n, 1), np.int64),
-            CW=np.zeros(max(n, 1)),
+            VQ=np.zeros((rows, dim)) if compact else np.array(q0, dtype=float),
+            VP=np.zeros((rows, dim)) if compact else np.array(p0, dtype=float),
+            OUT=np.zeros((rows, dim)),
+            CP=np.zeros(rows + 1, np.int64),
+            CI=np.zeros(max(entries, 1), np.int64),
+            CJ=np.zeros(max(entries, 1), np.int64),
+            CW=np.zeros(max(entries, 1)),
+            VROW=np.zeros(n, np.int64),
             HOST=np.ones(n, np.int64),
             TICK=np.zeros(n, np.bool_),
         )
@@ -355,7 +359,10 @@ class CommState(NamedTuple):
     writes into ``HS``, ``HX`` itself, 3 for one dropped from every neighbour set.
     The loop sends, receives and evaluates the law for the agents with ``HOST = 1``
     only.  ``TICK`` (N,) is scratch: the agents this loop sends for at the current step
-    (their clock ticks and ``HOST < 2``).
+    (their clock ticks and ``HOST < 2``).  ``VQ``, ``VP``, ``OUT``, ``CP``, ``CI``,
+    ``CJ``, ``CW`` hold the agents' views and their graph; for a law evaluated on each
+    neighbourhood alone (``compact``) the views lie side by side, agent ``i``'s own row
+    at ``VROW[i]`` followed by its neighbours' rows.
     """
 
     n_c: int
@@ -400,6 +407,7 @@ class CommState(NamedTuple):
     CI: np.ndarray
     CJ: np.ndarray
     CW: np.ndarray
+    VROW: np.ndarray
     HOST: np.ndarray
     TICK: np.ndarray
 
@@ -416,6 +424,8 @@ def perfect_comm_state() -> CommState:
         elif name in floats or name == "radius":
             values[name] = 0.0
         elif name in ("off", "HS", "GE", "SENT", "LOST", "EXPIRED", "STALE", "AGE_N", "CP", "HOST"):
+            values[name] = np.zeros(1, np.int64)
+        elif name == "VROW":
             values[name] = np.zeros(1, np.int64)
         elif name in ("CI", "CJ"):
             values[name] = np.zeros(1, np.int64)
@@ -538,8 +548,10 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     The agents exchange their ideal states ``q``, ``p``, or (``comm.real``) their
     measured real states from ``y = (v, q)`` (N, 2 dim).  Writes ``u^c`` into ``out``
     and returns ``(status, net)`` as the ideal network's ``ideal_accel`` (the law's
-    status, or -1).  The law (``law_accel``) is evaluated once per agent ``i``, on its
-    view and a graph whose only non-empty row is ``i``.
+    status, or -1).  The law (``law_accel``) is evaluated on each agent ``i``'s view
+    with a graph whose only non-empty row is ``i``'s: once per agent, or (``compact``)
+    once for all the agents' views side by side, a block-diagonal graph whose blocks
+    give each row exactly what its view alone gives.
 
     Each of agent ``i``'s incoming links is handled in one pass: the message sent on it
     at ``k`` (loss, delay, its arrival slot), the messages arriving at ``k`` (the freshest
@@ -574,11 +586,15 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     s_fixed = _slot_after(k, comm.tau, h, nb) if comm.tau <= comm.max_delay else -1
     ks = k - comm.n_self
     status = -1
+    VROW = comm.VROW
+    r_next = 0  # compact: the first row of the next agent's view
+    e_next = 0  # compact: its first graph entry
     for i in range(n):
         if HOST[i] != 1:
             continue
-        # own row: compact 0, else i
-        me = 0 if compact else i
+        # own row: compact the first of the agent's view, else i
+        me = r_next if compact else i
+        eb = e_next if compact else 0
         for a in range(dim):
             if comm.n_self == 0:
                 VQ[me, a] = q[i, a]
@@ -661,27 +677,22 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
                     d2 += dq * dq
                 if not d2 < r2:
                     continue
-            row = cnt + 1 if compact else j
+            row = me + cnt + 1 if compact else j
             for a in range(dim):
                 VQ[row, a] = HX[lk, a] + dt * HX[lk, dim + a]
                 VP[row, a] = HX[lk, dim + a]
-            CI[cnt] = row
-            CJ[cnt] = j
-            CW[cnt] = 1.0 if prox else net.weights[e]
+            CI[eb + cnt] = row
+            CJ[eb + cnt] = j
+            CW[eb + cnt] = 1.0 if prox else net.weights[e]
             cnt += 1
         if compact:
-            # the neighbourhood alone: row 0 the agent, rows 1..cnt its neighbours
-            CP[0] = 0
-            for r in range(1, cnt + 2):
-                CP[r] = cnt
-            st = law_accel(  # noqa: F821
-                t, VQ[: cnt + 1], VP[: cnt + 1], net.prm, CP[: cnt + 2], CI, CW, lead,
-                OUT[: cnt + 1],
-            )  # fmt: skip
-            if st >= 0 and status < 0:
-                status = i if st == 0 else CJ[st - 1]
-            for a in range(dim):
-                out[i, a] = OUT[0, a]
+            # the neighbourhood alone: row me the agent, the next cnt rows its neighbours
+            CP[me] = eb
+            for r in range(me + 1, me + cnt + 2):
+                CP[r] = eb + cnt
+            VROW[i] = me
+            r_next = me + cnt + 1
+            e_next = eb + cnt
         else:
             for r in range(n + 1):
                 CP[r] = 0 if r <= i else cnt
@@ -690,6 +701,35 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
                 status = st
             for a in range(dim):
                 out[i, a] = OUT[i, a]
+    if compact and r_next > 0:
+        # one evaluation of the law over every agent's view: the graph is block-diagonal,
+        # each block's first row the only one with entries, so that row's result is the
+        # block's alone, bit for bit
+        st = law_accel(  # noqa: F821
+            t, VQ[:r_next], VP[:r_next], net.prm, CP[: r_next + 1], CI, CW, lead, OUT[:r_next]
+        )
+        if st >= 0:
+            # the failure as each agent's view alone reports it, agents in order: the
+            # first failing agent, its view's row 0 (the agent) or a neighbour
+            for i in range(n):
+                if HOST[i] != 1 or status >= 0:
+                    continue
+                me = VROW[i]
+                eb = CP[me]
+                cnt = CP[me + 1] - eb
+                ptr = np.full(cnt + 2, cnt, np.int64)
+                ptr[0] = 0
+                st = law_accel(  # noqa: F821
+                    t, VQ[me : me + cnt + 1], VP[me : me + cnt + 1], net.prm, ptr,
+                    CI[eb : eb + cnt] - me, CW[eb : eb + cnt].copy(), lead,
+                    OUT[me : me + cnt + 1],
+                )  # fmt: skip
+                if st >= 0:
+                    status = i if st == 0 else CJ[eb + st - 1]
+        for i in range(n):
+            if HOST[i] == 1:
+                for a in range(dim):
+                    out[i, a] = OUT[VROW[i], a]
     return status, net
 
 
