@@ -335,6 +335,7 @@ class CommModel:
             VROW=np.zeros(n, np.int64),
             HOST=np.ones(n, np.int64),
             TICK=np.zeros(n, np.bool_),
+            DRAW=np.zeros(n),
         )
 
     def memory_bytes(self, n: int, dim: int, h: float) -> int:
@@ -359,10 +360,10 @@ class CommState(NamedTuple):
     writes into ``HS``, ``HX`` itself, 3 for one dropped from every neighbour set.
     The loop sends, receives and evaluates the law for the agents with ``HOST = 1``
     only.  ``TICK`` (N,) is scratch: the agents this loop sends for at the current step
-    (their clock ticks and ``HOST < 2``).  ``VQ``, ``VP``, ``OUT``, ``CP``, ``CI``,
-    ``CJ``, ``CW`` hold the agents' views and their graph; for a law evaluated on each
-    neighbourhood alone (``compact``) the views lie side by side, agent ``i``'s own row
-    at ``VROW[i]`` followed by its neighbours' rows.
+    (their clock ticks and ``HOST < 2``); so is ``DRAW`` (N,), a receiver's loss draws.
+    ``VQ``, ``VP``, ``OUT``, ``CP``, ``CI``, ``CJ``, ``CW`` hold the agents' views and
+    their graph; for a law evaluated on each neighbourhood alone (``compact``) the views
+    lie side by side, agent ``i``'s own row at ``VROW[i]`` followed by its neighbours'.
     """
 
     n_c: int
@@ -410,6 +411,7 @@ class CommState(NamedTuple):
     VROW: np.ndarray
     HOST: np.ndarray
     TICK: np.ndarray
+    DRAW: np.ndarray
 
 
 def perfect_comm_state() -> CommState:
@@ -431,7 +433,7 @@ def perfect_comm_state() -> CommState:
             values[name] = np.zeros(1, np.int64)
         elif name == "TICK":
             values[name] = np.zeros(1, np.bool_)
-        elif name in ("AGE_SUM", "AGE_MAX", "CW"):
+        elif name in ("AGE_SUM", "AGE_MAX", "CW", "DRAW"):
             values[name] = np.zeros(1)
         elif name == "HIST":
             values[name] = np.zeros((1, 1, 1))
@@ -574,7 +576,7 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     HIST, ARR, HS, HX = comm.HIST, comm.ARR, comm.HS, comm.HX
     SENT, LOST, EXPIRED, STALE = comm.SENT, comm.LOST, comm.EXPIRED, comm.STALE
     AGE_SUM, AGE_N, AGE_MAX = comm.AGE_SUM, comm.AGE_N, comm.AGE_MAX
-    LB, GE, HOST, TICK = comm.LB, comm.GE, comm.HOST, comm.TICK
+    LB, GE, HOST, TICK, DRAW = comm.LB, comm.GE, comm.HOST, comm.TICK, comm.DRAW
     VQ, VP, OUT, CP, CI, CJ, CW = comm.VQ, comm.VP, comm.OUT, comm.CP, comm.CI, comm.CJ, comm.CW
     loss, p_loss, jitter, hold = comm.loss, comm.p_loss, comm.jitter, comm.hold
     compact = comm.compact == 1
@@ -585,6 +587,10 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     # without jitter every message of step k arrives in the same slot, or expires
     s_fixed = _slot_after(k, comm.tau, h, nb) if comm.tau <= comm.max_delay else -1
     ks = k - comm.n_self
+    # under a proximity law every agent may hear every other: with Bernoulli loss and
+    # one delay, each receiver's links are sent on in two passes without branches, the
+    # loss draws first in a loop of arithmetic alone (which is vectorised)
+    bulk = prox and loss == 1 and jitter == 0 and p_loss > 0.0
     status = -1
     VROW = comm.VROW
     r_next = 0  # compact: the first row of the next agent's view
@@ -610,13 +616,28 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
         else:
             e0, e1 = net.indptr[i], net.indptr[i + 1]
         cnt = 0
+        if bulk:
+            # the per-link send below, for every link into i at once
+            base = i * n
+            for j in range(n):
+                DRAW[j] = _draw(LB[base + j, 0], k)
+            for j in range(n):
+                lk = base + j
+                tick = TICK[j] & (j != i)
+                SENT[lk] += tick
+                LOST[lk] += tick & (DRAW[j] < p_loss)
+                sent = tick & (DRAW[j] >= p_loss)
+                if s_fixed >= 0:
+                    ARR[s_fixed, lk] = k if sent else ARR[s_fixed, lk]
+                else:
+                    EXPIRED[lk] += sent
         for e in range(e0, e1):
             j = e if prox else net.indices[e]
             if j == i:
                 continue
             lk = i * n + j
             # send: the message of step k is lost, expires, or is due at slot s
-            if TICK[j]:
+            if TICK[j] and not bulk:
                 SENT[lk] += 1
                 lost = False
                 if loss == 1:
