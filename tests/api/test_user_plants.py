@@ -150,6 +150,7 @@ def test_library_plants_state_the_protocol_and_a_partial_one_is_refused():
         UserAgent,
         VaryingGainAgent,
     )
+    from l1coord.models.base import SelectedOutputPlant
 
     assert AbstractPlant.__abstractmethods__ == {
         "derivative_kernel",
@@ -161,8 +162,11 @@ def test_library_plants_state_the_protocol_and_a_partial_one_is_refused():
     for cls in (Plant, LinearPlant, Ch2MimoPlant, LTVEnginePlant, *agents):
         assert issubclass(cls, AbstractPlant), cls
         assert not cls.__abstractmethods__, cls
-    # an agent declares its dynamics and nominal model; the rest follows from (q, v, z)
+    # a plant measuring some of its states, without an exact stepper, declares its
+    # dynamics; an agent its dynamics and nominal model; the rest follows (final)
+    assert SelectedOutputPlant.__abstractmethods__ == {"derivative_kernel"}
     assert AbstractAgent.__abstractmethods__ == {"derivative_kernel", "nominal_model"}
+    assert issubclass(AbstractAgent, SelectedOutputPlant)
 
     class DerivativeOnly(AbstractPlant):
         def derivative_kernel(self):

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._validate import as_vector, positive
 from ..errors import ParameterTypeError, ValidationError, describe
-from ..models.base import AbstractPlant, no_exact_stepper, selected_output_kernel
+from ..models.base import SelectedOutputPlant
 from ..sim.codegen import Kernel
 from .plant import LTVPlant
 from .sympy_source import sympy_source
@@ -77,7 +77,7 @@ def ltv_hermite_derivative(t, x, u, p, dx):
 
 
 @dataclass(frozen=True, eq=False)
-class LTVEnginePlant(AbstractPlant):
+class LTVEnginePlant(SelectedOutputPlant):
     r"""The plant ``x' = A(t) x + B(t) u + s d(t)`` for :func:`l1coord.sim.simulate`.
 
     Parameters
@@ -176,12 +176,3 @@ class LTVEnginePlant(AbstractPlant):
         if self.source is not None:
             return Kernel(source=self.source, role="LTV plant derivative")
         return Kernel(ltv_hermite_derivative, role="LTV plant derivative")
-
-    def output_kernel(self) -> Kernel:
-        return selected_output_kernel(self.output_index)
-
-    def exact_step_kernel(self) -> None:
-        return None
-
-    def exact_step_params(self, h: float) -> np.ndarray:
-        raise no_exact_stepper(self)

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike
 from .._validate import as_vector, finite_float, positive, positive_int
 from ..errors import ParameterTypeError, ValidationError, describe
 from ..sim.codegen import Kernel
-from .base import AbstractPlant, no_exact_stepper, selected_output_kernel
+from .base import SelectedOutputPlant
 
 __all__ = [
     "AbstractAgent",
@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 
-class AbstractAgent(AbstractPlant):
+class AbstractAgent(SelectedOutputPlant):
     """An agent ``x = (q, v, z)``, ``q' = v``, output ``y = v``.
 
     Concrete agents have ``dim``, ``n_internal``, ``params`` and ``affine`` (True when
@@ -82,21 +82,6 @@ class AbstractAgent(AbstractPlant):
     @property
     def x0(self) -> np.ndarray:
         return np.zeros(self.n_states)
-
-    @final
-    def output_kernel(self) -> Kernel:
-        """The velocity ``y = v``."""
-        return selected_output_kernel(self.output_index)
-
-    @final
-    def exact_step_kernel(self) -> None:
-        """None: agents have no exact stepper."""
-        return None
-
-    @final
-    def exact_step_params(self, h: float) -> np.ndarray:
-        """Raises: agents have no exact stepper."""
-        raise no_exact_stepper(self)
 
     @abc.abstractmethod
     def nominal_model(self) -> tuple[np.ndarray, np.ndarray]:

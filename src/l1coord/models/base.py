@@ -24,6 +24,7 @@ from ..sim.codegen import Kernel
 __all__ = [
     "AbstractPlant",
     "Plant",
+    "SelectedOutputPlant",
     "no_exact_stepper",
     "output_selector_source",
     "selected_output_kernel",
@@ -41,7 +42,7 @@ class AbstractPlant(abc.ABC):
     a selection of its states returns :func:`selected_output_kernel` from
     :meth:`output_kernel`; one without an exact stepper returns ``None`` from
     :meth:`exact_step_kernel` and raises :func:`no_exact_stepper` from
-    :meth:`exact_step_params`.
+    :meth:`exact_step_params`; :class:`SelectedOutputPlant` is both.
     """
 
     @abc.abstractmethod
@@ -72,6 +73,26 @@ class AbstractPlant(abc.ABC):
             func(float(t), x, u, self.params, dx)
             return dx
         return np.asarray(func(float(t), x, u, self.params), dtype=float)
+
+
+class SelectedOutputPlant(AbstractPlant):
+    """A plant that measures the states ``output_index`` and has no exact stepper: it
+    implements :meth:`derivative_kernel`; the rest of the protocol is final."""
+
+    @final
+    def output_kernel(self) -> Kernel:
+        """The output ``y = x[output_index]``."""
+        return selected_output_kernel(self.output_index)
+
+    @final
+    def exact_step_kernel(self) -> None:
+        """None: no exact stepper."""
+        return None
+
+    @final
+    def exact_step_params(self, h: float) -> np.ndarray:
+        """Raises: no exact stepper (``method='exact'`` is refused)."""
+        raise no_exact_stepper(self)
 
 
 def selected_output_kernel(index: tuple[int, ...]) -> Kernel:

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._validate import as_vector, finite_float
 from ..sim.codegen import Kernel
-from .base import AbstractPlant, no_exact_stepper, selected_output_kernel
+from .base import SelectedOutputPlant
 
 __all__ = ["Ch2MimoPlant", "ch2_derivative"]
 
@@ -42,7 +42,7 @@ def ch2_derivative(t, x, u, p, dx):
 
 
 @dataclass(frozen=True, eq=False)
-class Ch2MimoPlant(AbstractPlant):
+class Ch2MimoPlant(SelectedOutputPlant):
     """Section 2.4's non-affine MIMO plant (equations above).
 
     Parameters
@@ -82,12 +82,3 @@ class Ch2MimoPlant(AbstractPlant):
 
     def derivative_kernel(self) -> Kernel:
         return Kernel(ch2_derivative, role="plant derivative")
-
-    def output_kernel(self) -> Kernel:
-        return selected_output_kernel(self.output_index)
-
-    def exact_step_kernel(self) -> None:
-        return None
-
-    def exact_step_params(self, h: float) -> np.ndarray:
-        raise no_exact_stepper(self)
