@@ -245,6 +245,13 @@ def _compiled_symmetric_alpha():
     return njit(flocking_alpha_symmetric_accel)
 
 
+@functools.cache
+def _compiled_row_alpha():
+    from numba import njit
+
+    return njit(flocking_alpha_accel)
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("room", [0, 31, 32, 100, 10_000])
 def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
@@ -272,6 +279,14 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
     flocking_alpha_accel(0.0, q, p, P.pack(), *csr, lead, ref)
     np.testing.assert_array_equal(got, ref)
     np.testing.assert_array_equal(roomy[2][: csr[2].size], 1.0)  # the graph's weights kept
+    # the per-law (row-wise) kernel blocks its pair terms too, with any weights: with room
+    # it gives its one-pair-at-a-time result, plain and compiled
+    weighted = (csr[0], csr[1], rng.uniform(0.5, 1.5, csr[2].size))
+    flocking_alpha_accel(0.0, q, p, P.pack(), *weighted, lead, ref)
+    for kernel in (flocking_alpha_accel, _compiled_row_alpha()):
+        got = np.empty((n, dim))
+        assert kernel(0.0, q, p, P.pack(), *_with_room(weighted, room), lead, got) == -1
+        np.testing.assert_array_equal(got, ref)
     # a coincident pair is flagged at the smaller index, inside the clump and outside it
     for a, b in ((30, 12), (300, 150)):
         qc = q.copy()
@@ -279,10 +294,8 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
         csr = proximity_neighbors(qc, P.r)
         expect = flocking_alpha_accel(0.0, qc, p, P.pack(), *csr, lead, ref)
         assert expect == min(a, b)
-        assert (
-            flocking_alpha_symmetric_accel(0.0, qc, p, P.pack(), *_with_room(csr, room), lead, got)
-            == expect
-        )
+        for kernel in (flocking_alpha_symmetric_accel, flocking_alpha_accel):
+            assert kernel(0.0, qc, p, P.pack(), *_with_room(csr, room), lead, got) == expect
 
 
 def test_compiled_integrator_is_a_cached_generated_module():

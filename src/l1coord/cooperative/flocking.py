@@ -136,29 +136,24 @@ def _alpha_constants(prm):
 
 @register_jitable
 def _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a):
+    # every entry of row i adds its term to out[i], rows ascending, entries in order.  When
+    # weights has room past the graph's entries for two blocks of at least
+    # _PAIR_BLOCK_MIN, the pair terms are evaluated in vectorised blocks there, with the
+    # same floating-point operations in the same order.
     n, dim = q.shape
-    eps, apb, amb, c, h, d_alpha, inv_ra, kb = _alpha_constants(prm)
-    status = -1
+    consts = _alpha_constants(prm)
     for i in range(n):
         for k in range(dim):
             out[i, k] = 0.0
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            w = weights[e]
-            r2 = 0.0
-            for k in range(dim):
-                dq = q[j, k] - q[i, k]
-                r2 += dq * dq
-            if r2 == 0.0 and status < 0:
-                status = i
-            g, rho = _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
-            if rho == 0.0:
-                continue
-            g = c1a * w * g
-            aij = c2a * w * rho
-            for k in range(dim):
-                out[i, k] += g * (q[j, k] - q[i, k]) + aij * (p[j, k] - p[i, k])
-    return status
+    nnz = indptr[n]
+    room = min(_PAIR_BLOCK, (weights.shape[0] - nnz) // 2)
+    if room >= _PAIR_BLOCK_MIN:
+        gbuf = weights[nnz : nnz + room]
+        rbuf = weights[nnz + room : nnz + 2 * room]
+        return _alpha_blocks(
+            q, p, indptr, indices, weights, gbuf, rbuf, out, c1a, c2a, consts, False
+        )
+    return _alpha_rows(q, p, 0, n, indptr, indices, weights, out, c1a, c2a, consts, -1, False)
 
 
 _PAIR_BLOCK = 256  # pairs per block of the vectorised evaluation
@@ -306,14 +301,17 @@ def _alpha_blocks_2d(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts):
 
 
 @register_jitable
-def _alpha_rows(q, p, i0, i1, indptr, indices, out, c1a, c2a, consts, status):
-    # _alpha_rows_2d in any dimension
+def _alpha_rows(q, p, i0, i1, indptr, indices, weights, out, c1a, c2a, consts, status, upper):
+    # the pair terms of rows i0 .. i1 - 1, one pair at a time, in any dimension.  upper
+    # (the symmetric kernels, _alpha_rows_2d's any-dimension form): each unordered pair
+    # once, entry j > i, its term added to i and subtracted from j, unit weights; else (the
+    # per-law kernels, _alpha_terms) every entry's term, times its weight, added to its row
     dim = q.shape[1]
     eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
     for i in range(i0, i1):
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
-            if j <= i:
+            if upper and j <= i:
                 continue
             r2 = 0.0
             for k in range(dim):
@@ -324,19 +322,25 @@ def _alpha_rows(q, p, i0, i1, indptr, indices, out, c1a, c2a, consts, status):
             g, rho = _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
             if rho == 0.0:
                 continue
-            g = c1a * 1.0 * g
-            aij = c2a * 1.0 * rho
+            w = 1.0 if upper else weights[e]
+            g = c1a * w * g
+            aij = c2a * w * rho
             for k in range(dim):
                 f = g * (q[j, k] - q[i, k]) + aij * (p[j, k] - p[i, k])
                 out[i, k] += f
-                out[j, k] -= f
+                if upper:
+                    out[j, k] -= f
     return status
 
 
 @register_jitable
-def _alpha_blocks(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts):
-    # _alpha_blocks_2d in any dimension (the 2-D one, without loops over the axes, is
-    # about 1.3x faster in 2-D)
+def _alpha_blocks(q, p, indptr, indices, weights, gbuf, rbuf, out, c1a, c2a, consts, upper):
+    # _alpha_rows over all rows, in blocks of whole rows with at most len(gbuf) entries:
+    # the squared distances of a block's pairs are gathered, their terms evaluated by the
+    # vectorised _pair_block, then added row by row in _alpha_rows's order, so the sums
+    # are the same floating-point operations in the same order.  A row longer than the
+    # block is done by _alpha_rows.  (The symmetric kernels' 2-D form, _alpha_blocks_2d,
+    # without loops over the axes, is about 1.3x faster in 2-D.)
     n, dim = q.shape
     eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
     cap = gbuf.shape[0]
@@ -352,14 +356,16 @@ def _alpha_blocks(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts):
                 for a in range(dim):
                     dq = q[j, a] - q[i1, a]
                     r2 += dq * dq
-                up = j > i1
-                if up and r2 == 0.0 and status < 0:
+                kept = j > i1 or not upper
+                if kept and r2 == 0.0 and status < 0:
                     status = i1
-                gbuf[k] = r2  # kept only for an upper entry
-                k += up
+                gbuf[k] = r2  # kept only for an entry whose term is evaluated
+                k += kept
             i1 += 1
         if i1 == i0:
-            status = _alpha_rows(q, p, i0, i0 + 1, indptr, indices, out, c1a, c2a, consts, status)
+            status = _alpha_rows(
+                q, p, i0, i0 + 1, indptr, indices, weights, out, c1a, c2a, consts, status, upper
+            )
             i0 += 1
             continue
         _pair_block(gbuf, rbuf, k, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
@@ -367,19 +373,21 @@ def _alpha_blocks(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts):
         for i in range(i0, i1):
             for e in range(indptr[i], indptr[i + 1]):
                 j = indices[e]
-                if j <= i:
+                if upper and j <= i:
                     continue
                 g = gbuf[k]
                 rho = rbuf[k]
                 k += 1
                 if rho == 0.0:
                     continue
-                g = c1a * 1.0 * g
-                aij = c2a * 1.0 * rho
+                w = 1.0 if upper else weights[e]
+                g = c1a * w * g
+                aij = c2a * w * rho
                 for a in range(dim):
                     f = g * (q[j, a] - q[i, a]) + aij * (p[j, a] - p[i, a])
                     out[i, a] += f
-                    out[j, a] -= f
+                    if upper:
+                        out[j, a] -= f
         i0 = i1
     return status
 
@@ -404,10 +412,12 @@ def _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, c1a, c2a):
         rbuf = weights[nnz + room : nnz + 2 * room]
         if dim == 2:  # the common case, without inner loops over the axes
             return _alpha_blocks_2d(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts)
-        return _alpha_blocks(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts)
+        return _alpha_blocks(
+            q, p, indptr, indices, weights, gbuf, rbuf, out, c1a, c2a, consts, True
+        )
     if dim == 2:
         return _alpha_rows_2d(q, p, 0, n, indptr, indices, out, c1a, c2a, consts, -1)
-    return _alpha_rows(q, p, 0, n, indptr, indices, out, c1a, c2a, consts, -1)
+    return _alpha_rows(q, p, 0, n, indptr, indices, weights, out, c1a, c2a, consts, -1, True)
 
 
 @register_jitable
