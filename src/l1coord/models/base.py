@@ -77,7 +77,7 @@ class AbstractPlant(abc.ABC):
 
 class SelectedOutputPlant(AbstractPlant):
     """A plant that measures the states ``output_index`` and has no exact stepper: it
-    implements :meth:`derivative_kernel`; the rest of the protocol is final."""
+    implements ``derivative_kernel``; the rest of the protocol is final."""
 
     @final
     def output_kernel(self) -> Kernel:
