@@ -136,24 +136,9 @@ def _alpha_constants(prm):
 
 @register_jitable
 def _alpha_terms(q, p, prm, indptr, indices, weights, out, c1a, c2a):
-    # every entry of row i adds its term to out[i], rows ascending, entries in order.  When
-    # weights has room past the graph's entries for two blocks of at least
-    # _PAIR_BLOCK_MIN, the pair terms are evaluated in vectorised blocks there, with the
-    # same floating-point operations in the same order.
-    n, dim = q.shape
-    consts = _alpha_constants(prm)
-    for i in range(n):
-        for k in range(dim):
-            out[i, k] = 0.0
-    nnz = indptr[n]
-    room = min(_PAIR_BLOCK, (weights.shape[0] - nnz) // 2)
-    if room >= _PAIR_BLOCK_MIN:
-        gbuf = weights[nnz : nnz + room]
-        rbuf = weights[nnz + room : nnz + 2 * room]
-        return _alpha_blocks(
-            q, p, indptr, indices, weights, gbuf, rbuf, out, c1a, c2a, consts, False
-        )
-    return _alpha_rows(q, p, 0, n, indptr, indices, weights, out, c1a, c2a, consts, -1, False)
+    # every entry of row i adds its term, times its weight, to out[i], rows ascending,
+    # entries in order (see _alpha_sum)
+    return _alpha_sum(q, p, prm, indptr, indices, weights, out, c1a, c2a, False)
 
 
 _PAIR_BLOCK = 256  # pairs per block of the vectorised evaluation
@@ -398,8 +383,16 @@ def _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, c1a, c2a):
     # f_ji = -f_ij exactly (r2 and the differences are exact under negation) and every
     # out[i] receives its terms in the order of _alpha_terms (rows ascending, j ascending
     # within a row), so the sums are the same floating-point operations in the same order.
-    # When weights has room past the graph's entries for two blocks of at least
-    # _PAIR_BLOCK_MIN, the pair terms are evaluated in vectorised blocks there.
+    return _alpha_sum(q, p, prm, indptr, indices, weights, out, c1a, c2a, True)
+
+
+@register_jitable
+def _alpha_sum(q, p, prm, indptr, indices, weights, out, c1a, c2a, upper):
+    # the alpha terms into out (zeroed first): upper, each pair once (_alpha_terms_symmetric),
+    # else every entry with its weight (_alpha_terms).  When weights has room past the
+    # graph's entries for two blocks of at least _PAIR_BLOCK_MIN, the pair terms are
+    # evaluated in vectorised blocks there, with the same floating-point operations in the
+    # same order.
     n, dim = q.shape
     consts = _alpha_constants(prm)
     for i in range(n):
@@ -407,17 +400,18 @@ def _alpha_terms_symmetric(q, p, prm, indptr, indices, weights, out, c1a, c2a):
             out[i, k] = 0.0
     nnz = indptr[n]
     room = min(_PAIR_BLOCK, (weights.shape[0] - nnz) // 2)
+    two_d = upper and dim == 2  # the common case, without inner loops over the axes
     if room >= _PAIR_BLOCK_MIN:
         gbuf = weights[nnz : nnz + room]
         rbuf = weights[nnz + room : nnz + 2 * room]
-        if dim == 2:  # the common case, without inner loops over the axes
+        if two_d:
             return _alpha_blocks_2d(q, p, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts)
         return _alpha_blocks(
-            q, p, indptr, indices, weights, gbuf, rbuf, out, c1a, c2a, consts, True
+            q, p, indptr, indices, weights, gbuf, rbuf, out, c1a, c2a, consts, upper
         )
-    if dim == 2:
+    if two_d:
         return _alpha_rows_2d(q, p, 0, n, indptr, indices, out, c1a, c2a, consts, -1)
-    return _alpha_rows(q, p, 0, n, indptr, indices, weights, out, c1a, c2a, consts, -1, True)
+    return _alpha_rows(q, p, 0, n, indptr, indices, weights, out, c1a, c2a, consts, -1, upper)
 
 
 @register_jitable

@@ -425,11 +425,10 @@ def perfect_comm_state() -> CommState:
             values[name] = ints[name]
         elif name in floats or name == "radius":
             values[name] = 0.0
-        elif name in ("off", "HS", "GE", "SENT", "LOST", "EXPIRED", "STALE", "AGE_N", "CP", "HOST"):
-            values[name] = np.zeros(1, np.int64)
-        elif name == "VROW":
-            values[name] = np.zeros(1, np.int64)
-        elif name in ("CI", "CJ"):
+        elif name in (
+            *("off", "HS", "GE", "SENT", "LOST", "EXPIRED", "STALE", "AGE_N"),
+            *("CP", "CI", "CJ", "VROW", "HOST"),
+        ):
             values[name] = np.zeros(1, np.int64)
         elif name == "TICK":
             values[name] = np.zeros(1, np.bool_)
