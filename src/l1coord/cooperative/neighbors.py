@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import prange
 from numba.extending import overload, register_jitable
 
 from .._validate import as_array, positive
@@ -54,6 +55,8 @@ __all__ = [
     "proximity_dense",
     "proximity_auto",
     "proximity_search",
+    "proximity_auto_parallel",
+    "parallel_parts",
     "proximity_neighbors",
 ]
 
@@ -105,6 +108,15 @@ def cell_list_work_size(n, dim):
 @register_jitable
 def _cell_hash(c0, c1, c2, mask):
     return ((c0 * 73856093) ^ (c1 * 19349663) ^ (c2 * 83492791)) & mask
+
+
+@register_jitable
+def _cell_of(x):
+    # the hashed list's cell index floor(x), or 0 for a coordinate that is not a number or
+    # beyond 2^62 cells (such an agent meets no neighbour: no distance to it is below radius)
+    if abs(x) < 4.6e18:
+        return int(math.floor(x))
+    return 0
 
 
 @register_jitable
@@ -207,9 +219,9 @@ def proximity_hashed(q, radius, work, indptr, indices, weights):
     for s in range(m + 1):
         work[o_start + s] = 0
     for i in range(n):
-        c0 = int(math.floor((q[i, 0] - lo0) * inv))
-        c1 = int(math.floor((q[i, 1] - lo1) * inv)) if dim > 1 else 0
-        c2 = int(math.floor((q[i, 2] - lo2) * inv)) if dim > 2 else 0
+        c0 = _cell_of((q[i, 0] - lo0) * inv)
+        c1 = _cell_of((q[i, 1] - lo1) * inv) if dim > 1 else 0
+        c2 = _cell_of((q[i, 2] - lo2) * inv) if dim > 2 else 0
         work[o_cells + i * dim] = c0
         if dim > 1:
             work[o_cells + i * dim + 1] = c1
@@ -257,7 +269,7 @@ def proximity_hashed(q, radius, work, indptr, indices, weights):
                         for k in range(dim):
                             dq = q[j, k] - q[i, k]
                             r2 += dq * dq
-                        if r2 >= r2max:
+                        if not r2 < r2max:  # also a NaN distance
                             continue
                         # accept j only from its own cell (hash collisions visit it twice)
                         if work[o_cells + j * dim] != c0:
@@ -297,21 +309,45 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
     Parameters and return value as :func:`proximity_hashed` (same ``work``).
     """
     n, dim = q.shape
-    cap = indices.shape[0]
-    m = cell_list_table_size(n)
-    o_order = n
-    o_cells = 2 * n
-    o_start = o_cells + n * dim
-    inv = 1.0 / (radius * _CELL_MARGIN)
-    lo0 = hi0 = lo1 = hi1 = lo2 = hi2 = 0.0
-    if n > 0:
-        lo0 = hi0 = q[0, 0]
-        if dim > 1:
-            lo1 = hi1 = q[0, 1]
-        if dim > 2:
-            lo2 = hi2 = q[0, 2]
-    for i in range(n):
-        lo0 = min(lo0, q[i, 0])
+    nc0, nc1, nc2, split = _grid_setup(q, radius, work)
+    if nc0 == 0:  # also for non-finite positions
+        return proximity_hashed(q, radius, work, indptr, indices, weights)
+    r2max = radius * radius
+    if dim == 2:
+        return _grid_scan_2d(q, r2max, work, nc0, nc1, split, indptr, indices, weights)
+    return _grid_scan(q, r2max, work, nc0, nc1, nc2, split, indptr, indices, weights)
+
+
+@register_jitable
+def _grid_setup(q, radius, work):
+    # proximity_grid's grid: the bounding box, each agent's cell (work[2n:2n + n dim]), the
+    # agents ordered by linear cell index (work[n:2n]) and each cell's first slot in that
+    # order (work[2n + n dim:]).  Returns (n_0, n_1, n_2, split), or n_0 = 0 when the grid
+    # would have more than 2 m cells (agents spread far apart, or non-finite positions)
+    n, dim = q.shape
+    box = _grid_bounds(q, _grid_box(q, 0, n))
+    grid = _grid_shape(n, radius, box)
+    nc0, nc1, nc2, split, invx = grid
+    if nc0 > 0:
+        _grid_cells(q, radius, box, grid, 0, n, work)
+        _grid_sort(n, dim, nc0 * nc1 * nc2, work)
+    return nc0, nc1, nc2, split
+
+
+@register_jitable
+def _grid_box(q, i0, i1):
+    # the extremes (lo_0, hi_0, lo_1, hi_1, lo_2, hi_2) of the coordinates of agents
+    # i0 .. i1 - 1 other than NaN (+-inf when there are none; 0 for the missing axes).  The
+    # extremes of numbers do not depend on the order, so parts' boxes combine exactly
+    dim = q.shape[1]
+    lo0 = lo1 = lo2 = math.inf
+    hi0 = hi1 = hi2 = -math.inf
+    if dim < 2:
+        lo1 = hi1 = 0.0
+    if dim < 3:
+        lo2 = hi2 = 0.0
+    for i in range(i0, i1):
+        lo0 = min(lo0, q[i, 0])  # a NaN second argument is passed over
         hi0 = max(hi0, q[i, 0])
         if dim > 1:
             lo1 = min(lo1, q[i, 1])
@@ -319,6 +355,38 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
         if dim > 2:
             lo2 = min(lo2, q[i, 2])
             hi2 = max(hi2, q[i, 2])
+    return lo0, hi0, lo1, hi1, lo2, hi2
+
+
+@register_jitable
+def _grid_bounds(q, box):
+    # the bounding box of the grid from the agents' extremes: agent 0's coordinates folded
+    # in first, so a NaN there gives a NaN box (refused by _grid_shape) and any other NaN
+    # is passed over; zeros for no agents
+    n, dim = q.shape
+    lo0, hi0, lo1, hi1, lo2, hi2 = box
+    if n == 0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    lo0 = min(q[0, 0], lo0)
+    hi0 = max(q[0, 0], hi0)
+    if dim > 1:
+        lo1 = min(q[0, 1], lo1)
+        hi1 = max(q[0, 1], hi1)
+    if dim > 2:
+        lo2 = min(q[0, 2], lo2)
+        hi2 = max(q[0, 2], hi2)
+    return lo0, hi0, lo1, hi1, lo2, hi2
+
+
+@register_jitable
+def _grid_shape(n, radius, box):
+    # the grid over the bounding box: (n_0, n_1, n_2, split, cells per unit length along
+    # the first axis), n_0 = 0 for more than 2 m cells
+    lo0, hi0, lo1, hi1, lo2, hi2 = box
+    if not (math.isfinite(hi0 - lo0) and math.isfinite(hi1 - lo1) and math.isfinite(hi2 - lo2)):
+        return 0, 0, 0, 0, 0.0  # a NaN first agent or an infinite coordinate
+    m = cell_list_table_size(n)
+    inv = 1.0 / (radius * _CELL_MARGIN)
     e1 = math.floor((hi1 - lo1) * inv) + 1.0
     e2 = math.floor((hi2 - lo2) * inv) + 1.0
     # the first axis in cells of radius / split: the candidates of an agent span 2 split + 1
@@ -330,38 +398,68 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
         split -= 1
         invx = inv * split
         e0 = math.floor((hi0 - lo0) * invx) + 1.0
-    if not e0 * e1 * e2 <= 2.0 * m:  # also catches non-finite positions
-        return proximity_hashed(q, radius, work, indptr, indices, weights)
-    nc0 = int(e0)
-    nc1 = int(e1)
-    n_cells = nc0 * nc1 * int(e2)
-    # work layout: keys[n] | order[n] | cells[n*dim] | start[n_cells + 1]
-    for s in range(n_cells + 1):
-        work[o_start + s] = 0
-    for i in range(n):
-        c0 = min(int((q[i, 0] - lo0) * invx), nc0 - 1)
-        c1 = min(int((q[i, 1] - lo1) * inv), nc1 - 1) if dim > 1 else 0
-        c2 = min(int((q[i, 2] - lo2) * inv), int(e2) - 1) if dim > 2 else 0
+    if not e0 * e1 * e2 <= 2.0 * m:
+        return 0, 0, 0, 0, 0.0
+    return int(e0), int(e1), int(e2), split, invx
+
+
+@register_jitable
+def _grid_cells(q, radius, box, grid, i0, i1, work):
+    # the cells of agents i0 .. i1 - 1 into work[2n:2n + n dim], their linear indices (the
+    # keys) into work[:n].  An agent with a NaN coordinate (the box passes over it) goes to
+    # cell 0 of that axis, where it meets no neighbour: no distance to it is below radius
+    n, dim = q.shape
+    lo0, hi0, lo1, hi1, lo2, hi2 = box
+    nc0, nc1, nc2, split, invx = grid
+    inv = 1.0 / (radius * _CELL_MARGIN)
+    o_cells = 2 * n
+    for i in range(i0, i1):
+        x0 = (q[i, 0] - lo0) * invx
+        c0 = min(int(x0 if x0 >= 0.0 else 0.0), nc0 - 1)
+        c1 = c2 = 0
+        if dim > 1:
+            x1 = (q[i, 1] - lo1) * inv
+            c1 = min(int(x1 if x1 >= 0.0 else 0.0), nc1 - 1)
+        if dim > 2:
+            x2 = (q[i, 2] - lo2) * inv
+            c2 = min(int(x2 if x2 >= 0.0 else 0.0), nc2 - 1)
         work[o_cells + i * dim] = c0
         if dim > 1:
             work[o_cells + i * dim + 1] = c1
         if dim > 2:
             work[o_cells + i * dim + 2] = c2
-        key = c0 + nc0 * (c1 + nc1 * c2)
-        work[i] = key
-        work[o_start + key] += 1
+        work[i] = c0 + nc0 * (c1 + nc1 * c2)
+
+
+@register_jitable
+def _grid_sort(n, dim, n_cells, work):
+    # the agents by key, a stable counting sort: work[n:2n] the order, work[2n + n dim + c]
+    # the first slot of cell c (layout: keys[n] | order[n] | cells[n*dim] | start[n_cells + 1])
+    o_order = n
+    o_start = 2 * n + n * dim
+    for s in range(n_cells + 1):
+        work[o_start + s] = 0
+    for i in range(n):
+        work[o_start + work[i]] += 1
     for s in range(n_cells):  # inclusive prefix sums: end of each cell
         work[o_start + s + 1] += work[o_start + s]
-    for i in range(n - 1, -1, -1):  # stable counting sort; start[c] ends as the first slot of c
+    for i in range(n - 1, -1, -1):  # start[c] ends as the first slot of c
         key = work[i]
         work[o_start + key] -= 1
         work[o_order + work[o_start + key]] = i
-    r2max = radius * radius
-    if dim == 2:
-        return _grid_scan_2d(q, r2max, work, nc0, nc1, split, indptr, indices, weights)
+
+
+@register_jitable
+def _grid_scan(q, r2max, work, nc0, nc1, nc2, split, indptr, indices, weights):
+    # the candidate scan of proximity_grid in any dimension: 3^(dim-1) contiguous ranges per
+    # agent, each row sorted
+    n, dim = q.shape
+    cap = indices.shape[0]
+    o_order = n
+    o_cells = 2 * n
+    o_start = o_cells + n * dim
     n1 = 3 if dim > 1 else 1
     n2 = 3 if dim > 2 else 1
-    nc2 = int(e2)
     nnz = 0
     for i in range(n):
         indptr[i] = nnz
@@ -481,6 +579,236 @@ def proximity_auto(q, radius, work, indptr, indices, weights):
     if q.shape[0] < CELL_LIST_CROSSOVER:
         return proximity_dense(q, radius, indptr, indices, weights)
     return proximity_cell_list(q, radius, work, indptr, indices, weights)
+
+
+def _threaded(func):
+    """Declare ``func`` (plain Python, with ``prange`` loops) a function that compiled code
+    inlines where it is called.
+
+    Numba compiles a called function on its own, with its own flags, so a ``prange`` in it
+    would run on one thread even when called from a function compiled with
+    ``parallel=True``.  Inlined, its loops become the caller's: shared among threads in a
+    ``parallel=True`` caller, ordinary loops in any other.  Plain Python runs ``func``
+    itself (``prange`` is ``range`` there).
+    """
+
+    @overload(func, inline="always", strict=False)
+    def _inlined(*args):
+        return func
+
+    return func
+
+
+@register_jitable
+def parallel_parts(n):
+    """Number of parts into which the threaded kernels cut ``n`` rows: at least 256 rows
+    each, at most 64 parts, at least 2.  It depends on ``n`` only, and the kernels'
+    results do not depend on it or on the number of threads."""
+    return min(64, max(2, n // 256))
+
+
+@register_jitable
+def _scan_rows_2d(q, r2max, work, nc0, nc1, split, i0, i1, indptr, buf, k, lim):
+    # rows i0 .. i1 - 1 of _grid_scan_2d's scan, unsorted, into buf[k:lim] (branch-free, as
+    # there), each row's length into indptr[i + 1].  Returns the next free slot, past lim
+    # when the rows did not fit
+    n = q.shape[0]
+    o_order = n
+    o_cells = 2 * n
+    o_start = o_cells + 2 * n
+    for i in range(i0, i1):
+        start = k
+        b0 = work[o_cells + 2 * i]
+        b1 = work[o_cells + 2 * i + 1]
+        x_lo = b0 - split if b0 > split else 0
+        x_hi = b0 + split if b0 + split < nc0 else nc0 - 1
+        y_lo = b1 - 1 if b1 > 0 else 0
+        y_hi = b1 + 1 if b1 + 1 < nc1 else nc1 - 1
+        qi0 = q[i, 0]
+        qi1 = q[i, 1]
+        for c1 in range(y_lo, y_hi + 1):
+            row = o_start + nc0 * c1
+            for s in range(work[row + x_lo], work[row + x_hi + 1]):
+                j = work[o_order + s]
+                d0 = q[j, 0] - qi0
+                d1 = q[j, 1] - qi1
+                r2 = d0 * d0 + d1 * d1
+                if k < lim:
+                    buf[k] = j
+                k += (r2 < r2max) & (j != i)
+        indptr[i + 1] = k - start
+    return k
+
+
+@register_jitable
+def _scan_rows(q, r2max, work, nc0, nc1, nc2, split, i0, i1, indptr, buf, k, lim):
+    # _scan_rows_2d in any dimension (the candidates of _grid_scan)
+    n, dim = q.shape
+    o_order = n
+    o_cells = 2 * n
+    o_start = o_cells + n * dim
+    n1 = 3 if dim > 1 else 1
+    n2 = 3 if dim > 2 else 1
+    for i in range(i0, i1):
+        start = k
+        b0 = work[o_cells + i * dim]
+        b1 = work[o_cells + i * dim + 1] if dim > 1 else 0
+        b2 = work[o_cells + i * dim + 2] if dim > 2 else 0
+        x_lo = b0 - split if b0 > split else 0
+        x_hi = b0 + split if b0 + split < nc0 else nc0 - 1
+        for d2 in range(n2):
+            c2 = b2 + d2 - 1 if dim > 2 else 0
+            if c2 < 0 or c2 >= nc2:
+                continue
+            for d1 in range(n1):
+                c1 = b1 + d1 - 1 if dim > 1 else 0
+                if c1 < 0 or c1 >= nc1:
+                    continue
+                row = nc0 * (c1 + nc1 * c2)
+                for s in range(work[o_start + row + x_lo], work[o_start + row + x_hi + 1]):
+                    j = work[o_order + s]
+                    r2 = 0.0
+                    for a in range(dim):
+                        dq = q[j, a] - q[i, a]
+                        r2 += dq * dq
+                    if k < lim:
+                        buf[k] = j
+                    k += (r2 < r2max) & (j != i)
+        indptr[i + 1] = k - start
+    return k
+
+
+@_threaded
+def proximity_auto_parallel(q, radius, work, indptr, indices, weights):
+    """:func:`proximity_auto` with its work shared among threads: the same arrays.
+
+    Compiled inside a function compiled with ``parallel=True`` (it is inlined there),
+    the bounding box, the cells and the candidate scan of the dense grid run in
+    :func:`parallel_parts` parts of the agents on all threads, each part writing its
+    unsorted rows into its own share of ``weights``; the rows are then written in
+    ascending order by a transpose in two halves run side by side (the disk graph is
+    symmetric, so row ``j`` lists the agents whose rows hold ``j``: the first half of the
+    agents, ascending, fills each row from its start, the second, descending, from its
+    end).  The counting sort of the cells stays serial.  Fewer agents than
+    :data:`CELL_LIST_CROSSOVER`, agents spread too far for the dense grid, and a part
+    whose rows do not fit its share (``len(weights) // parts`` slots) take the serial
+    paths.  Elsewhere it runs serially, with the same result.  Parameters and return
+    value as :func:`proximity_auto`.
+    """
+    # (one return at the end: Numba inlines this function into its caller)
+    n, dim = q.shape
+    if n < CELL_LIST_CROSSOVER:
+        nnz = proximity_dense(q, radius, indptr, indices, weights)
+    else:
+        nnz = _grid_parallel(q, radius, work, indptr, indices, weights)
+    return nnz
+
+
+@_threaded
+def _grid_parallel(q, radius, work, indptr, indices, weights):
+    # proximity_grid with the scan and the transpose shared among threads (see
+    # proximity_auto_parallel)
+    n, dim = q.shape
+    parts = parallel_parts(n)
+    # the grid as _grid_setup makes it: the bounding boxes of the parts and the cells on
+    # all threads (the boxes' extremes into weights, free until the scan, when it has room;
+    # the extremes are exact in any order), the counting sort serial
+    box = _grid_box(q, 0, 0)
+    if weights.shape[0] >= 6 * parts:
+        for b in prange(parts):
+            part = _grid_box(q, b * n // parts, (b + 1) * n // parts)
+            for k in range(6):
+                weights[6 * b + k] = part[k]
+        lo0, hi0, lo1, hi1, lo2, hi2 = box
+        for b in range(parts):
+            lo0 = min(lo0, weights[6 * b])
+            hi0 = max(hi0, weights[6 * b + 1])
+            lo1 = min(lo1, weights[6 * b + 2])
+            hi1 = max(hi1, weights[6 * b + 3])
+            lo2 = min(lo2, weights[6 * b + 4])
+            hi2 = max(hi2, weights[6 * b + 5])
+        box = (lo0, hi0, lo1, hi1, lo2, hi2)
+    else:
+        box = _grid_box(q, 0, n)
+    box = _grid_bounds(q, box)
+    grid = _grid_shape(n, radius, box)
+    nc0, nc1, nc2, split, invx = grid
+    if nc0 > 0:
+        for b in prange(parts):
+            _grid_cells(q, radius, box, grid, b * n // parts, (b + 1) * n // parts, work)
+        _grid_sort(n, dim, nc0 * nc1 * nc2, work)
+    r2max = radius * radius
+    share = weights.shape[0] // parts
+    over = 0
+    if nc0 > 0:
+        for b in prange(parts):
+            i0 = b * n // parts
+            i1 = (b + 1) * n // parts
+            lim = (b + 1) * share
+            if dim == 2:
+                k = _scan_rows_2d(
+                    q, r2max, work, nc0, nc1, split, i0, i1, indptr, weights, b * share, lim
+                )
+            else:
+                k = _scan_rows(
+                    q,
+                    r2max,
+                    work,
+                    nc0,
+                    nc1,
+                    nc2,
+                    split,
+                    i0,
+                    i1,
+                    indptr,
+                    weights,
+                    b * share,
+                    lim,
+                )
+            over += k > lim
+    nnz = 0
+    if nc0 == 0:  # agents spread too far for the dense grid
+        nnz = proximity_hashed(q, radius, work, indptr, indices, weights)
+    elif over > 0:  # some rows did not fit their part's share: the serial scan
+        if dim == 2:
+            nnz = _grid_scan_2d(q, r2max, work, nc0, nc1, split, indptr, indices, weights)
+        else:
+            nnz = _grid_scan(q, r2max, work, nc0, nc1, nc2, split, indptr, indices, weights)
+    else:
+        indptr[0] = 0
+        for i in range(n):
+            indptr[i + 1] += indptr[i]
+        nnz = indptr[n]
+    if nc0 > 0 and over == 0 and nnz <= indices.shape[0]:
+        # The transpose in two halves of the sources side by side: the first half, agents
+        # ascending, fills each row from its start (cursor work[j]); the second, agents
+        # descending, from its end (cursor work[n + j]); so every row comes out ascending.
+        # (The cell keys and order are no longer needed.)
+        for j in prange(n):
+            work[j] = indptr[j]
+            work[n + j] = indptr[j + 1] - 1
+        mid = parts // 2
+        for g in prange(2):
+            if g == 0:
+                for b in range(mid):
+                    src = b * share - indptr[b * n // parts]
+                    for i in range(b * n // parts, (b + 1) * n // parts):
+                        for s in range(indptr[i], indptr[i + 1]):
+                            j = int(weights[src + s])
+                            indices[work[j]] = i
+                            work[j] += 1
+            else:
+                for b in range(parts - 1, mid - 1, -1):
+                    src = b * share - indptr[b * n // parts]
+                    for i in range((b + 1) * n // parts - 1, b * n // parts - 1, -1):
+                        for s in range(indptr[i], indptr[i + 1]):
+                            j = int(weights[src + s])
+                            indices[work[n + j]] = i
+                            work[n + j] -= 1
+        for b in prange(parts):
+            for s in range(b * nnz // parts, (b + 1) * nnz // parts):
+                weights[s] = 1.0
+    return nnz
 
 
 _WRAPPERS = """
