@@ -61,8 +61,9 @@ def test_exported_step_agrees_with_the_engine():
     assert not bench.agrees({**check, "replay_deviation": float("nan")})
 
 
-@pytest.mark.parametrize("n", [50, 300])
+@pytest.mark.parametrize("n", [50, 300, 3000])
 def test_flocking_step_agrees_with_ckdtree_and_dense(n):
+    # the serial and the threaded integrators (several parts from 3,000 agents)
     bench = _load("flocking_scale")
     diff = bench.agreement(n)
     assert diff <= bench.TOLERANCE

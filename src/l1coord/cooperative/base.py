@@ -71,6 +71,14 @@ class CooperativeLaw(abc.ABC):
     def loop_kernels(self) -> dict[str, Kernel]:
         """The kernels a compiled loop binds, by alias; ``"law_accel"`` is the law's kernel."""
 
+    @abc.abstractmethod
+    def threaded_loop_kernels(self) -> dict[str, Kernel] | None:
+        """The kernels of the threaded ideal-network integrator
+        (``simulate_ideal(..., parallel=True)``), as :meth:`loop_kernels`, or ``None`` for a
+        law without one.  Its ``law_accel`` must give the result of :meth:`loop_kernels`'s
+        bit for bit, whatever the number of threads, when compiled inside a function
+        compiled with ``parallel=True``."""
+
 
 def library_law_kernels(law: CooperativeLaw, func: Callable) -> dict[str, Kernel]:
     """``{"law_accel": Kernel(func)}`` for a law whose kernel is a function of l1coord."""
@@ -224,6 +232,10 @@ class UserLaw(CooperativeLaw):
                 source=_USER_ADAPTER, role=f"cooperative law {self.name!r}", uses=("law_user",)
             ),
         }
+
+    def threaded_loop_kernels(self) -> None:
+        """``None``: a law of your own runs on one thread."""
+        return None
 
     def python_accel(self) -> Callable:
         """The law as a plain-Python kernel of the library signature (status ``-1``)."""

@@ -131,6 +131,10 @@ class Consensus(CooperativeLaw):
         """``law_accel``: :func:`consensus_accel`."""
         return library_law_kernels(self, consensus_accel)
 
+    def threaded_loop_kernels(self) -> None:
+        """``None``: a law on a fixed graph or schedule has no threaded kernel."""
+        return None
+
     def validate(self, q0, p0, topology) -> None:
         """Check states ``(N, dim)`` and that the graph has a spanning tree."""
         q0, _ = check_states(q0, p0)
@@ -191,6 +195,10 @@ class LeaderConsensus(CooperativeLaw):
     def loop_kernels(self) -> dict:
         """``law_accel``: :func:`leader_consensus_accel`."""
         return library_law_kernels(self, leader_consensus_accel)
+
+    def threaded_loop_kernels(self) -> None:
+        """``None``: a law on a fixed graph or schedule has no threaded kernel."""
+        return None
 
     def validate(self, q0, p0, topology) -> None:
         """Check states, sizes, and that the leader's information reaches every agent in every

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from numba.extending import overload, register_jitable
 
 from .._validate import as_array, as_vector, positive
@@ -79,6 +79,7 @@ from ..potentials import (
     sigma_norm_r2,
 )
 from .base import CooperativeLaw, library_law_kernels
+from .neighbors import _threaded, parallel_parts
 
 __all__ = [
     "FlockingAlgorithm1",
@@ -92,6 +93,9 @@ __all__ = [
     "flocking_alpha_symmetric_accel",
     "flocking_gamma_symmetric_accel",
     "flocking_beta_symmetric_accel",
+    "flocking_alpha_threaded_accel",
+    "flocking_gamma_threaded_accel",
+    "flocking_beta_threaded_accel",
     "ALG3_HEADER",
 ]
 
@@ -415,6 +419,157 @@ def _alpha_sum(q, p, prm, indptr, indices, weights, out, c1a, c2a, upper):
 
 
 @register_jitable
+def _alpha_rows_own(q, p, i0, i1, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts, status):
+    # rows i0 .. i1 - 1 of a symmetric unit-weight CSR, each from its own entries: out[i] is
+    # zeroed and receives the term of every entry of row i in entry order, computed from
+    # row i (f_ij; an entry j < i gives -f_ji exactly), so it is what
+    # _alpha_terms_symmetric's additions and subtractions give, bit for bit.  The terms are
+    # evaluated in vectorised blocks of whole rows of up to len(gbuf) entries (a longer
+    # row one entry at a time).  Returns the first row with a zero distance to a later
+    # agent, or status (-1 for none yet)
+    n, dim = q.shape
+    eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
+    cap = gbuf.shape[0]
+    i = i0
+    while i < i1:
+        k = 0
+        r = i
+        while r < i1 and k + (indptr[r + 1] - indptr[r]) <= cap:
+            for e in range(indptr[r], indptr[r + 1]):
+                j = indices[e]
+                r2 = 0.0
+                for a in range(dim):
+                    dq = q[j, a] - q[r, a]
+                    r2 += dq * dq
+                if r2 == 0.0 and j > r and status < 0:
+                    status = r
+                gbuf[k] = r2
+                k += 1
+            r += 1
+        if r > i:
+            _pair_block(gbuf, rbuf, k, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+        k = 0
+        for row in range(i, max(r, i + 1)):
+            for a in range(dim):
+                out[row, a] = 0.0
+            for e in range(indptr[row], indptr[row + 1]):
+                j = indices[e]
+                if r > i:
+                    g = gbuf[k]
+                    rho = rbuf[k]
+                    k += 1
+                else:  # a row longer than the block
+                    r2 = 0.0
+                    for a in range(dim):
+                        dq = q[j, a] - q[row, a]
+                        r2 += dq * dq
+                    if r2 == 0.0 and j > row and status < 0:
+                        status = row
+                    g, rho = _alpha_pair(r2, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+                if rho == 0.0:
+                    continue
+                g = c1a * 1.0 * g
+                aij = c2a * 1.0 * rho
+                for a in range(dim):
+                    out[row, a] += g * (q[j, a] - q[row, a]) + aij * (p[j, a] - p[row, a])
+        i = max(r, i + 1)
+    return status
+
+
+@register_jitable
+def _alpha_rows_own_2d(q, p, i0, i1, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts):
+    # _alpha_rows_own in 2-D, without loops over the axes (the same operations)
+    eps, apb, amb, c, h, d_alpha, inv_ra, kb = consts
+    cap = gbuf.shape[0]
+    status = -1
+    i = i0
+    while i < i1:
+        k = 0
+        r = i
+        while r < i1 and k + (indptr[r + 1] - indptr[r]) <= cap:
+            qr0 = q[r, 0]
+            qr1 = q[r, 1]
+            for e in range(indptr[r], indptr[r + 1]):
+                j = indices[e]
+                d0 = q[j, 0] - qr0
+                d1 = q[j, 1] - qr1
+                r2 = d0 * d0 + d1 * d1
+                if r2 == 0.0 and j > r and status < 0:
+                    status = r
+                gbuf[k] = r2
+                k += 1
+            r += 1
+        if r == i:  # a row longer than the block
+            return _alpha_rows_own(
+                q, p, i, i1, indptr, indices, gbuf[:0], rbuf[:0], out, c1a, c2a, consts, status
+            )
+        _pair_block(gbuf, rbuf, k, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
+        k = 0
+        for row in range(i, r):
+            qr0 = q[row, 0]
+            qr1 = q[row, 1]
+            pr0 = p[row, 0]
+            pr1 = p[row, 1]
+            o0 = 0.0
+            o1 = 0.0
+            for e in range(indptr[row], indptr[row + 1]):
+                g = gbuf[k]
+                rho = rbuf[k]
+                k += 1
+                if rho == 0.0:
+                    continue
+                j = indices[e]
+                g = c1a * 1.0 * g
+                aij = c2a * 1.0 * rho
+                o0 += g * (q[j, 0] - qr0) + aij * (p[j, 0] - pr0)
+                o1 += g * (q[j, 1] - qr1) + aij * (p[j, 1] - pr1)
+            out[row, 0] = o0
+            out[row, 1] = o1
+        i = r
+    return status
+
+
+@_threaded
+def _alpha_parallel(q, p, prm, indptr, indices, weights, out, c1a, c2a):
+    # _alpha_terms_symmetric's result (and _alpha_terms's on a unit-weight symmetric CSR), bit
+    # for bit, with the rows cut into parallel_parts(n) parts shared among threads when
+    # compiled inside a parallel=True function (_alpha_rows_own per part).  Each part's
+    # scratch (two blocks and its status) lies in weights past indptr[-1]; without room
+    # for blocks of _PAIR_BLOCK_MIN, the serial kernel
+    # (one return at the end: Numba inlines this function into its caller)
+    n, dim = q.shape
+    consts = _alpha_constants(prm)
+    nnz = indptr[n]
+    parts = parallel_parts(n)
+    room = (weights.shape[0] - nnz) // parts
+    blk = min(_PAIR_BLOCK, (room - 1) // 2)
+    status = -1
+    if blk < _PAIR_BLOCK_MIN:
+        status = _alpha_sum(q, p, prm, indptr, indices, weights, out, c1a, c2a, True)
+    else:
+        for b in prange(parts):
+            base = nnz + b * room
+            i0 = b * n // parts
+            i1 = (b + 1) * n // parts
+            gbuf = weights[base : base + blk]
+            rbuf = weights[base + blk : base + 2 * blk]
+            if dim == 2:
+                st = _alpha_rows_own_2d(
+                    q, p, i0, i1, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts
+                )
+            else:
+                st = _alpha_rows_own(
+                    q, p, i0, i1, indptr, indices, gbuf, rbuf, out, c1a, c2a, consts, -1
+                )
+            weights[base + 2 * blk] = st
+        for b in range(parts - 1, -1, -1):  # the first part's status that is an agent
+            st = weights[nnz + b * room + 2 * blk]
+            if st >= 0.0:
+                status = int(st)
+    return status
+
+
+@register_jitable
 def _gamma_terms(q, p, leader, c1, c2, bounded, out):
     n, dim = q.shape
     for i in range(n):
@@ -568,6 +723,43 @@ def flocking_beta_symmetric_accel(t, q, p, prm, indptr, indices, weights, leader
 
 
 @register_jitable
+def flocking_alpha_threaded_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """:func:`flocking_alpha_symmetric_accel` with its rows shared among threads.
+
+    Inside a function compiled with ``parallel=True`` (the threaded ideal-network
+    integrator, ``simulate_ideal(..., parallel=True)``), the agents are cut into
+    :func:`~l1coord.cooperative.neighbors.parallel_parts` parts that run on all threads.
+    Each agent's sum is formed from its own row, every entry's term evaluated from that
+    row (so each pair is evaluated twice, once per end); the entries of row ``i`` below
+    ``i`` give ``-f_ji`` exactly, in the order in which the symmetric kernel subtracts
+    them, so the result is the symmetric kernel's bit for bit, whatever the number of
+    threads (tested).  The pair terms are evaluated in vectorised blocks in the free
+    slots of ``weights`` past ``indptr[-1]``, a share per part; without room for them
+    it is the symmetric kernel itself.  Elsewhere it runs on one thread, with the same
+    result.
+    """
+    return _alpha_parallel(q, p, prm, indptr, indices, weights, out, 1.0, 1.0)
+
+
+@register_jitable
+def flocking_gamma_threaded_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """:func:`flocking_gamma_symmetric_accel` with its alpha terms shared among threads (as
+    :func:`flocking_alpha_threaded_accel`), equal to it to the last bit."""
+    status = _alpha_parallel(q, p, prm, indptr, indices, weights, out, 1.0, 1.0)
+    _gamma_terms(q, p, leader, prm[P_C1], prm[P_C2], False, out)
+    return status
+
+
+@register_jitable
+def flocking_beta_threaded_accel(t, q, p, prm, indptr, indices, weights, leader, out):
+    """:func:`flocking_beta_symmetric_accel` with its alpha terms shared among threads (as
+    :func:`flocking_alpha_threaded_accel`), equal to it to the last bit."""
+    o = N_FLOCKING_PARAMS
+    status = _alpha_parallel(q, p, prm, indptr, indices, weights, out, prm[o], prm[o + 1])
+    return _beta_gamma_terms(q, p, prm, leader, out, status)
+
+
+@register_jitable
 def flocking_fixed_accel(t, q, p, prm, indptr, indices, weights, leader, out):
     """Fixed-graph flocking: ``sum_j w_ij [phi(||q_j - q_i||_sigma - d_alpha) n_ij + (p_j - p_i)]``.
 
@@ -689,6 +881,10 @@ class FlockingAlgorithm1(AbstractProximityFlocking):
         """``law_accel``: :func:`flocking_alpha_symmetric_accel` (on the disk graph)."""
         return library_law_kernels(self, flocking_alpha_symmetric_accel)
 
+    def threaded_loop_kernels(self) -> dict:
+        """``law_accel``: :func:`flocking_alpha_threaded_accel`."""
+        return library_law_kernels(self, flocking_alpha_threaded_accel)
+
 
 @dataclass(frozen=True)
 class FlockingAlgorithm2(AbstractProximityFlocking):
@@ -706,6 +902,10 @@ class FlockingAlgorithm2(AbstractProximityFlocking):
     def loop_kernels(self) -> dict:
         """``law_accel``: :func:`flocking_gamma_symmetric_accel` (on the disk graph)."""
         return library_law_kernels(self, flocking_gamma_symmetric_accel)
+
+    def threaded_loop_kernels(self) -> dict:
+        """``law_accel``: :func:`flocking_gamma_threaded_accel`."""
+        return library_law_kernels(self, flocking_gamma_threaded_accel)
 
 
 def _points(name: str, value, dim_hint: int | None) -> np.ndarray:
@@ -757,6 +957,10 @@ class FlockingAlgorithm3(CooperativeLaw):
     def loop_kernels(self) -> dict:
         """``law_accel``: :func:`flocking_beta_symmetric_accel` (on the disk graph)."""
         return library_law_kernels(self, flocking_beta_symmetric_accel)
+
+    def threaded_loop_kernels(self) -> dict:
+        """``law_accel``: :func:`flocking_beta_threaded_accel`."""
+        return library_law_kernels(self, flocking_beta_threaded_accel)
 
     def __post_init__(self):
         _check_params(self.params)
@@ -905,6 +1109,10 @@ class FixedGraphFlocking(CooperativeLaw):
     def loop_kernels(self) -> dict:
         """``law_accel``: :func:`flocking_fixed_accel`."""
         return library_law_kernels(self, flocking_fixed_accel)
+
+    def threaded_loop_kernels(self) -> None:
+        """``None``: the fixed-graph law has no threaded kernel."""
+        return None
 
     def __post_init__(self):
         _check_params(self.params)

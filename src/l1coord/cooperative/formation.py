@@ -211,6 +211,10 @@ class Formation(CooperativeLaw):
         """``law_accel``: :func:`formation_accel`."""
         return library_law_kernels(self, formation_accel)
 
+    def threaded_loop_kernels(self) -> None:
+        """``None``: a law on a fixed graph or schedule has no threaded kernel."""
+        return None
+
     def validate(self, q0, p0, topology) -> None:
         """Check states against the shape, a connected undirected formation graph, and no pair
         within ``r_s``."""

@@ -49,7 +49,7 @@ from ..sim.driver import chunks, topology_segments
 from ..sim.result import SimulationResult, Status, versions
 from .base import CooperativeLaw, UserLaw
 from .flocking import check_states
-from .neighbors import cell_list_work_size, proximity_search
+from .neighbors import cell_list_work_size, proximity_auto_parallel, proximity_search
 
 __all__ = [
     "Network",
@@ -71,6 +71,9 @@ __all__ = [
     "VERLET_REBUILD",
     "VerletNetwork",
     "verlet_graph",
+    "THREADED_MIN_AGENTS",
+    "disk_graph_threaded",
+    "threaded_network_module",
 ]
 
 EULER, RK4 = 0, 1
@@ -144,6 +147,12 @@ class VerletNetwork(NamedTuple):
     cand_idx: np.ndarray
     qref: np.ndarray
     verlet: np.ndarray
+
+
+THREADED_MIN_AGENTS = 2_000
+"""Agent count from which :func:`simulate_ideal` runs the threaded integrator by default
+(for a law with a threaded kernel, with more than one Numba thread).  Below it, handing
+out the parallel sections costs more than the threads gain."""
 
 
 #: A Verlet list is rebuilt when an agent has moved more than this fraction of the skin
@@ -235,24 +244,44 @@ def verlet_graph(net, q):
 
 
 @register_jitable
+def disk_graph_threaded(net, q):
+    """:func:`disk_graph` with the neighbour search shared among threads
+    (:func:`~l1coord.cooperative.neighbors.proximity_auto_parallel`, inlined into the
+    threaded integrator): the same graph."""
+    # one call site of the search, which is inlined (two would trip numba/numba#9489)
+    for _ in range(2):
+        nnz = proximity_auto_parallel(q, net.radius, net.work, net.indptr, net.indices, net.weights)
+        if nnz <= net.indices.shape[0]:
+            break
+        net = _with_room(net, nnz)
+    return net
+
+
+@register_jitable
 def _neighbours(net, q):
     # the disk graph of q into the network's buffers, grown when it does not fit.  (Kept
     # apart from the functions that take the law's kernel: allocating there stops Numba
     # from caching the loop.)
     nnz = proximity_search(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     if nnz > net.indices.shape[0]:
-        net = Network(
-            net.prm,
-            net.radius,
-            net.work,
-            net.indptr,
-            np.empty(2 * nnz, dtype=np.int64),
-            np.empty(2 * nnz, dtype=np.float64),
-            net.leader0,
-            net.t0,
-        )
+        net = _with_room(net, nnz)
         proximity_search(q, net.radius, net.work, net.indptr, net.indices, net.weights)
     return net
+
+
+@register_jitable
+def _with_room(net, nnz):
+    # net with graph buffers of 2 nnz entries
+    return Network(
+        net.prm,
+        net.radius,
+        net.work,
+        net.indptr,
+        np.empty(2 * nnz, dtype=np.int64),
+        np.empty(2 * nnz, dtype=np.float64),
+        net.leader0,
+        net.t0,
+    )
 
 
 @register_jitable
@@ -352,6 +381,9 @@ STEP_SOURCE = """
 from l1coord.cooperative.ideal import EULER, STATUS_COLLISION, STATUS_NONFINITE, STATUS_OK
 from l1coord.cooperative.ideal import Network, _leader_at
 
+# prange: an ordinary range here, except in the threaded integrator's module (compiled with
+# parallel=True), where its loops are shared among threads
+
 
 @njit(cache=True)
 def ideal_accel(net, t, q, p, lead, out):
@@ -378,7 +410,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
     '''
     n, dim = q.shape
     if method == EULER:
-        for i in range(n):
+        for i in prange(n):
             for k in range(dim):
                 p[i, k] += h * a1[i, k]
                 q[i, k] += h * p[i, k]
@@ -389,14 +421,14 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
     qs = scratch[3]
     ps = scratch[4]
     vs = scratch[5]
-    for i in range(n):
+    for i in prange(n):
         for k in range(dim):
             qs[i, k] = q[i, k] + 0.5 * h * p[i, k]
             ps[i, k] = p[i, k] + 0.5 * h * a1[i, k]
     st, net = ideal_accel(net, t + 0.5 * h, qs, ps, lead, a2)
     if st >= 0:
         return st, net
-    for i in range(n):
+    for i in prange(n):
         for k in range(dim):
             vs[i, k] = ps[i, k]  # v2
             qs[i, k] = q[i, k] + 0.5 * h * ps[i, k]
@@ -404,7 +436,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
     st, net = ideal_accel(net, t + 0.5 * h, qs, ps, lead, a3)
     if st >= 0:
         return st, net
-    for i in range(n):
+    for i in prange(n):
         for k in range(dim):
             # accumulate the velocity increment: v1 + 2 v2 + 2 v3 (v3 = ps)
             vs[i, k] = p[i, k] + 2.0 * vs[i, k] + 2.0 * ps[i, k]
@@ -413,7 +445,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
     st, net = ideal_accel(net, t + h, qs, ps, lead, a4)
     if st >= 0:
         return st, net
-    for i in range(n):
+    for i in prange(n):
         for k in range(dim):
             q[i, k] += h / 6.0 * (vs[i, k] + ps[i, k])
             p[i, k] += h / 6.0 * (a1[i, k] + 2.0 * a2[i, k] + 2.0 * a3[i, k] + a4[i, k])
@@ -442,7 +474,7 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
     lead = np.empty(net.leader0.shape[0])
     a1 = np.empty_like(q)
     scratch = np.empty((6, n, dim))
-    for i in range(n):  # element by element: no broadcast code to compile
+    for i in prange(n):  # element by element: no broadcast code to compile
         for k in range(dim):
             q_rec[0, i, k] = q[i, k]
             p_rec[0, i, k] = p[i, k]
@@ -468,7 +500,7 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
             status, agent = STATUS_NONFINITE, bad
             break
         if done % record_every == 0:
-            for i in range(n):
+            for i in prange(n):
                 for k in range(dim):
                     q_rec[rec, i, k] = q[i, k]
                     p_rec[rec, i, k] = p[i, k]
@@ -503,11 +535,16 @@ def run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
 """
 
 
-def network_kernels(law, skin: float = 0.0) -> dict:
+def network_kernels(law, skin: float = 0.0, threaded: bool = False) -> dict:
     """The kernels an ideal-network loop binds for ``law``: its ``loop_kernels()`` and
     ``law_graph`` (:func:`disk_graph` for a proximity law, :func:`verlet_graph` for one
     with a Verlet ``skin > 0``, else :func:`fixed_graph`), so a loop compiles the
-    neighbour search, and the Verlet list, only for a law that uses it."""
+    neighbour search, and the Verlet list, only for a law that uses it.
+
+    ``threaded``: the kernels of the threaded integrator instead, the law's
+    ``threaded_loop_kernels()`` and :func:`disk_graph_threaded` for the disk graph (the
+    Verlet list stays serial).
+    """
     if not isinstance(law, CooperativeLaw):
         raise ParameterTypeError(
             describe(
@@ -516,22 +553,32 @@ def network_kernels(law, skin: float = 0.0) -> dict:
                 type(law).__name__,
             )
         )
-    kernels = dict(law.loop_kernels())
-    if "law_accel" not in kernels:
-        raise ParameterTypeError(
-            describe("law.loop_kernels()", "a 'law_accel' kernel", sorted(kernels))
+    kernels = law.threaded_loop_kernels() if threaded else law.loop_kernels()
+    if threaded and kernels is None:
+        raise ValidationError(
+            describe(
+                "parallel",
+                "False or None for a law without a threaded kernel",
+                f"True for {type(law).__name__}",
+            )
         )
-    kernels["law_graph"] = Kernel(func=_graph_kernel(law, skin), role="neighbour graph")
+    kernels = dict(kernels)
+    what = "law.threaded_loop_kernels()" if threaded else "law.loop_kernels()"
+    if "law_accel" not in kernels:
+        raise ParameterTypeError(describe(what, "a 'law_accel' kernel", sorted(kernels)))
+    kernels["law_graph"] = Kernel(func=_graph_kernel(law, skin, threaded), role="neighbour graph")
     return kernels
 
 
-def _graph_kernel(law, skin: float):
+def _graph_kernel(law, skin: float, threaded: bool = False):
     if law.proximity_radius is None:
         return fixed_graph
-    return verlet_graph if skin > 0.0 else disk_graph
+    if skin > 0.0:
+        return verlet_graph
+    return disk_graph_threaded if threaded else disk_graph
 
 
-def compiled_integrator(law, skin: float = 0.0):
+def compiled_integrator(law, skin: float = 0.0, threaded: bool = False):
     """The compiled ``integrate`` of :data:`STEP_SOURCE` for ``law``, cached on disk.
 
     Called as ``run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec,
@@ -540,9 +587,11 @@ def compiled_integrator(law, skin: float = 0.0):
     ``law_accel`` (module ``l1coord_loop_ideal_<hash>`` under
     ``$L1COORD_CACHE_DIR``, machine code in Numba's cache under
     ``$NUMBA_CACHE_DIR``): the first call compiles that one law, or loads the
-    cached machine code in a fraction of a second.
+    cached machine code in a fraction of a second.  ``threaded``: the threaded
+    integrator (:func:`threaded_network_module`), with the same results.
     """
-    return network_module(network_kernels(law, skin)).run
+    kernels = network_kernels(law, skin, threaded)
+    return (threaded_network_module if threaded else network_module)(kernels).run
 
 
 def network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
@@ -555,11 +604,39 @@ def network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
     different trackers, plants or sensors compile the ideal network once per process
     and load it from Numba's cache in any other.
     """
+    return _ideal_module(kernels, STEP_SOURCE + "\n" + _TEMPLATE, "ideal")
+
+
+def threaded_network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
+    """:func:`network_module` with every function compiled with ``parallel=True``, for the
+    kernels of ``network_kernels(law, threaded=True)``: the per-agent loops of
+    :data:`STEP_SOURCE` (its ``prange`` loops), the neighbour search and the law's threaded
+    kernel run on all of Numba's threads.  The same results, bit for bit, as
+    :func:`network_module`'s whatever the number of threads.  Only ``simulate_ideal``
+    runs it; the framework's loops bind :func:`network_module`'s functions.
+    """
+    source = STEP_SOURCE
+    for old, new in _THREADED_DECORATORS:
+        source = source.replace(old, new)
+    return _ideal_module(kernels, source + "\nrun = integrate\n", "ideal_threaded")
+
+
+#: the decorators of STEP_SOURCE, and those of the threaded module (whose ``run`` is its
+#: ``integrate``: every function that calls a threaded one is itself compiled with
+#: ``parallel=True``, which Numba's cache needs, numba/numba#8578)
+_THREADED_DECORATORS = (
+    ("@njit(cache=True)\n", "@njit(cache=True, parallel=True)\n"),
+    ("@njit\ndef integrate(", "@njit(cache=True, parallel=True)\ndef integrate("),
+)
+
+
+def _ideal_module(kernels: Mapping[str, Kernel], source: str, name: str) -> ModuleType:
     from ..sim.codegen import compile_loop
 
     graph = kernels["law_graph"].func if "law_graph" in kernels else None
-    preload = _SEARCH_PRELOAD if graph in (disk_graph, verlet_graph) else ""
-    return compile_loop(STEP_SOURCE + preload + _TEMPLATE, kernels, name="ideal")
+    if graph in (disk_graph, verlet_graph):
+        source += "\n" + _SEARCH_PRELOAD
+    return compile_loop(source, kernels, name=name)
 
 
 def _plain_njit(func=None, **options):
@@ -567,18 +644,26 @@ def _plain_njit(func=None, **options):
     return (lambda f: f) if func is None else func
 
 
-def python_steps(law, skin: float = 0.0) -> dict:
+def python_steps(law, skin: float = 0.0, threaded: bool = False) -> dict:
     """``ideal_accel``, ``ideal_advance`` and ``integrate`` of :data:`STEP_SOURCE` as plain
-    Python, with the law's kernel as a Python function."""
+    Python, with the law's kernel as a Python function (``threaded``: the law's threaded
+    kernel and graph, run on one thread)."""
     from .base import UserLaw
 
     if isinstance(law, UserLaw):
         accel = law.python_accel()
     else:
-        kern = network_kernels(law)["law_accel"]
+        kern = network_kernels(law, threaded=threaded)["law_accel"]
         accel = getattr(kern.func, "py_func", kern.func)
-    graph = _graph_kernel(law, skin)
-    ns = {"np": np, "math": math, "njit": _plain_njit, "law_accel": accel, "law_graph": graph}
+    graph = _graph_kernel(law, skin, threaded)
+    ns = {
+        "np": np,
+        "math": math,
+        "njit": _plain_njit,
+        "prange": range,
+        "law_accel": accel,
+        "law_graph": graph,
+    }
     exec(compile(STEP_SOURCE, "<l1coord ideal steps>", "exec"), ns)
     return {k: ns[k] for k in ("ideal_accel", "ideal_advance", "integrate")}
 
@@ -657,6 +742,7 @@ def simulate_ideal(
     throw: bool = True,
     progress=None,
     max_memory: int | str | None = None,
+    parallel: bool | None = None,
 ) -> IdealRun:
     """Simulate an ideal network ``q' = p``, ``p' = u(t, q, p)`` under ``law``.
 
@@ -692,8 +778,18 @@ def simulate_ideal(
         Budget for the recorded trajectory, in bytes or as ``"8G"``; a run that
         would record more is refused before allocating (default: half the
         available memory; see ``l1coord._budget``).
+    parallel : bool, optional
+        Run the threaded integrator, whose neighbour search, law kernel and per-agent
+        loops are shared among Numba's threads (``numba.set_num_threads``), for a law
+        that has one (the proximity flocking laws, ``threaded_loop_kernels()``).  Its
+        results are the serial integrator's bit for bit, whatever the number of threads.
+        ``None`` (default): from :data:`THREADED_MIN_AGENTS` agents, when the law has
+        one and Numba runs more than one thread.  With ``compiled=False`` the threaded
+        kernels run as plain Python, on one thread.
     """
-    network_kernels(law)
+    if parallel is not None and not isinstance(parallel, bool):
+        raise ParameterTypeError(describe("parallel", "True, False or None", parallel))
+    network_kernels(law, threaded=parallel is True)
     law.validate(q0, p0, topology)
     q, p = check_states(q0, p0)
     q, p = np.array(q, order="C"), np.array(p, order="C")
@@ -730,7 +826,17 @@ def simulate_ideal(
     if isinstance(law, UserLaw):
         law.trial(q, p, segments[0][2], _leader_at_py(lead0, 0.0, dim))
     skin = _skin(topology)
-    fn = compiled_integrator(law, skin) if compiled else python_steps(law, skin)["integrate"]
+    if parallel is None:
+        parallel = (
+            compiled
+            and n >= THREADED_MIN_AGENTS
+            and law.threaded_loop_kernels() is not None
+            and _threads() > 1
+        )
+    if compiled:
+        fn = compiled_integrator(law, skin, parallel)
+    else:
+        fn = python_steps(law, skin, parallel)["integrate"]
     lock = first_call(fn.__module__) if compiled else contextlib.nullcontext()
     qs_all, ps_all = [q.copy()], [p.copy()]
     info = np.zeros(4, dtype=np.int64)
@@ -789,6 +895,7 @@ def simulate_ideal(
     attrs = {
         "h": h,
         "method": method,
+        "parallel": parallel,
         "record_every": record_every,
         "agent": agent,
         "t_end": t_end,
@@ -799,6 +906,12 @@ def simulate_ideal(
     return IdealRun(
         time=t, signals=signals, dims=dims, status=_STATUS[status], message=message, attrs=attrs
     )
+
+
+def _threads() -> int:
+    import numba
+
+    return numba.get_num_threads()
 
 
 def _leader_at_py(leader0: np.ndarray, t: float, dim: int) -> np.ndarray:
