@@ -7,13 +7,18 @@ Algorithm 1 (standard parameters of :class:`l1coord.potentials.FlockingParams`,
 2-D), *including* the neighbour search (agents within ``r = 8.4``), for three
 implementations run on the same states:
 
-* **ours**: :func:`l1coord.cooperative.simulate_ideal`'s integrator compiled with
-  Numba and loaded from the on-disk cache
-  (:func:`~l1coord.cooperative.ideal.compiled_integrator`): dense-grid
+* **ours, threaded** (the run's subject): :func:`l1coord.cooperative.simulate_ideal`'s
+  threaded integrator (``parallel=True``;
+  :func:`~l1coord.cooperative.ideal.compiled_integrator` with ``threaded=True``), on all of
+  Numba's threads (two here): the candidate scan of the neighbour search, its transpose and
+  the pair forces shared among them, each agent's force summed from its own row; the
+  same result as the serial integrator bit for bit (checked here on every size);
+* **ours, serial**: the serial integrator, compiled with Numba and loaded from the on-disk
+  cache: dense-grid
   cell list (counting sort by linear cell index, three contiguous range scans
   per agent), CSR neighbours with sorted rows, each unordered pair evaluated
-  once, the pair terms in vectorised blocks; one core; time per step = wall time
-  of a multi-step call divided by its step count (the loop does one extra force
+  once, the pair terms in vectorised blocks; one core.  For both, time per step = wall
+  time of a multi-step call divided by its step count (the loop does one extra force
   evaluation at the end to check for collisions; it is included);
 * **dense NumPy**: all pairs as ``(N, N, 2)`` arrays (up to 1,000 agents);
 * **cKDTree**: ``scipy.spatial.cKDTree.query_pairs`` each step, then vectorised
@@ -30,13 +35,15 @@ N = 1,000 ... 100,000, agent-updates per second at 1,000,000 agents, and the
 bytes per agent of every array our step uses (the compiled loop allocates
 nothing per step).
 
-Targets: at N = 10,000 ours at least 10x faster per step than cKDTree; at
-N = 1,000,000 at least 10^7 agent-updates per second; growth at most N^1.15;
-memory linear in N.
+Targets (for the threaded integrator): at N = 10,000 at least 10x faster per step than
+cKDTree; at N = 1,000,000 at least 10^7 agent-updates per second; growth at most N^1.15;
+memory linear in N.  Set the thread count with ``NUMBA_NUM_THREADS``; idle threads spin
+between the integrator's parallel sections unless ``OMP_WAIT_POLICY=PASSIVE``, which costs
+the threads their gain at 10,000 agents.
 
 Run: ``python benchmarks/flocking_scale.py`` (two to three minutes, most of it the
-cKDTree steps at 100,000 and 1,000,000 agents, plus about fifteen seconds for the
-first compile when the cache is empty).
+cKDTree steps at 100,000 and 1,000,000 agents, plus about a minute for the first compile
+of the two integrators when the cache is empty).
 """
 
 from __future__ import annotations
@@ -105,9 +112,11 @@ def step_kdtree(q, p, prm: FlockingParams):
 
 # -- ours --------------------------------------------------------------------------------
 class Ours:
-    def __init__(self):
+    """Our integrator: the serial one, or (``threaded``) the threaded one."""
+
+    def __init__(self, threaded: bool = False):
         self.law = FlockingAlgorithm1(PARAMS)
-        self.fn = compiled_integrator(self.law)
+        self.fn = compiled_integrator(self.law, threaded=threaded)
 
     def run(self, q, p, steps):
         n = q.shape[0]
@@ -137,12 +146,19 @@ class Ours:
 TOLERANCE = 1e-9
 
 
-def agreement(n: int, ours: Ours | None = None, seed: int = 0) -> float:
-    """Largest difference after one step of ours and dense NumPy (``n <= DENSE_MAX``)
-    from cKDTree, relative to the largest velocity."""
+def agreement(
+    n: int, ours: Ours | None = None, threaded: Ours | None = None, seed: int = 0
+) -> float:
+    """Largest difference after one step of ours (serial and threaded) and dense NumPy
+    (``n <= DENSE_MAX``) from cKDTree, relative to the largest velocity; infinite when the
+    threaded integrator differs from the serial one in any bit."""
     ours = Ours() if ours is None else ours
+    threaded = Ours(threaded=True) if threaded is None else threaded
     q, p = initial_state(n, seed)
     qo, po = ours.run(q, p, 1)
+    qt, pt = threaded.run(q, p, 1)
+    if not (np.array_equal(qt, qo) and np.array_equal(pt, po)):
+        return math.inf
     qk, pk = step_kdtree(q, p, PARAMS)
     scale = np.abs(pk).max()
     diffs = [np.abs(po - pk).max(), np.abs(qo - qk).max() / H]
@@ -162,13 +178,17 @@ def best_time(fn, repeats: int) -> float:
 
 
 def main() -> int:
+    import numba
+
     t0 = time.perf_counter()
-    ours = Ours()
+    ours, threaded = Ours(), Ours(threaded=True)
     q, p = initial_state(100)
     ours.run(q, p, 1)
+    threaded.run(q, p, 1)
     compile_s = time.perf_counter() - t0
     print(
-        f"first call of our integrator (compile, or load from the on-disk cache): {compile_s:.2f} s"
+        "first call of our two integrators (compile, or load from the on-disk cache): "
+        f"{compile_s:.2f} s; threads: {numba.get_num_threads()}"
     )
 
     results = {}
@@ -176,8 +196,9 @@ def main() -> int:
         q, p = initial_state(n)
         tree = cKDTree(q)
         nb = (sum(len(x) for x in tree.query_ball_point(q, PARAMS.r * (1 - 1e-12))) - n) / n
-        diff = agreement(n, ours)  # after one step
+        diff = agreement(n, ours, threaded)  # after one step
         steps = max(10, int(2_000_000 / n))
+        t_thr = best_time(lambda q=q, p=p, steps=steps: threaded.run(q, p, steps), 5) / steps
         t_ours = best_time(lambda q=q, p=p, steps=steps: ours.run(q, p, steps), 5) / steps
         reps = 7 if n <= 10_000 else 3  # best of several: the 2 cores are shared
         t_kd = best_time(lambda q=q, p=p: step_kdtree(q, p, PARAMS), reps)
@@ -186,6 +207,7 @@ def main() -> int:
         )
         results[n] = dict(
             neighbours=nb,
+            threaded=t_thr,
             ours=t_ours,
             kdtree=t_kd,
             dense=t_dense,
@@ -194,28 +216,37 @@ def main() -> int:
         )
 
     print(
-        f"\n{'N':>9} {'nbrs':>5} {'ours [us]':>11} {'cKDTree [us]':>13} "
-        f"{'dense [us]':>11} {'kd/ours':>8} {'dense/ours':>10} {'max rel diff':>12} {'B/agent':>8}"
+        f"\n{'N':>9} {'nbrs':>5} {'threaded [us]':>13} {'serial [us]':>11} "
+        f"{'cKDTree [us]':>13} {'dense [us]':>11} {'kd/thr':>7} {'kd/ser':>7} "
+        f"{'ser/thr':>7} {'dense/thr':>9} {'max rel diff':>12} {'B/agent':>8}"
     )
     for n, r in results.items():
         dense = f"{r['dense'] * 1e6:11.1f}" if not math.isnan(r["dense"]) else f"{'-':>11}"
-        ratio_d = f"{r['dense'] / r['ours']:10.1f}" if not math.isnan(r["dense"]) else f"{'-':>10}"
+        ratio_d = (
+            f"{r['dense'] / r['threaded']:9.1f}" if not math.isnan(r["dense"]) else f"{'-':>9}"
+        )
         print(
-            f"{n:>9} {r['neighbours']:5.2f} {r['ours'] * 1e6:11.1f} "
-            f"{r['kdtree'] * 1e6:13.1f} {dense} {r['kdtree'] / r['ours']:8.1f} {ratio_d} "
+            f"{n:>9} {r['neighbours']:5.2f} {r['threaded'] * 1e6:13.1f} {r['ours'] * 1e6:11.1f} "
+            f"{r['kdtree'] * 1e6:13.1f} {dense} {r['kdtree'] / r['threaded']:7.1f} "
+            f"{r['kdtree'] / r['ours']:7.1f} {r['ours'] / r['threaded']:7.2f} {ratio_d} "
             f"{r['diff']:12.1e} {r['bytes']:8.0f}"
         )
     ns = np.array([n for n in SIZES if 1_000 <= n <= 100_000], float)
-    times = np.array([results[int(n)]["ours"] for n in ns])
+    times = np.array([results[int(n)]["threaded"] for n in ns])
     slope = np.polyfit(np.log(ns), np.log(times), 1)[0]
-    speedup = results[10_000]["kdtree"] / results[10_000]["ours"]
-    print(f"\ngrowth exponent of ours, N = 1,000 ... 100,000: {slope:.3f} (target <= 1.15)")
-    print(f"speed-up over cKDTree at N = 10,000: {speedup:.2f}x (target >= 10x)")
+    speedup = results[10_000]["kdtree"] / results[10_000]["threaded"]
+    print(f"\ngrowth exponent of the threaded integrator, N = 1,000 ... 100,000: {slope:.3f}")
+    print("  (target <= 1.15)")
+    print(f"speed-up over cKDTree at N = 10,000: {speedup:.2f}x threaded (target >= 10x), ", end="")
+    print(f"{results[10_000]['kdtree'] / results[10_000]['ours']:.2f}x serial")
     ok = slope <= 1.15 and speedup >= 10
     big = max(SIZES)
     if big >= 1_000_000:
-        rate = big / results[big]["ours"]
-        print(f"agent-updates per second at N = {big:,}: {rate:.3g} (target >= 1e7)")
+        rate = big / results[big]["threaded"]
+        print(
+            f"agent-updates per second at N = {big:,}: {rate:.3g} threaded (target >= 1e7), "
+            f"{big / results[big]['ours']:.3g} serial"
+        )
         ok = ok and rate >= 1e7
     print(
         "memory: bytes per agent of our arrays is constant in N (linear memory): "
@@ -225,7 +256,8 @@ def main() -> int:
     worst = float(np.max([r["diff"] for r in results.values()]))
     agree = worst <= TOLERANCE  # a NaN fails
     print(
-        f"agreement (largest relative difference {worst:.1e}, tolerance {TOLERANCE:g}):",
+        f"agreement (largest relative difference {worst:.1e}, tolerance {TOLERANCE:g}; "
+        "threaded and serial equal bit for bit):",
         "ok" if agree else "FAILED",
     )
     return 0 if agree else 1

@@ -783,9 +783,13 @@ def simulate_ideal(
         loops are shared among Numba's threads (``numba.set_num_threads``), for a law
         that has one (the proximity flocking laws, ``threaded_loop_kernels()``).  Its
         results are the serial integrator's bit for bit, whatever the number of threads.
-        ``None`` (default): from :data:`THREADED_MIN_AGENTS` agents, when the law has
-        one and Numba runs more than one thread.  With ``compiled=False`` the threaded
-        kernels run as plain Python, on one thread.
+        ``None`` (default): from :data:`~l1coord.cooperative.ideal.THREADED_MIN_AGENTS`
+        agents, when the law has one and Numba runs more than one thread.  The threads
+        spin between the parallel sections unless ``OMP_WAIT_POLICY=PASSIVE`` (which
+        :func:`~l1coord.framework.simulate_framework`'s parallel loop sets for its
+        process unless it is set already); sleeping threads cost the gain at about
+        10,000 agents.  With ``compiled=False`` the threaded kernels run as plain
+        Python, on one thread.
     """
     if parallel is not None and not isinstance(parallel, bool):
         raise ParameterTypeError(describe("parallel", "True, False or None", parallel))
