@@ -58,6 +58,7 @@ from l1coord.cooperative import FlockingAlgorithm1
 from l1coord.cooperative.ideal import EULER, compiled_integrator, network
 from l1coord.cooperative.neighbors import cell_list_work_size
 from l1coord.potentials import FlockingParams, bump, phi_alpha
+from l1coord.sim.codegen import first_call
 
 PARAMS = FlockingParams()
 H = 0.01
@@ -117,6 +118,10 @@ class Ours:
     def __init__(self, threaded: bool = False):
         self.law = FlockingAlgorithm1(PARAMS)
         self.fn = compiled_integrator(self.law, threaded=threaded)
+        # the first call compiles or loads, under the module's lock: a second process
+        # running the benchmark (the test suite's workers) waits and loads the machine code
+        with first_call(self.fn.__module__):
+            self.run(*initial_state(40), 1)
 
     def run(self, q, p, steps):
         n = q.shape[0]

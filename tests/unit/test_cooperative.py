@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from _csr import with_room
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
@@ -226,16 +227,6 @@ def test_symmetric_pair_evaluation_equals_per_law_kernels_bitwise(dim):
     )
 
 
-def _with_room(csr, room):
-    # the CSR with `room` free slots past its entries, as the loops' graph buffers have
-    indptr, indices, weights = csr
-    return (
-        indptr,
-        np.concatenate([indices, np.zeros(room, np.int64)]),
-        np.concatenate([weights, np.full(room, np.nan)]),
-    )
-
-
 @functools.cache
 def _compiled_symmetric_alpha():
     from numba import njit
@@ -270,7 +261,7 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
     csr = proximity_neighbors(q, P.r)
     assert np.diff(csr[0]).max() > 32  # rows longer than the smallest blocks
     assert csr[1].size > 4 * n  # and many pairs outside the clump
-    roomy = _with_room(csr, room)
+    roomy = with_room(csr, room)
     _assert_symmetric_kernels_equal_per_law(q, p, lead, csr, roomy, 60.0)
     ref = np.empty((n, dim))
     # compiled: the vectorised pair terms give the same bits
@@ -285,7 +276,7 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
     flocking_alpha_accel(0.0, q, p, P.pack(), *weighted, lead, ref)
     for kernel in (flocking_alpha_accel, _compiled_row_alpha()):
         got = np.empty((n, dim))
-        assert kernel(0.0, q, p, P.pack(), *_with_room(weighted, room), lead, got) == -1
+        assert kernel(0.0, q, p, P.pack(), *with_room(weighted, room), lead, got) == -1
         np.testing.assert_array_equal(got, ref)
     # a coincident pair is flagged at the smaller index, inside the clump and outside it
     for a, b in ((30, 12), (300, 150)):
@@ -295,7 +286,7 @@ def test_blocked_pair_terms_equal_the_per_law_kernels_bitwise(room, dim):
         expect = flocking_alpha_accel(0.0, qc, p, P.pack(), *csr, lead, ref)
         assert expect == min(a, b)
         for kernel in (flocking_alpha_symmetric_accel, flocking_alpha_accel):
-            assert kernel(0.0, qc, p, P.pack(), *_with_room(csr, room), lead, got) == expect
+            assert kernel(0.0, qc, p, P.pack(), *with_room(csr, room), lead, got) == expect
 
 
 def test_compiled_integrator_is_a_cached_generated_module():

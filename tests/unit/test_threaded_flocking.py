@@ -9,6 +9,7 @@ import sys
 import numba
 import numpy as np
 import pytest
+from _csr import with_room
 
 from l1coord.cooperative import (
     Consensus,
@@ -93,15 +94,6 @@ def test_threaded_search_gives_the_serial_search_arrays(dim):
         np.testing.assert_array_equal(indptr, ref[1], err_msg=name)
 
 
-def _with_room(csr, room):
-    indptr, indices, weights = csr
-    return (
-        indptr,
-        np.concatenate([indices, np.zeros(room, np.int64)]),
-        np.concatenate([weights, np.full(room, np.nan)]),
-    )
-
-
 @pytest.mark.parametrize("dim", [2, 3])
 def test_threaded_kernels_equal_the_symmetric_kernels_bitwise(dim):
     # every agent's sum from its own row gives the symmetric kernels' additions and
@@ -136,7 +128,7 @@ def test_threaded_kernels_equal_the_symmetric_kernels_bitwise(dim):
             ref = np.empty((n, dim))
             assert symmetric(0.0, q, p, prm, *csr, lead, ref) == -1
             got = np.full((n, dim), np.nan)
-            roomy = _with_room(csr, room)
+            roomy = with_room(csr, room)
             assert threaded(0.0, q, p, prm, *roomy, lead, got) == -1
             np.testing.assert_array_equal(got, ref, err_msg=f"{threaded.__name__} {room}")
             np.testing.assert_array_equal(roomy[2][: csr[2].size], 1.0)  # weights kept
@@ -151,7 +143,7 @@ def test_threaded_kernels_equal_the_symmetric_kernels_bitwise(dim):
         expect = flocking_alpha_symmetric_accel(0.0, qc, p, P.pack(), *csr, lead, out)
         assert expect == min(min(pair) for pair in pairs)
         for room in (0, parts * 1000):
-            roomy = _with_room(csr, room)
+            roomy = with_room(csr, room)
             assert flocking_alpha_threaded_accel(0.0, qc, p, P.pack(), *roomy, lead, out) == expect
 
 

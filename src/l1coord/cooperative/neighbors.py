@@ -312,10 +312,7 @@ def proximity_grid(q, radius, work, indptr, indices, weights):
     nc0, nc1, nc2, split = _grid_setup(q, radius, work)
     if nc0 == 0:  # also for non-finite positions
         return proximity_hashed(q, radius, work, indptr, indices, weights)
-    r2max = radius * radius
-    if dim == 2:
-        return _grid_scan_2d(q, r2max, work, nc0, nc1, split, indptr, indices, weights)
-    return _grid_scan(q, r2max, work, nc0, nc1, nc2, split, indptr, indices, weights)
+    return _grid_scan(q, radius * radius, work, nc0, nc1, nc2, split, indptr, indices, weights)
 
 
 @register_jitable
@@ -451,99 +448,41 @@ def _grid_sort(n, dim, n_cells, work):
 
 @register_jitable
 def _grid_scan(q, r2max, work, nc0, nc1, nc2, split, indptr, indices, weights):
-    # the candidate scan of proximity_grid in any dimension: 3^(dim-1) contiguous ranges per
-    # agent, each row sorted
+    # the candidate scan of proximity_grid: 3^(dim-1) contiguous ranges per agent
+    # (_scan_rows_2d, _scan_rows), each row unsorted into weights, then the rows in
+    # ascending order by a transpose (_transpose_rows).  Returns nnz; past the capacity
+    # indptr is still complete
     n, dim = q.shape
-    cap = indices.shape[0]
-    o_order = n
-    o_cells = 2 * n
-    o_start = o_cells + n * dim
-    n1 = 3 if dim > 1 else 1
-    n2 = 3 if dim > 2 else 1
-    nnz = 0
+    cap = min(indices.shape[0], weights.shape[0])
+    if dim == 2:
+        _scan_rows_2d(q, r2max, work, nc0, nc1, split, 0, n, indptr, weights, 0, cap)
+    else:
+        _scan_rows(q, r2max, work, nc0, nc1, nc2, split, 0, n, indptr, weights, 0, cap)
+    indptr[0] = 0
     for i in range(n):
-        indptr[i] = nnz
-        row0 = nnz
-        b0 = work[o_cells + i * dim]
-        b1 = work[o_cells + i * dim + 1] if dim > 1 else 0
-        b2 = work[o_cells + i * dim + 2] if dim > 2 else 0
-        x_lo = b0 - split if b0 > split else 0
-        x_hi = b0 + split if b0 + split < nc0 else nc0 - 1
-        for d2 in range(n2):
-            c2 = b2 + d2 - 1 if dim > 2 else 0
-            if c2 < 0 or c2 >= nc2:
-                continue
-            for d1 in range(n1):
-                c1 = b1 + d1 - 1 if dim > 1 else 0
-                if c1 < 0 or c1 >= nc1:
-                    continue
-                row = nc0 * (c1 + nc1 * c2)
-                for s in range(work[o_start + row + x_lo], work[o_start + row + x_hi + 1]):
-                    j = work[o_order + s]
-                    if j == i:
-                        continue
-                    r2 = 0.0
-                    for k in range(dim):
-                        dq = q[j, k] - q[i, k]
-                        r2 += dq * dq
-                    if r2 < r2max:
-                        if nnz < cap:
-                            indices[nnz] = j
-                            weights[nnz] = 1.0
-                        nnz += 1
-        if nnz <= cap:
-            _sort_row(indices, row0, nnz)
-    indptr[n] = nnz
+        indptr[i + 1] += indptr[i]
+    nnz = indptr[n]
+    if nnz <= indices.shape[0]:
+        _transpose_rows(n, indptr, indices, weights, work)
     return nnz
 
 
 @register_jitable
-def _grid_scan_2d(q, r2max, work, nc0, nc1, split, indptr, indices, weights):
-    # the candidate scan of proximity_grid in 2-D: three contiguous ranges per agent; the
-    # candidate is written at the next free slot before the test and kept by advancing
-    # nnz (no unpredictable branch); slots past nnz hold scratch values.  Rows come out
-    # ascending through a transpose instead of a sort.
-    n = q.shape[0]
-    cap = indices.shape[0]
-    o_order = n
-    o_cells = 2 * n
-    o_start = o_cells + 2 * n
-    nnz = 0
+def _transpose_rows(n, indptr, indices, weights, work):
+    # The disk graph is symmetric (the squared distance is computed exactly alike from
+    # both ends), so row j lists the agents i whose unsorted rows (in weights) hold j:
+    # appending i to row j for i = 0, 1, ... writes every row of indices in ascending
+    # order, with no sort.  Then weights is set to 1.  work[:n] (the cell keys, no longer
+    # needed) holds a cursor per row
     for i in range(n):
-        indptr[i] = nnz
-        b0 = work[o_cells + 2 * i]
-        b1 = work[o_cells + 2 * i + 1]
-        x_lo = b0 - split if b0 > split else 0
-        x_hi = b0 + split if b0 + split < nc0 else nc0 - 1
-        y_lo = b1 - 1 if b1 > 0 else 0
-        y_hi = b1 + 1 if b1 + 1 < nc1 else nc1 - 1
-        qi0 = q[i, 0]
-        qi1 = q[i, 1]
-        for c1 in range(y_lo, y_hi + 1):
-            row = o_start + nc0 * c1
-            for s in range(work[row + x_lo], work[row + x_hi + 1]):
-                j = work[o_order + s]
-                d0 = q[j, 0] - qi0
-                d1 = q[j, 1] - qi1
-                r2 = d0 * d0 + d1 * d1
-                if nnz < cap:
-                    weights[nnz] = j  # unsorted row, transposed below
-                nnz += (r2 < r2max) & (j != i)
-    indptr[n] = nnz
-    if nnz <= cap:
-        # The disk graph is symmetric (the squared distance is computed exactly alike
-        # from both ends), so row j lists the agents i whose rows hold j: appending i to
-        # row j for i = 0, 1, ... writes every row in ascending order, with no sort.
-        for i in range(n):
-            work[i] = indptr[i]  # the keys are no longer needed: a cursor per row
-        for i in range(n):
-            for s in range(indptr[i], indptr[i + 1]):
-                j = int(weights[s])
-                indices[work[j]] = i
-                work[j] += 1
-        for s in range(nnz):
-            weights[s] = 1.0
-    return nnz
+        work[i] = indptr[i]
+    for i in range(n):
+        for s in range(indptr[i], indptr[i + 1]):
+            j = int(weights[s])
+            indices[work[j]] = i
+            work[j] += 1
+    for s in range(indptr[n]):
+        weights[s] = 1.0
 
 
 @register_jitable
@@ -609,9 +548,11 @@ def parallel_parts(n):
 
 @register_jitable
 def _scan_rows_2d(q, r2max, work, nc0, nc1, split, i0, i1, indptr, buf, k, lim):
-    # rows i0 .. i1 - 1 of _grid_scan_2d's scan, unsorted, into buf[k:lim] (branch-free, as
-    # there), each row's length into indptr[i + 1].  Returns the next free slot, past lim
-    # when the rows did not fit
+    # the grid's 2-D candidate scan of rows i0 .. i1 - 1, three contiguous ranges per agent:
+    # each row unsorted into buf[k:lim], the candidate written at the next free slot before
+    # the test and kept by advancing k (no unpredictable branch; slots past the rows hold
+    # scratch values); each row's length into indptr[i + 1].  Returns the next free slot,
+    # past lim when the rows did not fit
     n = q.shape[0]
     o_order = n
     o_cells = 2 * n
@@ -770,10 +711,7 @@ def _grid_parallel(q, radius, work, indptr, indices, weights):
     if nc0 == 0:  # agents spread too far for the dense grid
         nnz = proximity_hashed(q, radius, work, indptr, indices, weights)
     elif over > 0:  # some rows did not fit their part's share: the serial scan
-        if dim == 2:
-            nnz = _grid_scan_2d(q, r2max, work, nc0, nc1, split, indptr, indices, weights)
-        else:
-            nnz = _grid_scan(q, r2max, work, nc0, nc1, nc2, split, indptr, indices, weights)
+        nnz = _grid_scan(q, r2max, work, nc0, nc1, nc2, split, indptr, indices, weights)
     else:
         indptr[0] = 0
         for i in range(n):
