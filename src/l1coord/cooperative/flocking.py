@@ -499,10 +499,12 @@ def _alpha_rows_own_2d(q, p, i0, i1, indptr, indices, gbuf, rbuf, out, c1a, c2a,
                 gbuf[k] = r2
                 k += 1
             r += 1
-        if r == i:  # a row longer than the block
-            return _alpha_rows_own(
-                q, p, i, i1, indptr, indices, gbuf[:0], rbuf[:0], out, c1a, c2a, consts, status
+        if r == i:  # a row longer than the block: one entry at a time
+            status = _alpha_rows_own(
+                q, p, i, i + 1, indptr, indices, gbuf[:0], rbuf[:0], out, c1a, c2a, consts, status
             )
+            i += 1
+            continue
         _pair_block(gbuf, rbuf, k, eps, apb, amb, c, h, d_alpha, inv_ra, kb)
         k = 0
         for row in range(i, r):

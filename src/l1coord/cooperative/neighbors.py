@@ -203,19 +203,7 @@ def proximity_hashed(q, radius, work, indptr, indices, weights):
     o_start = o_cells + n * dim
     o_cursor = o_start + m + 1
     inv = 1.0 / (radius * _CELL_MARGIN)
-    lo0 = 0.0
-    lo1 = 0.0
-    lo2 = 0.0
-    if n > 0:
-        lo0 = q[0, 0]
-        lo1 = q[0, 1] if dim > 1 else 0.0
-        lo2 = q[0, 2] if dim > 2 else 0.0
-    for i in range(n):
-        lo0 = min(lo0, q[i, 0])
-        if dim > 1:
-            lo1 = min(lo1, q[i, 1])
-        if dim > 2:
-            lo2 = min(lo2, q[i, 2])
+    lo0, _, lo1, _, lo2, _ = _grid_bounds(q, _grid_box(q, 0, n))
     for s in range(m + 1):
         work[o_start + s] = 0
     for i in range(n):
