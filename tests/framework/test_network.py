@@ -156,6 +156,26 @@ def test_uniform_draws_are_uniform_and_reproducible():
     assert uniform01(7, 1, 2, 3, 4) == uniform01(7, 1, 2, 3, 4) != uniform01(8, 1, 2, 3, 4)
 
 
+def test_a_loss_decided_on_the_bits_is_the_loss_decided_on_the_draw():
+    # _draw(b, k) < p exactly when _bits(b, k) < _below(p), for every p, compiled too:
+    # probabilities on either side of each draw's value, and the ends
+    from numba import njit
+
+    from l1coord.framework.network import _below, _bits, _draw
+
+    rng = np.random.default_rng(5)
+    bases = rng.integers(0, 2**32, 300)
+    draws = np.array([_draw(int(b), 17) for b in bases])
+    ps = np.concatenate([draws, np.nextafter(draws, 0), np.nextafter(draws, 1)])
+    ps = np.concatenate([ps, [0.0, 1.0, 2.0**-33, 0.1, 0.5, 1 - 2.0**-33]])
+    compiled = njit(lambda b, k, p: _bits(b, k) < _below(p))
+    for b in bases[:40]:
+        for p in ps:
+            assert (_draw(int(b), 17) < p) == (_bits(int(b), 17) < _below(p))
+            assert compiled(int(b), 17, p) == (_bits(int(b), 17) < _below(p))
+    assert _below(0.0) == 0 and _below(1.0) == 2**32
+
+
 def test_the_hash_is_lowbias32_compiled_in_python_and_on_arrays():
     from numba import njit
 
@@ -179,7 +199,7 @@ def test_the_hash_is_lowbias32_compiled_in_python_and_on_arrays():
         n = 6
         scalar = [[_base(seed, s, i, j) for s in (_S_LOSS, _S_GE, _S_DELAY)] for i in range(n)
                   for j in range(n)]  # fmt: skip
-        assert np.array_equal(link_bases(seed, n), np.array(scalar))
+        assert np.array_equal(link_bases(seed, n), np.array(scalar).T)
 
 
 @pytest.mark.parametrize(
@@ -283,6 +303,57 @@ def test_real_exchange_under_a_proximity_law_gives_each_agent_its_neighbourhood(
         degrees.append(near.sum(1))
     degrees = np.array(degrees)  # the views differ in size at every record
     assert degrees.max() >= 2 and (degrees.max(1) > degrees.min(1)).all()
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(tau=4 * H, p_loss=0.2),
+        dict(tau=2 * H, p_loss=0.4, hold="extrapolate", delay_form="self"),
+        dict(T_c=3 * H, clock_offsets="random", tau=H, p_loss=0.0),
+        dict(p_loss=0.5),
+    ],
+    ids=["delay", "extrapolate-self", "sampled-lossless", "no-delay"],
+)
+def test_proximity_views_all_at_once_equal_the_per_link_pass(kw):
+    # Under a proximity law with Bernoulli loss and one delay the exchange handles every
+    # receiver's links all at once; Gilbert-Elliott loss that never leaves its good state
+    # draws the same losses (the loss stream, the good state's probability) and takes the
+    # per-link pass.  The two must give the same run and the same statistics, bit for bit.
+    from l1coord.cooperative import FlockingAlgorithm2
+    from l1coord.graphs import ProximityTopology
+    from l1coord.potentials import FlockingParams
+
+    n = 7
+    prm = FlockingParams(d=1.0, r=1.4, c1=0.5)
+    rng = np.random.default_rng(2)
+    fw = Framework(
+        law=FlockingAlgorithm2(prm),
+        topology=ProximityTopology(prm.r),
+        agents=scenario_agents(n),
+        tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=H),
+        q0=np.column_stack([np.arange(n) * 0.9, 0.3 * rng.normal(size=n)]),
+        p0=0.2 * rng.normal(size=(n, 2)),
+        leader=np.array([[3.0, 0.0], [0.2, 0.1], [0.0, 0.0]]),
+    )
+    p = kw.pop("p_loss")
+    bernoulli = CommModel(p_loss=p, seed=3, **kw)
+    good_only = CommModel(loss="gilbert_elliott", p_gb=0.0, p_loss_good=p, seed=3, **kw)
+    runs = [
+        simulate_framework(dataclasses.replace(fw, comm=m), t_final=0.4, h=H, record_every=10)
+        for m in (bernoulli, good_only)
+    ]
+    a, b = runs
+    for name in ("q_ideal", "p_ideal", "x", "u"):
+        np.testing.assert_array_equal(a.signals[name], b.signals[name])
+    sa, sb = a.attrs["network"], b.attrs["network"]
+    assert sa.keys() == sb.keys()
+    for key in sa:
+        np.testing.assert_array_equal(sa[key], sb[key])
+    assert sa["delivered"].sum() > 0
+    assert (sa["lost"].sum() > 0) == (p > 0)
+    perfect = simulate_framework(fw, t_final=0.4, h=H, record_every=10)
+    assert not np.array_equal(perfect.signals["q_ideal"], a.signals["q_ideal"])
 
 
 def test_loops_of_different_trackers_bind_one_compiled_exchange():

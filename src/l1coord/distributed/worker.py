@@ -246,7 +246,7 @@ class Exchange:
         first = max(o, last + 1)
         first += (o - first) % n_c  # j's first broadcast step after `last`
         for m in range(first, step + 1, n_c):
-            u = _draw(comm.LB[lk, 1], m)
+            u = _draw(comm.LB[1, lk], m)
             if state == 0:
                 if u < comm.p_gb:
                     state = 1
@@ -356,8 +356,8 @@ class Exchange:
             got = self.have.pop((j, k), None)
             if got is None:
                 continue
-            comm.HIST[k % nb, j, : self.dim] = got[0]
-            comm.HIST[k % nb, j, self.dim :] = got[1]
+            comm.HIST[k % nb, : self.dim, j] = got[0]
+            comm.HIST[k % nb, self.dim :, j] = got[1]
         return True
 
     def _realtime(self, k: int, comm, net) -> bool:
@@ -379,14 +379,14 @@ class Exchange:
                 comm.SENT[lk] += 1
                 step = msg.step + self.k0  # the model's draws by the run's step
                 p_loss = self._loss_probability(comm, lk, j, step)
-                if p_loss > 0.0 and _draw(comm.LB[lk, 0], step) < p_loss:
+                if p_loss > 0.0 and _draw(comm.LB[0, lk], step) < p_loss:
                     comm.LOST[lk] += 1
                     continue
                 delay = tau
                 if comm.jitter == 1:
-                    delay += comm.scale * _draw(comm.LB[lk, 2], step)
+                    delay += comm.scale * _draw(comm.LB[2, lk], step)
                 elif comm.jitter == 2:
-                    delay -= comm.scale * math.log(_draw(comm.LB[lk, 2], step))
+                    delay -= comm.scale * math.log(_draw(comm.LB[2, lk], step))
                 if delay > bound + 1e-12:
                     comm.EXPIRED[lk] += 1
                     continue
@@ -399,8 +399,8 @@ class Exchange:
                 later.append((due, lk, msg))
             elif msg.step > comm.HS[lk]:
                 comm.HS[lk] = msg.step
-                comm.HX[lk, :d] = msg.q
-                comm.HX[lk, d:] = msg.p
+                comm.HX[:d, lk] = msg.q
+                comm.HX[d:, lk] = msg.p
             else:
                 comm.STALE[lk] += 1
         self._due = later

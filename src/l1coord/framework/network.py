@@ -313,10 +313,10 @@ class CommModel:
             RP=np.zeros((n, dim)),
             X0=x0,
             LB=link_bases(self.seed, n),
-            HIST=np.zeros((nb, n, 2 * dim)),
+            HIST=np.zeros((nb, 2 * dim, n)),
             ARR=np.full((nb, links), -1, np.int64),
             HS=np.full(links, -1, np.int64),
-            HX=np.zeros((links, 2 * dim)),
+            HX=np.zeros((2 * dim, links)),
             GE=np.zeros(links, np.int64),
             SENT=np.zeros(links, np.int64),
             LOST=np.zeros(links, np.int64),
@@ -335,7 +335,8 @@ class CommModel:
             VROW=np.zeros(n, np.int64),
             HOST=np.ones(n, np.int64),
             TICK=np.zeros(n, np.bool_),
-            DRAW=np.zeros(n),
+            FLAG=np.zeros(n, np.bool_),
+            SCRATCH=np.zeros((2, n)),
         )
 
     def memory_bytes(self, n: int, dim: int, h: float) -> int:
@@ -347,10 +348,14 @@ class CommModel:
 class CommState(NamedTuple):
     """The compiled network's settings, ring buffers and counters.
 
-    Links are indexed ``L = i n + j`` (receiver ``i``, sender ``j``).  ``HIST``
-    (n_buf, N, 2 dim): every agent's broadcast state by step; ``ARR`` (n_buf, N^2):
-    the freshest send step arriving at each step slot (-1: none); ``HS``, ``HX``: the
-    held message's send step (-1: none yet) and state; ``GE``: the Gilbert-Elliott
+    Links are indexed ``L = i n + j`` (receiver ``i``, sender ``j``).  The arrays are
+    laid out component by component, so that a receiver's links are contiguous in each
+    (the exchange handles them a whole receiver at a time).  ``LB`` (3, N^2): the
+    counters' fixed-part hashes of every link (``link_bases``); ``HIST``
+    (n_buf, 2 dim, N): every agent's broadcast state ``(q, p)`` by step; ``ARR``
+    (n_buf, N^2): the freshest send step arriving at each step slot (-1: none); ``HS``
+    (N^2,), ``HX`` (2 dim, N^2): the held message's send step (-1: none yet) and
+    state; ``GE``: the Gilbert-Elliott
     state (0 good, 1 bad); per-link counters of sent, lost, expired and stale
     messages; the age of information's sum, sample count and maximum.  ``HOST`` (N,)
     says who steps each agent: 1 this loop (every agent, in one process); with the
@@ -360,7 +365,8 @@ class CommState(NamedTuple):
     writes into ``HS``, ``HX`` itself, 3 for one dropped from every neighbour set.
     The loop sends, receives and evaluates the law for the agents with ``HOST = 1``
     only.  ``TICK`` (N,) is scratch: the agents this loop sends for at the current step
-    (their clock ticks and ``HOST < 2``); so is ``DRAW`` (N,), a receiver's loss draws.
+    (their clock ticks and ``HOST < 2``); so are ``FLAG`` (N,) and ``SCRATCH`` (2, N),
+    a receiver's per-link flags and values.
     ``VQ``, ``VP``, ``OUT``, ``CP``, ``CI``, ``CJ``, ``CW`` hold the agents' views and
     their graph; for a law evaluated on each neighbourhood alone (``compact``) the views
     lie side by side, agent ``i``'s own row at ``VROW[i]`` followed by its neighbours'.
@@ -411,7 +417,8 @@ class CommState(NamedTuple):
     VROW: np.ndarray
     HOST: np.ndarray
     TICK: np.ndarray
-    DRAW: np.ndarray
+    FLAG: np.ndarray
+    SCRATCH: np.ndarray
 
 
 def perfect_comm_state() -> CommState:
@@ -430,14 +437,14 @@ def perfect_comm_state() -> CommState:
             *("CP", "CI", "CJ", "VROW", "HOST"),
         ):
             values[name] = np.zeros(1, np.int64)
-        elif name == "TICK":
+        elif name in ("TICK", "FLAG"):
             values[name] = np.zeros(1, np.bool_)
-        elif name in ("AGE_SUM", "AGE_MAX", "CW", "DRAW"):
+        elif name in ("AGE_SUM", "AGE_MAX", "CW"):
             values[name] = np.zeros(1)
         elif name == "HIST":
             values[name] = np.zeros((1, 1, 1))
         elif name in ("ARR", "LB"):
-            values[name] = np.zeros((1, 3 if name == "LB" else 1), np.int64)
+            values[name] = np.zeros((3 if name == "LB" else 1, 1), np.int64)
         else:
             values[name] = np.zeros((1, 1))
     return CommState(**values)
@@ -476,11 +483,23 @@ def _base(seed, stream, a, b):
 
 
 @register_jitable
+def _bits(base, k):
+    # the 32 random bits of step k from a counter's fixed-part hash
+    x = _mix32(base + (k & 0xFFFFFFFF) + 0x27D4EB2F)
+    return _mix32(x + (k >> 32) + 0x165667B1)
+
+
+@register_jitable
 def _draw(base, k):
     # the uniform draw of step k from a counter's fixed-part hash
-    x = _mix32(base + (k & 0xFFFFFFFF) + 0x27D4EB2F)
-    x = _mix32(x + (k >> 32) + 0x165667B1)
-    return (x + 0.5) / 4294967296.0
+    return (_bits(base, k) + 0.5) / 4294967296.0
+
+
+@register_jitable
+def _below(p):
+    # the number of bit patterns whose draw is below p: _draw(b, k) < p exactly when
+    # _bits(b, k) < _below(p) (the draw is (x + 0.5) / 2^32, every step of it exact)
+    return int(math.ceil(p * 4294967296.0 - 0.5))
 
 
 @register_jitable
@@ -494,14 +513,15 @@ def uniform01(seed, stream, a, b, k):
 
 def link_bases(seed: int, n: int) -> np.ndarray:
     """The counters' fixed-part hashes of every link ``L = i n + j`` and stream
-    (loss, Gilbert-Elliott state, delay): an ``(N^2, 3)`` int64 array."""
+    (loss, Gilbert-Elliott state, delay): a ``(3, N^2)`` int64 array, one row per
+    stream."""
     agents = np.arange(n, dtype=np.int64)
     i, j = np.repeat(agents, n), np.tile(agents, n)
-    out = np.empty((n * n, 3), np.int64)
+    out = np.empty((3, n * n), np.int64)
     for c, stream in enumerate((_S_LOSS, _S_GE, _S_DELAY)):
         # the hash on arrays: int64 products wrap as the compiled ones do, so every
         # entry is the scalar _base(seed, stream, i, j)
-        out[:, c] = _base(seed, stream, i, j)
+        out[c] = _base(seed, stream, i, j)
     return out
 
 
@@ -531,16 +551,157 @@ def _broadcast(k, comm, q, p):
     for j in range(n):
         if comm.HOST[j] == 1:
             for a in range(dim):
-                comm.HIST[slot, j, a] = q[j, a]
-                comm.HIST[slot, j, dim + a] = p[j, a]
+                comm.HIST[slot, a, j] = q[j, a]
+                comm.HIST[slot, dim + a, j] = p[j, a]
         ticks = comm.n_c == 1 or (k >= comm.off[j] and (k - comm.off[j]) % comm.n_c == 0)
         comm.TICK[j] = ticks and comm.HOST[j] < 2  # (this loop sends for HOST 0 and 1)
 
 
 @register_jitable
+def _delay_steps(delay, h):
+    # the number of whole steps from a send to its arrival: the first step at or after
+    # the send's time plus delay
+    return max(0, int(math.ceil(delay / h - 1e-9)))
+
+
+@register_jitable
 def _slot_after(k, delay, h, nb):
     # the ring slot of the first step at or after k h + delay
-    return (k + max(0, int(math.ceil(delay / h - 1e-9)))) % nb
+    return (k + _delay_steps(delay, h)) % nb
+
+
+@register_jitable(inline="always")
+def _own_row(i, me, q, p, ks, n_self, X0, HIST, VQ, VP):
+    # agent i's own row of its view at row me: its state now, or (delay_form "self") the
+    # one it broadcast n_self steps ago, ks = k - n_self (its initial state before)
+    dim = q.shape[1]
+    nb = HIST.shape[0]
+    for a in range(dim):
+        if n_self == 0:
+            VQ[me, a] = q[i, a]
+            VP[me, a] = p[i, a]
+        elif ks < 0:
+            VQ[me, a] = X0[i, a]
+            VP[me, a] = X0[i, dim + a]
+        else:
+            VQ[me, a] = HIST[ks % nb, a, i]
+            VP[me, a] = HIST[ks % nb, dim + a, i]
+
+
+@register_jitable
+def _proximity_views(k, t, comm, q, p):
+    """Every hosted agent's view side by side (``compact``) under a proximity law with
+    Bernoulli loss and one delay, where every agent may hear every other; returns the
+    number of rows.
+
+    The links into each receiver ``i`` are handled all at once: each stage is a loop
+    over the senders ``j`` of arithmetic and selections alone (which the compiler
+    vectorises), the same operations on every link as the per-link pass of
+    :func:`comm_accel`.  One call per step: every array is taken out of ``comm`` once
+    (a call, or an array view, inside the loops would change reference counts).
+    """
+    n, dim = q.shape
+    h = comm.h
+    HIST, ARR, HS, HX, TICK = comm.HIST, comm.ARR, comm.HS, comm.HX, comm.TICK
+    SENT, LOST, EXPIRED, STALE = comm.SENT, comm.LOST, comm.EXPIRED, comm.STALE
+    AGE_SUM, AGE_N, AGE_MAX = comm.AGE_SUM, comm.AGE_N, comm.AGE_MAX
+    VQ, VP, CP, CI, CJ, CW = comm.VQ, comm.VP, comm.CP, comm.CI, comm.CJ, comm.CW
+    LB, HOST, VROW, FLAG, SCRATCH = comm.LB, comm.HOST, comm.VROW, comm.FLAG, comm.SCRATCH
+    nb = HIST.shape[0]
+    slot = k % nb
+    threshold = _below(comm.p_loss)  # lost: the draw's bits below it
+    # every message of step k is due at one slot, or expires; the messages due now are
+    # those of step kd
+    ds = _delay_steps(comm.tau, h)
+    s_fixed = (k + ds) % nb if comm.tau <= comm.max_delay else -1
+    kd = k - ds if s_fixed >= 0 else -1
+    extrapolate = comm.hold == 1
+    r2 = comm.radius * comm.radius
+    ks = k - comm.n_self
+    r_next = 0  # the first row of the next agent's view
+    e_next = 0  # its first graph entry
+    for i in range(n):
+        if HOST[i] != 1:
+            continue
+        me = r_next
+        eb = e_next
+        _own_row(i, me, q, p, ks, comm.n_self, comm.X0, HIST, VQ, VP)
+        base = i * n
+        # send: the message of step k on each link is lost, or due at slot s_fixed
+        for j in range(n):
+            FLAG[j] = _bits(LB[0, base + j], k) < threshold
+        for j in range(n):
+            lk = base + j
+            tick = TICK[j] & (j != i)
+            sent = tick & ~FLAG[j]
+            SENT[lk] += tick
+            LOST[lk] += tick & FLAG[j]
+            if s_fixed >= 0:
+                ARR[s_fixed, lk] = k if sent else ARR[s_fixed, lk]
+            else:
+                EXPIRED[lk] += sent
+        # receive: the freshest message due now replaces an older held one
+        late = False
+        for j in range(n):
+            lk = base + j
+            a = ARR[slot, lk]
+            ARR[slot, lk] = -1
+            arrived = (a >= 0) & (k - a >= 0) & (k - a < nb)  # (older: a switch's leftover)
+            fresh = arrived & (a > HS[lk])
+            STALE[lk] += arrived & ~fresh
+            HS[lk] = a if fresh else HS[lk]
+            FLAG[j] = fresh
+            late |= fresh & (a != kd)
+        if late:  # (under one delay every message due now is of step kd)
+            for j in range(n):
+                if FLAG[j]:
+                    ia = HS[base + j] % nb
+                    for c in range(2 * dim):
+                        HX[c, base + j] = HIST[ia, c, j]
+        elif kd >= 0:
+            src = kd % nb
+            for c in range(2 * dim):
+                for j in range(n):
+                    if FLAG[j]:
+                        HX[c, base + j] = HIST[src, c, j]
+        # the held message's age, and the view's squared distance (NaN: not heard from)
+        for j in range(n):
+            lk = base + j
+            hs = HS[lk]
+            heard = hs >= 0
+            age = t - hs * h
+            AGE_SUM[lk] += age if heard else 0.0
+            AGE_N[lk] += heard
+            AGE_MAX[lk] = age if heard & (age > AGE_MAX[lk]) else AGE_MAX[lk]
+            SCRATCH[0, j] = age if extrapolate else 0.0
+            SCRATCH[1, j] = 0.0 if heard else np.nan
+        for a in range(dim):
+            mine = VQ[me, a]
+            for j in range(n):
+                dq = HX[a, base + j] + SCRATCH[0, j] * HX[dim + a, base + j] - mine
+                SCRATCH[1, j] += dq * dq
+        # view: the neighbours within the radius, in the order of the senders
+        cnt = 0
+        for j in range(n):
+            if not SCRATCH[1, j] < r2:
+                continue
+            lk = base + j
+            row = me + cnt + 1
+            for a in range(dim):
+                VQ[row, a] = HX[a, lk] + SCRATCH[0, j] * HX[dim + a, lk]
+                VP[row, a] = HX[dim + a, lk]
+            CI[eb + cnt] = row
+            CJ[eb + cnt] = j
+            CW[eb + cnt] = 1.0
+            cnt += 1
+        # the neighbourhood alone: row me the agent, the next cnt rows its neighbours
+        CP[me] = eb
+        for r in range(me + 1, me + cnt + 2):
+            CP[r] = eb + cnt
+        VROW[i] = me
+        r_next = me + cnt + 1
+        e_next = eb + cnt
+    return r_next
 
 
 def comm_accel(k, t, net, comm, q, p, y, lead, out):
@@ -558,8 +719,9 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     at ``k`` (loss, delay, its arrival slot), the messages arriving at ``k`` (the freshest
     one held), the age of the held one, and the neighbour's row of ``i``'s view.  The
     links are independent of one another, so this is the order "all send, all receive,
-    then each view" of the module docstring.  (One function: the state's arrays are
-    taken out of ``comm`` once, and no helper is called per agent with the whole state.)
+    then each view" of the module docstring.  Under a proximity law with Bernoulli loss
+    and one delay, where every agent may hear every other, ``_proximity_views`` does
+    the same for all of ``i``'s links at once, stage by stage.
     """
     n, dim = q.shape
     h = comm.h
@@ -575,7 +737,7 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     HIST, ARR, HS, HX = comm.HIST, comm.ARR, comm.HS, comm.HX
     SENT, LOST, EXPIRED, STALE = comm.SENT, comm.LOST, comm.EXPIRED, comm.STALE
     AGE_SUM, AGE_N, AGE_MAX = comm.AGE_SUM, comm.AGE_N, comm.AGE_MAX
-    LB, GE, HOST, TICK, DRAW = comm.LB, comm.GE, comm.HOST, comm.TICK, comm.DRAW
+    LB, GE, HOST, TICK = comm.LB, comm.GE, comm.HOST, comm.TICK
     VQ, VP, OUT, CP, CI, CJ, CW = comm.VQ, comm.VP, comm.OUT, comm.CP, comm.CI, comm.CJ, comm.CW
     loss, p_loss, jitter, hold = comm.loss, comm.p_loss, comm.jitter, comm.hold
     compact = comm.compact == 1
@@ -586,71 +748,48 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
     # without jitter every message of step k arrives in the same slot, or expires
     s_fixed = _slot_after(k, comm.tau, h, nb) if comm.tau <= comm.max_delay else -1
     ks = k - comm.n_self
-    # under a proximity law every agent may hear every other: with Bernoulli loss and
-    # one delay, each receiver's links are sent on in two passes without branches, the
-    # loss draws first in a loop of arithmetic alone (which is vectorised)
-    bulk = prox and loss == 1 and jitter == 0 and p_loss > 0.0
     status = -1
     VROW = comm.VROW
     r_next = 0  # compact: the first row of the next agent's view
     e_next = 0  # compact: its first graph entry
-    for i in range(n):
+    # under a proximity law every agent may hear every other: with Bernoulli loss and
+    # one delay, every receiver's links are handled all at once
+    bulk = prox and compact and loss == 1 and jitter == 0
+    if bulk:
+        r_next = _proximity_views(k, t, comm, q, p)
+    for i in range(0 if bulk else n):
         if HOST[i] != 1:
             continue
         # own row: compact the first of the agent's view, else i
         me = r_next if compact else i
         eb = e_next if compact else 0
-        for a in range(dim):
-            if comm.n_self == 0:
-                VQ[me, a] = q[i, a]
-                VP[me, a] = p[i, a]
-            elif ks < 0:
-                VQ[me, a] = comm.X0[i, a]
-                VP[me, a] = comm.X0[i, dim + a]
-            else:
-                VQ[me, a] = HIST[ks % nb, i, a]
-                VP[me, a] = HIST[ks % nb, i, dim + a]
+        _own_row(i, me, q, p, ks, comm.n_self, comm.X0, HIST, VQ, VP)
+        cnt = 0
         if prox:
             e0, e1 = 0, n
         else:
             e0, e1 = net.indptr[i], net.indptr[i + 1]
-        cnt = 0
-        if bulk:
-            # the per-link send below, for every link into i at once
-            base = i * n
-            for j in range(n):
-                DRAW[j] = _draw(LB[base + j, 0], k)
-            for j in range(n):
-                lk = base + j
-                tick = TICK[j] & (j != i)
-                SENT[lk] += tick
-                LOST[lk] += tick & (DRAW[j] < p_loss)
-                sent = tick & (DRAW[j] >= p_loss)
-                if s_fixed >= 0:
-                    ARR[s_fixed, lk] = k if sent else ARR[s_fixed, lk]
-                else:
-                    EXPIRED[lk] += sent
         for e in range(e0, e1):
             j = e if prox else net.indices[e]
             if j == i:
                 continue
             lk = i * n + j
             # send: the message of step k is lost, expires, or is due at slot s
-            if TICK[j] and not bulk:
+            if TICK[j]:
                 SENT[lk] += 1
                 lost = False
                 if loss == 1:
                     if p_loss > 0.0:
-                        lost = _draw(LB[lk, 0], k) < p_loss
+                        lost = _draw(LB[0, lk], k) < p_loss
                 else:
-                    u = _draw(LB[lk, 1], k)
+                    u = _draw(LB[1, lk], k)
                     if GE[lk] == 0:
                         if u < comm.p_gb:
                             GE[lk] = 1
                     elif u < comm.p_bg:
                         GE[lk] = 0
                     pl = comm.p_bad if GE[lk] == 1 else comm.p_good
-                    lost = _draw(LB[lk, 0], k) < pl
+                    lost = _draw(LB[0, lk], k) < pl
                 if lost:
                     LOST[lk] += 1
                 else:
@@ -658,9 +797,9 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
                     if jitter != 0:
                         delay = comm.tau
                         if jitter == 1:
-                            delay += comm.scale * _draw(LB[lk, 2], k)
+                            delay += comm.scale * _draw(LB[2, lk], k)
                         else:
-                            delay -= comm.scale * math.log(_draw(LB[lk, 2], k))
+                            delay -= comm.scale * math.log(_draw(LB[2, lk], k))
                         s = _slot_after(k, delay, h, nb) if delay <= comm.max_delay else -1
                     if s < 0:
                         EXPIRED[lk] += 1
@@ -677,7 +816,7 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
                         if ia < 0:
                             ia += nb
                         for c in range(2 * dim):
-                            HX[lk, c] = HIST[ia, j, c]
+                            HX[c, lk] = HIST[ia, c, j]
                     else:
                         STALE[lk] += 1
             hs = HS[lk]
@@ -693,14 +832,14 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
             if prox:
                 d2 = 0.0
                 for a in range(dim):
-                    dq = HX[lk, a] + dt * HX[lk, dim + a] - VQ[me, a]
+                    dq = HX[a, lk] + dt * HX[dim + a, lk] - VQ[me, a]
                     d2 += dq * dq
                 if not d2 < r2:
                     continue
             row = me + cnt + 1 if compact else j
             for a in range(dim):
-                VQ[row, a] = HX[lk, a] + dt * HX[lk, dim + a]
-                VP[row, a] = HX[lk, dim + a]
+                VQ[row, a] = HX[a, lk] + dt * HX[dim + a, lk]
+                VP[row, a] = HX[dim + a, lk]
             CI[eb + cnt] = row
             CJ[eb + cnt] = j
             CW[eb + cnt] = 1.0 if prox else net.weights[e]
