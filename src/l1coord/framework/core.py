@@ -282,6 +282,9 @@ def _loop(
 
     ``family``: the first agent's controller of each tracker the loop is compiled for
     (:func:`_tracker_family`); the loop runs any of them (``Steps.tracker``).
+    The single-thread loop's per-agent sections count references
+    (:func:`~l1coord.framework.template.loop_source`) unless every kernel they inline
+    is one of the library's (:func:`_uncounted`).
     """
     kinds: list = []
     derivatives: list[Kernel] = []
@@ -314,8 +317,30 @@ def _loop(
     name += "_noisy" if noise else ""
     name += "_limited" if limits else ""
     name += "_parallel" if parallel else ""
-    module = compile_loop(loop_source(parallel), kernels, name=name)
+    counted = not parallel and not _uncounted(derivatives, family)
+    name += "_counted" if counted else ""
+    module = compile_loop(loop_source(parallel, counted), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels
+
+
+def _uncounted(derivatives: list[Kernel], family: list) -> bool:
+    """Whether the loop's per-agent sections may run without reference counting: every
+    agent and tracker kernel they inline is a library function written in place into its
+    arguments.  Those allocate nothing and call nothing that returns an array (tested);
+    code that did would fail to compile, or leak, in a section that counts nothing.  A
+    user's kernel keeps the counted sections."""
+    kernels = list(derivatives)
+    for controller in family:
+        kernels.extend(controller.kernels().values())
+    for kern in kernels:
+        if kern.returns is not None:
+            return False
+        if kern.source is not None:
+            continue
+        func = getattr(kern.func, "py_func", kern.func)
+        if not getattr(func, "__module__", "").startswith("l1coord."):
+            return False
+    return True
 
 
 def _signatures(kernels) -> dict:

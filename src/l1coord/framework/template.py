@@ -43,8 +43,18 @@ threads by agent (``prange``).  Each agent's arithmetic is the serial loop's, on
 its own rows and its own stepper scratch ``W[i]``, and nothing is summed across
 agents, so the results are the serial loop's bit for bit for any number of
 threads; a diverging agent is reported as in the serial loop (the first agent,
-its first state).  The measurement (with its sensor-noise stream), the ideal
-network, the delay line and the actuators stay serial.
+its first state).  The recording is spread over the threads too; the measurement
+(with its sensor-noise stream), the ideal network, the delay line and the actuators
+stay serial.
+
+Per-agent sections: the measurement, the tracking (reference, sample, control), the
+trackers' advance and the agents' step are functions of their own
+(``measure_agents``, ``track_agents``, ``advance_trackers``, ``step_agents``).  In the
+single-thread loop they are compiled without reference counting (Numba's
+``_nrt=False``): every array they index is the loop's, alive throughout, and each
+agent's rows they take would otherwise cost two atomic operations.  That needs kernels
+that allocate nothing and call nothing that returns an array, as the library's agents
+and trackers (``loop_source(counted=True)`` is the loop for a user's kernel).
 
 Multirate (``m_ideal > 1``): the ideal network steps by ``H = m_ideal h`` at every
 ``m_ideal``-th step (the same integrator, so its states at those times are the
@@ -56,6 +66,7 @@ interpolation (``O(H^4)``) and ``u^c`` from linear interpolation (``O(H^2)``).
 from __future__ import annotations
 
 import dataclasses
+import textwrap
 from collections.abc import Mapping
 
 from ..cooperative.ideal import network_module
@@ -141,13 +152,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
     j = (k0 + rec_every - 1) // rec_every
     for k in range(k0, min(k1, n_total + 1)):
         t = k * h
-        for i in range(n):  # the measurement y = (v, q)
-            if HOST[i] != 1:
-                continue
-            for a in range(d):
-                Y[i, a] = X[i, d + a]
-                Y[i, d + a] = X[i, a]
-            sensor_noise(k, i, Y[i], imp.sensor)
+#@measure
         if m_ideal == 1:
             # an imperfect network's agents read what they received (comm_accel); the
             # perfect network's comm_accel returns -2 and the law reads the ideal states
@@ -198,16 +203,8 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
             c_i += 1
             if c_i == m_ideal:
                 c_i = 0
-        for i in #@agents(n):
-            if HOST[i] != 1:
-                continue
-            for a in range(d):
-                ys = P[i, a] + KQ[i] * (Q[i, a] - Y[i, d + a])
-                REF[i, a] = ys
-                REF[i, d + a] = UC[i, a] + KQ[i] * (P[i, a] - Y[i, a])
-            if c_s == 0:
-                ctrl_sample(tk, i, t, Y, REF, PC, CS)
-            ctrl_control(tk, i, t, Y, REF, PC, CS, U)
+        sample = c_s == 0
+#@track
         c_s += 1
         if c_s == n_sample:
             c_s = 0
@@ -232,10 +229,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
             c_r = 0
         if k == n_total:
             return 0
-        for i in #@agents(n):
-            if HOST[i] != 1:
-                continue
-            ctrl_advance(tk, i, t, Y, REF, U, PC, CS)
+#@advance
         UA = actuator(k, input_delay(k, U, line, UD), imp.actuator)
         if m_ideal == 1:
             st, net = comm_advance(net, imp.comm, Q, P, t, h, method, UC)
@@ -246,7 +240,7 @@ def run_chunk(k0, k1, steps, net, ideal, agents, rec, line, imp, info):
                 info[1] = st
                 info[2] = -1
                 return 2
-#@agent_step
+#@step
     return 0
 
 
@@ -263,31 +257,137 @@ def initialise(agents, ideal, tk):
             agents.REF[i, a] = P[i, a] + agents.KQ[i] * (Q[i, a] - X[i, a])
             agents.REF[i, d + a] = 0.0
         ctrl_init(tk, i, 0.0, agents.Y, agents.REF, agents.PC, agents.CS)
+
 '''
 
-_SERIAL_AGENT_STEP = """        for i in range(n):
-            if HOST[i] != 1:
-                continue
-            x = X[i]
-            for s in range(nx):  # an agent with fewer states leaves its padding at rest
-                d1[s] = 0.0
-                d2[s] = 0.0
-                d3[s] = 0.0
-                d4[s] = 0.0
-            agent_step(kind[i], t, x, UA[i], PP[i], h, d1, d2, d3, d4, xt)
-            for s in range(nx):
-                if not (abs(x[s]) <= bound):
-                    info[0] = k + 1
-                    info[1] = i
-                    info[2] = s
-                    return 1
+#: The per-agent sections (module docstring): loops over the agents, at a function body's
+#: indentation, reading the arrays under the names the loop gives them.
+_MEASURE = """    for i in range(n):  # the measurement y = (v, q)
+        if HOST[i] != 1:
+            continue
+        for a in range(d):
+            Y[i, a] = X[i, d + a]
+            Y[i, d + a] = X[i, a]
+        sensor_noise(k, i, Y[i], imp.sensor)
 """
 
-_SERIAL_SCRATCH = """    d1 = agents.W[0]
+_TRACK = """    for i in #@agents(n):
+        if HOST[i] != 1:
+            continue
+        for a in range(d):
+            ys = P[i, a] + KQ[i] * (Q[i, a] - Y[i, d + a])
+            REF[i, a] = ys
+            REF[i, d + a] = UC[i, a] + KQ[i] * (P[i, a] - Y[i, a])
+        if sample:
+            ctrl_sample(tk, i, t, Y, REF, PC, CS)
+        ctrl_control(tk, i, t, Y, REF, PC, CS, U)
+"""
+
+_ADVANCE = """    for i in #@agents(n):
+        if HOST[i] != 1:
+            continue
+        ctrl_advance(tk, i, t, Y, REF, U, PC, CS)
+"""
+
+_SERIAL_STEP = """    for i in range(n):
+        if HOST[i] != 1:
+            continue
+        x = X[i]
+        for s in range(nx):  # an agent with fewer states leaves its padding at rest
+            d1[s] = 0.0
+            d2[s] = 0.0
+            d3[s] = 0.0
+            d4[s] = 0.0
+        agent_step(kind[i], t, x, UA[i], PP[i], h, d1, d2, d3, d4, xt)
+        for s in range(nx):
+            if not (abs(x[s]) <= bound):
+                info[0] = k + 1
+                info[1] = i
+                info[2] = s
+                return 1
+"""
+
+_PARALLEL_STEP = """    for i in prange(n):
+        DIV[i] = -1
+        if HOST[i] != 1:
+            continue
+        x = X[i]
+        wi = agents.W[i]
+        for s in range(nx):  # an agent with fewer states leaves its padding at rest
+            wi[0, s] = 0.0
+            wi[1, s] = 0.0
+            wi[2, s] = 0.0
+            wi[3, s] = 0.0
+        agent_step(kind[i], t, x, UA[i], PP[i], h, wi[0], wi[1], wi[2], wi[3], wi[4])
+        bad = -1
+        for s in range(nx):
+            if bad < 0 and not (abs(x[s]) <= bound):
+                bad = s
+        DIV[i] = bad
+    for i in range(n):  # the first diverging agent, as the serial loop reports it
+        if DIV[i] >= 0:
+            info[0] = k + 1
+            info[1] = i
+            info[2] = DIV[i]
+            return 1
+"""
+
+#: The single-thread loop's sections as functions of their own (the loop calls them).
+_SECTION_FUNCTIONS = """
+
+@njit(cache=True#@counting)
+def measure_agents(k, agents, imp):
+    X = agents.X
+    Y = agents.Y
+    HOST = agents.HOST
+    n = X.shape[0]
+    d = Y.shape[1] // 2
+#@measure
+
+
+@njit(cache=True#@counting)
+def track_agents(t, sample, ideal, agents, tk):
+    Q = ideal.Q
+    P = ideal.P
+    UC = ideal.UC
+    Y = agents.Y
+    U = agents.U
+    REF = agents.REF
+    PC = agents.PC
+    CS = agents.CS
+    KQ = agents.KQ
+    HOST = agents.HOST
+    n, d = Q.shape
+#@track
+
+
+@njit(cache=True#@counting)
+def advance_trackers(t, agents, tk):
+    Y = agents.Y
+    U = agents.U
+    REF = agents.REF
+    PC = agents.PC
+    CS = agents.CS
+    HOST = agents.HOST
+    n = HOST.shape[0]
+#@advance
+
+
+@njit(cache=True#@counting)
+def step_agents(k, t, h, agents, UA, bound, info):
+    # 1 when an agent diverged (info: the step, the agent, its state), else 0
+    X = agents.X
+    HOST = agents.HOST
+    kind = agents.kind
+    PP = agents.PP
+    d1 = agents.W[0]
     d2 = agents.W[1]
     d3 = agents.W[2]
     d4 = agents.W[3]
     xt = agents.W[4]
+    n, nx = X.shape
+#@step
+    return 0
 """
 
 
@@ -300,16 +400,40 @@ def _fill(template: str, pieces: dict[str, str]) -> str:
     return template
 
 
-#: The single-thread loop's source: its agent step and scratch, ``range`` over agents.
-NETWORK_LOOP = _fill(
-    _LOOP,
-    {
-        "#@agent_step\n": _SERIAL_AGENT_STEP,
-        "#@scratch\n": _SERIAL_SCRATCH,
-        "#@agents": "range",
+def _inline(section: str) -> str:
+    # a section inside the loop over the steps
+    return textwrap.indent(section, "    ")
+
+
+def _serial_loop(counted: bool) -> str:
+    """The single-thread loop's source: the loop calls the per-agent sections, functions
+    compiled without reference counting unless ``counted``."""
+    calls = {
+        "#@scratch\n": "",
+        "#@measure\n": "        measure_agents(k, agents, imp)\n",
+        "#@track\n": "        track_agents(t, sample, ideal, agents, tk)\n",
+        "#@advance\n": "        advance_trackers(t, agents, tk)\n",
+        "#@step\n": (
+            "        if step_agents(k, t, h, agents, UA, bound, info):\n            return 1\n"
+        ),
         "#@parallel": "",
-    },
-)
+    }
+    sections = {
+        "#@measure\n": _MEASURE,
+        "#@track\n": _TRACK,
+        "#@advance\n": _ADVANCE,
+        "#@step\n": _SERIAL_STEP,
+        "#@agents": "range",
+        "#@counting": "" if counted else ", _nrt=False",
+    }
+    return _fill(_LOOP, calls) + _fill(_SECTION_FUNCTIONS, sections)
+
+
+#: The single-thread loop's source, its per-agent sections compiled without reference
+#: counting (Numba's ``_nrt=False``: the arrays they index are the loop's, alive
+#: throughout; each row of an array that a counting loop takes costs two atomic
+#: operations).
+NETWORK_LOOP = _serial_loop(counted=False)
 
 
 #: The tracker kernels' arguments (docs/kernels.md); the dispatch takes the tracker index
@@ -466,51 +590,34 @@ def exchange_module(law_kernels: dict):
     return compile_loop(_EXCHANGE_SOURCE, kernels, name="exchange")
 
 
-_PARALLEL_AGENT_STEP = """        for i in prange(n):
-            DIV[i] = -1
-            if HOST[i] != 1:
-                continue
-            x = X[i]
-            wi = agents.W[i]
-            for s in range(nx):  # an agent with fewer states leaves its padding at rest
-                wi[0, s] = 0.0
-                wi[1, s] = 0.0
-                wi[2, s] = 0.0
-                wi[3, s] = 0.0
-            agent_step(kind[i], t, x, UA[i], PP[i], h, wi[0], wi[1], wi[2], wi[3], wi[4])
-            bad = -1
-            for s in range(nx):
-                if bad < 0 and not (abs(x[s]) <= bound):
-                    bad = s
-            DIV[i] = bad
-        for i in range(n):  # the first diverging agent, as the serial loop reports it
-            if DIV[i] >= 0:
-                info[0] = k + 1
-                info[1] = i
-                info[2] = DIV[i]
-                return 1
-"""
-
-
 def _parallel_loop() -> str:
-    """The parallel loop's source: its agent step and divergence flags, ``prange`` over
-    the agents in the reference and tracker sections, compiled with ``parallel=True``."""
+    """The parallel loop's source: the per-agent sections inside it, ``prange`` over the
+    agents in the tracker and agent sections, its agent step with divergence flags,
+    compiled with ``parallel=True``."""
     return _fill(
         _LOOP,
         {
-            "#@agent_step\n": _PARALLEL_AGENT_STEP,
             "#@scratch\n": "    DIV = agents.DIV\n",
+            "#@measure\n": _inline(_MEASURE),
+            "#@track\n": _inline(_TRACK),
+            "#@advance\n": _inline(_ADVANCE),
+            "#@step\n": _inline(_PARALLEL_STEP),
             "#@agents": "prange",
             "#@parallel": ", parallel=True",
         },
     )
 
 
-def loop_source(parallel: bool = False) -> str:
+def loop_source(parallel: bool = False, counted: bool = False) -> str:
     """The framework loop's template (the ideal network's steps are kernels of its own
     module, :func:`framework_kernels`).
 
     ``parallel``: the loop whose per-agent sections run on all threads (module
-    docstring); it needs ``AgentState.W`` of shape ``(N, 5, nx)``.
+    docstring); it needs ``AgentState.W`` of shape ``(N, 5, nx)``.  ``counted``: the
+    single-thread loop's per-agent sections count references to the arrays they pass
+    around, as compiled code does by default; without (:data:`NETWORK_LOOP`) they may
+    inline only kernels that allocate nothing and call nothing that returns an array,
+    as the library's agents and trackers, so :func:`l1coord.framework.simulate_framework`
+    binds the counted sections for a user's kernel.
     """
-    return _IMPORTS + (_parallel_loop() if parallel else NETWORK_LOOP)
+    return _IMPORTS + (_parallel_loop() if parallel else _serial_loop(counted))
