@@ -81,7 +81,8 @@ def test_parallel_is_chosen_by_agent_count_and_checked():
     assert res.attrs["timing"]["parallel"] is False
     with pytest.raises(ParameterTypeError, match="parallel"):
         simulate_framework(fw, t_final=0.01, h=1e-3, parallel="yes")
-    # the parallel template distributes the three per-agent sections, nothing else
+    # the parallel template distributes the measurement and the three per-agent sections,
+    # nothing else
     src = loop_source(True)
-    assert src.count("prange(n)") == 3 and "parallel=True" in src
+    assert src.count("prange(n)") == 4 and "parallel=True" in src
     assert "prange" not in loop_source(False)

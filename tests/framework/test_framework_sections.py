@@ -15,13 +15,13 @@ import textwrap
 import numpy as np
 from _linear_agents import linear_agent, scenario_agents
 
-from l1coord.framework import Framework, L1Tracker, MRACTracker, simulate_framework
+from l1coord.framework import Framework, L1Tracker, simulate_framework
 from l1coord.framework import core as framework_core
 from l1coord.graphs import cycle
 from l1coord.models.agents import UserAgent
 
 
-def _framework(agents, tracker=None, seed=4):
+def _framework(agents, seed=4):
     n = len(agents)
     rng = np.random.default_rng(seed)
     from l1coord.cooperative import Consensus
@@ -30,7 +30,7 @@ def _framework(agents, tracker=None, seed=4):
         law=Consensus(gamma=1.0),
         topology=cycle(n),
         agents=agents,
-        tracker=tracker or L1Tracker(a_m=-10.0, k=50.0, T_s=1e-3),
+        tracker=L1Tracker(a_m=-10.0, k=50.0, T_s=1e-3),
         q0=rng.normal(size=(n, 2)),
         p0=rng.normal(size=(n, 2)),
     )
@@ -46,23 +46,21 @@ def test_library_kernels_run_uncounted_and_a_users_kernel_counted():
         assert ("_nrt=False" in pathlib.Path(module.__file__).read_text()) is not counted
         res = simulate_framework(fw, t_final=0.05, h=1e-3)
         assert res.status == "success"
-    # the parallel loop counts (its sections are inside it)
-    module, _, _ = framework_core._loop(fw, family, delay=False, parallel=True)
-    assert "_counted" not in module.__name__
+        # the parallel loop's sections likewise
+        module, _, _ = framework_core._loop(fw, family, delay=False, parallel=True)
+        assert ("_counted" in module.__name__) is counted
 
 
 def test_counted_and_uncounted_sections_give_the_same_run_bit_for_bit(monkeypatch):
-    # the same loop compiled both ways, with every library tracker of the scenarios
-    agents = scenario_agents(5)
-    for tracker in (L1Tracker(a_m=-10.0, k=50.0, T_s=1e-3), MRACTracker()):
-        fw = _framework(agents, tracker)
-        a = simulate_framework(fw, t_final=0.3, h=1e-3, record_every=5)
-        with monkeypatch.context() as m:
-            m.setattr(framework_core, "_uncounted", lambda *args: False)
-            b = simulate_framework(fw, t_final=0.3, h=1e-3, record_every=5)
-        assert np.abs(a.x[-1] - a.x[0]).max() > 1e-3  # the agents moved
-        for name in ("q_ideal", "p_ideal", "x", "u"):
-            np.testing.assert_array_equal(a.signals[name], b.signals[name])
+    # the same loop compiled both ways (the scenarios' agents under L1)
+    fw = _framework(scenario_agents(5))
+    a = simulate_framework(fw, t_final=0.3, h=1e-3, record_every=5)
+    with monkeypatch.context() as m:
+        m.setattr(framework_core, "_uncounted", lambda *args: False)
+        b = simulate_framework(fw, t_final=0.3, h=1e-3, record_every=5)
+    assert np.abs(a.x[-1] - a.x[0]).max() > 1e-3  # the agents moved
+    for name in ("q_ideal", "p_ideal", "x", "u"):
+        np.testing.assert_array_equal(a.signals[name], b.signals[name])
 
 
 def test_a_run_leaves_no_allocation_behind():

@@ -317,7 +317,7 @@ def _loop(
     name += "_noisy" if noise else ""
     name += "_limited" if limits else ""
     name += "_parallel" if parallel else ""
-    counted = not parallel and not _uncounted(derivatives, family)
+    counted = not _uncounted(derivatives, family)
     name += "_counted" if counted else ""
     module = compile_loop(loop_source(parallel, counted), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels

@@ -588,6 +588,17 @@ def _own_row(i, me, q, p, ks, n_self, X0, HIST, VQ, VP):
             VP[me, a] = HIST[ks % nb, dim + a, i]
 
 
+@register_jitable(inline="always")
+def _close_view(CP, VROW, i, me, eb, cnt):
+    # agent i's view alone (compact): row me the agent, the next cnt rows its neighbours,
+    # its graph entries from eb; returns the next view's first row and first entry
+    CP[me] = eb
+    for r in range(me + 1, me + cnt + 2):
+        CP[r] = eb + cnt
+    VROW[i] = me
+    return me + cnt + 1, eb + cnt
+
+
 @register_jitable
 def _proximity_views(k, t, comm, q, p):
     """Every hosted agent's view side by side (``compact``) under a proximity law with
@@ -694,13 +705,7 @@ def _proximity_views(k, t, comm, q, p):
             CJ[eb + cnt] = j
             CW[eb + cnt] = 1.0
             cnt += 1
-        # the neighbourhood alone: row me the agent, the next cnt rows its neighbours
-        CP[me] = eb
-        for r in range(me + 1, me + cnt + 2):
-            CP[r] = eb + cnt
-        VROW[i] = me
-        r_next = me + cnt + 1
-        e_next = eb + cnt
+        r_next, e_next = _close_view(CP, VROW, i, me, eb, cnt)
     return r_next
 
 
@@ -845,13 +850,7 @@ def comm_accel(k, t, net, comm, q, p, y, lead, out):
             CW[eb + cnt] = 1.0 if prox else net.weights[e]
             cnt += 1
         if compact:
-            # the neighbourhood alone: row me the agent, the next cnt rows its neighbours
-            CP[me] = eb
-            for r in range(me + 1, me + cnt + 2):
-                CP[r] = eb + cnt
-            VROW[i] = me
-            r_next = me + cnt + 1
-            e_next = eb + cnt
+            r_next, e_next = _close_view(CP, VROW, i, me, eb, cnt)
         else:
             for r in range(n + 1):
                 CP[r] = 0 if r <= i else cnt

@@ -85,18 +85,18 @@ __all__ = [
     "tracker_kernels",
 ]
 
-PARALLEL_MIN_AGENTS = 256
+PARALLEL_MIN_AGENTS = 5000
 """Agent count from which :func:`l1coord.framework.simulate_framework` runs the parallel
 loop by default (with more than one Numba thread).
 
-One agent's tracker and RK4 step cost about a microsecond, and each of the
-three parallel sections costs some microseconds to hand out; from a few hundred
-agents the threads' share outweighs that.  The rest of a step (the ideal network,
-the measurements, the recording) stays serial, so the gain is bounded by the
-per-agent share: with 1,000 agents of ``ch6-flocking-large`` on two threads the
-parallel loop simulates 1.04x as fast as the serial one at a single rate and 1.14x
-with ``ideal_every = 10`` (README, "Framework performance").  The parallel loop is
-a second compiled module, so smaller groups keep the serial one.
+Each of the parallel sections costs tens of microseconds to hand out to threads that
+wait passively, and the rest of a step (the ideal network with its neighbour search,
+the delay line, the recording) stays serial, so the gain is bounded by the per-agent
+share.  Measured on two cores with ``ch6-flocking-switching``'s agents under L1 at
+``h = T_s = 1e-4``: the serial loop is faster at 1,000 agents (0.29-0.46 s against
+0.55 s for 1,000 steps with ``ideal_every = 10``), the two are even at 3,000, and at
+10,000 the parallel loop gains 1.1-1.2x (README, "Framework performance").  The
+parallel loop is a second compiled module, so smaller groups keep the serial one.
 """
 
 _IMPORTS = """
@@ -262,7 +262,7 @@ def initialise(agents, ideal, tk):
 
 #: The per-agent sections (module docstring): loops over the agents, at a function body's
 #: indentation, reading the arrays under the names the loop gives them.
-_MEASURE = """    for i in range(n):  # the measurement y = (v, q)
+_MEASURE = """    for i in #@agents(n):  # the measurement y = (v, q)
         if HOST[i] != 1:
             continue
         for a in range(d):
@@ -289,7 +289,12 @@ _ADVANCE = """    for i in #@agents(n):
         ctrl_advance(tk, i, t, Y, REF, U, PC, CS)
 """
 
-_SERIAL_STEP = """    for i in range(n):
+_SERIAL_STEP = """    d1 = agents.W[0]
+    d2 = agents.W[1]
+    d3 = agents.W[2]
+    d4 = agents.W[3]
+    xt = agents.W[4]
+    for i in range(n):
         if HOST[i] != 1:
             continue
         x = X[i]
@@ -307,7 +312,8 @@ _SERIAL_STEP = """    for i in range(n):
                 return 1
 """
 
-_PARALLEL_STEP = """    for i in prange(n):
+_PARALLEL_STEP = """    DIV = agents.DIV
+    for i in prange(n):
         DIV[i] = -1
         if HOST[i] != 1:
             continue
@@ -333,7 +339,7 @@ _PARALLEL_STEP = """    for i in prange(n):
 """
 
 #: The single-thread loop's sections as functions of their own (the loop calls them).
-_SECTION_FUNCTIONS = """
+_MEASURE_FUNCTION = """
 
 @njit(cache=True#@counting)
 def measure_agents(k, agents, imp):
@@ -343,6 +349,9 @@ def measure_agents(k, agents, imp):
     n = X.shape[0]
     d = Y.shape[1] // 2
 #@measure
+"""
+
+_SECTION_FUNCTIONS = """
 
 
 @njit(cache=True#@counting)
@@ -380,11 +389,6 @@ def step_agents(k, t, h, agents, UA, bound, info):
     HOST = agents.HOST
     kind = agents.kind
     PP = agents.PP
-    d1 = agents.W[0]
-    d2 = agents.W[1]
-    d3 = agents.W[2]
-    d4 = agents.W[3]
-    xt = agents.W[4]
     n, nx = X.shape
 #@step
     return 0
@@ -405,28 +409,36 @@ def _inline(section: str) -> str:
     return textwrap.indent(section, "    ")
 
 
+_CALLS = {
+    "#@scratch\n": "",
+    "#@track\n": "        track_agents(t, sample, ideal, agents, tk)\n",
+    "#@advance\n": "        advance_trackers(t, agents, tk)\n",
+    "#@step\n": "        if step_agents(k, t, h, agents, UA, bound, info):\n            return 1\n",
+}
+
+
+def _with_sections(loop: dict, step: str, agents: str, options: str, functions: str) -> str:
+    # the loop (its markers filled from ``loop`` and _CALLS), then the sections' functions
+    sections = {"#@measure\n": _MEASURE} if "#@measure\n" in functions else {}
+    sections |= {
+        "#@track\n": _TRACK,
+        "#@advance\n": _ADVANCE,
+        "#@step\n": step,
+        "#@agents": agents,
+        "#@counting": options,
+    }
+    filled = _fill(_LOOP, {**_CALLS, **loop}).replace("#@agents", agents)  # (an inline one)
+    return filled + _fill(functions, sections)
+
+
 def _serial_loop(counted: bool) -> str:
     """The single-thread loop's source: the loop calls the per-agent sections, functions
     compiled without reference counting unless ``counted``."""
-    calls = {
-        "#@scratch\n": "",
-        "#@measure\n": "        measure_agents(k, agents, imp)\n",
-        "#@track\n": "        track_agents(t, sample, ideal, agents, tk)\n",
-        "#@advance\n": "        advance_trackers(t, agents, tk)\n",
-        "#@step\n": (
-            "        if step_agents(k, t, h, agents, UA, bound, info):\n            return 1\n"
-        ),
-        "#@parallel": "",
-    }
-    sections = {
-        "#@measure\n": _MEASURE,
-        "#@track\n": _TRACK,
-        "#@advance\n": _ADVANCE,
-        "#@step\n": _SERIAL_STEP,
-        "#@agents": "range",
-        "#@counting": "" if counted else ", _nrt=False",
-    }
-    return _fill(_LOOP, calls) + _fill(_SECTION_FUNCTIONS, sections)
+    loop = {"#@measure\n": "        measure_agents(k, agents, imp)\n", "#@parallel": ""}
+    options = "" if counted else ", _nrt=False"
+    return _with_sections(
+        loop, _SERIAL_STEP, "range", options, _MEASURE_FUNCTION + _SECTION_FUNCTIONS
+    )
 
 
 #: The single-thread loop's source, its per-agent sections compiled without reference
@@ -590,22 +602,14 @@ def exchange_module(law_kernels: dict):
     return compile_loop(_EXCHANGE_SOURCE, kernels, name="exchange")
 
 
-def _parallel_loop() -> str:
-    """The parallel loop's source: the per-agent sections inside it, ``prange`` over the
-    agents in the tracker and agent sections, its agent step with divergence flags,
-    compiled with ``parallel=True``."""
-    return _fill(
-        _LOOP,
-        {
-            "#@scratch\n": "    DIV = agents.DIV\n",
-            "#@measure\n": _inline(_MEASURE),
-            "#@track\n": _inline(_TRACK),
-            "#@advance\n": _inline(_ADVANCE),
-            "#@step\n": _inline(_PARALLEL_STEP),
-            "#@agents": "prange",
-            "#@parallel": ", parallel=True",
-        },
-    )
+def _parallel_loop(counted: bool) -> str:
+    """The parallel loop's source: the measurement inside it, the other per-agent
+    sections functions of their own, every one compiled with ``parallel=True`` and
+    ``prange`` over the agents (the agent step with divergence flags); the sections
+    without reference counting unless ``counted``."""
+    loop = {"#@measure\n": _inline(_MEASURE), "#@parallel": ", parallel=True"}
+    options = ", parallel=True" + ("" if counted else ", _nrt=False")
+    return _with_sections(loop, _PARALLEL_STEP, "prange", options, _SECTION_FUNCTIONS)
 
 
 def loop_source(parallel: bool = False, counted: bool = False) -> str:
@@ -615,9 +619,9 @@ def loop_source(parallel: bool = False, counted: bool = False) -> str:
     ``parallel``: the loop whose per-agent sections run on all threads (module
     docstring); it needs ``AgentState.W`` of shape ``(N, 5, nx)``.  ``counted``: the
     single-thread loop's per-agent sections count references to the arrays they pass
-    around, as compiled code does by default; without (:data:`NETWORK_LOOP`) they may
+    around, as compiled code does by default; without (``NETWORK_LOOP``) they may
     inline only kernels that allocate nothing and call nothing that returns an array,
     as the library's agents and trackers, so :func:`l1coord.framework.simulate_framework`
     binds the counted sections for a user's kernel.
     """
-    return _IMPORTS + (_parallel_loop() if parallel else _serial_loop(counted))
+    return _IMPORTS + (_parallel_loop(counted) if parallel else _serial_loop(counted))
