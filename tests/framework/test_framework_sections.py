@@ -6,6 +6,7 @@ leaves no allocation of Numba's runtime behind (its own allocation counters, in 
 process where they are switched on).
 """
 
+import copy
 import os
 import pathlib
 import subprocess
@@ -49,6 +50,14 @@ def test_library_kernels_run_uncounted_and_a_users_kernel_counted():
         # the parallel loop's sections likewise
         module, _, _ = framework_core._loop(fw, family, delay=False, parallel=True)
         assert ("_counted" in module.__name__) is counted
+    # a controller class of the user's (here a subclass of the library's) counts too
+    lib = _framework(scenario_agents(2))
+    controller = copy.copy(lib.tracker.controller_for(lib.agents[0]))
+    users = type("UsersL1", (type(controller),), {"__module__": "users"})
+    object.__setattr__(controller, "__class__", users)  # (a frozen dataclass)
+    derivatives = [a.derivative_kernel() for a in lib.agents]
+    assert framework_core._uncounted(derivatives, [lib.tracker.controller_for(lib.agents[0])])
+    assert not framework_core._uncounted(derivatives, [controller])
 
 
 def test_counted_and_uncounted_sections_give_the_same_run_bit_for_bit(monkeypatch):

@@ -282,7 +282,7 @@ def _loop(
 
     ``family``: the first agent's controller of each tracker the loop is compiled for
     (:func:`_tracker_family`); the loop runs any of them (``Steps.tracker``).
-    The single-thread loop's per-agent sections count references
+    The loop's per-agent sections count references
     (:func:`~l1coord.framework.template.loop_source`) unless every kernel they inline
     is one of the library's (:func:`_uncounted`).
     """
@@ -325,20 +325,27 @@ def _loop(
 
 def _uncounted(derivatives: list[Kernel], family: list) -> bool:
     """Whether the loop's per-agent sections may run without reference counting: every
-    agent and tracker kernel they inline is a library function written in place into its
-    arguments.  Those allocate nothing and call nothing that returns an array (tested);
-    code that did would fail to compile, or leak, in a section that counts nothing.  A
-    user's kernel keeps the counted sections."""
-    kernels = list(derivatives)
-    for controller in family:
-        kernels.extend(controller.kernels().values())
-    for kern in kernels:
+    agent kernel is a library function written in place into its arguments, and every
+    tracker is a library controller with such kernels.  Those allocate nothing (code
+    that did would not compile in a section that counts nothing); a user's agent kernel
+    or controller keeps the counted sections."""
+
+    def library(obj) -> bool:
+        return getattr(obj, "__module__", "").startswith("l1coord.")
+
+    def in_place(kern, source_too: bool) -> bool:
         if kern.returns is not None:
             return False
         if kern.source is not None:
-            continue
-        func = getattr(kern.func, "py_func", kern.func)
-        if not getattr(func, "__module__", "").startswith("l1coord."):
+            return source_too
+        return library(getattr(kern.func, "py_func", kern.func))
+
+    if not all(in_place(k, False) for k in derivatives):
+        return False
+    for controller in family:
+        if not library(type(controller)):
+            return False
+        if not all(in_place(k, True) for k in controller.kernels().values()):
             return False
     return True
 
