@@ -639,8 +639,12 @@ def _proximity_views(k, t, comm, q, p):
         _own_row(i, me, q, p, ks, comm.n_self, comm.X0, HIST, VQ, VP)
         base = i * n
         # send: the message of step k on each link is lost, or due at slot s_fixed
-        for j in range(n):
-            FLAG[j] = _bits(LB[0, base + j], k) < threshold
+        if threshold > 0:
+            for j in range(n):
+                FLAG[j] = _bits(LB[0, base + j], k) < threshold
+        else:  # (no loss: no draws)
+            for j in range(n):
+                FLAG[j] = False
         for j in range(n):
             lk = base + j
             tick = TICK[j] & (j != i)
