@@ -588,3 +588,38 @@ def test_bind_names_only_declared_uses_of_a_function_kernel():
     # the loop must bind the alias the name stands for, not the name itself
     with pytest.raises(CompilationError, match="calls the kernel 'helper_t1', which this loop"):
         compile_loop(PLANT_TEMPLATE, {"plant_f": kern, "helper": Kernel(scaled_plant)}, name="t")
+
+
+def test_a_kernel_whose_file_changed_since_import_is_refused_not_mistaken(tmp_path):
+    # A kernel copied into a loop is read from its file at the lines it was compiled
+    # from; once lines are added above it, those lines hold another function, which
+    # would be compiled under the kernel's name: the copy is refused instead.
+    import importlib
+
+    path = tmp_path / "edited_kernels.py"
+    body = textwrap.dedent(
+        """
+        def other(t, y, ref, pc, cs, u):
+            u[0] = 1.0
+
+
+        def control(t, y, ref, pc, cs, u):
+            m = 1
+            u[0] = -2.0 * pc[0] * m
+        """
+    )
+    path.write_text(body)
+    sys.path.insert(0, str(tmp_path))
+    try:
+        module = importlib.import_module("edited_kernels")
+        u = np.zeros(1)
+        module.control(0.0, None, None, np.array([1.0]), None, u)
+        assert u[0] == -2.0  # the function as imported
+        # four lines added at the top: the lines control was compiled from now hold other's
+        path.write_text("import math\n\n\n\n" + body.replace("def other", "def other_one"))
+        kern = Kernel(module.control, role="user control law", constants={"m": 1})
+        with pytest.raises(CompilationError, match=r"'control'.*changed since.*'other_one'"):
+            compile_loop(CONTROL_TEMPLATE, {"ctrl_control": kern}, name="test_edited")
+    finally:
+        sys.path.remove(str(tmp_path))
+        sys.modules.pop("edited_kernels", None)

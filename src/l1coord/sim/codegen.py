@@ -297,13 +297,26 @@ def _source_of(func: Callable) -> str:
 
 
 def _function_source(func: Callable, role: str) -> str:
+    name = getattr(func, "__name__", func)
     try:
         src = _source_of(func)
     except (OSError, TypeError):
         raise CompilationError(
-            f"{role} {getattr(func, '__name__', func)!r}: its source code is not available, "
+            f"{role} {name!r}: its source code is not available, "
             "so it cannot be compiled; define it with 'def' in a file or notebook cell"
         ) from None
+    # the source is read from the file at the lines the function was compiled from: a
+    # file edited since its module was imported would give another function's text
+    try:
+        first = ast.parse(src).body[0]
+    except (SyntaxError, IndexError):
+        first = None
+    if isinstance(first, ast.FunctionDef) and first.name != name:
+        raise CompilationError(
+            f"{role} {name!r}: the file of its module changed since the module was "
+            f"imported (its lines now hold {first.name!r}); restart Python to use the "
+            "edited file"
+        )
     return src
 
 
