@@ -611,7 +611,7 @@ def test_a_kernel_whose_file_changed_since_import_is_refused_not_mistaken(tmp_pa
     path.write_text(body)
     sys.path.insert(0, str(tmp_path))
     try:
-        module = importlib.import_module("edited_kernels")
+        module = importlib.import_module(path.stem)
         u = np.zeros(1)
         module.control(0.0, None, None, np.array([1.0]), None, u)
         assert u[0] == -2.0  # the function as imported
@@ -622,4 +622,4 @@ def test_a_kernel_whose_file_changed_since_import_is_refused_not_mistaken(tmp_pa
             compile_loop(CONTROL_TEMPLATE, {"ctrl_control": kern}, name="test_edited")
     finally:
         sys.path.remove(str(tmp_path))
-        sys.modules.pop("edited_kernels", None)
+        sys.modules.pop(path.stem, None)
