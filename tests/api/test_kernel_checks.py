@@ -265,7 +265,7 @@ def test_compiled_kernel_is_the_other_modules_function_not_a_copy():
     )
     kern = Kernel(owner.run, role="shared step", compiled=True)
     caller = compile_loop(CALLER_TEMPLATE, {"twice": kern}, name="test_shared_caller")
-    assert caller.twice is owner.run  # one function: compiled once per process
+    assert caller.twice.__wrapped__ is owner.run  # one function: compiled once per process
     x, p, u = np.array([3.0]), np.array([-0.5]), np.array([0.25])
     assert caller.run(0.0, x, u, p, np.zeros(1)) == 2.0 * (-0.5 * 3.0 + 0.25)
     # the owner's name (a digest of its source) keys the caller: another owner, another loop
@@ -279,7 +279,7 @@ def test_compiled_kernel_is_the_other_modules_function_not_a_copy():
         {"twice": Kernel(other.run, role="shared step", compiled=True)},
         name="test_shared_caller",
     )
-    assert again.__name__ != caller.__name__ and again.twice is other.run
+    assert again.__name__ != caller.__name__ and again.twice.__wrapped__ is other.run
 
 
 def test_compiled_kernel_must_come_from_a_generated_module():

@@ -98,7 +98,7 @@ def test_ideal_network_is_independent_of_the_real_agents(topology_kind):
     )
     for case in (fw, nominal):
         module, _, _ = _loop(case, [case.tracker.controller_for(agents[0])], delay=False)
-        assert module.ideal_accel is shared, type(case.tracker).__name__
+        assert module.ideal_accel.__wrapped__ is shared, type(case.tracker).__name__
     if topology_kind == "proximity":
         # a Verlet list finds the same graphs: the same runs to the last bit
         top = ProximityTopology(radius=law.proximity_radius, skin=0.3 * law.proximity_radius)

@@ -36,6 +36,7 @@ receive scratch values.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -796,19 +797,22 @@ def proximity_search(q, radius, work, indptr, indices, weights):
     """:func:`proximity_auto`, as one compiled function that every caller shares.
 
     Compiled code (an ideal network's graph kernel, or a kernel of the user's) calls the
-    compiled ``proximity_auto`` of this module's own cached module (``_compiled``)
-    instead of compiling the search into itself, so the search is compiled once and a
-    loop that calls it compiles faster.  A generated module whose compiled code calls it
-    must load that module (``_compiled("proximity_auto")``) before Numba loads its own
-    code from the cache in a new process; :func:`l1coord.cooperative.ideal.network_module`
-    does.  Plain Python runs the plain function.
+    machine code of the compiled ``proximity_auto`` of this module's own cached module
+    (``_compiled``) instead of compiling the search into itself, so the search is
+    compiled once per machine and a loop that calls it compiles faster.  A caller loaded
+    from Numba's cache in a new process builds that module (or loads it from the cache)
+    first.  Plain Python runs the plain function.
     """
     return proximity_auto(q, radius, work, indptr, indices, weights)
 
 
 @overload(proximity_search)
 def _proximity_search_compiled(q, radius, work, indptr, indices, weights):
-    search = _compiled("proximity_auto")
+    from ..sim._extern import external
+
+    # a caller loaded from the cache in a new process builds the search's module first
+    load = functools.partial(_compiled, "proximity_auto")
+    search = external(_compiled("proximity_auto"), load=load)
 
     def impl(q, radius, work, indptr, indices, weights):
         return search(q, radius, work, indptr, indices, weights)

@@ -54,6 +54,7 @@ import numpy as np
 
 from ..errors import CompilationError, KernelError, ParameterTypeError, describe
 from ._depkey import dependency_key, is_library_function
+from ._extern import external  # noqa: F401 - generated modules bind compiled kernels with it
 
 __all__ = [
     "Kernel",
@@ -129,10 +130,10 @@ class Kernel:
     compiled : bool
         ``func`` is a function of another generated loop module (one that
         :func:`compile_loop` returned), bound as it is rather than as an inlined
-        copy: every loop that binds it calls that one function, which Numba
-        compiles once per process (and caches on disk when it is declared
-        ``cache=True``).  The generated module's name, a digest of its source,
-        keys the loop that binds it.
+        copy: every loop that binds it calls that one function's machine code, which
+        Numba compiles once per process (and caches on disk when it is declared
+        ``cache=True``) and does not compile again into each caller.  The generated
+        module's name, a digest of its source, keys the loop that binds it.
     """
 
     func: Callable | None = None
@@ -553,7 +554,10 @@ def _bindings(
         if kern.compiled:
             mod = _generated_module_of(kern.func)
             name = _py_func(kern.func).__name__
-            lines.append(f"{alias} = getattr(_l1c_codegen._generated({mod!r}), {name!r})")
+            lines.append(
+                f"{alias} = _l1c_codegen.external("
+                f"getattr(_l1c_codegen._generated({mod!r}), {name!r}))"
+            )
             continue
         func = _py_func(kern.func)
         key = f"{alias}:{digests.get(alias, '')}"
