@@ -92,7 +92,7 @@ def test_ideal_network_is_independent_of_the_real_agents(topology_kind):
     # the real agents differ between trackers; the ideal network does not notice
     assert np.abs(runs[0].q - runs[1].q).max() > 1e-6
     # the trackers' loops call the ideal-only run's compiled network, not copies of it
-    shared = network_module(network_kernels(law)).ideal_accel
+    shared = network_module(network_kernels(law, n_agents=len(agents))).ideal_accel
     nominal = Framework(
         law=law, topology=top, agents=agents, tracker=NominalTracker(), q0=q0, p0=p0
     )

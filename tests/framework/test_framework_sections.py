@@ -56,8 +56,9 @@ def test_library_kernels_run_uncounted_and_a_users_kernel_counted():
     users = type("UsersL1", (type(controller),), {"__module__": "users"})
     object.__setattr__(controller, "__class__", users)  # (a frozen dataclass)
     derivatives = [a.derivative_kernel() for a in lib.agents]
-    assert framework_core._uncounted(derivatives, [lib.tracker.controller_for(lib.agents[0])])
-    assert not framework_core._uncounted(derivatives, [controller])
+    own = lib.tracker.controller_for(lib.agents[0])
+    assert framework_core._uncounted(derivatives, [own], [own.kernels()])
+    assert not framework_core._uncounted(derivatives, [controller], [controller.kernels()])
 
 
 def test_counted_and_uncounted_sections_give_the_same_run_bit_for_bit(monkeypatch):

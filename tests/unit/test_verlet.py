@@ -104,3 +104,37 @@ def test_a_network_whose_grown_list_was_not_kept_rebuilds():
         np.testing.assert_array_equal(got.indices[: indptr[-1]], indices)
         # the small network rebuilt; the grown one reused its list
         assert int(got.verlet[1]) == before + (1 if net is net0 else 0)
+
+
+@pytest.mark.parametrize("skin", [0.0, 0.3])
+def test_a_small_group_compiles_the_dense_search_and_runs_as_with_the_shared_one(skin):
+    # below the cell list's crossover proximity_auto takes the dense loop: a module that
+    # binds the dense loop alone must give the run of the one that calls the shared search
+    from l1coord.cooperative.ideal import RK4, network_kernels, network_module
+    from l1coord.cooperative.neighbors import CELL_LIST_CROSSOVER, _dense_search
+
+    law = FlockingAlgorithm2()
+    r = law.proximity_radius
+    n = CELL_LIST_CROSSOVER - 1
+    small = network_kernels(law, skin * r, n_agents=n)
+    assert small["graph_search"].func is _dense_search
+    for n_agents in (CELL_LIST_CROSSOVER, None):
+        assert network_kernels(law, skin * r, n_agents=n_agents)["graph_search"].compiled
+    shared = network_kernels(law, skin * r, n_agents=CELL_LIST_CROSSOVER)
+    rng = np.random.default_rng(7)
+    q0 = rng.uniform(-1.2 * r, 1.2 * r, size=(n, 2))
+    p0 = rng.normal(scale=0.5, size=(n, 2))
+    runs = []
+    for kernels in (small, shared):
+        q, p = q0.copy(), p0.copy()
+        q_rec, p_rec = np.zeros((2, 21, n, 2))
+        info = np.zeros(4, np.int64)
+        net = network(law, n, 2, skin=skin * r)
+        network_module(kernels).run(net, q, p, 0.02, 0, 200, RK4, 10, q_rec, p_rec, info)
+        runs.append((q_rec, p_rec, info))
+    assert runs[0][2][0] == 0 and runs[0][2][1] == 200  # ran every step
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+    # the agents met: the graphs were not empty along the way
+    d = np.linalg.norm(runs[0][0][:, :, None] - runs[0][0][:, None], axis=-1)
+    assert ((d > 0) & (d < r)).any(axis=(1, 2)).all()

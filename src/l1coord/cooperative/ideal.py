@@ -49,7 +49,14 @@ from ..sim.driver import chunks, topology_segments
 from ..sim.result import SimulationResult, Status, versions
 from .base import CooperativeLaw, UserLaw
 from .flocking import check_states
-from .neighbors import cell_list_work_size, proximity_auto_parallel, proximity_search
+from .neighbors import (
+    CELL_LIST_CROSSOVER,
+    _compiled,
+    _dense_search,
+    cell_list_work_size,
+    proximity_auto_parallel,
+    proximity_search,
+)
 
 __all__ = [
     "Network",
@@ -382,7 +389,8 @@ from l1coord.cooperative.ideal import EULER, STATUS_COLLISION, STATUS_NONFINITE,
 from l1coord.cooperative.ideal import Network, _leader_at
 
 # prange: an ordinary range here, except in the threaded integrator's module (compiled with
-# parallel=True), where its loops are shared among threads
+# parallel=True), where its loops are shared among threads.  ideal_advance and integrate
+# call the steps as accel_step and advance_step, which the module binds
 
 
 @njit(cache=True)
@@ -425,7 +433,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
         for k in range(dim):
             qs[i, k] = q[i, k] + 0.5 * h * p[i, k]
             ps[i, k] = p[i, k] + 0.5 * h * a1[i, k]
-    st, net = ideal_accel(net, t + 0.5 * h, qs, ps, lead, a2)
+    st, net = accel_step(net, t + 0.5 * h, qs, ps, lead, a2)
     if st >= 0:
         return st, net
     for i in prange(n):
@@ -433,7 +441,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
             vs[i, k] = ps[i, k]  # v2
             qs[i, k] = q[i, k] + 0.5 * h * ps[i, k]
             ps[i, k] = p[i, k] + 0.5 * h * a2[i, k]
-    st, net = ideal_accel(net, t + 0.5 * h, qs, ps, lead, a3)
+    st, net = accel_step(net, t + 0.5 * h, qs, ps, lead, a3)
     if st >= 0:
         return st, net
     for i in prange(n):
@@ -442,7 +450,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
             vs[i, k] = p[i, k] + 2.0 * vs[i, k] + 2.0 * ps[i, k]
             qs[i, k] = q[i, k] + h * ps[i, k]
             ps[i, k] = p[i, k] + h * a3[i, k]
-    st, net = ideal_accel(net, t + h, qs, ps, lead, a4)
+    st, net = accel_step(net, t + h, qs, ps, lead, a4)
     if st >= 0:
         return st, net
     for i in prange(n):
@@ -484,9 +492,9 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
     done = 0
     for step in range(n_steps):
         t = t0 + (k0 + step) * h
-        st, net = ideal_accel(net, t, q, p, lead, a1)
+        st, net = accel_step(net, t, q, p, lead, a1)
         if st < 0:
-            st, net = ideal_advance(net, q, p, t, h, method, lead, a1, scratch)
+            st, net = advance_step(net, q, p, t, h, method, lead, a1, scratch)
         if st >= 0:
             status, agent = STATUS_COLLISION, st
             break
@@ -506,7 +514,7 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
                     p_rec[rec, i, k] = p[i, k]
             rec += 1
     if status == STATUS_OK:
-        st, net = ideal_accel(net, t0 + (k0 + done) * h, q, p, lead, a1)
+        st, net = accel_step(net, t0 + (k0 + done) * h, q, p, lead, a1)
         if st >= 0:
             status, agent = STATUS_COLLISION, st
     info[0] = status
@@ -519,15 +527,19 @@ generated module (:func:`network_module`) holds it, with the law's kernel bound 
 ``law_accel`` and its graph as ``law_graph``."""
 
 
-_SEARCH_PRELOAD = """
-from l1coord.cooperative.neighbors import _compiled as _neighbour_search
-
-# the neighbour search's own module, which a proximity graph calls (proximity_search),
-# loaded before Numba loads this module's compiled code from its cache
-_neighbour_search("proximity_auto")
+#: the steps calling each other directly (the threaded module, whose functions inline
+#: one another's parallel loops, and plain Python)
+_DIRECT_STEPS = """
+accel_step = ideal_accel
+advance_step = ideal_advance
 """
 
 _TEMPLATE = """
+# the steps call each other's machine code rather than each compiling a copy of the
+# others (l1coord.sim._extern)
+accel_step = _l1c_codegen.external(ideal_accel)
+advance_step = _l1c_codegen.external(ideal_advance)
+
 
 @njit(cache=True)
 def run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
@@ -535,11 +547,20 @@ def run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
 """
 
 
-def network_kernels(law, skin: float = 0.0, threaded: bool = False) -> dict:
+def network_kernels(
+    law, skin: float = 0.0, threaded: bool = False, n_agents: int | None = None
+) -> dict:
     """The kernels an ideal-network loop binds for ``law``: its ``loop_kernels()`` and
     ``law_graph`` (:func:`disk_graph` for a proximity law, :func:`verlet_graph` for one
     with a Verlet ``skin > 0``, else :func:`fixed_graph`), so a loop compiles the
     neighbour search, and the Verlet list, only for a law that uses it.
+
+    The disk graph and the Verlet list call the neighbour search bound as
+    ``graph_search``: for a group of ``n_agents`` below
+    :data:`~l1coord.cooperative.neighbors.CELL_LIST_CROSSOVER`, the dense loop (the path
+    :func:`~l1coord.cooperative.neighbors.proximity_auto` takes for such a group, so the
+    same graphs); otherwise (and without ``n_agents``) the compiled
+    ``proximity_auto`` that every loop shares.
 
     ``threaded``: the kernels of the threaded integrator instead, the law's
     ``threaded_loop_kernels()`` and :func:`disk_graph_threaded` for the disk graph (the
@@ -566,8 +587,34 @@ def network_kernels(law, skin: float = 0.0, threaded: bool = False) -> dict:
     what = "law.threaded_loop_kernels()" if threaded else "law.loop_kernels()"
     if "law_accel" not in kernels:
         raise ParameterTypeError(describe(what, "a 'law_accel' kernel", sorted(kernels)))
-    kernels["law_graph"] = Kernel(func=_graph_kernel(law, skin, threaded), role="neighbour graph")
+    graph = _graph_kernel(law, skin, threaded)
+    if graph in (disk_graph, verlet_graph):
+        kernels.update(_search_kernels(graph, n_agents))
+    else:
+        kernels["law_graph"] = Kernel(func=graph, role="neighbour graph")
     return kernels
+
+
+def _search_kernels(graph, n_agents: int | None) -> dict:
+    # the graph, its helper and the search the helper calls, bound by alias
+    helper = _neighbours if graph is disk_graph else _verlet_neighbours
+    name = helper.__name__
+    if n_agents is not None and n_agents < CELL_LIST_CROSSOVER:
+        search = Kernel(func=_dense_search, role="neighbour search")
+    else:
+        search = Kernel(func=_compiled("proximity_auto"), role="neighbour search", compiled=True)
+    return {
+        "law_graph": Kernel(
+            func=graph, role="neighbour graph", uses=(name,), bind={name: "graph_neighbours"}
+        ),
+        "graph_neighbours": Kernel(
+            func=helper,
+            role="neighbour graph",
+            uses=("proximity_search",),
+            bind={"proximity_search": "graph_search"},
+        ),
+        "graph_search": search,
+    }
 
 
 def _graph_kernel(law, skin: float, threaded: bool = False):
@@ -578,7 +625,9 @@ def _graph_kernel(law, skin: float, threaded: bool = False):
     return disk_graph_threaded if threaded else disk_graph
 
 
-def compiled_integrator(law, skin: float = 0.0, threaded: bool = False):
+def compiled_integrator(
+    law, skin: float = 0.0, threaded: bool = False, n_agents: int | None = None
+):
     """The compiled ``integrate`` of :data:`STEP_SOURCE` for ``law``, cached on disk.
 
     Called as ``run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec,
@@ -588,9 +637,10 @@ def compiled_integrator(law, skin: float = 0.0, threaded: bool = False):
     ``$L1COORD_CACHE_DIR``, machine code in Numba's cache under
     ``$NUMBA_CACHE_DIR``): the first call compiles that one law, or loads the
     cached machine code in a fraction of a second.  ``threaded``: the threaded
-    integrator (:func:`threaded_network_module`), with the same results.
+    integrator (:func:`threaded_network_module`), with the same results.  ``n_agents``:
+    the group's size, which chooses the neighbour search (:func:`network_kernels`).
     """
-    kernels = network_kernels(law, skin, threaded)
+    kernels = network_kernels(law, skin, threaded, n_agents)
     return (threaded_network_module if threaded else network_module)(kernels).run
 
 
@@ -618,7 +668,8 @@ def threaded_network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
     source = STEP_SOURCE
     for old, new in _THREADED_DECORATORS:
         source = source.replace(old, new)
-    return _ideal_module(kernels, source + "\nrun = integrate\n", "ideal_threaded")
+    source += _DIRECT_STEPS + "run = integrate\n"
+    return _ideal_module(kernels, source, "ideal_threaded")
 
 
 #: the decorators of STEP_SOURCE, and those of the threaded module (whose ``run`` is its
@@ -633,9 +684,6 @@ _THREADED_DECORATORS = (
 def _ideal_module(kernels: Mapping[str, Kernel], source: str, name: str) -> ModuleType:
     from ..sim.codegen import compile_loop
 
-    graph = kernels["law_graph"].func if "law_graph" in kernels else None
-    if graph in (disk_graph, verlet_graph):
-        source += "\n" + _SEARCH_PRELOAD
     return compile_loop(source, kernels, name=name)
 
 
@@ -664,7 +712,7 @@ def python_steps(law, skin: float = 0.0, threaded: bool = False) -> dict:
         "law_accel": accel,
         "law_graph": graph,
     }
-    exec(compile(STEP_SOURCE, "<l1coord ideal steps>", "exec"), ns)
+    exec(compile(STEP_SOURCE + _DIRECT_STEPS, "<l1coord ideal steps>", "exec"), ns)
     return {k: ns[k] for k in ("ideal_accel", "ideal_advance", "integrate")}
 
 
@@ -838,7 +886,7 @@ def simulate_ideal(
             and _threads() > 1
         )
     if compiled:
-        fn = compiled_integrator(law, skin, parallel)
+        fn = compiled_integrator(law, skin, parallel, n)
     else:
         fn = python_steps(law, skin, parallel)["integrate"]
     lock = first_call(fn.__module__) if compiled else contextlib.nullcontext()

@@ -793,6 +793,14 @@ def _compiled(name: str):
     return _COMPILED[name]
 
 
+def _dense_search(q, radius, work, indptr, indices, weights):
+    """:func:`proximity_search` for fewer than :data:`CELL_LIST_CROSSOVER` agents: the
+    dense loop, which :func:`proximity_auto` runs for them (``work`` unused).  An ideal
+    network of such a group binds it instead of the shared search, so its module
+    compiles only this loop."""
+    return proximity_dense(q, radius, indptr, indices, weights)
+
+
 def proximity_search(q, radius, work, indptr, indices, weights):
     """:func:`proximity_auto`, as one compiled function that every caller shares.
 

@@ -257,11 +257,12 @@ def _neighbourhood_law(law) -> bool:
     return not isinstance(law, UserLaw) and getattr(type(law), "kernel", None) in known
 
 
-def _law_kernels(law, comm: bool, skin: float = 0.0) -> dict:
-    """The law's kernels (``skin``: the proximity topology's Verlet skin); over an
-    imperfect network a proximity law's row-wise kernel (each agent's view differs, so
-    no pair is evaluated once for both agents)."""
-    kernels = network_kernels(law, skin)
+def _law_kernels(law, comm: bool, skin: float = 0.0, n_agents: int | None = None) -> dict:
+    """The law's kernels (``skin``: the proximity topology's Verlet skin; ``n_agents``
+    chooses the neighbour search, :func:`~l1coord.cooperative.ideal.network_kernels`);
+    over an imperfect network a proximity law's row-wise kernel (each agent's view
+    differs, so no pair is evaluated once for both agents)."""
+    kernels = network_kernels(law, skin, n_agents=n_agents)
     if comm and law.proximity_radius is not None and getattr(type(law), "kernel", None):
         kernels["law_accel"] = Kernel(
             func=type(law).kernel, role=f"cooperative law {type(law).__name__}"
@@ -301,10 +302,11 @@ def _loop(
             derivatives.append(kern)
         kind_of.append(kinds.index(key))
     nx = fw.x0.shape[1]
+    own = [c.kernels() for c in family]
     kernels = framework_kernels(
         derivatives,
-        [c.kernels() for c in family],
-        _law_kernels(fw.law, comm, _skin(fw.topology)),
+        own,
+        _law_kernels(fw.law, comm, _skin(fw.topology), fw.n_agents),
         nx,
         delay,
         comm=comm,
@@ -317,18 +319,19 @@ def _loop(
     name += "_noisy" if noise else ""
     name += "_limited" if limits else ""
     name += "_parallel" if parallel else ""
-    counted = not _uncounted(derivatives, family)
+    counted = not _uncounted(derivatives, family, own)
     name += "_counted" if counted else ""
     module = compile_loop(loop_source(parallel, counted), kernels, name=name)
     return module, np.array(kind_of, dtype=np.int64), kernels
 
 
-def _uncounted(derivatives: list[Kernel], family: list) -> bool:
+def _uncounted(derivatives: list[Kernel], family: list, own: list[dict]) -> bool:
     """Whether the loop's per-agent sections may run without reference counting: every
     agent kernel is a library function written in place into its arguments, and every
-    tracker is a library controller with such kernels.  Those allocate nothing (code
-    that did would not compile in a section that counts nothing); a user's agent kernel
-    or controller keeps the counted sections."""
+    tracker is a library controller with such kernels (``own``: each one's
+    ``kernels()``).  Those allocate nothing (code that did would not compile in a section
+    that counts nothing); a user's agent kernel or controller keeps the counted
+    sections."""
 
     def library(obj) -> bool:
         return getattr(obj, "__module__", "").startswith("l1coord.")
@@ -342,10 +345,10 @@ def _uncounted(derivatives: list[Kernel], family: list) -> bool:
 
     if not all(in_place(k, False) for k in derivatives):
         return False
-    for controller in family:
+    for controller, kernels in zip(family, own):
         if not library(type(controller)):
             return False
-        if not all(in_place(k, True) for k in controller.kernels().values()):
+        if not all(in_place(k, True) for k in kernels.values()):
             return False
     return True
 
