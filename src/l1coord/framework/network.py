@@ -421,33 +421,14 @@ class CommState(NamedTuple):
     SCRATCH: np.ndarray
 
 
-def perfect_comm_state() -> CommState:
-    """The (unused) state the perfect network's kernels receive."""
-    ints = {"n_c": 1, "jitter": 0, "loss": 1, "hold": 0, "n_self": 0, "seed": 0}
-    ints.update(compact=0, real=0)
-    values = {}
-    floats = ("h", "tau", "scale", "max_delay", "p_loss", "p_gb", "p_bg", "p_good", "p_bad")
-    for name in CommState._fields:
-        if name in ints:
-            values[name] = ints[name]
-        elif name in floats or name == "radius":
-            values[name] = 0.0
-        elif name in (
-            *("off", "HS", "GE", "SENT", "LOST", "EXPIRED", "STALE", "AGE_N"),
-            *("CP", "CI", "CJ", "VROW", "HOST"),
-        ):
-            values[name] = np.zeros(1, np.int64)
-        elif name in ("TICK", "FLAG"):
-            values[name] = np.zeros(1, np.bool_)
-        elif name in ("AGE_SUM", "AGE_MAX", "CW"):
-            values[name] = np.zeros(1)
-        elif name == "HIST":
-            values[name] = np.zeros((1, 1, 1))
-        elif name in ("ARR", "LB"):
-            values[name] = np.zeros((3 if name == "LB" else 1, 1), np.int64)
-        else:
-            values[name] = np.zeros((1, 1))
-    return CommState(**values)
+def perfect_comm_state() -> int:
+    """The state the perfect network's kernels receive and never read: ``0``.
+
+    A loop's compiled code takes every field of the state it is given, so a number
+    rather than a :class:`CommState` of placeholder arrays keeps the perfect
+    network's loop smaller to compile.
+    """
+    return 0
 
 
 # ----------------------------------------------------------------- random numbers
@@ -1046,9 +1027,10 @@ def limited_actuator(k, u, act):
 
 
 class Imperfections(NamedTuple):
-    """The network, the sensors and the actuators, as the loop reads them."""
+    """The network, the sensors and the actuators, as the loop reads them (``comm`` is
+    ``0`` for the perfect network, whose kernels do not read it)."""
 
-    comm: CommState
+    comm: CommState | int
     sensor: SensorState
     actuator: ActuatorState
 
