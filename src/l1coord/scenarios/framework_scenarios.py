@@ -263,6 +263,11 @@ def run_trackers(
 ) -> ScenarioOutcome:
     """Run ``setup`` under every tracker and assemble the outcome.
 
+    The trackers' runs share one compiled loop (``compile_with`` of
+    :func:`~l1coord.framework.simulate_framework`: the results of each tracker's own
+    loop, bit for bit, for one compilation instead of one per tracker), unless a
+    :func:`framework_simulator` runs them.
+
     The dataset has dimensions ``(tracker, time, agent, axis)`` with the
     coordinate ``tracker`` in ``("l1", "nominal"[, "mrac"])``; ``sigma_hat`` is
     NaN for trackers without it.  ``metrics`` holds, per tracker, the tracking
@@ -301,7 +306,13 @@ def run_trackers(
             **models,
         )
         step = None if progress is None else _share(progress, i, len(trackers))
-        results[name] = (_SIMULATOR.get() or simulate_framework)(
+        simulate = _SIMULATOR.get()
+        options = {}
+        if simulate is None:
+            simulate = simulate_framework
+            if len(trackers) > 1:  # one compiled loop for every tracker of the scenario
+                options["compile_with"] = tuple(trackers.values())
+        results[name] = simulate(
             fw,
             t_final=values["t_final"],
             h=h,
@@ -311,6 +322,7 @@ def run_trackers(
             input_delay=values["input_delay"],
             ideal_every=int(values.get("ideal_every", 1)),
             parallel={"auto": None, "on": True, "off": False}[values.get("parallel", "auto")],
+            **options,
         )
         if name == who:  # a figure worker, if there is one, draws it while the others run
             animation = _start_animation(spec, values, setup, results, who, offs)
