@@ -266,6 +266,10 @@ def test_compiled_kernel_is_the_other_modules_function_not_a_copy():
     kern = Kernel(owner.run, role="shared step", compiled=True)
     caller = compile_loop(CALLER_TEMPLATE, {"twice": kern}, name="test_shared_caller")
     assert caller.twice.__wrapped__ is owner.run  # one function: compiled once per process
+    # the caller's name keys how the call is declared (its machine code depends on it)
+    from l1coord.sim._extern import SOURCE_KEY
+
+    assert SOURCE_KEY in pathlib.Path(caller.__file__).read_text()
     x, p, u = np.array([3.0]), np.array([-0.5]), np.array([0.25])
     assert caller.run(0.0, x, u, p, np.zeros(1)) == 2.0 * (-0.5 * 3.0 + 0.25)
     # the owner's name (a digest of its source) keys the caller: another owner, another loop
@@ -280,6 +284,19 @@ def test_compiled_kernel_is_the_other_modules_function_not_a_copy():
         name="test_shared_caller",
     )
     assert again.__name__ != caller.__name__ and again.twice.__wrapped__ is other.run
+
+
+def test_a_linked_compiled_kernel_is_bound_as_it_is_and_needs_compiled():
+    owner = compile_loop(
+        PLANT_TEMPLATE, {"plant_f": Kernel(scaled_plant)}, name="test_shared_owner"
+    )
+    kern = Kernel(owner.run, role="shared step", compiled=True, linked=True)
+    caller = compile_loop(CALLER_TEMPLATE, {"twice": kern}, name="test_shared_caller")
+    assert caller.twice is owner.run
+    x, p, u = np.array([3.0]), np.array([-0.5]), np.array([0.25])
+    assert caller.run(0.0, x, u, p, np.zeros(1)) == 2.0 * (-0.5 * 3.0 + 0.25)
+    with pytest.raises(ParameterTypeError, match="argument 'linked': expected True only"):
+        Kernel(scaled_plant, linked=True)
 
 
 def test_compiled_kernel_must_come_from_a_generated_module():

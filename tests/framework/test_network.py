@@ -370,6 +370,6 @@ def test_loops_of_different_trackers_bind_one_compiled_exchange():
         controller = tracker.controller_for(fw.agents[0])
         module, _, kernels = _loop(fw, [controller], delay=False, comm=True)
         assert kernels["comm_accel"].compiled
-        assert module.comm_accel.__wrapped__ is shared
+        assert module.comm_accel is shared  # linked (Kernel.linked): the function itself
         modules.append(module)
     assert modules[0] is not modules[1]

@@ -60,8 +60,8 @@ assert extern_caller.caller(a) == s + a[0]
 print(sum(extern_caller.caller.stats.cache_hits.values()))
 """
 
-# the same for two ideal networks of the same argument types, whose machine code had
-# called the other's law: consensus from the cache after a flock compiled in the process
+# the same for two ideal networks of the same argument types: consensus loaded from the
+# cache after a flock compiled in the process runs its own law
 IDEAL = """
 import sys
 import numpy as np
@@ -108,8 +108,8 @@ def test_a_caller_loaded_from_the_cache_calls_the_callee_of_its_process(tmp_path
 
 
 def test_callers_of_two_callees_of_the_same_types_each_call_their_own(tmp_path):
-    # the compiled calls are functions of their own in each caller's code; with one name
-    # for all, the machine-code linker took the fresh caller's for the cached one's
+    # a compiled call kept as a function of its own in a caller's code would be merged by
+    # the machine-code linker with any other of its name: each callee's call has its own
     cache = tmp_path / "cache"
     assert _run(cache, TWO, HERE, "first") == 0
     assert _run(cache, TWO, HERE, "second") == 1

@@ -389,8 +389,7 @@ from l1coord.cooperative.ideal import EULER, STATUS_COLLISION, STATUS_NONFINITE,
 from l1coord.cooperative.ideal import Network, _leader_at
 
 # prange: an ordinary range here, except in the threaded integrator's module (compiled with
-# parallel=True), where its loops are shared among threads.  ideal_advance and integrate
-# call the steps as accel_step and advance_step, which the module binds
+# parallel=True), where its loops are shared among threads
 
 
 @njit(cache=True)
@@ -433,7 +432,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
         for k in range(dim):
             qs[i, k] = q[i, k] + 0.5 * h * p[i, k]
             ps[i, k] = p[i, k] + 0.5 * h * a1[i, k]
-    st, net = accel_step(net, t + 0.5 * h, qs, ps, lead, a2)
+    st, net = ideal_accel(net, t + 0.5 * h, qs, ps, lead, a2)
     if st >= 0:
         return st, net
     for i in prange(n):
@@ -441,7 +440,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
             vs[i, k] = ps[i, k]  # v2
             qs[i, k] = q[i, k] + 0.5 * h * ps[i, k]
             ps[i, k] = p[i, k] + 0.5 * h * a2[i, k]
-    st, net = accel_step(net, t + 0.5 * h, qs, ps, lead, a3)
+    st, net = ideal_accel(net, t + 0.5 * h, qs, ps, lead, a3)
     if st >= 0:
         return st, net
     for i in prange(n):
@@ -450,7 +449,7 @@ def ideal_advance(net, q, p, t, h, method, lead, a1, scratch):
             vs[i, k] = p[i, k] + 2.0 * vs[i, k] + 2.0 * ps[i, k]
             qs[i, k] = q[i, k] + h * ps[i, k]
             ps[i, k] = p[i, k] + h * a3[i, k]
-    st, net = accel_step(net, t + h, qs, ps, lead, a4)
+    st, net = ideal_accel(net, t + h, qs, ps, lead, a4)
     if st >= 0:
         return st, net
     for i in prange(n):
@@ -492,9 +491,9 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
     done = 0
     for step in range(n_steps):
         t = t0 + (k0 + step) * h
-        st, net = accel_step(net, t, q, p, lead, a1)
+        st, net = ideal_accel(net, t, q, p, lead, a1)
         if st < 0:
-            st, net = advance_step(net, q, p, t, h, method, lead, a1, scratch)
+            st, net = ideal_advance(net, q, p, t, h, method, lead, a1, scratch)
         if st >= 0:
             status, agent = STATUS_COLLISION, st
             break
@@ -514,7 +513,7 @@ def integrate(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, inf
                     p_rec[rec, i, k] = p[i, k]
             rec += 1
     if status == STATUS_OK:
-        st, net = accel_step(net, t0 + (k0 + done) * h, q, p, lead, a1)
+        st, net = ideal_accel(net, t0 + (k0 + done) * h, q, p, lead, a1)
         if st >= 0:
             status, agent = STATUS_COLLISION, st
     info[0] = status
@@ -527,19 +526,7 @@ generated module (:func:`network_module`) holds it, with the law's kernel bound 
 ``law_accel`` and its graph as ``law_graph``."""
 
 
-#: the steps calling each other directly (the threaded module, whose functions inline
-#: one another's parallel loops, and plain Python)
-_DIRECT_STEPS = """
-accel_step = ideal_accel
-advance_step = ideal_advance
-"""
-
 _TEMPLATE = """
-# the steps call each other's machine code rather than each compiling a copy of the
-# others (l1coord.sim._extern)
-accel_step = _l1c_codegen.external(ideal_accel)
-advance_step = _l1c_codegen.external(ideal_advance)
-
 
 @njit(cache=True)
 def run(net, q, p, h, k0, n_steps, method, record_every, q_rec, p_rec, info):
@@ -668,7 +655,7 @@ def threaded_network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
     source = STEP_SOURCE
     for old, new in _THREADED_DECORATORS:
         source = source.replace(old, new)
-    source += _DIRECT_STEPS + "run = integrate\n"
+    source += "\nrun = integrate\n"
     return _ideal_module(kernels, source, "ideal_threaded")
 
 
@@ -712,7 +699,7 @@ def python_steps(law, skin: float = 0.0, threaded: bool = False) -> dict:
         "law_accel": accel,
         "law_graph": graph,
     }
-    exec(compile(STEP_SOURCE + _DIRECT_STEPS, "<l1coord ideal steps>", "exec"), ns)
+    exec(compile(STEP_SOURCE, "<l1coord ideal steps>", "exec"), ns)
     return {k: ns[k] for k in ("ideal_accel", "ideal_advance", "integrate")}
 
 

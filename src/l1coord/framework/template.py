@@ -562,8 +562,13 @@ def framework_kernels(
         func=ring_input_delay if delay else no_input_delay, role="input delay line"
     )
     if comm:
+        # linked: the loop inlines the exchange (its machine code called instead made the
+        # 50-agent network benchmark's loop 14 % slower)
         kernels["comm_accel"] = Kernel(
-            func=exchange_module(law_kernels).comm_accel, role="network exchange", compiled=True
+            func=exchange_module(law_kernels).comm_accel,
+            role="network exchange",
+            compiled=True,
+            linked=True,
         )
         kernels["comm_advance"] = Kernel(func=_nw.comm_advance, role="sampled ideal step")
     else:

@@ -21,9 +21,16 @@ from __future__ import annotations
 import functools
 import hashlib
 import inspect
+import pathlib
 import sys
 
-__all__ = ["external"]
+__all__ = ["external", "SOURCE_KEY"]
+
+#: A digest of this module's source.  A caller's machine code depends on how this module
+#: declares the call, which the caller's own source does not show: generated modules that
+#: bind a function with :func:`external` carry this key in their text, so their names,
+#: and with them Numba's cache entries, change with it.
+SOURCE_KEY = hashlib.sha1(pathlib.Path(__file__).read_bytes()).hexdigest()[:16]
 
 
 def _symbol(modname: str, funcname: str, argtypes: tuple) -> str:

@@ -54,6 +54,7 @@ import numpy as np
 
 from ..errors import CompilationError, KernelError, ParameterTypeError, describe
 from ._depkey import dependency_key, is_library_function
+from ._extern import SOURCE_KEY as _EXTERN_KEY
 from ._extern import external  # noqa: F401 - generated modules bind compiled kernels with it
 
 __all__ = [
@@ -134,6 +135,11 @@ class Kernel:
         Numba compiles once per process (and caches on disk when it is declared
         ``cache=True``) and does not compile again into each caller.  The generated
         module's name, a digest of its source, keys the loop that binds it.
+    linked : bool
+        With ``compiled``: link the function's code into each caller instead, as Numba
+        does for any call, so the optimiser may inline it there (a function called in
+        a hot loop whose caller gains from that), at the cost of compiling it again in
+        each caller.
     """
 
     func: Callable | None = None
@@ -145,6 +151,7 @@ class Kernel:
     uses: tuple[str, ...] = ()
     compiled: bool = False
     bind: dict | None = None
+    linked: bool = False
 
     def __post_init__(self):
         if (self.func is None) == (self.source is None):
@@ -178,6 +185,8 @@ class Kernel:
                     (self.constants, uses, self.returns),
                 )
             )
+        if self.linked and not self.compiled:
+            raise ParameterTypeError(describe("linked", "True only with compiled=True", True))
         if self.compiled and _generated_module_of(self.func) is None:
             raise ParameterTypeError(
                 describe(
@@ -554,10 +563,12 @@ def _bindings(
         if kern.compiled:
             mod = _generated_module_of(kern.func)
             name = _py_func(kern.func).__name__
-            lines.append(
-                f"{alias} = _l1c_codegen.external("
-                f"getattr(_l1c_codegen._generated({mod!r}), {name!r}))"
-            )
+            target = f"getattr(_l1c_codegen._generated({mod!r}), {name!r})"
+            if kern.linked:
+                lines.append(f"{alias} = {target}")
+            else:  # the key: a caller's machine code depends on how the call is declared
+                lines.append(f"# l1coord.sim._extern {_EXTERN_KEY}")
+                lines.append(f"{alias} = _l1c_codegen.external({target})")
             continue
         func = _py_func(kern.func)
         key = f"{alias}:{digests.get(alias, '')}"
