@@ -4,8 +4,8 @@ that function again.
 When compiled code calls a ``numba.njit`` function, Numba links the callee's whole
 machine-level module into the caller's and optimises and generates code for the result
 once more.  A framework loop calls the ideal network's steps, which call the neighbour
-search, so every loop compiled the network and the search over again (most of a first
-run's compile time).  :func:`external` binds a compiled function so that callers call
+search: linked, every loop would compile the network and the search again, most of a
+first run's compile time.  :func:`external` binds a compiled function so that callers call
 its machine code where it already is: the call is declared under a name of its own,
 and that name is given the address of the callee's code in this process (as Numba's
 own run-time helpers are) before the caller's code is loaded, whether the caller was
@@ -78,9 +78,8 @@ def external(disp, load=None):
     whenever a caller's code is loaded (``_reload`` finds it there by that name), unless
     ``load`` is given: a picklable function without arguments that returns the callee
     (a module-level function, or a ``functools.partial`` of one), which ``_reload``
-    calls instead.  The
-    returned function's ``__wrapped__`` is ``disp``.  A plain function (Numba's JIT
-    disabled) is returned as it is.
+    calls instead.  The returned function's ``__wrapped__`` is ``disp``.  A plain
+    function (Numba's JIT disabled) is returned as it is.
     """
     from numba.core import cgutils
     from numba.extending import intrinsic, overload
@@ -113,7 +112,7 @@ def external(disp, load=None):
     params = ", ".join(names)
     # The compiled call is inlined into its caller.  Were it a function of its own, a
     # caller's code would hold it as a definition that the machine-code linker merges
-    # with any other of its name (a cached caller then called a fresh caller's callee):
+    # with any other of its name (a cached caller would call another caller's callee):
     # each callee's has a name of its own (the same in every process) in any case
     impl = _symbol(modname, funcname, ())
     scope = {"typer": typer, "disp": disp, "__name__": __name__}
