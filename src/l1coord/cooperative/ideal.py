@@ -655,8 +655,7 @@ def threaded_network_module(kernels: Mapping[str, Kernel]) -> ModuleType:
     source = STEP_SOURCE
     for old, new in _THREADED_DECORATORS:
         source = source.replace(old, new)
-    source += "\nrun = integrate\n"
-    return _ideal_module(kernels, source, "ideal_threaded")
+    return _ideal_module(kernels, source + "\nrun = integrate\n", "ideal_threaded")
 
 
 #: the decorators of STEP_SOURCE, and those of the threaded module (whose ``run`` is its
